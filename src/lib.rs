@@ -13,6 +13,11 @@
 //! Everything in this crate is SI inside (m, s, kg, N, rad); other units exist only at the edges
 //! and are suffixed.
 
+pub mod bench;
+pub mod control;
 pub mod frames;
+pub mod plot;
+pub mod scenario;
+pub mod sim;
 pub mod units;
 pub mod wind;

@@ -1,0 +1,249 @@
+//! Scripted (open-loop or simple closed-loop) controls for the simulator.
+
+use crate::sim::Snapshot;
+use crate::sim::actuators::Controls;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A control table: commands at given times, held (zero-order hold) until the next row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ControlTable {
+    /// Times, s, strictly increasing.
+    pub t_s: Vec<f64>,
+    /// Commands at those times.
+    pub controls: Vec<Controls>,
+}
+
+/// A malformed control table.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ControlTableError {
+    /// Read error.
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// Bad content.
+    #[error("{path}:{line}: {reason}")]
+    Content {
+        /// The file.
+        path: String,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// The header a control CSV must have.
+pub const CONTROL_CSV_HEADER: [&str; 5] = ["t_s", "throttle", "elevator_deg", "rudder_deg", "aileron_deg"];
+
+impl ControlTable {
+    /// Parse CSV text with the header `t_s,throttle,elevator_deg,rudder_deg,aileron_deg`
+    /// (degrees at this edge, converted to radians). `path` is used in messages.
+    ///
+    /// # Errors
+    /// [`ControlTableError::Content`] naming the line and column.
+    pub fn parse(text: &str, path: &str) -> Result<Self, ControlTableError> {
+        let err = |line: usize, reason: String| ControlTableError::Content { path: path.to_string(), line, reason };
+        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+        let Some((hl, header)) = lines.next() else { return Err(err(1, "empty file".into())) };
+        let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+        if cols != CONTROL_CSV_HEADER {
+            return Err(err(hl + 1, format!("header must be `{}`, found `{}`", CONTROL_CSV_HEADER.join(","), header.trim())));
+        }
+        let mut t_s = Vec::new();
+        let mut controls = Vec::new();
+        for (i, line) in lines {
+            let vals: Vec<&str> = line.split(',').map(str::trim).collect();
+            if vals.len() != 5 {
+                return Err(err(i + 1, format!("expected 5 values, found {}", vals.len())));
+            }
+            let mut v = [0.0; 5];
+            for (k, s) in vals.iter().enumerate() {
+                v[k] = s.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| err(i + 1, format!("column `{}`: `{s}` is not a finite number", CONTROL_CSV_HEADER[k])))?;
+            }
+            if let Some(&last) = t_s.last() {
+                if v[0] <= last {
+                    return Err(err(i + 1, format!("column `t_s`: {} does not increase (previous {last})", v[0])));
+                }
+            }
+            if !(0.0..=1.0).contains(&v[1]) {
+                return Err(err(i + 1, format!("column `throttle`: {} outside 0..1", v[1])));
+            }
+            for (k, limit) in [(2, 45.0), (3, 45.0), (4, 45.0)] {
+                if v[k].abs() > limit {
+                    return Err(err(i + 1, format!("column `{}`: {} beyond ±{limit} deg", CONTROL_CSV_HEADER[k], v[k])));
+                }
+            }
+            t_s.push(v[0]);
+            controls.push(Controls { throttle: v[1], elevator_rad: v[2].to_radians(), rudder_rad: v[3].to_radians(), aileron_rad: v[4].to_radians() });
+        }
+        if t_s.is_empty() {
+            return Err(err(hl + 1, "no data rows".into()));
+        }
+        Ok(Self { t_s, controls })
+    }
+
+    /// Load from a file.
+    ///
+    /// # Errors
+    /// As [`ControlTable::parse`], or an I/O error naming the file.
+    pub fn load(path: &Path) -> Result<Self, ControlTableError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ControlTableError::Io { path: path.display().to_string(), source })?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// The command in force at `t_s` (the first row's before it starts).
+    pub fn at(&self, t_s: f64) -> Controls {
+        let i = self.t_s.partition_point(|&t| t <= t_s);
+        self.controls[i.saturating_sub(1)]
+    }
+}
+
+/// Gains of the pitch-attitude and wings-level hold used by [`Script::TogaPitch`].
+///
+/// Chosen from the short-period numbers of the trimmed 737-800 (Mδe ≈ −0.68 s⁻², Mq ≈ −0.8 s⁻¹
+/// at 75 m/s): a proportional gain of 2 rad/rad and a rate gain of 1.5 rad/(rad/s) give a
+/// well-damped (ζ ≈ 0.8), ≈ 1.4 rad/s attitude loop; a small integral removes the trim offset.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HoldGains {
+    /// Elevator per pitch error, rad/rad.
+    pub pitch_p: f64,
+    /// Elevator per pitch rate, rad/(rad/s).
+    pub pitch_d: f64,
+    /// Elevator per integrated pitch error, rad/(rad s).
+    pub pitch_i: f64,
+    /// Aileron per roll angle, rad/rad.
+    pub roll_p: f64,
+    /// Aileron per roll rate, rad/(rad/s).
+    pub roll_d: f64,
+    /// Rudder per yaw rate (yaw damper), rad/(rad/s).
+    pub yaw_damper: f64,
+}
+
+impl Default for HoldGains {
+    fn default() -> Self {
+        Self { pitch_p: 2.0, pitch_d: 1.5, pitch_i: 0.3, roll_p: 1.0, roll_d: 0.5, yaw_damper: 1.0 }
+    }
+}
+
+/// A scripted control law.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case")]
+pub enum Script {
+    /// Hold the trim commands (stick and throttle fixed).
+    Hold,
+    /// A timed table of commands.
+    Table(ControlTable),
+    /// From `start_s`: throttle to maximum, rotate towards `pitch_rad` at `rate_radps` and hold
+    /// it, wings level — TOGA + held pitch.
+    TogaPitch {
+        /// Start time, s (the warning time).
+        start_s: f64,
+        /// Target pitch, rad.
+        pitch_rad: f64,
+        /// Rotation rate, rad/s.
+        rate_radps: f64,
+        /// Loop gains.
+        gains: HoldGains,
+    },
+}
+
+impl Script {
+    /// Parse a command-line script: `hold`, or `toga-pitch:PITCH_DEG[:RATE_DEGPS]` starting at
+    /// `start_s`.
+    ///
+    /// # Errors
+    /// A message naming the bad part.
+    pub fn parse(spec: &str, start_s: f64) -> Result<Self, String> {
+        let parts: Vec<&str> = spec.split(':').collect();
+        match parts[0] {
+            "hold" if parts.len() == 1 => Ok(Script::Hold),
+            "toga-pitch" if (2..=3).contains(&parts.len()) => {
+                let pitch: f64 = parts[1].parse().map_err(|_| format!("toga-pitch: pitch `{}` is not a number (deg)", parts[1]))?;
+                let rate: f64 = match parts.get(2) {
+                    Some(r) => r.parse().map_err(|_| format!("toga-pitch: rate `{r}` is not a number (deg/s)"))?,
+                    None => 2.5,
+                };
+                if !(-10.0..=30.0).contains(&pitch) || !(rate > 0.0 && rate <= 10.0) {
+                    return Err(format!("toga-pitch: pitch {pitch} deg must be in [-10, 30] and rate {rate} deg/s in (0, 10]"));
+                }
+                Ok(Script::TogaPitch { start_s, pitch_rad: pitch.to_radians(), rate_radps: rate.to_radians(), gains: HoldGains::default() })
+            }
+            _ => Err(format!("unknown script `{spec}` (expected `hold` or `toga-pitch:PITCH_DEG[:RATE_DEGPS]`)")),
+        }
+    }
+}
+
+/// A running scripted controller (holds the integrator and the pitch reference).
+#[derive(Debug, Clone)]
+pub struct ScriptedController {
+    script: Script,
+    trim: Controls,
+    start_pitch_rad: Option<f64>,
+    integral: f64,
+    last_t_s: Option<f64>,
+}
+
+impl ScriptedController {
+    /// A controller for `script` starting from the trim commands `trim`.
+    pub fn new(script: Script, trim: Controls) -> Self {
+        Self { script, trim, start_pitch_rad: None, integral: 0.0, last_t_s: None }
+    }
+
+    /// Commands for the current snapshot.
+    pub fn command(&mut self, s: &Snapshot) -> Controls {
+        let dt = self.last_t_s.map(|t| (s.t_s - t).max(0.0)).unwrap_or(0.0);
+        self.last_t_s = Some(s.t_s);
+        match &self.script {
+            Script::Hold => self.trim,
+            Script::Table(t) => t.at(s.t_s),
+            Script::TogaPitch { start_s, pitch_rad, rate_radps, gains } => {
+                if s.t_s < *start_s {
+                    return self.trim;
+                }
+                let theta0 = *self.start_pitch_rad.get_or_insert(s.euler.pitch_rad);
+                let elapsed = s.t_s - start_s;
+                let target = if *pitch_rad >= theta0 { (theta0 + rate_radps * elapsed).min(*pitch_rad) } else { (theta0 - rate_radps * elapsed).max(*pitch_rad) };
+                let err = s.euler.pitch_rad - target;
+                self.integral = (self.integral + err * dt).clamp(-0.5, 0.5);
+                let elevator = self.trim.elevator_rad + gains.pitch_p * err + gains.pitch_d * s.omega_body_radps.y + gains.pitch_i * self.integral;
+                let aileron = -(gains.roll_p * s.euler.roll_rad + gains.roll_d * s.omega_body_radps.x);
+                let rudder = gains.yaw_damper * s.omega_body_radps.z;
+                Controls { throttle: 1.0, elevator_rad: elevator, aileron_rad: aileron, rudder_rad: rudder }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn control_table_parses_holds_and_rejects_bad_rows() {
+        let t = ControlTable::parse("t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,0.3,0,0,0\n10,1.0,-5,0,1\n", "x.csv").unwrap();
+        assert_eq!(t.at(-1.0).throttle, 0.3);
+        assert_eq!(t.at(9.99).throttle, 0.3);
+        assert_eq!(t.at(10.0).throttle, 1.0);
+        assert!((t.at(50.0).elevator_rad + 5f64.to_radians()).abs() < 1e-15);
+        let e = ControlTable::parse("t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,0.3,0,0,0\n0,1,0,0,0\n", "x.csv").unwrap_err();
+        assert!(e.to_string().contains("x.csv:3") && e.to_string().contains("t_s"), "{e}");
+        let e = ControlTable::parse("t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,abc,0,0,0\n", "x.csv").unwrap_err();
+        assert!(e.to_string().contains("throttle"), "{e}");
+        let e = ControlTable::parse("time,throttle\n", "x.csv").unwrap_err();
+        assert!(e.to_string().contains("header"), "{e}");
+    }
+
+    #[test]
+    fn script_specs() {
+        assert_eq!(Script::parse("hold", 10.0).unwrap(), Script::Hold);
+        assert!(matches!(Script::parse("toga-pitch:15", 10.0).unwrap(), Script::TogaPitch { .. }));
+        assert!(Script::parse("toga-pitch:abc", 10.0).is_err());
+        assert!(Script::parse("fly", 10.0).is_err());
+    }
+}

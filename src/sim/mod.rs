@@ -1,0 +1,436 @@
+//! The flight simulator: aircraft data, atmosphere, air data, aerodynamics, actuators and
+//! engines, 6-DOF equations of motion with wind, RK4, trim, linear modes, outcomes and metrics.
+//!
+//! The wiring of one physics step (all explicit, see [`Simulator::step`]):
+//! 1. actuators and engine move towards the commands (discrete, exact for rate limits and the
+//!    first-order lag);
+//! 2. stochastic wind components advance once ([`WindField::advance`]);
+//! 3. one RK4 step of the rigid body, the wind evaluated at every stage through air data;
+//! 4. the quaternion is renormalised; outcome rules and metrics are evaluated.
+
+pub mod actuators;
+pub mod aero;
+pub mod aircraft;
+pub mod atmosphere;
+pub mod eom;
+pub mod modes;
+pub mod run;
+pub mod trim;
+
+use crate::frames::{self, Euler};
+use crate::wind::{WindField, WindStepContext};
+use actuators::{ActuatorState, Controls};
+use aircraft::Aircraft;
+use eom::{Aux, DerivContext, EomForm, ForceSwitches, MassProperties, StateArray};
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Outcome rules of an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OutcomeRules {
+    /// Height above ground at or below which the aircraft has crashed, m.
+    pub crash_height_m: f64,
+    /// α at or above which the aircraft has stalled, rad (the profile's by default).
+    pub stall_alpha_rad: f64,
+    /// End the episode on a stall (the seed does: its P_violation terminates).
+    pub terminate_on_stall: bool,
+}
+
+/// Simulator configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimConfig {
+    /// Physics step, s (default 0.01: 100 Hz).
+    pub dt_s: f64,
+    /// Translational equation form.
+    pub form: EomForm,
+    /// Force switches (tests).
+    pub forces: ForceSwitches,
+    /// Gravity, m/s².
+    pub gravity_mps2: f64,
+    /// Runway elevation above MSL, m (for the atmosphere; heights are above the runway).
+    pub field_elevation_m: f64,
+    /// Outcome rules.
+    pub rules: OutcomeRules,
+}
+
+impl SimConfig {
+    /// Defaults for an aircraft: 100 Hz, inertial form, crash at h ≤ 0, the profile's stall α.
+    pub fn for_aircraft(ac: &Aircraft) -> Self {
+        Self {
+            dt_s: 0.01,
+            form: EomForm::Inertial,
+            forces: ForceSwitches::default(),
+            gravity_mps2: crate::units::G0_MPS2,
+            field_elevation_m: 0.0,
+            rules: OutcomeRules { crash_height_m: 0.0, stall_alpha_rad: ac.profile.stall_alpha_rad, terminate_on_stall: true },
+        }
+    }
+}
+
+/// How an episode stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    /// Still flying.
+    Running,
+    /// Height at or below the crash height.
+    Crashed,
+    /// α at or above the stall α.
+    Stalled,
+    /// The numerical solution became non-finite or left any physical bound (reported, never
+    /// propagated).
+    Diverged,
+}
+
+impl Outcome {
+    /// Whether the episode has ended.
+    pub fn is_terminal(self) -> bool {
+        self != Outcome::Running
+    }
+}
+
+/// Episode metrics, accumulated every physics step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// Minimum height above ground, m.
+    pub min_height_m: f64,
+    /// Minimum true airspeed, m/s.
+    pub min_airspeed_mps: f64,
+    /// Maximum α, rad.
+    pub max_alpha_rad: f64,
+    /// Peak |pitch|, rad.
+    pub peak_abs_pitch_rad: f64,
+    /// Peak |roll|, rad.
+    pub peak_abs_roll_rad: f64,
+    /// Peak |heading change| from the initial heading, rad.
+    pub peak_abs_yaw_change_rad: f64,
+    /// Time with α above the stick-shaker α, s.
+    pub time_above_shaker_s: f64,
+    /// Largest |‖q‖ − 1| after an RK4 step, before renormalisation.
+    pub max_quaternion_norm_error: f64,
+}
+
+impl Metrics {
+    fn new() -> Self {
+        Self {
+            min_height_m: f64::INFINITY,
+            min_airspeed_mps: f64::INFINITY,
+            max_alpha_rad: f64::NEG_INFINITY,
+            peak_abs_pitch_rad: 0.0,
+            peak_abs_roll_rad: 0.0,
+            peak_abs_yaw_change_rad: 0.0,
+            time_above_shaker_s: 0.0,
+            max_quaternion_norm_error: 0.0,
+        }
+    }
+}
+
+/// Everything observable about the aircraft at one instant, SI.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    /// Simulation time, s.
+    pub t_s: f64,
+    /// Position, NED, m.
+    pub position_ned_m: Vector3<f64>,
+    /// Height above ground, m.
+    pub height_m: f64,
+    /// Velocity over the ground, NED, m/s.
+    pub velocity_ned_mps: Vector3<f64>,
+    /// Vertical speed, m/s, positive up.
+    pub vertical_speed_mps: f64,
+    /// Attitude.
+    pub euler: Euler,
+    /// Body rates, rad/s.
+    pub omega_body_radps: Vector3<f64>,
+    /// True airspeed, m/s.
+    pub airspeed_mps: f64,
+    /// Rate of change of true airspeed, m/s².
+    pub airspeed_rate_mps2: f64,
+    /// Angle of attack, rad.
+    pub alpha_rad: f64,
+    /// Sideslip, rad.
+    pub beta_rad: f64,
+    /// Dynamic pressure, Pa.
+    pub qbar_pa: f64,
+    /// Mach number.
+    pub mach: f64,
+    /// Inertial flight-path angle γ = atan2(climb rate, ground speed), rad.
+    pub flight_path_angle_rad: f64,
+    /// Air-relative flight-path angle, rad.
+    pub air_path_angle_rad: f64,
+    /// Wind, NED, m/s.
+    pub wind_ned_mps: Vector3<f64>,
+    /// Wind rate along the flight path, NED, m/s².
+    pub wind_rate_ned_mps2: Vector3<f64>,
+    /// Instantaneous F-factor (positive: performance lost).
+    pub f_factor: f64,
+    /// Total thrust, N.
+    pub thrust_n: f64,
+    /// Aerodynamic drag, N.
+    pub drag_n: f64,
+    /// Lift coefficient.
+    pub cl: f64,
+    /// Drag coefficient.
+    pub cd: f64,
+    /// Specific-energy rate d(h + V²/2g)/dt, m/s, with the air-relative V.
+    pub specific_energy_rate_mps: f64,
+    /// Actuator and engine state.
+    pub actuators: ActuatorState,
+    /// The last commands.
+    pub commands: Controls,
+    /// α above the stick-shaker α.
+    pub stick_shaker: bool,
+    /// Episode outcome at this instant.
+    pub outcome: Outcome,
+}
+
+/// The simulator: one aircraft, its state, its outcome and metrics.
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    /// Aircraft data.
+    pub aircraft: Aircraft,
+    mass: MassProperties,
+    /// Configuration.
+    pub config: SimConfig,
+    /// Stabiliser setting, units.
+    pub stabilizer_units: f64,
+    stabilizer_rad: f64,
+    /// Simulation time, s.
+    pub t_s: f64,
+    /// Integrated state (see [`eom`]).
+    pub x: StateArray,
+    /// Actuator and engine state.
+    pub actuators: ActuatorState,
+    /// The last commands applied.
+    pub commands: Controls,
+    /// Outcome so far.
+    pub outcome: Outcome,
+    /// Metrics so far.
+    pub metrics: Metrics,
+    initial_yaw_rad: f64,
+    last_aux: Aux,
+}
+
+impl Simulator {
+    /// A simulator at state `x` (in the configured form), with actuators `actuators` and the
+    /// stabiliser at `stabilizer_units`.
+    pub fn new(
+        aircraft: Aircraft,
+        config: SimConfig,
+        x: StateArray,
+        actuators: ActuatorState,
+        commands: Controls,
+        stabilizer_units: f64,
+        wind: &dyn WindField,
+    ) -> Self {
+        let mass = MassProperties::of(&aircraft);
+        let stabilizer_rad = aircraft.stabilizer_rad(stabilizer_units);
+        let initial_yaw_rad = frames::euler_of(&eom::attitude(&x)).yaw_rad;
+        let mut sim = Self {
+            aircraft,
+            mass,
+            config,
+            stabilizer_units,
+            stabilizer_rad,
+            t_s: 0.0,
+            x,
+            actuators,
+            commands,
+            outcome: Outcome::Running,
+            metrics: Metrics::new(),
+            initial_yaw_rad,
+            last_aux: Aux::default(),
+        };
+        let (_, aux) = eom::derivative(&sim.ctx(), wind, 0.0, &sim.x);
+        sim.last_aux = aux;
+        sim.metrics.min_height_m = -sim.x[2];
+        sim
+    }
+
+    /// A simulator started from a trim solution at `position_ned_m` with heading `heading_rad`,
+    /// in the wind field (the air-relative motion is the trimmed one; the ground velocity adds
+    /// the local wind).
+    pub fn from_trim(
+        aircraft: Aircraft,
+        config: SimConfig,
+        trim: &trim::TrimResult,
+        position_ned_m: Vector3<f64>,
+        heading_rad: f64,
+        wind: &dyn WindField,
+    ) -> Self {
+        let q = frames::ned_from_body(Euler { roll_rad: 0.0, pitch_rad: trim.pitch_rad, yaw_rad: heading_rad });
+        let v_air_body = Vector3::new(trim.alpha_rad.cos(), 0.0, trim.alpha_rad.sin()) * trim.airspeed_mps;
+        let w_body = q.inverse() * wind.wind_ned_mps(&position_ned_m, 0.0);
+        let v = match config.form {
+            EomForm::Inertial => v_air_body + w_body,
+            EomForm::AirRelative => v_air_body,
+        };
+        let x = eom::pack(&position_ned_m, &v, &q, &Vector3::zeros(), trim.alpha_rad);
+        let stab = trim.stabilizer_units;
+        Self::new(aircraft, config, x, trim.actuators, trim.controls, stab, wind)
+    }
+
+    fn ctx(&self) -> DerivContext<'_> {
+        DerivContext {
+            aircraft: &self.aircraft,
+            mass: &self.mass,
+            actuators: &self.actuators,
+            stabilizer_rad: self.stabilizer_rad,
+            field_elevation_m: self.config.field_elevation_m,
+            gravity_mps2: self.config.gravity_mps2,
+            form: self.config.form,
+            forces: self.config.forces,
+        }
+    }
+
+    /// Attitude `ned_from_body`.
+    pub fn attitude(&self) -> UnitQuaternion<f64> {
+        eom::attitude(&self.x)
+    }
+
+    /// Height above ground, m.
+    pub fn height_m(&self) -> f64 {
+        -self.x[2]
+    }
+
+    /// Advance one physics step with the given commands. Returns the outcome; once terminal,
+    /// further calls change nothing.
+    pub fn step(&mut self, commands: &Controls, wind: &mut dyn WindField) -> Outcome {
+        if self.outcome.is_terminal() {
+            return self.outcome;
+        }
+        let dt = self.config.dt_s;
+        self.commands = *commands;
+        let sigma = self.last_aux.air.sigma.max(1e-3);
+        self.actuators.advance(&self.aircraft, commands, dt, sigma);
+        let p = eom::position(&self.x);
+        let ctx = WindStepContext {
+            t_s: self.t_s,
+            dt_s: dt,
+            position_ned_m: p,
+            velocity_ned_mps: self.last_aux.velocity_ned_mps,
+            airspeed_mps: self.last_aux.air.airspeed_mps,
+        };
+        wind.advance(&ctx);
+        if self.config.form == EomForm::AirRelative {
+            // A stochastic component jumped between steps: the air-relative velocity jumps by
+            // the opposite amount (the ground velocity is continuous).
+            let jump_ned = wind.wind_ned_mps(&p, self.t_s) - self.last_aux.wind_ned_mps;
+            let jump_body = self.attitude().inverse() * jump_ned;
+            for i in 0..3 {
+                self.x[3 + i] -= jump_body[i];
+            }
+        }
+        let (mut x_new, aux) = eom::rk4_step(&self.ctx(), &*wind, self.t_s, &self.x, dt);
+        self.last_aux = aux;
+        let m = &mut self.metrics;
+        m.min_airspeed_mps = m.min_airspeed_mps.min(aux.air.airspeed_mps);
+        m.max_alpha_rad = m.max_alpha_rad.max(aux.air.alpha_rad);
+        if aux.air.alpha_rad > self.aircraft.stick_shaker_alpha_rad {
+            m.time_above_shaker_s += dt;
+        }
+        if !aux.air.alpha_rad.is_finite() || !aux.air.airspeed_mps.is_finite() {
+            self.outcome = Outcome::Diverged;
+            return self.outcome;
+        }
+        if self.config.rules.terminate_on_stall && aux.air.alpha_rad >= self.config.rules.stall_alpha_rad {
+            self.outcome = Outcome::Stalled;
+            return self.outcome;
+        }
+        let qn = (x_new[6] * x_new[6] + x_new[7] * x_new[7] + x_new[8] * x_new[8] + x_new[9] * x_new[9]).sqrt();
+        m.max_quaternion_norm_error = m.max_quaternion_norm_error.max((qn - 1.0).abs());
+        for v in &mut x_new[6..10] {
+            *v /= qn;
+        }
+        let finite = x_new.iter().all(|v| v.is_finite());
+        let speed2 = x_new[3] * x_new[3] + x_new[4] * x_new[4] + x_new[5] * x_new[5];
+        let rate2 = x_new[10] * x_new[10] + x_new[11] * x_new[11] + x_new[12] * x_new[12];
+        if !finite || speed2 > 500.0 * 500.0 || rate2 > 20.0 * 20.0 {
+            self.outcome = Outcome::Diverged;
+            return self.outcome;
+        }
+        self.x = x_new;
+        self.t_s += dt;
+        let h = -self.x[2];
+        m.min_height_m = m.min_height_m.min(h);
+        let e = frames::euler_of(&eom::attitude(&self.x));
+        m.peak_abs_pitch_rad = m.peak_abs_pitch_rad.max(e.pitch_rad.abs());
+        m.peak_abs_roll_rad = m.peak_abs_roll_rad.max(e.roll_rad.abs());
+        let dyaw = (e.yaw_rad - self.initial_yaw_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        m.peak_abs_yaw_change_rad = m.peak_abs_yaw_change_rad.max(dyaw.abs());
+        if h <= self.config.rules.crash_height_m {
+            self.outcome = Outcome::Crashed;
+        }
+        self.outcome
+    }
+
+    /// Everything observable now (one extra derivative evaluation and a wind gradient).
+    pub fn snapshot(&self, wind: &dyn WindField) -> Snapshot {
+        let ctx = self.ctx();
+        let (dx, aux) = eom::derivative(&ctx, wind, self.t_s, &self.x);
+        let q = self.attitude();
+        let p = eom::position(&self.x);
+        let g = self.config.gravity_mps2;
+        let v_ned = aux.velocity_ned_mps;
+        let wind_rate_ned = wind.wind_rate_along_path_ned_mps2(&p, &v_ned, self.t_s);
+        let omega = eom::omega(&self.x);
+        // Air-relative acceleration in body axes.
+        let v_dot_int = Vector3::new(dx[3], dx[4], dx[5]);
+        let v_air = aux.air_velocity_body_mps;
+        let air_accel_body = match self.config.form {
+            EomForm::Inertial => {
+                let w_body = q.inverse() * aux.wind_ned_mps;
+                v_dot_int - (q.inverse() * wind_rate_ned - omega.cross(&w_body))
+            }
+            EomForm::AirRelative => v_dot_int,
+        };
+        let v = aux.air.airspeed_mps.max(1e-9);
+        let airspeed_rate = v_air.dot(&air_accel_body) / v;
+        let ground_speed = (v_ned.x * v_ned.x + v_ned.y * v_ned.y).sqrt();
+        let air_ned = q * v_air;
+        let air_horizontal = (air_ned.x * air_ned.x + air_ned.y * air_ned.y).sqrt();
+        let f_factor = f_factor_from_rates(&aux.wind_ned_mps, &wind_rate_ned, &air_ned, g);
+        let vertical_speed = -v_ned.z;
+        Snapshot {
+            t_s: self.t_s,
+            position_ned_m: p,
+            height_m: -p.z,
+            velocity_ned_mps: v_ned,
+            vertical_speed_mps: vertical_speed,
+            euler: frames::euler_of(&q),
+            omega_body_radps: omega,
+            airspeed_mps: aux.air.airspeed_mps,
+            airspeed_rate_mps2: airspeed_rate,
+            alpha_rad: aux.air.alpha_rad,
+            beta_rad: aux.air.beta_rad,
+            qbar_pa: aux.air.qbar_pa,
+            mach: aux.air.mach,
+            flight_path_angle_rad: vertical_speed.atan2(ground_speed),
+            air_path_angle_rad: (-air_ned.z).atan2(air_horizontal),
+            wind_ned_mps: aux.wind_ned_mps,
+            wind_rate_ned_mps2: wind_rate_ned,
+            f_factor,
+            thrust_n: aux.thrust_n,
+            drag_n: aux.air.qbar_pa * self.aircraft.wing_area_m2 * aux.coefficients.cd,
+            cl: aux.coefficients.cl,
+            cd: aux.coefficients.cd,
+            specific_energy_rate_mps: vertical_speed + v * airspeed_rate / g,
+            actuators: self.actuators,
+            commands: self.commands,
+            stick_shaker: aux.air.alpha_rad > self.aircraft.stick_shaker_alpha_rad,
+            outcome: self.outcome,
+        }
+    }
+}
+
+/// F = Ẇx/g − W_h/V with W_x along the horizontal air-velocity direction (tailwind positive).
+fn f_factor_from_rates(wind_ned_mps: &Vector3<f64>, wind_rate_ned_mps2: &Vector3<f64>, air_velocity_ned_mps: &Vector3<f64>, g: f64) -> f64 {
+    let v = air_velocity_ned_mps.norm();
+    let h = (air_velocity_ned_mps.x.powi(2) + air_velocity_ned_mps.y.powi(2)).sqrt();
+    if v < 1e-6 || h < 1e-6 {
+        return 0.0;
+    }
+    let (ux, uy) = (air_velocity_ned_mps.x / h, air_velocity_ned_mps.y / h);
+    let wx_rate = wind_rate_ned_mps2.x * ux + wind_rate_ned_mps2.y * uy;
+    crate::wind::ffactor::f_factor_from_components(wx_rate * crate::units::G0_MPS2 / g, -wind_ned_mps.z, v)
+}

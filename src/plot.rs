@@ -107,6 +107,7 @@ pub fn time_history(path: &Path, title: &str, t_s: &[f64], panels: &[Panel], win
     res.map_err(|message| PlotError { path: path.display().to_string(), message })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn draw_heatmap<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, title: &str, x: &[f64], y: &[f64], z: &[Vec<f64>], x_label: &str, y_label: &str, z_label: &str) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (main, bar) = root.split_horizontally(root.dim_in_pixel().0 - 110);

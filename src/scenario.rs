@@ -301,6 +301,9 @@ pub enum WindFile {
         outflow_height_m: f64,
         /// Shaping exponent α (2 in the TM's examples).
         shape_alpha: f64,
+        /// Scale so the maximum downdraft below the fade equals this, m/s (optional).
+        #[serde(default)]
+        max_downdraft_mps: Option<f64>,
         /// Fade start height, m.
         fade_start_m: f64,
         /// Fade width, m.
@@ -538,15 +541,18 @@ impl ScenarioFile {
                     if let Some(r) = o.radius_m {
                         *radius_m = r;
                     }
-                    if let Some(w) = o.max_downdraft_mps {
-                        if let Some(old) = max_downdraft_mps.replace(w) {
-                            *max_outflow_mps *= w / old;
-                        }
+                    if let Some(w) = o.max_downdraft_mps
+                        && let Some(old) = max_downdraft_mps.replace(w)
+                    {
+                        *max_outflow_mps *= w / old;
                     }
                 }
-                WindFile::Vicroy { radius_m, .. } => {
+                WindFile::Vicroy { radius_m, max_downdraft_mps, .. } => {
                     if let Some(r) = o.radius_m {
                         *radius_m = r;
+                    }
+                    if let Some(w) = o.max_downdraft_mps {
+                        *max_downdraft_mps = Some(w);
                     }
                 }
                 WindFile::Dryden { .. } | WindFile::Steady { .. } => {}
@@ -759,7 +765,7 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
                 }
                 ResolvedWind::OsegueraBowles { model }
             }
-            WindFile::Vicroy { radius_m, max_outflow_mps, outflow_height_m, shape_alpha, fade_start_m, fade_width_m, placement } => {
+            WindFile::Vicroy { radius_m, max_outflow_mps, outflow_height_m, shape_alpha, max_downdraft_mps, fade_start_m, fade_width_m, placement } => {
                 check(path, &f("radius_m"), *radius_m, *radius_m > 0.0, "must be positive")?;
                 check(path, &f("max_outflow_mps"), *max_outflow_mps, *max_outflow_mps > 0.0, "must be positive")?;
                 check(path, &f("outflow_height_m"), *outflow_height_m, *outflow_height_m > 0.0, "must be positive")?;
@@ -767,9 +773,13 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
                 check(path, &f("fade_start_m"), *fade_start_m, *fade_start_m > *outflow_height_m, "must be above outflow_height_m")?;
                 check(path, &f("fade_width_m"), *fade_width_m, *fade_width_m > 0.0, "must be positive")?;
                 let (n, e) = place(i, placement)?;
-                let model = Vicroy::from_peak_outflow(*max_outflow_mps, *radius_m, *outflow_height_m, *shape_alpha)
+                let mut model = Vicroy::from_peak_outflow(*max_outflow_mps, *radius_m, *outflow_height_m, *shape_alpha)
                     .with_axis(n, e)
                     .with_fade(Some(AloftFade::new(*fade_start_m, *fade_width_m)));
+                if let Some(w) = max_downdraft_mps {
+                    check(path, &f("max_downdraft_mps"), *w, *w > 0.0, "must be positive")?;
+                    model = model.with_max_downdraft_below_fade(*w);
+                }
                 ResolvedWind::Vicroy { model }
             }
             WindFile::Dryden { w20_kt, seed } => {
@@ -785,10 +795,10 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
     }
     if let Some(r) = &file.randomize {
         let pair = |k: &str, v: &Option<[f64; 2]>, min_ok: f64| -> Result<(), ScenarioError> {
-            if let Some([a, b]) = v {
-                if !(a.is_finite() && b.is_finite() && a <= b && *a >= min_ok) {
-                    return Err(field_err(path, format!("randomize.{k}"), format!("[{a}, {b}] must be an ordered range with min ≥ {min_ok}")));
-                }
+            if let Some([a, b]) = v
+                && !(a.is_finite() && b.is_finite() && a <= b && *a >= min_ok)
+            {
+                return Err(field_err(path, format!("randomize.{k}"), format!("[{a}, {b}] must be an ordered range with min ≥ {min_ok}")));
             }
             Ok(())
         };
@@ -838,10 +848,10 @@ impl Scenario {
             .map(|w| -> Box<dyn WindField> {
                 match w {
                     ResolvedWind::VortexRing { ring, .. } => Box::new(*ring),
-                    ResolvedWind::OsegueraBowles { model } => Box::new(model.clone()),
-                    ResolvedWind::Vicroy { model } => Box::new(model.clone()),
+                    ResolvedWind::OsegueraBowles { model } => Box::new(*model),
+                    ResolvedWind::Vicroy { model } => Box::new(*model),
                     ResolvedWind::Dryden { w20_mps, seed } => Box::new(Dryden::new(*w20_mps, seed_override.unwrap_or(*seed))),
-                    ResolvedWind::Steady { model } => Box::new(model.clone()),
+                    ResolvedWind::Steady { model } => Box::new(*model),
                 }
             })
             .collect();

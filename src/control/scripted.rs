@@ -66,10 +66,10 @@ impl ControlTable {
             for (k, s) in vals.iter().enumerate() {
                 v[k] = s.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| err(i + 1, format!("column `{}`: `{s}` is not a finite number", CONTROL_CSV_HEADER[k])))?;
             }
-            if let Some(&last) = t_s.last() {
-                if v[0] <= last {
-                    return Err(err(i + 1, format!("column `t_s`: {} does not increase (previous {last})", v[0])));
-                }
+            if let Some(&last) = t_s.last()
+                && v[0] <= last
+            {
+                return Err(err(i + 1, format!("column `t_s`: {} does not increase (previous {last})", v[0])));
             }
             if !(0.0..=1.0).contains(&v[1]) {
                 return Err(err(i + 1, format!("column `throttle`: {} outside 0..1", v[1])));
@@ -169,7 +169,7 @@ impl Script {
                     Some(r) => r.parse().map_err(|_| format!("toga-pitch: rate `{r}` is not a number (deg/s)"))?,
                     None => 2.5,
                 };
-                if !(-10.0..=30.0).contains(&pitch) || !(rate > 0.0 && rate <= 10.0) {
+                if !((-10.0..=30.0).contains(&pitch) && rate > 0.0 && rate <= 10.0) {
                     return Err(format!("toga-pitch: pitch {pitch} deg must be in [-10, 30] and rate {rate} deg/s in (0, 10]"));
                 }
                 Ok(Script::TogaPitch { start_s, pitch_rad: pitch.to_radians(), rate_radps: rate.to_radians(), gains: HoldGains::default() })

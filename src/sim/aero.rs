@@ -2,9 +2,11 @@
 //! coefficient build-up of the flaps-30 737-800.
 //!
 //! Axes: body FRD. α = atan2(w_a, u_a), β = asin(v_a/V) of the air-relative body velocity.
-//! Lift and drag act in stability axes; side force along body y. Moments about the CG (at the
-//! aerodynamic reference, 25 % MAC). Rate derivatives use the body rates (wind-gradient
-//! rotational gusts are not modelled: documented assumption).
+//! Lift and drag act in stability axes; side force along body y. The lateral-directional
+//! derivatives are applied in stability axes (roll and yaw rates rotated by α, moments rotated
+//! back), as their sources define them. Moments about the CG (at the aerodynamic reference,
+//! 25 % MAC). Rate derivatives use the body rates: rotational gusts from wind gradients are not
+//! modelled (documented assumption).
 
 use super::aircraft::Aircraft;
 use super::atmosphere::Atmosphere;
@@ -126,9 +128,12 @@ pub fn coefficients(
     let v = air.airspeed_mps.max(1.0);
     let c_hat = ac.mac_m / (2.0 * v);
     let b_hat = ac.span_m / (2.0 * v);
-    let p_hat = omega_body_radps.x * b_hat;
+    let (sa, ca) = air.alpha_rad.sin_cos();
+    // Lateral-directional derivatives are stability-axis quantities (DATCOM, Roskam): rotate
+    // the body roll and yaw rates into stability axes, and the moments back below.
+    let p_hat = (omega_body_radps.x * ca + omega_body_radps.z * sa) * b_hat;
     let q_hat = omega_body_radps.y * c_hat;
-    let r_hat = omega_body_radps.z * b_hat;
+    let r_hat = (omega_body_radps.z * ca - omega_body_radps.x * sa) * b_hat;
     let ad_hat = alpha_dot_radps * c_hat;
     let alpha = air.alpha_rad;
     let beta = air.beta_rad;
@@ -156,6 +161,8 @@ pub fn coefficients(
         + a.cn_r * r_hat
         + a.cn_aileron_per_rad * s.aileron_rad
         + a.cn_rudder_per_rad * s.rudder_rad;
+    // Stability-axis rolling and yawing moments to body axes.
+    let (c_roll, cn) = (c_roll * ca - cn * sa, c_roll * sa + cn * ca);
     Coefficients { cl, cd, cy, c_roll, cm, cn }
 }
 

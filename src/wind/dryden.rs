@@ -257,7 +257,7 @@ fn second_order_from_em1(t: f64, em1: f64) -> SecondOrderStep {
 /// Van Loan's exact discretization of `x' = A x + B n` (`E[n nᵀ] = δ(t)·I`) over a step `dt`:
 /// returns `(Φ, Q_d)` with `Φ = e^{A dt}` and `Q_d = ∫₀^dt e^{As}BBᵀe^{Aᵀs} ds`, from
 /// `M = exp([[−A, BBᵀ], [0, Aᵀ]]·dt)`: `Φ = M₂₂ᵀ`, `Q_d = Φ M₁₂` (symmetrized). `a` is n×n,
-/// `bbt = BBᵀ` n×n; units of `a` are 1/[time], of `dt` [time].
+/// `bbt = BBᵀ` n×n; `a` in 1/(time unit), `dt` in the same time unit.
 ///
 /// # Panics
 /// If `a` and `bbt` are not square matrices of the same size.
@@ -519,7 +519,7 @@ impl WindField for Dryden {
     }
 
     /// Re-seeds the generator with `seed`, redraws the state from the stationary distribution,
-    /// and zeroes the held sample and the axes' heading.
+    /// zeroes the held sample and returns the axes to their initial heading.
     fn reset(&mut self, seed: u64) {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         self.x_u = self.normal();
@@ -650,9 +650,9 @@ mod tests {
             "{q11:e} vs {taylor:e}"
         );
         // The series and the closed form agree where they switch (θ = 0.1).
-        let below = second_order_step(0.1 - 1e-12).q[(0, 0)];
+        let below = second_order_step(0.1 - 1e-15).q[(0, 0)];
         let above = second_order_step(0.1).q[(0, 0)];
-        assert!((below - above).abs() < 1e-15, "{below:e} {above:e}");
+        assert!((below - above).abs() < 1e-16, "{below:e} {above:e}");
     }
 
     /// Solves the discrete Lyapunov equation `P = Φ P Φᵀ + Q` by vectorization.

@@ -33,7 +33,7 @@
 //! raw model, and above the fade end the air is calm. The price of exact continuity is the
 //! `H T'` term: inside the fade layer the column is fed by a radial **inflow** (negative `u`,
 //! "convergence aloft", which is what feeds a real downburst below its parent cloud). Its size
-//! is roughly `λ·0.32R·(z* − ε)·2/width` (≈ 14 m/s for a 20 m/s, R = 1 km burst faded over
+//! is roughly `λ·0.32R·(z* − ε)·2/width` (≈ 13 m/s for a 20 m/s, R = 1 km burst faded over
 //! 1 km); widen the fade to weaken it.
 //!
 //! Below ground (`h < 0`) the height is clamped to `0`, where `u = w = 0`: the field is zero and

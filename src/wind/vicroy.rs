@@ -165,13 +165,24 @@ impl Vicroy {
     pub fn radial_vertical_mps(&self, r_m: f64, h_m: f64) -> (f64, f64) {
         let r = r_m.abs();
         let s = (r / self.r_p_m).powi(2);
-        let q = s.powf(self.alpha);
+        let (q, _) = self.radial_powers(s);
         let e = ((2.0 - q) / (2.0 * self.alpha)).exp();
         let (hf, dhf, _) = self.vertical(h_m.max(0.0));
         (
             0.5 * self.lambda_per_s * r * e * dhf,
             -self.lambda_per_s * hf * (1.0 - 0.5 * q) * e,
         )
+    }
+
+    /// `(q, s^{α−1})` for `s = (r/r_p)²`, `q = s^α` (fast path for the common α = 2).
+    #[inline]
+    fn radial_powers(&self, s: f64) -> (f64, f64) {
+        if self.alpha == 2.0 {
+            (s * s, s)
+        } else {
+            let sm1 = s.powf(self.alpha - 1.0);
+            (sm1 * s, sm1)
+        }
     }
 
     /// Raw vertical factor `(H, H', H'')` at `h ≥ 0`.
@@ -202,7 +213,7 @@ impl WindField for Vicroy {
             return Vector3::zeros();
         }
         let s = (dn * dn + de * de) / (self.r_p_m * self.r_p_m);
-        let q = s.powf(self.alpha);
+        let (q, _) = self.radial_powers(s);
         let e = ((2.0 - q) / (2.0 * self.alpha)).exp();
         let (hf, dhf, _) = self.vertical(h);
         let g = 0.5 * self.lambda_per_s * e * dhf;
@@ -218,9 +229,9 @@ impl WindField for Vicroy {
         }
         let rp2 = self.r_p_m * self.r_p_m;
         let s = (dn * dn + de * de) / rp2;
-        let q = s.powf(self.alpha);
         // q/r² = s^{α−1}/r_p², finite on the axis for α ≥ 1.
-        let q_over_r2 = s.powf(self.alpha - 1.0) / rp2;
+        let (q, s_am1) = self.radial_powers(s);
+        let q_over_r2 = s_am1 / rp2;
         let e = ((2.0 - q) / (2.0 * self.alpha)).exp();
         let (hf, dhf, d2hf) = self.vertical(h);
         let lam = self.lambda_per_s;

@@ -1,1 +1,4 @@
+//! Integration tests: one binary (ripgrep style), modules by subject.
 
+mod dynamics;
+mod util;

@@ -769,7 +769,7 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
                 check(path, &f("radius_m"), *radius_m, *radius_m > 0.0, "must be positive")?;
                 check(path, &f("max_outflow_mps"), *max_outflow_mps, *max_outflow_mps > 0.0, "must be positive")?;
                 check(path, &f("outflow_height_m"), *outflow_height_m, *outflow_height_m > 0.0, "must be positive")?;
-                check(path, &f("shape_alpha"), *shape_alpha, *shape_alpha > 0.0, "must be positive")?;
+                check(path, &f("shape_alpha"), *shape_alpha, *shape_alpha >= 1.0, "must be at least 1 (below 1 the field gradient is infinite on the axis)")?;
                 check(path, &f("fade_start_m"), *fade_start_m, *fade_start_m > *outflow_height_m, "must be above outflow_height_m")?;
                 check(path, &f("fade_width_m"), *fade_width_m, *fade_width_m > 0.0, "must be positive")?;
                 let (n, e) = place(i, placement)?;

@@ -83,7 +83,12 @@ impl ActuatorState {
     /// Total thrust, N, at density ratio `sigma` and `mach`.
     #[inline]
     pub fn thrust_n(&self, ac: &Aircraft, sigma: f64, mach: f64) -> f64 {
-        let max = ac.max_thrust_n(sigma, mach);
+        self.thrust_from_max_n(ac, ac.max_thrust_n(sigma, mach))
+    }
+
+    /// Total thrust, N, given the maximum available thrust `max` (N).
+    #[inline]
+    pub fn thrust_from_max_n(&self, ac: &Aircraft, max: f64) -> f64 {
         match ac.profile.engine_model {
             EngineModel::FirstOrderLag => self.engine * max,
             EngineModel::JsbsimSpool => {

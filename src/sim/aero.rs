@@ -27,19 +27,24 @@ pub struct AirData {
     pub mach: f64,
     /// Density ratio ρ/ρ0.
     pub sigma: f64,
+    /// ln σ (thrust lapse).
+    pub ln_sigma: f64,
+    /// sin α and cos α (from the velocity components, no trigonometry).
+    pub sin_alpha: f64,
+    /// cos α.
+    pub cos_alpha: f64,
 }
 
 /// Air data from the air-relative velocity in body axes (m/s) and the atmosphere.
 #[inline]
 pub fn air_data(air_velocity_body_mps: &Vector3<f64>, atmosphere: &Atmosphere) -> AirData {
     let v = air_velocity_body_mps.norm();
-    let (alpha_rad, beta_rad) = if v > 1e-9 {
-        (
-            air_velocity_body_mps.z.atan2(air_velocity_body_mps.x),
-            (air_velocity_body_mps.y / v).clamp(-1.0, 1.0).asin(),
-        )
+    let (u, w) = (air_velocity_body_mps.x, air_velocity_body_mps.z);
+    let v_xz = (u * u + w * w).sqrt();
+    let (alpha_rad, beta_rad, sin_alpha, cos_alpha) = if v > 1e-9 && v_xz > 1e-12 {
+        (w.atan2(u), (air_velocity_body_mps.y / v).clamp(-1.0, 1.0).asin(), w / v_xz, u / v_xz)
     } else {
-        (0.0, 0.0)
+        (0.0, 0.0, 0.0, 1.0)
     };
     AirData {
         airspeed_mps: v,
@@ -48,6 +53,9 @@ pub fn air_data(air_velocity_body_mps: &Vector3<f64>, atmosphere: &Atmosphere) -
         qbar_pa: 0.5 * atmosphere.density_kgpm3 * v * v,
         mach: v / atmosphere.speed_of_sound_mps,
         sigma: atmosphere.sigma(),
+        ln_sigma: atmosphere.ln_sigma,
+        sin_alpha,
+        cos_alpha,
     }
 }
 
@@ -128,7 +136,7 @@ pub fn coefficients(
     let v = air.airspeed_mps.max(1.0);
     let c_hat = ac.mac_m / (2.0 * v);
     let b_hat = ac.span_m / (2.0 * v);
-    let (sa, ca) = air.alpha_rad.sin_cos();
+    let (sa, ca) = (air.sin_alpha, air.cos_alpha);
     // Lateral-directional derivatives are stability-axis quantities (DATCOM, Roskam): rotate
     // the body roll and yaw rates into stability axes, and the moments back below.
     let p_hat = (omega_body_radps.x * ca + omega_body_radps.z * sa) * b_hat;
@@ -170,7 +178,7 @@ pub fn coefficients(
 #[inline]
 pub fn forces_moments(ac: &Aircraft, air: &AirData, c: &Coefficients) -> (Vector3<f64>, Vector3<f64>) {
     let qs = air.qbar_pa * ac.wing_area_m2;
-    let (sa, ca) = air.alpha_rad.sin_cos();
+    let (sa, ca) = (air.sin_alpha, air.cos_alpha);
     let force = Vector3::new(qs * (-c.cd * ca + c.cl * sa), qs * c.cy, qs * (-c.cd * sa - c.cl * ca));
     let moment = Vector3::new(qs * ac.span_m * c.c_roll, qs * ac.mac_m * c.cm, qs * ac.span_m * c.cn);
     (force, moment)
@@ -219,7 +227,7 @@ mod tests {
     #[test]
     fn control_signs_follow_the_jsbsim_convention() {
         let ac = Aircraft::b737_800("paper").unwrap();
-        let air = AirData { airspeed_mps: 75.0, alpha_rad: 0.1, beta_rad: 0.0, qbar_pa: 3283.0, mach: 0.22, sigma: 0.95 };
+        let air = AirData { airspeed_mps: 75.0, alpha_rad: 0.1, beta_rad: 0.0, qbar_pa: 3283.0, mach: 0.22, sigma: 0.95, ln_sigma: 0.95f64.ln(), sin_alpha: 0.1f64.sin(), cos_alpha: 0.1f64.cos() };
         let w = Vector3::zeros();
         let base = coefficients(&ac, &air, &w, 0.0, &SurfacePositions::default());
         let d = |s: SurfacePositions| coefficients(&ac, &air, &w, 0.0, &s);
@@ -234,7 +242,7 @@ mod tests {
         // Lift acts up (negative body z) at positive alpha; drag backwards.
         let (f, _) = forces_moments(&ac, &air, &base);
         assert!(f.z < 0.0);
-        let zero_alpha = AirData { alpha_rad: 0.0, ..air };
+        let zero_alpha = AirData { alpha_rad: 0.0, sin_alpha: 0.0, cos_alpha: 1.0, ..air };
         let (f0, _) = forces_moments(&ac, &zero_alpha, &coefficients(&ac, &zero_alpha, &w, 0.0, &SurfacePositions::default()));
         assert!(f0.x < 0.0);
     }

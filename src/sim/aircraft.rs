@@ -490,6 +490,16 @@ impl Aircraft {
             * (1.0 - e.lapse_mach_coefficient * mach).max(0.0)
     }
 
+    /// As [`Aircraft::max_thrust_n`] with σ given by its logarithm (one `exp` instead of `powf`).
+    #[inline]
+    pub fn max_thrust_ln_sigma_n(&self, ln_sigma: f64, mach: f64) -> f64 {
+        let e = &self.engine;
+        e.count as f64
+            * e.static_thrust_sl_per_engine_n
+            * (e.lapse_density_exponent * ln_sigma).exp()
+            * (1.0 - e.lapse_mach_coefficient * mach).max(0.0)
+    }
+
     /// Idle thrust of all engines, N.
     #[inline]
     pub fn idle_thrust_n(&self) -> f64 {

@@ -26,6 +26,8 @@ pub struct Atmosphere {
     pub density_kgpm3: f64,
     /// Speed of sound, m/s.
     pub speed_of_sound_mps: f64,
+    /// ln(ρ/ρ0), kept so thrust lapse σ^k costs one exp.
+    pub ln_sigma: f64,
 }
 
 impl Atmosphere {
@@ -43,10 +45,13 @@ pub fn isa(altitude_msl_m: f64) -> Atmosphere {
     let h = altitude_msl_m.clamp(-500.0, 11_000.0);
     let temperature_k = T0_K - LAPSE_KPM * h;
     let exponent = G0_MPS2 / (LAPSE_KPM * R_AIR_JPKGK);
-    let pressure_pa = P0_PA * (temperature_k / T0_K).powf(exponent);
+    // p/p0 = θ^n and ρ/ρ0 = θ^(n−1) with θ = T/T0: one logarithm, two exponentials.
+    let ln_theta = (temperature_k / T0_K).ln();
+    let pressure_pa = P0_PA * (exponent * ln_theta).exp();
+    let ln_sigma = (exponent - 1.0) * ln_theta + (P0_PA / (R_AIR_JPKGK * T0_K) / RHO0_KGPM3).ln();
     let density_kgpm3 = pressure_pa / (R_AIR_JPKGK * temperature_k);
     let speed_of_sound_mps = (GAMMA_AIR * R_AIR_JPKGK * temperature_k).sqrt();
-    Atmosphere { temperature_k, pressure_pa, density_kgpm3, speed_of_sound_mps }
+    Atmosphere { temperature_k, pressure_pa, density_kgpm3, speed_of_sound_mps, ln_sigma }
 }
 
 /// Equivalent airspeed from true airspeed, m/s.
@@ -89,6 +94,7 @@ mod tests {
         // Tabulated ISA at 1000 m: 0.90748 relative density... rho = 1.11164 kg/m3, T = 281.65 K.
         let a = isa(1000.0);
         assert!((a.density_kgpm3 - 1.11164).abs() < 2e-4);
+        assert!((a.ln_sigma.exp() - a.sigma()).abs() < 1e-12);
         assert!((a.temperature_k - 281.65).abs() < 1e-9);
     }
 }

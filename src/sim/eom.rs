@@ -32,6 +32,7 @@ use super::aircraft::Aircraft;
 use super::atmosphere::{self, Atmosphere};
 use crate::wind::WindField;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+
 use serde::{Deserialize, Serialize};
 
 /// Length of the state vector.
@@ -199,13 +200,14 @@ pub fn derivative(ctx: &DerivContext, wind: &dyn WindField, t_s: f64, x: &StateA
     let p_ned = position(x);
     let v_int = velocity(x);
     let w = omega(x);
-    let q = attitude(x);
-    let body_from_ned = q.inverse();
+    // One rotation matrix per evaluation (cheaper than three quaternion rotations).
+    let ned_from_body = attitude(x).to_rotation_matrix().into_inner();
+    let body_from_ned = ned_from_body.transpose();
     let wind_ned = wind.wind_ned_mps(&p_ned, t_s);
     let wind_body = body_from_ned * wind_ned;
     let (v_air_b, v_ned) = match ctx.form {
-        EomForm::Inertial => (v_int - wind_body, q * v_int),
-        EomForm::AirRelative => (v_int, q * v_int + wind_ned),
+        EomForm::Inertial => (v_int - wind_body, ned_from_body * v_int),
+        EomForm::AirRelative => (v_int, ned_from_body * v_int + wind_ned),
     };
     let atm = atmosphere_at(ctx, x);
     let air = aero::air_data(&v_air_b, &atm);
@@ -236,7 +238,7 @@ pub fn derivative(ctx: &DerivContext, wind: &dyn WindField, t_s: f64, x: &StateA
         moment += m;
     }
     if ctx.forces.thrust {
-        let t = ctx.actuators.thrust_n(ac, air.sigma, air.mach);
+        let t = ctx.actuators.thrust_from_max_n(ac, ac.max_thrust_ln_sigma_n(air.ln_sigma, air.mach));
         aux.thrust_n = t;
         force.x += t;
         moment.y += t * ac.thrust_line_below_cg_m;
@@ -244,7 +246,7 @@ pub fn derivative(ctx: &DerivContext, wind: &dyn WindField, t_s: f64, x: &StateA
     aux.force_body_n = force;
     aux.moment_body_nm = moment;
 
-    let g_body = body_from_ned * Vector3::new(0.0, 0.0, ctx.gravity_mps2);
+    let g_body = body_from_ned.column(2) * ctx.gravity_mps2;
     let accel = force / ctx.mass.mass_kg + g_body;
     let v_dot = match ctx.form {
         EomForm::Inertial => accel - w.cross(&v_int),

@@ -166,8 +166,10 @@ pub struct Snapshot {
     pub f_factor: f64,
     /// Total thrust, N.
     pub thrust_n: f64,
-    /// Aerodynamic drag, N.
+    /// Aerodynamic drag (along the stability x axis), N.
     pub drag_n: f64,
+    /// Aerodynamic side force (body y), N.
+    pub side_force_n: f64,
     /// Lift coefficient.
     pub cl: f64,
     /// Drag coefficient.
@@ -304,6 +306,7 @@ impl Simulator {
         let sigma = self.last_aux.air.sigma.max(1e-3);
         self.actuators.advance(&self.aircraft, commands, dt, sigma);
         let p = eom::position(&self.x);
+        let wind_before = if self.config.form == EomForm::AirRelative { wind.wind_ned_mps(&p, self.t_s) } else { Vector3::zeros() };
         let ctx = WindStepContext {
             t_s: self.t_s,
             dt_s: dt,
@@ -315,7 +318,7 @@ impl Simulator {
         if self.config.form == EomForm::AirRelative {
             // A stochastic component jumped between steps: the air-relative velocity jumps by
             // the opposite amount (the ground velocity is continuous).
-            let jump_ned = wind.wind_ned_mps(&p, self.t_s) - self.last_aux.wind_ned_mps;
+            let jump_ned = wind.wind_ned_mps(&p, self.t_s) - wind_before;
             let jump_body = self.attitude().inverse() * jump_ned;
             for i in 0..3 {
                 self.x[3 + i] -= jump_body[i];
@@ -412,6 +415,7 @@ impl Simulator {
             f_factor,
             thrust_n: aux.thrust_n,
             drag_n: aux.air.qbar_pa * self.aircraft.wing_area_m2 * aux.coefficients.cd,
+            side_force_n: aux.air.qbar_pa * self.aircraft.wing_area_m2 * aux.coefficients.cy,
             cl: aux.coefficients.cl,
             cd: aux.coefficients.cd,
             specific_energy_rate_mps: vertical_speed + v * airspeed_rate / g,

@@ -2,3 +2,6 @@
 
 mod dynamics;
 mod util;
+mod bad_input;
+mod cli;
+mod scenarios;

@@ -458,3 +458,12 @@ fn outcomes_crash_and_stall() {
     assert!(sim.metrics.max_alpha_rad >= 15f64.to_radians());
     assert!(sim.metrics.time_above_shaker_s > 0.0);
 }
+
+/// Prints the stall speeds (for the README's table); `cargo test --release -- --ignored --nocapture print_stall_speeds`.
+#[test]
+#[ignore]
+fn print_stall_speeds() {
+    for m in [60_000.0, 64_000.0, 66_360.0] {
+        println!("stall speed at {m} kg: {:.2} kt EAS", stall_speed_eas_kt(m));
+    }
+}

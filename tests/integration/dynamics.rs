@@ -467,3 +467,34 @@ fn print_stall_speeds() {
         println!("stall speed at {m} kg: {:.2} kt EAS", stall_speed_eas_kt(m));
     }
 }
+
+/// Determinism and clean resets: the same seed gives a bit-identical trajectory through the
+/// turbulent downburst, from fresh simulators and after re-seeding a used wind field; another
+/// seed gives another trajectory.
+#[test]
+fn same_seed_same_trajectory_and_resets_leave_no_history() {
+    let sc = scenario("paper-severe-turbulence");
+    let fly = |wind: &mut shearguard::wind::WindSum| {
+        let mut sim = sc.simulator(&*wind);
+        let mut ctl = ScriptedController::new(Script::parse("toga-pitch:10", 10.0).unwrap(), sc.initial.trim.controls);
+        run::run_episode(&mut sim, wind, &EpisodeConfig::default(), &mut |s| ctl.command(s))
+    };
+    let mut w1 = sc.wind_field(Some(11));
+    w1.reset(11);
+    let a = fly(&mut w1);
+    // Re-use the same field object after a reset with the same seed.
+    w1.reset(11);
+    let b = fly(&mut w1);
+    let mut w2 = sc.wind_field(Some(11));
+    w2.reset(11);
+    let c = fly(&mut w2);
+    assert_eq!(a, b, "a reset left history behind");
+    assert_eq!(a, c, "same seed, different trajectory");
+    let mut w3 = sc.wind_field(Some(12));
+    w3.reset(12);
+    let d = fly(&mut w3);
+    assert_ne!(a.rows.last().unwrap().snapshot.position_ned_m, d.rows.last().unwrap().snapshot.position_ned_m);
+    // Turbulence is really there: the wind differs between seeds mid-encounter.
+    let k = a.rows.len().min(d.rows.len()) / 2;
+    assert!((a.rows[k].snapshot.wind_ned_mps - d.rows[k].snapshot.wind_ned_mps).norm() > 0.1);
+}

@@ -15,7 +15,10 @@ fn main() {
         .ok()
         .map(|o| !o.stdout.is_empty())
         .unwrap_or(false);
-    println!("cargo:rustc-env=SHEARGUARD_GIT_REVISION={rev}{}", if dirty { "-dirty" } else { "" });
+    println!(
+        "cargo:rustc-env=SHEARGUARD_GIT_REVISION={rev}{}",
+        if dirty { "-dirty" } else { "" }
+    );
     let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
     let ver = Command::new(rustc)
         .arg("--version")

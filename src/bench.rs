@@ -40,10 +40,21 @@ pub struct SimBench {
 pub fn machine() -> String {
     let model = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
         .unwrap_or_else(|| "unknown CPU".into());
-    let n = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    format!("{model}, {n} logical CPUs, {} {}", std::env::consts::OS, std::env::consts::ARCH)
+    let n = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    format!(
+        "{model}, {n} logical CPUs, {} {}",
+        std::env::consts::OS,
+        std::env::consts::ARCH
+    )
 }
 
 /// Step the paper-nominal encounter (vortex ring with `kernel` + moderate Dryden turbulence,
@@ -68,7 +79,9 @@ pub fn sim(steps: u64, kernel: Kernel) -> Result<SimBench, scenario::ScenarioErr
                 }
                 comps.push(Box::new(r));
             }
-            scenario::ResolvedWind::Dryden { w20_mps, .. } => comps.push(Box::new(Dryden::new(*w20_mps, 7))),
+            scenario::ResolvedWind::Dryden { w20_mps, .. } => {
+                comps.push(Box::new(Dryden::new(*w20_mps, 7)))
+            }
             _ => {}
         }
     }
@@ -94,7 +107,13 @@ pub fn sim(steps: u64, kernel: Kernel) -> Result<SimBench, scenario::ScenarioErr
     let wall_s = t0.elapsed().as_secs_f64();
     std::hint::black_box(&sim);
 
-    let ring = VortexRing::new(600.0, 360.0, 2.4e4, kernel, Core::PsiRankine { radius_m: 150.0 });
+    let ring = VortexRing::new(
+        600.0,
+        360.0,
+        2.4e4,
+        kernel,
+        Core::PsiRankine { radius_m: 150.0 },
+    );
     let n_eval = 2_000_000u64;
     let t1 = Instant::now();
     let mut acc = Vector3::zeros();

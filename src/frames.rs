@@ -26,7 +26,11 @@ pub fn ned_from_body(euler: Euler) -> UnitQuaternion<f64> {
 /// 3-2-1 Euler angles of a `ned_from_body` attitude.
 pub fn euler_of(ned_from_body: &UnitQuaternion<f64>) -> Euler {
     let (roll_rad, pitch_rad, yaw_rad) = ned_from_body.euler_angles();
-    Euler { roll_rad, pitch_rad, yaw_rad }
+    Euler {
+        roll_rad,
+        pitch_rad,
+        yaw_rad,
+    }
 }
 
 /// Height above ground level (m) of a NED position over flat terrain at the origin's elevation.
@@ -41,21 +45,37 @@ mod tests {
 
     #[test]
     fn euler_round_trip_and_convention() {
-        let e = Euler { roll_rad: 0.3, pitch_rad: -0.2, yaw_rad: 1.1 };
+        let e = Euler {
+            roll_rad: 0.3,
+            pitch_rad: -0.2,
+            yaw_rad: 1.1,
+        };
         let q = ned_from_body(e);
         let e2 = euler_of(&q);
         assert!((e.roll_rad - e2.roll_rad).abs() < 1e-12);
         assert!((e.pitch_rad - e2.pitch_rad).abs() < 1e-12);
         assert!((e.yaw_rad - e2.yaw_rad).abs() < 1e-12);
         // Nose up 10°, heading north: the body x axis points north and up (negative down).
-        let q = ned_from_body(Euler { roll_rad: 0.0, pitch_rad: 10f64.to_radians(), yaw_rad: 0.0 });
+        let q = ned_from_body(Euler {
+            roll_rad: 0.0,
+            pitch_rad: 10f64.to_radians(),
+            yaw_rad: 0.0,
+        });
         let x_ned = q * Vector3::x();
         assert!((x_ned.z + 10f64.to_radians().sin()).abs() < 1e-12);
         // Heading east (ψ = 90°): body x points east.
-        let q = ned_from_body(Euler { roll_rad: 0.0, pitch_rad: 0.0, yaw_rad: std::f64::consts::FRAC_PI_2 });
+        let q = ned_from_body(Euler {
+            roll_rad: 0.0,
+            pitch_rad: 0.0,
+            yaw_rad: std::f64::consts::FRAC_PI_2,
+        });
         assert!(((q * Vector3::x()).y - 1.0).abs() < 1e-12);
         // Right roll: the right wing (body y) points down.
-        let q = ned_from_body(Euler { roll_rad: 0.5, pitch_rad: 0.0, yaw_rad: 0.0 });
+        let q = ned_from_body(Euler {
+            roll_rad: 0.5,
+            pitch_rad: 0.0,
+            yaw_rad: 0.0,
+        });
         assert!((q * Vector3::y()).z > 0.0);
     }
 }

@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 use shearguard::control::scripted::{ControlTable, Script, ScriptedController};
 use shearguard::plot::{self, Panel, Series};
 use shearguard::scenario::{self, Scenario};
-use shearguard::sim::run::{self, EpisodeConfig, Episode};
+use shearguard::sim::run::{self, Episode, EpisodeConfig};
 use shearguard::sim::{Outcome, modes, trim};
 use shearguard::wind::WindField;
 use shearguard::wind::vortex_ring::Kernel;
@@ -17,7 +17,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "shearguard", version, about = "Windshear (micro-downburst) escape for a Boeing 737-800: 6-DOF simulation, downburst wind models, trim and modes")]
+#[command(
+    name = "shearguard",
+    version,
+    about = "Windshear (micro-downburst) escape for a Boeing 737-800: 6-DOF simulation, downburst wind models, trim and modes"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -175,7 +179,14 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Scenario { command } => scenario_cmd(command),
         Command::Wind(a) => wind_cmd(a),
         Command::Trim(a) => trim_cmd(a),
-        Command::Bench { command: BenchCommand::Sim { steps, kernel, json } } => {
+        Command::Bench {
+            command:
+                BenchCommand::Sim {
+                    steps,
+                    kernel,
+                    json,
+                },
+        } => {
             let k = match kernel {
                 KernelArg::Exact => Kernel::Exact,
                 KernelArg::Ivan => Kernel::Ivan,
@@ -184,7 +195,13 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if !json {
                 eprintln!(
                     "bench sim ({}): {:.3e} RK4 steps/s ({} steps, {} episodes, {:.2} s); ring {:.3e} evals/s; Dryden {:.3e} advances/s",
-                    b.kernel, b.rk4_steps_per_s, b.steps, b.episodes, b.wall_s, b.ring_wind_evals_per_s, b.dryden_advances_per_s
+                    b.kernel,
+                    b.rk4_steps_per_s,
+                    b.steps,
+                    b.episodes,
+                    b.wall_s,
+                    b.ring_wind_evals_per_s,
+                    b.dryden_advances_per_s
                 );
             }
             println!("{}", serde_json::to_string_pretty(&b)?);
@@ -198,24 +215,87 @@ fn load_scenario(name: &str) -> Result<Scenario> {
 }
 
 /// Write a file atomically: to a temporary sibling, then rename (nothing half-written).
-fn write_atomic(path: &Path, f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).with_context(|| format!("creating directory {}", dir.display()))?;
-    let tmp = dir.join(format!(".{}.tmp", path.file_name().and_then(|s| s.to_str()).unwrap_or("out")));
+fn write_atomic(
+    path: &Path,
+    f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("creating directory {}", dir.display()))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp",
+        path.file_name().and_then(|s| s.to_str()).unwrap_or("out")
+    ));
     {
         let file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
         let mut w = BufWriter::new(file);
         f(&mut w).with_context(|| format!("writing {}", tmp.display()))?;
-        w.flush().with_context(|| format!("writing {}", tmp.display()))?;
+        w.flush()
+            .with_context(|| format!("writing {}", tmp.display()))?;
     }
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+}
+
+/// A figure path must end in `.png` or `.svg`.
+fn check_figure_path(path: &Path) -> Result<()> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("png") | Some("svg") => Ok(()),
+        _ => bail!("{}: figure must be a .png or .svg file", path.display()),
+    }
+}
+
+/// Draw a figure into a temporary sibling file, then rename it into place.
+fn plot_atomic(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    check_figure_path(path)?;
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("creating directory {}", dir.display()))?;
+    let name = path
+        .file_name()
+        .and_then(|s| s.to_str())
+        .unwrap_or("figure.png");
+    let tmp = dir.join(format!(".tmp-{name}"));
+    let res = draw(&tmp).and_then(|_| {
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    });
+    if res.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    res
+}
+
+/// Print lines to stdout; a closed pipe (`| head`) ends the output quietly.
+fn print_lines(lines: impl IntoIterator<Item = String>) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    for l in lines {
+        if let Err(e) = writeln!(out, "{l}") {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                return Ok(());
+            }
+            return Err(e).context("writing to standard output");
+        }
+    }
+    Ok(())
 }
 
 fn simulate(a: SimulateArgs) -> Result<ExitCode> {
     let sc = load_scenario(&a.scenario)?;
     let script = match &a.controls {
-        Some(p) => Script::Table(ControlTable::load(p).with_context(|| format!("loading control table {}", p.display()))?),
-        None => Script::parse(&a.script, sc.encounter.warning_time_s).map_err(anyhow::Error::msg).context("--script")?,
+        Some(p) => Script::Table(
+            ControlTable::load(p)
+                .with_context(|| format!("loading control table {}", p.display()))?,
+        ),
+        None => Script::parse(&a.script, sc.encounter.warning_time_s)
+            .map_err(anyhow::Error::msg)
+            .context("--script")?,
     };
     let mut wind = sc.wind_field(a.seed);
     if let Some(s) = a.seed {
@@ -223,13 +303,26 @@ fn simulate(a: SimulateArgs) -> Result<ExitCode> {
     }
     let mut sim = sc.simulator(&wind);
     let mut ctl = ScriptedController::new(script, sc.initial.trim.controls);
-    let cfg = EpisodeConfig { duration_s: sc.duration_s, control_period_s: sc.control_period_s, record_period_s: sc.control_period_s };
+    let cfg = EpisodeConfig {
+        duration_s: sc.duration_s,
+        control_period_s: sc.control_period_s,
+        record_period_s: sc.control_period_s,
+    };
+    if let Some(p) = &a.plot {
+        check_figure_path(p)?;
+    }
     let ep = run::run_episode(&mut sim, &mut wind, &cfg, &mut |s| ctl.command(s));
+    // The figure first: if it fails, nothing is written.
+    if let Some(p) = &a.plot {
+        let label = a
+            .controls
+            .as_ref()
+            .map(|c| c.display().to_string())
+            .unwrap_or(a.script.clone());
+        plot_atomic(p, |tmp| plot_episode(tmp, &sc, &ep, &label))?;
+    }
     if let Some(out) = &a.out {
         write_atomic(out, |w| run::write_csv(&ep.rows, w))?;
-    }
-    if let Some(p) = &a.plot {
-        plot_episode(p, &sc, &ep, &a.script)?;
     }
     let label = match ep.outcome {
         Outcome::Running => "survived (time limit reached)",
@@ -257,13 +350,38 @@ fn simulate(a: SimulateArgs) -> Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!("scenario      {} ({})", sc.name, sc.source);
-        println!("controls      {}", summary["controls"].as_str().unwrap_or(""));
+        println!(
+            "controls      {}",
+            summary["controls"].as_str().unwrap_or("")
+        );
         println!("outcome       {label} at t = {:.1} s", ep.end_time_s);
-        println!("min height    {:.1} m ({:.0} ft)", m.min_height_m, shearguard::units::m_to_ft(m.min_height_m));
-        println!("min airspeed  {:.1} m/s ({:.0} kt TAS)", m.min_airspeed_mps, shearguard::units::mps_to_kt(m.min_airspeed_mps));
-        println!("max alpha     {:.2} deg (stall {:.1} deg, shaker {:.1} deg; {:.1} s above shaker)", m.max_alpha_rad.to_degrees(), sc.sim.rules.stall_alpha_rad.to_degrees(), sc.aircraft.stick_shaker_alpha_rad.to_degrees(), m.time_above_shaker_s);
-        println!("peak |pitch|  {:.1} deg, |roll| {:.1} deg, |heading change| {:.1} deg", m.peak_abs_pitch_rad.to_degrees(), m.peak_abs_roll_rad.to_degrees(), m.peak_abs_yaw_change_rad.to_degrees());
-        println!("peak F-factor {:.3} instantaneous, {:.3} 1-km mean", ep.peak_f_factor, ep.peak_f_factor_1km);
+        println!(
+            "min height    {:.1} m ({:.0} ft)",
+            m.min_height_m,
+            shearguard::units::m_to_ft(m.min_height_m)
+        );
+        println!(
+            "min airspeed  {:.1} m/s ({:.0} kt TAS)",
+            m.min_airspeed_mps,
+            shearguard::units::mps_to_kt(m.min_airspeed_mps)
+        );
+        println!(
+            "max alpha     {:.2} deg (stall {:.1} deg, shaker {:.1} deg; {:.1} s above shaker)",
+            m.max_alpha_rad.to_degrees(),
+            sc.sim.rules.stall_alpha_rad.to_degrees(),
+            sc.aircraft.stick_shaker_alpha_rad.to_degrees(),
+            m.time_above_shaker_s
+        );
+        println!(
+            "peak |pitch|  {:.1} deg, |roll| {:.1} deg, |heading change| {:.1} deg",
+            m.peak_abs_pitch_rad.to_degrees(),
+            m.peak_abs_roll_rad.to_degrees(),
+            m.peak_abs_yaw_change_rad.to_degrees()
+        );
+        println!(
+            "peak F-factor {:.3} instantaneous, {:.3} 1-km mean",
+            ep.peak_f_factor, ep.peak_f_factor_1km
+        );
         if let Some(o) = &a.out {
             println!("trajectory    {}", o.display());
         }
@@ -277,18 +395,57 @@ fn simulate(a: SimulateArgs) -> Result<ExitCode> {
 
 fn plot_episode(path: &Path, sc: &Scenario, ep: &Episode, label: &str) -> Result<()> {
     let t: Vec<f64> = ep.rows.iter().map(|r| r.snapshot.t_s).collect();
-    let col = |f: &dyn Fn(&shearguard::sim::Snapshot) -> f64| ep.rows.iter().map(|r| f(&r.snapshot)).collect::<Vec<f64>>();
-    let s = |name: &str, v: Vec<f64>| Series { label: name.into(), values: v };
+    let col = |f: &dyn Fn(&shearguard::sim::Snapshot) -> f64| {
+        ep.rows.iter().map(|r| f(&r.snapshot)).collect::<Vec<f64>>()
+    };
+    let s = |name: &str, v: Vec<f64>| Series {
+        label: name.into(),
+        values: v,
+    };
     let panels = vec![
-        Panel { y_label: "airspeed (m/s)".into(), series: vec![s("V TAS", col(&|x| x.airspeed_mps))] },
-        Panel { y_label: "height (m)".into(), series: vec![s("h", col(&|x| x.height_m))] },
-        Panel { y_label: "angle (deg)".into(), series: vec![s("pitch", col(&|x| x.euler.pitch_rad.to_degrees())), s("alpha", col(&|x| x.alpha_rad.to_degrees())), s("roll", col(&|x| x.euler.roll_rad.to_degrees()))] },
-        Panel { y_label: "wind (m/s)".into(), series: vec![s("north", col(&|x| x.wind_ned_mps.x)), s("east", col(&|x| x.wind_ned_mps.y)), s("down", col(&|x| x.wind_ned_mps.z))] },
-        Panel { y_label: "throttle (-)".into(), series: vec![s("lever", col(&|x| x.actuators.throttle)), s("engine", col(&|x| x.actuators.engine))] },
-        Panel { y_label: "surface (deg)".into(), series: vec![s("elevator", col(&|x| x.actuators.elevator_rad.to_degrees())), s("aileron", col(&|x| x.actuators.aileron_rad.to_degrees())), s("rudder", col(&|x| x.actuators.rudder_rad.to_degrees()))] },
+        Panel {
+            y_label: "airspeed (m/s)".into(),
+            series: vec![s("V TAS", col(&|x| x.airspeed_mps))],
+        },
+        Panel {
+            y_label: "height (m)".into(),
+            series: vec![s("h", col(&|x| x.height_m))],
+        },
+        Panel {
+            y_label: "angle (deg)".into(),
+            series: vec![
+                s("pitch", col(&|x| x.euler.pitch_rad.to_degrees())),
+                s("alpha", col(&|x| x.alpha_rad.to_degrees())),
+                s("roll", col(&|x| x.euler.roll_rad.to_degrees())),
+            ],
+        },
+        Panel {
+            y_label: "wind (m/s)".into(),
+            series: vec![
+                s("north", col(&|x| x.wind_ned_mps.x)),
+                s("east", col(&|x| x.wind_ned_mps.y)),
+                s("down", col(&|x| x.wind_ned_mps.z)),
+            ],
+        },
+        Panel {
+            y_label: "throttle (-)".into(),
+            series: vec![
+                s("lever", col(&|x| x.actuators.throttle)),
+                s("engine", col(&|x| x.actuators.engine)),
+            ],
+        },
+        Panel {
+            y_label: "surface (deg)".into(),
+            series: vec![
+                s("elevator", col(&|x| x.actuators.elevator_rad.to_degrees())),
+                s("aileron", col(&|x| x.actuators.aileron_rad.to_degrees())),
+                s("rudder", col(&|x| x.actuators.rudder_rad.to_degrees())),
+            ],
+        },
     ];
     let title = format!("{} — {} — {:?}", sc.name, label, ep.outcome);
-    plot::time_history(path, &title, &t, &panels, Some(sc.encounter.window_s)).map_err(anyhow::Error::from)
+    plot::time_history(path, &title, &t, &panels, Some(sc.encounter.window_s))
+        .map_err(anyhow::Error::from)
 }
 
 fn scenario_cmd(c: ScenarioCommand) -> Result<ExitCode> {
@@ -304,9 +461,29 @@ fn scenario_cmd(c: ScenarioCommand) -> Result<ExitCode> {
             } else {
                 let t = &sc.initial.trim;
                 println!("{}: {}", sc.name, sc.description);
-                println!("source: {}; aircraft {} (profile {})", sc.source, sc.aircraft_file, sc.aircraft.profile.name);
-                println!("initial: NED {:?} m, heading {:.1} deg, V {:.1} m/s, gamma {:.2} deg, alpha {:.2} deg, pitch {:.2} deg", sc.initial.position_ned_m, sc.initial.heading_rad.to_degrees(), t.airspeed_mps, t.flight_path_angle_rad.to_degrees(), t.alpha_rad.to_degrees(), t.pitch_rad.to_degrees());
-                println!("encounter: closest approach at {:.1} s, crossing {:?} at {:.0} m, axis at N {:.1} E {:.1}, window {:?} s, warning {:.1} s", sc.encounter.time_at_closest_approach_s, sc.encounter.crossing, sc.encounter.lateral_offset_m, sc.encounter.axis_ne_m[0], sc.encounter.axis_ne_m[1], sc.encounter.window_s, sc.encounter.warning_time_s);
+                println!(
+                    "source: {}; aircraft {} (profile {})",
+                    sc.source, sc.aircraft_file, sc.aircraft.profile.name
+                );
+                println!(
+                    "initial: NED {:?} m, heading {:.1} deg, V {:.1} m/s, gamma {:.2} deg, alpha {:.2} deg, pitch {:.2} deg",
+                    sc.initial.position_ned_m,
+                    sc.initial.heading_rad.to_degrees(),
+                    t.airspeed_mps,
+                    t.flight_path_angle_rad.to_degrees(),
+                    t.alpha_rad.to_degrees(),
+                    t.pitch_rad.to_degrees()
+                );
+                println!(
+                    "encounter: closest approach at {:.1} s, crossing {:?} at {:.0} m, axis at N {:.1} E {:.1}, window {:?} s, warning {:.1} s",
+                    sc.encounter.time_at_closest_approach_s,
+                    sc.encounter.crossing,
+                    sc.encounter.lateral_offset_m,
+                    sc.encounter.axis_ne_m[0],
+                    sc.encounter.axis_ne_m[1],
+                    sc.encounter.window_s,
+                    sc.encounter.warning_time_s
+                );
                 for (i, w) in sc.wind.iter().enumerate() {
                     println!("wind[{i}]: {}", serde_json::to_string(w)?);
                 }
@@ -314,28 +491,45 @@ fn scenario_cmd(c: ScenarioCommand) -> Result<ExitCode> {
             }
         }
         ScenarioCommand::List => {
+            let mut lines = Vec::new();
             for (n, t) in scenario::EMBEDDED {
                 let f = scenario::ScenarioFile::parse(t, Path::new(n))?;
-                println!("{n:26} {}", f.description.split_whitespace().collect::<Vec<_>>().join(" "));
+                lines.push(format!(
+                    "{n:26} {}",
+                    f.description
+                        .split_whitespace()
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                ));
             }
             for (n, _) in scenario::EMBEDDED_SUITES {
-                println!("suite {n}");
+                lines.push(format!("suite {n}"));
             }
+            print_lines(lines)?;
         }
         ScenarioCommand::Suite { suite } => {
-            let (s, path) = scenario::load_suite(&suite).with_context(|| format!("loading suite `{suite}`"))?;
+            let (s, path) =
+                scenario::load_suite(&suite).with_context(|| format!("loading suite `{suite}`"))?;
             let cases = s.expand();
-            println!("# suite {} ({}): {} cases over base `{}`", s.name, path.display(), cases.len(), s.base);
-            for c in cases {
-                println!("{}", c.id);
-            }
+            let head = format!(
+                "# suite {} ({}): {} cases over base `{}`",
+                s.name,
+                path.display(),
+                cases.len(),
+                s.base
+            );
+            print_lines(std::iter::once(head).chain(cases.into_iter().map(|c| c.id)))?;
         }
     }
     Ok(ExitCode::SUCCESS)
 }
 
 fn parse_vec3(s: &str, what: &str) -> Result<Vector3<f64>> {
-    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().with_context(|| format!("{what}: `{s}` is not three comma-separated numbers"))?;
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{what}: `{s}` is not three comma-separated numbers"))?;
     if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
         bail!("{what}: `{s}` must be three finite comma-separated numbers");
     }
@@ -350,7 +544,11 @@ fn wind_cmd(a: WindArgs) -> Result<ExitCode> {
     let v_nom = sc.initial.trim.airspeed_mps;
     let v_ground = match &a.velocity {
         Some(s) => parse_vec3(s, "--velocity")?,
-        None => Vector3::new(v_nom * gamma.cos() * psi.cos(), v_nom * gamma.cos() * psi.sin(), -v_nom * gamma.sin()),
+        None => Vector3::new(
+            v_nom * gamma.cos() * psi.cos(),
+            v_nom * gamma.cos() * psi.sin(),
+            -v_nom * gamma.sin(),
+        ),
     };
     if a.section {
         return wind_section(&a, &sc, &field, &v_ground);
@@ -360,19 +558,33 @@ fn wind_cmd(a: WindArgs) -> Result<ExitCode> {
     let rate = field.wind_rate_along_path_ned_mps2(&p, &v_ground, a.t);
     let f = shearguard::wind::ffactor::f_factor_at(&field, &p, &v_ground, a.t).f;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({
-            "scenario": sc.name, "position_ned_m": [p.x, p.y, p.z], "t_s": a.t,
-            "wind_ned_mps": [w.x, w.y, w.z], "wind_rate_ned_mps2": [rate.x, rate.y, rate.z],
-            "ground_velocity_ned_mps": [v_ground.x, v_ground.y, v_ground.z], "f_factor": f,
-        }))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "scenario": sc.name, "position_ned_m": [p.x, p.y, p.z], "t_s": a.t,
+                "wind_ned_mps": [w.x, w.y, w.z], "wind_rate_ned_mps2": [rate.x, rate.y, rate.z],
+                "ground_velocity_ned_mps": [v_ground.x, v_ground.y, v_ground.z], "f_factor": f,
+            }))?
+        );
     } else {
-        println!("wind NED at ({:.1}, {:.1}, {:.1}) m, t = {} s: north {:+.4} east {:+.4} down {:+.4} m/s", p.x, p.y, p.z, a.t, w.x, w.y, w.z);
-        println!("F-factor {:.4} (ground velocity {:.1}, {:.1}, {:.1} m/s)", f, v_ground.x, v_ground.y, v_ground.z);
+        println!(
+            "wind NED at ({:.1}, {:.1}, {:.1}) m, t = {} s: north {:+.4} east {:+.4} down {:+.4} m/s",
+            p.x, p.y, p.z, a.t, w.x, w.y, w.z
+        );
+        println!(
+            "F-factor {:.4} (ground velocity {:.1}, {:.1}, {:.1} m/s)",
+            f, v_ground.x, v_ground.y, v_ground.z
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
 
-fn wind_section(a: &WindArgs, sc: &Scenario, field: &dyn WindField, v_ground: &Vector3<f64>) -> Result<ExitCode> {
+fn wind_section(
+    a: &WindArgs,
+    sc: &Scenario,
+    field: &dyn WindField,
+    v_ground: &Vector3<f64>,
+) -> Result<ExitCode> {
     if !(a.spacing_m > 0.0 && a.half_width_m > 0.0 && a.top_m > 0.0) {
         bail!("--spacing-m, --half-width-m and --top-m must be positive");
     }
@@ -381,7 +593,9 @@ fn wind_section(a: &WindArgs, sc: &Scenario, field: &dyn WindField, v_ground: &V
     let (tn, te) = (psi.cos(), psi.sin());
     let nx = (2.0 * a.half_width_m / a.spacing_m).round() as usize + 1;
     let nz = (a.top_m / a.spacing_m).round() as usize + 1;
-    let xs: Vec<f64> = (0..nx).map(|i| -a.half_width_m + i as f64 * a.spacing_m).collect();
+    let xs: Vec<f64> = (0..nx)
+        .map(|i| -a.half_width_m + i as f64 * a.spacing_m)
+        .collect();
     let zs: Vec<f64> = (0..nz).map(|j| j as f64 * a.spacing_m).collect();
     let mut down = vec![vec![0.0; nx]; nz];
     let mut rows = Vec::with_capacity(nx * nz);
@@ -397,14 +611,41 @@ fn wind_section(a: &WindArgs, sc: &Scenario, field: &dyn WindField, v_ground: &V
         }
     }
     write_atomic(&a.out, |out| {
-        writeln!(out, "along_track_m,height_m,north_m,east_m,wind_north_mps,wind_east_mps,wind_down_mps,tailwind_mps,f_factor")?;
+        writeln!(
+            out,
+            "along_track_m,height_m,north_m,east_m,wind_north_mps,wind_east_mps,wind_down_mps,tailwind_mps,f_factor"
+        )?;
         for (s, h, p, w, along, f) in &rows {
-            writeln!(out, "{s:.1},{h:.1},{:.1},{:.1},{:.5},{:.5},{:.5},{along:.5},{f:.5}", p.x, p.y, w.x, w.y, w.z)?;
+            writeln!(
+                out,
+                "{s:.1},{h:.1},{:.1},{:.1},{:.5},{:.5},{:.5},{along:.5},{f:.5}",
+                p.x, p.y, w.x, w.y, w.z
+            )?;
         }
         Ok(())
     })?;
-    plot::heatmap(&a.plot, &format!("{}: downdraft through the burst axis along the approach track (F at {air_speed:.0} m/s)", sc.name), &xs, &zs, &down, "along track from the axis (m)", "height (m)", "wind down (m/s)")?;
-    println!("section {} x {} points: {} and {}", nx, nz, a.out.display(), a.plot.display());
+    plot_atomic(&a.plot, |tmp| {
+        Ok(plot::heatmap(
+            tmp,
+            &format!(
+                "{}: downdraft through the burst axis along the approach track (F at {air_speed:.0} m/s)",
+                sc.name
+            ),
+            &xs,
+            &zs,
+            &down,
+            "along track from the axis (m)",
+            "height (m)",
+            "wind down (m/s)",
+        )?)
+    })?;
+    println!(
+        "section {} x {} points: {} and {}",
+        nx,
+        nz,
+        a.out.display(),
+        a.plot.display()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -412,31 +653,65 @@ fn trim_cmd(a: TrimArgs) -> Result<ExitCode> {
     let sc = load_scenario(&a.scenario)?;
     let t = &sc.initial.trim;
     let h = -sc.initial.position_ned_m[2];
-    let m = modes::modes(&sc.aircraft, t, h, sc.sim.field_elevation_m).context("linearising about the trim")?;
-    let stab = trim::trim(&sc.aircraft, &trim::TrimCondition {
-        airspeed_mps: t.airspeed_mps,
-        flight_path_angle_rad: t.flight_path_angle_rad,
-        height_m: h,
-        field_elevation_m: sc.sim.field_elevation_m,
-        stabilizer_units: t.stabilizer_units,
-        unknown: trim::TrimUnknown::Stabilizer,
-    }).context("trimming with the stabiliser (elevator at zero)")?;
+    let m = modes::modes(&sc.aircraft, t, h, sc.sim.field_elevation_m)
+        .context("linearising about the trim")?;
+    let stab = trim::trim(
+        &sc.aircraft,
+        &trim::TrimCondition {
+            airspeed_mps: t.airspeed_mps,
+            flight_path_angle_rad: t.flight_path_angle_rad,
+            height_m: h,
+            field_elevation_m: sc.sim.field_elevation_m,
+            stabilizer_units: t.stabilizer_units,
+            unknown: trim::TrimUnknown::Stabilizer,
+        },
+    )
+    .context("trimming with the stabiliser (elevator at zero)")?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({
-            "scenario": sc.name, "height_m": h, "trim": t, "stabilizer_trim_zero_elevator": stab, "modes": m,
-        }))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "scenario": sc.name, "height_m": h, "trim": t, "stabilizer_trim_zero_elevator": stab, "modes": m,
+            }))?
+        );
         return Ok(ExitCode::SUCCESS);
     }
-    println!("trim of {} at {:.0} m, V {:.2} m/s TAS ({:.1} kt CAS, {:.1} kt EAS), gamma {:.2} deg", sc.name, h, t.airspeed_mps, shearguard::units::mps_to_kt(t.cas_mps), shearguard::units::mps_to_kt(t.eas_mps), t.flight_path_angle_rad.to_degrees());
-    println!("  alpha {:.3} deg, pitch {:.3} deg, elevator {:.3} deg at stabiliser {:.2} units, throttle {:.4}, thrust {:.1} kN", t.alpha_rad.to_degrees(), t.pitch_rad.to_degrees(), t.elevator_rad.to_degrees(), t.stabilizer_units, t.throttle, t.thrust_n / 1e3);
-    println!("  CL {:.4}, CD {:.4}, L/D {:.2}; residuals u' {:.2e} m/s2, w' {:.2e} m/s2, q' {:.2e} rad/s2 ({} Newton iterations)", t.cl, t.cd, t.lift_to_drag, t.residuals[0], t.residuals[1], t.residuals[2], t.iterations);
-    println!("  stabiliser trim with zero elevator: {:.2} units", stab.stabilizer_units);
-    let show = |name: &str, md: &modes::Mode| {
-        match (md.period_s, md.time_constant_s) {
-            (Some(p), _) => println!("  {name:16} lambda {:+.4} ± {:.4}i  wn {:.3} rad/s  zeta {:.3}  period {:.2} s", md.eigenvalue_re, md.eigenvalue_im, md.natural_frequency_radps, md.damping_ratio, p),
-            (None, Some(tc)) => println!("  {name:16} lambda {:+.4}  time constant {:.2} s", md.eigenvalue_re, tc),
-            _ => println!("  {name:16} lambda {:+.4}", md.eigenvalue_re),
-        }
+    println!(
+        "trim of {} at {:.0} m, V {:.2} m/s TAS ({:.1} kt CAS, {:.1} kt EAS), gamma {:.2} deg",
+        sc.name,
+        h,
+        t.airspeed_mps,
+        shearguard::units::mps_to_kt(t.cas_mps),
+        shearguard::units::mps_to_kt(t.eas_mps),
+        t.flight_path_angle_rad.to_degrees()
+    );
+    println!(
+        "  alpha {:.3} deg, pitch {:.3} deg, elevator {:.3} deg at stabiliser {:.2} units, throttle {:.4}, thrust {:.1} kN",
+        t.alpha_rad.to_degrees(),
+        t.pitch_rad.to_degrees(),
+        t.elevator_rad.to_degrees(),
+        t.stabilizer_units,
+        t.throttle,
+        t.thrust_n / 1e3
+    );
+    println!(
+        "  CL {:.4}, CD {:.4}, L/D {:.2}; residuals u' {:.2e} m/s2, w' {:.2e} m/s2, q' {:.2e} rad/s2 ({} Newton iterations)",
+        t.cl, t.cd, t.lift_to_drag, t.residuals[0], t.residuals[1], t.residuals[2], t.iterations
+    );
+    println!(
+        "  stabiliser trim with zero elevator: {:.2} units",
+        stab.stabilizer_units
+    );
+    let show = |name: &str, md: &modes::Mode| match (md.period_s, md.time_constant_s) {
+        (Some(p), _) => println!(
+            "  {name:16} lambda {:+.4} ± {:.4}i  wn {:.3} rad/s  zeta {:.3}  period {:.2} s",
+            md.eigenvalue_re, md.eigenvalue_im, md.natural_frequency_radps, md.damping_ratio, p
+        ),
+        (None, Some(tc)) => println!(
+            "  {name:16} lambda {:+.4}  time constant {:.2} s",
+            md.eigenvalue_re, tc
+        ),
+        _ => println!("  {name:16} lambda {:+.4}", md.eigenvalue_re),
     };
     show("short period", &m.short_period);
     show("phugoid", &m.phugoid);

@@ -21,7 +21,11 @@ static FONT: Once = Once::new();
 fn register_font() {
     FONT.call_once(|| {
         // The embedded font is valid; a failure here would only lose text, never data.
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
     });
 }
 
@@ -43,11 +47,26 @@ pub struct Panel {
     pub series: Vec<Series>,
 }
 
-const COLORS: [RGBColor; 6] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189), RGBColor(255, 127, 14), RGBColor(23, 190, 207)];
+const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
 
-fn draw_panels<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, title: &str, t_s: &[f64], panels: &[Panel], window_s: Option<[f64; 2]>) -> Result<(), String> {
+fn draw_panels<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    t_s: &[f64],
+    panels: &[Panel],
+    window_s: Option<[f64; 2]>,
+) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| e.to_string())?;
     let cols = if panels.len() > 4 { 2 } else { 1 };
     let rows = panels.len().div_ceil(cols);
     let areas = root.split_evenly((rows, cols));
@@ -72,20 +91,45 @@ fn draw_panels<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>
             .y_label_area_size(55)
             .build_cartesian_2d(t_min..t_max, lo..hi)
             .map_err(|e| e.to_string())?;
-        chart.configure_mesh().x_desc("t (s)").y_desc(panel.y_label.as_str()).label_style(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(panel.y_label.as_str())
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| e.to_string())?;
         if let Some([a, b]) = window_s {
-            chart.draw_series(std::iter::once(Rectangle::new([(a, lo), (b, hi)], RGBColor(200, 200, 200).mix(0.35).filled()))).map_err(|e| e.to_string())?;
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(a, lo), (b, hi)],
+                    RGBColor(200, 200, 200).mix(0.35).filled(),
+                )))
+                .map_err(|e| e.to_string())?;
         }
         for (k, s) in panel.series.iter().enumerate() {
             let c = COLORS[k % COLORS.len()];
             chart
-                .draw_series(LineSeries::new(t_s.iter().copied().zip(s.values.iter().copied()).filter(|(_, v)| v.is_finite()), c.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    t_s.iter()
+                        .copied()
+                        .zip(s.values.iter().copied())
+                        .filter(|(_, v)| v.is_finite()),
+                    c.stroke_width(2),
+                ))
                 .map_err(|e| e.to_string())?
                 .label(s.label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2))
+                });
         }
         if panel.series.len() > 1 {
-            chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 11)).draw().map_err(|e| e.to_string())?;
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 11))
+                .draw()
+                .map_err(|e| e.to_string())?;
         }
     }
     root.present().map_err(|e| e.to_string())
@@ -95,23 +139,59 @@ fn draw_panels<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>
 ///
 /// # Errors
 /// [`PlotError`] naming the file.
-pub fn time_history(path: &Path, title: &str, t_s: &[f64], panels: &[Panel], window_s: Option<[f64; 2]>) -> Result<(), PlotError> {
+pub fn time_history(
+    path: &Path,
+    title: &str,
+    t_s: &[f64],
+    panels: &[Panel],
+    window_s: Option<[f64; 2]>,
+) -> Result<(), PlotError> {
     register_font();
     let rows = panels.len().div_ceil(if panels.len() > 4 { 2 } else { 1 }) as u32;
     let size = (if panels.len() > 4 { 1400 } else { 900 }, 80 + 230 * rows);
     let res = if path.extension().and_then(|e| e.to_str()) == Some("svg") {
-        draw_panels(SVGBackend::new(path, size).into_drawing_area(), title, t_s, panels, window_s)
+        draw_panels(
+            SVGBackend::new(path, size).into_drawing_area(),
+            title,
+            t_s,
+            panels,
+            window_s,
+        )
     } else {
-        draw_panels(BitMapBackend::new(path, size).into_drawing_area(), title, t_s, panels, window_s)
+        draw_panels(
+            BitMapBackend::new(path, size).into_drawing_area(),
+            title,
+            t_s,
+            panels,
+            window_s,
+        )
     };
-    res.map_err(|message| PlotError { path: path.display().to_string(), message })
+    res.map_err(|message| PlotError {
+        path: path.display().to_string(),
+        message,
+    })
 }
 
 #[allow(clippy::too_many_arguments)]
-fn draw_heatmap<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, title: &str, x: &[f64], y: &[f64], z: &[Vec<f64>], x_label: &str, y_label: &str, z_label: &str) -> Result<(), String> {
+fn draw_heatmap<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    x: &[f64],
+    y: &[f64],
+    z: &[Vec<f64>],
+    x_label: &str,
+    y_label: &str,
+    z_label: &str,
+) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (main, bar) = root.split_horizontally(root.dim_in_pixel().0 - 110);
-    let (zmin, zmax) = z.iter().flatten().filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let (zmin, zmax) = z
+        .iter()
+        .flatten()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
     let span = (zmax - zmin).max(1e-9);
     let color = |v: f64| {
         let u = ((v - zmin) / span).clamp(0.0, 1.0);
@@ -126,18 +206,45 @@ fn draw_heatmap<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift
         .y_label_area_size(55)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(|e| e.to_string())?;
-    chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 12)).disable_mesh().draw().map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 12))
+        .disable_mesh()
+        .draw()
+        .map_err(|e| e.to_string())?;
     let dx = (x1 - x0) / (x.len().max(2) - 1) as f64;
     let dy = (y1 - y0) / (y.len().max(2) - 1) as f64;
     chart
-        .draw_series(y.iter().enumerate().flat_map(|(j, &yy)| {
-            x.iter().enumerate().map(move |(i, &xx)| (i, j, xx, yy))
-        }).map(|(i, j, xx, yy)| {
-            Rectangle::new([(xx - dx / 2.0, yy - dy / 2.0), (xx + dx / 2.0, yy + dy / 2.0)], color(z[j][i]).filled())
-        }))
+        .draw_series(
+            y.iter()
+                .enumerate()
+                .flat_map(|(j, &yy)| x.iter().enumerate().map(move |(i, &xx)| (i, j, xx, yy)))
+                .map(|(i, j, xx, yy)| {
+                    Rectangle::new(
+                        [
+                            (xx - dx / 2.0, yy - dy / 2.0),
+                            (xx + dx / 2.0, yy + dy / 2.0),
+                        ],
+                        color(z[j][i]).filled(),
+                    )
+                }),
+        )
         .map_err(|e| e.to_string())?;
-    let mut cb = ChartBuilder::on(&bar).margin(10).margin_top(40).y_label_area_size(55).build_cartesian_2d(0.0..1.0, zmin..zmax).map_err(|e| e.to_string())?;
-    cb.configure_mesh().disable_x_axis().disable_mesh().y_desc(z_label).label_style(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+    let mut cb = ChartBuilder::on(&bar)
+        .margin(10)
+        .margin_top(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..1.0, zmin..zmax)
+        .map_err(|e| e.to_string())?;
+    cb.configure_mesh()
+        .disable_x_axis()
+        .disable_mesh()
+        .y_desc(z_label)
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(|e| e.to_string())?;
     let n = 100;
     cb.draw_series((0..n).map(|k| {
         let a = zmin + span * k as f64 / n as f64;
@@ -153,13 +260,43 @@ fn draw_heatmap<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift
 /// # Errors
 /// [`PlotError`] naming the file.
 #[allow(clippy::too_many_arguments)]
-pub fn heatmap(path: &Path, title: &str, x: &[f64], y: &[f64], z: &[Vec<f64>], x_label: &str, y_label: &str, z_label: &str) -> Result<(), PlotError> {
+pub fn heatmap(
+    path: &Path,
+    title: &str,
+    x: &[f64],
+    y: &[f64],
+    z: &[Vec<f64>],
+    x_label: &str,
+    y_label: &str,
+    z_label: &str,
+) -> Result<(), PlotError> {
     register_font();
     let size = (1000, 600);
     let res = if path.extension().and_then(|e| e.to_str()) == Some("svg") {
-        draw_heatmap(SVGBackend::new(path, size).into_drawing_area(), title, x, y, z, x_label, y_label, z_label)
+        draw_heatmap(
+            SVGBackend::new(path, size).into_drawing_area(),
+            title,
+            x,
+            y,
+            z,
+            x_label,
+            y_label,
+            z_label,
+        )
     } else {
-        draw_heatmap(BitMapBackend::new(path, size).into_drawing_area(), title, x, y, z, x_label, y_label, z_label)
+        draw_heatmap(
+            BitMapBackend::new(path, size).into_drawing_area(),
+            title,
+            x,
+            y,
+            z,
+            x_label,
+            y_label,
+            z_label,
+        )
     };
-    res.map_err(|message| PlotError { path: path.display().to_string(), message })
+    res.map_err(|message| PlotError {
+        path: path.display().to_string(),
+        message,
+    })
 }

@@ -31,17 +31,38 @@ use std::path::{Path, PathBuf};
 /// Scenarios shipped with the crate, embedded so the binary works from any directory:
 /// `(name, TOML text)`.
 pub const EMBEDDED: &[(&str, &str)] = &[
-    ("paper-nominal", include_str!("../scenarios/paper-nominal.toml")),
-    ("paper-severe", include_str!("../scenarios/paper-severe.toml")),
+    (
+        "paper-nominal",
+        include_str!("../scenarios/paper-nominal.toml"),
+    ),
+    (
+        "paper-severe",
+        include_str!("../scenarios/paper-severe.toml"),
+    ),
     ("light", include_str!("../scenarios/light.toml")),
     ("moderate", include_str!("../scenarios/moderate.toml")),
     ("severe", include_str!("../scenarios/severe.toml")),
-    ("paper-centred", include_str!("../scenarios/paper-centred.toml")),
-    ("paper-nominal-turbulence", include_str!("../scenarios/paper-nominal-turbulence.toml")),
-    ("paper-severe-turbulence", include_str!("../scenarios/paper-severe-turbulence.toml")),
-    ("oseguera-bowles", include_str!("../scenarios/oseguera-bowles.toml")),
+    (
+        "paper-centred",
+        include_str!("../scenarios/paper-centred.toml"),
+    ),
+    (
+        "paper-nominal-turbulence",
+        include_str!("../scenarios/paper-nominal-turbulence.toml"),
+    ),
+    (
+        "paper-severe-turbulence",
+        include_str!("../scenarios/paper-severe-turbulence.toml"),
+    ),
+    (
+        "oseguera-bowles",
+        include_str!("../scenarios/oseguera-bowles.toml"),
+    ),
     ("vicroy", include_str!("../scenarios/vicroy.toml")),
-    ("schultz-two-ring", include_str!("../scenarios/schultz-two-ring.toml")),
+    (
+        "schultz-two-ring",
+        include_str!("../scenarios/schultz-two-ring.toml"),
+    ),
     ("calm", include_str!("../scenarios/calm.toml")),
 ];
 
@@ -169,7 +190,11 @@ pub struct SimFile {
 
 impl Default for SimFile {
     fn default() -> Self {
-        Self { physics_hz: default_physics_hz(), control_hz: default_control_hz(), eom_form: EomForm::Inertial }
+        Self {
+            physics_hz: default_physics_hz(),
+            control_hz: default_control_hz(),
+            eom_form: EomForm::Inertial,
+        }
     }
 }
 
@@ -190,7 +215,11 @@ pub struct OutcomeFile {
 
 impl Default for OutcomeFile {
     fn default() -> Self {
-        Self { crash_height_m: 0.0, stall_alpha_deg: None, terminate_on_stall: true }
+        Self {
+            crash_height_m: 0.0,
+            stall_alpha_deg: None,
+            terminate_on_stall: true,
+        }
     }
 }
 
@@ -493,11 +522,19 @@ pub struct Overrides {
 }
 
 fn field_err(path: &Path, field: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
-    ScenarioError::Field { path: path.to_path_buf(), field: field.into(), reason: reason.into() }
+    ScenarioError::Field {
+        path: path.to_path_buf(),
+        field: field.into(),
+        reason: reason.into(),
+    }
 }
 
 fn check(path: &Path, field: &str, value: f64, ok: bool, what: &str) -> Result<(), ScenarioError> {
-    if ok && value.is_finite() { Ok(()) } else { Err(field_err(path, field, format!("{value} {what}"))) }
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(field_err(path, field, format!("{value} {what}")))
+    }
 }
 
 impl ScenarioFile {
@@ -506,7 +543,10 @@ impl ScenarioFile {
     /// # Errors
     /// [`ScenarioError::Parse`] naming the key and line.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
-        toml::from_str(text).map_err(|e| ScenarioError::Parse { path: path.to_path_buf(), message: e.to_string() })
+        toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
     }
 
     /// Apply variations.
@@ -520,9 +560,20 @@ impl ScenarioFile {
         if let Some(v) = o.time_at_closest_approach_s {
             self.encounter.time_at_closest_approach_s = v;
         }
-        if let Some(first) = self.wind.iter_mut().find(|w| !matches!(w, WindFile::Dryden { .. } | WindFile::Steady { .. })) {
+        if let Some(first) = self
+            .wind
+            .iter_mut()
+            .find(|w| !matches!(w, WindFile::Dryden { .. } | WindFile::Steady { .. }))
+        {
             match first {
-                WindFile::VortexRing { radius_m, height_m, core_radius_m, max_downdraft_mps, circulation_m2ps, .. } => {
+                WindFile::VortexRing {
+                    radius_m,
+                    height_m,
+                    core_radius_m,
+                    max_downdraft_mps,
+                    circulation_m2ps,
+                    ..
+                } => {
                     if let Some(r) = o.radius_m {
                         let k = r / *radius_m;
                         *radius_m = r;
@@ -537,7 +588,12 @@ impl ScenarioFile {
                         *circulation_m2ps = None;
                     }
                 }
-                WindFile::OsegueraBowles { radius_m, max_downdraft_mps, max_outflow_mps, .. } => {
+                WindFile::OsegueraBowles {
+                    radius_m,
+                    max_downdraft_mps,
+                    max_outflow_mps,
+                    ..
+                } => {
                     if let Some(r) = o.radius_m {
                         *radius_m = r;
                     }
@@ -547,7 +603,11 @@ impl ScenarioFile {
                         *max_outflow_mps *= w / old;
                     }
                 }
-                WindFile::Vicroy { radius_m, max_downdraft_mps, .. } => {
+                WindFile::Vicroy {
+                    radius_m,
+                    max_downdraft_mps,
+                    ..
+                } => {
                     if let Some(r) = o.radius_m {
                         *radius_m = r;
                     }
@@ -560,11 +620,20 @@ impl ScenarioFile {
         }
         if let Some(w20) = o.turbulence_w20_kt {
             let seed = o.turbulence_seed.or_else(|| {
-                self.wind.iter().find_map(|w| if let WindFile::Dryden { seed, .. } = w { Some(*seed) } else { None })
+                self.wind.iter().find_map(|w| {
+                    if let WindFile::Dryden { seed, .. } = w {
+                        Some(*seed)
+                    } else {
+                        None
+                    }
+                })
             });
             self.wind.retain(|w| !matches!(w, WindFile::Dryden { .. }));
             if w20 > 0.0 {
-                self.wind.push(WindFile::Dryden { w20_kt: w20, seed: seed.unwrap_or(1) });
+                self.wind.push(WindFile::Dryden {
+                    w20_kt: w20,
+                    seed: seed.unwrap_or(1),
+                });
             }
         } else if let Some(s) = o.turbulence_seed {
             for w in &mut self.wind {
@@ -586,18 +655,34 @@ pub fn locate(name_or_path: &str) -> Result<(String, PathBuf), ScenarioError> {
     let in_dir = PathBuf::from("scenarios").join(format!("{name_or_path}.toml"));
     for p in [&direct, &in_dir] {
         if p.is_file() {
-            let text = std::fs::read_to_string(p).map_err(|source| ScenarioError::Io { path: p.clone(), source })?;
+            let text = std::fs::read_to_string(p).map_err(|source| ScenarioError::Io {
+                path: p.clone(),
+                source,
+            })?;
             return Ok((text, p.clone()));
         }
     }
-    let stem = Path::new(name_or_path).file_stem().and_then(|s| s.to_str()).unwrap_or(name_or_path);
-    if let Some((n, text)) = EMBEDDED.iter().find(|(n, _)| *n == name_or_path || *n == stem) {
-        return Ok((text.to_string(), PathBuf::from(format!("embedded:scenarios/{n}.toml"))));
+    let stem = Path::new(name_or_path)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or(name_or_path);
+    if let Some((n, text)) = EMBEDDED
+        .iter()
+        .find(|(n, _)| *n == name_or_path || *n == stem)
+    {
+        return Ok((
+            text.to_string(),
+            PathBuf::from(format!("embedded:scenarios/{n}.toml")),
+        ));
     }
     Err(ScenarioError::NotFound {
         name: name_or_path.to_string(),
         looked: format!("{}, {}", direct.display(), in_dir.display()),
-        embedded: EMBEDDED.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+        embedded: EMBEDDED
+            .iter()
+            .map(|(n, _)| *n)
+            .collect::<Vec<_>>()
+            .join(", "),
     })
 }
 
@@ -621,7 +706,10 @@ pub fn load_with(name_or_path: &str, overrides: &Overrides) -> Result<Scenario, 
 }
 
 fn load_aircraft(file: &ScenarioFile, path: &Path) -> Result<Aircraft, ScenarioError> {
-    let wrap = |source| ScenarioError::Aircraft { path: path.to_path_buf(), source };
+    let wrap = |source| ScenarioError::Aircraft {
+        path: path.to_path_buf(),
+        source,
+    };
     // Relative to the project root the scenario lives in, then the current directory, then
     // the embedded copy.
     let mut candidates = Vec::new();
@@ -634,7 +722,11 @@ fn load_aircraft(file: &ScenarioFile, path: &Path) -> Result<Aircraft, ScenarioE
     } else if file.aircraft == B737_800_FILE {
         Aircraft::b737_800(&file.profile).map_err(wrap)?
     } else {
-        return Err(field_err(path, "aircraft", format!("file `{}` not found", file.aircraft)));
+        return Err(field_err(
+            path,
+            "aircraft",
+            format!("file `{}` not found", file.aircraft),
+        ));
     };
     Ok(match file.mass_kg {
         Some(m) => {
@@ -651,24 +743,83 @@ fn load_aircraft(file: &ScenarioFile, path: &Path) -> Result<Aircraft, ScenarioE
 /// Any [`ScenarioError`], naming the file and the field.
 pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioError> {
     let aircraft = load_aircraft(&file, path)?;
-    check(path, "duration_s", file.duration_s, file.duration_s > 0.0, "must be positive")?;
+    check(
+        path,
+        "duration_s",
+        file.duration_s,
+        file.duration_s > 0.0,
+        "must be positive",
+    )?;
     let ini = &file.initial;
-    check(path, "initial.height_m", ini.height_m, ini.height_m > 0.0, "must be positive (above the runway)")?;
-    check(path, "initial.airspeed_mps", ini.airspeed_mps, ini.airspeed_mps > 20.0 && ini.airspeed_mps < 200.0, "must be in (20, 200) m/s")?;
-    check(path, "initial.flight_path_angle_deg", ini.flight_path_angle_deg, ini.flight_path_angle_deg.abs() < 20.0, "must be within ±20 deg")?;
-    check(path, "initial.heading_deg", ini.heading_deg, true, "must be finite")?;
+    check(
+        path,
+        "initial.height_m",
+        ini.height_m,
+        ini.height_m > 0.0,
+        "must be positive (above the runway)",
+    )?;
+    check(
+        path,
+        "initial.airspeed_mps",
+        ini.airspeed_mps,
+        ini.airspeed_mps > 20.0 && ini.airspeed_mps < 200.0,
+        "must be in (20, 200) m/s",
+    )?;
+    check(
+        path,
+        "initial.flight_path_angle_deg",
+        ini.flight_path_angle_deg,
+        ini.flight_path_angle_deg.abs() < 20.0,
+        "must be within ±20 deg",
+    )?;
+    check(
+        path,
+        "initial.heading_deg",
+        ini.heading_deg,
+        true,
+        "must be finite",
+    )?;
     if ini.configuration != "landing" {
-        return Err(field_err(path, "initial.configuration", format!("`{}`: only `landing` (flaps 30, gear down) is modelled", ini.configuration)));
+        return Err(field_err(
+            path,
+            "initial.configuration",
+            format!(
+                "`{}`: only `landing` (flaps 30, gear down) is modelled",
+                ini.configuration
+            ),
+        ));
     }
     let s = &file.sim;
-    check(path, "sim.physics_hz", s.physics_hz, s.physics_hz >= 10.0 && s.physics_hz <= 10_000.0, "must be in [10, 10000] Hz")?;
-    check(path, "sim.control_hz", s.control_hz, s.control_hz > 0.0 && s.control_hz <= s.physics_hz, "must be in (0, physics_hz]")?;
+    check(
+        path,
+        "sim.physics_hz",
+        s.physics_hz,
+        s.physics_hz >= 10.0 && s.physics_hz <= 10_000.0,
+        "must be in [10, 10000] Hz",
+    )?;
+    check(
+        path,
+        "sim.control_hz",
+        s.control_hz,
+        s.control_hz > 0.0 && s.control_hz <= s.physics_hz,
+        "must be in (0, physics_hz]",
+    )?;
     let ratio = s.physics_hz / s.control_hz;
     if (ratio - ratio.round()).abs() > 1e-9 {
-        return Err(field_err(path, "sim.control_hz", format!("physics_hz / control_hz = {ratio} must be an integer")));
+        return Err(field_err(
+            path,
+            "sim.control_hz",
+            format!("physics_hz / control_hz = {ratio} must be an integer"),
+        ));
     }
     let stab = ini.stabilizer_units.unwrap_or(aircraft.stabilizer.units);
-    check(path, "initial.stabilizer_units", stab, stab >= aircraft.stabilizer.min_units && stab <= aircraft.stabilizer.max_units, "outside the stabiliser range")?;
+    check(
+        path,
+        "initial.stabilizer_units",
+        stab,
+        stab >= aircraft.stabilizer.min_units && stab <= aircraft.stabilizer.max_units,
+        "outside the stabiliser range",
+    )?;
     let gamma = ini.flight_path_angle_deg.to_radians();
     let heading = ini.heading_deg.to_radians();
     let trim = trim::trim(
@@ -682,7 +833,10 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             unknown: TrimUnknown::Elevator,
         },
     )
-    .map_err(|source| ScenarioError::Trim { path: path.to_path_buf(), source })?;
+    .map_err(|source| ScenarioError::Trim {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let north0 = match ini.north_m {
         Some(n) => n,
         None if gamma < -1e-6 => -ini.height_m / gamma.abs().tan(),
@@ -691,14 +845,44 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
     let p0 = Vector3::new(north0, ini.east_m, -ini.height_m);
 
     let e = &file.encounter;
-    check(path, "encounter.time_at_closest_approach_s", e.time_at_closest_approach_s, e.time_at_closest_approach_s >= 0.0, "must be non-negative")?;
-    check(path, "encounter.lateral_offset_m", e.lateral_offset_m, e.lateral_offset_m >= 0.0, "must be non-negative (the side is `crossing`)")?;
-    check(path, "encounter.window_end_s", e.window_end_s, e.window_end_s >= e.window_start_s, "must not precede window_start_s")?;
-    check(path, "encounter.warning_time_s", e.warning_time_s, e.warning_time_s >= 0.0, "must be non-negative")?;
+    check(
+        path,
+        "encounter.time_at_closest_approach_s",
+        e.time_at_closest_approach_s,
+        e.time_at_closest_approach_s >= 0.0,
+        "must be non-negative",
+    )?;
+    check(
+        path,
+        "encounter.lateral_offset_m",
+        e.lateral_offset_m,
+        e.lateral_offset_m >= 0.0,
+        "must be non-negative (the side is `crossing`)",
+    )?;
+    check(
+        path,
+        "encounter.window_end_s",
+        e.window_end_s,
+        e.window_end_s >= e.window_start_s,
+        "must not precede window_start_s",
+    )?;
+    check(
+        path,
+        "encounter.warning_time_s",
+        e.warning_time_s,
+        e.warning_time_s >= 0.0,
+        "must be non-negative",
+    )?;
     let track = Vector3::new(heading.cos(), heading.sin(), 0.0);
     let right = Vector3::new(-heading.sin(), heading.cos(), 0.0);
     let ground_speed = ini.airspeed_mps * gamma.cos();
-    let nominal = p0 + track * (ground_speed * e.time_at_closest_approach_s) + Vector3::new(0.0, 0.0, -ini.airspeed_mps * gamma.sin() * e.time_at_closest_approach_s);
+    let nominal = p0
+        + track * (ground_speed * e.time_at_closest_approach_s)
+        + Vector3::new(
+            0.0,
+            0.0,
+            -ini.airspeed_mps * gamma.sin() * e.time_at_closest_approach_s,
+        );
     let side = match e.crossing {
         Crossing::Right => -1.0,
         Crossing::Left => 1.0,
@@ -721,75 +905,253 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
                 let p = axis + track * pl.along_track_offset_m + right * pl.right_offset_m;
                 Ok((p.x, p.y))
             }
-            _ => Err(field_err(path, format!("wind[{i}].placement"), "give both north_m and east_m, or neither")),
+            _ => Err(field_err(
+                path,
+                format!("wind[{i}].placement"),
+                "give both north_m and east_m, or neither",
+            )),
         }
     };
     let mut wind = Vec::new();
     for (i, w) in file.wind.iter().enumerate() {
         let f = |k: &str| format!("wind[{i}].{k}");
         wind.push(match w {
-            WindFile::VortexRing { radius_m, height_m, core_radius_m, max_downdraft_mps, circulation_m2ps, kernel, ground_image, placement } => {
-                check(path, &f("radius_m"), *radius_m, *radius_m > 0.0, "must be positive")?;
-                check(path, &f("height_m"), *height_m, *height_m > 0.0, "must be positive")?;
-                check(path, &f("core_radius_m"), *core_radius_m, *core_radius_m >= 0.0 && *core_radius_m < *radius_m, "must be in [0, radius_m)")?;
-                let core = if *core_radius_m > 0.0 { Core::PsiRankine { radius_m: *core_radius_m } } else { Core::None };
+            WindFile::VortexRing {
+                radius_m,
+                height_m,
+                core_radius_m,
+                max_downdraft_mps,
+                circulation_m2ps,
+                kernel,
+                ground_image,
+                placement,
+            } => {
+                check(
+                    path,
+                    &f("radius_m"),
+                    *radius_m,
+                    *radius_m > 0.0,
+                    "must be positive",
+                )?;
+                check(
+                    path,
+                    &f("height_m"),
+                    *height_m,
+                    *height_m > 0.0,
+                    "must be positive",
+                )?;
+                check(
+                    path,
+                    &f("core_radius_m"),
+                    *core_radius_m,
+                    *core_radius_m >= 0.0 && *core_radius_m < *radius_m,
+                    "must be in [0, radius_m)",
+                )?;
+                let core = if *core_radius_m > 0.0 {
+                    Core::PsiRankine {
+                        radius_m: *core_radius_m,
+                    }
+                } else {
+                    Core::None
+                };
                 let (n, e) = place(i, placement)?;
-                let mut ring = VortexRing::new(*radius_m, *height_m, 1.0, *kernel, core).with_ground_image(*ground_image).at(n, e);
+                let mut ring = VortexRing::new(*radius_m, *height_m, 1.0, *kernel, core)
+                    .with_ground_image(*ground_image)
+                    .at(n, e);
                 match (max_downdraft_mps, circulation_m2ps) {
                     (Some(w), None) => {
-                        check(path, &f("max_downdraft_mps"), *w, *w > 0.0, "must be positive")?;
-                        ring.scale_to_max_downdraft(*w).map_err(|er| field_err(path, f("max_downdraft_mps"), er.to_string()))?;
+                        check(
+                            path,
+                            &f("max_downdraft_mps"),
+                            *w,
+                            *w > 0.0,
+                            "must be positive",
+                        )?;
+                        ring.scale_to_max_downdraft(*w).map_err(|er| {
+                            field_err(path, f("max_downdraft_mps"), er.to_string())
+                        })?;
                     }
                     (None, Some(g)) => {
                         check(path, &f("circulation_m2ps"), *g, true, "must be finite")?;
                         ring.circulation_m2_per_s = *g;
                     }
-                    _ => return Err(field_err(path, f("max_downdraft_mps"), "give exactly one of max_downdraft_mps and circulation_m2ps")),
+                    _ => {
+                        return Err(field_err(
+                            path,
+                            f("max_downdraft_mps"),
+                            "give exactly one of max_downdraft_mps and circulation_m2ps",
+                        ));
+                    }
                 }
                 let (wmax, zmax) = ring.axis_max_downdraft();
-                ResolvedWind::VortexRing { ring, max_axis_downdraft_mps: wmax, max_axis_downdraft_height_m: zmax }
+                ResolvedWind::VortexRing {
+                    ring,
+                    max_axis_downdraft_mps: wmax,
+                    max_axis_downdraft_height_m: zmax,
+                }
             }
-            WindFile::OsegueraBowles { radius_m, max_outflow_mps, outflow_height_m, max_downdraft_mps, fade_start_m, fade_width_m, placement } => {
-                check(path, &f("radius_m"), *radius_m, *radius_m > 0.0, "must be positive")?;
-                check(path, &f("max_outflow_mps"), *max_outflow_mps, *max_outflow_mps > 0.0, "must be positive")?;
-                check(path, &f("outflow_height_m"), *outflow_height_m, *outflow_height_m > 0.0, "must be positive")?;
-                check(path, &f("fade_start_m"), *fade_start_m, *fade_start_m > *outflow_height_m, "must be above outflow_height_m")?;
-                check(path, &f("fade_width_m"), *fade_width_m, *fade_width_m > 0.0, "must be positive")?;
+            WindFile::OsegueraBowles {
+                radius_m,
+                max_outflow_mps,
+                outflow_height_m,
+                max_downdraft_mps,
+                fade_start_m,
+                fade_width_m,
+                placement,
+            } => {
+                check(
+                    path,
+                    &f("radius_m"),
+                    *radius_m,
+                    *radius_m > 0.0,
+                    "must be positive",
+                )?;
+                check(
+                    path,
+                    &f("max_outflow_mps"),
+                    *max_outflow_mps,
+                    *max_outflow_mps > 0.0,
+                    "must be positive",
+                )?;
+                check(
+                    path,
+                    &f("outflow_height_m"),
+                    *outflow_height_m,
+                    *outflow_height_m > 0.0,
+                    "must be positive",
+                )?;
+                check(
+                    path,
+                    &f("fade_start_m"),
+                    *fade_start_m,
+                    *fade_start_m > *outflow_height_m,
+                    "must be above outflow_height_m",
+                )?;
+                check(
+                    path,
+                    &f("fade_width_m"),
+                    *fade_width_m,
+                    *fade_width_m > 0.0,
+                    "must be positive",
+                )?;
                 let (n, e) = place(i, placement)?;
-                let mut model = OsegueraBowles::from_peak_outflow(*max_outflow_mps, *radius_m, *outflow_height_m)
-                    .with_axis(n, e)
-                    .with_fade(Some(AloftFade::new(*fade_start_m, *fade_width_m)));
+                let mut model = OsegueraBowles::from_peak_outflow(
+                    *max_outflow_mps,
+                    *radius_m,
+                    *outflow_height_m,
+                )
+                .with_axis(n, e)
+                .with_fade(Some(AloftFade::new(*fade_start_m, *fade_width_m)));
                 if let Some(w) = max_downdraft_mps {
-                    check(path, &f("max_downdraft_mps"), *w, *w > 0.0, "must be positive")?;
+                    check(
+                        path,
+                        &f("max_downdraft_mps"),
+                        *w,
+                        *w > 0.0,
+                        "must be positive",
+                    )?;
                     model = model.with_max_downdraft_below_fade(*w);
                 }
                 ResolvedWind::OsegueraBowles { model }
             }
-            WindFile::Vicroy { radius_m, max_outflow_mps, outflow_height_m, shape_alpha, max_downdraft_mps, fade_start_m, fade_width_m, placement } => {
-                check(path, &f("radius_m"), *radius_m, *radius_m > 0.0, "must be positive")?;
-                check(path, &f("max_outflow_mps"), *max_outflow_mps, *max_outflow_mps > 0.0, "must be positive")?;
-                check(path, &f("outflow_height_m"), *outflow_height_m, *outflow_height_m > 0.0, "must be positive")?;
-                check(path, &f("shape_alpha"), *shape_alpha, *shape_alpha >= 1.0, "must be at least 1 (below 1 the field gradient is infinite on the axis)")?;
-                check(path, &f("fade_start_m"), *fade_start_m, *fade_start_m > *outflow_height_m, "must be above outflow_height_m")?;
-                check(path, &f("fade_width_m"), *fade_width_m, *fade_width_m > 0.0, "must be positive")?;
+            WindFile::Vicroy {
+                radius_m,
+                max_outflow_mps,
+                outflow_height_m,
+                shape_alpha,
+                max_downdraft_mps,
+                fade_start_m,
+                fade_width_m,
+                placement,
+            } => {
+                check(
+                    path,
+                    &f("radius_m"),
+                    *radius_m,
+                    *radius_m > 0.0,
+                    "must be positive",
+                )?;
+                check(
+                    path,
+                    &f("max_outflow_mps"),
+                    *max_outflow_mps,
+                    *max_outflow_mps > 0.0,
+                    "must be positive",
+                )?;
+                check(
+                    path,
+                    &f("outflow_height_m"),
+                    *outflow_height_m,
+                    *outflow_height_m > 0.0,
+                    "must be positive",
+                )?;
+                check(
+                    path,
+                    &f("shape_alpha"),
+                    *shape_alpha,
+                    *shape_alpha >= 1.0,
+                    "must be at least 1 (below 1 the field gradient is infinite on the axis)",
+                )?;
+                check(
+                    path,
+                    &f("fade_start_m"),
+                    *fade_start_m,
+                    *fade_start_m > *outflow_height_m,
+                    "must be above outflow_height_m",
+                )?;
+                check(
+                    path,
+                    &f("fade_width_m"),
+                    *fade_width_m,
+                    *fade_width_m > 0.0,
+                    "must be positive",
+                )?;
                 let (n, e) = place(i, placement)?;
-                let mut model = Vicroy::from_peak_outflow(*max_outflow_mps, *radius_m, *outflow_height_m, *shape_alpha)
-                    .with_axis(n, e)
-                    .with_fade(Some(AloftFade::new(*fade_start_m, *fade_width_m)));
+                let mut model = Vicroy::from_peak_outflow(
+                    *max_outflow_mps,
+                    *radius_m,
+                    *outflow_height_m,
+                    *shape_alpha,
+                )
+                .with_axis(n, e)
+                .with_fade(Some(AloftFade::new(*fade_start_m, *fade_width_m)));
                 if let Some(w) = max_downdraft_mps {
-                    check(path, &f("max_downdraft_mps"), *w, *w > 0.0, "must be positive")?;
+                    check(
+                        path,
+                        &f("max_downdraft_mps"),
+                        *w,
+                        *w > 0.0,
+                        "must be positive",
+                    )?;
                     model = model.with_max_downdraft_below_fade(*w);
                 }
                 ResolvedWind::Vicroy { model }
             }
             WindFile::Dryden { w20_kt, seed } => {
-                check(path, &f("w20_kt"), *w20_kt, *w20_kt >= 0.0 && *w20_kt <= 100.0, "must be in [0, 100] kt")?;
-                ResolvedWind::Dryden { w20_mps: crate::units::kt_to_mps(*w20_kt), seed: *seed }
+                check(
+                    path,
+                    &f("w20_kt"),
+                    *w20_kt,
+                    *w20_kt >= 0.0 && *w20_kt <= 100.0,
+                    "must be in [0, 100] kt",
+                )?;
+                ResolvedWind::Dryden {
+                    w20_mps: crate::units::kt_to_mps(*w20_kt),
+                    seed: *seed,
+                }
             }
             WindFile::Steady { w20_kt, from_deg } => {
-                check(path, &f("w20_kt"), *w20_kt, *w20_kt >= 0.0 && *w20_kt <= 100.0, "must be in [0, 100] kt")?;
+                check(
+                    path,
+                    &f("w20_kt"),
+                    *w20_kt,
+                    *w20_kt >= 0.0 && *w20_kt <= 100.0,
+                    "must be in [0, 100] kt",
+                )?;
                 check(path, &f("from_deg"), *from_deg, true, "must be finite")?;
-                ResolvedWind::Steady { model: LogProfileWind::category_c(*w20_kt, *from_deg) }
+                ResolvedWind::Steady {
+                    model: LogProfileWind::category_c(*w20_kt, *from_deg),
+                }
             }
         });
     }
@@ -798,24 +1160,42 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             if let Some([a, b]) = v
                 && !(a.is_finite() && b.is_finite() && a <= b && *a >= min_ok)
             {
-                return Err(field_err(path, format!("randomize.{k}"), format!("[{a}, {b}] must be an ordered range with min ≥ {min_ok}")));
+                return Err(field_err(
+                    path,
+                    format!("randomize.{k}"),
+                    format!("[{a}, {b}] must be an ordered range with min ≥ {min_ok}"),
+                ));
             }
             Ok(())
         };
         pair("max_downdraft_mps", &r.max_downdraft_mps, 0.0)?;
         pair("radius_m", &r.radius_m, 1.0)?;
         pair("lateral_offset_m", &r.lateral_offset_m, 0.0)?;
-        pair("time_at_closest_approach_s", &r.time_at_closest_approach_s, 0.0)?;
+        pair(
+            "time_at_closest_approach_s",
+            &r.time_at_closest_approach_s,
+            0.0,
+        )?;
         if matches!(&r.crossing, Some(v) if v.is_empty()) {
             return Err(field_err(path, "randomize.crossing", "must not be empty"));
         }
     }
     let rules = OutcomeRules {
         crash_height_m: file.outcome.crash_height_m,
-        stall_alpha_rad: file.outcome.stall_alpha_deg.map(f64::to_radians).unwrap_or(aircraft.profile.stall_alpha_rad),
+        stall_alpha_rad: file
+            .outcome
+            .stall_alpha_deg
+            .map(f64::to_radians)
+            .unwrap_or(aircraft.profile.stall_alpha_rad),
         terminate_on_stall: file.outcome.terminate_on_stall,
     };
-    check(path, "outcome.stall_alpha_deg", rules.stall_alpha_rad, rules.stall_alpha_rad > 0.0 && rules.stall_alpha_rad < 0.7, "must be in (0, 40) deg")?;
+    check(
+        path,
+        "outcome.stall_alpha_deg",
+        rules.stall_alpha_rad,
+        rules.stall_alpha_rad > 0.0 && rules.stall_alpha_rad < 0.7,
+        "must be in (0, 40) deg",
+    )?;
     let mut sim = SimConfig::for_aircraft(&aircraft);
     sim.dt_s = 1.0 / s.physics_hz;
     sim.form = s.eom_form;
@@ -830,7 +1210,11 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
         duration_s: file.duration_s,
         sim,
         control_period_s: 1.0 / s.control_hz,
-        initial: Initial { position_ned_m: [p0.x, p0.y, p0.z], heading_rad: heading, trim },
+        initial: Initial {
+            position_ned_m: [p0.x, p0.y, p0.z],
+            heading_rad: heading,
+            trim,
+        },
         encounter,
         wind,
         randomize: file.randomize.clone(),
@@ -850,7 +1234,9 @@ impl Scenario {
                     ResolvedWind::VortexRing { ring, .. } => Box::new(*ring),
                     ResolvedWind::OsegueraBowles { model } => Box::new(*model),
                     ResolvedWind::Vicroy { model } => Box::new(*model),
-                    ResolvedWind::Dryden { w20_mps, seed } => Box::new(Dryden::new(*w20_mps, seed_override.unwrap_or(*seed))),
+                    ResolvedWind::Dryden { w20_mps, seed } => {
+                        Box::new(Dryden::new(*w20_mps, seed_override.unwrap_or(*seed)))
+                    }
                     ResolvedWind::Steady { model } => Box::new(*model),
                 }
             })
@@ -861,7 +1247,14 @@ impl Scenario {
     /// A simulator at the scenario's trimmed initial condition.
     pub fn simulator(&self, wind: &dyn WindField) -> Simulator {
         let p = Vector3::from(self.initial.position_ned_m);
-        Simulator::from_trim(self.aircraft.clone(), self.sim, &self.initial.trim, p, self.initial.heading_rad, wind)
+        Simulator::from_trim(
+            self.aircraft.clone(),
+            self.sim,
+            &self.initial.trim,
+            p,
+            self.initial.heading_rad,
+            wind,
+        )
     }
 
     /// A variation of this scenario drawn from its `[randomize]` ranges with an explicit seed
@@ -871,9 +1264,13 @@ impl Scenario {
     /// # Errors
     /// A resolution error of the drawn variation.
     pub fn sample(&self, seed: u64) -> Result<Scenario, ScenarioError> {
-        let Some(r) = &self.randomize else { return Ok(self.clone()) };
+        let Some(r) = &self.randomize else {
+            return Ok(self.clone());
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut draw = |range: &Option<[f64; 2]>| range.map(|[a, b]| if b > a { rng.random_range(a..=b) } else { a });
+        let mut draw = |range: &Option<[f64; 2]>| {
+            range.map(|[a, b]| if b > a { rng.random_range(a..=b) } else { a })
+        };
         let mut o = Overrides {
             max_downdraft_mps: draw(&r.max_downdraft_mps),
             radius_m: draw(&r.radius_m),
@@ -951,17 +1348,39 @@ pub struct SuiteCase {
 pub fn load_suite(name_or_path: &str) -> Result<(SuiteFile, PathBuf), ScenarioError> {
     let p = PathBuf::from(name_or_path);
     let (text, path) = if p.is_file() {
-        (std::fs::read_to_string(&p).map_err(|source| ScenarioError::Io { path: p.clone(), source })?, p)
+        (
+            std::fs::read_to_string(&p).map_err(|source| ScenarioError::Io {
+                path: p.clone(),
+                source,
+            })?,
+            p,
+        )
     } else {
-        let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or(name_or_path);
-        let (n, t) = EMBEDDED_SUITES.iter().find(|(n, _)| *n == stem).ok_or_else(|| ScenarioError::NotFound {
-            name: name_or_path.to_string(),
-            looked: p.display().to_string(),
-            embedded: EMBEDDED_SUITES.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
-        })?;
-        (t.to_string(), PathBuf::from(format!("embedded:scenarios/suites/{n}.toml")))
+        let stem = p
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or(name_or_path);
+        let (n, t) = EMBEDDED_SUITES
+            .iter()
+            .find(|(n, _)| *n == stem)
+            .ok_or_else(|| ScenarioError::NotFound {
+                name: name_or_path.to_string(),
+                looked: p.display().to_string(),
+                embedded: EMBEDDED_SUITES
+                    .iter()
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+        (
+            t.to_string(),
+            PathBuf::from(format!("embedded:scenarios/suites/{n}.toml")),
+        )
     };
-    let suite: SuiteFile = toml::from_str(&text).map_err(|e| ScenarioError::Parse { path: path.clone(), message: e.to_string() })?;
+    let suite: SuiteFile = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
     Ok((suite, path))
 }
 
@@ -970,7 +1389,11 @@ impl SuiteFile {
     /// seed. A zero lateral offset is only run once (the crossing side is then meaningless).
     pub fn expand(&self) -> Vec<SuiteCase> {
         fn axis<T: Clone>(v: &[T]) -> Vec<Option<T>> {
-            if v.is_empty() { vec![None] } else { v.iter().cloned().map(Some).collect() }
+            if v.is_empty() {
+                vec![None]
+            } else {
+                v.iter().cloned().map(Some).collect()
+            }
         }
         let g = &self.grid;
         let mut out = Vec::new();
@@ -983,7 +1406,11 @@ impl SuiteFile {
                         }
                         for turb in axis(&g.turbulence_w20_kt) {
                             let seeds: Vec<Option<u64>> =
-                                if turb.unwrap_or(0.0) > 0.0 && !self.seeds.is_empty() { self.seeds.iter().copied().map(Some).collect() } else { vec![None] };
+                                if turb.unwrap_or(0.0) > 0.0 && !self.seeds.is_empty() {
+                                    self.seeds.iter().copied().map(Some).collect()
+                                } else {
+                                    vec![None]
+                                };
                             for seed in seeds {
                                 let mut id = Vec::new();
                                 if let Some(w) = w {
@@ -995,7 +1422,9 @@ impl SuiteFile {
                                 if let Some(o) = off {
                                     id.push(format!("off{o}"));
                                 }
-                                if let Some(s) = side {
+                                if off == Some(0.0) {
+                                    id.push("centre".to_string());
+                                } else if let Some(s) = side {
                                     id.push(format!("{s:?}").to_lowercase());
                                 }
                                 if let Some(t) = turb {
@@ -1011,7 +1440,11 @@ impl SuiteFile {
                                         max_downdraft_mps: w,
                                         radius_m: r,
                                         lateral_offset_m: off,
-                                        crossing: if off == Some(0.0) { Some(Crossing::Centre) } else { side },
+                                        crossing: if off == Some(0.0) {
+                                            Some(Crossing::Centre)
+                                        } else {
+                                            side
+                                        },
                                         time_at_closest_approach_s: None,
                                         turbulence_w20_kt: turb,
                                         turbulence_seed: seed,

@@ -38,8 +38,17 @@ pub enum ControlTableError {
     },
 }
 
+/// Tolerance on comparisons of simulation time with scheduled times, s.
+pub const TIME_TOLERANCE_S: f64 = 1e-6;
+
 /// The header a control CSV must have.
-pub const CONTROL_CSV_HEADER: [&str; 5] = ["t_s", "throttle", "elevator_deg", "rudder_deg", "aileron_deg"];
+pub const CONTROL_CSV_HEADER: [&str; 5] = [
+    "t_s",
+    "throttle",
+    "elevator_deg",
+    "rudder_deg",
+    "aileron_deg",
+];
 
 impl ControlTable {
     /// Parse CSV text with the header `t_s,throttle,elevator_deg,rudder_deg,aileron_deg`
@@ -48,39 +57,87 @@ impl ControlTable {
     /// # Errors
     /// [`ControlTableError::Content`] naming the line and column.
     pub fn parse(text: &str, path: &str) -> Result<Self, ControlTableError> {
-        let err = |line: usize, reason: String| ControlTableError::Content { path: path.to_string(), line, reason };
-        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-        let Some((hl, header)) = lines.next() else { return Err(err(1, "empty file".into())) };
+        let err = |line: usize, reason: String| ControlTableError::Content {
+            path: path.to_string(),
+            line,
+            reason,
+        };
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+        let Some((hl, header)) = lines.next() else {
+            return Err(err(1, "empty file".into()));
+        };
         let cols: Vec<&str> = header.split(',').map(str::trim).collect();
         if cols != CONTROL_CSV_HEADER {
-            return Err(err(hl + 1, format!("header must be `{}`, found `{}`", CONTROL_CSV_HEADER.join(","), header.trim())));
+            return Err(err(
+                hl + 1,
+                format!(
+                    "header must be `{}`, found `{}`",
+                    CONTROL_CSV_HEADER.join(","),
+                    header.trim()
+                ),
+            ));
         }
         let mut t_s = Vec::new();
         let mut controls = Vec::new();
         for (i, line) in lines {
             let vals: Vec<&str> = line.split(',').map(str::trim).collect();
             if vals.len() != 5 {
-                return Err(err(i + 1, format!("expected 5 values, found {}", vals.len())));
+                return Err(err(
+                    i + 1,
+                    format!("expected 5 values, found {}", vals.len()),
+                ));
             }
             let mut v = [0.0; 5];
             for (k, s) in vals.iter().enumerate() {
-                v[k] = s.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| err(i + 1, format!("column `{}`: `{s}` is not a finite number", CONTROL_CSV_HEADER[k])))?;
+                v[k] = s
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| {
+                        err(
+                            i + 1,
+                            format!(
+                                "column `{}`: `{s}` is not a finite number",
+                                CONTROL_CSV_HEADER[k]
+                            ),
+                        )
+                    })?;
             }
             if let Some(&last) = t_s.last()
                 && v[0] <= last
             {
-                return Err(err(i + 1, format!("column `t_s`: {} does not increase (previous {last})", v[0])));
+                return Err(err(
+                    i + 1,
+                    format!("column `t_s`: {} does not increase (previous {last})", v[0]),
+                ));
             }
             if !(0.0..=1.0).contains(&v[1]) {
-                return Err(err(i + 1, format!("column `throttle`: {} outside 0..1", v[1])));
+                return Err(err(
+                    i + 1,
+                    format!("column `throttle`: {} outside 0..1", v[1]),
+                ));
             }
             for (k, limit) in [(2, 45.0), (3, 45.0), (4, 45.0)] {
                 if v[k].abs() > limit {
-                    return Err(err(i + 1, format!("column `{}`: {} beyond ±{limit} deg", CONTROL_CSV_HEADER[k], v[k])));
+                    return Err(err(
+                        i + 1,
+                        format!(
+                            "column `{}`: {} beyond ±{limit} deg",
+                            CONTROL_CSV_HEADER[k], v[k]
+                        ),
+                    ));
                 }
             }
             t_s.push(v[0]);
-            controls.push(Controls { throttle: v[1], elevator_rad: v[2].to_radians(), rudder_rad: v[3].to_radians(), aileron_rad: v[4].to_radians() });
+            controls.push(Controls {
+                throttle: v[1],
+                elevator_rad: v[2].to_radians(),
+                rudder_rad: v[3].to_radians(),
+                aileron_rad: v[4].to_radians(),
+            });
         }
         if t_s.is_empty() {
             return Err(err(hl + 1, "no data rows".into()));
@@ -93,13 +150,17 @@ impl ControlTable {
     /// # Errors
     /// As [`ControlTable::parse`], or an I/O error naming the file.
     pub fn load(path: &Path) -> Result<Self, ControlTableError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ControlTableError::Io { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ControlTableError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
         Self::parse(&text, &path.display().to_string())
     }
 
-    /// The command in force at `t_s` (the first row's before it starts).
+    /// The command in force at `t_s` (the first row's before it starts). A row takes effect
+    /// at its time to within 1 µs (simulation times are products of the step count and dt).
     pub fn at(&self, t_s: f64) -> Controls {
-        let i = self.t_s.partition_point(|&t| t <= t_s);
+        let i = self.t_s.partition_point(|&t| t <= t_s + TIME_TOLERANCE_S);
         self.controls[i.saturating_sub(1)]
     }
 }
@@ -127,7 +188,14 @@ pub struct HoldGains {
 
 impl Default for HoldGains {
     fn default() -> Self {
-        Self { pitch_p: 2.0, pitch_d: 1.5, pitch_i: 0.3, roll_p: 1.0, roll_d: 0.5, yaw_damper: 1.0 }
+        Self {
+            pitch_p: 2.0,
+            pitch_d: 1.5,
+            pitch_i: 0.3,
+            roll_p: 1.0,
+            roll_d: 0.5,
+            yaw_damper: 1.0,
+        }
     }
 }
 
@@ -164,17 +232,30 @@ impl Script {
         match parts[0] {
             "hold" if parts.len() == 1 => Ok(Script::Hold),
             "toga-pitch" if (2..=3).contains(&parts.len()) => {
-                let pitch: f64 = parts[1].parse().map_err(|_| format!("toga-pitch: pitch `{}` is not a number (deg)", parts[1]))?;
+                let pitch: f64 = parts[1].parse().map_err(|_| {
+                    format!("toga-pitch: pitch `{}` is not a number (deg)", parts[1])
+                })?;
                 let rate: f64 = match parts.get(2) {
-                    Some(r) => r.parse().map_err(|_| format!("toga-pitch: rate `{r}` is not a number (deg/s)"))?,
+                    Some(r) => r
+                        .parse()
+                        .map_err(|_| format!("toga-pitch: rate `{r}` is not a number (deg/s)"))?,
                     None => 2.5,
                 };
                 if !((-10.0..=30.0).contains(&pitch) && rate > 0.0 && rate <= 10.0) {
-                    return Err(format!("toga-pitch: pitch {pitch} deg must be in [-10, 30] and rate {rate} deg/s in (0, 10]"));
+                    return Err(format!(
+                        "toga-pitch: pitch {pitch} deg must be in [-10, 30] and rate {rate} deg/s in (0, 10]"
+                    ));
                 }
-                Ok(Script::TogaPitch { start_s, pitch_rad: pitch.to_radians(), rate_radps: rate.to_radians(), gains: HoldGains::default() })
+                Ok(Script::TogaPitch {
+                    start_s,
+                    pitch_rad: pitch.to_radians(),
+                    rate_radps: rate.to_radians(),
+                    gains: HoldGains::default(),
+                })
             }
-            _ => Err(format!("unknown script `{spec}` (expected `hold` or `toga-pitch:PITCH_DEG[:RATE_DEGPS]`)")),
+            _ => Err(format!(
+                "unknown script `{spec}` (expected `hold` or `toga-pitch:PITCH_DEG[:RATE_DEGPS]`)"
+            )),
         }
     }
 }
@@ -192,7 +273,13 @@ pub struct ScriptedController {
 impl ScriptedController {
     /// A controller for `script` starting from the trim commands `trim`.
     pub fn new(script: Script, trim: Controls) -> Self {
-        Self { script, trim, start_pitch_rad: None, integral: 0.0, last_t_s: None }
+        Self {
+            script,
+            trim,
+            start_pitch_rad: None,
+            integral: 0.0,
+            last_t_s: None,
+        }
     }
 
     /// Commands for the current snapshot.
@@ -202,19 +289,37 @@ impl ScriptedController {
         match &self.script {
             Script::Hold => self.trim,
             Script::Table(t) => t.at(s.t_s),
-            Script::TogaPitch { start_s, pitch_rad, rate_radps, gains } => {
-                if s.t_s < *start_s {
+            Script::TogaPitch {
+                start_s,
+                pitch_rad,
+                rate_radps,
+                gains,
+            } => {
+                if s.t_s + TIME_TOLERANCE_S < *start_s {
                     return self.trim;
                 }
                 let theta0 = *self.start_pitch_rad.get_or_insert(s.euler.pitch_rad);
                 let elapsed = s.t_s - start_s;
-                let target = if *pitch_rad >= theta0 { (theta0 + rate_radps * elapsed).min(*pitch_rad) } else { (theta0 - rate_radps * elapsed).max(*pitch_rad) };
+                let target = if *pitch_rad >= theta0 {
+                    (theta0 + rate_radps * elapsed).min(*pitch_rad)
+                } else {
+                    (theta0 - rate_radps * elapsed).max(*pitch_rad)
+                };
                 let err = s.euler.pitch_rad - target;
                 self.integral = (self.integral + err * dt).clamp(-0.5, 0.5);
-                let elevator = self.trim.elevator_rad + gains.pitch_p * err + gains.pitch_d * s.omega_body_radps.y + gains.pitch_i * self.integral;
-                let aileron = -(gains.roll_p * s.euler.roll_rad + gains.roll_d * s.omega_body_radps.x);
+                let elevator = self.trim.elevator_rad
+                    + gains.pitch_p * err
+                    + gains.pitch_d * s.omega_body_radps.y
+                    + gains.pitch_i * self.integral;
+                let aileron =
+                    -(gains.roll_p * s.euler.roll_rad + gains.roll_d * s.omega_body_radps.x);
                 let rudder = gains.yaw_damper * s.omega_body_radps.z;
-                Controls { throttle: 1.0, elevator_rad: elevator, aileron_rad: aileron, rudder_rad: rudder }
+                Controls {
+                    throttle: 1.0,
+                    elevator_rad: elevator,
+                    aileron_rad: aileron,
+                    rudder_rad: rudder,
+                }
             }
         }
     }
@@ -226,14 +331,29 @@ mod tests {
 
     #[test]
     fn control_table_parses_holds_and_rejects_bad_rows() {
-        let t = ControlTable::parse("t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,0.3,0,0,0\n10,1.0,-5,0,1\n", "x.csv").unwrap();
+        let t = ControlTable::parse(
+            "t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,0.3,0,0,0\n10,1.0,-5,0,1\n",
+            "x.csv",
+        )
+        .unwrap();
         assert_eq!(t.at(-1.0).throttle, 0.3);
         assert_eq!(t.at(9.99).throttle, 0.3);
         assert_eq!(t.at(10.0).throttle, 1.0);
         assert!((t.at(50.0).elevator_rad + 5f64.to_radians()).abs() < 1e-15);
-        let e = ControlTable::parse("t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,0.3,0,0,0\n0,1,0,0,0\n", "x.csv").unwrap_err();
-        assert!(e.to_string().contains("x.csv:3") && e.to_string().contains("t_s"), "{e}");
-        let e = ControlTable::parse("t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,abc,0,0,0\n", "x.csv").unwrap_err();
+        let e = ControlTable::parse(
+            "t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,0.3,0,0,0\n0,1,0,0,0\n",
+            "x.csv",
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("x.csv:3") && e.to_string().contains("t_s"),
+            "{e}"
+        );
+        let e = ControlTable::parse(
+            "t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,abc,0,0,0\n",
+            "x.csv",
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("throttle"), "{e}");
         let e = ControlTable::parse("time,throttle\n", "x.csv").unwrap_err();
         assert!(e.to_string().contains("header"), "{e}");
@@ -242,7 +362,10 @@ mod tests {
     #[test]
     fn script_specs() {
         assert_eq!(Script::parse("hold", 10.0).unwrap(), Script::Hold);
-        assert!(matches!(Script::parse("toga-pitch:15", 10.0).unwrap(), Script::TogaPitch { .. }));
+        assert!(matches!(
+            Script::parse("toga-pitch:15", 10.0).unwrap(),
+            Script::TogaPitch { .. }
+        ));
         assert!(Script::parse("toga-pitch:abc", 10.0).is_err());
         assert!(Script::parse("fly", 10.0).is_err());
     }

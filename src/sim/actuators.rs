@@ -58,10 +58,26 @@ impl ActuatorState {
     /// Advance one step of `dt_s` towards the commands; `sigma` is the density ratio (spool law).
     pub fn advance(&mut self, ac: &Aircraft, c: &Controls, dt_s: f64, sigma: f64) {
         let p = &ac.profile;
-        self.elevator_rad = rate_limit(self.elevator_rad, p.elevator.clip(c.elevator_rad), p.elevator.rate_radps * dt_s);
-        self.aileron_rad = rate_limit(self.aileron_rad, p.aileron.clip(c.aileron_rad), p.aileron.rate_radps * dt_s);
-        self.rudder_rad = rate_limit(self.rudder_rad, p.rudder.clip(c.rudder_rad), p.rudder.rate_radps * dt_s);
-        self.throttle = if c.throttle.is_finite() { c.throttle.clamp(p.throttle_min, p.throttle_max) } else { self.throttle };
+        self.elevator_rad = rate_limit(
+            self.elevator_rad,
+            p.elevator.clip(c.elevator_rad),
+            p.elevator.rate_radps * dt_s,
+        );
+        self.aileron_rad = rate_limit(
+            self.aileron_rad,
+            p.aileron.clip(c.aileron_rad),
+            p.aileron.rate_radps * dt_s,
+        );
+        self.rudder_rad = rate_limit(
+            self.rudder_rad,
+            p.rudder.clip(c.rudder_rad),
+            p.rudder.rate_radps * dt_s,
+        );
+        self.throttle = if c.throttle.is_finite() {
+            c.throttle.clamp(p.throttle_min, p.throttle_max)
+        } else {
+            self.throttle
+        };
         match p.engine_model {
             EngineModel::FirstOrderLag => {
                 let k = (-dt_s / p.engine_time_constant_s).exp();
@@ -71,8 +87,8 @@ impl ActuatorState {
                 let e = &ac.engine;
                 let n_eff = (self.engine + 0.1).min(1.0);
                 let one_minus = 1.0 - n_eff;
-                let rate_pct_per_s =
-                    (90.0 / (e.bypass_ratio + 3.0)) / (1.0 + 3.0 * one_minus * one_minus * one_minus + (1.0 - sigma));
+                let rate_pct_per_s = (90.0 / (e.bypass_ratio + 3.0))
+                    / (1.0 + 3.0 * one_minus * one_minus * one_minus + (1.0 - sigma));
                 let up = rate_pct_per_s / e.n2_idle_to_max_range_pct * dt_s;
                 let down = up * e.spool_down_speed_ratio;
                 self.engine += (self.throttle - self.engine).clamp(-down, up);
@@ -125,11 +141,33 @@ mod tests {
     fn time_to_fraction(profile: &str, from: f64, fraction: f64) -> f64 {
         let ac = Aircraft::b737_800(profile).unwrap();
         let p = &ac.profile;
-        let mut s = ActuatorState::steady(p, &Controls { throttle: from, elevator_rad: 0.0, aileron_rad: 0.0, rudder_rad: 0.0 });
+        let mut s = ActuatorState::steady(
+            p,
+            &Controls {
+                throttle: from,
+                elevator_rad: 0.0,
+                aileron_rad: 0.0,
+                rudder_rad: 0.0,
+            },
+        );
         let sigma = 1.0;
         let t0 = s.thrust_n(&ac, sigma, 0.0);
-        let full = ActuatorState::steady(p, &Controls { throttle: 1.0, elevator_rad: 0.0, aileron_rad: 0.0, rudder_rad: 0.0 }).thrust_n(&ac, sigma, 0.0);
-        let cmd = Controls { throttle: 1.0, elevator_rad: 0.0, aileron_rad: 0.0, rudder_rad: 0.0 };
+        let full = ActuatorState::steady(
+            p,
+            &Controls {
+                throttle: 1.0,
+                elevator_rad: 0.0,
+                aileron_rad: 0.0,
+                rudder_rad: 0.0,
+            },
+        )
+        .thrust_n(&ac, sigma, 0.0);
+        let cmd = Controls {
+            throttle: 1.0,
+            elevator_rad: 0.0,
+            aileron_rad: 0.0,
+            rudder_rad: 0.0,
+        };
         let dt = 0.001;
         let mut t = 0.0;
         while s.thrust_n(&ac, sigma, 0.0) < t0 + fraction * (full - t0) {
@@ -165,8 +203,21 @@ mod tests {
     #[test]
     fn surfaces_respect_rate_and_position_limits() {
         let ac = Aircraft::b737_800("paper").unwrap();
-        let mut s = ActuatorState::steady(&ac.profile, &Controls { throttle: 0.5, elevator_rad: 0.0, aileron_rad: 0.0, rudder_rad: 0.0 });
-        let cmd = Controls { throttle: 2.0, elevator_rad: -1.0, aileron_rad: 1.0, rudder_rad: -1.0 };
+        let mut s = ActuatorState::steady(
+            &ac.profile,
+            &Controls {
+                throttle: 0.5,
+                elevator_rad: 0.0,
+                aileron_rad: 0.0,
+                rudder_rad: 0.0,
+            },
+        );
+        let cmd = Controls {
+            throttle: 2.0,
+            elevator_rad: -1.0,
+            aileron_rad: 1.0,
+            rudder_rad: -1.0,
+        };
         let dt = 0.01;
         let mut prev = s;
         for _ in 0..300 {

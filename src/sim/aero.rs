@@ -42,7 +42,12 @@ pub fn air_data(air_velocity_body_mps: &Vector3<f64>, atmosphere: &Atmosphere) -
     let (u, w) = (air_velocity_body_mps.x, air_velocity_body_mps.z);
     let v_xz = (u * u + w * w).sqrt();
     let (alpha_rad, beta_rad, sin_alpha, cos_alpha) = if v > 1e-9 && v_xz > 1e-12 {
-        (w.atan2(u), (air_velocity_body_mps.y / v).clamp(-1.0, 1.0).asin(), w / v_xz, u / v_xz)
+        (
+            w.atan2(u),
+            (air_velocity_body_mps.y / v).clamp(-1.0, 1.0).asin(),
+            w / v_xz,
+            u / v_xz,
+        )
     } else {
         (0.0, 0.0, 0.0, 1.0)
     };
@@ -111,7 +116,8 @@ pub fn cl_static(ac: &Aircraft, alpha_rad: f64) -> f64 {
     let plateau = ac.post_stall_plateau_ratio * ac.cl_max;
     let y = x - ac.post_stall_drop_width_rad;
     if y <= ac.post_stall_plateau_blend_rad {
-        return after_drop + (plateau - after_drop) * smoothstep(y / ac.post_stall_plateau_blend_rad);
+        return after_drop
+            + (plateau - after_drop) * smoothstep(y / ac.post_stall_plateau_blend_rad);
     }
     plateau
 }
@@ -146,7 +152,8 @@ pub fn coefficients(
     let alpha = air.alpha_rad;
     let beta = air.beta_rad;
 
-    let control_lift = a.cl_elevator_per_rad * s.elevator_rad + a.cl_stabilizer_per_rad * s.stabilizer_rad;
+    let control_lift =
+        a.cl_elevator_per_rad * s.elevator_rad + a.cl_stabilizer_per_rad * s.stabilizer_rad;
     let cl = cl_static(ac, alpha) + a.cl_q * q_hat + a.cl_alpha_dot * ad_hat + control_lift;
     let cl_attached = a.cl0 + a.cl_alpha_per_rad * alpha + control_lift;
     let cd = a.cd0 + a.induced_drag_k * cl_attached * cl_attached;
@@ -171,16 +178,35 @@ pub fn coefficients(
         + a.cn_rudder_per_rad * s.rudder_rad;
     // Stability-axis rolling and yawing moments to body axes.
     let (c_roll, cn) = (c_roll * ca - cn * sa, c_roll * sa + cn * ca);
-    Coefficients { cl, cd, cy, c_roll, cm, cn }
+    Coefficients {
+        cl,
+        cd,
+        cy,
+        c_roll,
+        cm,
+        cn,
+    }
 }
 
 /// Aerodynamic force (body, N) and moment about the CG (body, N m).
 #[inline]
-pub fn forces_moments(ac: &Aircraft, air: &AirData, c: &Coefficients) -> (Vector3<f64>, Vector3<f64>) {
+pub fn forces_moments(
+    ac: &Aircraft,
+    air: &AirData,
+    c: &Coefficients,
+) -> (Vector3<f64>, Vector3<f64>) {
     let qs = air.qbar_pa * ac.wing_area_m2;
     let (sa, ca) = (air.sin_alpha, air.cos_alpha);
-    let force = Vector3::new(qs * (-c.cd * ca + c.cl * sa), qs * c.cy, qs * (-c.cd * sa - c.cl * ca));
-    let moment = Vector3::new(qs * ac.span_m * c.c_roll, qs * ac.mac_m * c.cm, qs * ac.span_m * c.cn);
+    let force = Vector3::new(
+        qs * (-c.cd * ca + c.cl * sa),
+        qs * c.cy,
+        qs * (-c.cd * sa - c.cl * ca),
+    );
+    let moment = Vector3::new(
+        qs * ac.span_m * c.c_roll,
+        qs * ac.mac_m * c.cm,
+        qs * ac.span_m * c.cn,
+    );
     (force, moment)
 }
 
@@ -227,23 +253,70 @@ mod tests {
     #[test]
     fn control_signs_follow_the_jsbsim_convention() {
         let ac = Aircraft::b737_800("paper").unwrap();
-        let air = AirData { airspeed_mps: 75.0, alpha_rad: 0.1, beta_rad: 0.0, qbar_pa: 3283.0, mach: 0.22, sigma: 0.95, ln_sigma: 0.95f64.ln(), sin_alpha: 0.1f64.sin(), cos_alpha: 0.1f64.cos() };
+        let air = AirData {
+            airspeed_mps: 75.0,
+            alpha_rad: 0.1,
+            beta_rad: 0.0,
+            qbar_pa: 3283.0,
+            mach: 0.22,
+            sigma: 0.95,
+            ln_sigma: 0.95f64.ln(),
+            sin_alpha: 0.1f64.sin(),
+            cos_alpha: 0.1f64.cos(),
+        };
         let w = Vector3::zeros();
         let base = coefficients(&ac, &air, &w, 0.0, &SurfacePositions::default());
         let d = |s: SurfacePositions| coefficients(&ac, &air, &w, 0.0, &s);
         // Trailing-edge-down elevator: nose-down moment.
-        assert!(d(SurfacePositions { elevator_rad: 0.1, ..Default::default() }).cm < base.cm);
+        assert!(
+            d(SurfacePositions {
+                elevator_rad: 0.1,
+                ..Default::default()
+            })
+            .cm < base.cm
+        );
         // Positive aileron: roll right.
-        assert!(d(SurfacePositions { aileron_rad: 0.1, ..Default::default() }).c_roll > base.c_roll);
+        assert!(
+            d(SurfacePositions {
+                aileron_rad: 0.1,
+                ..Default::default()
+            })
+            .c_roll
+                > base.c_roll
+        );
         // Positive rudder (TE left): nose left.
-        assert!(d(SurfacePositions { rudder_rad: 0.1, ..Default::default() }).cn < base.cn);
+        assert!(
+            d(SurfacePositions {
+                rudder_rad: 0.1,
+                ..Default::default()
+            })
+            .cn < base.cn
+        );
         // Pitch damping opposes the rate.
-        assert!(coefficients(&ac, &air, &Vector3::new(0.0, 0.1, 0.0), 0.0, &SurfacePositions::default()).cm < base.cm);
+        assert!(
+            coefficients(
+                &ac,
+                &air,
+                &Vector3::new(0.0, 0.1, 0.0),
+                0.0,
+                &SurfacePositions::default()
+            )
+            .cm < base.cm
+        );
         // Lift acts up (negative body z) at positive alpha; drag backwards.
         let (f, _) = forces_moments(&ac, &air, &base);
         assert!(f.z < 0.0);
-        let zero_alpha = AirData { alpha_rad: 0.0, sin_alpha: 0.0, cos_alpha: 1.0, ..air };
-        let (f0, _) = forces_moments(&ac, &zero_alpha, &coefficients(&ac, &zero_alpha, &w, 0.0, &SurfacePositions::default()));
+        let zero_alpha = AirData {
+            alpha_rad: 0.0,
+            sin_alpha: 0.0,
+            cos_alpha: 1.0,
+            ..air
+        };
+        let (f0, _) = forces_moments(
+            &ac,
+            &zero_alpha,
+            &coefficients(&ac, &zero_alpha, &w, 0.0, &SurfacePositions::default()),
+        );
         assert!(f0.x < 0.0);
     }
 }

@@ -299,7 +299,13 @@ pub struct Aircraft {
     pub inertia_scales_with_mass: bool,
 }
 
-fn range_check(path: &Path, field: &str, value: f64, ok: bool, reason: &str) -> Result<(), AircraftError> {
+fn range_check(
+    path: &Path,
+    field: &str,
+    value: f64,
+    ok: bool,
+    reason: &str,
+) -> Result<(), AircraftError> {
     if ok && value.is_finite() {
         Ok(())
     } else {
@@ -315,7 +321,10 @@ fn range_check(path: &Path, field: &str, value: f64, ok: bool, reason: &str) -> 
 impl AircraftFile {
     /// Parse TOML text (strict). `path` is used in error messages only.
     pub fn parse(text: &str, path: &Path) -> Result<Self, AircraftError> {
-        toml::from_str(text).map_err(|e| AircraftError::Parse { path: path.to_path_buf(), message: e.to_string() })
+        toml::from_str(text).map_err(|e| AircraftError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
     }
 }
 
@@ -325,7 +334,10 @@ impl Aircraft {
     /// # Errors
     /// [`AircraftError`] naming the file and the field.
     pub fn load(path: &Path, profile: &str) -> Result<Self, AircraftError> {
-        let text = std::fs::read_to_string(path).map_err(|source| AircraftError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| AircraftError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::from_toml(&text, path, profile)
     }
 
@@ -365,16 +377,46 @@ impl Aircraft {
         )?;
         pos("geometry.wing_area_m2", f.geometry.wing_area_m2)?;
         pos("geometry.span_m", f.geometry.span_m)?;
-        pos("geometry.mean_aerodynamic_chord_m", f.geometry.mean_aerodynamic_chord_m)?;
+        pos(
+            "geometry.mean_aerodynamic_chord_m",
+            f.geometry.mean_aerodynamic_chord_m,
+        )?;
         let a = &f.aero;
         pos("aero.cl_alpha_per_rad", a.cl_alpha_per_rad)?;
-        range_check(path, "aero.cd0", a.cd0, a.cd0 >= 0.0 && a.cd0 < 1.0, "must be in [0, 1)")?;
-        range_check(path, "aero.induced_drag_k", a.induced_drag_k, a.induced_drag_k >= 0.0, "must be non-negative")?;
-        range_check(path, "aero.cm_alpha_per_rad", a.cm_alpha_per_rad, a.cm_alpha_per_rad < 0.0, "must be negative (statically stable)")?;
-        pos("aero.alpha_dot_filter_time_constant_s", a.alpha_dot_filter_time_constant_s)?;
+        range_check(
+            path,
+            "aero.cd0",
+            a.cd0,
+            a.cd0 >= 0.0 && a.cd0 < 1.0,
+            "must be in [0, 1)",
+        )?;
+        range_check(
+            path,
+            "aero.induced_drag_k",
+            a.induced_drag_k,
+            a.induced_drag_k >= 0.0,
+            "must be non-negative",
+        )?;
+        range_check(
+            path,
+            "aero.cm_alpha_per_rad",
+            a.cm_alpha_per_rad,
+            a.cm_alpha_per_rad < 0.0,
+            "must be negative (statically stable)",
+        )?;
+        pos(
+            "aero.alpha_dot_filter_time_constant_s",
+            a.alpha_dot_filter_time_constant_s,
+        )?;
         let s = &f.stall;
         let alpha_peak = s.alpha_cl_max_deg.to_radians();
-        range_check(path, "stall.alpha_cl_max_deg", s.alpha_cl_max_deg, s.alpha_cl_max_deg > 0.0 && s.alpha_cl_max_deg < 40.0, "must be in (0, 40) deg")?;
+        range_check(
+            path,
+            "stall.alpha_cl_max_deg",
+            s.alpha_cl_max_deg,
+            s.alpha_cl_max_deg > 0.0 && s.alpha_cl_max_deg < 40.0,
+            "must be in (0, 40) deg",
+        )?;
         // Rounding width Δ such that the linear line CL0 + CLα α is tangent to the parabola
         // peaking at (alpha_peak, cl_max): cl_max = CL0 + CLα (alpha_peak − Δ/2).
         let width = 2.0 * (alpha_peak - (s.cl_max - a.cl0) / a.cl_alpha_per_rad);
@@ -385,42 +427,144 @@ impl Aircraft {
             width > 0.0 && width < alpha_peak,
             "inconsistent with cl0, cl_alpha_per_rad and alpha_cl_max_deg (the C1 stall rounding would need a negative or too wide interval)",
         )?;
-        pos("stall.post_stall_drop_width_deg", s.post_stall_drop_width_deg)?;
-        pos("stall.post_stall_plateau_blend_deg", s.post_stall_plateau_blend_deg)?;
-        range_check(path, "stall.post_stall_plateau_ratio", s.post_stall_plateau_ratio, s.post_stall_plateau_ratio > 0.0 && s.post_stall_plateau_ratio <= 1.0, "must be in (0, 1]")?;
-        range_check(path, "stall.stick_shaker_alpha_deg", s.stick_shaker_alpha_deg, s.stick_shaker_alpha_deg > 0.0 && s.stick_shaker_alpha_deg < s.alpha_cl_max_deg, "must be positive and below stall.alpha_cl_max_deg")?;
+        pos(
+            "stall.post_stall_drop_width_deg",
+            s.post_stall_drop_width_deg,
+        )?;
+        pos(
+            "stall.post_stall_plateau_blend_deg",
+            s.post_stall_plateau_blend_deg,
+        )?;
+        range_check(
+            path,
+            "stall.post_stall_plateau_ratio",
+            s.post_stall_plateau_ratio,
+            s.post_stall_plateau_ratio > 0.0 && s.post_stall_plateau_ratio <= 1.0,
+            "must be in (0, 1]",
+        )?;
+        range_check(
+            path,
+            "stall.stick_shaker_alpha_deg",
+            s.stick_shaker_alpha_deg,
+            s.stick_shaker_alpha_deg > 0.0 && s.stick_shaker_alpha_deg < s.alpha_cl_max_deg,
+            "must be positive and below stall.alpha_cl_max_deg",
+        )?;
         let st = &f.stabilizer;
-        range_check(path, "stabilizer.units", st.units, st.units >= st.min_units && st.units <= st.max_units, "must lie within stabilizer.min_units..max_units")?;
+        range_check(
+            path,
+            "stabilizer.units",
+            st.units,
+            st.units >= st.min_units && st.units <= st.max_units,
+            "must lie within stabilizer.min_units..max_units",
+        )?;
         let e = &f.engine;
-        range_check(path, "engine.count", e.count as f64, e.count >= 1, "must be at least 1")?;
-        pos("engine.static_thrust_sl_per_engine_n", e.static_thrust_sl_per_engine_n)?;
-        range_check(path, "engine.idle_thrust_per_engine_n", e.idle_thrust_per_engine_n, e.idle_thrust_per_engine_n >= 0.0 && e.idle_thrust_per_engine_n < e.static_thrust_sl_per_engine_n, "must be in [0, static thrust)")?;
+        range_check(
+            path,
+            "engine.count",
+            e.count as f64,
+            e.count >= 1,
+            "must be at least 1",
+        )?;
+        pos(
+            "engine.static_thrust_sl_per_engine_n",
+            e.static_thrust_sl_per_engine_n,
+        )?;
+        range_check(
+            path,
+            "engine.idle_thrust_per_engine_n",
+            e.idle_thrust_per_engine_n,
+            e.idle_thrust_per_engine_n >= 0.0
+                && e.idle_thrust_per_engine_n < e.static_thrust_sl_per_engine_n,
+            "must be in [0, static thrust)",
+        )?;
         pos("engine.bypass_ratio", e.bypass_ratio)?;
-        pos("engine.n2_idle_to_max_range_pct", e.n2_idle_to_max_range_pct)?;
+        pos(
+            "engine.n2_idle_to_max_range_pct",
+            e.n2_idle_to_max_range_pct,
+        )?;
         pos("engine.spool_down_speed_ratio", e.spool_down_speed_ratio)?;
 
         let available = f.profiles.keys().cloned().collect::<Vec<_>>().join(", ");
-        let p = f.profiles.get(profile).ok_or_else(|| AircraftError::UnknownProfile {
-            path: path.to_path_buf(),
-            name: profile.to_string(),
-            available,
-        })?;
+        let p = f
+            .profiles
+            .get(profile)
+            .ok_or_else(|| AircraftError::UnknownProfile {
+                path: path.to_path_buf(),
+                name: profile.to_string(),
+                available,
+            })?;
         let pf = |k: &str| format!("profiles.{profile}.{k}");
-        range_check(path, &pf("throttle_min"), p.throttle_min, (0.0..1.0).contains(&p.throttle_min), "must be in [0, 1)")?;
-        range_check(path, &pf("throttle_max"), p.throttle_max, p.throttle_max > p.throttle_min && p.throttle_max <= 1.0, "must be in (throttle_min, 1]")?;
+        range_check(
+            path,
+            &pf("throttle_min"),
+            p.throttle_min,
+            (0.0..1.0).contains(&p.throttle_min),
+            "must be in [0, 1)",
+        )?;
+        range_check(
+            path,
+            &pf("throttle_max"),
+            p.throttle_max,
+            p.throttle_max > p.throttle_min && p.throttle_max <= 1.0,
+            "must be in (throttle_min, 1]",
+        )?;
         if p.engine_model == EngineModel::FirstOrderLag {
             pos(&pf("engine_time_constant_s"), p.engine_time_constant_s)?;
         }
-        let surface = |name: &str, min: f64, max: f64, rate: f64| -> Result<SurfaceLimits, AircraftError> {
-            range_check(path, &pf(&format!("{name}_min_deg")), min, min < 0.0 && min > -90.0, "must be in (-90, 0) deg")?;
-            range_check(path, &pf(&format!("{name}_max_deg")), max, max > 0.0 && max < 90.0, "must be in (0, 90) deg")?;
-            range_check(path, &pf(&format!("{name}_rate_degps")), rate, rate > 0.0, "must be positive")?;
-            Ok(SurfaceLimits { min_rad: min.to_radians(), max_rad: max.to_radians(), rate_radps: rate.to_radians() })
-        };
-        let elevator = surface("elevator", p.elevator_min_deg, p.elevator_max_deg, p.elevator_rate_degps)?;
-        let aileron = surface("aileron", p.aileron_min_deg, p.aileron_max_deg, p.aileron_rate_degps)?;
-        let rudder = surface("rudder", p.rudder_min_deg, p.rudder_max_deg, p.rudder_rate_degps)?;
-        range_check(path, &pf("stall_alpha_deg"), p.stall_alpha_deg, p.stall_alpha_deg > 0.0 && p.stall_alpha_deg < 40.0, "must be in (0, 40) deg")?;
+        let surface =
+            |name: &str, min: f64, max: f64, rate: f64| -> Result<SurfaceLimits, AircraftError> {
+                range_check(
+                    path,
+                    &pf(&format!("{name}_min_deg")),
+                    min,
+                    min < 0.0 && min > -90.0,
+                    "must be in (-90, 0) deg",
+                )?;
+                range_check(
+                    path,
+                    &pf(&format!("{name}_max_deg")),
+                    max,
+                    max > 0.0 && max < 90.0,
+                    "must be in (0, 90) deg",
+                )?;
+                range_check(
+                    path,
+                    &pf(&format!("{name}_rate_degps")),
+                    rate,
+                    rate > 0.0,
+                    "must be positive",
+                )?;
+                Ok(SurfaceLimits {
+                    min_rad: min.to_radians(),
+                    max_rad: max.to_radians(),
+                    rate_radps: rate.to_radians(),
+                })
+            };
+        let elevator = surface(
+            "elevator",
+            p.elevator_min_deg,
+            p.elevator_max_deg,
+            p.elevator_rate_degps,
+        )?;
+        let aileron = surface(
+            "aileron",
+            p.aileron_min_deg,
+            p.aileron_max_deg,
+            p.aileron_rate_degps,
+        )?;
+        let rudder = surface(
+            "rudder",
+            p.rudder_min_deg,
+            p.rudder_max_deg,
+            p.rudder_rate_degps,
+        )?;
+        range_check(
+            path,
+            &pf("stall_alpha_deg"),
+            p.stall_alpha_deg,
+            p.stall_alpha_deg > 0.0 && p.stall_alpha_deg < 40.0,
+            "must be in (0, 40) deg",
+        )?;
         let profile = ActuatorProfile {
             name: profile.to_string(),
             description: p.description.clone(),

@@ -51,7 +51,13 @@ pub fn isa(altitude_msl_m: f64) -> Atmosphere {
     let ln_sigma = (exponent - 1.0) * ln_theta + (P0_PA / (R_AIR_JPKGK * T0_K) / RHO0_KGPM3).ln();
     let density_kgpm3 = pressure_pa / (R_AIR_JPKGK * temperature_k);
     let speed_of_sound_mps = (GAMMA_AIR * R_AIR_JPKGK * temperature_k).sqrt();
-    Atmosphere { temperature_k, pressure_pa, density_kgpm3, speed_of_sound_mps, ln_sigma }
+    Atmosphere {
+        temperature_k,
+        pressure_pa,
+        density_kgpm3,
+        speed_of_sound_mps,
+        ln_sigma,
+    }
 }
 
 /// Equivalent airspeed from true airspeed, m/s.
@@ -64,7 +70,8 @@ pub fn eas_from_tas_mps(tas_mps: f64, atmosphere: &Atmosphere) -> f64 {
 pub fn cas_from_tas_mps(tas_mps: f64, atmosphere: &Atmosphere) -> f64 {
     let g = GAMMA_AIR;
     let mach = tas_mps / atmosphere.speed_of_sound_mps;
-    let qc = atmosphere.pressure_pa * ((1.0 + 0.5 * (g - 1.0) * mach * mach).powf(g / (g - 1.0)) - 1.0);
+    let qc =
+        atmosphere.pressure_pa * ((1.0 + 0.5 * (g - 1.0) * mach * mach).powf(g / (g - 1.0)) - 1.0);
     let a0 = (g * R_AIR_JPKGK * T0_K).sqrt();
     a0 * ((2.0 / (g - 1.0)) * ((qc / P0_PA + 1.0).powf((g - 1.0) / g) - 1.0)).sqrt()
 }
@@ -78,7 +85,11 @@ mod tests {
     #[test]
     fn isa_at_500_m_matches_published_values() {
         let a = isa(500.0);
-        assert!((a.density_kgpm3 - 1.1673).abs() < 0.0005, "rho = {}", a.density_kgpm3);
+        assert!(
+            (a.density_kgpm3 - 1.1673).abs() < 0.0005,
+            "rho = {}",
+            a.density_kgpm3
+        );
         assert!((a.speed_of_sound_mps - 338.4).abs() < 0.1);
         assert!((75.0 / a.speed_of_sound_mps - 0.2216).abs() < 0.0005);
         assert!((eas_from_tas_mps(75.0, &a) - 73.21).abs() < 0.02);

@@ -62,7 +62,10 @@ pub struct ForceSwitches {
 
 impl Default for ForceSwitches {
     fn default() -> Self {
-        Self { aero: true, thrust: true }
+        Self {
+            aero: true,
+            thrust: true,
+        }
     }
 }
 
@@ -81,12 +84,24 @@ impl MassProperties {
     /// From the aircraft (Ixz enters with a minus sign off the diagonal, FRD).
     pub fn of(ac: &Aircraft) -> Self {
         let i = Matrix3::new(
-            ac.ixx_kgm2, 0.0, -ac.ixz_kgm2, //
-            0.0, ac.iyy_kgm2, 0.0, //
-            -ac.ixz_kgm2, 0.0, ac.izz_kgm2,
+            ac.ixx_kgm2,
+            0.0,
+            -ac.ixz_kgm2, //
+            0.0,
+            ac.iyy_kgm2,
+            0.0, //
+            -ac.ixz_kgm2,
+            0.0,
+            ac.izz_kgm2,
         );
-        let inv = i.try_inverse().expect("validated positive-definite inertia");
-        Self { mass_kg: ac.mass_kg, inertia_kgm2: i, inertia_inv: inv }
+        let inv = i
+            .try_inverse()
+            .expect("validated positive-definite inertia");
+        Self {
+            mass_kg: ac.mass_kg,
+            inertia_kgm2: i,
+            inertia_inv: inv,
+        }
     }
 }
 
@@ -195,7 +210,12 @@ pub fn atmosphere_at(ctx: &DerivContext, x: &StateArray) -> Atmosphere {
 
 /// State derivative and intermediate quantities at `(t_s, x)`.
 #[inline]
-pub fn derivative(ctx: &DerivContext, wind: &dyn WindField, t_s: f64, x: &StateArray) -> (StateArray, Aux) {
+pub fn derivative(
+    ctx: &DerivContext,
+    wind: &dyn WindField,
+    t_s: f64,
+    x: &StateArray,
+) -> (StateArray, Aux) {
     let ac = ctx.aircraft;
     let p_ned = position(x);
     let v_int = velocity(x);
@@ -238,7 +258,9 @@ pub fn derivative(ctx: &DerivContext, wind: &dyn WindField, t_s: f64, x: &StateA
         moment += m;
     }
     if ctx.forces.thrust {
-        let t = ctx.actuators.thrust_from_max_n(ac, ac.max_thrust_ln_sigma_n(air.ln_sigma, air.mach));
+        let t = ctx
+            .actuators
+            .thrust_from_max_n(ac, ac.max_thrust_ln_sigma_n(air.ln_sigma, air.mach));
         aux.thrust_n = t;
         force.x += t;
         moment.y += t * ac.thrust_line_below_cg_m;
@@ -283,7 +305,13 @@ pub fn derivative(ctx: &DerivContext, wind: &dyn WindField, t_s: f64, x: &StateA
 /// One classical RK4 step of length `dt_s`. Returns the new state and the first stage's
 /// intermediate quantities (those of the state at the start of the step).
 #[inline]
-pub fn rk4_step(ctx: &DerivContext, wind: &dyn WindField, t_s: f64, x: &StateArray, dt_s: f64) -> (StateArray, Aux) {
+pub fn rk4_step(
+    ctx: &DerivContext,
+    wind: &dyn WindField,
+    t_s: f64,
+    x: &StateArray,
+    dt_s: f64,
+) -> (StateArray, Aux) {
     let (k1, aux) = derivative(ctx, wind, t_s, x);
     let mut tmp = [0.0; N_STATE];
     for i in 0..N_STATE {

@@ -62,7 +62,11 @@ impl SimConfig {
             forces: ForceSwitches::default(),
             gravity_mps2: crate::units::G0_MPS2,
             field_elevation_m: 0.0,
-            rules: OutcomeRules { crash_height_m: 0.0, stall_alpha_rad: ac.profile.stall_alpha_rad, terminate_on_stall: true },
+            rules: OutcomeRules {
+                crash_height_m: 0.0,
+                stall_alpha_rad: ac.profile.stall_alpha_rad,
+                terminate_on_stall: true,
+            },
         }
     }
 }
@@ -197,8 +201,10 @@ pub struct Simulator {
     /// Stabiliser setting, units.
     pub stabilizer_units: f64,
     stabilizer_rad: f64,
-    /// Simulation time, s.
+    /// Simulation time, s (always `steps × dt_s`, never accumulated).
     pub t_s: f64,
+    /// Physics steps taken.
+    pub steps: u64,
     /// Integrated state (see [`eom`]).
     pub x: StateArray,
     /// Actuator and engine state.
@@ -235,6 +241,7 @@ impl Simulator {
             stabilizer_units,
             stabilizer_rad,
             t_s: 0.0,
+            steps: 0,
             x,
             actuators,
             commands,
@@ -260,8 +267,13 @@ impl Simulator {
         heading_rad: f64,
         wind: &dyn WindField,
     ) -> Self {
-        let q = frames::ned_from_body(Euler { roll_rad: 0.0, pitch_rad: trim.pitch_rad, yaw_rad: heading_rad });
-        let v_air_body = Vector3::new(trim.alpha_rad.cos(), 0.0, trim.alpha_rad.sin()) * trim.airspeed_mps;
+        let q = frames::ned_from_body(Euler {
+            roll_rad: 0.0,
+            pitch_rad: trim.pitch_rad,
+            yaw_rad: heading_rad,
+        });
+        let v_air_body =
+            Vector3::new(trim.alpha_rad.cos(), 0.0, trim.alpha_rad.sin()) * trim.airspeed_mps;
         let w_body = q.inverse() * wind.wind_ned_mps(&position_ned_m, 0.0);
         let v = match config.form {
             EomForm::Inertial => v_air_body + w_body,
@@ -269,7 +281,15 @@ impl Simulator {
         };
         let x = eom::pack(&position_ned_m, &v, &q, &Vector3::zeros(), trim.alpha_rad);
         let stab = trim.stabilizer_units;
-        Self::new(aircraft, config, x, trim.actuators, trim.controls, stab, wind)
+        Self::new(
+            aircraft,
+            config,
+            x,
+            trim.actuators,
+            trim.controls,
+            stab,
+            wind,
+        )
     }
 
     fn ctx(&self) -> DerivContext<'_> {
@@ -306,7 +326,11 @@ impl Simulator {
         let sigma = self.last_aux.air.sigma.max(1e-3);
         self.actuators.advance(&self.aircraft, commands, dt, sigma);
         let p = eom::position(&self.x);
-        let wind_before = if self.config.form == EomForm::AirRelative { wind.wind_ned_mps(&p, self.t_s) } else { Vector3::zeros() };
+        let wind_before = if self.config.form == EomForm::AirRelative {
+            wind.wind_ned_mps(&p, self.t_s)
+        } else {
+            Vector3::zeros()
+        };
         let ctx = WindStepContext {
             t_s: self.t_s,
             dt_s: dt,
@@ -336,11 +360,15 @@ impl Simulator {
             self.outcome = Outcome::Diverged;
             return self.outcome;
         }
-        if self.config.rules.terminate_on_stall && aux.air.alpha_rad >= self.config.rules.stall_alpha_rad {
+        if self.config.rules.terminate_on_stall
+            && aux.air.alpha_rad >= self.config.rules.stall_alpha_rad
+        {
             self.outcome = Outcome::Stalled;
             return self.outcome;
         }
-        let qn = (x_new[6] * x_new[6] + x_new[7] * x_new[7] + x_new[8] * x_new[8] + x_new[9] * x_new[9]).sqrt();
+        let qn =
+            (x_new[6] * x_new[6] + x_new[7] * x_new[7] + x_new[8] * x_new[8] + x_new[9] * x_new[9])
+                .sqrt();
         m.max_quaternion_norm_error = m.max_quaternion_norm_error.max((qn - 1.0).abs());
         for v in &mut x_new[6..10] {
             *v /= qn;
@@ -353,13 +381,16 @@ impl Simulator {
             return self.outcome;
         }
         self.x = x_new;
-        self.t_s += dt;
+        self.steps += 1;
+        self.t_s = self.steps as f64 * dt;
         let h = -self.x[2];
         m.min_height_m = m.min_height_m.min(h);
         let e = frames::euler_of(&eom::attitude(&self.x));
         m.peak_abs_pitch_rad = m.peak_abs_pitch_rad.max(e.pitch_rad.abs());
         m.peak_abs_roll_rad = m.peak_abs_roll_rad.max(e.roll_rad.abs());
-        let dyaw = (e.yaw_rad - self.initial_yaw_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        let dyaw = (e.yaw_rad - self.initial_yaw_rad + std::f64::consts::PI)
+            .rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
         m.peak_abs_yaw_change_rad = m.peak_abs_yaw_change_rad.max(dyaw.abs());
         if h <= self.config.rules.crash_height_m {
             self.outcome = Outcome::Crashed;
@@ -428,7 +459,12 @@ impl Simulator {
 }
 
 /// F = Ẇx/g − W_h/V with W_x along the horizontal air-velocity direction (tailwind positive).
-fn f_factor_from_rates(wind_ned_mps: &Vector3<f64>, wind_rate_ned_mps2: &Vector3<f64>, air_velocity_ned_mps: &Vector3<f64>, g: f64) -> f64 {
+fn f_factor_from_rates(
+    wind_ned_mps: &Vector3<f64>,
+    wind_rate_ned_mps2: &Vector3<f64>,
+    air_velocity_ned_mps: &Vector3<f64>,
+    g: f64,
+) -> f64 {
     let v = air_velocity_ned_mps.norm();
     let h = (air_velocity_ned_mps.x.powi(2) + air_velocity_ned_mps.y.powi(2)).sqrt();
     if v < 1e-6 || h < 1e-6 {
@@ -436,5 +472,9 @@ fn f_factor_from_rates(wind_ned_mps: &Vector3<f64>, wind_rate_ned_mps2: &Vector3
     }
     let (ux, uy) = (air_velocity_ned_mps.x / h, air_velocity_ned_mps.y / h);
     let wx_rate = wind_rate_ned_mps2.x * ux + wind_rate_ned_mps2.y * uy;
-    crate::wind::ffactor::f_factor_from_components(wx_rate * crate::units::G0_MPS2 / g, -wind_ned_mps.z, v)
+    crate::wind::ffactor::f_factor_from_components(
+        wx_rate * crate::units::G0_MPS2 / g,
+        -wind_ned_mps.z,
+        v,
+    )
 }

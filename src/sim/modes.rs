@@ -84,9 +84,26 @@ pub enum ModesError {
 
 const N_LIN: usize = 11;
 
-fn f_lin(ac: &Aircraft, mass: &MassProperties, act: &ActuatorState, stab_rad: f64, field_m: f64, x: &[f64; N_LIN]) -> [f64; N_LIN] {
-    let q = frames::ned_from_body(Euler { roll_rad: x[6], pitch_rad: x[7], yaw_rad: x[8] });
-    let state = eom::pack(&Vector3::new(0.0, 0.0, -x[9]), &Vector3::new(x[0], x[1], x[2]), &q, &Vector3::new(x[3], x[4], x[5]), x[10]);
+fn f_lin(
+    ac: &Aircraft,
+    mass: &MassProperties,
+    act: &ActuatorState,
+    stab_rad: f64,
+    field_m: f64,
+    x: &[f64; N_LIN],
+) -> [f64; N_LIN] {
+    let q = frames::ned_from_body(Euler {
+        roll_rad: x[6],
+        pitch_rad: x[7],
+        yaw_rad: x[8],
+    });
+    let state = eom::pack(
+        &Vector3::new(0.0, 0.0, -x[9]),
+        &Vector3::new(x[0], x[1], x[2]),
+        &q,
+        &Vector3::new(x[3], x[4], x[5]),
+        x[10],
+    );
     let ctx = DerivContext {
         aircraft: ac,
         mass,
@@ -103,14 +120,21 @@ fn f_lin(ac: &Aircraft, mass: &MassProperties, act: &ActuatorState, stab_rad: f6
     let phi_dot = p + theta.tan() * (qr * phi.sin() + r * phi.cos());
     let theta_dot = qr * phi.cos() - r * phi.sin();
     let psi_dot = (qr * phi.sin() + r * phi.cos()) / theta.cos();
-    [dx[3], dx[4], dx[5], dx[10], dx[11], dx[12], phi_dot, theta_dot, psi_dot, -dx[2], dx[13]]
+    [
+        dx[3], dx[4], dx[5], dx[10], dx[11], dx[12], phi_dot, theta_dot, psi_dot, -dx[2], dx[13],
+    ]
 }
 
 /// Linearise about a trim (still air) and classify the modes.
 ///
 /// # Errors
 /// [`ModesError::Unclassifiable`] if a block does not show the classic eigenvalue structure.
-pub fn modes(ac: &Aircraft, trim: &TrimResult, height_m: f64, field_elevation_m: f64) -> Result<Modes, ModesError> {
+pub fn modes(
+    ac: &Aircraft,
+    trim: &TrimResult,
+    height_m: f64,
+    field_elevation_m: f64,
+) -> Result<Modes, ModesError> {
     let mass = MassProperties::of(ac);
     let stab_rad = ac.stabilizer_rad(trim.stabilizer_units);
     let x0 = [
@@ -126,7 +150,9 @@ pub fn modes(ac: &Aircraft, trim: &TrimResult, height_m: f64, field_elevation_m:
         height_m,
         trim.alpha_rad,
     ];
-    let steps = [1e-4, 1e-4, 1e-4, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-3, 1e-6];
+    let steps = [
+        1e-4, 1e-4, 1e-4, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-3, 1e-6,
+    ];
     let mut a = DMatrix::<f64>::zeros(N_LIN, N_LIN);
     for j in 0..N_LIN {
         let mut xp = x0;
@@ -144,24 +170,53 @@ pub fn modes(ac: &Aircraft, trim: &TrimResult, height_m: f64, field_elevation_m:
     let sub = |idx: &[usize]| DMatrix::from_fn(idx.len(), idx.len(), |i, j| a[(idx[i], idx[j])]);
     let a_lon = sub(&lon_idx);
     let a_lat = sub(&lat_idx);
-    let fmt = |v: &[Complex<f64>]| v.iter().map(|c| format!("{:.4}{:+.4}i", c.re, c.im)).collect::<Vec<_>>().join(", ");
+    let fmt = |v: &[Complex<f64>]| {
+        v.iter()
+            .map(|c| format!("{:.4}{:+.4}i", c.re, c.im))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
 
-    let lon: Vec<Complex<f64>> = a_lon.clone().complex_eigenvalues().iter().copied().collect();
+    let lon: Vec<Complex<f64>> = a_lon
+        .clone()
+        .complex_eigenvalues()
+        .iter()
+        .copied()
+        .collect();
     let mut pairs: Vec<Complex<f64>> = lon.iter().copied().filter(|c| c.im > 1e-9).collect();
     pairs.sort_by(|x, y| y.norm().total_cmp(&x.norm()));
     if pairs.len() != 2 {
-        return Err(ModesError::Unclassifiable { block: "longitudinal", eigenvalues: fmt(&lon) });
+        return Err(ModesError::Unclassifiable {
+            block: "longitudinal",
+            eigenvalues: fmt(&lon),
+        });
     }
-    let other_longitudinal = lon.iter().filter(|c| c.im.abs() <= 1e-9).map(|c| (c.re, c.im)).collect();
+    let other_longitudinal = lon
+        .iter()
+        .filter(|c| c.im.abs() <= 1e-9)
+        .map(|c| (c.re, c.im))
+        .collect();
 
-    let lat: Vec<Complex<f64>> = a_lat.clone().complex_eigenvalues().iter().copied().collect();
+    let lat: Vec<Complex<f64>> = a_lat
+        .clone()
+        .complex_eigenvalues()
+        .iter()
+        .copied()
+        .collect();
     let dutch: Vec<Complex<f64>> = lat.iter().copied().filter(|c| c.im > 1e-9).collect();
     let mut reals: Vec<Complex<f64>> = lat.iter().copied().filter(|c| c.im.abs() <= 1e-9).collect();
     if dutch.len() != 1 || reals.len() != 2 {
-        return Err(ModesError::Unclassifiable { block: "lateral", eigenvalues: fmt(&lat) });
+        return Err(ModesError::Unclassifiable {
+            block: "lateral",
+            eigenvalues: fmt(&lat),
+        });
     }
     reals.sort_by(|x, y| x.re.total_cmp(&y.re));
-    let rows = |m: &DMatrix<f64>| (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect();
+    let rows = |m: &DMatrix<f64>| {
+        (0..m.nrows())
+            .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+            .collect()
+    };
     Ok(Modes {
         short_period: Mode::from(pairs[0]),
         phugoid: Mode::from(pairs[1]),

@@ -22,7 +22,11 @@ pub struct EpisodeConfig {
 
 impl Default for EpisodeConfig {
     fn default() -> Self {
-        Self { duration_s: 40.0, control_period_s: 0.1, record_period_s: 0.1 }
+        Self {
+            duration_s: 40.0,
+            control_period_s: 0.1,
+            record_period_s: 0.1,
+        }
     }
 }
 
@@ -70,7 +74,10 @@ pub fn run_episode(
     let mut commands = sim.commands;
     let mut record = |snap: &Snapshot, rows: &mut Vec<Row>| {
         let f1 = f_mean.push(snap.position_ned_m, snap.f_factor);
-        rows.push(Row { snapshot: *snap, f_factor_1km: f1 });
+        rows.push(Row {
+            snapshot: *snap,
+            f_factor_1km: f1,
+        });
     };
     for k in 0..n_steps {
         let need_control = k % control_every == 0;
@@ -90,9 +97,22 @@ pub fn run_episode(
     }
     let last = sim.snapshot(&*wind);
     record(&last, &mut rows);
-    let peak_f_factor = rows.iter().map(|r| r.snapshot.f_factor).fold(f64::NEG_INFINITY, f64::max);
-    let peak_f_factor_1km = rows.iter().map(|r| r.f_factor_1km).fold(f64::NEG_INFINITY, f64::max);
-    Episode { rows, outcome: sim.outcome, metrics: sim.metrics, end_time_s: sim.t_s, peak_f_factor, peak_f_factor_1km }
+    let peak_f_factor = rows
+        .iter()
+        .map(|r| r.snapshot.f_factor)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let peak_f_factor_1km = rows
+        .iter()
+        .map(|r| r.f_factor_1km)
+        .fold(f64::NEG_INFINITY, f64::max);
+    Episode {
+        rows,
+        outcome: sim.outcome,
+        metrics: sim.metrics,
+        end_time_s: sim.t_s,
+        peak_f_factor,
+        peak_f_factor_1km,
+    }
 }
 
 /// The column names of the trajectory CSV (unit-suffixed; angles in degrees at this edge).

@@ -83,7 +83,9 @@ pub struct TrimResult {
 #[non_exhaustive]
 pub enum TrimError {
     /// Newton did not converge.
-    #[error("trim did not converge after {iterations} iterations (residual {residual:.3e}) at V = {airspeed_mps} m/s, gamma = {flight_path_angle_deg} deg")]
+    #[error(
+        "trim did not converge after {iterations} iterations (residual {residual:.3e}) at V = {airspeed_mps} m/s, gamma = {flight_path_angle_deg} deg"
+    )]
     NoConvergence {
         /// Iterations.
         iterations: usize,
@@ -95,7 +97,9 @@ pub enum TrimError {
         flight_path_angle_deg: f64,
     },
     /// The solution needs a control beyond its limits.
-    #[error("trim needs {what} = {value:.4} outside its range {min:.4}..{max:.4} (V = {airspeed_mps} m/s, gamma = {flight_path_angle_deg} deg)")]
+    #[error(
+        "trim needs {what} = {value:.4} outside its range {min:.4}..{max:.4} (V = {airspeed_mps} m/s, gamma = {flight_path_angle_deg} deg)"
+    )]
     OutOfRange {
         /// Which control.
         what: &'static str,
@@ -120,9 +124,19 @@ struct Eval {
 }
 
 fn state_for(cond: &TrimCondition, alpha: f64) -> StateArray {
-    let q = frames::ned_from_body(Euler { roll_rad: 0.0, pitch_rad: alpha + cond.flight_path_angle_rad, yaw_rad: 0.0 });
+    let q = frames::ned_from_body(Euler {
+        roll_rad: 0.0,
+        pitch_rad: alpha + cond.flight_path_angle_rad,
+        yaw_rad: 0.0,
+    });
     let v = Vector3::new(alpha.cos(), 0.0, alpha.sin()) * cond.airspeed_mps;
-    eom::pack(&Vector3::new(0.0, 0.0, -cond.height_m), &v, &q, &Vector3::zeros(), alpha)
+    eom::pack(
+        &Vector3::new(0.0, 0.0, -cond.height_m),
+        &v,
+        &q,
+        &Vector3::zeros(),
+        alpha,
+    )
 }
 
 fn evaluate(ac: &Aircraft, mass: &MassProperties, cond: &TrimCondition, z: &Vector3<f64>) -> Eval {
@@ -132,7 +146,13 @@ fn evaluate(ac: &Aircraft, mass: &MassProperties, cond: &TrimCondition, z: &Vect
         TrimUnknown::Stabilizer => (0.0, control),
     };
     // Steady engine: the engine state equals the lever (both laws), unclipped during the search.
-    let actuators = ActuatorState { elevator_rad: elevator, aileron_rad: 0.0, rudder_rad: 0.0, throttle, engine: throttle };
+    let actuators = ActuatorState {
+        elevator_rad: elevator,
+        aileron_rad: 0.0,
+        rudder_rad: 0.0,
+        throttle,
+        engine: throttle,
+    };
     let ctx = DerivContext {
         aircraft: ac,
         mass,
@@ -145,7 +165,12 @@ fn evaluate(ac: &Aircraft, mass: &MassProperties, cond: &TrimCondition, z: &Vect
     };
     let x = state_for(cond, alpha);
     let (dx, aux) = eom::derivative(&ctx, &Calm, 0.0, &x);
-    Eval { residual: Vector3::new(dx[3], dx[5], dx[11]), thrust_n: aux.thrust_n, cl: aux.coefficients.cl, cd: aux.coefficients.cd }
+    Eval {
+        residual: Vector3::new(dx[3], dx[5], dx[11]),
+        thrust_n: aux.thrust_n,
+        cl: aux.coefficients.cl,
+        cd: aux.coefficients.cd,
+    }
 }
 
 /// Solve the trim.
@@ -177,7 +202,9 @@ pub fn trim(ac: &Aircraft, cond: &TrimCondition) -> Result<TrimResult, TrimError
             let mut zm = z;
             zp[k] += steps[k];
             zm[k] -= steps[k];
-            let d = (evaluate(ac, &mass, cond, &zp).residual - evaluate(ac, &mass, cond, &zm).residual) / (2.0 * steps[k]);
+            let d = (evaluate(ac, &mass, cond, &zp).residual
+                - evaluate(ac, &mass, cond, &zm).residual)
+                / (2.0 * steps[k]);
             j.set_column(k, &d);
         }
         let Some(dz) = j.lu().solve(&(-r)) else { break };
@@ -207,20 +234,40 @@ pub fn trim(ac: &Aircraft, cond: &TrimCondition) -> Result<TrimResult, TrimError
         flight_path_angle_deg: cond.flight_path_angle_rad.to_degrees(),
     };
     if z[1] < p.throttle_min || z[1] > p.throttle_max {
-        return Err(out_of_range("throttle", z[1], p.throttle_min, p.throttle_max));
+        return Err(out_of_range(
+            "throttle",
+            z[1],
+            p.throttle_min,
+            p.throttle_max,
+        ));
     }
     let (elevator, stab) = match cond.unknown {
         TrimUnknown::Elevator => (z[2], cond.stabilizer_units),
         TrimUnknown::Stabilizer => (0.0, z[2]),
     };
     if elevator < p.elevator.min_rad || elevator > p.elevator.max_rad {
-        return Err(out_of_range("elevator_rad", elevator, p.elevator.min_rad, p.elevator.max_rad));
+        return Err(out_of_range(
+            "elevator_rad",
+            elevator,
+            p.elevator.min_rad,
+            p.elevator.max_rad,
+        ));
     }
     if stab < ac.stabilizer.min_units || stab > ac.stabilizer.max_units {
-        return Err(out_of_range("stabilizer_units", stab, ac.stabilizer.min_units, ac.stabilizer.max_units));
+        return Err(out_of_range(
+            "stabilizer_units",
+            stab,
+            ac.stabilizer.min_units,
+            ac.stabilizer.max_units,
+        ));
     }
     let atm = atmosphere::isa(cond.field_elevation_m + cond.height_m);
-    let controls = Controls { throttle: z[1], elevator_rad: elevator, aileron_rad: 0.0, rudder_rad: 0.0 };
+    let controls = Controls {
+        throttle: z[1],
+        elevator_rad: elevator,
+        aileron_rad: 0.0,
+        rudder_rad: 0.0,
+    };
     Ok(TrimResult {
         airspeed_mps: cond.airspeed_mps,
         eas_mps: atmosphere::eas_from_tas_mps(cond.airspeed_mps, &atm),
@@ -237,14 +284,30 @@ pub fn trim(ac: &Aircraft, cond: &TrimCondition) -> Result<TrimResult, TrimError
         lift_to_drag: e.cl / e.cd,
         residuals: [e.residual[0], e.residual[1], e.residual[2]],
         iterations,
-        actuators: ActuatorState { elevator_rad: elevator, aileron_rad: 0.0, rudder_rad: 0.0, throttle: z[1], engine: z[1] },
+        actuators: ActuatorState {
+            elevator_rad: elevator,
+            aileron_rad: 0.0,
+            rudder_rad: 0.0,
+            throttle: z[1],
+            engine: z[1],
+        },
         controls,
     })
 }
 
 /// The trim state vector (inertial form, still air) at the origin, heading north.
 pub fn trim_state(result: &TrimResult, height_m: f64) -> StateArray {
-    let q = frames::ned_from_body(Euler { roll_rad: 0.0, pitch_rad: result.pitch_rad, yaw_rad: 0.0 });
+    let q = frames::ned_from_body(Euler {
+        roll_rad: 0.0,
+        pitch_rad: result.pitch_rad,
+        yaw_rad: 0.0,
+    });
     let v = Vector3::new(result.alpha_rad.cos(), 0.0, result.alpha_rad.sin()) * result.airspeed_mps;
-    eom::pack(&Vector3::new(0.0, 0.0, -height_m), &v, &q, &Vector3::zeros(), result.alpha_rad)
+    eom::pack(
+        &Vector3::new(0.0, 0.0, -height_m),
+        &v,
+        &q,
+        &Vector3::zeros(),
+        result.alpha_rad,
+    )
 }

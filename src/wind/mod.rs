@@ -61,7 +61,11 @@ pub trait WindField: Send + Sync + std::fmt::Debug {
     }
 
     /// Local time derivative `∂W/∂t` at a fixed point, NED, m/s². Default: zero (steady field).
-    fn wind_time_derivative_ned_mps2(&self, _position_ned_m: &Vector3<f64>, _t_s: f64) -> Vector3<f64> {
+    fn wind_time_derivative_ned_mps2(
+        &self,
+        _position_ned_m: &Vector3<f64>,
+        _t_s: f64,
+    ) -> Vector3<f64> {
         Vector3::zeros()
     }
 
@@ -178,11 +182,18 @@ mod tests {
 
     #[test]
     fn sum_is_sum_of_parts_and_rate_is_jacobian_times_velocity() {
-        let a = UniformWind { wind_ned_mps: Vector3::new(1.0, 2.0, 3.0) };
-        let b = UniformWind { wind_ned_mps: Vector3::new(-0.5, 0.0, 1.0) };
+        let a = UniformWind {
+            wind_ned_mps: Vector3::new(1.0, 2.0, 3.0),
+        };
+        let b = UniformWind {
+            wind_ned_mps: Vector3::new(-0.5, 0.0, 1.0),
+        };
         let s = WindSum::new(vec![Box::new(a), Box::new(b)]);
         let p = Vector3::new(10.0, -3.0, -100.0);
         assert_eq!(s.wind_ned_mps(&p, 0.0), Vector3::new(0.5, 2.0, 4.0));
-        assert_eq!(s.wind_rate_along_path_ned_mps2(&p, &Vector3::new(70.0, 0.0, 3.0), 0.0), Vector3::zeros());
+        assert_eq!(
+            s.wind_rate_along_path_ned_mps2(&p, &Vector3::new(70.0, 0.0, 3.0), 0.0),
+            Vector3::zeros()
+        );
     }
 }

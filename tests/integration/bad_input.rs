@@ -1,9 +1,10 @@
 //! Bad aircraft and scenario files: every error names the file and the field, and the CLI
 //! writes nothing when the input is bad.
 //!
-//! Each bad file is the shipped text with one edit (asserted to apply exactly once, so a change
-//! to the shipped file cannot silently turn a test into a no-op), written to its own temporary
-//! directory.
+//! Each bad file is the shipped text with one edit, written to its own temporary directory.
+//! Edits address a key inside its `[section]` (not a literal number), and assert that they
+//! apply exactly once, so retuning the shipped files neither breaks these tests nor turns one
+//! into a no-op.
 
 use shearguard::scenario::{self, ScenarioError};
 use shearguard::sim::aircraft::{Aircraft, AircraftError};
@@ -12,30 +13,105 @@ use std::process::Command;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+const AIRCRAFT: &str = "aircraft/b737-800.toml";
+const SCENARIO: &str = "scenarios/paper-nominal.toml";
 
-/// A fresh, empty directory under the system temp dir, unique to this process and call.
-fn temp_dir(tag: &str) -> PathBuf {
+/// A fresh, empty directory under the system temp dir, unique to this process and call;
+/// removed when dropped, unless the test is failing (then it is kept for a look).
+struct TempDir(PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+fn temp_dir(tag: &str) -> TempDir {
     static N: AtomicUsize = AtomicUsize::new(0);
     let n = N.fetch_add(1, Ordering::Relaxed);
-    let d = std::env::temp_dir().join(format!("shearguard-bad-input-{}-{n}-{tag}", std::process::id()));
+    let d = std::env::temp_dir().join(format!(
+        "shearguard-bad-input-{}-{n}-{tag}",
+        std::process::id()
+    ));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    TempDir(d)
 }
 
 fn shipped(rel: &str) -> String {
-    std::fs::read_to_string(Path::new(ROOT).join(rel)).unwrap_or_else(|e| panic!("reading {rel}: {e}"))
+    std::fs::read_to_string(Path::new(ROOT).join(rel))
+        .unwrap_or_else(|e| panic!("reading {rel}: {e}"))
 }
 
 /// `text` with the single occurrence of `from` replaced by `to`.
 #[track_caller]
 fn edit(text: &str, from: &str, to: &str) -> String {
     let n = text.matches(from).count();
-    assert_eq!(n, 1, "`{from}` must occur exactly once in the shipped text (found {n})");
+    assert_eq!(
+        n, 1,
+        "`{from}` must occur exactly once in the shipped text (found {n})"
+    );
     text.replacen(from, to, 1)
 }
 
-/// The 1-based line of the single occurrence of `needle`.
+/// Byte range of the line `key = …` (with its newline) in `section` (`""`: the top level, before
+/// the first header; otherwise the first line equal to the header, e.g. `[[wind]]`).
+#[track_caller]
+fn key_line(text: &str, section: &str, key: &str) -> std::ops::Range<usize> {
+    let mut pos = 0;
+    let mut inside = section.is_empty();
+    let mut found = None;
+    for line in text.split_inclusive('\n') {
+        let t = line.trim();
+        if t.starts_with('[') {
+            if inside && found.is_some() {
+                break;
+            }
+            inside = t == section && found.is_none();
+        } else if inside && t.split('=').next().map(str::trim) == Some(key) && t.contains('=') {
+            assert!(found.is_none(), "`{key}` twice in `{section}`");
+            found = Some(pos..pos + line.len());
+        }
+        pos += line.len();
+    }
+    found.unwrap_or_else(|| panic!("no `{key}` in section `{section}` of the shipped text"))
+}
+
+/// The value of `key` in `section` (the text after `=`, without a trailing comment).
+#[track_caller]
+fn get(text: &str, section: &str, key: &str) -> String {
+    let line = &text[key_line(text, section, key)];
+    let v = line.split_once('=').unwrap().1;
+    v.split('#').next().unwrap().trim().to_string()
+}
+
+#[track_caller]
+fn get_f64(text: &str, section: &str, key: &str) -> f64 {
+    get(text, section, key).parse().unwrap()
+}
+
+/// `text` with the line of `key` in `section` replaced by `lines` (empty: removed).
+#[track_caller]
+fn set(text: &str, section: &str, key: &str, lines: &str) -> String {
+    let r = key_line(text, section, key);
+    let nl = if lines.is_empty() || lines.ends_with('\n') {
+        ""
+    } else {
+        "\n"
+    };
+    format!("{}{lines}{nl}{}", &text[..r.start], &text[r.end..])
+}
+
+/// The 1-based line of the first occurrence of `needle`.
 fn line_of(text: &str, needle: &str) -> usize {
     let i = text.find(needle).unwrap();
     text[..i].matches('\n').count() + 1
@@ -44,28 +120,48 @@ fn line_of(text: &str, needle: &str) -> usize {
 #[track_caller]
 fn assert_names(msg: &str, path: &Path, fields: &[&str]) {
     let p = path.display().to_string();
-    assert!(msg.contains(&p), "the message does not name the file `{p}`:\n{msg}");
+    assert!(
+        msg.contains(&p),
+        "the message does not name the file `{p}`:\n{msg}"
+    );
+    // The rest must name the field (not merely repeat a tag of the temporary file's path).
+    let rest = msg.replace(&p, "");
     for f in fields {
-        assert!(msg.contains(f), "the message does not name `{f}`:\n{msg}");
+        assert!(rest.contains(f), "the message does not name `{f}`:\n{msg}");
     }
+}
+
+#[test]
+fn the_edit_helpers_address_keys_by_section() {
+    let t = "a = 1\n[s]\nx = 2 # c\ny = [1, 2]\n[[w]]\nx = 3\n[[w]]\nx = 4\n";
+    assert_eq!(get(t, "", "a"), "1");
+    assert_eq!(get(t, "[s]", "x"), "2");
+    assert_eq!(get(t, "[[w]]", "x"), "3");
+    assert_eq!(
+        set(t, "[s]", "y", ""),
+        "a = 1\n[s]\nx = 2 # c\n[[w]]\nx = 3\n[[w]]\nx = 4\n"
+    );
+    assert_eq!(
+        set(t, "[[w]]", "x", "x = 9\nz = 1"),
+        "a = 1\n[s]\nx = 2 # c\ny = [1, 2]\n[[w]]\nx = 9\nz = 1\n[[w]]\nx = 4\n"
+    );
 }
 
 // ------------------------------------------------------------------------------------------------
 // Aircraft files
 // ------------------------------------------------------------------------------------------------
 
-const AIRCRAFT: &str = "aircraft/b737-800.toml";
-
-fn write_aircraft(tag: &str, text: &str) -> PathBuf {
-    let p = temp_dir(tag).join("b737-800.toml");
+fn write_aircraft(tag: &str, text: &str) -> (TempDir, PathBuf) {
+    let dir = temp_dir(tag);
+    let p = dir.join("b737-800.toml");
     std::fs::write(&p, text).unwrap();
-    p
+    (dir, p)
 }
 
 /// Write `text`, load it with `profile`, expect an error; returns the path and the error.
 #[track_caller]
 fn aircraft_err(tag: &str, text: &str, profile: &str) -> (PathBuf, AircraftError) {
-    let p = write_aircraft(tag, text);
+    let (_dir, p) = write_aircraft(tag, text);
     match Aircraft::load(&p, profile) {
         Ok(_) => panic!("{tag}: the bad aircraft file {} loaded", p.display()),
         Err(e) => (p, e),
@@ -75,11 +171,12 @@ fn aircraft_err(tag: &str, text: &str, profile: &str) -> (PathBuf, AircraftError
 #[test]
 fn shipped_aircraft_copy_loads_with_both_profiles() {
     // The control case: the unedited text, written the same way, loads.
-    let p = write_aircraft("good", &shipped(AIRCRAFT));
+    let text = shipped(AIRCRAFT);
+    let (_dir, p) = write_aircraft("good", &text);
     for profile in ["paper", "published"] {
         let ac = Aircraft::load(&p, profile).unwrap_or_else(|e| panic!("{profile}: {e}"));
         assert_eq!(ac.profile.name, profile);
-        assert_eq!(ac.mass_kg, 64000.0);
+        assert_eq!(ac.mass_kg, get_f64(&text, "[mass]", "mass_kg"));
     }
 }
 
@@ -87,14 +184,15 @@ fn shipped_aircraft_copy_loads_with_both_profiles() {
 fn aircraft_malformed_toml_names_file_line_and_key() {
     let text = shipped(AIRCRAFT);
     // A unit written after the number.
-    let bad = edit(&text, "mass_kg = 64000.0 ", "mass_kg = 64000.0 kg ");
-    let line = line_of(&bad, "mass_kg = 64000.0 kg");
+    let bad_line = format!("mass_kg = {} kg", get(&text, "[mass]", "mass_kg"));
+    let bad = set(&text, "[mass]", "mass_kg", &bad_line);
+    let line = line_of(&bad, &bad_line);
     let (p, e) = aircraft_err("malformed-value", &bad, "paper");
     assert!(matches!(e, AircraftError::Parse { .. }), "{e:?}");
     assert_names(&e.to_string(), &p, &["mass_kg", &format!("line {line}")]);
 
     // An unterminated table header.
-    let bad = edit(&text, "[geometry]", "[geometry");
+    let bad = edit(&text, "\n[geometry]\n", "\n[geometry\n");
     let line = line_of(&bad, "[geometry");
     let (p, e) = aircraft_err("malformed-header", &bad, "paper");
     assert!(matches!(e, AircraftError::Parse { .. }), "{e:?}");
@@ -104,50 +202,123 @@ fn aircraft_malformed_toml_names_file_line_and_key() {
 #[test]
 fn aircraft_unknown_keys_are_rejected_by_name() {
     let text = shipped(AIRCRAFT);
-    for (tag, from, to, key) in [
-        ("unknown-mass", "[mass]\n", "[mass]\nmass_lb = 141096.0\n", "mass_lb"),
-        ("unknown-aero", "cm0 = -0.0094\n", "cm0 = -0.0094\ncm_alpha_per_deg = -0.02\n", "cm_alpha_per_deg"),
-        ("unknown-profile-key", "stall_alpha_deg = 15.0\n\n[profiles.published]", "stall_alpha_deg = 15.0\nflap_deg = 30.0\n\n[profiles.published]", "flap_deg"),
-        ("unknown-section", "[engine]\n", "[engines]\n", "engines"),
+    for (tag, header, key) in [
+        ("unknown-mass", "[mass]", "mass_lb"),
+        ("unknown-aero", "[aero]", "cm_alpha_per_deg"),
+        ("unknown-profile-key", "[profiles.paper]", "flap_deg"),
     ] {
-        let (p, e) = aircraft_err(tag, &edit(&text, from, to), "paper");
+        let from = format!("\n{header}\n");
+        let bad = edit(&text, &from, &format!("{from}{key} = 1.0\n"));
+        let line = format!("line {}", line_of(&bad, &format!("{key} = 1.0")));
+        let (p, e) = aircraft_err(tag, &bad, "paper");
         assert!(matches!(e, AircraftError::Parse { .. }), "{tag}: {e:?}");
-        assert_names(&e.to_string(), &p, &[key]);
+        assert_names(
+            &e.to_string(),
+            &p,
+            &[&format!("unknown field `{key}`"), &line],
+        );
     }
+    let bad = edit(&text, "\n[engine]\n", "\n[engines]\n");
+    let (p, e) = aircraft_err("unknown-section", &bad, "paper");
+    assert!(matches!(e, AircraftError::Parse { .. }), "{e:?}");
+    assert_names(&e.to_string(), &p, &["unknown field `engines`"]);
 }
 
 #[test]
 fn aircraft_missing_keys_are_named() {
     let text = shipped(AIRCRAFT);
-    for (tag, line_start, key) in [
-        ("missing-ixx", "ixx_kgm2 = 1.1e6", "ixx_kgm2"),
-        ("missing-cl-max", "cl_max = 2.19", "cl_max"),
-        ("missing-engine-model", "engine_model = \"jsbsim-spool\"", "engine_model"),
+    for (tag, section, key) in [
+        ("missing-ixx", "[mass]", "ixx_kgm2"),
+        ("missing-cl-max", "[stall]", "cl_max"),
+        (
+            "missing-engine-model",
+            "[profiles.published]",
+            "engine_model",
+        ),
+        ("missing-name", "", "name"),
     ] {
-        let i = text.find(line_start).unwrap();
-        let j = i + text[i..].find('\n').unwrap() + 1;
-        let bad = format!("{}{}", &text[..i], &text[j..]);
-        assert_eq!(bad.matches(line_start).count(), 0);
+        let bad = set(&text, section, key, "");
         let (p, e) = aircraft_err(tag, &bad, "paper");
         assert!(matches!(e, AircraftError::Parse { .. }), "{tag}: {e:?}");
-        assert_names(&e.to_string(), &p, &[key, "missing"]);
+        assert_names(&e.to_string(), &p, &[&format!("missing field `{key}`")]);
     }
 }
 
 #[test]
 fn aircraft_out_of_range_values_name_the_field() {
     let text = shipped(AIRCRAFT);
-    for (tag, from, to, profile, field) in [
-        ("negative-mass", "mass_kg = 64000.0", "mass_kg = -64000.0", "paper", "mass.mass_kg"),
-        ("nan-lift-slope", "cl_alpha_per_rad = 5.5", "cl_alpha_per_rad = nan", "paper", "aero.cl_alpha_per_rad"),
-        ("unstable-cm-alpha", "cm_alpha_per_rad = -1.2", "cm_alpha_per_rad = 1.2", "paper", "aero.cm_alpha_per_rad"),
-        ("shaker-above-stall", "stick_shaker_alpha_deg = 12.5", "stick_shaker_alpha_deg = 16.0", "paper", "stall.stick_shaker_alpha_deg"),
-        ("stab-above-max", "\nunits = 7.0", "\nunits = 15.0", "paper", "stabilizer.units"),
-        ("stab-below-min", "\nunits = 7.0", "\nunits = -1.0", "paper", "stabilizer.units"),
-        ("paper-elevator-min-positive", "elevator_min_deg = -15.0", "elevator_min_deg = 5.0", "paper", "profiles.paper.elevator_min_deg"),
-        ("published-elevator-min-positive", "elevator_min_deg = -19.3", "elevator_min_deg = 5.0", "published", "profiles.published.elevator_min_deg"),
+    let stall_alpha = get_f64(&text, "[stall]", "alpha_cl_max_deg");
+    let stab_min = get_f64(&text, "[stabilizer]", "min_units");
+    let stab_max = get_f64(&text, "[stabilizer]", "max_units");
+    let cm_alpha = get_f64(&text, "[aero]", "cm_alpha_per_rad");
+    for (tag, section, key, value, profile, field) in [
+        (
+            "negative-mass",
+            "[mass]",
+            "mass_kg",
+            "-64000.0".to_string(),
+            "paper",
+            "mass.mass_kg",
+        ),
+        (
+            "nan-lift-slope",
+            "[aero]",
+            "cl_alpha_per_rad",
+            "nan".into(),
+            "paper",
+            "aero.cl_alpha_per_rad",
+        ),
+        (
+            "unstable-cm-alpha",
+            "[aero]",
+            "cm_alpha_per_rad",
+            format!("{:?}", cm_alpha.abs()),
+            "paper",
+            "aero.cm_alpha_per_rad",
+        ),
+        (
+            "shaker-above-stall",
+            "[stall]",
+            "stick_shaker_alpha_deg",
+            format!("{:?}", stall_alpha + 1.0),
+            "paper",
+            "stall.stick_shaker_alpha_deg",
+        ),
+        (
+            "stab-above-max",
+            "[stabilizer]",
+            "units",
+            format!("{:?}", stab_max + 0.5),
+            "paper",
+            "stabilizer.units",
+        ),
+        (
+            "stab-below-min",
+            "[stabilizer]",
+            "units",
+            format!("{:?}", stab_min - 0.5),
+            "paper",
+            "stabilizer.units",
+        ),
+        (
+            "paper-elevator-min-positive",
+            "[profiles.paper]",
+            "elevator_min_deg",
+            "5.0".into(),
+            "paper",
+            "profiles.paper.elevator_min_deg",
+        ),
+        (
+            "published-elevator-min-positive",
+            "[profiles.published]",
+            "elevator_min_deg",
+            "5.0".into(),
+            "published",
+            "profiles.published.elevator_min_deg",
+        ),
     ] {
-        let (p, e) = aircraft_err(tag, &edit(&text, from, to), profile);
+        let bad = set(&text, section, key, &format!("{key} = {value}"));
+        let (p, e) = aircraft_err(tag, &bad, profile);
         assert!(matches!(e, AircraftError::Range { .. }), "{tag}: {e:?}");
         assert_names(&e.to_string(), &p, &[&format!("`{field}`")]);
     }
@@ -155,7 +326,7 @@ fn aircraft_out_of_range_values_name_the_field() {
 
 #[test]
 fn aircraft_unknown_profile_names_it_and_the_available_ones() {
-    let p = write_aircraft("unknown-profile", &shipped(AIRCRAFT));
+    let (_dir, p) = write_aircraft("unknown-profile", &shipped(AIRCRAFT));
     let e = Aircraft::load(&p, "turbo").expect_err("no profile `turbo`");
     assert!(matches!(e, AircraftError::UnknownProfile { .. }), "{e:?}");
     assert_names(&e.to_string(), &p, &["`turbo`", "paper", "published"]);
@@ -163,7 +334,8 @@ fn aircraft_unknown_profile_names_it_and_the_available_ones() {
 
 #[test]
 fn aircraft_missing_file_names_it() {
-    let p = temp_dir("missing-aircraft").join("a320.toml");
+    let dir = temp_dir("missing-aircraft");
+    let p = dir.join("a320.toml");
     let e = Aircraft::load(&p, "paper").expect_err("no such file");
     assert!(matches!(e, AircraftError::Io { .. }), "{e:?}");
     assert_names(&e.to_string(), &p, &[]);
@@ -173,17 +345,16 @@ fn aircraft_missing_file_names_it() {
 // Scenario files
 // ------------------------------------------------------------------------------------------------
 
-const SCENARIO: &str = "scenarios/paper-nominal.toml";
-
-fn write_scenario(tag: &str, text: &str) -> PathBuf {
-    let p = temp_dir(tag).join(format!("{tag}.toml"));
+fn write_scenario(tag: &str, text: &str) -> (TempDir, PathBuf) {
+    let dir = temp_dir(tag);
+    let p = dir.join(format!("{tag}.toml"));
     std::fs::write(&p, text).unwrap();
-    p
+    (dir, p)
 }
 
 #[track_caller]
 fn scenario_err(tag: &str, text: &str) -> (PathBuf, ScenarioError) {
-    let p = write_scenario(tag, text);
+    let (_dir, p) = write_scenario(tag, text);
     match scenario::load(p.to_str().unwrap()) {
         Ok(_) => panic!("{tag}: the bad scenario {} loaded", p.display()),
         Err(e) => (p, e),
@@ -192,7 +363,7 @@ fn scenario_err(tag: &str, text: &str) -> (PathBuf, ScenarioError) {
 
 #[test]
 fn shipped_scenario_copy_loads_from_a_temp_dir() {
-    let p = write_scenario("good", &shipped(SCENARIO));
+    let (_dir, p) = write_scenario("good", &shipped(SCENARIO));
     let sc = scenario::load(p.to_str().unwrap()).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(sc.name, "paper-nominal");
     assert_eq!(sc.source, p.display().to_string());
@@ -201,19 +372,78 @@ fn shipped_scenario_copy_loads_from_a_temp_dir() {
 #[test]
 fn scenario_parse_errors_name_file_and_key() {
     let text = shipped(SCENARIO);
-    let cases: Vec<(&str, String, Vec<String>)> = vec![
-        ("unknown-initial-key", edit(&text, "[initial]\n", "[initial]\nheight_ft = 1640.0\n"), vec!["height_ft".into()]),
-        ("unknown-top-level-key", edit(&text, "duration_s = 40.0\n", "duration_s = 40.0\nduration_min = 1.0\n"), vec!["duration_min".into()]),
-        ("unknown-ring-key", edit(&text, "kernel = \"exact\"\n", "kernel = \"exact\"\nring_radius_ft = 2000.0\n"), vec!["ring_radius_ft".into()]),
-        ("unknown-wind-type", edit(&text, "type = \"vortex-ring\"", "type = \"tornado\""), vec!["tornado".into()]),
-        ("unknown-crossing", edit(&text, "crossing = \"right\"\nlateral", "crossing = \"up\"\nlateral"), vec!["`up`".into()]),
-        ("missing-warning", edit(&text, "warning_time_s = 10.0\n", ""), vec!["warning_time_s".into(), "missing".into()]),
-        ("malformed", edit(&text, "[encounter]", "[encounter"), {
-            let bad = edit(&text, "[encounter]", "[encounter");
-            vec!["encounter".into(), format!("line {}", line_of(&bad, "[encounter"))]
-        }),
+    let with_line = |bad: String, needle: &str, mut names: Vec<String>| {
+        names.push(format!("line {}", line_of(&bad, needle)));
+        (bad, names)
+    };
+    let duration = get(&text, "", "duration_s");
+    let cases: Vec<(&str, (String, Vec<String>))> = vec![
+        (
+            "unknown-initial-key",
+            with_line(
+                edit(&text, "\n[initial]\n", "\n[initial]\nheight_ft = 1640.0\n"),
+                "height_ft",
+                vec!["unknown field `height_ft`".into()],
+            ),
+        ),
+        (
+            "unknown-top-level-key",
+            with_line(
+                set(
+                    &text,
+                    "",
+                    "duration_s",
+                    &format!("duration_s = {duration}\nduration_min = 1.0"),
+                ),
+                "duration_min",
+                vec!["unknown field `duration_min`".into()],
+            ),
+        ),
+        (
+            // Reported at the `[[wind]]` header (serde buffers an internally tagged table).
+            "unknown-ring-key",
+            (
+                edit(
+                    &text,
+                    "type = \"vortex-ring\"\n",
+                    "type = \"vortex-ring\"\nring_radius_ft = 2000.0\n",
+                ),
+                vec!["unknown field `ring_radius_ft`".into()],
+            ),
+        ),
+        (
+            "unknown-wind-type",
+            with_line(
+                edit(&text, "type = \"vortex-ring\"", "type = \"tornado\""),
+                "tornado",
+                vec!["unknown variant `tornado`".into(), "vortex-ring".into()],
+            ),
+        ),
+        (
+            "unknown-crossing",
+            with_line(
+                set(&text, "[encounter]", "crossing", "crossing = \"up\""),
+                "\"up\"",
+                vec!["unknown variant `up`".into(), "right".into()],
+            ),
+        ),
+        (
+            "missing-warning",
+            (
+                set(&text, "[encounter]", "warning_time_s", ""),
+                vec!["missing field `warning_time_s`".into()],
+            ),
+        ),
+        (
+            "malformed",
+            with_line(
+                edit(&text, "\n[encounter]\n", "\n[encounter\n"),
+                "[encounter",
+                vec!["encounter".into()],
+            ),
+        ),
     ];
-    for (tag, bad, names) in &cases {
+    for (tag, (bad, names)) in &cases {
         let (p, e) = scenario_err(tag, bad);
         assert!(matches!(e, ScenarioError::Parse { .. }), "{tag}: {e:?}");
         let names: Vec<&str> = names.iter().map(String::as_str).collect();
@@ -224,21 +454,140 @@ fn scenario_parse_errors_name_file_and_key() {
 #[test]
 fn scenario_field_errors_name_file_and_field() {
     let text = shipped(SCENARIO);
-    for (tag, from, to, field, also) in [
-        ("ring-two-strengths", "max_downdraft_mps = 15.0\n", "max_downdraft_mps = 15.0\ncirculation_m2ps = 30000.0\n", "wind[0].max_downdraft_mps", "circulation_m2ps"),
-        ("core-equals-radius", "core_radius_m = 120.0", "core_radius_m = 600.0", "wind[0].core_radius_m", "radius_m"),
-        ("core-above-radius", "core_radius_m = 120.0", "core_radius_m = 900.0", "wind[0].core_radius_m", "900"),
-        ("negative-duration", "duration_s = 40.0", "duration_s = -40.0", "duration_s", "-40"),
-        ("clean-configuration", "configuration = \"landing\"", "configuration = \"clean\"", "initial.configuration", "clean"),
-        ("control-rate-not-dividing", "control_hz = 10.0", "control_hz = 30.0", "sim.control_hz", "integer"),
-        ("control-rate-zero", "control_hz = 10.0", "control_hz = 0.0", "sim.control_hz", "0"),
-        ("randomize-reversed", "radius_m = [500.0, 700.0]", "radius_m = [700.0, 500.0]", "randomize.radius_m", "700"),
-        ("missing-aircraft-file", "aircraft = \"aircraft/b737-800.toml\"", "aircraft = \"aircraft/a320neo.toml\"", "aircraft", "a320neo.toml"),
-        ("stabilizer-out-of-range", "configuration = \"landing\"", "configuration = \"landing\"\nstabilizer_units = 20.0", "initial.stabilizer_units", "20"),
-        ("negative-offset", "lateral_offset_m = 300.0", "lateral_offset_m = -300.0", "encounter.lateral_offset_m", "-300"),
-        ("window-reversed", "window_end_s = 25.0", "window_end_s = 5.0", "encounter.window_end_s", "5"),
-    ] {
-        let (p, e) = scenario_err(tag, &edit(&text, from, to));
+    let w = "[[wind]]";
+    let radius = get_f64(&text, w, "radius_m");
+    let strength = get(&text, w, "max_downdraft_mps");
+    let configuration = get(&text, "[initial]", "configuration");
+    let cases: Vec<(&str, String, &str, &str)> = vec![
+        (
+            "ring-two-strengths",
+            set(
+                &text,
+                w,
+                "max_downdraft_mps",
+                &format!("max_downdraft_mps = {strength}\ncirculation_m2ps = 30000.0"),
+            ),
+            "wind[0].max_downdraft_mps",
+            "circulation_m2ps",
+        ),
+        (
+            "core-equals-radius",
+            set(
+                &text,
+                w,
+                "core_radius_m",
+                &format!("core_radius_m = {radius:?}"),
+            ),
+            "wind[0].core_radius_m",
+            "radius_m)",
+        ),
+        (
+            "core-above-radius",
+            set(
+                &text,
+                w,
+                "core_radius_m",
+                &format!("core_radius_m = {:?}", 1.5 * radius),
+            ),
+            "wind[0].core_radius_m",
+            "radius_m)",
+        ),
+        (
+            "negative-duration",
+            set(&text, "", "duration_s", "duration_s = -40.0"),
+            "duration_s",
+            "-40",
+        ),
+        (
+            "clean-configuration",
+            set(
+                &text,
+                "[initial]",
+                "configuration",
+                "configuration = \"clean\"",
+            ),
+            "initial.configuration",
+            "clean",
+        ),
+        (
+            "control-rate-not-dividing",
+            set(
+                &text,
+                "[sim]",
+                "control_hz",
+                &format!(
+                    "control_hz = {:?}",
+                    0.4 * get_f64(&text, "[sim]", "physics_hz")
+                ),
+            ),
+            "sim.control_hz",
+            "integer",
+        ),
+        (
+            "control-rate-zero",
+            set(&text, "[sim]", "control_hz", "control_hz = 0.0"),
+            "sim.control_hz",
+            "0 must be",
+        ),
+        (
+            "randomize-reversed",
+            set(
+                &text,
+                "[randomize]",
+                "radius_m",
+                "radius_m = [700.0, 500.0]",
+            ),
+            "randomize.radius_m",
+            "[700, 500]",
+        ),
+        (
+            "missing-aircraft-file",
+            set(
+                &text,
+                "",
+                "aircraft",
+                "aircraft = \"aircraft/a320neo.toml\"",
+            ),
+            "aircraft",
+            "a320neo.toml",
+        ),
+        (
+            "stabilizer-out-of-range",
+            set(
+                &text,
+                "[initial]",
+                "configuration",
+                &format!("configuration = {configuration}\nstabilizer_units = 20.0"),
+            ),
+            "initial.stabilizer_units",
+            "20",
+        ),
+        (
+            "negative-offset",
+            set(
+                &text,
+                "[encounter]",
+                "lateral_offset_m",
+                "lateral_offset_m = -300.0",
+            ),
+            "encounter.lateral_offset_m",
+            "-300",
+        ),
+        (
+            "window-reversed",
+            set(&text, "[encounter]", "window_end_s", "window_end_s = -1.0"),
+            "encounter.window_end_s",
+            "window_start_s",
+        ),
+        (
+            "negative-mass-override",
+            edit(&text, "\nduration_s", "\nmass_kg = -5.0\nduration_s"),
+            "mass_kg",
+            "-5",
+        ),
+    ];
+    for (tag, bad, field, also) in &cases {
+        let (p, e) = scenario_err(tag, bad);
         assert!(matches!(e, ScenarioError::Field { .. }), "{tag}: {e:?}");
         assert_names(&e.to_string(), &p, &[&format!("`{field}`"), also]);
     }
@@ -247,7 +596,10 @@ fn scenario_field_errors_name_file_and_field() {
 #[test]
 fn scenario_unknown_profile_names_the_profile() {
     let text = shipped(SCENARIO);
-    let (p, e) = scenario_err("unknown-profile", &edit(&text, "profile = \"paper\"", "profile = \"fast\""));
+    let (p, e) = scenario_err(
+        "unknown-profile",
+        &set(&text, "", "profile", "profile = \"fast\""),
+    );
     assert!(matches!(e, ScenarioError::Aircraft { .. }), "{e:?}");
     assert_names(&e.to_string(), &p, &["`fast`", "paper", "published"]);
 }
@@ -260,22 +612,31 @@ fn scenario_with_a_bad_aircraft_file_names_both_files_and_the_field() {
     std::fs::create_dir_all(root.join("aircraft")).unwrap();
     std::fs::create_dir_all(root.join("scenarios")).unwrap();
     let ac = root.join("aircraft/bad.toml");
-    std::fs::write(&ac, edit(&shipped(AIRCRAFT), "mass_kg = 64000.0", "mass_kg = -1.0")).unwrap();
+    std::fs::write(
+        &ac,
+        set(&shipped(AIRCRAFT), "[mass]", "mass_kg", "mass_kg = -1.0"),
+    )
+    .unwrap();
     let sp = root.join("scenarios/s.toml");
-    std::fs::write(&sp, edit(&shipped(SCENARIO), "aircraft = \"aircraft/b737-800.toml\"", "aircraft = \"aircraft/bad.toml\"")).unwrap();
+    std::fs::write(
+        &sp,
+        set(
+            &shipped(SCENARIO),
+            "",
+            "aircraft",
+            "aircraft = \"aircraft/bad.toml\"",
+        ),
+    )
+    .unwrap();
     let e = scenario::load(sp.to_str().unwrap()).expect_err("the aircraft has a negative mass");
     assert!(matches!(e, ScenarioError::Aircraft { .. }), "{e:?}");
     let msg = e.to_string();
     assert_names(&msg, &sp, &["`mass.mass_kg`"]);
-    assert!(msg.contains("bad.toml"), "the aircraft file is not named:\n{msg}");
-}
-
-#[test]
-fn scenario_mass_override_must_be_positive() {
-    let text = shipped(SCENARIO);
-    let (p, e) = scenario_err("negative-mass-override", &edit(&text, "profile = \"paper\"\n", "profile = \"paper\"\nmass_kg = -5.0\n"));
-    assert!(matches!(e, ScenarioError::Field { .. }), "{e:?}");
-    assert_names(&e.to_string(), &p, &["`mass_kg`"]);
+    assert!(
+        msg.contains(&ac.display().to_string()),
+        "the aircraft file {} is not named:\n{msg}",
+        ac.display()
+    );
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -283,11 +644,18 @@ fn scenario_mass_override_must_be_positive() {
 // ------------------------------------------------------------------------------------------------
 
 fn shearguard(dir: &Path, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_shearguard")).args(args).current_dir(dir).output().expect("running shearguard")
+    Command::new(env!("CARGO_BIN_EXE_shearguard"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("running shearguard")
 }
 
 fn files_in(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
     v.sort();
     v
 }
@@ -296,30 +664,83 @@ fn files_in(dir: &Path) -> Vec<String> {
 fn cli_simulate_on_a_bad_scenario_exits_2_and_writes_nothing() {
     let dir = temp_dir("cli-bad-scenario");
     let bad = dir.join("bad.toml");
-    std::fs::write(&bad, edit(&shipped(SCENARIO), "core_radius_m = 120.0", "core_radius_m = 600.0")).unwrap();
+    let text = shipped(SCENARIO);
+    let radius = get(&text, "[[wind]]", "radius_m");
+    std::fs::write(
+        &bad,
+        set(
+            &text,
+            "[[wind]]",
+            "core_radius_m",
+            &format!("core_radius_m = {radius}"),
+        ),
+    )
+    .unwrap();
     let out_dir = dir.join("out");
     let csv = out_dir.join("X.csv");
     let png = out_dir.join("X.png");
-    let o = shearguard(&dir, &["simulate", "--scenario", bad.to_str().unwrap(), "--out", csv.to_str().unwrap(), "--plot", png.to_str().unwrap()]);
+    let o = shearguard(
+        &dir,
+        &[
+            "simulate",
+            "--scenario",
+            bad.to_str().unwrap(),
+            "--out",
+            csv.to_str().unwrap(),
+            "--plot",
+            png.to_str().unwrap(),
+        ],
+    );
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "stderr:\n{stderr}");
     assert!(stderr.starts_with("error:"), "stderr:\n{stderr}");
-    assert!(stderr.contains("wind[0].core_radius_m") && stderr.contains("bad.toml"), "stderr:\n{stderr}");
+    assert!(
+        stderr.contains("wind[0].core_radius_m") && stderr.contains(&bad.display().to_string()),
+        "stderr:\n{stderr}"
+    );
     assert!(!csv.exists() && !png.exists(), "an output was written");
-    assert!(!out_dir.exists() || files_in(&out_dir).is_empty(), "left behind: {:?}", files_in(&out_dir));
-    assert_eq!(files_in(&dir), vec!["bad.toml".to_string()], "something was written next to the scenario");
+    assert!(
+        !out_dir.exists() || files_in(&out_dir).is_empty(),
+        "left behind: {:?}",
+        files_in(&out_dir)
+    );
+    assert_eq!(
+        files_in(&dir),
+        vec!["bad.toml".to_string()],
+        "something was written next to the scenario"
+    );
 }
 
 #[test]
 fn cli_simulate_with_a_bad_control_table_exits_2_and_writes_nothing() {
     let dir = temp_dir("cli-bad-controls");
     let ctl = dir.join("controls.csv");
-    std::fs::write(&ctl, "t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,0.2,0,0,0\n10,1.5,0,0,0\n").unwrap();
+    std::fs::write(
+        &ctl,
+        "t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,0.2,0,0,0\n10,1.5,0,0,0\n",
+    )
+    .unwrap();
     let csv = dir.join("X.csv");
-    let o = shearguard(&dir, &["simulate", "--scenario", "calm", "--controls", ctl.to_str().unwrap(), "--out", csv.to_str().unwrap()]);
+    let o = shearguard(
+        &dir,
+        &[
+            "simulate",
+            "--scenario",
+            "calm",
+            "--controls",
+            ctl.to_str().unwrap(),
+            "--out",
+            csv.to_str().unwrap(),
+        ],
+    );
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "stderr:\n{stderr}");
-    assert!(stderr.starts_with("error:") && stderr.contains(&format!("{}:3", ctl.display())) && stderr.contains("throttle"), "stderr:\n{stderr}");
+    assert!(
+        stderr.starts_with("error:")
+            && stderr.contains(&format!("{}:3", ctl.display()))
+            && stderr.contains("throttle"),
+        "stderr:\n{stderr}"
+    );
     assert_eq!(files_in(&dir), vec!["controls.csv".to_string()]);
 }
 
@@ -329,21 +750,64 @@ fn cli_unknown_scenario_exits_2_naming_it() {
     let o = shearguard(&dir, &["scenario", "show", "no-such-scenario"]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "stderr:\n{stderr}");
-    assert!(stderr.starts_with("error:") && stderr.contains("no-such-scenario") && stderr.contains("paper-nominal"), "stderr:\n{stderr}");
+    assert!(
+        stderr.starts_with("error:")
+            && stderr.contains("no-such-scenario")
+            && stderr.contains("paper-nominal"),
+        "stderr:\n{stderr}"
+    );
 }
 
 /// A failing figure must not leave the trajectory behind either: the command fails (exit 2), so
-/// none of its outputs should appear. Today the CSV is written before the figure is attempted
-/// (src/main.rs `simulate`), and the figure is neither written atomically nor given its directory.
+/// none of its outputs appear. A missing output directory is not a failure: it is created for
+/// both outputs.
 #[test]
-#[ignore = "bug: simulate writes --out before --plot fails (see the report)"]
 fn cli_simulate_writes_no_csv_when_the_figure_fails() {
     let dir = temp_dir("cli-plot-fails");
     let csv = dir.join("run.csv");
-    for plot in [dir.join("no-such-dir/run.png"), dir.join("run.txt")] {
-        let o = shearguard(&dir, &["simulate", "--scenario", "calm", "--script", "hold", "--out", csv.to_str().unwrap(), "--plot", plot.to_str().unwrap()]);
+    let fresh = dir.join("new-dir/run.png");
+    let o = shearguard(
+        &dir,
+        &[
+            "simulate",
+            "--scenario",
+            "calm",
+            "--script",
+            "hold",
+            "--out",
+            dir.join("new-dir/run.csv").to_str().unwrap(),
+            "--plot",
+            fresh.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "stderr:\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(fresh.exists() && dir.join("new-dir/run.csv").exists());
+    for plot in [dir.join("run.txt"), dir.join("run")] {
+        let o = shearguard(
+            &dir,
+            &[
+                "simulate",
+                "--scenario",
+                "calm",
+                "--script",
+                "hold",
+                "--out",
+                csv.to_str().unwrap(),
+                "--plot",
+                plot.to_str().unwrap(),
+            ],
+        );
         let stderr = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "stderr:\n{stderr}");
-        assert!(!csv.exists(), "{}: the CSV was written although the command failed ({stderr})", plot.display());
+        assert!(
+            !csv.exists(),
+            "{}: the CSV was written although the command failed ({stderr})",
+            plot.display()
+        );
     }
 }

@@ -18,13 +18,25 @@ use shearguard::wind::{Calm, UniformWind, WindField};
 
 fn free_config(ac: &Aircraft) -> SimConfig {
     let mut c = SimConfig::for_aircraft(ac);
-    c.forces = ForceSwitches { aero: false, thrust: false };
-    c.rules = OutcomeRules { crash_height_m: -1e9, stall_alpha_rad: 10.0, terminate_on_stall: false };
+    c.forces = ForceSwitches {
+        aero: false,
+        thrust: false,
+    };
+    c.rules = OutcomeRules {
+        crash_height_m: -1e9,
+        stall_alpha_rad: 10.0,
+        terminate_on_stall: false,
+    };
     c
 }
 
 fn idle(ac: &Aircraft) -> (ActuatorState, Controls) {
-    let c = Controls { throttle: 0.5, elevator_rad: 0.0, aileron_rad: 0.0, rudder_rad: 0.0 };
+    let c = Controls {
+        throttle: 0.5,
+        elevator_rad: 0.0,
+        aileron_rad: 0.0,
+        rudder_rad: 0.0,
+    };
     (ActuatorState::steady(&ac.profile, &c), c)
 }
 
@@ -35,7 +47,11 @@ fn idle(ac: &Aircraft) -> (ActuatorState, Controls) {
 fn free_flight_is_ballistic_and_conserves_angular_momentum() {
     let ac = Aircraft::b737_800("paper").unwrap();
     let cfg = free_config(&ac);
-    let q0 = frames::ned_from_body(Euler { roll_rad: 0.3, pitch_rad: 0.2, yaw_rad: -0.7 });
+    let q0 = frames::ned_from_body(Euler {
+        roll_rad: 0.3,
+        pitch_rad: 0.2,
+        yaw_rad: -0.7,
+    });
     let v0_ned = Vector3::new(60.0, -20.0, -15.0);
     let omega0 = Vector3::new(0.4, -0.25, 0.3);
     let p0 = Vector3::new(100.0, -50.0, -3000.0);
@@ -57,26 +73,62 @@ fn free_flight_is_ballistic_and_conserves_angular_momentum() {
     assert_close("t", t, 10.0, 1e-9);
     let want = p0 + v0_ned * t + Vector3::new(0.0, 0.0, 0.5 * G0_MPS2 * t * t);
     let got = eom::position(&sim.x);
-    assert!((got - want).norm() < 1e-6, "position {got} vs closed form {want}");
+    assert!(
+        (got - want).norm() < 1e-6,
+        "position {got} vs closed form {want}"
+    );
     let v_ned = sim.attitude() * eom::velocity(&sim.x);
     assert!((v_ned - (v0_ned + Vector3::new(0.0, 0.0, G0_MPS2 * t))).norm() < 1e-8);
     let dh = (h_ned(&sim) - h0).norm() / h0.norm();
     assert!(dh < 1e-8, "angular momentum drift {dh}");
-    assert!(((energy(&sim) - e0) / e0).abs() < 1e-8, "rotational energy drift");
-    assert!(sim.metrics.max_quaternion_norm_error < 1e-9, "quaternion norm error {}", sim.metrics.max_quaternion_norm_error);
+    assert!(
+        ((energy(&sim) - e0) / e0).abs() < 1e-8,
+        "rotational energy drift"
+    );
+    assert!(
+        sim.metrics.max_quaternion_norm_error < 1e-9,
+        "quaternion norm error {}",
+        sim.metrics.max_quaternion_norm_error
+    );
 }
 
-fn run_with(sc: &shearguard::scenario::Scenario, wind: &mut dyn WindField, form: EomForm, script: &str, duration_s: f64) -> run::Episode {
+fn run_with(
+    sc: &shearguard::scenario::Scenario,
+    wind: &mut dyn WindField,
+    form: EomForm,
+    script: &str,
+    duration_s: f64,
+) -> run::Episode {
     run_at(sc, wind, form, script, duration_s, sc.sim.dt_s, 0.1)
 }
 
-fn run_at(sc: &shearguard::scenario::Scenario, wind: &mut dyn WindField, form: EomForm, script: &str, duration_s: f64, dt_s: f64, record_period_s: f64) -> run::Episode {
+fn run_at(
+    sc: &shearguard::scenario::Scenario,
+    wind: &mut dyn WindField,
+    form: EomForm,
+    script: &str,
+    duration_s: f64,
+    dt_s: f64,
+    record_period_s: f64,
+) -> run::Episode {
     let mut s = sc.clone();
     s.sim.form = form;
     s.sim.dt_s = dt_s;
     let mut sim = s.simulator(wind);
-    let mut ctl = ScriptedController::new(Script::parse(script, s.encounter.warning_time_s).unwrap(), s.initial.trim.controls);
-    run::run_episode(&mut sim, wind, &EpisodeConfig { duration_s, control_period_s: 0.1, record_period_s }, &mut |snap| ctl.command(snap))
+    let mut ctl = ScriptedController::new(
+        Script::parse(script, s.encounter.warning_time_s).unwrap(),
+        s.initial.trim.controls,
+    );
+    run::run_episode(
+        &mut sim,
+        wind,
+        &EpisodeConfig {
+            duration_s,
+            control_period_s: 0.1,
+            record_period_s,
+        },
+        &mut |snap| ctl.command(snap),
+    )
 }
 
 /// A uniform, steady, horizontal wind shifts the ground track by W·t and leaves the
@@ -87,7 +139,13 @@ fn uniform_wind_moves_the_track_but_not_the_air_relative_motion() {
     let w = Vector3::new(12.0, -7.0, 0.0);
     for form in [EomForm::Inertial, EomForm::AirRelative] {
         let calm = run_with(&sc, &mut Calm, form, "toga-pitch:12", 30.0);
-        let windy = run_with(&sc, &mut UniformWind { wind_ned_mps: w }, form, "toga-pitch:12", 30.0);
+        let windy = run_with(
+            &sc,
+            &mut UniformWind { wind_ned_mps: w },
+            form,
+            "toga-pitch:12",
+            30.0,
+        );
         assert_eq!(calm.rows.len(), windy.rows.len());
         for (a, b) in calm.rows.iter().zip(&windy.rows) {
             let (a, b) = (&a.snapshot, &b.snapshot);
@@ -96,7 +154,11 @@ fn uniform_wind_moves_the_track_but_not_the_air_relative_motion() {
             assert_close("pitch", b.euler.pitch_rad, a.euler.pitch_rad, 1e-10);
             assert_close("height", b.height_m, a.height_m, 1e-7);
             let shift = b.position_ned_m - a.position_ned_m - w * a.t_s;
-            assert!(shift.norm() < 1e-6, "{form:?} t={}: track shift error {shift}", a.t_s);
+            assert!(
+                shift.norm() < 1e-6,
+                "{form:?} t={}: track shift error {shift}",
+                a.t_s
+            );
         }
     }
 }
@@ -108,8 +170,24 @@ fn seed_air_relative_form_equals_inertial_form_in_a_downburst() {
     let sc = scenario("paper-nominal");
     // 400 Hz so that the RK4 error (the two forms differ only by it) is negligible even where
     // the path grazes the ψ-Rankine core edge, whose gradient has a kink.
-    let a = run_at(&sc, &mut sc.wind_field(None), EomForm::Inertial, "toga-pitch:15", 40.0, 0.0025, 0.1);
-    let b = run_at(&sc, &mut sc.wind_field(None), EomForm::AirRelative, "toga-pitch:15", 40.0, 0.0025, 0.1);
+    let a = run_at(
+        &sc,
+        &mut sc.wind_field(None),
+        EomForm::Inertial,
+        "toga-pitch:15",
+        40.0,
+        0.0025,
+        0.1,
+    );
+    let b = run_at(
+        &sc,
+        &mut sc.wind_field(None),
+        EomForm::AirRelative,
+        "toga-pitch:15",
+        40.0,
+        0.0025,
+        0.1,
+    );
     assert_eq!(a.outcome, b.outcome);
     assert_eq!(a.rows.len(), b.rows.len());
     let mut worst: f64 = 0.0;
@@ -118,7 +196,11 @@ fn seed_air_relative_form_equals_inertial_form_in_a_downburst() {
         worst = worst.max((x.height_m - y.height_m).abs());
         assert_close("airspeed", y.airspeed_mps, x.airspeed_mps, 1e-4);
         assert_close("alpha", y.alpha_rad, x.alpha_rad, 1e-5);
-        assert!((x.position_ned_m - y.position_ned_m).norm() < 1e-3, "t={}", x.t_s);
+        assert!(
+            (x.position_ned_m - y.position_ned_m).norm() < 1e-3,
+            "t={}",
+            x.t_s
+        );
     }
     assert!(worst < 1e-3, "height difference {worst} m");
     // The downburst is real: the wind along the path exceeded 10 m/s.
@@ -141,23 +223,47 @@ fn wind_rate_matches_finite_difference_along_the_path() {
         }
         let h = 0.005;
         let v = c.velocity_ned_mps;
-        let fd = (wind.wind_ned_mps(&(c.position_ned_m + v * h), c.t_s + h) - wind.wind_ned_mps(&(c.position_ned_m - v * h), c.t_s - h)) / (2.0 * h);
+        let fd = (wind.wind_ned_mps(&(c.position_ned_m + v * h), c.t_s + h)
+            - wind.wind_ned_mps(&(c.position_ned_m - v * h), c.t_s - h))
+            / (2.0 * h);
         let err = (fd - c.wind_rate_ned_mps2).norm();
-        assert!(err < 1e-3 * c.wind_rate_ned_mps2.norm() + 1e-4, "t={}: Ẇ {} vs FD {}", c.t_s, c.wind_rate_ned_mps2, fd);
+        assert!(
+            err < 1e-3 * c.wind_rate_ned_mps2.norm() + 1e-4,
+            "t={}: Ẇ {} vs FD {}",
+            c.t_s,
+            c.wind_rate_ned_mps2,
+            fd
+        );
         checked += 1;
     }
-    assert!(checked > 100, "only {checked} samples with a noticeable wind rate");
+    assert!(
+        checked > 100,
+        "only {checked} samples with a noticeable wind rate"
+    );
     // Coarser, fully independent: differences of the wind at the recorded positions 0.2 s apart.
     let mut smooth = 0;
     for k in 1..ep.rows.len() - 1 {
-        let (p, c, n) = (&ep.rows[k - 1].snapshot, &ep.rows[k].snapshot, &ep.rows[k + 1].snapshot);
-        let fd = (wind.wind_ned_mps(&n.position_ned_m, n.t_s) - wind.wind_ned_mps(&p.position_ned_m, p.t_s)) / (n.t_s - p.t_s);
+        let (p, c, n) = (
+            &ep.rows[k - 1].snapshot,
+            &ep.rows[k].snapshot,
+            &ep.rows[k + 1].snapshot,
+        );
+        let fd = (wind.wind_ned_mps(&n.position_ned_m, n.t_s)
+            - wind.wind_ned_mps(&p.position_ned_m, p.t_s))
+            / (n.t_s - p.t_s);
         // Skip the core edge, where the ψ-Rankine core's gradient has a kink (wind.md §1.10).
-        let curvature = (n.wind_rate_ned_mps2 - 2.0 * c.wind_rate_ned_mps2 + p.wind_rate_ned_mps2).norm();
+        let curvature =
+            (n.wind_rate_ned_mps2 - 2.0 * c.wind_rate_ned_mps2 + p.wind_rate_ned_mps2).norm();
         if c.wind_rate_ned_mps2.norm() < 0.2 || curvature > 0.1 * c.wind_rate_ned_mps2.norm() {
             continue;
         }
-        assert!((fd - c.wind_rate_ned_mps2).norm() < 0.05 * c.wind_rate_ned_mps2.norm() + 0.02, "t={}: Ẇ {} vs trajectory FD {}", c.t_s, c.wind_rate_ned_mps2, fd);
+        assert!(
+            (fd - c.wind_rate_ned_mps2).norm() < 0.05 * c.wind_rate_ned_mps2.norm() + 0.02,
+            "t={}: Ẇ {} vs trajectory FD {}",
+            c.t_s,
+            c.wind_rate_ned_mps2,
+            fd
+        );
         smooth += 1;
     }
     assert!(smooth > 50, "only {smooth} smooth samples");
@@ -170,13 +276,27 @@ fn wind_rate_matches_finite_difference_along_the_path() {
 fn specific_energy_rate_follows_the_f_factor_relation() {
     let sc = scenario("paper-nominal");
     let mut wind = sc.wind_field(None);
-    let ep = run_at(&sc, &mut wind, EomForm::Inertial, "toga-pitch:10", 40.0, sc.sim.dt_s, sc.sim.dt_s);
+    let ep = run_at(
+        &sc,
+        &mut wind,
+        EomForm::Inertial,
+        "toga-pitch:10",
+        40.0,
+        sc.sim.dt_s,
+        sc.sim.dt_s,
+    );
     let weight = sc.aircraft.mass_kg * G0_MPS2;
-    let e = |s: &shearguard::sim::Snapshot| s.height_m + s.airspeed_mps * s.airspeed_mps / (2.0 * G0_MPS2);
+    let e = |s: &shearguard::sim::Snapshot| {
+        s.height_m + s.airspeed_mps * s.airspeed_mps / (2.0 * G0_MPS2)
+    };
     let mut diffs = Vec::new();
     let mut max_rate = 0.0f64;
     for k in 1..ep.rows.len() - 1 {
-        let (p, c, nx) = (&ep.rows[k - 1].snapshot, &ep.rows[k].snapshot, &ep.rows[k + 1].snapshot);
+        let (p, c, nx) = (
+            &ep.rows[k - 1].snapshot,
+            &ep.rows[k].snapshot,
+            &ep.rows[k + 1].snapshot,
+        );
         if (nx.t_s - p.t_s - 0.02).abs() > 1e-9 {
             continue;
         }
@@ -185,11 +305,19 @@ fn specific_energy_rate_follows_the_f_factor_relation() {
         let v = c.airspeed_mps;
         let air_ned = c.velocity_ned_mps - c.wind_ned_mps;
         let (cb, sb) = (c.beta_rad.cos(), c.beta_rad.sin());
-        let exact = (c.thrust_n * v * c.alpha_rad.cos() * cb - c.drag_n * v * cb + c.side_force_n * v * sb) / weight - c.wind_ned_mps.z - air_ned.dot(&c.wind_rate_ned_mps2) / G0_MPS2;
+        let exact = (c.thrust_n * v * c.alpha_rad.cos() * cb - c.drag_n * v * cb
+            + c.side_force_n * v * sb)
+            / weight
+            - c.wind_ned_mps.z
+            - air_ned.dot(&c.wind_rate_ned_mps2) / G0_MPS2;
         // Samples straddling the
         // ψ-Rankine core edge (the gradient, hence Ẇ, jumps there) are skipped.
         let kink = (nx.wind_rate_ned_mps2 - p.wind_rate_ned_mps2).norm() > 1.0;
-        assert!(kink || (e_dot_fd - exact).abs() < 0.04 + 0.005 * exact.abs(), "t={}: Edot {e_dot_fd:.4} vs exact {exact:.4}", c.t_s);
+        assert!(
+            kink || (e_dot_fd - exact).abs() < 0.04 + 0.005 * exact.abs(),
+            "t={}: Edot {e_dot_fd:.4} vs exact {exact:.4}",
+            c.t_s
+        );
         let f_form = (c.thrust_n - c.drag_n) * v / weight - c.f_factor * v;
         // F's derivation assumes a small air-relative path angle and neglects the vertical wind
         // acceleration's share V sin γ_a Ẇ_d/g: valid in the downdraft column and outflow, not
@@ -199,14 +327,24 @@ fn specific_energy_rate_follows_the_f_factor_relation() {
         }
         max_rate = max_rate.max(e_dot_fd.abs());
     }
-    assert!(max_rate > 5.0, "the encounter must drain energy fast (max |Edot| {max_rate})");
+    assert!(
+        max_rate > 5.0,
+        "the encounter must drain energy fast (max |Edot| {max_rate})"
+    );
     // The F form neglects the thrust inclination (T V (1 − cos α)/W ≈ 0.2 m/s at 8°) and the
     // air-path-angle projections of Ẇ: small on average against |Ė| up to 20+ m/s.
     diffs.sort_by(f64::total_cmp);
-    assert!(diffs.len() > 1000, "{} samples outside the core", diffs.len());
+    assert!(
+        diffs.len() > 1000,
+        "{} samples outside the core",
+        diffs.len()
+    );
     let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
     let p90 = diffs[diffs.len() * 9 / 10];
-    assert!(mean < 0.5 && p90 < 1.0, "F-form error: mean {mean:.3}, 90th percentile {p90:.3} m/s (max |Edot| {max_rate:.1})");
+    assert!(
+        mean < 0.5 && p90 < 1.0,
+        "F-form error: mean {mean:.3}, 90th percentile {p90:.3} m/s (max |Edot| {max_rate:.1})"
+    );
 }
 
 fn approach_trim(ac: &Aircraft, gamma_deg: f64, v_mps: f64) -> trim::TrimResult {
@@ -232,9 +370,22 @@ fn trim_matches_published_facts() {
     for r in t.residuals {
         assert!(r.abs() < 1e-6, "residual {r}");
     }
-    assert_within("trim alpha deg (7.0 ± 1.5)", t.alpha_rad.to_degrees(), 5.5, 8.5);
-    assert_within("trim pitch deg on -3 deg (4 ± 1.5)", t.pitch_rad.to_degrees(), 2.5, 5.5);
-    assert!(t.elevator_rad.abs() < 0.5 * ac.profile.elevator.max_rad, "elevator near saturation in trim");
+    assert_within(
+        "trim alpha deg (7.0 ± 1.5)",
+        t.alpha_rad.to_degrees(),
+        5.5,
+        8.5,
+    );
+    assert_within(
+        "trim pitch deg on -3 deg (4 ± 1.5)",
+        t.pitch_rad.to_degrees(),
+        2.5,
+        5.5,
+    );
+    assert!(
+        t.elevator_rad.abs() < 0.5 * ac.profile.elevator.max_rad,
+        "elevator near saturation in trim"
+    );
     assert_within("thrust on -3 deg, kN", t.thrust_n / 1e3, 25.0, 55.0);
     assert_within("L/D", t.lift_to_drag, 7.0, 10.0);
     let level = approach_trim(&ac, 0.0, 75.0);
@@ -246,7 +397,12 @@ fn trim_matches_published_facts() {
     assert_close("qbar", q, 3283.0, 1.5);
     let cl_req = ac.mass_kg * G0_MPS2 / (q * ac.wing_area_m2);
     assert_close("CL required", cl_req, 1.534, 0.003);
-    assert_close("level CL + thrust lift", level.cl + level.thrust_n * level.alpha_rad.sin() / (q * ac.wing_area_m2), cl_req, 1e-6);
+    assert_close(
+        "level CL + thrust lift",
+        level.cl + level.thrust_n * level.alpha_rad.sin() / (q * ac.wing_area_m2),
+        cl_req,
+        1e-6,
+    );
     // Fact 5: the stabiliser that trims with zero elevator lies in 6-9 units.
     let st = trim::trim(
         &ac,
@@ -265,7 +421,12 @@ fn trim_matches_published_facts() {
     // Fact 14: TOGA thrust at 75 m/s, 500 m: 91 ± 5 kN per engine; decreasing with Mach.
     let per_engine = ac.max_thrust_n(atm.sigma(), 75.0 / atm.speed_of_sound_mps) / 2.0;
     assert_within("TOGA per engine kN", per_engine / 1e3, 86.0, 96.0);
-    assert_close("SLS per engine", ac.max_thrust_n(1.0, 0.0) / 2.0, 116_990.0, 1e-6);
+    assert_close(
+        "SLS per engine",
+        ac.max_thrust_n(1.0, 0.0) / 2.0,
+        116_990.0,
+        1e-6,
+    );
     let mut last = f64::INFINITY;
     for i in 0..=30 {
         let t = ac.max_thrust_n(1.0, i as f64 * 0.01);
@@ -282,7 +443,14 @@ fn stall_speed_eas_kt(mass_kg: f64) -> f64 {
     let ok = |v: f64| {
         trim::trim(
             &ac,
-            &TrimCondition { airspeed_mps: v, flight_path_angle_rad: 0.0, height_m: 500.0, field_elevation_m: 0.0, stabilizer_units: ac.stabilizer.units, unknown: TrimUnknown::Elevator },
+            &TrimCondition {
+                airspeed_mps: v,
+                flight_path_angle_rad: 0.0,
+                height_m: 500.0,
+                field_elevation_m: 0.0,
+                stabilizer_units: ac.stabilizer.units,
+                unknown: TrimUnknown::Elevator,
+            },
         )
         .map(|t| t.alpha_rad <= alpha_peak)
         .unwrap_or(false)
@@ -323,12 +491,41 @@ fn modes_match_published_facts() {
         let lanchester = std::f64::consts::PI * 2f64.sqrt() * 75.0 / G0_MPS2;
         assert_close("Lanchester", lanchester, 34.0, 0.05);
         assert!((m.phugoid.period_s.unwrap() / lanchester - 1.0).abs() < 0.25);
-        assert_within("short-period wn", m.short_period.natural_frequency_radps, 0.8, 1.3);
-        assert_within("short-period damping", m.short_period.damping_ratio, 0.4, 0.7);
-        assert_within("Dutch-roll period s", m.dutch_roll.period_s.unwrap(), 5.0, 8.0);
-        assert_within("Dutch-roll damping (no yaw damper)", m.dutch_roll.damping_ratio, 0.05, 0.15);
-        assert_within("roll time constant s", m.roll_subsidence.time_constant_s.unwrap(), 0.5, 1.2);
-        assert!(m.spiral.eigenvalue_re.abs() < 0.07, "spiral {}", m.spiral.eigenvalue_re);
+        assert_within(
+            "short-period wn",
+            m.short_period.natural_frequency_radps,
+            0.8,
+            1.3,
+        );
+        assert_within(
+            "short-period damping",
+            m.short_period.damping_ratio,
+            0.4,
+            0.7,
+        );
+        assert_within(
+            "Dutch-roll period s",
+            m.dutch_roll.period_s.unwrap(),
+            5.0,
+            8.0,
+        );
+        assert_within(
+            "Dutch-roll damping (no yaw damper)",
+            m.dutch_roll.damping_ratio,
+            0.05,
+            0.15,
+        );
+        assert_within(
+            "roll time constant s",
+            m.roll_subsidence.time_constant_s.unwrap(),
+            0.5,
+            1.2,
+        );
+        assert!(
+            m.spiral.eigenvalue_re.abs() < 0.07,
+            "spiral {}",
+            m.spiral.eigenvalue_re
+        );
         // The alpha-dot filter pole sits near -1/tau, far from the flight modes.
         assert!(m.other_longitudinal.iter().all(|(re, _)| *re < -10.0));
     }
@@ -342,7 +539,10 @@ fn toga_response_matches_published_facts() {
     // nose-up pitch rate within 2 s.
     let mut wind = Calm;
     let mut sim = sc.simulator(&wind);
-    let toga = Controls { throttle: 1.0, ..sc.initial.trim.controls };
+    let toga = Controls {
+        throttle: 1.0,
+        ..sc.initial.trim.controls
+    };
     let mut thetas = Vec::new();
     let mut q_positive_by_2s = false;
     for k in 0..1000 {
@@ -355,7 +555,10 @@ fn toga_response_matches_published_facts() {
         }
     }
     assert!(q_positive_by_2s, "no nose-up pitch rate within 2 s of TOGA");
-    assert!(thetas.windows(2).all(|w| w[1] > w[0]), "pitch not monotonic over 10 s: {thetas:?}");
+    assert!(
+        thetas.windows(2).all(|w| w[1] > w[0]),
+        "pitch not monotonic over 10 s: {thetas:?}"
+    );
 
     // Pitch attitude held at its trim value (published profile: JSBSim spool; the seed's 2.5 s
     // lag is slower by design): γ crosses 0 within 4-10 s; after spool-up
@@ -365,27 +568,57 @@ fn toga_response_matches_published_facts() {
         file.profile = profile.into();
         let s2 = shearguard::scenario::resolve(file, std::path::Path::new(&sc.source)).unwrap();
         let pitch_deg = s2.initial.trim.pitch_rad.to_degrees();
-        let mut ctl = ScriptedController::new(Script::parse(&format!("toga-pitch:{pitch_deg}"), 0.0).unwrap(), s2.initial.trim.controls);
+        let mut ctl = ScriptedController::new(
+            Script::parse(&format!("toga-pitch:{pitch_deg}"), 0.0).unwrap(),
+            s2.initial.trim.controls,
+        );
         let mut wind = Calm;
         let mut sim = s2.simulator(&wind);
-        let ep = run::run_episode(&mut sim, &mut wind, &EpisodeConfig { duration_s: 20.0, ..Default::default() }, &mut |s| ctl.command(s));
-        let cross = ep.rows.iter().find(|r| r.snapshot.flight_path_angle_rad > 0.0).map(|r| r.snapshot.t_s).expect("never climbs");
+        let ep = run::run_episode(
+            &mut sim,
+            &mut wind,
+            &EpisodeConfig {
+                duration_s: 20.0,
+                ..Default::default()
+            },
+            &mut |s| ctl.command(s),
+        );
+        let cross = ep
+            .rows
+            .iter()
+            .find(|r| r.snapshot.flight_path_angle_rad > 0.0)
+            .map(|r| r.snapshot.t_s)
+            .expect("never climbs");
         if profile == "published" {
             assert_within("gamma crosses 0 at (s)", cross, 4.0, 10.0);
         } else {
             assert_within("gamma crosses 0 at (s), 2.5 s lag", cross, 4.0, 14.0);
         }
         let max_t = s2.aircraft.max_thrust_n(0.95, 0.22);
-        let after = ep.rows.iter().find(|r| r.snapshot.thrust_n > 0.95 * max_t).expect("never spools up");
-        let k = ep.rows.iter().position(|r| r.snapshot.t_s == after.snapshot.t_s).unwrap();
+        let after = ep
+            .rows
+            .iter()
+            .find(|r| r.snapshot.thrust_n > 0.95 * max_t)
+            .expect("never spools up");
+        let k = ep
+            .rows
+            .iter()
+            .position(|r| r.snapshot.t_s == after.snapshot.t_s)
+            .unwrap();
         let (a, b) = (&ep.rows[k - 1].snapshot, &ep.rows[k + 1].snapshot);
         let dvdt = (b.airspeed_mps - a.airspeed_mps) / (b.t_s - a.t_s);
         // With drag unchanged, dV/dt = ΔT/m − g (sin γ − sin γ0) (§7.3: "dV/dt ≈ 2.25 if γ is
         // held at −3°").
         let gamma0 = s2.initial.trim.flight_path_angle_rad;
-        let specific_excess = dvdt + G0_MPS2 * (after.snapshot.air_path_angle_rad.sin() - gamma0.sin());
+        let specific_excess =
+            dvdt + G0_MPS2 * (after.snapshot.air_path_angle_rad.sin() - gamma0.sin());
         let delta_t = (after.snapshot.thrust_n - s2.initial.trim.thrust_n) / s2.aircraft.mass_kg;
-        assert_close(&format!("{profile}: dV/dt + g sin γ vs 2.2"), specific_excess, 2.2, 0.44);
+        assert_close(
+            &format!("{profile}: dV/dt + g sin γ vs 2.2"),
+            specific_excess,
+            2.2,
+            0.44,
+        );
         assert_close(&format!("{profile}: ΔT/m vs 2.2"), delta_t, 2.2, 0.44);
     }
 
@@ -396,7 +629,19 @@ fn toga_response_matches_published_facts() {
     let (mut lo, mut hi) = (0.0f64, 20.0f64);
     for _ in 0..40 {
         let mid = 0.5 * (lo + hi);
-        let thr = trim::trim(&ac, &TrimCondition { airspeed_mps: v, flight_path_angle_rad: mid.to_radians(), height_m: 500.0, field_elevation_m: 0.0, stabilizer_units: 7.0, unknown: TrimUnknown::Elevator }).map(|t| t.throttle).unwrap_or(2.0);
+        let thr = trim::trim(
+            &ac,
+            &TrimCondition {
+                airspeed_mps: v,
+                flight_path_angle_rad: mid.to_radians(),
+                height_m: 500.0,
+                field_elevation_m: 0.0,
+                stabilizer_units: 7.0,
+                unknown: TrimUnknown::Elevator,
+            },
+        )
+        .map(|t| t.throttle)
+        .unwrap_or(2.0);
         if thr < 1.0 { lo = mid } else { hi = mid }
     }
     let gradient = lo.to_radians().tan();
@@ -410,8 +655,15 @@ fn quaternion_stays_unit_in_a_maneuvering_encounter() {
     let sc = scenario("paper-nominal-turbulence");
     let mut wind = sc.wind_field(None);
     let ep = run_with(&sc, &mut wind, EomForm::Inertial, "toga-pitch:15", 40.0);
-    assert!(ep.metrics.max_quaternion_norm_error < 1e-9, "{}", ep.metrics.max_quaternion_norm_error);
-    assert!(ep.metrics.peak_abs_roll_rad > 1f64.to_radians(), "the encounter should roll the aircraft");
+    assert!(
+        ep.metrics.max_quaternion_norm_error < 1e-9,
+        "{}",
+        ep.metrics.max_quaternion_norm_error
+    );
+    assert!(
+        ep.metrics.peak_abs_roll_rad > 1f64.to_radians(),
+        "the encounter should roll the aircraft"
+    );
     let q: UnitQuaternion<f64> = frames::ned_from_body(ep.rows.last().unwrap().snapshot.euler);
     assert!((q.quaternion().norm() - 1.0).abs() < 1e-12);
 }
@@ -425,7 +677,10 @@ fn divergence_is_an_outcome() {
     sim.x[3] = f64::NAN;
     let o = sim.step(&sc.initial.trim.controls, &mut wind);
     assert_eq!(o, shearguard::sim::Outcome::Diverged);
-    assert_eq!(sim.step(&sc.initial.trim.controls, &mut wind), shearguard::sim::Outcome::Diverged);
+    assert_eq!(
+        sim.step(&sc.initial.trim.controls, &mut wind),
+        shearguard::sim::Outcome::Diverged
+    );
 }
 
 /// Crash and stall outcomes: the stick-fixed aircraft in the severe burst ends the episode,
@@ -436,7 +691,11 @@ fn outcomes_crash_and_stall() {
     let mut wind = Calm;
     let mut sim = sc.simulator(&wind);
     // Push over: the aircraft dives into the ground.
-    let push = Controls { elevator_rad: 0.2, throttle: 0.1, ..sc.initial.trim.controls };
+    let push = Controls {
+        elevator_rad: 0.2,
+        throttle: 0.1,
+        ..sc.initial.trim.controls
+    };
     let mut o = shearguard::sim::Outcome::Running;
     for _ in 0..20_000 {
         o = sim.step(&push, &mut wind);
@@ -447,7 +706,11 @@ fn outcomes_crash_and_stall() {
     assert_eq!(o, shearguard::sim::Outcome::Crashed);
     assert!(sim.height_m() <= 0.0 && sim.metrics.min_height_m <= 0.0);
     let mut sim = sc.simulator(&wind);
-    let pull = Controls { elevator_rad: -0.26, throttle: 0.1, ..sc.initial.trim.controls };
+    let pull = Controls {
+        elevator_rad: -0.26,
+        throttle: 0.1,
+        ..sc.initial.trim.controls
+    };
     for _ in 0..20_000 {
         o = sim.step(&pull, &mut wind);
         if o.is_terminal() {
@@ -476,8 +739,13 @@ fn same_seed_same_trajectory_and_resets_leave_no_history() {
     let sc = scenario("paper-severe-turbulence");
     let fly = |wind: &mut shearguard::wind::WindSum| {
         let mut sim = sc.simulator(&*wind);
-        let mut ctl = ScriptedController::new(Script::parse("toga-pitch:10", 10.0).unwrap(), sc.initial.trim.controls);
-        run::run_episode(&mut sim, wind, &EpisodeConfig::default(), &mut |s| ctl.command(s))
+        let mut ctl = ScriptedController::new(
+            Script::parse("toga-pitch:10", 10.0).unwrap(),
+            sc.initial.trim.controls,
+        );
+        run::run_episode(&mut sim, wind, &EpisodeConfig::default(), &mut |s| {
+            ctl.command(s)
+        })
     };
     let mut w1 = sc.wind_field(Some(11));
     w1.reset(11);
@@ -493,7 +761,10 @@ fn same_seed_same_trajectory_and_resets_leave_no_history() {
     let mut w3 = sc.wind_field(Some(12));
     w3.reset(12);
     let d = fly(&mut w3);
-    assert_ne!(a.rows.last().unwrap().snapshot.position_ned_m, d.rows.last().unwrap().snapshot.position_ned_m);
+    assert_ne!(
+        a.rows.last().unwrap().snapshot.position_ned_m,
+        d.rows.last().unwrap().snapshot.position_ned_m
+    );
     // Turbulence is really there: the wind differs between seeds mid-encounter.
     let k = a.rows.len().min(d.rows.len()) / 2;
     assert!((a.rows[k].snapshot.wind_ned_mps - d.rows[k].snapshot.wind_ned_mps).norm() > 0.1);

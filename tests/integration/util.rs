@@ -11,7 +11,11 @@ pub fn scenario(name: &str) -> Scenario {
 /// |a − b| ≤ tol, with a readable failure message.
 #[track_caller]
 pub fn assert_close(what: &str, got: f64, want: f64, tol: f64) {
-    assert!((got - want).abs() <= tol, "{what}: got {got}, want {want} ± {tol} (diff {})", got - want);
+    assert!(
+        (got - want).abs() <= tol,
+        "{what}: got {got}, want {want} ± {tol} (diff {})",
+        got - want
+    );
 }
 
 /// Whether `v` lies in `[lo, hi]`, with a readable failure message.

@@ -214,30 +214,45 @@ fn load_scenario(name: &str) -> Result<Scenario> {
     scenario::load(name).with_context(|| format!("loading scenario `{name}`"))
 }
 
-/// Write a file atomically: to a temporary sibling, then rename (nothing half-written).
-fn write_atomic(
-    path: &Path,
-    f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
-) -> Result<()> {
+/// A temporary sibling of `path` (same directory, created if missing, same extension so a
+/// figure keeps its format), for writing and then renaming into place.
+fn temp_sibling(path: &Path) -> Result<PathBuf> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)
         .with_context(|| format!("creating directory {}", dir.display()))?;
-    let tmp = dir.join(format!(
-        ".{}.tmp",
-        path.file_name().and_then(|s| s.to_str()).unwrap_or("out")
-    ));
-    {
-        let file = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let name = path.file_name().and_then(|s| s.to_str()).unwrap_or("out");
+    Ok(dir.join(format!(".tmp-{name}")))
+}
+
+/// Produce `tmp` with `make`, then rename it to `path`; on failure remove `tmp` (nothing is
+/// half-written).
+fn commit_temp(tmp: &Path, path: &Path, make: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let res = make(tmp).and_then(|_| {
+        std::fs::rename(tmp, path)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    });
+    if res.is_err() {
+        let _ = std::fs::remove_file(tmp);
+    }
+    res
+}
+
+/// Write a file atomically.
+fn write_atomic(
+    path: &Path,
+    f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+) -> Result<()> {
+    let tmp = temp_sibling(path)?;
+    commit_temp(&tmp, path, |tmp| {
+        let file = File::create(tmp).with_context(|| format!("creating {}", tmp.display()))?;
         let mut w = BufWriter::new(file);
         f(&mut w).with_context(|| format!("writing {}", tmp.display()))?;
         w.flush()
-            .with_context(|| format!("writing {}", tmp.display()))?;
-    }
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+            .with_context(|| format!("writing {}", tmp.display()))
+    })
 }
 
 /// A figure path must end in `.png` or `.svg`.
@@ -251,25 +266,8 @@ fn check_figure_path(path: &Path) -> Result<()> {
 /// Draw a figure into a temporary sibling file, then rename it into place.
 fn plot_atomic(path: &Path, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     check_figure_path(path)?;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("creating directory {}", dir.display()))?;
-    let name = path
-        .file_name()
-        .and_then(|s| s.to_str())
-        .unwrap_or("figure.png");
-    let tmp = dir.join(format!(".tmp-{name}"));
-    let res = draw(&tmp).and_then(|_| {
-        std::fs::rename(&tmp, path)
-            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
-    });
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res
+    let tmp = temp_sibling(path)?;
+    commit_temp(&tmp, path, draw)
 }
 
 /// Print lines to stdout; a closed pipe (`| head`) ends the output quietly.

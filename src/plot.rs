@@ -18,6 +18,19 @@ pub struct PlotError {
 
 static FONT: Once = Once::new();
 
+/// Draw with the SVG backend for `.svg` paths and the bitmap (PNG) backend otherwise, mapping
+/// the error to a [`PlotError`] naming the file.
+macro_rules! render {
+    ($path:expr, $size:expr, $draw:ident($($arg:expr),*)) => {{
+        let res = if $path.extension().and_then(|e| e.to_str()) == Some("svg") {
+            $draw(SVGBackend::new($path, $size).into_drawing_area(), $($arg),*)
+        } else {
+            $draw(BitMapBackend::new($path, $size).into_drawing_area(), $($arg),*)
+        };
+        res.map_err(|message| PlotError { path: $path.display().to_string(), message })
+    }};
+}
+
 fn register_font() {
     FONT.call_once(|| {
         // The embedded font is valid; a failure here would only lose text, never data.
@@ -149,27 +162,7 @@ pub fn time_history(
     register_font();
     let rows = panels.len().div_ceil(if panels.len() > 4 { 2 } else { 1 }) as u32;
     let size = (if panels.len() > 4 { 1400 } else { 900 }, 80 + 230 * rows);
-    let res = if path.extension().and_then(|e| e.to_str()) == Some("svg") {
-        draw_panels(
-            SVGBackend::new(path, size).into_drawing_area(),
-            title,
-            t_s,
-            panels,
-            window_s,
-        )
-    } else {
-        draw_panels(
-            BitMapBackend::new(path, size).into_drawing_area(),
-            title,
-            t_s,
-            panels,
-            window_s,
-        )
-    };
-    res.map_err(|message| PlotError {
-        path: path.display().to_string(),
-        message,
-    })
+    render!(path, size, draw_panels(title, t_s, panels, window_s))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -272,31 +265,9 @@ pub fn heatmap(
 ) -> Result<(), PlotError> {
     register_font();
     let size = (1000, 600);
-    let res = if path.extension().and_then(|e| e.to_str()) == Some("svg") {
-        draw_heatmap(
-            SVGBackend::new(path, size).into_drawing_area(),
-            title,
-            x,
-            y,
-            z,
-            x_label,
-            y_label,
-            z_label,
-        )
-    } else {
-        draw_heatmap(
-            BitMapBackend::new(path, size).into_drawing_area(),
-            title,
-            x,
-            y,
-            z,
-            x_label,
-            y_label,
-            z_label,
-        )
-    };
-    res.map_err(|message| PlotError {
-        path: path.display().to_string(),
-        message,
-    })
+    render!(
+        path,
+        size,
+        draw_heatmap(title, x, y, z, x_label, y_label, z_label)
+    )
 }

@@ -537,6 +537,52 @@ fn check(path: &Path, field: &str, value: f64, ok: bool, what: &str) -> Result<(
     }
 }
 
+/// The parameters the two analytic downbursts (Oseguera–Bowles, Vicroy) share, checked once.
+struct BurstShape {
+    radius_m: f64,
+    max_outflow_mps: f64,
+    outflow_height_m: f64,
+    max_downdraft_mps: Option<f64>,
+    fade_start_m: f64,
+    fade_width_m: f64,
+}
+
+impl BurstShape {
+    /// Range checks naming `wind[i].key`.
+    fn check(&self, path: &Path, i: usize) -> Result<(), ScenarioError> {
+        let f = |k: &str| format!("wind[{i}].{k}");
+        for (key, v) in [
+            ("radius_m", self.radius_m),
+            ("max_outflow_mps", self.max_outflow_mps),
+            ("outflow_height_m", self.outflow_height_m),
+            ("fade_width_m", self.fade_width_m),
+        ] {
+            check(path, &f(key), v, v > 0.0, "must be positive")?;
+        }
+        check(
+            path,
+            &f("fade_start_m"),
+            self.fade_start_m,
+            self.fade_start_m > self.outflow_height_m,
+            "must be above outflow_height_m",
+        )?;
+        if let Some(w) = self.max_downdraft_mps {
+            check(
+                path,
+                &f("max_downdraft_mps"),
+                w,
+                w > 0.0,
+                "must be positive",
+            )?;
+        }
+        Ok(())
+    }
+
+    fn fade(&self) -> AloftFade {
+        AloftFade::new(self.fade_start_m, self.fade_width_m)
+    }
+}
+
 impl ScenarioFile {
     /// Parse TOML text strictly; `path` is used in messages.
     ///
@@ -999,41 +1045,15 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
                 fade_width_m,
                 placement,
             } => {
-                check(
-                    path,
-                    &f("radius_m"),
-                    *radius_m,
-                    *radius_m > 0.0,
-                    "must be positive",
-                )?;
-                check(
-                    path,
-                    &f("max_outflow_mps"),
-                    *max_outflow_mps,
-                    *max_outflow_mps > 0.0,
-                    "must be positive",
-                )?;
-                check(
-                    path,
-                    &f("outflow_height_m"),
-                    *outflow_height_m,
-                    *outflow_height_m > 0.0,
-                    "must be positive",
-                )?;
-                check(
-                    path,
-                    &f("fade_start_m"),
-                    *fade_start_m,
-                    *fade_start_m > *outflow_height_m,
-                    "must be above outflow_height_m",
-                )?;
-                check(
-                    path,
-                    &f("fade_width_m"),
-                    *fade_width_m,
-                    *fade_width_m > 0.0,
-                    "must be positive",
-                )?;
+                let shape = BurstShape {
+                    radius_m: *radius_m,
+                    max_outflow_mps: *max_outflow_mps,
+                    outflow_height_m: *outflow_height_m,
+                    max_downdraft_mps: *max_downdraft_mps,
+                    fade_start_m: *fade_start_m,
+                    fade_width_m: *fade_width_m,
+                };
+                shape.check(path, i)?;
                 let (n, e) = place(i, placement)?;
                 let mut model = OsegueraBowles::from_peak_outflow(
                     *max_outflow_mps,
@@ -1041,15 +1061,8 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
                     *outflow_height_m,
                 )
                 .with_axis(n, e)
-                .with_fade(Some(AloftFade::new(*fade_start_m, *fade_width_m)));
+                .with_fade(Some(shape.fade()));
                 if let Some(w) = max_downdraft_mps {
-                    check(
-                        path,
-                        &f("max_downdraft_mps"),
-                        *w,
-                        *w > 0.0,
-                        "must be positive",
-                    )?;
                     model = model.with_max_downdraft_below_fade(*w);
                 }
                 ResolvedWind::OsegueraBowles { model }
@@ -1064,47 +1077,21 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
                 fade_width_m,
                 placement,
             } => {
-                check(
-                    path,
-                    &f("radius_m"),
-                    *radius_m,
-                    *radius_m > 0.0,
-                    "must be positive",
-                )?;
-                check(
-                    path,
-                    &f("max_outflow_mps"),
-                    *max_outflow_mps,
-                    *max_outflow_mps > 0.0,
-                    "must be positive",
-                )?;
-                check(
-                    path,
-                    &f("outflow_height_m"),
-                    *outflow_height_m,
-                    *outflow_height_m > 0.0,
-                    "must be positive",
-                )?;
+                let shape = BurstShape {
+                    radius_m: *radius_m,
+                    max_outflow_mps: *max_outflow_mps,
+                    outflow_height_m: *outflow_height_m,
+                    max_downdraft_mps: *max_downdraft_mps,
+                    fade_start_m: *fade_start_m,
+                    fade_width_m: *fade_width_m,
+                };
+                shape.check(path, i)?;
                 check(
                     path,
                     &f("shape_alpha"),
                     *shape_alpha,
                     *shape_alpha >= 1.0,
                     "must be at least 1 (below 1 the field gradient is infinite on the axis)",
-                )?;
-                check(
-                    path,
-                    &f("fade_start_m"),
-                    *fade_start_m,
-                    *fade_start_m > *outflow_height_m,
-                    "must be above outflow_height_m",
-                )?;
-                check(
-                    path,
-                    &f("fade_width_m"),
-                    *fade_width_m,
-                    *fade_width_m > 0.0,
-                    "must be positive",
                 )?;
                 let (n, e) = place(i, placement)?;
                 let mut model = Vicroy::from_peak_outflow(
@@ -1114,15 +1101,8 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
                     *shape_alpha,
                 )
                 .with_axis(n, e)
-                .with_fade(Some(AloftFade::new(*fade_start_m, *fade_width_m)));
+                .with_fade(Some(shape.fade()));
                 if let Some(w) = max_downdraft_mps {
-                    check(
-                        path,
-                        &f("max_downdraft_mps"),
-                        *w,
-                        *w > 0.0,
-                        "must be positive",
-                    )?;
                     model = model.with_max_downdraft_below_fade(*w);
                 }
                 ResolvedWind::Vicroy { model }

@@ -15,6 +15,7 @@
 
 pub mod bench;
 pub mod control;
+pub mod eval;
 pub mod frames;
 pub mod plot;
 pub mod scenario;

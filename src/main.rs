@@ -4,10 +4,12 @@
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use nalgebra::Vector3;
+use shearguard::control::Controller;
 use shearguard::control::scripted::{ControlTable, Script, ScriptedController};
+use shearguard::eval::episode::{self, WarningMode};
 use shearguard::plot::{self, Panel, Series};
 use shearguard::scenario::{self, Scenario};
-use shearguard::sim::run::{self, Episode, EpisodeConfig};
+use shearguard::sim::run::{self, Episode};
 use shearguard::sim::{Outcome, modes, trim};
 use shearguard::wind::WindField;
 use shearguard::wind::vortex_ring::Kernel;
@@ -52,10 +54,13 @@ struct SimulateArgs {
     /// Scenario name (embedded or scenarios/NAME.toml) or path.
     #[arg(long, default_value = "paper-severe")]
     scenario: String,
-    /// Scripted controls: `hold` (trim, stick fixed) or `toga-pitch:PITCH_DEG[:RATE_DEGPS]`
-    /// (TOGA and rotate to the pitch at the scenario's warning time, wings level).
-    #[arg(long, default_value = "toga-pitch:15", conflicts_with = "controls")]
-    script: String,
+    /// Controller `NAME[:ARGS]`: hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], procedure,
+    /// pilot[:SEED], optimal[:EVALUATIONS].
+    #[arg(long, visible_alias = "script", default_value = "toga-pitch:15", conflicts_with = "controls")]
+    controller: String,
+    /// Windshear warning: at the scenario's fixed time (the seed's 10 s) or from the detector.
+    #[arg(long, value_enum, default_value_t = WarningArg::Fixed)]
+    warning: WarningArg,
     /// A control table CSV (`t_s,throttle,elevator_deg,rudder_deg,aileron_deg`, zero-order hold).
     #[arg(long)]
     controls: Option<PathBuf>,
@@ -157,6 +162,21 @@ enum BenchCommand {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum WarningArg {
+    Fixed,
+    Detector,
+}
+
+impl From<WarningArg> for WarningMode {
+    fn from(w: WarningArg) -> Self {
+        match w {
+            WarningArg::Fixed => WarningMode::Fixed,
+            WarningArg::Detector => WarningMode::Detector,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum KernelArg {
     Exact,
     Ivan,
@@ -208,6 +228,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Build a controller from its spec for a scenario.
+fn build_controller(spec: &str, _sc: &Scenario) -> Result<Box<dyn Controller>> {
+    shearguard::control::build(spec).with_context(|| format!("--controller {spec}"))
 }
 
 fn load_scenario(name: &str) -> Result<Scenario> {
@@ -286,38 +311,25 @@ fn print_lines(lines: impl IntoIterator<Item = String>) -> Result<()> {
 
 fn simulate(a: SimulateArgs) -> Result<ExitCode> {
     let sc = load_scenario(&a.scenario)?;
-    let script = match &a.controls {
-        Some(p) => Script::Table(
-            ControlTable::load(p)
-                .with_context(|| format!("loading control table {}", p.display()))?,
-        ),
-        None => Script::parse(&a.script, sc.encounter.warning_time_s)
-            .map_err(anyhow::Error::msg)
-            .context("--script")?,
-    };
-    let mut wind = sc.wind_field(a.seed);
-    if let Some(s) = a.seed {
-        wind.reset(s);
-    }
-    let mut sim = sc.simulator(&wind);
-    let mut ctl = ScriptedController::new(script, sc.initial.trim.controls);
-    let cfg = EpisodeConfig {
-        duration_s: sc.duration_s,
-        control_period_s: sc.control_period_s,
-        record_period_s: sc.control_period_s,
+    let mut controller: Box<dyn Controller> = match &a.controls {
+        Some(p) => Box::new(ScriptedController::new(Script::Table(
+            ControlTable::load(p).with_context(|| format!("loading control table {}", p.display()))?,
+        ))),
+        None => build_controller(&a.controller, &sc)?,
     };
     if let Some(p) = &a.plot {
         check_figure_path(p)?;
     }
-    let ep = run::run_episode(&mut sim, &mut wind, &cfg, &mut |s| ctl.command(s));
+    let flight = episode::fly(&sc, controller.as_mut(), a.warning.into(), a.seed);
+    let ep = &flight.episode;
     // The figure first: if it fails, nothing is written.
     if let Some(p) = &a.plot {
         let label = a
             .controls
             .as_ref()
             .map(|c| c.display().to_string())
-            .unwrap_or(a.script.clone());
-        plot_atomic(p, |tmp| plot_episode(tmp, &sc, &ep, &label))?;
+            .unwrap_or(a.controller.clone());
+        plot_atomic(p, |tmp| plot_episode(tmp, &sc, ep, &label))?;
     }
     if let Some(out) = &a.out {
         write_atomic(out, |w| run::write_csv(&ep.rows, w))?;
@@ -331,7 +343,7 @@ fn simulate(a: SimulateArgs) -> Result<ExitCode> {
     let m = &ep.metrics;
     let summary = serde_json::json!({
         "scenario": sc.name,
-        "controls": a.controls.as_ref().map(|p| p.display().to_string()).unwrap_or(a.script.clone()),
+        "controls": a.controls.as_ref().map(|p| p.display().to_string()).unwrap_or(a.controller.clone()),
         "outcome": ep.outcome,
         "end_time_s": ep.end_time_s,
         "min_height_m": m.min_height_m,

@@ -1,6 +1,7 @@
-//! Scripted (open-loop or simple closed-loop) controls for the simulator.
+//! Scripted controls: hold the trim, a timed control table, or TOGA + a pitch-attitude hold.
 
-use crate::sim::Snapshot;
+use super::loops::{self, LoopGains, PitchHold};
+use super::{ControlInput, Controller, EpisodeContext};
 use crate::sim::actuators::Controls;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -165,160 +166,96 @@ impl ControlTable {
     }
 }
 
-/// Gains of the pitch-attitude and wings-level hold used by [`Script::TogaPitch`].
-///
-/// Chosen from the short-period numbers of the trimmed 737-800 (Mδe ≈ −0.68 s⁻², Mq ≈ −0.8 s⁻¹
-/// at 75 m/s): a proportional gain of 2 rad/rad and a rate gain of 1.5 rad/(rad/s) give a
-/// well-damped (ζ ≈ 0.8), ≈ 1.4 rad/s attitude loop; a small integral removes the trim offset.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct HoldGains {
-    /// Elevator per pitch error, rad/rad.
-    pub pitch_p: f64,
-    /// Elevator per pitch rate, rad/(rad/s).
-    pub pitch_d: f64,
-    /// Elevator per integrated pitch error, rad/(rad s).
-    pub pitch_i: f64,
-    /// Aileron per roll angle, rad/rad.
-    pub roll_p: f64,
-    /// Aileron per roll rate, rad/(rad/s).
-    pub roll_d: f64,
-    /// Rudder per yaw rate (yaw damper), rad/(rad/s).
-    pub yaw_damper: f64,
-}
-
-impl Default for HoldGains {
-    fn default() -> Self {
-        Self {
-            pitch_p: 2.0,
-            pitch_d: 1.5,
-            pitch_i: 0.3,
-            roll_p: 1.0,
-            roll_d: 0.5,
-            yaw_damper: 1.0,
-        }
-    }
-}
-
 /// A scripted control law.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "kebab-case")]
 pub enum Script {
     /// Hold the trim commands (stick and throttle fixed).
     Hold,
-    /// A timed table of commands.
+    /// A timed table of commands (absolute times; the warning is ignored).
     Table(ControlTable),
-    /// From `start_s`: throttle to maximum, rotate towards `pitch_rad` at `rate_radps` and hold
-    /// it, wings level — TOGA + held pitch.
+    /// From the warning: throttle to maximum, rotate towards `pitch_rad` at `rate_radps` and hold
+    /// it, wings level — TOGA + held pitch, with the loops of [`super::loops`].
     TogaPitch {
-        /// Start time, s (the warning time).
-        start_s: f64,
         /// Target pitch, rad.
         pitch_rad: f64,
         /// Rotation rate, rad/s.
         rate_radps: f64,
-        /// Loop gains.
-        gains: HoldGains,
     },
 }
 
 impl Script {
-    /// Parse a command-line script: `hold`, or `toga-pitch:PITCH_DEG[:RATE_DEGPS]` starting at
-    /// `start_s`.
+    /// Parse a spec: `hold`, or `toga-pitch:PITCH_DEG[:RATE_DEGPS]` (rate default 2.5°/s).
     ///
     /// # Errors
     /// A message naming the bad part.
-    pub fn parse(spec: &str, start_s: f64) -> Result<Self, String> {
+    pub fn parse(spec: &str) -> Result<Self, String> {
         let parts: Vec<&str> = spec.split(':').collect();
         match parts[0] {
             "hold" if parts.len() == 1 => Ok(Script::Hold),
             "toga-pitch" if (2..=3).contains(&parts.len()) => {
-                let pitch: f64 = parts[1].parse().map_err(|_| {
-                    format!("toga-pitch: pitch `{}` is not a number (deg)", parts[1])
-                })?;
+                let pitch: f64 = parts[1].parse().map_err(|_| format!("toga-pitch: pitch `{}` is not a number (deg)", parts[1]))?;
                 let rate: f64 = match parts.get(2) {
-                    Some(r) => r
-                        .parse()
-                        .map_err(|_| format!("toga-pitch: rate `{r}` is not a number (deg/s)"))?,
+                    Some(r) => r.parse().map_err(|_| format!("toga-pitch: rate `{r}` is not a number (deg/s)"))?,
                     None => 2.5,
                 };
                 if !((-10.0..=30.0).contains(&pitch) && rate > 0.0 && rate <= 10.0) {
-                    return Err(format!(
-                        "toga-pitch: pitch {pitch} deg must be in [-10, 30] and rate {rate} deg/s in (0, 10]"
-                    ));
+                    return Err(format!("toga-pitch: pitch {pitch} deg must be in [-10, 30] and rate {rate} deg/s in (0, 10]"));
                 }
-                Ok(Script::TogaPitch {
-                    start_s,
-                    pitch_rad: pitch.to_radians(),
-                    rate_radps: rate.to_radians(),
-                    gains: HoldGains::default(),
-                })
+                Ok(Script::TogaPitch { pitch_rad: pitch.to_radians(), rate_radps: rate.to_radians() })
             }
-            _ => Err(format!(
-                "unknown script `{spec}` (expected `hold` or `toga-pitch:PITCH_DEG[:RATE_DEGPS]`)"
-            )),
+            _ => Err(format!("unknown script `{spec}` (expected `hold` or `toga-pitch:PITCH_DEG[:RATE_DEGPS]`)")),
         }
     }
 }
 
-/// A running scripted controller (holds the integrator and the pitch reference).
+/// A running scripted controller.
 #[derive(Debug, Clone)]
 pub struct ScriptedController {
     script: Script,
-    trim: Controls,
+    gains: LoopGains,
+    hold: PitchHold,
+    ctx: Option<EpisodeContext>,
     start_pitch_rad: Option<f64>,
-    integral: f64,
-    last_t_s: Option<f64>,
 }
 
 impl ScriptedController {
-    /// A controller for `script` starting from the trim commands `trim`.
-    pub fn new(script: Script, trim: Controls) -> Self {
-        Self {
-            script,
-            trim,
-            start_pitch_rad: None,
-            integral: 0.0,
-            last_t_s: None,
+    /// A controller for `script`.
+    pub fn new(script: Script) -> Self {
+        Self { script, gains: LoopGains::default(), hold: PitchHold::default(), ctx: None, start_pitch_rad: None }
+    }
+}
+
+impl Controller for ScriptedController {
+    fn name(&self) -> String {
+        match &self.script {
+            Script::Hold => "hold".into(),
+            Script::Table(_) => "table".into(),
+            Script::TogaPitch { pitch_rad, .. } => format!("toga-pitch:{:.0}", pitch_rad.to_degrees()),
         }
     }
 
-    /// Commands for the current snapshot.
-    pub fn command(&mut self, s: &Snapshot) -> Controls {
-        let dt = self.last_t_s.map(|t| (s.t_s - t).max(0.0)).unwrap_or(0.0);
-        self.last_t_s = Some(s.t_s);
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        self.ctx = Some(ctx.clone());
+        self.hold.reset();
+        self.start_pitch_rad = None;
+    }
+
+    fn command(&mut self, i: &ControlInput) -> Controls {
+        let ctx = self.ctx.as_ref().expect("reset before command");
         match &self.script {
-            Script::Hold => self.trim,
-            Script::Table(t) => t.at(s.t_s),
-            Script::TogaPitch {
-                start_s,
-                pitch_rad,
-                rate_radps,
-                gains,
-            } => {
-                if s.t_s + TIME_TOLERANCE_S < *start_s {
-                    return self.trim;
-                }
-                let theta0 = *self.start_pitch_rad.get_or_insert(s.euler.pitch_rad);
-                let elapsed = s.t_s - start_s;
-                let target = if *pitch_rad >= theta0 {
-                    (theta0 + rate_radps * elapsed).min(*pitch_rad)
-                } else {
-                    (theta0 - rate_radps * elapsed).max(*pitch_rad)
-                };
-                let err = s.euler.pitch_rad - target;
-                self.integral = (self.integral + err * dt).clamp(-0.5, 0.5);
-                let elevator = self.trim.elevator_rad
-                    + gains.pitch_p * err
-                    + gains.pitch_d * s.omega_body_radps.y
-                    + gains.pitch_i * self.integral;
-                let aileron =
-                    -(gains.roll_p * s.euler.roll_rad + gains.roll_d * s.omega_body_radps.x);
-                let rudder = gains.yaw_damper * s.omega_body_radps.z;
+            Script::Hold => ctx.trim,
+            Script::Table(t) => t.at(i.obs.t_s),
+            Script::TogaPitch { pitch_rad, rate_radps } => {
+                let Some(since) = i.warning_since_s else { return ctx.trim };
+                let theta0 = *self.start_pitch_rad.get_or_insert(i.obs.pitch_rad);
+                let target = loops::ramp(theta0, *pitch_rad, *rate_radps, i.obs.t_s - since);
+                let g = &self.gains;
                 Controls {
-                    throttle: 1.0,
-                    elevator_rad: elevator,
-                    aileron_rad: aileron,
-                    rudder_rad: rudder,
+                    throttle: ctx.profile.throttle_max,
+                    elevator_rad: self.hold.elevator_rad(g, &i.obs, target, ctx.trim.elevator_rad, &ctx.profile.elevator),
+                    aileron_rad: loops::aileron_rad(g, &i.obs, None, &ctx.profile.aileron),
+                    rudder_rad: loops::rudder_rad(g, &i.obs, &ctx.profile.rudder),
                 }
             }
         }
@@ -361,12 +298,12 @@ mod tests {
 
     #[test]
     fn script_specs() {
-        assert_eq!(Script::parse("hold", 10.0).unwrap(), Script::Hold);
+        assert_eq!(Script::parse("hold").unwrap(), Script::Hold);
         assert!(matches!(
-            Script::parse("toga-pitch:15", 10.0).unwrap(),
+            Script::parse("toga-pitch:15").unwrap(),
             Script::TogaPitch { .. }
         ));
-        assert!(Script::parse("toga-pitch:abc", 10.0).is_err());
-        assert!(Script::parse("fly", 10.0).is_err());
+        assert!(Script::parse("toga-pitch:abc").is_err());
+        assert!(Script::parse("fly").is_err());
     }
 }

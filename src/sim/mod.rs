@@ -168,6 +168,9 @@ pub struct Snapshot {
     pub wind_rate_ned_mps2: Vector3<f64>,
     /// Instantaneous F-factor (positive: performance lost).
     pub f_factor: f64,
+    /// Trailing mean F over the last 1 km of ground track, as filled in by the episode runner
+    /// ([`run::run_episode`]); a bare [`Simulator::snapshot`] sets it to the instantaneous F.
+    pub f_factor_1km: f64,
     /// Total thrust, N.
     pub thrust_n: f64,
     /// Aerodynamic drag (along the stability x axis), N.
@@ -444,6 +447,7 @@ impl Simulator {
             wind_ned_mps: aux.wind_ned_mps,
             wind_rate_ned_mps2: wind_rate_ned,
             f_factor,
+            f_factor_1km: f_factor,
             thrust_n: aux.thrust_n,
             drag_n: aux.air.qbar_pa * self.aircraft.wing_area_m2 * aux.coefficients.cd,
             side_force_n: aux.air.qbar_pa * self.aircraft.wing_area_m2 * aux.coefficients.cy,

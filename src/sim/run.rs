@@ -72,31 +72,31 @@ pub fn run_episode(
     let mut rows = Vec::with_capacity(n_steps / record_every + 2);
     let mut f_mean = TrailingMeanF::new(1000.0);
     let mut commands = sim.commands;
-    let mut record = |snap: &Snapshot, rows: &mut Vec<Row>| {
-        let f1 = f_mean.push(snap.position_ned_m, snap.f_factor);
-        rows.push(Row {
-            snapshot: *snap,
-            f_factor_1km: f1,
-        });
+    // The trailing mean is fed at the control and record instants (every 7.5 m at 75 m/s, 10 Hz).
+    let mut observe = |sim: &Simulator, wind: &dyn WindField| {
+        let mut snap = sim.snapshot(wind);
+        snap.f_factor_1km = f_mean.push(snap.position_ned_m, snap.f_factor);
+        snap
     };
+    let row = |snap: Snapshot| Row { snapshot: snap, f_factor_1km: snap.f_factor_1km };
     for k in 0..n_steps {
         let need_control = k % control_every == 0;
         let need_record = k % record_every == 0;
         if need_control || need_record {
-            let snap = sim.snapshot(&*wind);
+            let snap = observe(sim, &*wind);
             if need_control {
                 commands = controller(&snap);
             }
             if need_record {
-                record(&snap, &mut rows);
+                rows.push(row(snap));
             }
         }
         if sim.step(&commands, wind).is_terminal() {
             break;
         }
     }
-    let last = sim.snapshot(&*wind);
-    record(&last, &mut rows);
+    let last = observe(sim, &*wind);
+    rows.push(row(last));
     let peak_f_factor = rows
         .iter()
         .map(|r| r.snapshot.f_factor)

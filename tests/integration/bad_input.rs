@@ -6,46 +6,16 @@
 //! apply exactly once, so retuning the shipped files neither breaks these tests nor turns one
 //! into a no-op.
 
+use crate::util::{
+    CONTROL_TABLE_HEADER, TempDir, exits_2, files_in, ok, s, simulate_calm, temp_dir,
+};
 use shearguard::scenario::{self, ScenarioError};
 use shearguard::sim::aircraft::{Aircraft, AircraftError};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 const AIRCRAFT: &str = "aircraft/b737-800.toml";
 const SCENARIO: &str = "scenarios/paper-nominal.toml";
-
-/// A fresh, empty directory under the system temp dir, unique to this process and call;
-/// removed when dropped, unless the test is failing (then it is kept for a look).
-struct TempDir(PathBuf);
-
-impl std::ops::Deref for TempDir {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
-}
-
-fn temp_dir(tag: &str) -> TempDir {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let n = N.fetch_add(1, Ordering::Relaxed);
-    let d = std::env::temp_dir().join(format!(
-        "shearguard-bad-input-{}-{n}-{tag}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    TempDir(d)
-}
 
 fn shipped(rel: &str) -> String {
     std::fs::read_to_string(Path::new(ROOT).join(rel))
@@ -151,11 +121,17 @@ fn the_edit_helpers_address_keys_by_section() {
 // Aircraft files
 // ------------------------------------------------------------------------------------------------
 
-fn write_aircraft(tag: &str, text: &str) -> (TempDir, PathBuf) {
+/// Write `text` as `name` in a fresh temporary directory; returns the directory (keep it: the
+/// file goes with it) and the file's path.
+fn write_temp(tag: &str, name: &str, text: &str) -> (TempDir, PathBuf) {
     let dir = temp_dir(tag);
-    let p = dir.join("b737-800.toml");
+    let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
     (dir, p)
+}
+
+fn write_aircraft(tag: &str, text: &str) -> (TempDir, PathBuf) {
+    write_temp(tag, "b737-800.toml", text)
 }
 
 /// Write `text`, load it with `profile`, expect an error; returns the path and the error.
@@ -166,6 +142,14 @@ fn aircraft_err(tag: &str, text: &str, profile: &str) -> (PathBuf, AircraftError
         Ok(_) => panic!("{tag}: the bad aircraft file {} loaded", p.display()),
         Err(e) => (p, e),
     }
+}
+
+/// Load `text` with the `paper` profile, expect a parse error that names the file and `fields`.
+#[track_caller]
+fn assert_aircraft_parse_error(tag: &str, text: &str, fields: &[&str]) {
+    let (p, e) = aircraft_err(tag, text, "paper");
+    assert!(matches!(e, AircraftError::Parse { .. }), "{tag}: {e:?}");
+    assert_names(&e.to_string(), &p, fields);
 }
 
 #[test]
@@ -187,16 +171,20 @@ fn aircraft_malformed_toml_names_file_line_and_key() {
     let bad_line = format!("mass_kg = {} kg", get(&text, "[mass]", "mass_kg"));
     let bad = set(&text, "[mass]", "mass_kg", &bad_line);
     let line = line_of(&bad, &bad_line);
-    let (p, e) = aircraft_err("malformed-value", &bad, "paper");
-    assert!(matches!(e, AircraftError::Parse { .. }), "{e:?}");
-    assert_names(&e.to_string(), &p, &["mass_kg", &format!("line {line}")]);
+    assert_aircraft_parse_error(
+        "malformed-value",
+        &bad,
+        &["mass_kg", &format!("line {line}")],
+    );
 
     // An unterminated table header.
     let bad = edit(&text, "\n[geometry]\n", "\n[geometry\n");
     let line = line_of(&bad, "[geometry");
-    let (p, e) = aircraft_err("malformed-header", &bad, "paper");
-    assert!(matches!(e, AircraftError::Parse { .. }), "{e:?}");
-    assert_names(&e.to_string(), &p, &["geometry", &format!("line {line}")]);
+    assert_aircraft_parse_error(
+        "malformed-header",
+        &bad,
+        &["geometry", &format!("line {line}")],
+    );
 }
 
 #[test]
@@ -210,18 +198,10 @@ fn aircraft_unknown_keys_are_rejected_by_name() {
         let from = format!("\n{header}\n");
         let bad = edit(&text, &from, &format!("{from}{key} = 1.0\n"));
         let line = format!("line {}", line_of(&bad, &format!("{key} = 1.0")));
-        let (p, e) = aircraft_err(tag, &bad, "paper");
-        assert!(matches!(e, AircraftError::Parse { .. }), "{tag}: {e:?}");
-        assert_names(
-            &e.to_string(),
-            &p,
-            &[&format!("unknown field `{key}`"), &line],
-        );
+        assert_aircraft_parse_error(tag, &bad, &[&format!("unknown field `{key}`"), &line]);
     }
     let bad = edit(&text, "\n[engine]\n", "\n[engines]\n");
-    let (p, e) = aircraft_err("unknown-section", &bad, "paper");
-    assert!(matches!(e, AircraftError::Parse { .. }), "{e:?}");
-    assert_names(&e.to_string(), &p, &["unknown field `engines`"]);
+    assert_aircraft_parse_error("unknown-section", &bad, &["unknown field `engines`"]);
 }
 
 #[test]
@@ -238,9 +218,7 @@ fn aircraft_missing_keys_are_named() {
         ("missing-name", "", "name"),
     ] {
         let bad = set(&text, section, key, "");
-        let (p, e) = aircraft_err(tag, &bad, "paper");
-        assert!(matches!(e, AircraftError::Parse { .. }), "{tag}: {e:?}");
-        assert_names(&e.to_string(), &p, &[&format!("missing field `{key}`")]);
+        assert_aircraft_parse_error(tag, &bad, &[&format!("missing field `{key}`")]);
     }
 }
 
@@ -346,16 +324,13 @@ fn aircraft_missing_file_names_it() {
 // ------------------------------------------------------------------------------------------------
 
 fn write_scenario(tag: &str, text: &str) -> (TempDir, PathBuf) {
-    let dir = temp_dir(tag);
-    let p = dir.join(format!("{tag}.toml"));
-    std::fs::write(&p, text).unwrap();
-    (dir, p)
+    write_temp(tag, &format!("{tag}.toml"), text)
 }
 
 #[track_caller]
 fn scenario_err(tag: &str, text: &str) -> (PathBuf, ScenarioError) {
     let (_dir, p) = write_scenario(tag, text);
-    match scenario::load(p.to_str().unwrap()) {
+    match scenario::load(s(&p)) {
         Ok(_) => panic!("{tag}: the bad scenario {} loaded", p.display()),
         Err(e) => (p, e),
     }
@@ -364,7 +339,7 @@ fn scenario_err(tag: &str, text: &str) -> (PathBuf, ScenarioError) {
 #[test]
 fn shipped_scenario_copy_loads_from_a_temp_dir() {
     let (_dir, p) = write_scenario("good", &shipped(SCENARIO));
-    let sc = scenario::load(p.to_str().unwrap()).unwrap_or_else(|e| panic!("{e}"));
+    let sc = scenario::load(s(&p)).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(sc.name, "paper-nominal");
     assert_eq!(sc.source, p.display().to_string());
 }
@@ -628,7 +603,7 @@ fn scenario_with_a_bad_aircraft_file_names_both_files_and_the_field() {
         ),
     )
     .unwrap();
-    let e = scenario::load(sp.to_str().unwrap()).expect_err("the aircraft has a negative mass");
+    let e = scenario::load(s(&sp)).expect_err("the aircraft has a negative mass");
     assert!(matches!(e, ScenarioError::Aircraft { .. }), "{e:?}");
     let msg = e.to_string();
     assert_names(&msg, &sp, &["`mass.mass_kg`"]);
@@ -642,23 +617,6 @@ fn scenario_with_a_bad_aircraft_file_names_both_files_and_the_field() {
 // ------------------------------------------------------------------------------------------------
 // The CLI on bad input: exit code 2, `error:` naming the field, nothing written
 // ------------------------------------------------------------------------------------------------
-
-fn shearguard(dir: &Path, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_shearguard"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("running shearguard")
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
 
 #[test]
 fn cli_simulate_on_a_bad_scenario_exits_2_and_writes_nothing() {
@@ -679,20 +637,18 @@ fn cli_simulate_on_a_bad_scenario_exits_2_and_writes_nothing() {
     let out_dir = dir.join("out");
     let csv = out_dir.join("X.csv");
     let png = out_dir.join("X.png");
-    let o = shearguard(
+    let stderr = exits_2(
         &dir,
         &[
             "simulate",
             "--scenario",
-            bad.to_str().unwrap(),
+            s(&bad),
             "--out",
-            csv.to_str().unwrap(),
+            s(&csv),
             "--plot",
-            png.to_str().unwrap(),
+            s(&png),
         ],
     );
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "stderr:\n{stderr}");
     assert!(stderr.starts_with("error:"), "stderr:\n{stderr}");
     assert!(
         stderr.contains("wind[0].core_radius_m") && stderr.contains(&bad.display().to_string()),
@@ -717,24 +673,14 @@ fn cli_simulate_with_a_bad_control_table_exits_2_and_writes_nothing() {
     let ctl = dir.join("controls.csv");
     std::fs::write(
         &ctl,
-        "t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,0.2,0,0,0\n10,1.5,0,0,0\n",
+        format!("{CONTROL_TABLE_HEADER}\n0,0.2,0,0,0\n10,1.5,0,0,0\n"),
     )
     .unwrap();
     let csv = dir.join("X.csv");
-    let o = shearguard(
+    let stderr = exits_2(
         &dir,
-        &[
-            "simulate",
-            "--scenario",
-            "calm",
-            "--controls",
-            ctl.to_str().unwrap(),
-            "--out",
-            csv.to_str().unwrap(),
-        ],
+        &simulate_calm(&["--controls", s(&ctl), "--out", s(&csv)]),
     );
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "stderr:\n{stderr}");
     assert!(
         stderr.starts_with("error:")
             && stderr.contains(&format!("{}:3", ctl.display()))
@@ -747,9 +693,7 @@ fn cli_simulate_with_a_bad_control_table_exits_2_and_writes_nothing() {
 #[test]
 fn cli_unknown_scenario_exits_2_naming_it() {
     let dir = temp_dir("cli-unknown-scenario");
-    let o = shearguard(&dir, &["scenario", "show", "no-such-scenario"]);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "stderr:\n{stderr}");
+    let stderr = exits_2(&dir, &["scenario", "show", "no-such-scenario"]);
     assert!(
         stderr.starts_with("error:")
             && stderr.contains("no-such-scenario")
@@ -766,44 +710,24 @@ fn cli_simulate_writes_no_csv_when_the_figure_fails() {
     let dir = temp_dir("cli-plot-fails");
     let csv = dir.join("run.csv");
     let fresh = dir.join("new-dir/run.png");
-    let o = shearguard(
+    let fresh_csv = dir.join("new-dir/run.csv");
+    ok(
         &dir,
-        &[
-            "simulate",
-            "--scenario",
-            "calm",
+        &simulate_calm(&[
             "--script",
             "hold",
             "--out",
-            dir.join("new-dir/run.csv").to_str().unwrap(),
+            s(&fresh_csv),
             "--plot",
-            fresh.to_str().unwrap(),
-        ],
+            s(&fresh),
+        ]),
     );
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "stderr:\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    assert!(fresh.exists() && dir.join("new-dir/run.csv").exists());
+    assert!(fresh.exists() && fresh_csv.exists());
     for plot in [dir.join("run.txt"), dir.join("run")] {
-        let o = shearguard(
+        let stderr = exits_2(
             &dir,
-            &[
-                "simulate",
-                "--scenario",
-                "calm",
-                "--script",
-                "hold",
-                "--out",
-                csv.to_str().unwrap(),
-                "--plot",
-                plot.to_str().unwrap(),
-            ],
+            &simulate_calm(&["--script", "hold", "--out", s(&csv), "--plot", s(&plot)]),
         );
-        let stderr = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "stderr:\n{stderr}");
         assert!(
             !csv.exists(),
             "{}: the CSV was written although the command failed ({stderr})",

@@ -1,65 +1,17 @@
 //! The command-line interface, run as the built binary from a scratch directory (so it must use
 //! its embedded scenarios), compared against the library.
 
-use crate::util::{assert_close, assert_within, scenario};
+use crate::util::{
+    CONTROL_TABLE_HEADER, assert_close, assert_within, exits_2, files_in, ok, run_in, s, scenario,
+    simulate_calm, temp_dir,
+};
 use nalgebra::Vector3;
 use serde_json::Value;
 use shearguard::scenario::{self, SuiteFile};
 use shearguard::wind::WindField;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::path::Path;
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
-
-/// A fresh, empty directory under the system temp dir, unique to this process and call;
-/// removed when dropped, unless the test is failing (then it is kept for a look).
-struct TempDir(PathBuf);
-
-impl std::ops::Deref for TempDir {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.0);
-        }
-    }
-}
-
-fn temp_dir(tag: &str) -> TempDir {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let n = N.fetch_add(1, Ordering::Relaxed);
-    let d = std::env::temp_dir().join(format!("shearguard-cli-{}-{n}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    TempDir(d)
-}
-
-fn run_in(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_shearguard"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("running shearguard")
-}
-
-/// Run, expect success, return stdout.
-#[track_caller]
-fn ok(dir: &Path, args: &[&str]) -> String {
-    let o = run_in(dir, args);
-    assert!(
-        o.status.success(),
-        "shearguard {args:?} failed ({:?}):\n{}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).expect("UTF-8 stdout")
-}
 
 #[track_caller]
 fn json(dir: &Path, args: &[&str]) -> Value {
@@ -68,14 +20,22 @@ fn json(dir: &Path, args: &[&str]) -> Value {
         .unwrap_or_else(|e| panic!("shearguard {args:?}: stdout is not JSON ({e}):\n{out}"))
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 #[track_caller]
 fn num(v: &Value, what: &str) -> f64 {
     v.as_f64()
         .unwrap_or_else(|| panic!("{what}: not a number: {v}"))
+}
+
+/// The number `v[key]` (see [`num`]).
+#[track_caller]
+fn num_at(v: &Value, key: &str) -> f64 {
+    num(&v[key], key)
+}
+
+/// A control table: the trim `throttle` and `elevator_deg` from 0 s, then TOGA (throttle 1, the
+/// stick held) from 10 s.
+fn toga_at_10_s(throttle: f64, elevator_deg: f64) -> String {
+    format!("{CONTROL_TABLE_HEADER}\n0,{throttle},{elevator_deg},0,0\n10,1.0,{elevator_deg},0,0\n")
 }
 
 /// A parsed CSV: header and rows of numbers.
@@ -208,7 +168,7 @@ fn simulate_writes_a_10_hz_trajectory_a_png_and_a_json_summary() {
         ],
     );
     assert_eq!(summary["scenario"], "paper-nominal");
-    let end = num(&summary["end_time_s"], "end_time_s");
+    let end = num_at(&summary, "end_time_s");
     for k in [
         "min_height_m",
         "min_airspeed_mps",
@@ -216,7 +176,7 @@ fn simulate_writes_a_10_hz_trajectory_a_png_and_a_json_summary() {
         "peak_f_factor",
         "peak_f_factor_1km",
     ] {
-        assert!(num(&summary[k], k).is_finite(), "{k}");
+        assert!(num_at(&summary, k).is_finite(), "{k}");
     }
     assert!(summary["outcome"].is_string(), "{summary}");
 
@@ -280,18 +240,13 @@ fn simulate_writes_a_10_hz_trajectory_a_png_and_a_json_summary() {
     let min_h = rows.iter().map(|r| r[h]).fold(f64::INFINITY, f64::min);
     assert_close(
         "min height: summary vs CSV",
-        num(&summary["min_height_m"], "min_height_m"),
+        num_at(&summary, "min_height_m"),
         min_h,
         0.5,
     );
     assert_png(&png);
     // Nothing else is left in the directory (no temporary files).
-    let mut names: Vec<String> = std::fs::read_dir(&*dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    assert_eq!(names, ["run.csv", "run.png"]);
+    assert_eq!(files_in(&dir), ["run.csv", "run.png"]);
 }
 
 #[test]
@@ -300,15 +255,7 @@ fn simulate_plot_svg_by_extension() {
     let svg = dir.join("x.svg");
     ok(
         &dir,
-        &[
-            "simulate",
-            "--scenario",
-            "calm",
-            "--script",
-            "hold",
-            "--plot",
-            s(&svg),
-        ],
+        &simulate_calm(&["--script", "hold", "--plot", s(&svg)]),
     );
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(
@@ -360,7 +307,7 @@ fn wind_at_a_point_matches_the_library() {
             .map(|x| num(x, "position"))
             .collect();
         assert_eq!(pos, [p.x, p.y, p.z]);
-        assert!(num(&v["f_factor"], "f_factor").is_finite());
+        assert!(num_at(&v, "f_factor").is_finite());
     }
 }
 
@@ -437,7 +384,7 @@ fn scenario_show_json_has_the_ring_geometry_and_the_trim() {
     assert_eq!(v["wind"][0]["type"], "vortex-ring");
     assert_close(
         "axis_north_m",
-        num(&ring["axis_north_m"], "axis_north_m"),
+        num_at(ring, "axis_north_m"),
         sc.encounter.axis_ne_m[0],
         1e-9,
     );
@@ -449,7 +396,7 @@ fn scenario_show_json_has_the_ring_geometry_and_the_trim() {
     assert!(sc.encounter.lateral_offset_m > 0.0);
     assert_close(
         "axis_east_m",
-        num(&ring["axis_east_m"], "axis_east_m"),
+        num_at(ring, "axis_east_m"),
         -sc.encounter.lateral_offset_m,
         1e-9,
     );
@@ -458,35 +405,27 @@ fn scenario_show_json_has_the_ring_geometry_and_the_trim() {
     }
     assert_close(
         "ring_radius_m",
-        num(&ring["ring_radius_m"], "ring_radius_m"),
+        num_at(ring, "ring_radius_m"),
         lib_ring.ring_radius_m,
         1e-9,
     );
     assert_close(
         "ring_height_m",
-        num(&ring["ring_height_m"], "ring_height_m"),
+        num_at(ring, "ring_height_m"),
         lib_ring.ring_height_m,
         1e-9,
     );
     assert_close(
         "max axis downdraft",
-        num(
-            &v["wind"][0]["max_axis_downdraft_mps"],
-            "max_axis_downdraft_mps",
-        ),
+        num_at(&v["wind"][0], "max_axis_downdraft_mps"),
         22.0,
         1e-3,
     );
     let trim = &v["initial"]["trim"];
-    assert_close(
-        "trim airspeed",
-        num(&trim["airspeed_mps"], "airspeed_mps"),
-        75.0,
-        1e-9,
-    );
+    assert_close("trim airspeed", num_at(trim, "airspeed_mps"), 75.0, 1e-9);
     assert_close(
         "trim alpha",
-        num(&trim["alpha_rad"], "alpha_rad"),
+        num_at(trim, "alpha_rad"),
         sc.initial.trim.alpha_rad,
         1e-12,
     );
@@ -506,7 +445,7 @@ fn trim_json_has_the_modes() {
     let dir = temp_dir("trim");
     let v = json(&dir, &["trim", "--scenario", "calm", "--json"]);
     assert_eq!(v["scenario"], "calm");
-    assert_close("trim height", num(&v["height_m"], "height_m"), 500.0, 1e-9);
+    assert_close("trim height", num_at(&v, "height_m"), 500.0, 1e-9);
     let modes = v["modes"]
         .as_object()
         .unwrap_or_else(|| panic!("no `modes` object: {v}"));
@@ -530,10 +469,7 @@ fn trim_json_has_the_modes() {
     }
     // Re-trimming on the stabiliser with zero elevator gives a setting inside its travel.
     let ac = scenario("calm").aircraft;
-    let stab = num(
-        &v["stabilizer_trim_zero_elevator"]["stabilizer_units"],
-        "stabilizer_units",
-    );
+    let stab = num_at(&v["stabilizer_trim_zero_elevator"], "stabilizer_units");
     assert!(
         stab > ac.stabilizer.min_units && stab < ac.stabilizer.max_units,
         "{stab}"
@@ -580,20 +516,18 @@ fn control_table_drives_simulate() {
     let trim = sc.initial.trim.controls;
     let table = dir.join("toga.csv");
     let elev = trim.elevator_rad.to_degrees();
-    std::fs::write(&table, format!("# TOGA at 10 s, stick fixed at trim\nt_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,{},{elev},0,0\n10,1.0,{elev},0,0\n", trim.throttle)).unwrap();
+    std::fs::write(
+        &table,
+        format!(
+            "# TOGA at 10 s, stick fixed at trim\n{}",
+            toga_at_10_s(trim.throttle, elev)
+        ),
+    )
+    .unwrap();
     let csv = dir.join("ctl.csv");
     let summary = json(
         &dir,
-        &[
-            "simulate",
-            "--scenario",
-            "calm",
-            "--controls",
-            s(&table),
-            "--out",
-            s(&csv),
-            "--json",
-        ],
+        &simulate_calm(&["--controls", s(&table), "--out", s(&csv), "--json"]),
     );
     assert_eq!(summary["controls"], s(&table));
     let (header, rows) = read_csv(&csv);
@@ -669,7 +603,7 @@ fn control_table_drives_simulate() {
     assert_close(
         "end time",
         rows.last().unwrap()[t],
-        num(&summary["end_time_s"], "end_time_s"),
+        num_at(&summary, "end_time_s"),
         0.006,
     );
 }
@@ -687,32 +621,16 @@ fn control_inputs_act_at_their_stated_time() {
     let want = trim.throttle + (1.0 - trim.throttle) * (1.0 - (-0.1 / tau).exp());
     let table = dir.join("toga.csv");
     let elev = trim.elevator_rad.to_degrees();
-    std::fs::write(&table, format!("t_s,throttle,elevator_deg,rudder_deg,aileron_deg\n0,{},{elev},0,0\n10,1.0,{elev},0,0\n", trim.throttle)).unwrap();
+    std::fs::write(&table, toga_at_10_s(trim.throttle, elev)).unwrap();
     let a = dir.join("table.csv");
     let b = dir.join("script.csv");
     ok(
         &dir,
-        &[
-            "simulate",
-            "--scenario",
-            "calm",
-            "--controls",
-            s(&table),
-            "--out",
-            s(&a),
-        ],
+        &simulate_calm(&["--controls", s(&table), "--out", s(&a)]),
     );
     ok(
         &dir,
-        &[
-            "simulate",
-            "--scenario",
-            "calm",
-            "--script",
-            "toga-pitch:15",
-            "--out",
-            s(&b),
-        ],
+        &simulate_calm(&["--script", "toga-pitch:15", "--out", s(&b)]),
     );
     let mut late = Vec::new();
     for p in [a, b] {
@@ -733,7 +651,7 @@ fn control_inputs_act_at_their_stated_time() {
 #[test]
 fn malformed_control_tables_exit_2_naming_file_and_line() {
     let dir = temp_dir("bad-controls");
-    let header = "t_s,throttle,elevator_deg,rudder_deg,aileron_deg";
+    let header = CONTROL_TABLE_HEADER;
     for (tag, body, line, what) in [
         (
             "not-a-number",
@@ -758,20 +676,10 @@ fn malformed_control_tables_exit_2_naming_file_and_line() {
         let p = dir.join(format!("{tag}.csv"));
         std::fs::write(&p, body).unwrap();
         let out = dir.join(format!("{tag}-out.csv"));
-        let o = run_in(
+        let stderr = exits_2(
             &dir,
-            &[
-                "simulate",
-                "--scenario",
-                "calm",
-                "--controls",
-                s(&p),
-                "--out",
-                s(&out),
-            ],
+            &simulate_calm(&["--controls", s(&p), "--out", s(&out)]),
         );
-        let stderr = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{tag}: {stderr}");
         let at = format!("{}:{line}:", p.display());
         assert!(
             stderr.starts_with("error:") && stderr.contains(&at) && stderr.contains(what),
@@ -781,21 +689,17 @@ fn malformed_control_tables_exit_2_naming_file_and_line() {
     }
     // A missing file names it.
     let p = dir.join("missing.csv");
-    let o = run_in(
-        &dir,
-        &["simulate", "--scenario", "calm", "--controls", s(&p)],
-    );
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains(s(&p)));
+    let stderr = exits_2(&dir, &simulate_calm(&["--controls", s(&p)]));
+    assert!(stderr.contains(s(&p)), "{stderr}");
 }
 
 #[test]
 fn bench_sim_prints_json() {
     let dir = temp_dir("bench");
     let v = json(&dir, &["bench", "sim", "--steps", "20000", "--json"]);
-    let rate = num(&v["rk4_steps_per_s"], "rk4_steps_per_s");
+    let rate = num_at(&v, "rk4_steps_per_s");
     assert!(rate.is_finite() && rate > 0.0, "{v}");
     assert_eq!(v["steps"], 20000);
-    assert!(num(&v["wall_s"], "wall_s") > 0.0);
-    assert!(num(&v["ring_wind_evals_per_s"], "ring_wind_evals_per_s") > 0.0);
+    assert!(num_at(&v, "wall_s") > 0.0);
+    assert!(num_at(&v, "ring_wind_evals_per_s") > 0.0);
 }

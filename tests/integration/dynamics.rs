@@ -6,13 +6,15 @@
 use crate::util::{assert_close, assert_within, scenario};
 use nalgebra::{UnitQuaternion, Vector3};
 use shearguard::control::scripted::{Script, ScriptedController};
+use shearguard::control::{ControlInput, Controller, Observation};
 use shearguard::frames::{self, Euler};
+use shearguard::scenario::Scenario;
 use shearguard::sim::actuators::{ActuatorState, Controls};
 use shearguard::sim::aircraft::Aircraft;
 use shearguard::sim::eom::{self, EomForm, ForceSwitches};
 use shearguard::sim::run::{self, EpisodeConfig};
 use shearguard::sim::trim::{self, TrimCondition, TrimUnknown};
-use shearguard::sim::{OutcomeRules, SimConfig, Simulator, modes};
+use shearguard::sim::{Outcome, OutcomeRules, SimConfig, Simulator, Snapshot, modes};
 use shearguard::units::{G0_MPS2, mps_to_kt};
 use shearguard::wind::{Calm, UniformWind, WindField};
 
@@ -93,7 +95,7 @@ fn free_flight_is_ballistic_and_conserves_angular_momentum() {
 }
 
 fn run_with(
-    sc: &shearguard::scenario::Scenario,
+    sc: &Scenario,
     wind: &mut dyn WindField,
     form: EomForm,
     script: &str,
@@ -103,7 +105,7 @@ fn run_with(
 }
 
 fn run_at(
-    sc: &shearguard::scenario::Scenario,
+    sc: &Scenario,
     wind: &mut dyn WindField,
     form: EomForm,
     script: &str,
@@ -114,21 +116,45 @@ fn run_at(
     let mut s = sc.clone();
     s.sim.form = form;
     s.sim.dt_s = dt_s;
-    let mut sim = s.simulator(wind);
-    let mut ctl = ScriptedController::new(
-        Script::parse(script, s.encounter.warning_time_s).unwrap(),
-        s.initial.trim.controls,
-    );
-    run::run_episode(
-        &mut sim,
+    fly_script(
+        &s,
         wind,
+        script,
+        s.encounter.warning_time_s,
         &EpisodeConfig {
             duration_s,
             control_period_s: 0.1,
             record_period_s,
         },
-        &mut |snap| ctl.command(snap),
     )
+}
+
+/// An episode of `sc` from its trim, flown by the `script` (its warning at `warning_time_s`).
+fn fly_script(
+    sc: &Scenario,
+    wind: &mut dyn WindField,
+    script: &str,
+    warning_time_s: f64,
+    config: &EpisodeConfig,
+) -> run::Episode {
+    let mut sim = sc.simulator(wind);
+    let mut ctl = ScriptedController::new(Script::parse(script).unwrap());
+    let mut ctx = shearguard::eval::episode::context(sc, 0);
+    ctx.control_period_s = config.control_period_s;
+    ctl.reset(&ctx);
+    run::run_episode(&mut sim, wind, config, &mut |snap| {
+        let obs = Observation::from_snapshot(snap);
+        let warning_since_s = (snap.t_s + 1e-9 >= warning_time_s).then_some(warning_time_s);
+        ctl.command(&ControlInput { obs, warning_since_s })
+    })
+}
+
+/// The recorded snapshots in overlapping triples (previous, current, next), for central
+/// differences.
+fn triples(ep: &run::Episode) -> impl Iterator<Item = (&Snapshot, &Snapshot, &Snapshot)> {
+    ep.rows
+        .windows(3)
+        .map(|w| (&w[0].snapshot, &w[1].snapshot, &w[2].snapshot))
 }
 
 /// A uniform, steady, horizontal wind shifts the ground track by W·t and leaves the
@@ -170,24 +196,17 @@ fn seed_air_relative_form_equals_inertial_form_in_a_downburst() {
     let sc = scenario("paper-nominal");
     // 400 Hz so that the RK4 error (the two forms differ only by it) is negligible even where
     // the path grazes the ψ-Rankine core edge, whose gradient has a kink.
-    let a = run_at(
-        &sc,
-        &mut sc.wind_field(None),
-        EomForm::Inertial,
-        "toga-pitch:15",
-        40.0,
-        0.0025,
-        0.1,
-    );
-    let b = run_at(
-        &sc,
-        &mut sc.wind_field(None),
-        EomForm::AirRelative,
-        "toga-pitch:15",
-        40.0,
-        0.0025,
-        0.1,
-    );
+    let [a, b] = [EomForm::Inertial, EomForm::AirRelative].map(|form| {
+        run_at(
+            &sc,
+            &mut sc.wind_field(None),
+            form,
+            "toga-pitch:15",
+            40.0,
+            0.0025,
+            0.1,
+        )
+    });
     assert_eq!(a.outcome, b.outcome);
     assert_eq!(a.rows.len(), b.rows.len());
     let mut worst: f64 = 0.0;
@@ -242,12 +261,7 @@ fn wind_rate_matches_finite_difference_along_the_path() {
     );
     // Coarser, fully independent: differences of the wind at the recorded positions 0.2 s apart.
     let mut smooth = 0;
-    for k in 1..ep.rows.len() - 1 {
-        let (p, c, n) = (
-            &ep.rows[k - 1].snapshot,
-            &ep.rows[k].snapshot,
-            &ep.rows[k + 1].snapshot,
-        );
+    for (p, c, n) in triples(&ep) {
         let fd = (wind.wind_ned_mps(&n.position_ned_m, n.t_s)
             - wind.wind_ned_mps(&p.position_ned_m, p.t_s))
             / (n.t_s - p.t_s);
@@ -286,17 +300,10 @@ fn specific_energy_rate_follows_the_f_factor_relation() {
         sc.sim.dt_s,
     );
     let weight = sc.aircraft.mass_kg * G0_MPS2;
-    let e = |s: &shearguard::sim::Snapshot| {
-        s.height_m + s.airspeed_mps * s.airspeed_mps / (2.0 * G0_MPS2)
-    };
+    let e = |s: &Snapshot| s.height_m + s.airspeed_mps * s.airspeed_mps / (2.0 * G0_MPS2);
     let mut diffs = Vec::new();
     let mut max_rate = 0.0f64;
-    for k in 1..ep.rows.len() - 1 {
-        let (p, c, nx) = (
-            &ep.rows[k - 1].snapshot,
-            &ep.rows[k].snapshot,
-            &ep.rows[k + 1].snapshot,
-        );
+    for (p, c, nx) in triples(&ep) {
         if (nx.t_s - p.t_s - 0.02).abs() > 1e-9 {
             continue;
         }
@@ -347,19 +354,27 @@ fn specific_energy_rate_follows_the_f_factor_relation() {
     );
 }
 
+/// The trim condition at `airspeed_mps` on the flight path angle `gamma_deg`, 500 m above a
+/// sea-level field, with the stabiliser at `stabilizer_units` and `unknown` solved for.
+fn at_500_m(
+    airspeed_mps: f64,
+    gamma_deg: f64,
+    stabilizer_units: f64,
+    unknown: TrimUnknown,
+) -> TrimCondition {
+    TrimCondition {
+        airspeed_mps,
+        flight_path_angle_rad: gamma_deg.to_radians(),
+        height_m: 500.0,
+        field_elevation_m: 0.0,
+        stabilizer_units,
+        unknown,
+    }
+}
+
 fn approach_trim(ac: &Aircraft, gamma_deg: f64, v_mps: f64) -> trim::TrimResult {
-    trim::trim(
-        ac,
-        &TrimCondition {
-            airspeed_mps: v_mps,
-            flight_path_angle_rad: gamma_deg.to_radians(),
-            height_m: 500.0,
-            field_elevation_m: 0.0,
-            stabilizer_units: ac.stabilizer.units,
-            unknown: TrimUnknown::Elevator,
-        },
-    )
-    .unwrap()
+    let c = at_500_m(v_mps, gamma_deg, ac.stabilizer.units, TrimUnknown::Elevator);
+    trim::trim(ac, &c).unwrap()
 }
 
 /// aircraft.md §10 facts 2, 4, 5, 8, 9, 14: trim on the approach and level.
@@ -404,18 +419,7 @@ fn trim_matches_published_facts() {
         1e-6,
     );
     // Fact 5: the stabiliser that trims with zero elevator lies in 6-9 units.
-    let st = trim::trim(
-        &ac,
-        &TrimCondition {
-            airspeed_mps: 75.0,
-            flight_path_angle_rad: (-3f64).to_radians(),
-            height_m: 500.0,
-            field_elevation_m: 0.0,
-            stabilizer_units: 7.0,
-            unknown: TrimUnknown::Stabilizer,
-        },
-    )
-    .unwrap();
+    let st = trim::trim(&ac, &at_500_m(75.0, -3.0, 7.0, TrimUnknown::Stabilizer)).unwrap();
     assert_within("stabiliser units", st.stabilizer_units, 6.0, 9.0);
     assert_eq!(st.elevator_rad, 0.0);
     // Fact 14: TOGA thrust at 75 m/s, 500 m: 91 ± 5 kN per engine; decreasing with Mach.
@@ -443,14 +447,7 @@ fn stall_speed_eas_kt(mass_kg: f64) -> f64 {
     let ok = |v: f64| {
         trim::trim(
             &ac,
-            &TrimCondition {
-                airspeed_mps: v,
-                flight_path_angle_rad: 0.0,
-                height_m: 500.0,
-                field_elevation_m: 0.0,
-                stabilizer_units: ac.stabilizer.units,
-                unknown: TrimUnknown::Elevator,
-            },
+            &at_500_m(v, 0.0, ac.stabilizer.units, TrimUnknown::Elevator),
         )
         .map(|t| t.alpha_rad <= alpha_peak)
         .unwrap_or(false)
@@ -568,20 +565,15 @@ fn toga_response_matches_published_facts() {
         file.profile = profile.into();
         let s2 = shearguard::scenario::resolve(file, std::path::Path::new(&sc.source)).unwrap();
         let pitch_deg = s2.initial.trim.pitch_rad.to_degrees();
-        let mut ctl = ScriptedController::new(
-            Script::parse(&format!("toga-pitch:{pitch_deg}"), 0.0).unwrap(),
-            s2.initial.trim.controls,
-        );
-        let mut wind = Calm;
-        let mut sim = s2.simulator(&wind);
-        let ep = run::run_episode(
-            &mut sim,
-            &mut wind,
+        let ep = fly_script(
+            &s2,
+            &mut Calm,
+            &format!("toga-pitch:{pitch_deg}"),
+            0.0,
             &EpisodeConfig {
                 duration_s: 20.0,
                 ..Default::default()
             },
-            &mut |s| ctl.command(s),
         );
         let cross = ep
             .rows
@@ -629,19 +621,9 @@ fn toga_response_matches_published_facts() {
     let (mut lo, mut hi) = (0.0f64, 20.0f64);
     for _ in 0..40 {
         let mid = 0.5 * (lo + hi);
-        let thr = trim::trim(
-            &ac,
-            &TrimCondition {
-                airspeed_mps: v,
-                flight_path_angle_rad: mid.to_radians(),
-                height_m: 500.0,
-                field_elevation_m: 0.0,
-                stabilizer_units: 7.0,
-                unknown: TrimUnknown::Elevator,
-            },
-        )
-        .map(|t| t.throttle)
-        .unwrap_or(2.0);
+        let thr = trim::trim(&ac, &at_500_m(v, mid, 7.0, TrimUnknown::Elevator))
+            .map(|t| t.throttle)
+            .unwrap_or(2.0);
         if thr < 1.0 { lo = mid } else { hi = mid }
     }
     let gradient = lo.to_radians().tan();
@@ -676,11 +658,32 @@ fn divergence_is_an_outcome() {
     let mut sim = sc.simulator(&wind);
     sim.x[3] = f64::NAN;
     let o = sim.step(&sc.initial.trim.controls, &mut wind);
-    assert_eq!(o, shearguard::sim::Outcome::Diverged);
+    assert_eq!(o, Outcome::Diverged);
     assert_eq!(
         sim.step(&sc.initial.trim.controls, &mut wind),
-        shearguard::sim::Outcome::Diverged
+        Outcome::Diverged
     );
+}
+
+/// From `sc`'s trim in calm air, hold the elevator at `elevator_rad` and the throttle at
+/// `throttle` (the rest at trim) for up to 20 000 steps, stopping at the first terminal outcome;
+/// returns the last outcome and the simulator.
+fn hold_until_terminal(sc: &Scenario, elevator_rad: f64, throttle: f64) -> (Outcome, Simulator) {
+    let controls = Controls {
+        elevator_rad,
+        throttle,
+        ..sc.initial.trim.controls
+    };
+    let mut wind = Calm;
+    let mut sim = sc.simulator(&wind);
+    let mut o = Outcome::Running;
+    for _ in 0..20_000 {
+        o = sim.step(&controls, &mut wind);
+        if o.is_terminal() {
+            break;
+        }
+    }
+    (o, sim)
 }
 
 /// Crash and stall outcomes: the stick-fixed aircraft in the severe burst ends the episode,
@@ -688,36 +691,12 @@ fn divergence_is_an_outcome() {
 #[test]
 fn outcomes_crash_and_stall() {
     let sc = scenario("calm");
-    let mut wind = Calm;
-    let mut sim = sc.simulator(&wind);
     // Push over: the aircraft dives into the ground.
-    let push = Controls {
-        elevator_rad: 0.2,
-        throttle: 0.1,
-        ..sc.initial.trim.controls
-    };
-    let mut o = shearguard::sim::Outcome::Running;
-    for _ in 0..20_000 {
-        o = sim.step(&push, &mut wind);
-        if o.is_terminal() {
-            break;
-        }
-    }
-    assert_eq!(o, shearguard::sim::Outcome::Crashed);
+    let (o, sim) = hold_until_terminal(&sc, 0.2, 0.1);
+    assert_eq!(o, Outcome::Crashed);
     assert!(sim.height_m() <= 0.0 && sim.metrics.min_height_m <= 0.0);
-    let mut sim = sc.simulator(&wind);
-    let pull = Controls {
-        elevator_rad: -0.26,
-        throttle: 0.1,
-        ..sc.initial.trim.controls
-    };
-    for _ in 0..20_000 {
-        o = sim.step(&pull, &mut wind);
-        if o.is_terminal() {
-            break;
-        }
-    }
-    assert_eq!(o, shearguard::sim::Outcome::Stalled);
+    let (o, sim) = hold_until_terminal(&sc, -0.26, 0.1);
+    assert_eq!(o, Outcome::Stalled);
     assert!(sim.metrics.max_alpha_rad >= 15f64.to_radians());
     assert!(sim.metrics.time_above_shaker_s > 0.0);
 }
@@ -738,14 +717,7 @@ fn print_stall_speeds() {
 fn same_seed_same_trajectory_and_resets_leave_no_history() {
     let sc = scenario("paper-severe-turbulence");
     let fly = |wind: &mut shearguard::wind::WindSum| {
-        let mut sim = sc.simulator(&*wind);
-        let mut ctl = ScriptedController::new(
-            Script::parse("toga-pitch:10", 10.0).unwrap(),
-            sc.initial.trim.controls,
-        );
-        run::run_episode(&mut sim, wind, &EpisodeConfig::default(), &mut |s| {
-            ctl.command(s)
-        })
+        fly_script(&sc, wind, "toga-pitch:10", 10.0, &EpisodeConfig::default())
     };
     let mut w1 = sc.wind_field(Some(11));
     w1.reset(11);

@@ -2,7 +2,7 @@
 //! the paper states, randomisation is deterministic and stays in its ranges, suites expand to
 //! their grid.
 
-use crate::util::{assert_close, assert_within, scenario};
+use crate::util::{assert_close, assert_within, scenario, scenario_with};
 use nalgebra::Vector3;
 use shearguard::scenario::{self, Crossing, Overrides, ResolvedWind, Scenario, SuiteFile};
 use shearguard::sim::actuators::Controls;
@@ -301,14 +301,13 @@ fn paper_scenarios_have_the_papers_encounter() {
 #[test]
 fn crossing_left_mirrors_the_burst_across_the_track() {
     let right = scenario("paper-nominal");
-    let left = scenario::load_with(
+    let left = scenario_with(
         "paper-nominal",
-        &Overrides {
+        Overrides {
             crossing: Some(Crossing::Left),
             ..Default::default()
         },
-    )
-    .unwrap();
+    );
     assert_eq!(left.encounter.crossing, Crossing::Left);
     let (rr, wr) = ring(&right);
     let (rl, wl) = ring(&left);
@@ -609,14 +608,13 @@ fn radius_override_scales_height_and_core_alike() {
     let base = scenario("paper-nominal");
     let (r0, w0) = ring(&base);
     for radius in [300.0, 800.0, 1200.0] {
-        let s = scenario::load_with(
+        let s = scenario_with(
             "paper-nominal",
-            &Overrides {
+            Overrides {
                 radius_m: Some(radius),
                 ..Default::default()
             },
-        )
-        .unwrap();
+        );
         let (r, w) = ring(&s);
         let k = radius / r0.ring_radius_m;
         assert_close("radius", r.ring_radius_m, radius, 1e-12);
@@ -675,23 +673,21 @@ fn turbulence_scenarios_add_moderate_dryden_to_the_paper_ring() {
             "{turb}: the ring differs from {plain}'s"
         );
         // A turbulence override re-seeds and can remove it.
-        let reseeded = scenario::load_with(
+        let reseeded = scenario_with(
             turb,
-            &Overrides {
+            Overrides {
                 turbulence_seed: Some(42),
                 ..Default::default()
             },
-        )
-        .unwrap();
+        );
         assert_eq!(dryden(&reseeded).map(|d| d.1), Some(42));
-        let removed = scenario::load_with(
+        let removed = scenario_with(
             turb,
-            &Overrides {
+            Overrides {
                 turbulence_w20_kt: Some(0.0),
                 ..Default::default()
             },
-        )
-        .unwrap();
+        );
         assert!(
             dryden(&removed).is_none(),
             "{turb}: W20 = 0 kept the turbulence"

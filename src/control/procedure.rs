@@ -1,0 +1,101 @@
+//! The FAA Windshear Training Aid / Boeing windshear escape technique (`wind.md` §5.1–5.2): at the
+//! warning, maximum thrust; wings level; rotate at a normal rate (2.5°/s) towards an initial 15°
+//! pitch; while still descending, increase pitch in small increments (0.5°/s); never beyond the
+//! intermittent stick shaker — the pitch target is capped at θ − α + α_shaker, the attitude at
+//! which α would sit at the shaker on the current air path (a pitch-limit indicator), which also
+//! lowers the nose "just enough" when the shaker fires; no configuration change; no attempt to
+//! regain the lost airspeed. This is what a certified windshear guidance system and a trained crew
+//! fly, so it is the baseline that matters most.
+
+use super::loops::{self, LoopGains, PitchHold};
+use super::{ControlInput, Controller, EpisodeContext};
+use crate::sim::actuators::Controls;
+use serde::{Deserialize, Serialize};
+
+/// Procedure parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProcedureParams {
+    /// Attitude loops.
+    pub loops: LoopGains,
+    /// Initial pitch target, rad (15°).
+    pub initial_pitch_rad: f64,
+    /// Rotation rate, rad/s ("normal rate", 2.5°/s).
+    pub rotation_rate_radps: f64,
+    /// Increment rate while still descending, rad/s (0.5°/s).
+    pub increment_rate_radps: f64,
+    /// Pitch ceiling, rad.
+    pub max_pitch_rad: f64,
+    /// Margin below the stick-shaker α the cap aims at, rad (0: intermittent shaker).
+    pub shaker_margin_rad: f64,
+}
+
+impl Default for ProcedureParams {
+    fn default() -> Self {
+        Self {
+            loops: LoopGains::default(),
+            initial_pitch_rad: 15f64.to_radians(),
+            rotation_rate_radps: 2.5f64.to_radians(),
+            increment_rate_radps: 0.5f64.to_radians(),
+            max_pitch_rad: 25f64.to_radians(),
+            shaker_margin_rad: 0.0,
+        }
+    }
+}
+
+/// The recovery procedure.
+#[derive(Debug, Clone, Default)]
+pub struct RecoveryProcedure {
+    /// Parameters.
+    pub params: ProcedureParams,
+    hold: PitchHold,
+    ctx: Option<EpisodeContext>,
+    schedule_rad: Option<f64>,
+    last_t_s: Option<f64>,
+}
+
+impl RecoveryProcedure {
+    /// The pitch reference the procedure asks for now (after the update in `command`), rad.
+    pub fn pitch_reference_rad(&self) -> Option<f64> {
+        self.schedule_rad
+    }
+}
+
+impl Controller for RecoveryProcedure {
+    fn name(&self) -> String {
+        "procedure".into()
+    }
+
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        self.hold.reset();
+        self.ctx = Some(ctx.clone());
+        self.schedule_rad = None;
+        self.last_t_s = None;
+    }
+
+    fn command(&mut self, i: &ControlInput) -> Controls {
+        let ctx = self.ctx.as_ref().expect("reset before command");
+        if i.warning_since_s.is_none() {
+            return ctx.trim;
+        }
+        let p = &self.params;
+        let o = &i.obs;
+        let dt = self.last_t_s.map_or(0.0, |t| (o.t_s - t).max(0.0));
+        self.last_t_s = Some(o.t_s);
+        let mut sched = *self.schedule_rad.get_or_insert(o.pitch_rad);
+        if sched < p.initial_pitch_rad {
+            sched = (sched + p.rotation_rate_radps * dt).min(p.initial_pitch_rad);
+        } else if o.vertical_speed_mps < 0.0 {
+            sched = (sched + p.increment_rate_radps * dt).min(p.max_pitch_rad);
+        }
+        // Pitch-limit: α at the (intermittent) stick shaker on the current air path.
+        let cap = o.pitch_rad - o.alpha_rad + ctx.stick_shaker_alpha_rad - p.shaker_margin_rad;
+        sched = sched.min(cap);
+        self.schedule_rad = Some(sched);
+        Controls {
+            throttle: ctx.profile.throttle_max,
+            elevator_rad: self.hold.elevator_rad(&p.loops, o, sched, ctx.trim.elevator_rad, &ctx.profile.elevator),
+            aileron_rad: loops::aileron_rad(&p.loops, o, None, &ctx.profile.aileron),
+            rudder_rad: loops::rudder_rad(&p.loops, o, &ctx.profile.rudder),
+        }
+    }
+}

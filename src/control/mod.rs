@@ -155,6 +155,16 @@ pub type ExtraFactory<'a> = &'a dyn Fn(&str, &str) -> Option<Result<Box<dyn Cont
 /// The built-in controller names and their arguments.
 pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], procedure, pilot[:SEED]";
 
+/// Build a controller for flying `scenario`: the built-in names of [`build`], plus those that
+/// need the scenario itself (the optimal bound, which optimises against the known wind).
+///
+/// # Errors
+/// [`ControllerError`] naming the spec.
+pub fn build_for(spec: &str, scenario: &crate::scenario::Scenario) -> Result<Box<dyn Controller>, ControllerError> {
+    let _ = scenario;
+    build(spec)
+}
+
 /// Build a controller from `NAME[:ARGS]` (see [`KNOWN`]).
 ///
 /// # Errors

@@ -42,6 +42,17 @@ enum Command {
     Wind(WindArgs),
     /// Trim state, residuals and linear modes of a scenario's initial condition.
     Trim(TrimArgs),
+    /// The Miele/Bulirsch abort-landing benchmark (2-D point-mass 727 in Miele's shear):
+    /// constant-pitch laws, α holds and the optimal max-min-altitude escape, against the
+    /// published values.
+    Miele {
+        /// Benchmark file (default: the embedded scenarios/benchmarks/miele-abort-landing.toml).
+        #[arg(long)]
+        file: Option<PathBuf>,
+        /// JSON output.
+        #[arg(long)]
+        json: bool,
+    },
     /// Benchmarks (speed targets live here, not in tests).
     Bench {
         #[command(subcommand)]
@@ -199,6 +210,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Scenario { command } => scenario_cmd(command),
         Command::Wind(a) => wind_cmd(a),
         Command::Trim(a) => trim_cmd(a),
+        Command::Miele { file, json } => miele_cmd(file.as_deref(), json),
         Command::Bench {
             command:
                 BenchCommand::Sim {
@@ -231,8 +243,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
 }
 
 /// Build a controller from its spec for a scenario.
-fn build_controller(spec: &str, _sc: &Scenario) -> Result<Box<dyn Controller>> {
-    shearguard::control::build(spec).with_context(|| format!("--controller {spec}"))
+fn build_controller(spec: &str, sc: &Scenario) -> Result<Box<dyn Controller>> {
+    shearguard::control::build_for(spec, sc).with_context(|| format!("--controller {spec}"))
 }
 
 fn load_scenario(name: &str) -> Result<Scenario> {
@@ -656,6 +668,35 @@ fn wind_section(
         a.out.display(),
         a.plot.display()
     );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn miele_cmd(file: Option<&Path>, json: bool) -> Result<ExitCode> {
+    use shearguard::eval::miele::{self, MieleBenchmark};
+    let b = match file {
+        Some(p) => MieleBenchmark::load(p).with_context(|| format!("loading {}", p.display()))?,
+        None => MieleBenchmark::embedded(),
+    };
+    let report = miele::run_benchmark(&b, &miele::MieleOptions::default());
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let law = |l: &miele::AlphaLaw| match l {
+        miele::AlphaLaw::Hold { alpha_rad } => format!("hold alpha {:.2} deg", alpha_rad.to_degrees()),
+        miele::AlphaLaw::ConstantPitch { theta_rad } => format!("constant pitch {:.0} deg", theta_rad.to_degrees()),
+        miele::AlphaLaw::Schedule(_) => "alpha schedule".to_string(),
+    };
+    println!("Miele/Bulirsch abort landing ({}): minimum altitude", report.file);
+    println!("{:28} {:>12} {:>14}", "policy", "ours (ft)", "published (ft)");
+    let rows = report.constant_pitch.iter().chain([&report.alpha0_hold, &report.alpha_max_hold]);
+    for r in rows {
+        let published = r.reference_ft.map_or("-".to_string(), |v| format!("{v:.1}"));
+        println!("{:28} {:>12.2} {:>14}", law(&r.law), r.min_altitude_ft, published);
+    }
+    let o = &report.optimum;
+    println!("{:28} {:>12.2} {:>14.1}", "optimal (CMA-ES)", o.min_altitude_ft, o.reference_ft);
+    println!("optimum within {:.2} % of the published value", 100.0 * (o.reference_ft - o.min_altitude_ft) / o.reference_ft);
     Ok(ExitCode::SUCCESS)
 }
 

@@ -6,6 +6,7 @@
 
 pub mod detector;
 pub mod loops;
+pub mod optimal;
 pub mod pid;
 pub mod pilot;
 pub mod procedure;
@@ -101,6 +102,8 @@ pub struct EpisodeContext {
     pub control_period_s: f64,
     /// Seed for anything random in the controller.
     pub seed: u64,
+    /// The seed the episode's turbulence was drawn with (`None`: the scenario's own seeds).
+    pub wind_seed: Option<u64>,
 }
 
 /// One control decision's input.
@@ -153,7 +156,7 @@ pub enum ControllerError {
 pub type ExtraFactory<'a> = &'a dyn Fn(&str, &str) -> Option<Result<Box<dyn Controller>, ControllerError>>;
 
 /// The built-in controller names and their arguments.
-pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], procedure, pilot[:SEED]";
+pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], procedure, pilot[:SEED], optimal[:EVALUATIONS] (needs the scenario)";
 
 /// Build a controller for flying `scenario`: the built-in names of [`build`], plus those that
 /// need the scenario itself (the optimal bound, which optimises against the known wind).
@@ -161,8 +164,18 @@ pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], pro
 /// # Errors
 /// [`ControllerError`] naming the spec.
 pub fn build_for(spec: &str, scenario: &crate::scenario::Scenario) -> Result<Box<dyn Controller>, ControllerError> {
-    let _ = scenario;
-    build(spec)
+    build_with(spec, &|name, args| {
+        (name == "optimal").then(|| {
+            let mut o = optimal::OptimalOptions::default();
+            if !args.is_empty() {
+                o.evaluations = args.parse::<usize>().ok().filter(|&n| n >= 10).ok_or_else(|| ControllerError::Args {
+                    spec: spec.to_string(),
+                    reason: format!("evaluations `{args}` must be an integer ≥ 10"),
+                })?;
+            }
+            Ok(Box::new(optimal::OptimalBound::new(scenario.clone(), o)) as Box<dyn Controller>)
+        })
+    })
 }
 
 /// Build a controller from `NAME[:ARGS]` (see [`KNOWN`]).

@@ -33,7 +33,8 @@ pub struct Flight {
     pub trigger: Option<Trigger>,
 }
 
-/// The episode context a controller is reset with for `scenario` and `seed`.
+/// The episode context a controller is reset with for `scenario` and `seed` (the turbulence
+/// seed of [`fly`] is `Some(seed)` when given).
 pub fn context(scenario: &Scenario, seed: u64) -> EpisodeContext {
     EpisodeContext {
         trim: scenario.initial.trim.controls,
@@ -44,6 +45,7 @@ pub fn context(scenario: &Scenario, seed: u64) -> EpisodeContext {
         stall_alpha_rad: scenario.sim.rules.stall_alpha_rad,
         control_period_s: scenario.control_period_s,
         seed,
+        wind_seed: None,
     }
 }
 
@@ -55,7 +57,9 @@ pub fn fly(scenario: &Scenario, controller: &mut dyn Controller, warning: Warnin
         wind.reset(s);
     }
     let mut sim = scenario.simulator(&wind);
-    controller.reset(&context(scenario, seed.unwrap_or(0)));
+    let mut ctx = context(scenario, seed.unwrap_or(0));
+    ctx.wind_seed = seed;
+    controller.reset(&ctx);
     let mut state = WarningState::new(match warning {
         WarningMode::Fixed => Warning::Fixed { t_s: scenario.encounter.warning_time_s },
         WarningMode::Detector => Warning::Detector(Default::default()),

@@ -2,7 +2,7 @@
 //!
 //! Source: `shared/reference/wind.md` §5.3 (Miele, Wang, Tzeng & Melvin, JOTA 55(2), 1987;
 //! Bulirsch, Montrone & Pesch, JOTA 70, 1991; the constants as Betts and ICLOCS2
-//! `WindshearGoAround` use them). The parameters live in `scenarios/miele-abort-landing.toml`
+//! `WindshearGoAround` use them). The parameters live in `scenarios/benchmarks/miele-abort-landing.toml`
 //! (its own strict format, not the 6-DOF scenario format; an embedded copy is
 //! [`MieleBenchmark::embedded`]).
 //!
@@ -46,17 +46,29 @@
 //!   feasible in time order: each knot is moved to within `α̇_max Δt` of the previous (feasible)
 //!   knot, then clipped to `α ≤ α_max`. Between knots α is linear, so the rate limit holds
 //!   everywhere; RK4 stages evaluate α(t) exactly.
-//! * [`AlphaLaw::Hold`]: α held at a value from t = 0 (a jump at t = 0 if it differs from α0;
-//!   neither the rate limit nor the initial α applies — this is what reproduces the reference
-//!   holds: α = α_max → −175.7 ft, α = α0 → −49.8 ft).
-//! * [`AlphaLaw::ConstantPitch`]: θ = α + γ held at θ_target, see [`AlphaLaw::ConstantPitch`].
+//! * [`AlphaLaw::Hold`]: α driven from α0 to a target at the rate limit (clipped to α_max),
+//!   then held. This is what reproduces the reference holds: α = α0 → −49.8 ft, α = α_max
+//!   (reached after (α_max − α0)/α̇_max = 3.28 s) → −175.7 ft; an instant jump to α_max would
+//!   give −141.2 ft.
+//! * [`AlphaLaw::ConstantPitch`]: θ = α + γ held at θ_target by a rate-limited tracker, see
+//!   [`AlphaLaw::ConstantPitch`]; it reproduces the reference table (10/12/15/17/20° →
+//!   317.6/366.8/404.92/372.79/291.71 ft against 317.6/366.8/404.9/372.8/291.6).
 //!
 //! # The optimal max–min altitude
 //! [`optimal_abort`] maximizes the minimum altitude over an α schedule with `intervals` equal
-//! intervals. The decision variables are the normalised rates `r_i ∈ [−1, 1]` of the intervals:
-//! `α_0 = α0` (the initial state) and `α_{i+1} = min(α_max, α_i + r_i α̇_max Δt)`, so every point
-//! of the box is a feasible schedule. The objective is CMA-ES's ([`super::optimize`]). The
-//! reference terminal condition γ(40 s) = 0.12969 rad is optional ([`TerminalCondition`]).
+//! intervals (default 40, 1 s each; the reference used 80). The decision variables are the
+//! normalised rates `r_i ∈ [−1, 1]` of the intervals: `α_0 = α0` (the initial state) and
+//! `α_{i+1} = min(α_max, α_i + r_i α̇_max Δt)`, so every point of the box is a feasible schedule.
+//! The optimizer is the seeded CMA-ES of [`super::optimize`] from `r = 0` (hold α0) with
+//! σ0 = 0.3 of the box; no local polish is needed. Inside the search the flights use a 0.05 s
+//! RK4 step (`search_step_s`; the knots fall on step boundaries, and the optimum re-flown at
+//! 0.01 s differs by < 0.01 ft); the reported optimum is re-flown with the file's step.
+//!
+//! The reference terminal condition γ(40 s) = 0.12969 rad is by default a soft penalty,
+//! objective `min h − 1000 ft/rad · |γ(40 s) − γ_f|` ([`TerminalCondition`]); the optimum meets
+//! it to ~1e-4 rad at no visible cost, since the minimum occurs well before 40 s. With the
+//! default options (20 000 evaluations, seed 1) the optimum is 499.9 ft in ~3 s on 2 cores;
+//! 60 000 evaluations give 501.7 ft (reference 502.2 ft).
 
 use std::path::{Path, PathBuf};
 
@@ -66,9 +78,9 @@ use super::optimize::{OptimizeOptions, maximize};
 use crate::units::ft_to_m;
 
 /// The benchmark file shipped with the crate.
-pub const MIELE_TOML: &str = include_str!("../../scenarios/miele-abort-landing.toml");
+pub const MIELE_TOML: &str = include_str!("../../scenarios/benchmarks/miele-abort-landing.toml");
 /// The name of the embedded benchmark file.
-pub const MIELE_FILE: &str = "scenarios/miele-abort-landing.toml";
+pub const MIELE_FILE: &str = "scenarios/benchmarks/miele-abort-landing.toml";
 
 /// An error loading or validating a benchmark file; always names the file, range errors name
 /// the field as `section.key`.
@@ -460,7 +472,11 @@ impl AlphaSchedule {
         self.t_s.len() >= 2
             && self.t_s.len() == self.alpha_rad.len()
             && self.t_s.windows(2).all(|w| w[1] > w[0])
-            && self.t_s.iter().chain(&self.alpha_rad).all(|v| v.is_finite())
+            && self
+                .t_s
+                .iter()
+                .chain(&self.alpha_rad)
+                .all(|v| v.is_finite())
     }
 }
 
@@ -468,7 +484,8 @@ impl AlphaSchedule {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AlphaLaw {
-    /// α held at this value from t = 0 (no rate limit, no clipping: the reference holds).
+    /// α driven from α0 toward this value at the rate limit, clipped to α_max, then held (the
+    /// same discrete tracker as [`AlphaLaw::ConstantPitch`] with a constant command).
     Hold {
         /// rad.
         alpha_rad: f64,
@@ -548,7 +565,7 @@ impl MieleFile {
 }
 
 impl MieleBenchmark {
-    /// The embedded `scenarios/miele-abort-landing.toml`.
+    /// The embedded `scenarios/benchmarks/miele-abort-landing.toml`.
     ///
     /// # Panics
     /// Never for the shipped file (a test checks it).
@@ -590,18 +607,60 @@ impl MieleBenchmark {
         }
         range(p, "shear.c", s.c, s.c >= 0.0, "must be ≥ 0")?;
         let a = &f.airplane;
-        range(p, "airplane.weight_lbf", a.weight_lbf, a.weight_lbf > 0.0, "> 0")?;
+        range(
+            p,
+            "airplane.weight_lbf",
+            a.weight_lbf,
+            a.weight_lbf > 0.0,
+            "> 0",
+        )?;
         range(p, "airplane.g_ftps2", a.g_ftps2, a.g_ftps2 > 0.0, "> 0")?;
-        range(p, "airplane.wing_area_ft2", a.wing_area_ft2, a.wing_area_ft2 > 0.0, "> 0")?;
-        range(p, "airplane.rho_slugpft3", a.rho_slugpft3, a.rho_slugpft3 > 0.0, "> 0")?;
+        range(
+            p,
+            "airplane.wing_area_ft2",
+            a.wing_area_ft2,
+            a.wing_area_ft2 > 0.0,
+            "> 0",
+        )?;
+        range(
+            p,
+            "airplane.rho_slugpft3",
+            a.rho_slugpft3,
+            a.rho_slugpft3 > 0.0,
+            "> 0",
+        )?;
         let delta = a.thrust_inclination_deg;
-        range(p, "airplane.thrust_inclination_deg", delta, delta.abs() < 90.0, "in (−90, 90)")?;
+        range(
+            p,
+            "airplane.thrust_inclination_deg",
+            delta,
+            delta.abs() < 90.0,
+            "in (−90, 90)",
+        )?;
         let t = &f.thrust;
         range(p, "thrust.a0_lbf", t.a0_lbf, t.a0_lbf > 0.0, "> 0")?;
-        range(p, "thrust.a1_lbf_s_per_ft", t.a1_lbf_s_per_ft, true, "finite")?;
-        range(p, "thrust.a2_lbf_s2_per_ft2", t.a2_lbf_s2_per_ft2, true, "finite")?;
+        range(
+            p,
+            "thrust.a1_lbf_s_per_ft",
+            t.a1_lbf_s_per_ft,
+            true,
+            "finite",
+        )?;
+        range(
+            p,
+            "thrust.a2_lbf_s2_per_ft2",
+            t.a2_lbf_s2_per_ft2,
+            true,
+            "finite",
+        )?;
         let b0 = t.beta0;
-        range(p, "thrust.beta0", b0, (0.0..=1.0).contains(&b0), "in [0, 1]")?;
+        range(
+            p,
+            "thrust.beta0",
+            b0,
+            (0.0..=1.0).contains(&b0),
+            "in [0, 1]",
+        )?;
         let br = t.beta_rate_per_s;
         range(p, "thrust.beta_rate_per_s", br, br >= 0.0, "must be ≥ 0")?;
         let ae = &f.aero;
@@ -616,11 +675,23 @@ impl MieleBenchmark {
             range(p, &format!("aero.{name}"), v, true, "must be finite")?;
         }
         let astar = ae.alpha_star_deg;
-        range(p, "aero.alpha_star_deg", astar, astar > 0.0 && astar < 90.0, "in (0, 90)")?;
+        range(
+            p,
+            "aero.alpha_star_deg",
+            astar,
+            astar > 0.0 && astar < 90.0,
+            "in (0, 90)",
+        )?;
         let l = &f.limits;
         let amax = l.alpha_max_rad;
         let half_pi = std::f64::consts::FRAC_PI_2;
-        range(p, "limits.alpha_max_rad", amax, amax > 0.0 && amax < half_pi, "in (0, π/2)")?;
+        range(
+            p,
+            "limits.alpha_max_rad",
+            amax,
+            amax > 0.0 && amax < half_pi,
+            "in (0, π/2)",
+        )?;
         let rate = l.alpha_rate_max_degps;
         range(p, "limits.alpha_rate_max_degps", rate, rate > 0.0, "> 0")?;
         let i = &f.initial;
@@ -628,16 +699,40 @@ impl MieleBenchmark {
         range(p, "initial.h_ft", i.h_ft, true, "must be finite")?;
         range(p, "initial.v_ftps", i.v_ftps, i.v_ftps > 0.0, "> 0")?;
         let g0 = i.gamma_rad;
-        range(p, "initial.gamma_rad", g0, g0.abs() < half_pi, "in (−π/2, π/2)")?;
+        range(
+            p,
+            "initial.gamma_rad",
+            g0,
+            g0.abs() < half_pi,
+            "in (−π/2, π/2)",
+        )?;
         let a0 = i.alpha_rad;
-        range(p, "initial.alpha_rad", a0, a0 <= amax, "must be ≤ limits.alpha_max_rad")?;
+        range(
+            p,
+            "initial.alpha_rad",
+            a0,
+            a0 <= amax,
+            "must be ≤ limits.alpha_max_rad",
+        )?;
         let sim = &f.simulation;
         let dur = sim.duration_s;
         range(p, "simulation.duration_s", dur, dur > 0.0, "> 0")?;
         let step = sim.step_s;
-        range(p, "simulation.step_s", step, step > 0.0 && step <= dur, "in (0, duration_s]")?;
+        range(
+            p,
+            "simulation.step_s",
+            step,
+            step > 0.0 && step <= dur,
+            "in (0, duration_s]",
+        )?;
         let gf = f.terminal.gamma_rad;
-        range(p, "terminal.gamma_rad", gf, gf.abs() < half_pi, "in (−π/2, π/2)")?;
+        range(
+            p,
+            "terminal.gamma_rad",
+            gf,
+            gf.abs() < half_pi,
+            "in (−π/2, π/2)",
+        )?;
         let r = &f.reference;
         for (name, v) in [
             ("optimal_min_altitude_ft", r.optimal_min_altitude_ft),
@@ -663,7 +758,13 @@ impl MieleBenchmark {
             .chain(&r.constant_pitch_min_altitude_ft)
             .enumerate()
         {
-            range(p, "reference.constant_pitch_*", *v, true, &format!("entry {k} must be finite"))?;
+            range(
+                p,
+                "reference.constant_pitch_*",
+                *v,
+                true,
+                &format!("entry {k} must be finite"),
+            )?;
         }
         let steps = ((dur / step) - 1e-9).ceil().max(1.0) as usize;
         Ok(Self {
@@ -1074,27 +1175,275 @@ mod tests {
         MieleBenchmark::embedded()
     }
 
-    #[test]
-    fn explore() {
-        let b = bench();
-        for steps in [400, 800, 1000, 1600, 2000, 4000, 8000] {
-            let mut bb = b.clone();
-            bb.steps = steps;
-            let r = bb.simulate(&AlphaLaw::ConstantPitch { theta_rad: 15f64.to_radians() }, false);
-            let r2 = bb.simulate(&AlphaLaw::Hold { alpha_rad: bb.alpha_max_rad }, false);
-            println!("steps {steps}: {:.4} {:.4}", r.min_altitude_ft, r2.min_altitude_ft);
+    fn pitch(deg: f64) -> AlphaLaw {
+        AlphaLaw::ConstantPitch {
+            theta_rad: deg.to_radians(),
         }
-        let n: usize = std::env::var("N").map(|v| v.parse().unwrap()).unwrap_or(40);
-        let budget: usize = std::env::var("BUDGET").map(|v| v.parse().unwrap()).unwrap_or(20000);
-        let w: f64 = std::env::var("W").map(|v| v.parse().unwrap()).unwrap_or(0.0);
-        let seed: u64 = std::env::var("SEED").map(|v| v.parse().unwrap()).unwrap_or(1);
-        let terminal = if w > 0.0 { TerminalCondition::SoftPenalty { weight_ft_per_rad: w } } else { TerminalCondition::Free };
-        let opts = MieleOptions { intervals: n, terminal, search_step_s: 0.05, optimizer: OptimizeOptions { budget, seed, ..MieleOptions::default().optimizer } };
+    }
+
+    #[test]
+    fn shear_spot_values() {
+        let s = bench().shear;
+        let close = |a: f64, b: f64, tol: f64| (a - b).abs() < tol;
+        assert!(close(s.a_shape(0.0).0, -50.0, 1e-12));
+        assert!(close(s.a_shape(2300.0).0, 0.0, 1e-12));
+        assert!(close(s.a_shape(4600.0).0, 50.0, 1e-12));
+        assert!(close(s.b_shape(2300.0).0, -51.0, 1e-12));
+        assert!(
+            close(s.b_shape(500.0).0, -6.1105, 1e-4),
+            "{}",
+            s.b_shape(500.0).0
+        );
+        assert!(
+            close(s.b_shape(1300.0).0, -41.667, 1e-3),
+            "{}",
+            s.b_shape(1300.0).0
+        );
+        // The pieces join: A continuous with slope 1/40 at 500 and 4100.
+        assert!(close(s.a_shape(500.0).0, s.a_shape(500.0 + 1e-9).0, 1e-6));
+        assert!(close(s.a_shape(500.0).1, 1.0 / 40.0, 1e-12));
+        assert!(close(s.a_shape(4100.0 + 1e-9).1, 1.0 / 40.0, 1e-9));
+        // Beyond the shear: calm tail wind of 50 ft/s, no downdraft.
+        assert_eq!(s.a_shape(6000.0), (50.0, 0.0));
+        assert_eq!(s.b_shape(6000.0), (0.0, 0.0));
+        assert_eq!(s.a_shape(-10.0), (-50.0, 0.0));
+    }
+
+    #[test]
+    fn shear_derivatives_match_central_differences() {
+        let s = bench().shear;
+        let eps = 1e-3;
+        let mut x = 3.0;
+        while x < 5000.0 {
+            // Skip the breakpoints, where one-sided slopes may differ (B at 500 and 4100).
+            if [0.0, X1, X2, X3].iter().all(|b| (x - b).abs() > 1.0) {
+                let fd_a = (s.a_shape(x + eps).0 - s.a_shape(x - eps).0) / (2.0 * eps);
+                let fd_b = (s.b_shape(x + eps).0 - s.b_shape(x - eps).0) / (2.0 * eps);
+                assert!((s.a_shape(x).1 - fd_a).abs() < 1e-8, "dA/dx at {x}");
+                assert!((s.b_shape(x).1 - fd_b).abs() < 1e-8, "dB/dx at {x}");
+            }
+            x += 37.0;
+        }
+        // The wind partials, h included.
+        let (x, h) = (1700.0, 430.0);
+        let w = s.wind(x, h);
+        let fd_dh = (s.wind(x, h + eps).wh_ftps - s.wind(x, h - eps).wh_ftps) / (2.0 * eps);
+        let fd_dx = (s.wind(x + eps, h).wh_ftps - s.wind(x - eps, h).wh_ftps) / (2.0 * eps);
+        assert!((w.dwh_dh - fd_dh).abs() < 1e-9);
+        assert!((w.dwh_dx - fd_dx).abs() < 1e-9);
+    }
+
+    #[test]
+    fn wind_rates_along_the_path_are_the_total_derivatives() {
+        // Ẇ from the analytic chain rule equals the time difference of W along the flown path.
+        let b = bench();
+        let run = b.simulate(&pitch(15.0), true);
+        let dt = b.step_s();
+        for k in (200..3800).step_by(250) {
+            let (prev, cur, next) = (
+                &run.trajectory[k - 1],
+                &run.trajectory[k],
+                &run.trajectory[k + 1],
+            );
+            let d = b.derivatives(cur.t_s, &cur.state, cur.alpha_rad);
+            let w = b.shear.wind(cur.state.x_ft, cur.state.h_ft);
+            let wx_dot = w.dwx_dx * d.x_ft;
+            let wh_dot = w.dwh_dx * d.x_ft + w.dwh_dh * d.h_ft;
+            let fd_x = (next.wx_ftps - prev.wx_ftps) / (2.0 * dt);
+            let fd_h = (next.wh_ftps - prev.wh_ftps) / (2.0 * dt);
+            assert!(
+                (wx_dot - fd_x).abs() < 2e-3,
+                "Ẇx at {}: {wx_dot} vs {fd_x}",
+                cur.t_s
+            );
+            assert!(
+                (wh_dot - fd_h).abs() < 2e-3,
+                "Ẇh at {}: {wh_dot} vs {fd_h}",
+                cur.t_s
+            );
+        }
+    }
+
+    /// Constant pitch 15°: the reference is 404.9 ft; we get 404.92. Tolerance ±0.5 ft: the
+    /// step-start controller is first order in the step (404.79 at 0.02 s, 404.97 at 0.005 s),
+    /// the reference is rounded to 0.1 ft, and 0.5 ft is still tight enough to catch any change
+    /// of the model or the law (a 1 % change of thrust moves it by several feet).
+    #[test]
+    fn constant_pitch_15_deg_reproduces_404_9_ft() {
+        let b = bench();
+        let r = b.simulate(&pitch(15.0), false);
+        assert!(
+            (r.min_altitude_ft - 404.9).abs() < 0.5,
+            "{}",
+            r.min_altitude_ft
+        );
+        assert!((r.min_altitude_m - ft_to_m(r.min_altitude_ft)).abs() < 1e-12);
+        assert!(r.max_alpha_rad <= b.alpha_max_rad + 1e-15);
+    }
+
+    /// The other constant pitches (reference 317.6 / 366.8 / 372.8 / 291.6 ft): within ±1 ft
+    /// (we are within 0.12 ft), 15° the best of them.
+    #[test]
+    fn other_constant_pitches_match_the_table() {
+        let b = bench();
+        let r = &b.reference;
+        let mut best = (f64::NEG_INFINITY, 0.0);
+        for (&deg, &h_ref) in r
+            .constant_pitch_deg
+            .iter()
+            .zip(&r.constant_pitch_min_altitude_ft)
+        {
+            let h = b.simulate(&pitch(deg), false).min_altitude_ft;
+            assert!((h - h_ref).abs() < 1.0, "{deg}°: {h} vs {h_ref}");
+            if h > best.0 {
+                best = (h, deg);
+            }
+        }
+        assert_eq!(best.1, 15.0);
+    }
+
+    /// Holding α0 (−49.8 ft) and α_max reached from α0 at the rate limit (−175.7 ft): both
+    /// below ground, integrated on through it. Within ±0.5 ft (we are within 0.03 ft).
+    #[test]
+    fn alpha_holds_hit_the_ground() {
+        let b = bench();
+        let h0 = b.simulate(
+            &AlphaLaw::Hold {
+                alpha_rad: b.alpha0_rad,
+            },
+            false,
+        );
+        assert!(
+            (h0.min_altitude_ft + 49.8).abs() < 0.5,
+            "{}",
+            h0.min_altitude_ft
+        );
+        let hmax = b.simulate(
+            &AlphaLaw::Hold {
+                alpha_rad: b.alpha_max_rad,
+            },
+            true,
+        );
+        assert!(
+            (hmax.min_altitude_ft + 175.7).abs() < 0.5,
+            "{}",
+            hmax.min_altitude_ft
+        );
+        // The ramp from α0 takes (α_max − α0)/α̇_max = 3.28 s.
+        let at_2s = hmax.trajectory[200].alpha_rad;
+        assert!((at_2s - (b.alpha0_rad + 2.0 * b.alpha_rate_max_radps)).abs() < 1e-12);
+        assert_eq!(hmax.trajectory[400].alpha_rad, b.alpha_max_rad);
+    }
+
+    #[test]
+    fn schedules_are_made_feasible() {
+        let b = bench();
+        let sch = AlphaSchedule::uniform(40.0, vec![0.1, 0.5, -0.4, 0.2, 0.2]);
+        let l = sch.limited(b.alpha_max_rad, b.alpha_rate_max_radps);
+        let step = b.alpha_rate_max_radps * 10.0;
+        for w in l.alpha_rad.windows(2) {
+            assert!((w[1] - w[0]).abs() <= step + 1e-15);
+        }
+        assert!(l.alpha_rad.iter().all(|&a| a <= b.alpha_max_rad));
+        assert_eq!(l.alpha_rad[1], b.alpha_max_rad);
+        assert!((l.alpha_rad[2] - (b.alpha_max_rad - step)).abs() < 1e-15);
+        assert!((sch.at(5.0) - 0.3).abs() < 1e-12);
+        assert_eq!(sch.at(-1.0), 0.1);
+        assert_eq!(sch.at(50.0), 0.2);
+        // Rates of ±1 map onto the rate limit and α_max.
+        let r = b.schedule_from_rates(&[1.0, 1.0, -1.0, 0.0]);
+        assert_eq!(r.alpha_rad[0], b.alpha0_rad);
+        assert_eq!(r.alpha_rad[1], b.alpha_max_rad);
+        assert!((r.alpha_rad[3] - (b.alpha_max_rad - step)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn file_loads_strictly_and_errors_name_file_and_field() {
+        let disk = MieleBenchmark::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenarios/benchmarks/miele-abort-landing.toml"
+        )))
+        .unwrap();
+        let emb = bench();
+        assert_eq!(disk.shear, emb.shear);
+        assert_eq!(disk.steps, 4000);
+        assert!((emb.mass_slug - 150_000.0 / 32.172).abs() < 1e-9);
+
+        let p = Path::new("bench.toml");
+        let unknown = MIELE_TOML.replace("[shear]\n", "[shear]\nkk = 2.0\n");
+        let e = MieleBenchmark::from_toml(&unknown, p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bench.toml") && e.contains("kk"), "{e}");
+        let missing = MIELE_TOML.replace("h_star_ft = 1000.0\n", "");
+        let e = MieleBenchmark::from_toml(&missing, p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bench.toml") && e.contains("h_star_ft"), "{e}");
+        let bad = MIELE_TOML.replace("v_ftps = 239.7", "v_ftps = -1.0");
+        let e = MieleBenchmark::from_toml(&bad, p).unwrap_err().to_string();
+        assert!(
+            e.contains("bench.toml") && e.contains("initial.v_ftps"),
+            "{e}"
+        );
+        let bad = MIELE_TOML.replace("alpha_rad = 0.1283", "alpha_rad = 0.5");
+        let e = MieleBenchmark::from_toml(&bad, p).unwrap_err().to_string();
+        assert!(e.contains("initial.alpha_rad"), "{e}");
+        let e = MieleBenchmark::load(Path::new("no/such/miele.toml")).unwrap_err();
+        assert!(matches!(e, MieleError::Io { .. }));
+        assert!(e.to_string().contains("no/such/miele.toml"));
+    }
+
+    /// The optimal abort: ≥ 492.2 ft (within 2 % of the reference 502.2 ft) with the default
+    /// options (40 intervals, the soft terminal condition, 20 000 evaluations, seed 1), which
+    /// give 499.9 ft with γ(40 s) = 0.1297 rad in about 3 s of wall time on 2 cores (release).
+    #[test]
+    fn optimum_within_two_percent_of_502_2_ft() {
+        let b = bench();
         let t0 = std::time::Instant::now();
-        let o = optimal_abort(&b, &opts);
-        println!("N {n} budget {budget} w {w}: min {:.2} at {:.2} gf {:.4} obj {:.2} evals {} in {:.2}s", o.min_altitude_ft, o.t_min_s, o.final_gamma_rad, o.objective_ft, o.evaluations, t0.elapsed().as_secs_f64());
-        let run = b.simulate_with_steps(&AlphaLaw::Schedule(o.schedule.clone()), false, 800);
-        println!("at 800 steps {:.3}, 8000 {:.3}", run.min_altitude_ft, b.simulate_with_steps(&AlphaLaw::Schedule(o.schedule.clone()), false, 8000).min_altitude_ft);
-        println!("{:?}", o.alpha_deg.iter().map(|a| (a * 10.0).round() / 10.0).collect::<Vec<_>>());
+        let o = optimal_abort(&b, &MieleOptions::default());
+        let wall = t0.elapsed().as_secs_f64();
+        eprintln!(
+            "Miele optimum {:.2} ft ({:.2} m) at {:.2} s, γf {:.5} rad, {} evaluations, {wall:.2} s",
+            o.min_altitude_ft, o.min_altitude_m, o.t_min_s, o.final_gamma_rad, o.evaluations
+        );
+        assert!(o.min_altitude_ft >= 0.98 * 502.2, "{}", o.min_altitude_ft);
+        // Better than the best simple law, and not better than a bound it cannot beat by much.
+        assert!(o.min_altitude_ft > 404.9 && o.min_altitude_ft < 510.0);
+        assert!((o.final_gamma_rad - b.terminal_gamma_rad).abs() < 0.005);
+        assert!(o.evaluations <= 20_000);
+        // The schedule is feasible as it stands.
+        let a = &o.schedule.alpha_rad;
+        assert_eq!(a[0], b.alpha0_rad);
+        let dt = b.duration_s / 40.0;
+        for w in a.windows(2) {
+            assert!((w[1] - w[0]).abs() <= b.alpha_rate_max_radps * dt + 1e-12);
+        }
+        assert!(a.iter().all(|&v| v <= b.alpha_max_rad));
+    }
+
+    #[test]
+    fn optimum_is_deterministic_and_the_report_serializes() {
+        let b = bench();
+        let opts = MieleOptions {
+            intervals: 10,
+            optimizer: OptimizeOptions {
+                budget: 300,
+                seed: 5,
+                ..MieleOptions::default().optimizer
+            },
+            ..MieleOptions::default()
+        };
+        let one = run_benchmark(&b, &opts);
+        let two = run_benchmark(&b, &opts);
+        assert_eq!(one, two);
+        assert_eq!(one.constant_pitch.len(), 5);
+        assert_eq!(one.optimum.schedule.alpha_rad.len(), 11);
+        let json = serde_json::to_string(&one).unwrap();
+        assert!(json.contains("\"constant_pitch\"") && json.contains("min_altitude_m"));
+        assert!(
+            json.contains("\"constant_pitch\":[{\"law\":{\"constant_pitch\""),
+            "{json}"
+        );
     }
 }

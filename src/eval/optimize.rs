@@ -540,10 +540,16 @@ mod tests {
     fn optimum_on_the_bound_is_reached() {
         // max of -(x - 2)² on [-1, 1]² is at x = 1 (the upper bound).
         let f = |x: &[f64]| -x.iter().map(|v| (v - 2.0).powi(2)).sum::<f64>();
-        let r = maximize(f, &[0.0, 0.0], &[-1.0, -1.0], &[1.0, 1.0], &OptimizeOptions {
-            budget: 2000,
-            ..OptimizeOptions::default()
-        })
+        let r = maximize(
+            f,
+            &[0.0, 0.0],
+            &[-1.0, -1.0],
+            &[1.0, 1.0],
+            &OptimizeOptions {
+                budget: 2000,
+                ..OptimizeOptions::default()
+            },
+        )
         .unwrap();
         assert!((r.value + 2.0).abs() < 1e-9, "{}", r.value);
         assert!(r.x.iter().all(|&x| (-1.0..=1.0).contains(&x)));
@@ -581,11 +587,23 @@ mod tests {
 
     #[test]
     fn budget_is_respected_and_nan_is_worst() {
-        let f = |x: &[f64]| if x[0] > 0.5 { f64::NAN } else { -(x[0] - 0.2).powi(2) };
-        let r = maximize(f, &[0.0], &[0.0], &[1.0], &OptimizeOptions {
-            budget: 37,
-            ..OptimizeOptions::default()
-        })
+        let f = |x: &[f64]| {
+            if x[0] > 0.5 {
+                f64::NAN
+            } else {
+                -(x[0] - 0.2).powi(2)
+            }
+        };
+        let r = maximize(
+            f,
+            &[0.0],
+            &[0.0],
+            &[1.0],
+            &OptimizeOptions {
+                budget: 37,
+                ..OptimizeOptions::default()
+            },
+        )
         .unwrap();
         assert!(r.evaluations <= 37);
         assert!(r.value.is_finite() && r.x[0] <= 0.5);

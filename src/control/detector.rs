@@ -81,7 +81,13 @@ pub struct WarningState {
 impl WarningState {
     /// A fresh state for `source`.
     pub fn new(source: Warning) -> Self {
-        Self { source, since_s: None, trigger: None, instant_since_s: None, quiet_since_s: None }
+        Self {
+            source,
+            since_s: None,
+            trigger: None,
+            instant_since_s: None,
+            quiet_since_s: None,
+        }
     }
 
     /// Time the current warning started, s.
@@ -110,9 +116,12 @@ impl WarningState {
                 } else {
                     self.instant_since_s = None;
                 }
-                let energy = obs.airspeed_rate_mps2 < c.airspeed_rate_below_mps2 && obs.height_m < c.energy_trigger_height_below_m;
+                let energy = obs.airspeed_rate_mps2 < c.airspeed_rate_below_mps2
+                    && obs.height_m < c.energy_trigger_height_below_m;
                 let mean = obs.f_factor_1km >= c.f_mean_at_least;
-                let instant = self.instant_since_s.is_some_and(|t| obs.t_s - t + 1e-9 >= c.f_instant_hold_s);
+                let instant = self
+                    .instant_since_s
+                    .is_some_and(|t| obs.t_s - t + 1e-9 >= c.f_instant_hold_s);
                 let fired = if !armed {
                     None
                 } else if energy {
@@ -176,8 +185,14 @@ mod tests {
     fn fixed_warning_starts_at_its_time_and_stays() {
         let mut w = WarningState::new(Warning::Fixed { t_s: 10.0 });
         assert_eq!(w.update(&obs(9.9, 400.0, 0.0, 0.0, 0.0)), None);
-        assert_eq!(w.update(&obs(9.999_999_9, 400.0, 0.0, 0.0, 0.0)), Some(9.999_999_9));
-        assert_eq!(w.update(&obs(30.0, 400.0, 0.0, 0.0, 0.0)), Some(9.999_999_9));
+        assert_eq!(
+            w.update(&obs(9.999_999_9, 400.0, 0.0, 0.0, 0.0)),
+            Some(9.999_999_9)
+        );
+        assert_eq!(
+            w.update(&obs(30.0, 400.0, 0.0, 0.0, 0.0)),
+            Some(9.999_999_9)
+        );
         assert_eq!(w.trigger(), Some(Trigger::FixedTime));
     }
 

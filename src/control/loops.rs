@@ -70,35 +70,66 @@ impl PitchHold {
 
     /// Elevator command, rad, to hold `pitch_ref_rad`, around `trim_elevator_rad`, within `limits`
     /// (the integrator stops when the command saturates in the direction of the error).
-    pub fn elevator_rad(&mut self, g: &LoopGains, obs: &Observation, pitch_ref_rad: f64, trim_elevator_rad: f64, limits: &SurfaceLimits) -> f64 {
+    pub fn elevator_rad(
+        &mut self,
+        g: &LoopGains,
+        obs: &Observation,
+        pitch_ref_rad: f64,
+        trim_elevator_rad: f64,
+        limits: &SurfaceLimits,
+    ) -> f64 {
         let dt = self.last_t_s.map_or(0.0, |t| (obs.t_s - t).max(0.0));
         self.last_t_s = Some(obs.t_s);
         let err = obs.pitch_rad - pitch_ref_rad;
-        let unclipped = trim_elevator_rad + g.pitch_p * err + g.pitch_d * obs.rates_body_radps[1] + g.pitch_i * self.integral;
-        let saturated = (unclipped >= limits.max_rad && err > 0.0) || (unclipped <= limits.min_rad && err < 0.0);
+        let unclipped = trim_elevator_rad
+            + g.pitch_p * err
+            + g.pitch_d * obs.rates_body_radps[1]
+            + g.pitch_i * self.integral;
+        let saturated = (unclipped >= limits.max_rad && err > 0.0)
+            || (unclipped <= limits.min_rad && err < 0.0);
         if !saturated {
             self.integral = (self.integral + err * dt).clamp(-g.pitch_i_limit, g.pitch_i_limit);
         }
-        limits.clip(trim_elevator_rad + g.pitch_p * err + g.pitch_d * obs.rates_body_radps[1] + g.pitch_i * self.integral)
+        limits.clip(
+            trim_elevator_rad
+                + g.pitch_p * err
+                + g.pitch_d * obs.rates_body_radps[1]
+                + g.pitch_i * self.integral,
+        )
     }
 }
 
 /// A reference that moves from `from` towards `to` at `rate` per second.
 pub fn ramp(from: f64, to: f64, rate: f64, elapsed_s: f64) -> f64 {
     let step = rate * elapsed_s.max(0.0);
-    if to >= from { (from + step).min(to) } else { (from - step).max(to) }
+    if to >= from {
+        (from + step).min(to)
+    } else {
+        (from - step).max(to)
+    }
 }
 
 /// Wrap an angle to (−π, π].
 pub fn wrap_pi(a: f64) -> f64 {
     let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI { w + std::f64::consts::TAU } else { w }
+    if w <= -std::f64::consts::PI {
+        w + std::f64::consts::TAU
+    } else {
+        w
+    }
 }
 
 /// Aileron command, rad: wings level (`heading_ref_rad = None`) or heading hold through a
 /// limited bank command.
-pub fn aileron_rad(g: &LoopGains, obs: &Observation, heading_ref_rad: Option<f64>, limits: &SurfaceLimits) -> f64 {
-    let bank_ref = heading_ref_rad.map_or(0.0, |h| (g.heading_p * wrap_pi(h - obs.yaw_rad)).clamp(-g.max_bank_rad, g.max_bank_rad));
+pub fn aileron_rad(
+    g: &LoopGains,
+    obs: &Observation,
+    heading_ref_rad: Option<f64>,
+    limits: &SurfaceLimits,
+) -> f64 {
+    let bank_ref = heading_ref_rad.map_or(0.0, |h| {
+        (g.heading_p * wrap_pi(h - obs.yaw_rad)).clamp(-g.max_bank_rad, g.max_bank_rad)
+    });
     limits.clip(-(g.roll_p * (obs.roll_rad - bank_ref) + g.roll_d * obs.rates_body_radps[0]))
 }
 
@@ -133,9 +164,25 @@ pub(crate) mod tests {
             let mut c = ctx.trim;
             if let Some(since) = i.warning_since_s {
                 // The reference is ramped at 3°/s, as the escape controllers ramp theirs.
-                let reference = ramp(ctx.trim_pitch_rad, self.target, 3f64.to_radians(), i.obs.t_s - since);
-                c.elevator_rad = self.hold.elevator_rad(&g, &i.obs, reference, ctx.trim.elevator_rad, &ctx.profile.elevator);
-                c.aileron_rad = aileron_rad(&g, &i.obs, Some(ctx.initial_heading_rad), &ctx.profile.aileron);
+                let reference = ramp(
+                    ctx.trim_pitch_rad,
+                    self.target,
+                    3f64.to_radians(),
+                    i.obs.t_s - since,
+                );
+                c.elevator_rad = self.hold.elevator_rad(
+                    &g,
+                    &i.obs,
+                    reference,
+                    ctx.trim.elevator_rad,
+                    &ctx.profile.elevator,
+                );
+                c.aileron_rad = aileron_rad(
+                    &g,
+                    &i.obs,
+                    Some(ctx.initial_heading_rad),
+                    &ctx.profile.aileron,
+                );
                 c.rudder_rad = rudder_rad(&g, &i.obs, &ctx.profile.rudder);
             }
             c
@@ -151,19 +198,56 @@ pub(crate) mod tests {
         sc.encounter.warning_time_s = 5.0;
         let theta0 = sc.initial.trim.pitch_rad;
         let target = theta0 + 5f64.to_radians();
-        let mut c = Step { hold: PitchHold::default(), target, ctx: None };
+        let mut c = Step {
+            hold: PitchHold::default(),
+            target,
+            ctx: None,
+        };
         let ep = episode::fly(&sc, &mut c, WarningMode::Fixed, Some(0)).episode;
-        let rows: Vec<_> = ep.rows.iter().map(|r| r.snapshot).filter(|s| s.t_s >= 5.0).collect();
-        let t90 = rows.iter().find(|s| s.euler.pitch_rad >= theta0 + 0.9 * 5f64.to_radians()).map(|s| s.t_s - 5.0).unwrap();
+        let rows: Vec<_> = ep
+            .rows
+            .iter()
+            .map(|r| r.snapshot)
+            .filter(|s| s.t_s >= 5.0)
+            .collect();
+        let t90 = rows
+            .iter()
+            .find(|s| s.euler.pitch_rad >= theta0 + 0.9 * 5f64.to_radians())
+            .map(|s| s.t_s - 5.0)
+            .unwrap();
         assert!(t90 < 4.0, "90 % rise in {t90} s");
-        let peak = rows.iter().map(|s| s.euler.pitch_rad).fold(f64::MIN, f64::max);
-        assert!(peak - target < 0.2 * 5f64.to_radians(), "overshoot {} deg", (peak - target).to_degrees());
+        let peak = rows
+            .iter()
+            .map(|s| s.euler.pitch_rad)
+            .fold(f64::MIN, f64::max);
+        assert!(
+            peak - target < 0.2 * 5f64.to_radians(),
+            "overshoot {} deg",
+            (peak - target).to_degrees()
+        );
         // Afterwards the attitude stays within 0.5° while the un-throttled phugoid trades speed
         // (the integral removes the trim offset slowly by design, to avoid wind-up overshoot).
-        let worst = rows.iter().filter(|s| s.t_s >= 15.0).map(|s| (s.euler.pitch_rad - target).abs()).fold(0.0, f64::max);
-        assert!(worst < 0.5f64.to_radians(), "attitude error up to {} deg", worst.to_degrees());
-        let first_move = rows.iter().find(|s| (s.actuators.elevator_rad - sc.initial.trim.elevator_rad).abs() > 0.5f64.to_radians()).unwrap();
-        assert!(first_move.actuators.elevator_rad < sc.initial.trim.elevator_rad, "a pull-up must be negative elevator");
+        let worst = rows
+            .iter()
+            .filter(|s| s.t_s >= 15.0)
+            .map(|s| (s.euler.pitch_rad - target).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 0.5f64.to_radians(),
+            "attitude error up to {} deg",
+            worst.to_degrees()
+        );
+        let first_move = rows
+            .iter()
+            .find(|s| {
+                (s.actuators.elevator_rad - sc.initial.trim.elevator_rad).abs()
+                    > 0.5f64.to_radians()
+            })
+            .unwrap();
+        assert!(
+            first_move.actuators.elevator_rad < sc.initial.trim.elevator_rad,
+            "a pull-up must be negative elevator"
+        );
     }
 
     #[test]

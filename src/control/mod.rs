@@ -70,7 +70,11 @@ impl Observation {
             pitch_rad: s.euler.pitch_rad,
             roll_rad: s.euler.roll_rad,
             yaw_rad: s.euler.yaw_rad,
-            rates_body_radps: [s.omega_body_radps.x, s.omega_body_radps.y, s.omega_body_radps.z],
+            rates_body_radps: [
+                s.omega_body_radps.x,
+                s.omega_body_radps.y,
+                s.omega_body_radps.z,
+            ],
             alpha_rad: s.alpha_rad,
             beta_rad: s.beta_rad,
             throttle: s.actuators.throttle,
@@ -153,7 +157,8 @@ pub enum ControllerError {
 
 /// A factory for controllers that need more than a spec (e.g. the optimal bound, which needs
 /// the scenario's wind): consulted by [`build_with`] before the built-in names.
-pub type ExtraFactory<'a> = &'a dyn Fn(&str, &str) -> Option<Result<Box<dyn Controller>, ControllerError>>;
+pub type ExtraFactory<'a> =
+    &'a dyn Fn(&str, &str) -> Option<Result<Box<dyn Controller>, ControllerError>>;
 
 /// The built-in controller names and their arguments.
 pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], procedure, pilot[:SEED], optimal[:EVALUATIONS] (needs the scenario)";
@@ -163,15 +168,22 @@ pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], pro
 ///
 /// # Errors
 /// [`ControllerError`] naming the spec.
-pub fn build_for(spec: &str, scenario: &crate::scenario::Scenario) -> Result<Box<dyn Controller>, ControllerError> {
+pub fn build_for(
+    spec: &str,
+    scenario: &crate::scenario::Scenario,
+) -> Result<Box<dyn Controller>, ControllerError> {
     build_with(spec, &|name, args| {
         (name == "optimal").then(|| {
             let mut o = optimal::OptimalOptions::default();
             if !args.is_empty() {
-                o.evaluations = args.parse::<usize>().ok().filter(|&n| n >= 10).ok_or_else(|| ControllerError::Args {
-                    spec: spec.to_string(),
-                    reason: format!("evaluations `{args}` must be an integer ≥ 10"),
-                })?;
+                o.evaluations =
+                    args.parse::<usize>()
+                        .ok()
+                        .filter(|&n| n >= 10)
+                        .ok_or_else(|| ControllerError::Args {
+                            spec: spec.to_string(),
+                            reason: format!("evaluations `{args}` must be an integer ≥ 10"),
+                        })?;
             }
             Ok(Box::new(optimal::OptimalBound::new(scenario.clone(), o)) as Box<dyn Controller>)
         })
@@ -195,8 +207,14 @@ pub fn build_with(spec: &str, extra: ExtraFactory) -> Result<Box<dyn Controller>
     if let Some(c) = extra(name, args) {
         return c;
     }
-    let bad = |reason: String| ControllerError::Args { spec: spec.to_string(), reason };
-    let num = |s: &str, what: &str| s.parse::<f64>().map_err(|_| bad(format!("{what} `{s}` is not a number")));
+    let bad = |reason: String| ControllerError::Args {
+        spec: spec.to_string(),
+        reason,
+    };
+    let num = |s: &str, what: &str| {
+        s.parse::<f64>()
+            .map_err(|_| bad(format!("{what} `{s}` is not a number")))
+    };
     match name {
         "hold" | "toga-pitch" => {
             let script = scripted::Script::parse(spec).map_err(bad)?;
@@ -217,10 +235,15 @@ pub fn build_with(spec: &str, extra: ExtraFactory) -> Result<Box<dyn Controller>
         "pilot" => {
             let mut p = pilot::PilotModel::default();
             if !args.is_empty() {
-                p.seed_offset = args.parse::<u64>().map_err(|_| bad(format!("seed `{args}` is not an integer")))?;
+                p.seed_offset = args
+                    .parse::<u64>()
+                    .map_err(|_| bad(format!("seed `{args}` is not an integer")))?;
             }
             Ok(Box::new(p))
         }
-        _ => Err(ControllerError::Unknown { name: spec.to_string(), known: KNOWN.to_string() }),
+        _ => Err(ControllerError::Unknown {
+            name: spec.to_string(),
+            known: KNOWN.to_string(),
+        }),
     }
 }

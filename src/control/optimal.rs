@@ -39,7 +39,12 @@ pub struct OptimalOptions {
 
 impl Default for OptimalOptions {
     fn default() -> Self {
-        Self { evaluations: 600, knot_spacing_s: 2.5, pitch_bounds_rad: [(-5f64).to_radians(), 25f64.to_radians()], threads: 1 }
+        Self {
+            evaluations: 600,
+            knot_spacing_s: 2.5,
+            pitch_bounds_rad: [(-5f64).to_radians(), 25f64.to_radians()],
+            threads: 1,
+        }
     }
 }
 
@@ -58,8 +63,18 @@ impl PitchSchedule {
         let u = (elapsed_s / self.knot_spacing_s).max(0.0);
         let k = u.floor() as usize;
         let f = u - k as f64;
-        let value = |i: usize| if i == 0 { pitch0_rad } else { self.knots_rad[(i - 1).min(self.knots_rad.len() - 1)] };
-        if k >= self.knots_rad.len() { value(self.knots_rad.len()) } else { value(k) + f * (value(k + 1) - value(k)) }
+        let value = |i: usize| {
+            if i == 0 {
+                pitch0_rad
+            } else {
+                self.knots_rad[(i - 1).min(self.knots_rad.len() - 1)]
+            }
+        };
+        if k >= self.knots_rad.len() {
+            value(self.knots_rad.len())
+        } else {
+            value(k) + f * (value(k + 1) - value(k))
+        }
     }
 }
 
@@ -86,7 +101,13 @@ struct ScheduleFollower {
 
 impl ScheduleFollower {
     fn new(schedule: PitchSchedule) -> Self {
-        Self { schedule, gains: LoopGains::default(), hold: PitchHold::default(), ctx: None, pitch0: None }
+        Self {
+            schedule,
+            gains: LoopGains::default(),
+            hold: PitchHold::default(),
+            ctx: None,
+            pitch0: None,
+        }
     }
 }
 
@@ -101,12 +122,20 @@ impl Controller for ScheduleFollower {
     }
     fn command(&mut self, i: &ControlInput) -> Controls {
         let ctx = self.ctx.as_ref().expect("reset before command");
-        let Some(since) = i.warning_since_s else { return ctx.trim };
+        let Some(since) = i.warning_since_s else {
+            return ctx.trim;
+        };
         let p0 = *self.pitch0.get_or_insert(i.obs.pitch_rad);
         let reference = self.schedule.at(p0, i.obs.t_s - since);
         Controls {
             throttle: ctx.profile.throttle_max,
-            elevator_rad: self.hold.elevator_rad(&self.gains, &i.obs, reference, ctx.trim.elevator_rad, &ctx.profile.elevator),
+            elevator_rad: self.hold.elevator_rad(
+                &self.gains,
+                &i.obs,
+                reference,
+                ctx.trim.elevator_rad,
+                &ctx.profile.elevator,
+            ),
             aileron_rad: loops::aileron_rad(&self.gains, &i.obs, None, &ctx.profile.aileron),
             rudder_rad: loops::rudder_rad(&self.gains, &i.obs, &ctx.profile.rudder),
         }
@@ -128,16 +157,40 @@ fn score(scenario: &Scenario, schedule: &PitchSchedule, wind_seed: Option<u64>) 
 ///
 /// # Panics
 /// Never for valid options (the bounds and start point are built consistently).
-pub fn optimise(scenario: &Scenario, opts: &OptimalOptions, wind_seed: Option<u64>, seed: u64) -> OptimalSolution {
+pub fn optimise(
+    scenario: &Scenario,
+    opts: &OptimalOptions,
+    wind_seed: Option<u64>,
+    seed: u64,
+) -> OptimalSolution {
     let span = (scenario.duration_s - scenario.encounter.warning_time_s).max(opts.knot_spacing_s);
     let n = (span / opts.knot_spacing_s).ceil() as usize;
     let [lo, hi] = opts.pitch_bounds_rad;
     let x0 = vec![10f64.to_radians().clamp(lo, hi); n];
-    let make = |x: &[f64]| PitchSchedule { knot_spacing_s: opts.knot_spacing_s, knots_rad: x.to_vec() };
-    let o = OptimizeOptions { budget: opts.evaluations, seed, sigma0: 0.3, threads: opts.threads, ..Default::default() };
-    let r = optimize::maximize(|x| score(scenario, &make(x), wind_seed), &x0, &vec![lo; n], &vec![hi; n], &o)
-        .expect("consistent bounds and start point");
-    OptimalSolution { schedule: make(&r.x), objective_m: r.value, evaluations: r.evaluations }
+    let make = |x: &[f64]| PitchSchedule {
+        knot_spacing_s: opts.knot_spacing_s,
+        knots_rad: x.to_vec(),
+    };
+    let o = OptimizeOptions {
+        budget: opts.evaluations,
+        seed,
+        sigma0: 0.3,
+        threads: opts.threads,
+        ..Default::default()
+    };
+    let r = optimize::maximize(
+        |x| score(scenario, &make(x), wind_seed),
+        &x0,
+        &vec![lo; n],
+        &vec![hi; n],
+        &o,
+    )
+    .expect("consistent bounds and start point");
+    OptimalSolution {
+        schedule: make(&r.x),
+        objective_m: r.value,
+        evaluations: r.evaluations,
+    }
 }
 
 /// The optimal-bound controller for one scenario.
@@ -153,7 +206,12 @@ pub struct OptimalBound {
 impl OptimalBound {
     /// A bound for `scenario` (the optimisation runs at the first reset for each seed).
     pub fn new(scenario: Scenario, options: OptimalOptions) -> Self {
-        Self { scenario, options, cache: BTreeMap::new(), follower: None }
+        Self {
+            scenario,
+            options,
+            cache: BTreeMap::new(),
+            follower: None,
+        }
     }
 
     /// The solution used in the current episode.
@@ -172,7 +230,14 @@ impl Controller for OptimalBound {
         let sol = self
             .cache
             .entry(key)
-            .or_insert_with(|| optimise(&self.scenario, &self.options, ctx.wind_seed, crate::wind::mix_seed(ctx.seed)))
+            .or_insert_with(|| {
+                optimise(
+                    &self.scenario,
+                    &self.options,
+                    ctx.wind_seed,
+                    crate::wind::mix_seed(ctx.seed),
+                )
+            })
             .clone();
         let mut f = ScheduleFollower::new(sol.schedule);
         f.reset(ctx);
@@ -180,7 +245,10 @@ impl Controller for OptimalBound {
     }
 
     fn command(&mut self, i: &ControlInput) -> Controls {
-        self.follower.as_mut().expect("reset before command").command(i)
+        self.follower
+            .as_mut()
+            .expect("reset before command")
+            .command(i)
     }
 }
 
@@ -191,7 +259,10 @@ mod tests {
 
     #[test]
     fn schedule_interpolates_from_the_warning_attitude() {
-        let s = PitchSchedule { knot_spacing_s: 2.0, knots_rad: vec![0.2, 0.1] };
+        let s = PitchSchedule {
+            knot_spacing_s: 2.0,
+            knots_rad: vec![0.2, 0.1],
+        };
         assert!((s.at(0.0, 0.0) - 0.0).abs() < 1e-15);
         assert!((s.at(0.0, 1.0) - 0.1).abs() < 1e-15);
         assert!((s.at(0.0, 3.0) - 0.15).abs() < 1e-15);
@@ -203,18 +274,37 @@ mod tests {
     #[test]
     fn bound_beats_the_procedure_and_constant_pitch_on_paper_severe() {
         let sc = crate::scenario::load("paper-severe").unwrap();
-        let mut opt = OptimalBound::new(sc.clone(), OptimalOptions { evaluations: 300, threads: 0, ..Default::default() });
+        let mut opt = OptimalBound::new(
+            sc.clone(),
+            OptimalOptions {
+                evaluations: 300,
+                threads: 0,
+                ..Default::default()
+            },
+        );
         let f = episode::fly(&sc, &mut opt, WarningMode::Fixed, None);
-        assert_eq!(f.episode.outcome, Outcome::Running, "the bound must survive");
+        assert_eq!(
+            f.episode.outcome,
+            Outcome::Running,
+            "the bound must survive"
+        );
         assert!(f.episode.metrics.max_alpha_rad < sc.sim.rules.stall_alpha_rad);
         let mut proc = crate::control::procedure::RecoveryProcedure::default();
         let p = episode::fly(&sc, &mut proc, WarningMode::Fixed, None);
-        assert!(f.episode.metrics.min_height_m >= p.episode.metrics.min_height_m - 1.0, "bound {} vs procedure {}", f.episode.metrics.min_height_m, p.episode.metrics.min_height_m);
+        assert!(
+            f.episode.metrics.min_height_m >= p.episode.metrics.min_height_m - 1.0,
+            "bound {} vs procedure {}",
+            f.episode.metrics.min_height_m,
+            p.episode.metrics.min_height_m
+        );
         for deg in [5.0, 10.0, 12.0] {
             let mut c = crate::control::build(&format!("toga-pitch:{deg}")).unwrap();
             let e = episode::fly(&sc, c.as_mut(), WarningMode::Fixed, None).episode;
             if e.outcome == Outcome::Running {
-                assert!(f.episode.metrics.min_height_m >= e.metrics.min_height_m - 1.0, "{deg} deg hold beats the bound");
+                assert!(
+                    f.episode.metrics.min_height_m >= e.metrics.min_height_m - 1.0,
+                    "{deg} deg hold beats the bound"
+                );
             }
         }
         assert_eq!(opt.name(), "optimal");

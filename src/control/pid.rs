@@ -21,7 +21,11 @@ pub struct PidGains {
 
 impl Default for PidGains {
     fn default() -> Self {
-        Self { loops: LoopGains::default(), pitch_target_rad: 15f64.to_radians(), rotation_rate_radps: 3f64.to_radians() }
+        Self {
+            loops: LoopGains::default(),
+            pitch_target_rad: 15f64.to_radians(),
+            rotation_rate_radps: 3f64.to_radians(),
+        }
     }
 }
 
@@ -48,14 +52,32 @@ impl Controller for Pid {
 
     fn command(&mut self, i: &ControlInput) -> Controls {
         let ctx = self.ctx.as_ref().expect("reset before command");
-        let Some(since) = i.warning_since_s else { return ctx.trim };
+        let Some(since) = i.warning_since_s else {
+            return ctx.trim;
+        };
         let g = &self.gains;
         let theta0 = *self.pitch_at_warning_rad.get_or_insert(i.obs.pitch_rad);
-        let pitch_ref = loops::ramp(theta0, g.pitch_target_rad, g.rotation_rate_radps, i.obs.t_s - since);
+        let pitch_ref = loops::ramp(
+            theta0,
+            g.pitch_target_rad,
+            g.rotation_rate_radps,
+            i.obs.t_s - since,
+        );
         Controls {
             throttle: ctx.profile.throttle_max,
-            elevator_rad: self.hold.elevator_rad(&g.loops, &i.obs, pitch_ref, ctx.trim.elevator_rad, &ctx.profile.elevator),
-            aileron_rad: loops::aileron_rad(&g.loops, &i.obs, Some(ctx.initial_heading_rad), &ctx.profile.aileron),
+            elevator_rad: self.hold.elevator_rad(
+                &g.loops,
+                &i.obs,
+                pitch_ref,
+                ctx.trim.elevator_rad,
+                &ctx.profile.elevator,
+            ),
+            aileron_rad: loops::aileron_rad(
+                &g.loops,
+                &i.obs,
+                Some(ctx.initial_heading_rad),
+                &ctx.profile.aileron,
+            ),
             rudder_rad: loops::rudder_rad(&g.loops, &i.obs, &ctx.profile.rudder),
         }
     }

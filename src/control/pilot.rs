@@ -45,7 +45,13 @@ pub struct PilotParams {
 
 impl Default for PilotParams {
     fn default() -> Self {
-        Self { reaction_delay_s: [1.0, 1.5], perception_delay_s: 0.25, decision_interval_s: [0.4, 0.8], overcontrol_gain: [1.1, 1.5], shaker_margin_rad: 0.0175 }
+        Self {
+            reaction_delay_s: [1.0, 1.5],
+            perception_delay_s: 0.25,
+            decision_interval_s: [0.4, 0.8],
+            overcontrol_gain: [1.1, 1.5],
+            shaker_margin_rad: 0.0175,
+        }
     }
 }
 
@@ -79,7 +85,9 @@ impl Controller for PilotModel {
     }
 
     fn reset(&mut self, ctx: &EpisodeContext) {
-        let mut rng = ChaCha8Rng::seed_from_u64(crate::wind::mix_seed(ctx.seed.wrapping_add(self.seed_offset)));
+        let mut rng = ChaCha8Rng::seed_from_u64(crate::wind::mix_seed(
+            ctx.seed.wrapping_add(self.seed_offset),
+        ));
         let p = &self.params;
         self.reaction_s = rng.random_range(p.reaction_delay_s[0]..=p.reaction_delay_s[1]);
         self.gain = rng.random_range(p.overcontrol_gain[0]..=p.overcontrol_gain[1]);
@@ -98,25 +106,35 @@ impl Controller for PilotModel {
         self.history.push_back(*i);
         let p = self.params;
         // What the pilot perceives: the instruments `perception_delay_s` ago.
-        while self.history.len() > 1 && self.history[1].obs.t_s <= i.obs.t_s - p.perception_delay_s + 1e-9 {
+        while self.history.len() > 1
+            && self.history[1].obs.t_s <= i.obs.t_s - p.perception_delay_s + 1e-9
+        {
             self.history.pop_front();
         }
         let perceived = self.history[0];
-        let acting = i.warning_since_s.is_some_and(|w| i.obs.t_s + 1e-9 >= w + self.reaction_s);
+        let acting = i
+            .warning_since_s
+            .is_some_and(|w| i.obs.t_s + 1e-9 >= w + self.reaction_s);
         if !acting {
             return self.held.unwrap_or(trim);
         }
         // The pilot flies the procedure on the perceived instruments (warning already known).
-        let target = self.inner.command(&ControlInput { obs: perceived.obs, warning_since_s: i.warning_since_s });
+        let target = self.inner.command(&ControlInput {
+            obs: perceived.obs,
+            warning_since_s: i.warning_since_s,
+        });
         if i.obs.t_s + 1e-9 < self.next_decision_s {
             return self.held.unwrap_or(trim);
         }
         let rng = self.rng.as_mut().expect("reset before command");
-        self.next_decision_s = i.obs.t_s + rng.random_range(p.decision_interval_s[0]..=p.decision_interval_s[1]);
+        self.next_decision_s =
+            i.obs.t_s + rng.random_range(p.decision_interval_s[0]..=p.decision_interval_s[1]);
         let prof = &ctx.profile;
         let c = Controls {
             throttle: prof.throttle_max,
-            elevator_rad: prof.elevator.clip(trim.elevator_rad + self.gain * (target.elevator_rad - trim.elevator_rad)),
+            elevator_rad: prof
+                .elevator
+                .clip(trim.elevator_rad + self.gain * (target.elevator_rad - trim.elevator_rad)),
             aileron_rad: prof.aileron.clip(self.gain * target.aileron_rad),
             rudder_rad: prof.rudder.clip(target.rudder_rad),
         };

@@ -93,7 +93,13 @@ impl Controller for RecoveryProcedure {
         self.schedule_rad = Some(sched);
         Controls {
             throttle: ctx.profile.throttle_max,
-            elevator_rad: self.hold.elevator_rad(&p.loops, o, sched, ctx.trim.elevator_rad, &ctx.profile.elevator),
+            elevator_rad: self.hold.elevator_rad(
+                &p.loops,
+                o,
+                sched,
+                ctx.trim.elevator_rad,
+                &ctx.profile.elevator,
+            ),
             aileron_rad: loops::aileron_rad(&p.loops, o, None, &ctx.profile.aileron),
             rudder_rad: loops::rudder_rad(&p.loops, o, &ctx.profile.rudder),
         }

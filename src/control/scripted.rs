@@ -194,17 +194,28 @@ impl Script {
         match parts[0] {
             "hold" if parts.len() == 1 => Ok(Script::Hold),
             "toga-pitch" if (2..=3).contains(&parts.len()) => {
-                let pitch: f64 = parts[1].parse().map_err(|_| format!("toga-pitch: pitch `{}` is not a number (deg)", parts[1]))?;
+                let pitch: f64 = parts[1].parse().map_err(|_| {
+                    format!("toga-pitch: pitch `{}` is not a number (deg)", parts[1])
+                })?;
                 let rate: f64 = match parts.get(2) {
-                    Some(r) => r.parse().map_err(|_| format!("toga-pitch: rate `{r}` is not a number (deg/s)"))?,
+                    Some(r) => r
+                        .parse()
+                        .map_err(|_| format!("toga-pitch: rate `{r}` is not a number (deg/s)"))?,
                     None => 2.5,
                 };
                 if !((-10.0..=30.0).contains(&pitch) && rate > 0.0 && rate <= 10.0) {
-                    return Err(format!("toga-pitch: pitch {pitch} deg must be in [-10, 30] and rate {rate} deg/s in (0, 10]"));
+                    return Err(format!(
+                        "toga-pitch: pitch {pitch} deg must be in [-10, 30] and rate {rate} deg/s in (0, 10]"
+                    ));
                 }
-                Ok(Script::TogaPitch { pitch_rad: pitch.to_radians(), rate_radps: rate.to_radians() })
+                Ok(Script::TogaPitch {
+                    pitch_rad: pitch.to_radians(),
+                    rate_radps: rate.to_radians(),
+                })
             }
-            _ => Err(format!("unknown script `{spec}` (expected `hold` or `toga-pitch:PITCH_DEG[:RATE_DEGPS]`)")),
+            _ => Err(format!(
+                "unknown script `{spec}` (expected `hold` or `toga-pitch:PITCH_DEG[:RATE_DEGPS]`)"
+            )),
         }
     }
 }
@@ -222,7 +233,13 @@ pub struct ScriptedController {
 impl ScriptedController {
     /// A controller for `script`.
     pub fn new(script: Script) -> Self {
-        Self { script, gains: LoopGains::default(), hold: PitchHold::default(), ctx: None, start_pitch_rad: None }
+        Self {
+            script,
+            gains: LoopGains::default(),
+            hold: PitchHold::default(),
+            ctx: None,
+            start_pitch_rad: None,
+        }
     }
 }
 
@@ -231,7 +248,9 @@ impl Controller for ScriptedController {
         match &self.script {
             Script::Hold => "hold".into(),
             Script::Table(_) => "table".into(),
-            Script::TogaPitch { pitch_rad, .. } => format!("toga-pitch:{:.0}", pitch_rad.to_degrees()),
+            Script::TogaPitch { pitch_rad, .. } => {
+                format!("toga-pitch:{:.0}", pitch_rad.to_degrees())
+            }
         }
     }
 
@@ -246,14 +265,25 @@ impl Controller for ScriptedController {
         match &self.script {
             Script::Hold => ctx.trim,
             Script::Table(t) => t.at(i.obs.t_s),
-            Script::TogaPitch { pitch_rad, rate_radps } => {
-                let Some(since) = i.warning_since_s else { return ctx.trim };
+            Script::TogaPitch {
+                pitch_rad,
+                rate_radps,
+            } => {
+                let Some(since) = i.warning_since_s else {
+                    return ctx.trim;
+                };
                 let theta0 = *self.start_pitch_rad.get_or_insert(i.obs.pitch_rad);
                 let target = loops::ramp(theta0, *pitch_rad, *rate_radps, i.obs.t_s - since);
                 let g = &self.gains;
                 Controls {
                     throttle: ctx.profile.throttle_max,
-                    elevator_rad: self.hold.elevator_rad(g, &i.obs, target, ctx.trim.elevator_rad, &ctx.profile.elevator),
+                    elevator_rad: self.hold.elevator_rad(
+                        g,
+                        &i.obs,
+                        target,
+                        ctx.trim.elevator_rad,
+                        &ctx.profile.elevator,
+                    ),
                     aileron_rad: loops::aileron_rad(g, &i.obs, None, &ctx.profile.aileron),
                     rudder_rad: loops::rudder_rad(g, &i.obs, &ctx.profile.rudder),
                 }

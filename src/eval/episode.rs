@@ -51,7 +51,12 @@ pub fn context(scenario: &Scenario, seed: u64) -> EpisodeContext {
 
 /// Fly `controller` through `scenario`. `seed` seeds the turbulence (mixed per component) and
 /// the controller; `None` keeps the scenario's own turbulence seeds and gives the controller 0.
-pub fn fly(scenario: &Scenario, controller: &mut dyn Controller, warning: WarningMode, seed: Option<u64>) -> Flight {
+pub fn fly(
+    scenario: &Scenario,
+    controller: &mut dyn Controller,
+    warning: WarningMode,
+    seed: Option<u64>,
+) -> Flight {
     let mut wind = scenario.wind_field(seed);
     if let Some(s) = seed {
         wind.reset(s);
@@ -61,11 +66,17 @@ pub fn fly(scenario: &Scenario, controller: &mut dyn Controller, warning: Warnin
     ctx.wind_seed = seed;
     controller.reset(&ctx);
     let mut state = WarningState::new(match warning {
-        WarningMode::Fixed => Warning::Fixed { t_s: scenario.encounter.warning_time_s },
+        WarningMode::Fixed => Warning::Fixed {
+            t_s: scenario.encounter.warning_time_s,
+        },
         WarningMode::Detector => Warning::Detector(Default::default()),
     });
     let mut first: Option<(f64, Option<Trigger>)> = None;
-    let cfg = EpisodeConfig { duration_s: scenario.duration_s, control_period_s: scenario.control_period_s, record_period_s: scenario.control_period_s };
+    let cfg = EpisodeConfig {
+        duration_s: scenario.duration_s,
+        control_period_s: scenario.control_period_s,
+        record_period_s: scenario.control_period_s,
+    };
     let episode = run::run_episode(&mut sim, &mut wind, &cfg, &mut |s| {
         let obs = Observation::from_snapshot(s);
         let since = state.update(&obs);
@@ -74,7 +85,15 @@ pub fn fly(scenario: &Scenario, controller: &mut dyn Controller, warning: Warnin
         {
             first = Some((t, state.trigger()));
         }
-        controller.command(&ControlInput { obs, warning_since_s: since })
+        controller.command(&ControlInput {
+            obs,
+            warning_since_s: since,
+        })
     });
-    Flight { controller: controller.name(), episode, warning_s: first.map(|f| f.0), trigger: first.and_then(|f| f.1) }
+    Flight {
+        controller: controller.name(),
+        episode,
+        warning_s: first.map(|f| f.0),
+        trigger: first.and_then(|f| f.1),
+    }
 }

@@ -271,3 +271,212 @@ pub fn heatmap(
         draw_heatmap(title, x, y, z, x_label, y_label, z_label)
     )
 }
+
+/// How an x–y series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LineStyle {
+    /// A solid line.
+    #[default]
+    Solid,
+    /// A solid line with a circle at each point.
+    Markers,
+    /// A thin dashed line (e.g. a worst case beside its mean).
+    Dashed,
+    /// A thick dashed black line (a bound, e.g. the optimal controller).
+    Bound,
+}
+
+/// One line of an x–y panel.
+#[derive(Debug, Clone, Default)]
+pub struct XySeries {
+    /// Legend label (empty: not in the legend).
+    pub label: String,
+    /// X values.
+    pub x: Vec<f64>,
+    /// Y values (non-finite points are skipped).
+    pub y: Vec<f64>,
+    /// Colour: index into the palette (`Bound` lines are black).
+    pub color: usize,
+    /// How it is drawn.
+    pub style: LineStyle,
+    /// Optional vertical interval `[lo, hi]` per point, drawn as error bars.
+    pub y_interval: Option<Vec<[f64; 2]>>,
+}
+
+/// One panel of an x–y figure.
+#[derive(Debug, Clone, Default)]
+pub struct XyPanel {
+    /// Y-axis label with its unit.
+    pub y_label: String,
+    /// Lines.
+    pub series: Vec<XySeries>,
+    /// Fixed y range (default: the data's, padded).
+    pub y_range: Option<[f64; 2]>,
+}
+
+fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    lo.is_finite().then_some((lo, hi))
+}
+
+fn draw_xy<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    x_label: &str,
+    panels: &[XyPanel],
+    x_window: Option<[f64; 2]>,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| e.to_string())?;
+    let cols = if panels.len() > 4 { 2 } else { 1 };
+    let rows = panels.len().div_ceil(cols);
+    let areas = root.split_evenly((rows, cols));
+    let (x_min, x_max) = finite_range(
+        panels
+            .iter()
+            .flat_map(|p| p.series.iter().flat_map(|s| s.x.iter().copied())),
+    )
+    .unwrap_or((0.0, 1.0));
+    let x_pad = if x_window.is_some() {
+        0.0
+    } else {
+        (x_max - x_min) * 0.03
+    };
+    let (x_min, x_max) = (x_min - x_pad, (x_max + x_pad).max(x_min + 1e-9));
+    for (panel, area) in panels.iter().zip(areas.iter()) {
+        let (lo, hi) = match panel.y_range {
+            Some([a, b]) => (a, b.max(a + 1e-9)),
+            None => {
+                let (lo, hi) = finite_range(panel.series.iter().flat_map(|s| {
+                    s.y.iter().copied().chain(
+                        s.y_interval
+                            .iter()
+                            .flatten()
+                            .flat_map(|iv| iv.iter().copied()),
+                    )
+                }))
+                .unwrap_or((0.0, 1.0));
+                let pad = ((hi - lo) * 0.08).max(1e-3);
+                (lo - pad, hi + pad)
+            }
+        };
+        let mut chart = ChartBuilder::on(area)
+            .margin(8)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x_min..x_max, lo..hi)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(panel.y_label.as_str())
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        if let Some([a, b]) = x_window {
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(a, lo), (b, hi)],
+                    RGBColor(200, 200, 200).mix(0.35).filled(),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+        for s in &panel.series {
+            let c = if s.style == LineStyle::Bound {
+                BLACK
+            } else {
+                COLORS[s.color % COLORS.len()]
+            };
+            let pts: Vec<(f64, f64)> =
+                s.x.iter()
+                    .copied()
+                    .zip(s.y.iter().copied())
+                    .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    .collect();
+            let width = match s.style {
+                LineStyle::Dashed => 1,
+                LineStyle::Bound => 3,
+                _ => 2,
+            };
+            let style = c.stroke_width(width);
+            let anno = match s.style {
+                LineStyle::Dashed | LineStyle::Bound => chart
+                    .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))
+                    .map_err(|e| e.to_string())?,
+                _ => chart
+                    .draw_series(LineSeries::new(pts.clone(), style))
+                    .map_err(|e| e.to_string())?,
+            };
+            if !s.label.is_empty() {
+                let dashed = matches!(s.style, LineStyle::Dashed | LineStyle::Bound);
+                anno.label(s.label.as_str()).legend(move |(x, y)| {
+                    if dashed {
+                        PathElement::new(vec![(x, y), (x + 7, y)], style)
+                    } else {
+                        PathElement::new(vec![(x, y), (x + 16, y)], style)
+                    }
+                });
+            }
+            if s.style == LineStyle::Markers {
+                chart
+                    .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
+                    .map_err(|e| e.to_string())?;
+            }
+            if let Some(iv) = &s.y_interval {
+                let bars =
+                    s.x.iter()
+                        .zip(iv)
+                        .filter(|(x, [a, b])| x.is_finite() && a.is_finite() && b.is_finite());
+                let cap = (x_max - x_min) * 0.006;
+                for (&x, &[a, b]) in bars {
+                    chart
+                        .draw_series([
+                            PathElement::new(vec![(x, a), (x, b)], c.stroke_width(1)),
+                            PathElement::new(vec![(x - cap, a), (x + cap, a)], c.stroke_width(1)),
+                            PathElement::new(vec![(x - cap, b), (x + cap, b)], c.stroke_width(1)),
+                        ])
+                        .map_err(|e| e.to_string())?;
+                }
+            }
+        }
+        if panel.series.iter().any(|s| !s.label.is_empty()) {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 11))
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// An x–y line chart of one or more panels sharing the x axis (`x_label`), each series with its
+/// own x values, with an optional shaded x window (e.g. the encounter on a time axis).
+///
+/// # Errors
+/// [`PlotError`] naming the file.
+pub fn xy_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    panels: &[XyPanel],
+    x_window: Option<[f64; 2]>,
+) -> Result<(), PlotError> {
+    register_font();
+    let cols = if panels.len() > 4 { 2 } else { 1 };
+    let rows = panels.len().div_ceil(cols) as u32;
+    let size = match rows {
+        0 | 1 => (1000, 620),
+        _ => (if cols > 1 { 1400 } else { 900 }, 80 + 230 * rows),
+    };
+    render!(path, size, draw_xy(title, x_label, panels, x_window))
+}

@@ -12,6 +12,7 @@
 //! the axis to the left of the track, so the aircraft flies through the right-hand half of the
 //! burst; `"left"` mirrors it; `"centre"` puts the axis on the track.
 
+use crate::control::detector::DetectorConfig;
 use crate::sim::aircraft::{Aircraft, AircraftError, B737_800_FILE};
 use crate::sim::eom::EomForm;
 use crate::sim::trim::{self, TrimCondition, TrimError, TrimResult, TrimUnknown};
@@ -413,6 +414,10 @@ pub struct ScenarioFile {
     /// Randomisation ranges.
     #[serde(default)]
     pub randomize: Option<RandomizeFile>,
+    /// Windshear detector thresholds (used when the warning comes from the detector); every key
+    /// optional, defaults as documented in [`DetectorConfig`].
+    #[serde(default)]
+    pub detector: DetectorConfig,
 }
 
 /// A wind component resolved to SI with its NED geometry.
@@ -498,6 +503,8 @@ pub struct Scenario {
     pub wind: Vec<ResolvedWind>,
     /// Randomisation ranges.
     pub randomize: Option<RandomizeFile>,
+    /// Detector thresholds.
+    pub detector: DetectorConfig,
     /// The raw file (for variations).
     pub file: ScenarioFile,
 }
@@ -1160,6 +1167,18 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             return Err(field_err(path, "randomize.crossing", "must not be empty"));
         }
     }
+    let d = &file.detector;
+    for (k, v, ok) in [
+        ("detector.airspeed_rate_below_mps2", d.airspeed_rate_below_mps2, d.airspeed_rate_below_mps2 < 0.0),
+        ("detector.energy_trigger_height_below_m", d.energy_trigger_height_below_m, d.energy_trigger_height_below_m > 0.0),
+        ("detector.f_mean_at_least", d.f_mean_at_least, d.f_mean_at_least > 0.0),
+        ("detector.f_instant_at_least", d.f_instant_at_least, d.f_instant_at_least > 0.0),
+        ("detector.f_instant_hold_s", d.f_instant_hold_s, d.f_instant_hold_s >= 0.0),
+        ("detector.armed_below_m", d.armed_below_m, d.armed_below_m > 0.0),
+        ("detector.clear_after_s", d.clear_after_s, d.clear_after_s >= 0.0),
+    ] {
+        check(path, k, v, ok, "is out of range (rates negative, thresholds positive, times non-negative)")?;
+    }
     let rules = OutcomeRules {
         crash_height_m: file.outcome.crash_height_m,
         stall_alpha_rad: file
@@ -1198,6 +1217,7 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
         encounter,
         wind,
         randomize: file.randomize.clone(),
+        detector: file.detector,
         file,
     })
 }

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 /// F-factor levels of `wind.md` §4.2 (1-km mean ≥ 0.105 warning — an assumption flagged there;
 /// instantaneous ≥ 0.15 sustained), armed below 1500 ft radio altitude.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct DetectorConfig {
     /// Energy-loss trigger: airspeed rate below this, m/s².
     pub airspeed_rate_below_mps2: f64,

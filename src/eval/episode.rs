@@ -16,7 +16,7 @@ pub enum WarningMode {
     /// At the scenario's `warning_time_s` (the seed: 10 s).
     #[default]
     Fixed,
-    /// The detector with its default thresholds.
+    /// The detector with the scenario's `[detector]` thresholds.
     Detector,
 }
 
@@ -69,7 +69,7 @@ pub fn fly(
         WarningMode::Fixed => Warning::Fixed {
             t_s: scenario.encounter.warning_time_s,
         },
-        WarningMode::Detector => Warning::Detector(Default::default()),
+        WarningMode::Detector => Warning::Detector(scenario.detector),
     });
     let mut first: Option<(f64, Option<Trigger>)> = None;
     let cfg = EpisodeConfig {

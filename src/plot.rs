@@ -303,6 +303,20 @@ pub struct XySeries {
     pub y_interval: Option<Vec<[f64; 2]>>,
 }
 
+/// Where a panel's legend goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LegendPosition {
+    /// Upper right.
+    #[default]
+    UpperRight,
+    /// Upper left.
+    UpperLeft,
+    /// Lower left.
+    LowerLeft,
+    /// Lower right.
+    LowerRight,
+}
+
 /// One panel of an x–y figure.
 #[derive(Debug, Clone, Default)]
 pub struct XyPanel {
@@ -312,6 +326,8 @@ pub struct XyPanel {
     pub series: Vec<XySeries>,
     /// Fixed y range (default: the data's, padded).
     pub y_range: Option<[f64; 2]>,
+    /// Legend position.
+    pub legend: LegendPosition,
 }
 
 fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
@@ -368,6 +384,7 @@ fn draw_xy<DB: DrawingBackend>(
         };
         let mut chart = ChartBuilder::on(area)
             .margin(8)
+            .margin_right(24)
             .x_label_area_size(35)
             .y_label_area_size(60)
             .build_cartesian_2d(x_min..x_max, lo..hi)
@@ -448,7 +465,12 @@ fn draw_xy<DB: DrawingBackend>(
         if panel.series.iter().any(|s| !s.label.is_empty()) {
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
+                .position(match panel.legend {
+                    LegendPosition::UpperRight => SeriesLabelPosition::UpperRight,
+                    LegendPosition::UpperLeft => SeriesLabelPosition::UpperLeft,
+                    LegendPosition::LowerLeft => SeriesLabelPosition::LowerLeft,
+                    LegendPosition::LowerRight => SeriesLabelPosition::LowerRight,
+                })
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 11))

@@ -125,22 +125,22 @@ pub enum CampaignError {
     #[error("seeds per case must be at least 1")]
     NoSeeds,
     /// A case's scenario cannot be resolved.
-    #[error("case `{case_id}`: {source}")]
+    #[error("case `{case_id}`")]
     Scenario {
         /// The case.
         case_id: String,
         /// The cause (names the scenario file and field).
-        source: ScenarioError,
+        source: Box<ScenarioError>,
     },
     /// A controller cannot be built.
-    #[error("controller `{spec}` (case `{case_id}`): {source}")]
+    #[error("controller `{spec}` (case `{case_id}`)")]
     Controller {
         /// The spec.
         spec: String,
         /// The case it was built for.
         case_id: String,
         /// The cause.
-        source: ControllerError,
+        source: Box<ControllerError>,
     },
     /// A run panicked.
     #[error("controller `{spec}` on case `{case_id}` panicked: {message}")]
@@ -264,10 +264,15 @@ fn fmt(x: f64, column: &str) -> String {
     format!("{x:.d$}")
 }
 
-/// The seed of the `k`-th run of a case: its turbulence seed (0 without) for `k = 0`, then
-/// values derived from it.
+/// The seed of the `k`-th run of a case: its turbulence seed for `k = 0` (for a case without
+/// turbulence, a stable FNV-1a hash of its id, so seeded controllers such as the pilot model
+/// still vary from case to case), then values derived from it.
 pub fn run_seed(case: &SuiteCase, k: usize) -> u64 {
-    let base = case.overrides.turbulence_seed.unwrap_or(0);
+    let base = case.overrides.turbulence_seed.unwrap_or_else(|| {
+        case.id.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+        })
+    });
     if k == 0 {
         base
     } else {
@@ -275,11 +280,13 @@ pub fn run_seed(case: &SuiteCase, k: usize) -> u64 {
     }
 }
 
-/// Maximum |Δx|/Δt over consecutive samples.
-fn max_rate(t: &[f64], x: &[f64]) -> f64 {
+/// Maximum |Δx|/Δt over consecutive samples `period` apart. Other spacings are left out: the
+/// terminal sample of an episode that ended early carries the actuators of the failed step at
+/// the time before it (the simulator does not advance time on a terminal step).
+fn max_rate(t: &[f64], x: &[f64], period: f64) -> f64 {
     t.windows(2)
         .zip(x.windows(2))
-        .filter(|(t, _)| t[1] - t[0] > 1e-9)
+        .filter(|(t, _)| (t[1] - t[0] - period).abs() < 1e-6)
         .map(|(t, x)| (x[1] - x[0]).abs() / (t[1] - t[0]))
         .fold(0.0, f64::max)
 }
@@ -367,7 +374,8 @@ impl RunMetrics {
             ep.rows.iter().map(|r| f(&r.snapshot)).collect()
         };
         let d = f64::to_degrees;
-        let rate = |f: &dyn Fn(&crate::sim::Snapshot) -> f64| max_rate(&t, &act(f));
+        let period = scenario.control_period_s;
+        let rate = |f: &dyn Fn(&crate::sim::Snapshot) -> f64| max_rate(&t, &act(f), period);
         Self {
             case_index,
             controller: spec.to_string(),
@@ -521,7 +529,7 @@ pub(crate) fn fly_one(
     let mut c = control::build_for(spec, sc).map_err(|source| CampaignError::Controller {
         spec: spec.to_string(),
         case_id: case_id.to_string(),
-        source,
+        source: Box::new(source),
     })?;
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         episode::fly(sc, c.as_mut(), warning, seed)
@@ -558,9 +566,15 @@ pub fn run(spec: &CampaignSpec, progress: bool) -> Result<CampaignResult, Campai
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} runs  {per_sec}  ETA {eta}",
+            "{elapsed_precise} [{bar:40}] {pos}/{len} runs  {rate}  ETA {eta}",
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .with_key(
+            "rate",
+            |s: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                let _ = write!(w, "{:.1} runs/s", s.per_sec());
+            },
+        )
         .progress_chars("=> "),
     );
     let res = run_with(spec, &|done, total| {
@@ -600,7 +614,7 @@ pub fn run_with(
     let load = |case: &SuiteCase| {
         scenario::load_with(&case.base, &case.overrides).map_err(|source| CampaignError::Scenario {
             case_id: case.id.clone(),
-            source,
+            source: Box::new(source),
         })
     };
     // Fail fast on a bad controller spec: build each for the first case before flying anything.
@@ -610,7 +624,7 @@ pub fn run_with(
             control::build_for(c, &sc).map_err(|source| CampaignError::Controller {
                 spec: c.clone(),
                 case_id: first.id.clone(),
-                source,
+                source: Box::new(source),
             })?;
         }
     }
@@ -676,7 +690,7 @@ pub fn write_metrics_csv<W: Write>(rows: &[RunMetrics], mut out: W) -> std::io::
 #[non_exhaustive]
 pub enum MetricsError {
     /// Read error.
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read")]
     Io {
         /// The file.
         path: PathBuf,
@@ -963,6 +977,8 @@ pub struct SummaryRow {
     pub min_height_worst_m: f64,
     /// Lowest minimum airspeed, m/s.
     pub min_airspeed_worst_mps: f64,
+    /// Runs that ended crashed, stalled, diverged.
+    pub failures: [usize; 3],
 }
 
 impl SummaryRow {
@@ -986,6 +1002,8 @@ impl SummaryRow {
                 .iter()
                 .map(|r| r.min_airspeed_mps)
                 .fold(f64::INFINITY, f64::min),
+            failures: ["crashed", "stalled", "diverged"]
+                .map(|o| rows.iter().filter(|r| r.outcome == o).count()),
         }
     }
 }
@@ -1143,18 +1161,18 @@ impl Summary {
         if let Some(c) = &self.campaign {
             let _ = writeln!(
                 s,
-                "Suite `{}`, {} cases × {} controllers ({}) × {} seed(s) per case, shard {}, warning {:?}.\n",
+                "Suite `{}`, {} cases × {} controllers ({}) × {} seed(s) per case, shard {}, warning {}.\n",
                 c.suite,
                 c.cases,
                 c.controllers.len(),
                 c.controllers.join(", "),
                 c.seeds_per_case,
                 c.shard,
-                c.warning
+                format!("{:?}", c.warning).to_lowercase()
             );
             let _ = writeln!(
                 s,
-                "{} runs in {:.1} s wall = **{:.1} runs/s** on {} worker thread(s); machine: {}; git revision {}.\n",
+                "{} runs in {:.2} s wall = **{:.1} runs/s** on {} worker thread(s); machine: {}; git revision {}.\n",
                 c.runs, c.wall_s, c.runs_per_s, c.jobs, c.machine, c.git_revision
             );
         }
@@ -1165,9 +1183,9 @@ impl Summary {
         );
         let _ = writeln!(
             s,
-            "| controller | max downdraft (m/s) | runs | survived | survival | 95 % CI | min height mean (m) | min height worst (m) | min airspeed worst (m/s) |"
+            "| controller | max downdraft (m/s) | runs | survived | survival | 95 % CI | min height mean (m) | min height worst (m) | min airspeed worst (m/s) | crashed / stalled / diverged |"
         );
-        let _ = writeln!(s, "|---|---:|---:|---:|---:|---|---:|---:|---:|");
+        let _ = writeln!(s, "|---|---:|---:|---:|---:|---|---:|---:|---:|---:|");
         let line = |s: &mut String, r: &SummaryRow| {
             let (c, w) = match r.max_downdraft_mps {
                 Some(w) => (r.controller.clone(), format!("{w}")),
@@ -1175,7 +1193,7 @@ impl Summary {
             };
             let _ = writeln!(
                 s,
-                "| {c} | {w} | {} | {} | {:.1} % | [{:.1}, {:.1}] % | {:.1} | {:.1} | {:.1} |",
+                "| {c} | {w} | {} | {} | {:.1} % | [{:.1}, {:.1}] % | {:.1} | {:.1} | {:.1} | {} / {} / {} |",
                 r.runs,
                 r.survived,
                 100.0 * r.survival_rate,
@@ -1183,7 +1201,10 @@ impl Summary {
                 100.0 * r.survival_ci95[1],
                 r.min_height_mean_m,
                 r.min_height_worst_m,
-                r.min_airspeed_worst_mps
+                r.min_airspeed_worst_mps,
+                r.failures[0],
+                r.failures[1],
+                r.failures[2]
             );
         };
         for o in &self.overall {
@@ -1232,10 +1253,10 @@ mod tests {
     }
 
     #[test]
-    fn max_rate_uses_the_sample_spacing() {
-        let t = [0.0, 0.1, 0.2, 0.2, 0.25];
-        let x = [0.0, 1.0, 1.5, 9.0, 1.6];
-        assert!((max_rate(&t, &x) - 10.0).abs() < 1e-9);
+    fn max_rate_uses_the_regular_samples_only() {
+        let t = [0.0, 0.1, 0.2, 0.3, 0.35];
+        let x = [0.0, 1.0, 1.5, 1.6, 9.0];
+        assert!((max_rate(&t, &x, 0.1) - 10.0).abs() < 1e-9);
     }
 
     #[test]

@@ -5,7 +5,7 @@
 
 use crate::eval::campaign::{self, CampaignError, Summary, SummaryRow};
 use crate::eval::episode::{Flight, WarningMode};
-use crate::plot::{self, LineStyle, PlotError, XyPanel, XySeries};
+use crate::plot::{self, LegendPosition, LineStyle, PlotError, XyPanel, XySeries};
 use crate::scenario::{self, Scenario};
 use crate::sim::Snapshot;
 use std::path::Path;
@@ -60,7 +60,7 @@ pub fn fly_paper(
         .map(|n| {
             scenario::load(n).map_err(|source| CampaignError::Scenario {
                 case_id: n.to_string(),
-                source,
+                source: Box::new(source),
             })
         })
         .collect::<Result<_, _>>()?;
@@ -118,6 +118,7 @@ fn history(
                 })
                 .collect(),
             y_range: None,
+            legend: LegendPosition::UpperRight,
         })
         .collect();
     let sc = &pf.scenario;
@@ -217,10 +218,11 @@ pub fn min_height_figure(path: &Path, summary: &Summary) -> Result<(), PlotError
         y_label: "minimum height (m)".into(),
         series,
         y_range: None,
+        legend: LegendPosition::LowerLeft,
     };
     plot::xy_chart(
         path,
-        "Intensity sweep: minimum height vs maximum downdraft (mean over cases; dashed: worst case)",
+        "Min height vs max downdraft (mean over cases; dashed: worst case; a stall ends a run early)",
         "maximum downdraft (m/s)",
         &[panel],
         None,
@@ -265,6 +267,7 @@ pub fn survival_figure(path: &Path, summary: &Summary) -> Result<(), PlotError> 
         y_label: "survival (%)".into(),
         series,
         y_range: Some([-3.0, 103.0]),
+        legend: LegendPosition::LowerLeft,
     };
     plot::xy_chart(
         path,

@@ -327,6 +327,8 @@ impl Simulator {
         let dt = self.config.dt_s;
         self.commands = *commands;
         let sigma = self.last_aux.air.sigma.max(1e-3);
+        // Kept so that a step that ends the episode before integrating leaves no trace.
+        let actuators_before = self.actuators;
         self.actuators.advance(&self.aircraft, commands, dt, sigma);
         let p = eom::position(&self.x);
         let wind_before = if self.config.form == EomForm::AirRelative {
@@ -360,12 +362,14 @@ impl Simulator {
             m.time_above_shaker_s += dt;
         }
         if !aux.air.alpha_rad.is_finite() || !aux.air.airspeed_mps.is_finite() {
+            self.actuators = actuators_before;
             self.outcome = Outcome::Diverged;
             return self.outcome;
         }
         if self.config.rules.terminate_on_stall
             && aux.air.alpha_rad >= self.config.rules.stall_alpha_rad
         {
+            self.actuators = actuators_before;
             self.outcome = Outcome::Stalled;
             return self.outcome;
         }
@@ -380,6 +384,7 @@ impl Simulator {
         let speed2 = x_new[3] * x_new[3] + x_new[4] * x_new[4] + x_new[5] * x_new[5];
         let rate2 = x_new[10] * x_new[10] + x_new[11] * x_new[11] + x_new[12] * x_new[12];
         if !finite || speed2 > 500.0 * 500.0 || rate2 > 20.0 * 20.0 {
+            self.actuators = actuators_before;
             self.outcome = Outcome::Diverged;
             return self.outcome;
         }

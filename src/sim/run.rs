@@ -78,7 +78,10 @@ pub fn run_episode(
         snap.f_factor_1km = f_mean.push(snap.position_ned_m, snap.f_factor);
         snap
     };
-    let row = |snap: Snapshot| Row { snapshot: snap, f_factor_1km: snap.f_factor_1km };
+    let row = |snap: Snapshot| Row {
+        snapshot: snap,
+        f_factor_1km: snap.f_factor_1km,
+    };
     for k in 0..n_steps {
         let need_control = k % control_every == 0;
         let need_record = k % record_every == 0;

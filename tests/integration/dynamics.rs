@@ -145,7 +145,10 @@ fn fly_script(
     run::run_episode(&mut sim, wind, config, &mut |snap| {
         let obs = Observation::from_snapshot(snap);
         let warning_since_s = (snap.t_s + 1e-9 >= warning_time_s).then_some(warning_time_s);
-        ctl.command(&ControlInput { obs, warning_since_s })
+        ctl.command(&ControlInput {
+            obs,
+            warning_since_s,
+        })
     })
 }
 

@@ -628,6 +628,12 @@ fn wind_section(
     let (tn, te) = (psi.cos(), psi.sin());
     let nx = (2.0 * a.half_width_m / a.spacing_m).round() as usize + 1;
     let nz = (a.top_m / a.spacing_m).round() as usize + 1;
+    if nx.saturating_mul(nz) > 4_000_000 {
+        bail!(
+            "--spacing-m {} gives {nx} x {nz} points; at most 4e6 (use a coarser spacing)",
+            a.spacing_m
+        );
+    }
     let xs: Vec<f64> = (0..nx)
         .map(|i| -a.half_width_m + i as f64 * a.spacing_m)
         .collect();

@@ -85,12 +85,12 @@ pub enum ScenarioError {
         embedded: String,
     },
     /// Read error.
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Malformed TOML, unknown or missing key, wrong type.
     #[error("{path}: {message}")]
@@ -111,20 +111,20 @@ pub enum ScenarioError {
         reason: String,
     },
     /// The aircraft file is bad.
-    #[error("{path}: aircraft: {source}")]
+    #[error("{path}: aircraft: {cause}")]
     Aircraft {
         /// The scenario file.
         path: PathBuf,
         /// The cause (names the aircraft file and field).
-        source: AircraftError,
+        cause: AircraftError,
     },
     /// The initial condition cannot be trimmed.
-    #[error("{path}: initial condition cannot be trimmed: {source}")]
+    #[error("{path}: initial condition cannot be trimmed: {cause}")]
     Trim {
         /// The scenario file.
         path: PathBuf,
         /// The cause.
-        source: TrimError,
+        cause: TrimError,
     },
 }
 
@@ -708,9 +708,9 @@ pub fn locate(name_or_path: &str) -> Result<(String, PathBuf), ScenarioError> {
     let in_dir = PathBuf::from("scenarios").join(format!("{name_or_path}.toml"));
     for p in [&direct, &in_dir] {
         if p.is_file() {
-            let text = std::fs::read_to_string(p).map_err(|source| ScenarioError::Io {
+            let text = std::fs::read_to_string(p).map_err(|cause| ScenarioError::Io {
                 path: p.clone(),
-                source,
+                cause,
             })?;
             return Ok((text, p.clone()));
         }
@@ -759,9 +759,9 @@ pub fn load_with(name_or_path: &str, overrides: &Overrides) -> Result<Scenario, 
 }
 
 fn load_aircraft(file: &ScenarioFile, path: &Path) -> Result<Aircraft, ScenarioError> {
-    let wrap = |source| ScenarioError::Aircraft {
+    let wrap = |cause| ScenarioError::Aircraft {
         path: path.to_path_buf(),
-        source,
+        cause,
     };
     // Relative to the project root the scenario lives in, then the current directory, then
     // the embedded copy.
@@ -800,8 +800,8 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
         path,
         "duration_s",
         file.duration_s,
-        file.duration_s > 0.0,
-        "must be positive",
+        file.duration_s > 0.0 && file.duration_s <= 3600.0,
+        "must be in (0, 3600] s",
     )?;
     let ini = &file.initial;
     check(
@@ -825,12 +825,26 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
         ini.flight_path_angle_deg.abs() < 20.0,
         "must be within ±20 deg",
     )?;
+    for (k, v) in [
+        ("initial.heading_deg", ini.heading_deg),
+        ("initial.east_m", ini.east_m),
+        ("initial.north_m", ini.north_m.unwrap_or(0.0)),
+    ] {
+        check(path, k, v, true, "must be finite")?;
+    }
     check(
         path,
-        "initial.heading_deg",
-        ini.heading_deg,
-        true,
-        "must be finite",
+        "initial.field_elevation_m",
+        ini.field_elevation_m,
+        (-400.0..=4500.0).contains(&ini.field_elevation_m),
+        "must be within -400..4500 m (the ISA troposphere model)",
+    )?;
+    check(
+        path,
+        "outcome.crash_height_m",
+        file.outcome.crash_height_m,
+        file.outcome.crash_height_m >= 0.0 && file.outcome.crash_height_m < ini.height_m,
+        "must be in [0, initial.height_m)",
     )?;
     if ini.configuration != "landing" {
         return Err(field_err(
@@ -886,16 +900,22 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             unknown: TrimUnknown::Elevator,
         },
     )
-    .map_err(|source| ScenarioError::Trim {
+    .map_err(|cause| ScenarioError::Trim {
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
-    let north0 = match ini.north_m {
-        Some(n) => n,
-        None if gamma < -1e-6 => -ini.height_m / gamma.abs().tan(),
-        None => 0.0,
+    // Default start: on the extended approach path through the threshold, behind it along the
+    // heading.
+    let back_m = if gamma < -1e-6 {
+        ini.height_m / gamma.abs().tan()
+    } else {
+        0.0
     };
-    let p0 = Vector3::new(north0, ini.east_m, -ini.height_m);
+    let (north0, east0) = match ini.north_m {
+        Some(n) => (n, ini.east_m),
+        None => (-back_m * heading.cos(), ini.east_m - back_m * heading.sin()),
+    };
+    let p0 = Vector3::new(north0, east0, -ini.height_m);
 
     let e = &file.encounter;
     check(
@@ -953,7 +973,21 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
     };
     let place = |i: usize, pl: &PlacementFile| -> Result<(f64, f64), ScenarioError> {
         match (pl.north_m, pl.east_m) {
-            (Some(n), Some(e)) => Ok((n, e)),
+            (Some(n), Some(e)) if n.is_finite() && e.is_finite() => Ok((n, e)),
+            (Some(_), Some(_)) => Err(field_err(
+                path,
+                format!("wind[{i}].placement"),
+                "north_m and east_m must be finite",
+            )),
+            (None, None)
+                if !(pl.along_track_offset_m.is_finite() && pl.right_offset_m.is_finite()) =>
+            {
+                Err(field_err(
+                    path,
+                    format!("wind[{i}].placement"),
+                    "offsets must be finite",
+                ))
+            }
             (None, None) => {
                 let p = axis + track * pl.along_track_offset_m + right * pl.right_offset_m;
                 Ok((p.x, p.y))
@@ -1225,7 +1259,7 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
     check(
         path,
         "outcome.stall_alpha_deg",
-        rules.stall_alpha_rad,
+        rules.stall_alpha_rad.to_degrees(),
         rules.stall_alpha_rad > 0.0 && rules.stall_alpha_rad < 0.7,
         "must be in (0, 40) deg",
     )?;
@@ -1263,14 +1297,17 @@ impl Scenario {
         let comps: Vec<Box<dyn WindField>> = self
             .wind
             .iter()
-            .map(|w| -> Box<dyn WindField> {
+            .enumerate()
+            .map(|(i, w)| -> Box<dyn WindField> {
                 match w {
                     ResolvedWind::VortexRing { ring, .. } => Box::new(*ring),
                     ResolvedWind::OsegueraBowles { model } => Box::new(*model),
                     ResolvedWind::Vicroy { model } => Box::new(*model),
-                    ResolvedWind::Dryden { w20_mps, seed } => {
-                        Box::new(Dryden::new(*w20_mps, seed_override.unwrap_or(*seed)))
-                    }
+                    ResolvedWind::Dryden { w20_mps, seed } => Box::new(Dryden::new(
+                        *w20_mps,
+                        seed_override
+                            .map_or(*seed, |o| crate::wind::mix_seed(o.wrapping_add(i as u64))),
+                    )),
                     ResolvedWind::Steady { model } => Box::new(*model),
                 }
             })
@@ -1383,9 +1420,9 @@ pub fn load_suite(name_or_path: &str) -> Result<(SuiteFile, PathBuf), ScenarioEr
     let p = PathBuf::from(name_or_path);
     let (text, path) = if p.is_file() {
         (
-            std::fs::read_to_string(&p).map_err(|source| ScenarioError::Io {
+            std::fs::read_to_string(&p).map_err(|cause| ScenarioError::Io {
                 path: p.clone(),
-                source,
+                cause,
             })?,
             p,
         )

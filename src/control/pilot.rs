@@ -4,7 +4,8 @@
 //! * **reaction delay** to the warning, drawn from U(1.0, 1.5) s (the range the issue and the
 //!   seed give for an unexpected alert); nothing changes before it;
 //! * **perception delay** of 0.25 s on the instruments (the effective time delay of McRuer's
-//!   crossover model of manual control, 0.2–0.4 s);
+//!   crossover model of manual control, 0.2–0.4 s); with 10 Hz instruments the pilot sees the
+//!   newest sample at least 0.25 s old, i.e. 0.3 s;
 //! * **zero-order-hold staircase inputs**: the stick and the levers move only at discrete
 //!   decision instants spaced U(0.4, 0.8) s apart, and are held in between;
 //! * **over-control**: the pilot applies the procedure's stick deviation from trim times a gain

@@ -1,9 +1,9 @@
 //! The FAA Windshear Training Aid / Boeing windshear escape technique (`wind.md` §5.1–5.2): at the
 //! warning, maximum thrust; wings level; rotate at a normal rate (2.5°/s) towards an initial 15°
 //! pitch; while still descending, increase pitch in small increments (0.5°/s); never beyond the
-//! intermittent stick shaker — the pitch target is capped at θ − α + α_shaker, the attitude at
-//! which α would sit at the shaker on the current air path (a pitch-limit indicator), which also
-//! lowers the nose "just enough" when the shaker fires; no configuration change; no attempt to
+//! intermittent stick shaker — the pitch target is capped at θ − α − τ·max(α̇, 0) + α_shaker, the
+//! attitude at which α would sit at the shaker on the current air path (a pitch-limit indicator,
+//! with a 1 s lead on a rising α), which also lowers the nose "just enough" when the shaker fires; no configuration change; no attempt to
 //! regain the lost airspeed. This is what a certified windshear guidance system and a trained crew
 //! fly, so it is the baseline that matters most.
 
@@ -27,6 +27,12 @@ pub struct ProcedureParams {
     pub max_pitch_rad: f64,
     /// Margin below the stick-shaker α the cap aims at, rad (0: intermittent shaker).
     pub shaker_margin_rad: f64,
+    /// Lead on a rising α, s: the cap subtracts `lead × max(α̇, 0)` so that the attitude comes
+    /// down before α reaches the shaker (a pitch-limit indicator with rate lead; without it the
+    /// pitch loop reacts too late when the aircraft leaves the downdraft).
+    pub alpha_rate_lead_s: f64,
+    /// Time constant of the α-rate filter, s.
+    pub alpha_rate_filter_s: f64,
 }
 
 impl Default for ProcedureParams {
@@ -38,6 +44,8 @@ impl Default for ProcedureParams {
             increment_rate_radps: 0.5f64.to_radians(),
             max_pitch_rad: 25f64.to_radians(),
             shaker_margin_rad: 0.0,
+            alpha_rate_lead_s: 1.0,
+            alpha_rate_filter_s: 0.3,
         }
     }
 }
@@ -51,6 +59,8 @@ pub struct RecoveryProcedure {
     ctx: Option<EpisodeContext>,
     schedule_rad: Option<f64>,
     last_t_s: Option<f64>,
+    last_alpha_rad: Option<f64>,
+    alpha_rate_radps: f64,
 }
 
 impl RecoveryProcedure {
@@ -70,6 +80,8 @@ impl Controller for RecoveryProcedure {
         self.ctx = Some(ctx.clone());
         self.schedule_rad = None;
         self.last_t_s = None;
+        self.last_alpha_rad = None;
+        self.alpha_rate_radps = 0.0;
     }
 
     fn command(&mut self, i: &ControlInput) -> Controls {
@@ -87,8 +99,19 @@ impl Controller for RecoveryProcedure {
         } else if o.vertical_speed_mps < 0.0 {
             sched = (sched + p.increment_rate_radps * dt).min(p.max_pitch_rad);
         }
-        // Pitch-limit: α at the (intermittent) stick shaker on the current air path.
-        let cap = o.pitch_rad - o.alpha_rad + ctx.stick_shaker_alpha_rad - p.shaker_margin_rad;
+        // α rate, first-order filtered.
+        if let Some(a0) = self.last_alpha_rad
+            && dt > 0.0
+        {
+            let k = dt / (p.alpha_rate_filter_s + dt);
+            self.alpha_rate_radps += k * ((o.alpha_rad - a0) / dt - self.alpha_rate_radps);
+        }
+        self.last_alpha_rad = Some(o.alpha_rad);
+        // Pitch limit: the attitude that puts α at the (intermittent) stick shaker on the current
+        // air path, led by the rising α.
+        let lead = p.alpha_rate_lead_s * self.alpha_rate_radps.max(0.0);
+        let cap =
+            o.pitch_rad - o.alpha_rad - lead + ctx.stick_shaker_alpha_rad - p.shaker_margin_rad;
         sched = sched.min(cap);
         self.schedule_rad = Some(sched);
         Controls {

@@ -20,12 +20,12 @@ pub struct ControlTable {
 #[non_exhaustive]
 pub enum ControlTableError {
     /// Read error.
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read: {cause}")]
     Io {
         /// The file.
         path: String,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Bad content.
     #[error("{path}:{line}: {reason}")]
@@ -151,9 +151,9 @@ impl ControlTable {
     /// # Errors
     /// As [`ControlTable::parse`], or an I/O error naming the file.
     pub fn load(path: &Path) -> Result<Self, ControlTableError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ControlTableError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| ControlTableError::Io {
             path: path.display().to_string(),
-            source,
+            cause,
         })?;
         Self::parse(&text, &path.display().to_string())
     }

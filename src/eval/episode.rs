@@ -79,12 +79,14 @@ pub fn fly(
     };
     let episode = run::run_episode(&mut sim, &mut wind, &cfg, &mut |s| {
         let obs = Observation::from_snapshot(s);
-        let since = state.update(&obs);
+        // The escape is latched: once raised, the warning stays on for the rest of the episode
+        // (the detector's own hysteresis matters to advisories, not to an escape in progress).
         if first.is_none()
-            && let Some(t) = since
+            && let Some(t) = state.update(&obs)
         {
             first = Some((t, state.trigger()));
         }
+        let since = first.map(|f| f.0);
         controller.command(&ControlInput {
             obs,
             warning_since_s: since,

@@ -3,7 +3,9 @@
 //! Surfaces are pure rate limiters with position limits (exact for a rate limit). The engine is
 //! either the seed's first-order lag (exact exponential update) or JSBSim's FGSpoolUp law. Both
 //! are updated once per physics step, before the rigid-body RK4 step, and held over it; the
-//! thrust still varies inside the step with density and Mach.
+//! thrust still varies inside the step with density and Mach. Holding them makes the coupled
+//! integration first order in dt while a surface moves (measured: halving dt from 0.01 s changes
+//! the height at 20 s through the severe encounter by about 3 cm), not RK4's fourth order.
 
 use super::aircraft::{ActuatorProfile, Aircraft, EngineModel};
 use serde::{Deserialize, Serialize};
@@ -58,6 +60,14 @@ impl ActuatorState {
     /// Advance one step of `dt_s` towards the commands; `sigma` is the density ratio (spool law).
     pub fn advance(&mut self, ac: &Aircraft, c: &Controls, dt_s: f64, sigma: f64) {
         let p = &ac.profile;
+        // A non-finite command (a faulty controller) holds the surface where it is.
+        let hold = |cmd: f64, now: f64| if cmd.is_finite() { cmd } else { now };
+        let c = &Controls {
+            throttle: c.throttle,
+            elevator_rad: hold(c.elevator_rad, self.elevator_rad),
+            aileron_rad: hold(c.aileron_rad, self.aileron_rad),
+            rudder_rad: hold(c.rudder_rad, self.rudder_rad),
+        };
         self.elevator_rad = rate_limit(
             self.elevator_rad,
             p.elevator.clip(c.elevator_rad),

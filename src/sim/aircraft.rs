@@ -18,12 +18,12 @@ pub const B737_800_FILE: &str = "aircraft/b737-800.toml";
 #[non_exhaustive]
 pub enum AircraftError {
     /// The file could not be read.
-    #[error("{path}: cannot read aircraft file: {source}")]
+    #[error("{path}: cannot read aircraft file: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The TOML is malformed, a key is unknown or missing, or a value has the wrong type.
     #[error("{path}: {message}")]
@@ -318,6 +318,22 @@ fn range_check(
     }
 }
 
+/// The dotted path of the first JSON null below `v` (a non-finite float of the file).
+fn first_null(v: &serde_json::Value, prefix: &str) -> Option<String> {
+    match v {
+        serde_json::Value::Null => Some(prefix.to_string()),
+        serde_json::Value::Object(m) => m.iter().find_map(|(k, x)| {
+            let p = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            first_null(x, &p)
+        }),
+        _ => None,
+    }
+}
+
 impl AircraftFile {
     /// Parse TOML text (strict). `path` is used in error messages only.
     pub fn parse(text: &str, path: &Path) -> Result<Self, AircraftError> {
@@ -334,9 +350,9 @@ impl Aircraft {
     /// # Errors
     /// [`AircraftError`] naming the file and the field.
     pub fn load(path: &Path, profile: &str) -> Result<Self, AircraftError> {
-        let text = std::fs::read_to_string(path).map_err(|source| AircraftError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| AircraftError::Io {
             path: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Self::from_toml(&text, path, profile)
     }
@@ -363,6 +379,18 @@ impl Aircraft {
     /// # Errors
     /// [`AircraftError::Range`] naming the field, or [`AircraftError::UnknownProfile`].
     pub fn from_file(f: AircraftFile, path: &Path, profile: &str) -> Result<Self, AircraftError> {
+        // Every number must be finite (TOML accepts nan and inf): serialised to JSON, a
+        // non-finite float becomes null, which names its key path.
+        if let Ok(v) = serde_json::to_value(&f)
+            && let Some(field) = first_null(&v, "")
+        {
+            return Err(AircraftError::Range {
+                path: path.to_path_buf(),
+                field,
+                value: f64::NAN,
+                reason: "must be a finite number".to_string(),
+            });
+        }
         let pos = |field: &str, v: f64| range_check(path, field, v, v > 0.0, "must be positive");
         pos("mass.mass_kg", f.mass.mass_kg)?;
         pos("mass.ixx_kgm2", f.mass.ixx_kgm2)?;

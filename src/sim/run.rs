@@ -86,10 +86,13 @@ pub fn run_episode(
         let need_control = k % control_every == 0;
         let need_record = k % record_every == 0;
         if need_control || need_record {
-            let snap = observe(sim, &*wind);
+            let mut snap = observe(sim, &*wind);
             if need_control {
                 commands = controller(&snap);
             }
+            // A row pairs the state at t with the command issued at t (in force over the next
+            // control period), as distillation needs.
+            snap.commands = commands;
             if need_record {
                 rows.push(row(snap));
             }
@@ -98,7 +101,13 @@ pub fn run_episode(
             break;
         }
     }
-    let last = observe(sim, &*wind);
+    let mut last = observe(sim, &*wind);
+    last.commands = commands;
+    // A step that ended the episode before integrating did not advance time: the final state
+    // replaces the row already recorded at that time.
+    if rows.last().is_some_and(|r| r.snapshot.t_s == last.t_s) {
+        rows.pop();
+    }
     rows.push(row(last));
     let peak_f_factor = rows
         .iter()

@@ -84,7 +84,7 @@ pub struct TrimResult {
 pub enum TrimError {
     /// Newton did not converge.
     #[error(
-        "trim did not converge after {iterations} iterations (residual {residual:.3e}) at V = {airspeed_mps} m/s, gamma = {flight_path_angle_deg} deg"
+        "trim did not converge after {iterations} iterations (residual {residual:.3e}) at V = {airspeed_mps:.2} m/s, gamma = {flight_path_angle_deg:.2} deg"
     )]
     NoConvergence {
         /// Iterations.
@@ -98,7 +98,7 @@ pub enum TrimError {
     },
     /// The solution needs a control beyond its limits.
     #[error(
-        "trim needs {what} = {value:.4} outside its range {min:.4}..{max:.4} (V = {airspeed_mps} m/s, gamma = {flight_path_angle_deg} deg)"
+        "trim needs {what} = {value:.4} outside its range {min:.4}..{max:.4} (V = {airspeed_mps:.2} m/s, gamma = {flight_path_angle_deg:.2} deg)"
     )]
     OutOfRange {
         /// Which control.

@@ -17,6 +17,7 @@ pub mod bench;
 pub mod control;
 pub mod eval;
 pub mod frames;
+pub mod link;
 pub mod plot;
 pub mod scenario;
 pub mod sim;

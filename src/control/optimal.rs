@@ -12,7 +12,8 @@
 //! ([`crate::eval::miele`]) where the same optimiser reaches the published optimum.
 //!
 //! The optimisation runs in [`Controller::reset`], because only then are the episode's seeds
-//! known; results are cached per seed.
+//! known; results are cached per seed. The schedule is optimised for the scenario's fixed warning
+//! time and flown relative to whatever warning the episode raises.
 
 use super::loops::{self, LoopGains, PitchHold};
 use super::{ControlInput, Controller, EpisodeContext};
@@ -200,6 +201,7 @@ pub struct OptimalBound {
     /// Options.
     pub options: OptimalOptions,
     cache: BTreeMap<(Option<u64>, u64), OptimalSolution>,
+    current: Option<OptimalSolution>,
     follower: Option<ScheduleFollower>,
 }
 
@@ -210,13 +212,14 @@ impl OptimalBound {
             scenario,
             options,
             cache: BTreeMap::new(),
+            current: None,
             follower: None,
         }
     }
 
-    /// The solution used in the current episode.
+    /// The solution flown in the current episode.
     pub fn solution(&self) -> Option<&OptimalSolution> {
-        self.cache.values().next_back()
+        self.current.as_ref()
     }
 }
 
@@ -239,6 +242,7 @@ impl Controller for OptimalBound {
                 )
             })
             .clone();
+        self.current = Some(sol.clone());
         let mut f = ScheduleFollower::new(sol.schedule);
         f.reset(ctx);
         self.follower = Some(f);

@@ -61,6 +61,7 @@ pub struct RecoveryProcedure {
     last_t_s: Option<f64>,
     last_alpha_rad: Option<f64>,
     alpha_rate_radps: f64,
+    rotated: bool,
 }
 
 impl RecoveryProcedure {
@@ -82,6 +83,7 @@ impl Controller for RecoveryProcedure {
         self.last_t_s = None;
         self.last_alpha_rad = None;
         self.alpha_rate_radps = 0.0;
+        self.rotated = false;
     }
 
     fn command(&mut self, i: &ControlInput) -> Controls {
@@ -94,8 +96,10 @@ impl Controller for RecoveryProcedure {
         let dt = self.last_t_s.map_or(0.0, |t| (o.t_s - t).max(0.0));
         self.last_t_s = Some(o.t_s);
         let mut sched = *self.schedule_rad.get_or_insert(o.pitch_rad);
-        if sched < p.initial_pitch_rad {
-            sched = (sched + p.rotation_rate_radps * dt).min(p.initial_pitch_rad);
+        if !self.rotated {
+            // Rotate towards the initial target (down as well as up), at the normal rate.
+            sched = loops::ramp(sched, p.initial_pitch_rad, p.rotation_rate_radps, dt);
+            self.rotated = (sched - p.initial_pitch_rad).abs() < 1e-9;
         } else if o.vertical_speed_mps < 0.0 {
             sched = (sched + p.increment_rate_radps * dt).min(p.max_pitch_rad);
         }

@@ -611,7 +611,8 @@ impl TelemetryEncoder {
                 }
             }
         }
-        self.previous = (s.t_s.is_finite() && v.iter().all(|c| c.is_finite())).then_some((s.t_s, v));
+        self.previous =
+            (s.t_s.is_finite() && v.iter().all(|c| c.is_finite())).then_some((s.t_s, v));
         let q = frames::ned_from_body(s.euler);
         let f_ned = a_ned - Vector3::new(0.0, 0.0, self.gravity_mps2);
         self.specific_force_body_mps2 = q.inverse() * f_ned;
@@ -1145,7 +1146,11 @@ fn decode_attitude(m: &ATTITUDE_DATA, t: f64) -> Result<Attitude, Rejection> {
     let pitch = c.abs("pitch", f64::from(m.pitch), limits::PITCH_ABS_RAD)?;
     let yaw = c.abs("yaw", f64::from(m.yaw), limits::YAW_ABS_RAD)?;
     let p = c.abs("rollspeed", f64::from(m.rollspeed), limits::RATE_ABS_RADPS)?;
-    let q = c.abs("pitchspeed", f64::from(m.pitchspeed), limits::RATE_ABS_RADPS)?;
+    let q = c.abs(
+        "pitchspeed",
+        f64::from(m.pitchspeed),
+        limits::RATE_ABS_RADPS,
+    )?;
     let r = c.abs("yawspeed", f64::from(m.yawspeed), limits::RATE_ABS_RADPS)?;
     Ok(Attitude {
         received_s: t,
@@ -1161,14 +1166,24 @@ fn decode_attitude(m: &ATTITUDE_DATA, t: f64) -> Result<Attitude, Rejection> {
 
 fn decode_vfr_hud(m: &VFR_HUD_DATA, t: f64) -> Result<AirData, Rejection> {
     let c = Checker { message: "VFR_HUD" };
-    let eas = c.range("airspeed", f64::from(m.airspeed), 0.0, limits::AIRSPEED_MAX_MPS)?;
+    let eas = c.range(
+        "airspeed",
+        f64::from(m.airspeed),
+        0.0,
+        limits::AIRSPEED_MAX_MPS,
+    )?;
     let gs = c.range(
         "groundspeed",
         f64::from(m.groundspeed),
         0.0,
         limits::SPEED_ABS_MPS,
     )?;
-    let alt = c.range("alt", f64::from(m.alt), limits::ALT_MIN_M, limits::ALT_MAX_M)?;
+    let alt = c.range(
+        "alt",
+        f64::from(m.alt),
+        limits::ALT_MIN_M,
+        limits::ALT_MAX_M,
+    )?;
     let climb = c.abs("climb", f64::from(m.climb), limits::CLIMB_ABS_MPS)?;
     let heading = c.range("heading", f64::from(m.heading), -180.0, 360.0)?;
     let throttle = c.range("throttle", f64::from(m.throttle), 0.0, 100.0)?;
@@ -1362,7 +1377,11 @@ fn decode_wind(m: &WIND_DATA, t: f64) -> Result<WindEstimate, Rejection> {
         limits::WIND_DIRECTION_ABS_DEG,
     )?;
     let speed = c.range("speed", f64::from(m.speed), 0.0, limits::WIND_SPEED_MAX_MPS)?;
-    let down = c.abs("speed_z", f64::from(m.speed_z), limits::WIND_VERTICAL_ABS_MPS)?;
+    let down = c.abs(
+        "speed_z",
+        f64::from(m.speed_z),
+        limits::WIND_VERTICAL_ABS_MPS,
+    )?;
     let from = wrap_2pi(dir.to_radians());
     // The wind blows towards from + π.
     Ok(WindEstimate {
@@ -1389,11 +1408,11 @@ fn decode_sys_status(m: &SYS_STATUS_DATA, t: f64) -> Result<SysStatus, Rejection
         enabled: m.onboard_control_sensors_enabled,
         health: m.onboard_control_sensors_health,
         load,
-        battery_voltage_v: (m.voltage_battery != u16::MAX).then(|| f64::from(m.voltage_battery) * 1e-3),
+        battery_voltage_v: (m.voltage_battery != u16::MAX)
+            .then(|| f64::from(m.voltage_battery) * 1e-3),
         battery_current_a: (m.current_battery != -1).then(|| f64::from(m.current_battery) * 1e-2),
         battery_remaining: remaining,
         drop_rate_comm: drop,
         errors_comm: m.errors_comm,
     })
 }
-

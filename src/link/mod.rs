@@ -1,0 +1,40 @@
+//! MAVLink: telemetry conversion and `.tlog` logs (the pure foundation of the advisory daemon;
+//! no transports here).
+//!
+//! - [`convert`]: the only place MAVLink's scaled units exist. [`Snapshot`](crate::sim::Snapshot)
+//!   → the messages a fixed-wing ArduPilot-style autopilot streams ([`TelemetryEncoder`]), and
+//!   received messages → an SI [`Telemetry`] view that rejects (and counts) non-finite and
+//!   out-of-range values.
+//! - [`tlog`]: `.tlog` records (8-byte big-endian µs Unix timestamp + one raw v1/v2 frame), a
+//!   writer and a resynchronising reader.
+//!
+//! The dialect is `ardupilotmega` (it includes `common`, and has WIND and AOA_SSA), built with
+//! `mav2-message-extensions` and `mav2-message-signing` (see `shared/reference/mavlink.md`).
+//! Identity: the simulated vehicle is system [`VEHICLE_SYSTEM_ID`], component
+//! [`AUTOPILOT_COMPONENT_ID`]; the daemon is component [`COMPANION_COMPONENT_ID`] of the same
+//! system.
+
+pub mod convert;
+pub mod tlog;
+
+pub use convert::{EncoderConfig, GeoOrigin, Telemetry, TelemetryEncoder, TelemetryKind};
+pub use mavlink::dialects::ardupilotmega as dialect;
+pub use mavlink::dialects::ardupilotmega::MavMessage;
+pub use mavlink::{MavHeader, MavlinkVersion};
+pub use tlog::{TlogError, TlogItem, TlogReader, TlogRecord, TlogStats, TlogWriter};
+
+/// System id of the (simulated) vehicle.
+pub const VEHICLE_SYSTEM_ID: u8 = 1;
+/// Component id of its autopilot (`MAV_COMP_ID_AUTOPILOT1`).
+pub const AUTOPILOT_COMPONENT_ID: u8 = 1;
+/// Component id of the advisory daemon (`MAV_COMP_ID_ONBOARD_COMPUTER`).
+pub const COMPANION_COMPONENT_ID: u8 = 191;
+
+/// The header the simulated autopilot sends with (system 1, component 1).
+pub fn vehicle_header(sequence: u8) -> MavHeader {
+    MavHeader {
+        system_id: u32::from(VEHICLE_SYSTEM_ID),
+        component_id: AUTOPILOT_COMPONENT_ID,
+        sequence,
+    }
+}

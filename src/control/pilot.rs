@@ -7,10 +7,13 @@
 //!   crossover model of manual control, 0.2–0.4 s); with 10 Hz instruments the pilot sees the
 //!   newest sample at least 0.25 s old, i.e. 0.3 s;
 //! * **zero-order-hold staircase inputs**: the stick and the levers move only at discrete
-//!   decision instants spaced U(0.4, 0.8) s apart, and are held in between;
+//!   decision instants spaced U(0.25, 0.5) s apart, and are held in between;
 //! * **over-control**: the pilot applies the procedure's stick deviation from trim times a gain
-//!   drawn from U(1.1, 1.5), which with the delays gives the pilot-induced-oscillation tendency
-//!   the seed describes;
+//!   drawn from U(1.0, 1.3), which with the delays gives the over-control and
+//!   pilot-induced-oscillation tendency the seed describes (with the first draft's
+//!   U(0.4, 0.8) s staircase and U(1.1, 1.5) gain the loop diverged into PIO even in still air,
+//!   which a trained crew does not do; those ranges were narrowed to keep still-air flight
+//!   stable, not tuned on the encounters);
 //! * the pitch ceiling is taken 1° below the stick shaker (a pilot backs off at the first
 //!   shaker);
 //! * throttle pushed to the stop at the first decision after the reaction delay.
@@ -49,8 +52,8 @@ impl Default for PilotParams {
         Self {
             reaction_delay_s: [1.0, 1.5],
             perception_delay_s: 0.25,
-            decision_interval_s: [0.4, 0.8],
-            overcontrol_gain: [1.1, 1.5],
+            decision_interval_s: [0.25, 0.5],
+            overcontrol_gain: [1.0, 1.3],
             shaker_margin_rad: 0.0175,
         }
     }

@@ -301,3 +301,19 @@ fn controller_specs_are_checked() {
         assert!(control::build_for(good, &sc).is_ok(), "{good}");
     }
 }
+
+/// The pilot model flies still air without pilot-induced oscillation: ten drawn pilots escape
+/// from the calm approach with no stall (regression: a first draft diverged into PIO).
+#[test]
+fn pilot_model_is_stable_in_still_air() {
+    let sc = scenario("calm");
+    for seed in 0..10 {
+        let f = fly(&sc, &format!("pilot:{seed}"), None).episode;
+        assert_eq!(f.outcome, Outcome::Running, "pilot {seed}");
+        assert!(
+            f.metrics.max_alpha_rad < sc.aircraft.stick_shaker_alpha_rad + 2f64.to_radians(),
+            "pilot {seed}: max alpha {}",
+            f.metrics.max_alpha_rad.to_degrees()
+        );
+    }
+}

@@ -1,7 +1,7 @@
 //! SI ↔ MAVLink telemetry: the only place in the crate where MAVLink's scaled units exist.
 //!
 //! **Outbound** ([`TelemetryEncoder`], and one function per message): a
-//! [`Snapshot`](crate::sim::Snapshot) of the simulator becomes the messages a fixed-wing
+//! [`Snapshot`] of the simulator becomes the messages a fixed-wing
 //! ArduPilot-style autopilot streams (system 1, component 1). **Inbound** ([`Telemetry`]):
 //! received messages update an SI view of the vehicle, NED, with unit-suffixed fields; every
 //! value is checked for finiteness and physical range first, and a message that fails is dropped
@@ -992,6 +992,10 @@ impl SysStatus {
 }
 
 /// The vehicle as the received telemetry describes it: SI, NED, one latest sample per message.
+///
+/// It does not look at senders: the caller feeds it the autopilot's messages only (system S,
+/// component 1), with the local receive time. Staleness and reboot detection (a `time_boot`
+/// going backwards) are the caller's, from `received_s` and `time_boot_s`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Telemetry {
     /// Geodetic position of the NED origin used for GLOBAL_POSITION_INT.
@@ -1557,7 +1561,10 @@ mod tests {
             boot_offset_s: 3600.0,
             ..EncoderConfig::new(origin())
         });
-        for (k, yaw_deg) in [0.0f64, 89.6, 179.9, -179.9, -90.4, 250.0].into_iter().enumerate() {
+        for (k, yaw_deg) in [0.0f64, 89.6, 179.9, -179.9, -90.4, 250.0]
+            .into_iter()
+            .enumerate()
+        {
             let mut s = snaps[k % snaps.len()];
             s.euler.yaw_rad = yaw_deg.to_radians();
             s.euler.roll_rad = (k as f64 * 17.0 - 40.0).to_radians();
@@ -1578,7 +1585,11 @@ mod tests {
         let cfg = EncoderConfig::new(origin());
         let hb = heartbeat(&s, &cfg);
         assert_eq!(hb.custom_mode, 15);
-        assert_eq!(hb.base_mode.bits(), 0xD9, "custom|guided|stabilize|manual-input|armed");
+        assert_eq!(
+            hb.base_mode.bits(),
+            0xD9,
+            "custom|guided|stabilize|manual-input|armed"
+        );
         assert_eq!(hb.system_status, MavState::MAV_STATE_ACTIVE);
         assert_eq!(hb.mavlink_version, 3);
         // The generated Default would say ARMED with nothing else.
@@ -1623,15 +1634,18 @@ mod tests {
     fn wind_direction_is_where_it_comes_from() {
         let mut s = snapshots(&[0.0])[0];
         let cases = [
-            (Vector3::new(-10.0, 0.0, 0.0), 0.0),   // from the north, blowing south
-            (Vector3::new(0.0, -10.0, 0.0), 90.0),  // from the east
-            (Vector3::new(10.0, 0.0, 5.0), 180.0),  // from the south, downburst
+            (Vector3::new(-10.0, 0.0, 0.0), 0.0), // from the north, blowing south
+            (Vector3::new(0.0, -10.0, 0.0), 90.0), // from the east
+            (Vector3::new(10.0, 0.0, 5.0), 180.0), // from the south, downburst
             (Vector3::new(0.0, 10.0, -2.0), 270.0), // from the west, updraft
         ];
         for (w, from_deg) in cases {
             s.wind_ned_mps = w;
             let m = wind(&s).unwrap();
-            assert!((f64::from(m.direction) - from_deg).abs() < 1e-4, "{w:?}: {m:?}");
+            assert!(
+                (f64::from(m.direction) - from_deg).abs() < 1e-4,
+                "{w:?}: {m:?}"
+            );
             assert!((f64::from(m.speed) - 10.0).abs() < 1e-6);
             assert_eq!(f64::from(m.speed_z), w.z, "down positive");
         }
@@ -1727,7 +1741,10 @@ mod tests {
         assert!(!names.contains(&"GLOBAL_POSITION_INT"));
         assert!(!names.contains(&"LOCAL_POSITION_NED"));
         assert!(!names.contains(&"ATTITUDE"));
-        assert!(!names.contains(&"HIGHRES_IMU"), "the attitude feeds the specific force");
+        assert!(
+            !names.contains(&"HIGHRES_IMU"),
+            "the attitude feeds the specific force"
+        );
         assert_eq!(enc.skipped_non_finite, 9 - msgs.len() as u64);
         // Negative time since boot cannot be encoded either.
         let mut s = snapshots(&[0.0])[0];
@@ -1750,10 +1767,22 @@ mod tests {
             MavMessage::ATTITUDE(a)
         };
         let cases: Vec<(MavMessage, RejectionKind, &str)> = vec![
-            (att(&|a| a.roll = f32::NAN), RejectionKind::NonFinite, "roll"),
-            (att(&|a| a.yawspeed = f32::INFINITY), RejectionKind::NonFinite, "yawspeed"),
+            (
+                att(&|a| a.roll = f32::NAN),
+                RejectionKind::NonFinite,
+                "roll",
+            ),
+            (
+                att(&|a| a.yawspeed = f32::INFINITY),
+                RejectionKind::NonFinite,
+                "yawspeed",
+            ),
             (att(&|a| a.pitch = 2.0), RejectionKind::OutOfRange, "pitch"),
-            (att(&|a| a.rollspeed = -100.0), RejectionKind::OutOfRange, "rollspeed"),
+            (
+                att(&|a| a.rollspeed = -100.0),
+                RejectionKind::OutOfRange,
+                "rollspeed",
+            ),
             (
                 MavMessage::VFR_HUD(VFR_HUD_DATA {
                     throttle: 150,
@@ -1869,7 +1898,8 @@ mod tests {
         let mut imu = highres_imu(&s, &enc.config, &Vector3::zeros()).unwrap();
         imu.xmag = f32::NAN;
         imu.temperature = f32::NAN;
-        imu.fields_updated = IMU_FIELDS_SENT - HighresImuUpdatedFlags::HIGHRES_IMU_UPDATED_TEMPERATURE;
+        imu.fields_updated =
+            IMU_FIELDS_SENT - HighresImuUpdatedFlags::HIGHRES_IMU_UPDATED_TEMPERATURE;
         assert_eq!(
             tel.update(&MavMessage::HIGHRES_IMU(imu), 4.0),
             UpdateOutcome::Accepted

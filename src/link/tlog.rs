@@ -226,8 +226,8 @@ pub struct BadRecord {
 /// One item of a [`TlogReader`].
 #[derive(Debug, Clone, PartialEq)]
 pub enum TlogItem {
-    /// A good record.
-    Record(TlogRecord),
+    /// A good record (boxed: a decoded message is a few hundred bytes).
+    Record(Box<TlogRecord>),
     /// A skipped region.
     Bad(BadRecord),
 }
@@ -548,7 +548,7 @@ impl<R: Read> TlogReader<R> {
     /// Only the good records, counting (and skipping) the bad ones; stops at an I/O error.
     pub fn records(self) -> impl Iterator<Item = Result<TlogRecord, TlogError>> {
         self.filter_map(|item| match item {
-            Ok(TlogItem::Record(r)) => Some(Ok(r)),
+            Ok(TlogItem::Record(r)) => Some(Ok(*r)),
             Ok(TlogItem::Bad(_)) => None,
             Err(e) => Some(Err(e)),
         })
@@ -720,7 +720,7 @@ impl<R: Read> TlogReader<R> {
         let payload = &frame[header_len..header_len + payload_len];
         let offset = self.base + i as u64;
         let item = match MavMessage::parse(version, message_id, payload) {
-            Ok(message) => TlogItem::Record(TlogRecord {
+            Ok(message) => TlogItem::Record(Box::new(TlogRecord {
                 offset,
                 timestamp_us,
                 frame: Frame {
@@ -731,7 +731,7 @@ impl<R: Read> TlogReader<R> {
                     message,
                 },
                 raw: frame.to_vec(),
-            }),
+            })),
             Err(e) => TlogItem::Bad(BadRecord {
                 offset,
                 len: total as u64,
@@ -792,8 +792,7 @@ impl<R: Read> TlogReader<R> {
         };
         // Resynchronise: scan for the next position holding a verified record.
         let start_abs = self.base + start as u64;
-        let timestamp_us = (kind != BadKind::Garbage
-            && self.buf.len() >= start + TIMESTAMP_LEN)
+        let timestamp_us = (kind != BadKind::Garbage && self.buf.len() >= start + TIMESTAMP_LEN)
             .then(|| self.timestamp_at(start));
         let mut scan = start + 1;
         let end_abs = loop {
@@ -961,7 +960,7 @@ mod tests {
         items
             .iter()
             .filter_map(|i| match i {
-                TlogItem::Record(r) => Some(r),
+                TlogItem::Record(r) => Some(&**r),
                 TlogItem::Bad(_) => None,
             })
             .collect()
@@ -1031,7 +1030,7 @@ mod tests {
         let n = TlogReader::open(&path)
             .unwrap()
             .records()
-            .map(|r| r.unwrap())
+            .inspect(|r| assert!(r.is_ok()))
             .count();
         assert_eq!(n, written.len());
         std::fs::remove_dir_all(&dir).unwrap();
@@ -1121,8 +1120,10 @@ mod tests {
                     );
                     assert!(stats.bad() >= 1);
                     for (j, (msg, _, _)) in written.iter().enumerate().filter(|(j, _)| *j != k) {
-                        assert!(recs.iter().any(|r| &r.frame.message == msg
-                            && r.offset == written[j].1));
+                        assert!(
+                            recs.iter()
+                                .any(|r| &r.frame.message == msg && r.offset == written[j].1)
+                        );
                     }
                 }
             }
@@ -1323,13 +1324,20 @@ mod tests {
         let mut r = TlogReader::new(Failing { data: &bytes, ok }, "flight.tlog");
         let items: Vec<_> = r.by_ref().collect();
         assert_eq!(items.len(), 3);
-        assert!(items[..2].iter().all(|i| matches!(i, Ok(TlogItem::Record(_)))));
+        assert!(
+            items[..2]
+                .iter()
+                .all(|i| matches!(i, Ok(TlogItem::Record(_))))
+        );
         match &items[2] {
             Err(e @ TlogError::Io { path, offset, .. }) => {
                 assert_eq!(path, "flight.tlog");
                 assert_eq!(*offset, ok as u64);
                 let text = e.to_string();
-                assert!(text.contains("flight.tlog") && text.contains(&ok.to_string()), "{text}");
+                assert!(
+                    text.contains("flight.tlog") && text.contains(&ok.to_string()),
+                    "{text}"
+                );
             }
             other => panic!("{other:?}"),
         }
@@ -1347,9 +1355,21 @@ mod tests {
             SSA: 0.0,
         });
         let e = w.write_message(T0_US, hdr(0), &aoa).unwrap_err();
-        assert!(matches!(e, TlogError::Encode { message_id: 11020, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                TlogError::Encode {
+                    message_id: 11020,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let signing = SigningData::from_config(SigningConfig::new([1; 32], 0, true, false));
-        assert!(w.write_message_signed(T0_US, hdr(0), &attitude(0), &signing).is_err());
+        assert!(
+            w.write_message_signed(T0_US, hdr(0), &attitude(0), &signing)
+                .is_err()
+        );
         let big = MavHeader {
             system_id: 300,
             ..hdr(0)

@@ -76,7 +76,7 @@ struct SimulateArgs {
     #[arg(
         long,
         visible_alias = "script",
-        default_value = "toga-pitch:15",
+        default_value = "procedure",
         conflicts_with = "controls"
     )]
     controller: String,

@@ -69,85 +69,6 @@ const COLORS: [RGBColor; 6] = [
     RGBColor(23, 190, 207),
 ];
 
-fn draw_panels<DB: DrawingBackend>(
-    root: DrawingArea<DB, plotters::coord::Shift>,
-    title: &str,
-    t_s: &[f64],
-    panels: &[Panel],
-    window_s: Option<[f64; 2]>,
-) -> Result<(), String> {
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let root = root
-        .titled(title, ("sans-serif", 22))
-        .map_err(|e| e.to_string())?;
-    let cols = if panels.len() > 4 { 2 } else { 1 };
-    let rows = panels.len().div_ceil(cols);
-    let areas = root.split_evenly((rows, cols));
-    let t_min = t_s.first().copied().unwrap_or(0.0);
-    let t_max = t_s.last().copied().unwrap_or(1.0).max(t_min + 1e-9);
-    for (panel, area) in panels.iter().zip(areas.iter()) {
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for s in &panel.series {
-            for &v in s.values.iter().filter(|v| v.is_finite()) {
-                lo = lo.min(v);
-                hi = hi.max(v);
-            }
-        }
-        if !lo.is_finite() {
-            (lo, hi) = (0.0, 1.0);
-        }
-        let pad = ((hi - lo) * 0.08).max(1e-3);
-        let (lo, hi) = (lo - pad, hi + pad);
-        let mut chart = ChartBuilder::on(area)
-            .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(55)
-            .build_cartesian_2d(t_min..t_max, lo..hi)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("t (s)")
-            .y_desc(panel.y_label.as_str())
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        if let Some([a, b]) = window_s {
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(a, lo), (b, hi)],
-                    RGBColor(200, 200, 200).mix(0.35).filled(),
-                )))
-                .map_err(|e| e.to_string())?;
-        }
-        for (k, s) in panel.series.iter().enumerate() {
-            let c = COLORS[k % COLORS.len()];
-            chart
-                .draw_series(LineSeries::new(
-                    t_s.iter()
-                        .copied()
-                        .zip(s.values.iter().copied())
-                        .filter(|(_, v)| v.is_finite()),
-                    c.stroke_width(2),
-                ))
-                .map_err(|e| e.to_string())?
-                .label(s.label.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2))
-                });
-        }
-        if panel.series.len() > 1 {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 11))
-                .draw()
-                .map_err(|e| e.to_string())?;
-        }
-    }
-    root.present().map_err(|e| e.to_string())
-}
-
 /// A time-history figure of several panels with an optional shaded window (the encounter).
 ///
 /// # Errors
@@ -159,10 +80,27 @@ pub fn time_history(
     panels: &[Panel],
     window_s: Option<[f64; 2]>,
 ) -> Result<(), PlotError> {
-    register_font();
-    let rows = panels.len().div_ceil(if panels.len() > 4 { 2 } else { 1 }) as u32;
-    let size = (if panels.len() > 4 { 1400 } else { 900 }, 80 + 230 * rows);
-    render!(path, size, draw_panels(title, t_s, panels, window_s))
+    // A time history is an x–y chart on a shared time axis.
+    let xy: Vec<XyPanel> = panels
+        .iter()
+        .map(|p| XyPanel {
+            y_label: p.y_label.clone(),
+            series: p
+                .series
+                .iter()
+                .enumerate()
+                .map(|(k, s)| XySeries {
+                    label: if p.series.len() > 1 { s.label.clone() } else { String::new() },
+                    x: t_s.to_vec(),
+                    y: s.values.clone(),
+                    color: k,
+                    ..Default::default()
+                })
+                .collect(),
+            ..Default::default()
+        })
+        .collect();
+    xy_chart(path, title, "t (s)", &xy, window_s)
 }
 
 #[allow(clippy::too_many_arguments)]

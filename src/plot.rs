@@ -90,7 +90,11 @@ pub fn time_history(
                 .iter()
                 .enumerate()
                 .map(|(k, s)| XySeries {
-                    label: if p.series.len() > 1 { s.label.clone() } else { String::new() },
+                    label: if p.series.len() > 1 {
+                        s.label.clone()
+                    } else {
+                        String::new()
+                    },
                     x: t_s.to_vec(),
                     y: s.values.clone(),
                     color: k,

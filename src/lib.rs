@@ -15,6 +15,7 @@
 
 pub mod bench;
 pub mod control;
+pub mod daemon;
 pub mod eval;
 pub mod frames;
 pub mod link;
@@ -22,4 +23,5 @@ pub mod plot;
 pub mod scenario;
 pub mod sim;
 pub mod units;
+pub mod vehicle;
 pub mod wind;

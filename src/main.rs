@@ -59,11 +59,43 @@ enum Command {
     /// cores; writes DIR/metrics.csv, DIR/summary.md, DIR/campaign.json and DIR/figures/
     /// (`evaluate merge` joins shard directories).
     Evaluate(EvaluateArgs),
+    /// The built-in simulator endpoint: the scenario flown as a fixed-wing ArduPilot-style
+    /// autopilot (system 1, component 1) on a MAVLink 2 UDP link; RC_CHANNELS_OVERRIDE,
+    /// MANUAL_CONTROL and SET_ATTITUDE_TARGET override the controller while fresh (< 0.5 s).
+    Vehicle(VehicleArgs),
     /// Benchmarks (speed targets live here, not in tests).
     Bench {
         #[command(subcommand)]
         command: BenchCommand,
     },
+}
+
+#[derive(Args)]
+struct VehicleArgs {
+    /// Scenario name (embedded or scenarios/NAME.toml) or path.
+    #[arg(long, default_value = "paper-nominal")]
+    scenario: String,
+    /// The link: udpin:HOST:PORT (bind; stream to every peer that sends) or udpout:HOST:PORT.
+    #[arg(long, default_value = "udpin:127.0.0.1:14550")]
+    link: String,
+    /// Run as fast as possible (starting when the first datagram arrives, for udpin).
+    #[arg(long)]
+    lockstep: bool,
+    /// Real-time factor (simulated seconds per wall second).
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Exit when the episode ends (default: keep streaming the final state).
+    #[arg(long)]
+    exit_at_end: bool,
+    /// Record everything sent and received as a .tlog.
+    #[arg(long)]
+    tlog: Option<PathBuf>,
+    /// The controller flying when no command is fresh, `NAME[:ARGS]`.
+    #[arg(long, default_value = "hold")]
+    controller: String,
+    /// RC channel map, e.g. `aileron=1,elevator=2,throttle=3,rudder=4` (the default).
+    #[arg(long, default_value = "")]
+    channels: String,
 }
 
 #[derive(Args)]
@@ -223,6 +255,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Trim(a) => trim_cmd(a),
         Command::Miele { file, json } => miele_cmd(file.as_deref(), json),
         Command::Evaluate(a) => evaluate_cmd(a),
+        Command::Vehicle(a) => vehicle_cmd(a),
         Command::Bench {
             command:
                 BenchCommand::Sim {
@@ -1024,5 +1057,40 @@ fn write_evaluation(
         })?;
     }
     print_lines(md.lines().map(str::to_string))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn vehicle_cmd(a: VehicleArgs) -> Result<ExitCode> {
+    use shearguard::vehicle::{self, ChannelMap, LinkSpec, VehicleCore, VehicleOptions};
+    let link: LinkSpec = a.link.parse()?;
+    let map = ChannelMap::parse(&a.channels)?;
+    let scenario = scenario::load(&a.scenario)?;
+    let controller = shearguard::control::build_for(&a.controller, &scenario)?;
+    let core = VehicleCore::new(&scenario, controller, map);
+    let summary = vehicle::run_blocking(
+        core,
+        VehicleOptions {
+            link,
+            lockstep: a.lockstep,
+            speed: a.speed,
+            exit_at_end: a.exit_at_end,
+            tlog: a.tlog,
+        },
+    )?;
+    eprintln!(
+        "vehicle: stopped at t = {:.2} s ({}); sent {}, received {} datagrams ({} frames, {} bad datagrams, {} undecodable frames), {} commands",
+        summary.t_s,
+        if summary.finished {
+            "episode over"
+        } else {
+            "episode running"
+        },
+        summary.link.sent,
+        summary.link.datagrams,
+        summary.link.frames,
+        summary.link.bad_datagrams,
+        summary.link.undecodable,
+        summary.input.commands,
+    );
     Ok(ExitCode::SUCCESS)
 }

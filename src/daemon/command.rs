@@ -1,0 +1,452 @@
+//! Direct commands (command mode only): the four [`Controls`] (SI) → RC_CHANNELS_OVERRIDE (PWM
+//! from the actuator profile's limits and the channel map, clamped), or a pitch/roll target →
+//! SET_ATTITUDE_TARGET. Nothing is produced from a non-finite input.
+//!
+//! # PWM
+//! A surface maps piecewise-linearly: 0 rad → `trim`, the profile's `max_rad` → `max`,
+//! `min_rad` → `min` (so asymmetric travel keeps trim at zero deflection), clamped. Directions
+//! follow MAVLink's stick conventions (`reference/mavlink.md` §3): roll right (positive
+//! aileron) → above trim; pitch stick forward / nose down (positive elevator, trailing edge
+//! down) → above trim (ArduPilot lowers channel 2 for a pull); rudder right (nose right, which
+//! is a **negative** rudder in the model's convention) → above trim. `reversed` flips a channel.
+//! Throttle maps the lever 0…1 → `min…max` after clipping to the profile's throttle range.
+//!
+//! # Unused channels
+//! RC_CHANNELS_OVERRIDE channels 1–8: `UINT16_MAX` = leave alone, `0` = hand back to RC;
+//! channels 9–18: `0` or `UINT16_MAX` = leave alone, `UINT16_MAX − 1` = hand back. A command
+//! leaves every unmapped channel alone; [`rc_release`] hands the mapped ones back.
+//!
+//! # SET_ATTITUDE_TARGET
+//! `q` = [w, x, y, z] of the 3-2-1 attitude (roll, pitch, target heading); `thrust` 0…1 (also
+//! in `thrust_body[0]`, what PX4 fixed-wing reads; `THRUST_BODY_SET` is clear so ArduPilot uses
+//! `thrust`); `type_mask` = `BODY_YAW_RATE_IGNORE` only: ArduPlane GUIDED uses the rate-ignore
+//! bits to choose which Euler angles of `q` it applies, so roll and pitch are applied, yaw is
+//! left to the autopilot's coordination, and throttle and attitude are not ignored.
+
+use super::config::{PwmRange, RcMap};
+use crate::frames::{self, Euler};
+use crate::link::MavMessage;
+use crate::link::dialect::{
+    AttitudeTargetTypemask, RC_CHANNELS_OVERRIDE_DATA, SET_ATTITUDE_TARGET_DATA,
+};
+use crate::sim::actuators::Controls;
+use crate::sim::aircraft::{ActuatorProfile, SurfaceLimits};
+
+/// Channels 1–8: leave alone.
+pub const RC_IGNORE_LOW: u16 = u16::MAX;
+/// Channels 1–8: hand back to RC.
+pub const RC_RELEASE_LOW: u16 = 0;
+/// Channels 9–18: leave alone.
+pub const RC_IGNORE_HIGH: u16 = 0;
+/// Channels 9–18: hand back to RC.
+pub const RC_RELEASE_HIGH: u16 = u16::MAX - 1;
+
+/// Where commands go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Target {
+    /// System id.
+    pub system: u8,
+    /// Component id.
+    pub component: u8,
+}
+
+/// PWM of a normalised demand `n` in −1…1 (clamped) on `pwm`.
+fn pwm_of_normalised(n: f64, pwm: &PwmRange) -> u16 {
+    let n = if pwm.reversed { -n } else { n }.clamp(-1.0, 1.0);
+    let (trim, lo, hi) = (f64::from(pwm.trim), f64::from(pwm.min), f64::from(pwm.max));
+    let us = if n >= 0.0 {
+        trim + n * (hi - trim)
+    } else {
+        trim + n * (trim - lo)
+    };
+    us.round().clamp(lo, hi) as u16
+}
+
+/// A surface deflection (rad) as −1…1 of its travel: positive → `max_rad`, negative →
+/// `min_rad`, clamped.
+fn normalised_surface(rad: f64, lim: &SurfaceLimits) -> f64 {
+    if rad >= 0.0 {
+        if lim.max_rad > 0.0 {
+            (rad / lim.max_rad).min(1.0)
+        } else {
+            0.0
+        }
+    } else if lim.min_rad < 0.0 {
+        -(rad / lim.min_rad).min(1.0)
+    } else {
+        0.0
+    }
+}
+
+/// PWM of a surface deflection, rad (positive = above trim).
+pub fn surface_pwm(rad: f64, lim: &SurfaceLimits, pwm: &PwmRange) -> u16 {
+    pwm_of_normalised(normalised_surface(rad, lim), pwm)
+}
+
+/// PWM of a throttle lever position (clipped to the profile range, then 0…1 → min…max).
+pub fn throttle_pwm(throttle: f64, profile: &ActuatorProfile, pwm: &PwmRange) -> u16 {
+    let t = throttle
+        .clamp(profile.throttle_min, profile.throttle_max)
+        .clamp(0.0, 1.0);
+    let t = if pwm.reversed { 1.0 - t } else { t };
+    let (lo, hi) = (f64::from(pwm.min), f64::from(pwm.max));
+    (lo + t * (hi - lo)).round().clamp(lo, hi) as u16
+}
+
+fn set_channel(m: &mut RC_CHANNELS_OVERRIDE_DATA, channel: u8, v: u16) {
+    let slot = match channel {
+        1 => &mut m.chan1_raw,
+        2 => &mut m.chan2_raw,
+        3 => &mut m.chan3_raw,
+        4 => &mut m.chan4_raw,
+        5 => &mut m.chan5_raw,
+        6 => &mut m.chan6_raw,
+        7 => &mut m.chan7_raw,
+        8 => &mut m.chan8_raw,
+        9 => &mut m.chan9_raw,
+        10 => &mut m.chan10_raw,
+        11 => &mut m.chan11_raw,
+        12 => &mut m.chan12_raw,
+        13 => &mut m.chan13_raw,
+        14 => &mut m.chan14_raw,
+        15 => &mut m.chan15_raw,
+        16 => &mut m.chan16_raw,
+        17 => &mut m.chan17_raw,
+        18 => &mut m.chan18_raw,
+        _ => return,
+    };
+    *slot = v;
+}
+
+/// The value of a 1-based channel of an override.
+pub fn channel(m: &RC_CHANNELS_OVERRIDE_DATA, channel: u8) -> Option<u16> {
+    Some(match channel {
+        1 => m.chan1_raw,
+        2 => m.chan2_raw,
+        3 => m.chan3_raw,
+        4 => m.chan4_raw,
+        5 => m.chan5_raw,
+        6 => m.chan6_raw,
+        7 => m.chan7_raw,
+        8 => m.chan8_raw,
+        9 => m.chan9_raw,
+        10 => m.chan10_raw,
+        11 => m.chan11_raw,
+        12 => m.chan12_raw,
+        13 => m.chan13_raw,
+        14 => m.chan14_raw,
+        15 => m.chan15_raw,
+        16 => m.chan16_raw,
+        17 => m.chan17_raw,
+        18 => m.chan18_raw,
+        _ => return None,
+    })
+}
+
+/// An override that leaves every channel alone.
+fn all_ignored(target: Target) -> RC_CHANNELS_OVERRIDE_DATA {
+    let mut m = RC_CHANNELS_OVERRIDE_DATA {
+        target_system: target.system,
+        target_component: target.component,
+        ..Default::default()
+    };
+    for ch in 1..=18 {
+        set_channel(
+            &mut m,
+            ch,
+            if ch <= 8 {
+                RC_IGNORE_LOW
+            } else {
+                RC_IGNORE_HIGH
+            },
+        );
+    }
+    m
+}
+
+/// RC_CHANNELS_OVERRIDE for `c`, or `None` if any control is non-finite.
+pub fn rc_override(
+    c: &Controls,
+    map: &RcMap,
+    profile: &ActuatorProfile,
+    target: Target,
+) -> Option<MavMessage> {
+    if ![c.throttle, c.elevator_rad, c.aileron_rad, c.rudder_rad]
+        .iter()
+        .all(|v| v.is_finite())
+    {
+        return None;
+    }
+    let mut m = all_ignored(target);
+    set_channel(
+        &mut m,
+        map.aileron.channel,
+        surface_pwm(c.aileron_rad, &profile.aileron, &map.aileron.pwm),
+    );
+    set_channel(
+        &mut m,
+        map.elevator.channel,
+        surface_pwm(c.elevator_rad, &profile.elevator, &map.elevator.pwm),
+    );
+    // Rudder right (nose right) is above trim; the model's positive rudder is nose left.
+    set_channel(
+        &mut m,
+        map.rudder.channel,
+        pwm_of_normalised(
+            -normalised_surface(c.rudder_rad, &profile.rudder),
+            &map.rudder.pwm,
+        ),
+    );
+    set_channel(
+        &mut m,
+        map.throttle.channel,
+        throttle_pwm(c.throttle, profile, &map.throttle.pwm),
+    );
+    Some(MavMessage::RC_CHANNELS_OVERRIDE(m))
+}
+
+/// RC_CHANNELS_OVERRIDE handing the mapped channels back to RC (the rest left alone).
+pub fn rc_release(map: &RcMap, target: Target) -> MavMessage {
+    let mut m = all_ignored(target);
+    for ch in [
+        map.aileron.channel,
+        map.elevator.channel,
+        map.throttle.channel,
+        map.rudder.channel,
+    ] {
+        set_channel(
+            &mut m,
+            ch,
+            if ch <= 8 {
+                RC_RELEASE_LOW
+            } else {
+                RC_RELEASE_HIGH
+            },
+        );
+    }
+    MavMessage::RC_CHANNELS_OVERRIDE(m)
+}
+
+/// The quaternion [w, x, y, z] of a 3-2-1 attitude.
+pub fn attitude_quaternion(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> [f64; 4] {
+    let q = frames::ned_from_body(Euler {
+        roll_rad,
+        pitch_rad,
+        yaw_rad,
+    });
+    [q.w, q.i, q.j, q.k]
+}
+
+/// The `type_mask` of [`attitude_target`].
+pub fn attitude_type_mask() -> AttitudeTargetTypemask {
+    AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+}
+
+/// SET_ATTITUDE_TARGET for a pitch/roll target at heading `yaw_rad` with `thrust` (0…1,
+/// clamped), or `None` if any input is non-finite or the pitch/roll are beyond ±90°/±180°.
+pub fn attitude_target(
+    pitch_rad: f64,
+    roll_rad: f64,
+    yaw_rad: f64,
+    thrust: f64,
+    time_boot_ms: u32,
+    target: Target,
+) -> Option<MavMessage> {
+    if ![pitch_rad, roll_rad, yaw_rad, thrust]
+        .iter()
+        .all(|v| v.is_finite())
+        || pitch_rad.abs() >= std::f64::consts::FRAC_PI_2
+        || roll_rad.abs() > std::f64::consts::PI
+    {
+        return None;
+    }
+    let q = attitude_quaternion(roll_rad, pitch_rad, yaw_rad);
+    let thrust = thrust.clamp(0.0, 1.0) as f32;
+    Some(MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+        time_boot_ms,
+        q: q.map(|v| v as f32),
+        body_roll_rate: 0.0,
+        body_pitch_rate: 0.0,
+        body_yaw_rate: 0.0,
+        thrust,
+        target_system: target.system,
+        target_component: target.component,
+        type_mask: attitude_type_mask(),
+        thrust_body: [thrust, 0.0, 0.0],
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::daemon::config::RcChannel;
+    use crate::sim::aircraft::Aircraft;
+
+    const T: Target = Target {
+        system: 1,
+        component: 1,
+    };
+
+    fn map() -> RcMap {
+        let ch = |channel| RcChannel {
+            channel,
+            pwm: PwmRange::default(),
+        };
+        RcMap {
+            aileron: ch(1),
+            elevator: ch(2),
+            throttle: ch(3),
+            rudder: ch(4),
+        }
+    }
+
+    fn profile() -> ActuatorProfile {
+        Aircraft::b737_800("paper").unwrap().profile
+    }
+
+    fn data(m: MavMessage) -> RC_CHANNELS_OVERRIDE_DATA {
+        match m {
+            MavMessage::RC_CHANNELS_OVERRIDE(d) => d,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    fn controls(t: f64, e: f64, a: f64, r: f64) -> Controls {
+        Controls {
+            throttle: t,
+            elevator_rad: e,
+            aileron_rad: a,
+            rudder_rad: r,
+        }
+    }
+
+    #[test]
+    fn pwm_at_limits_trim_centre_and_clamped() {
+        let p = profile();
+        let m = map();
+        let (e, a, r) = (p.elevator.max_rad, p.aileron.max_rad, p.rudder.max_rad);
+        // Centre (zero deflection) and idle.
+        let d = data(rc_override(&controls(p.throttle_min, 0.0, 0.0, 0.0), &m, &p, T).unwrap());
+        assert_eq!((d.chan1_raw, d.chan2_raw, d.chan4_raw), (1500, 1500, 1500));
+        assert_eq!(d.chan3_raw, 1100, "throttle 0.1 of 1000..2000");
+        // Positive limits: aileron right and elevator nose-down above trim, rudder nose-left below.
+        let d = data(rc_override(&controls(1.0, e, a, r), &m, &p, T).unwrap());
+        assert_eq!(
+            (d.chan1_raw, d.chan2_raw, d.chan3_raw, d.chan4_raw),
+            (2000, 2000, 2000, 1000)
+        );
+        // Negative limits.
+        let (e, a, r) = (p.elevator.min_rad, p.aileron.min_rad, p.rudder.min_rad);
+        let d = data(rc_override(&controls(0.55, e, a, r), &m, &p, T).unwrap());
+        assert_eq!(
+            (d.chan1_raw, d.chan2_raw, d.chan3_raw, d.chan4_raw),
+            (1000, 1000, 1550, 2000)
+        );
+        // Half travel.
+        let d = data(
+            rc_override(
+                &controls(0.5, p.elevator.max_rad / 2.0, p.aileron.min_rad / 2.0, 0.0),
+                &m,
+                &p,
+                T,
+            )
+            .unwrap(),
+        );
+        assert_eq!((d.chan1_raw, d.chan2_raw), (1250, 1750));
+        // Clamped beyond the limits.
+        let d = data(rc_override(&controls(7.0, 3.0, -3.0, 3.0), &m, &p, T).unwrap());
+        assert_eq!(
+            (d.chan1_raw, d.chan2_raw, d.chan3_raw, d.chan4_raw),
+            (1000, 2000, 2000, 1000)
+        );
+        let d = data(rc_override(&controls(-7.0, -3.0, 3.0, -3.0), &m, &p, T).unwrap());
+        assert_eq!(
+            (d.chan1_raw, d.chan2_raw, d.chan3_raw, d.chan4_raw),
+            (2000, 1000, 1100, 2000)
+        );
+        // Unmapped channels left alone; target set.
+        assert_eq!((d.chan5_raw, d.chan8_raw), (u16::MAX, u16::MAX));
+        assert_eq!((d.chan9_raw, d.chan18_raw), (0, 0));
+        assert_eq!((d.target_system, d.target_component), (1, 1));
+        // Asymmetric PWM and reversal.
+        let mut m2 = m;
+        m2.elevator = RcChannel {
+            channel: 10,
+            pwm: PwmRange {
+                min: 1100,
+                trim: 1450,
+                max: 1900,
+                reversed: true,
+            },
+        };
+        let d =
+            data(rc_override(&controls(1.0, p.elevator.max_rad, 0.0, 0.0), &m2, &p, T).unwrap());
+        assert_eq!(d.chan10_raw, 1100);
+        assert_eq!(d.chan2_raw, u16::MAX);
+        let d = data(rc_override(&controls(1.0, 0.0, 0.0, 0.0), &m2, &p, T).unwrap());
+        assert_eq!(d.chan10_raw, 1450);
+    }
+
+    #[test]
+    fn non_finite_gives_no_command() {
+        let p = profile();
+        for c in [
+            controls(f64::NAN, 0.0, 0.0, 0.0),
+            controls(1.0, f64::INFINITY, 0.0, 0.0),
+            controls(1.0, 0.0, f64::NAN, 0.0),
+            controls(1.0, 0.0, 0.0, f64::NEG_INFINITY),
+        ] {
+            assert!(rc_override(&c, &map(), &p, T).is_none(), "{c:?}");
+        }
+        assert!(attitude_target(f64::NAN, 0.0, 0.0, 1.0, 0, T).is_none());
+        assert!(attitude_target(0.2, 0.0, 0.0, f64::NAN, 0, T).is_none());
+        assert!(attitude_target(0.2, 0.0, f64::INFINITY, 1.0, 0, T).is_none());
+        assert!(attitude_target(2.0, 0.0, 0.0, 1.0, 0, T).is_none());
+    }
+
+    #[test]
+    fn release_hands_mapped_channels_back() {
+        let mut m = map();
+        m.rudder.channel = 12;
+        let d = data(rc_release(&m, T));
+        assert_eq!((d.chan1_raw, d.chan2_raw, d.chan3_raw), (0, 0, 0));
+        assert_eq!(d.chan12_raw, u16::MAX - 1);
+        assert_eq!((d.chan4_raw, d.chan11_raw), (u16::MAX, 0));
+    }
+
+    #[test]
+    fn attitude_target_quaternion_closed_form() {
+        let th = 15f64.to_radians();
+        let MavMessage::SET_ATTITUDE_TARGET(d) =
+            attitude_target(th, 0.0, 0.0, 1.0, 1234, T).unwrap()
+        else {
+            panic!()
+        };
+        let expect = [(th / 2.0).cos(), 0.0, (th / 2.0).sin(), 0.0];
+        for (a, b) in d.q.iter().zip(expect) {
+            assert!((f64::from(*a) - b).abs() < 1e-7, "{:?} vs {expect:?}", d.q);
+        }
+        assert_eq!(d.thrust, 1.0);
+        assert_eq!(d.thrust_body, [1.0, 0.0, 0.0]);
+        assert_eq!(d.time_boot_ms, 1234);
+        assert_eq!(d.type_mask.bits(), 4);
+        assert_eq!((d.target_system, d.target_component), (1, 1));
+        // Thrust is clamped; with a heading the quaternion is q_z(ψ)·q_y(θ).
+        let psi = 0.7;
+        let MavMessage::SET_ATTITUDE_TARGET(d) = attitude_target(th, 0.0, psi, 1.7, 0, T).unwrap()
+        else {
+            panic!()
+        };
+        assert_eq!(d.thrust, 1.0);
+        let (c, s, cp, sp) = (
+            (th / 2.0).cos(),
+            (th / 2.0).sin(),
+            (psi / 2.0).cos(),
+            (psi / 2.0).sin(),
+        );
+        let expect = [cp * c, -sp * s, cp * s, sp * c];
+        for (a, b) in d.q.iter().zip(expect) {
+            assert!((f64::from(*a) - b).abs() < 1e-7, "{:?} vs {expect:?}", d.q);
+        }
+    }
+}

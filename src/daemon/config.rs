@@ -1,0 +1,1008 @@
+//! `shearguard.toml`: the raw file (serde, unknown keys are errors) → a validated [`Config`] in
+//! SI. Every error names the file and the field (`command.channels.elevator: channel 17 outside
+//! 1..=16`); every number is checked finite and in range.
+
+use crate::control::detector::DetectorConfig;
+use crate::sim::aircraft::{ActuatorProfile, Aircraft};
+use crate::wind::ffactor::FFactorThresholds;
+use serde::Deserialize;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Default staleness limit, s.
+pub const DEFAULT_STALENESS_S: f64 = 0.5;
+/// Highest RC channel the daemon may override (ArduPilot reads 16 override channels).
+pub const MAX_RC_CHANNEL: u8 = 16;
+
+/// A configuration that cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// The file cannot be read.
+    #[error("{file}: {source}")]
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Not TOML, or keys unknown / of the wrong type (toml's message names the key).
+    #[error("{file}: {message}")]
+    Parse {
+        /// The file.
+        file: PathBuf,
+        /// toml's message.
+        message: String,
+    },
+    /// A field with a bad value.
+    #[error("{file}: {field}: {reason}")]
+    Invalid {
+        /// The file.
+        file: PathBuf,
+        /// Dotted field path.
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl ConfigError {
+    /// The dotted field of an [`ConfigError::Invalid`].
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            Self::Invalid { field, .. } => Some(field),
+            _ => None,
+        }
+    }
+}
+
+// ---------------------------------------------------------------- raw file
+
+/// The raw `[link]` table.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawLink {
+    /// `udpin:HOST:PORT`, `udpout:HOST:PORT`, `tcpin:HOST:PORT`, `tcpout:HOST:PORT` or
+    /// `serial:PATH:BAUD`.
+    pub address: String,
+    /// Our system id (default 1, the vehicle's).
+    pub system_id: Option<i64>,
+    /// Our component id (default 191, `MAV_COMP_ID_ONBOARD_COMPUTER`).
+    pub component_id: Option<i64>,
+    /// Target system of commands (default 1).
+    pub target_system: Option<i64>,
+    /// Target component of commands (default 1).
+    pub target_component: Option<i64>,
+    /// MAVLink 2 signing: file holding the 32-byte secret key.
+    pub signing_key_file: Option<String>,
+    /// MAVLink 2 signing link id (default 0; needs `signing_key_file`).
+    pub signing_link_id: Option<i64>,
+    /// Record a `.tlog` here.
+    pub tlog: Option<String>,
+}
+
+/// The raw `[guidance]` table.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawGuidance {
+    /// `advisory` (default) or `command`.
+    pub mode: Option<String>,
+    /// Controller spec (default `procedure`).
+    pub controller: Option<String>,
+    /// Aircraft actuator profile of the embedded 737-800 (default `paper`).
+    pub aircraft_profile: Option<String>,
+    /// Telemetry older than this is stale, s (default 0.5).
+    pub staleness_s: Option<f64>,
+    /// Elevator around which the pitch hold works, deg (default 0).
+    pub trim_elevator_deg: Option<f64>,
+}
+
+/// The raw `[advisory]` table.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawAdvisory {
+    /// NAMED_VALUE_FLOAT publication rate, Hz (default 2).
+    pub rate_hz: Option<f64>,
+    /// Repeat an unchanged active STATUSTEXT advisory this often, s (default 3).
+    pub repeat_s: Option<f64>,
+}
+
+/// Raw PWM of one channel.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPwm {
+    /// µs at the negative end (throttle: idle).
+    pub min: Option<i64>,
+    /// µs at zero deflection.
+    pub trim: Option<i64>,
+    /// µs at the positive end (throttle: full).
+    pub max: Option<i64>,
+    /// Reverse the direction.
+    pub reversed: Option<bool>,
+}
+
+/// Raw `[command.channels]`.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawChannels {
+    /// Default 1.
+    pub aileron: Option<i64>,
+    /// Default 2.
+    pub elevator: Option<i64>,
+    /// Default 3.
+    pub throttle: Option<i64>,
+    /// Default 4.
+    pub rudder: Option<i64>,
+}
+
+/// Raw `[command.pwm]`.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPwmTable {
+    /// Aileron channel.
+    pub aileron: Option<RawPwm>,
+    /// Elevator channel.
+    pub elevator: Option<RawPwm>,
+    /// Throttle channel.
+    pub throttle: Option<RawPwm>,
+    /// Rudder channel.
+    pub rudder: Option<RawPwm>,
+}
+
+/// The raw `[command]` table.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCommand {
+    /// `attitude-target` (default) or `rc-override`.
+    pub output: Option<String>,
+    /// RC channel map.
+    pub channels: Option<RawChannels>,
+    /// PWM per channel.
+    pub pwm: Option<RawPwmTable>,
+}
+
+/// The whole raw file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawConfig {
+    /// `[link]`.
+    pub link: RawLink,
+    /// `[guidance]`.
+    #[serde(default)]
+    pub guidance: RawGuidance,
+    /// `[advisory]`.
+    #[serde(default)]
+    pub advisory: RawAdvisory,
+    /// `[command]`.
+    #[serde(default)]
+    pub command: RawCommand,
+    /// `[detector]`, SI (the scenario files' table).
+    #[serde(default)]
+    pub detector: DetectorConfig,
+    /// `[f_factor]` thresholds on the 1-km mean.
+    #[serde(default)]
+    pub f_factor: Option<RawFFactor>,
+}
+
+/// Raw `[f_factor]`.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFFactor {
+    /// Warning level (default 0.105).
+    pub warning: Option<f64>,
+    /// Severe level (default 0.13).
+    pub severe: Option<f64>,
+}
+
+// ---------------------------------------------------------------- validated
+
+/// Where the MAVLink link goes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LinkAddress {
+    /// Listen for UDP.
+    UdpIn {
+        /// Host.
+        host: String,
+        /// Port.
+        port: u16,
+    },
+    /// Send UDP.
+    UdpOut {
+        /// Host.
+        host: String,
+        /// Port.
+        port: u16,
+    },
+    /// TCP server.
+    TcpIn {
+        /// Host.
+        host: String,
+        /// Port.
+        port: u16,
+    },
+    /// TCP client.
+    TcpOut {
+        /// Host.
+        host: String,
+        /// Port.
+        port: u16,
+    },
+    /// Serial port.
+    Serial {
+        /// Device path.
+        path: String,
+        /// Baud rate.
+        baud: u32,
+    },
+}
+
+impl fmt::Display for LinkAddress {
+    /// The rust-mavlink connection string.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::UdpIn { host, port } => write!(f, "udpin:{host}:{port}"),
+            Self::UdpOut { host, port } => write!(f, "udpout:{host}:{port}"),
+            Self::TcpIn { host, port } => write!(f, "tcpin:{host}:{port}"),
+            Self::TcpOut { host, port } => write!(f, "tcpout:{host}:{port}"),
+            Self::Serial { path, baud } => write!(f, "serial:{path}:{baud}"),
+        }
+    }
+}
+
+impl LinkAddress {
+    /// Parse a connection string.
+    ///
+    /// # Errors
+    /// What is wrong with it.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let (scheme, rest) = s.split_once(':').ok_or_else(|| {
+            format!("`{s}` has no scheme (udpin:, udpout:, tcpin:, tcpout:, serial:)")
+        })?;
+        let (a, b) = rest
+            .rsplit_once(':')
+            .ok_or_else(|| format!("`{s}`: expected {scheme}:HOST:PORT or serial:PATH:BAUD"))?;
+        if a.is_empty() {
+            return Err(format!("`{s}`: empty host or path"));
+        }
+        if a.chars().any(char::is_whitespace) {
+            return Err(format!("`{s}`: whitespace in host or path"));
+        }
+        let port = || {
+            b.parse::<u16>()
+                .ok()
+                .filter(|&p| p > 0)
+                .ok_or_else(|| format!("`{s}`: port `{b}` must be an integer in 1..=65535"))
+        };
+        let host = a.to_string();
+        Ok(match scheme {
+            "udpin" => Self::UdpIn {
+                host,
+                port: port()?,
+            },
+            "udpout" => Self::UdpOut {
+                host,
+                port: port()?,
+            },
+            "tcpin" => Self::TcpIn {
+                host,
+                port: port()?,
+            },
+            "tcpout" => Self::TcpOut {
+                host,
+                port: port()?,
+            },
+            "serial" => {
+                let baud = b
+                    .parse::<u32>()
+                    .ok()
+                    .filter(|&b| (300..=12_000_000).contains(&b))
+                    .ok_or_else(|| {
+                        format!("`{s}`: baud `{b}` must be an integer in 300..=12000000")
+                    })?;
+                Self::Serial { path: host, baud }
+            }
+            other => {
+                return Err(format!(
+                    "`{s}`: unknown scheme `{other}` (udpin, udpout, tcpin, tcpout, serial)"
+                ));
+            }
+        })
+    }
+}
+
+/// Advisory only, or also commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Publish the advisory only (the default).
+    Advisory,
+    /// Publish the advisory and command the vehicle during the escape.
+    Command,
+}
+
+/// One RC channel's PWM, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PwmRange {
+    /// µs at the negative end.
+    pub min: u16,
+    /// µs at zero.
+    pub trim: u16,
+    /// µs at the positive end.
+    pub max: u16,
+    /// Direction reversed.
+    pub reversed: bool,
+}
+
+impl Default for PwmRange {
+    fn default() -> Self {
+        Self {
+            min: 1000,
+            trim: 1500,
+            max: 2000,
+            reversed: false,
+        }
+    }
+}
+
+/// One mapped RC channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RcChannel {
+    /// 1-based channel number.
+    pub channel: u8,
+    /// PWM.
+    pub pwm: PwmRange,
+}
+
+/// The RC channel map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RcMap {
+    /// Aileron (roll).
+    pub aileron: RcChannel,
+    /// Elevator (pitch).
+    pub elevator: RcChannel,
+    /// Throttle.
+    pub throttle: RcChannel,
+    /// Rudder (yaw).
+    pub rudder: RcChannel,
+}
+
+/// How commands go out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CommandOutput {
+    /// SET_ATTITUDE_TARGET (ArduPlane GUIDED, PX4 Offboard).
+    AttitudeTarget,
+    /// RC_CHANNELS_OVERRIDE with a channel map.
+    RcOverride(RcMap),
+}
+
+/// Which controller flies the escape.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ControllerSpec {
+    /// The FAA/Boeing recovery procedure.
+    Procedure,
+}
+
+/// MAVLink 2 signing.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Signing {
+    /// File with the secret key.
+    pub key_file: PathBuf,
+    /// Link id.
+    pub link_id: u8,
+}
+
+/// The validated configuration, SI.
+#[derive(Debug, Clone)]
+pub struct Config {
+    /// Where the file came from.
+    pub file: PathBuf,
+    /// Link.
+    pub link: LinkAddress,
+    /// Our system id.
+    pub system_id: u8,
+    /// Our component id.
+    pub component_id: u8,
+    /// Target system of commands.
+    pub target_system: u8,
+    /// Target component of commands.
+    pub target_component: u8,
+    /// Signing, if configured.
+    pub signing: Option<Signing>,
+    /// `.tlog` path, if any.
+    pub tlog: Option<PathBuf>,
+    /// Mode.
+    pub mode: Mode,
+    /// Command output.
+    pub command: CommandOutput,
+    /// Controller.
+    pub controller: ControllerSpec,
+    /// Profile name.
+    pub aircraft_profile: String,
+    /// Actuator limits.
+    pub profile: ActuatorProfile,
+    /// Stick-shaker α, rad.
+    pub stick_shaker_alpha_rad: f64,
+    /// Elevator around which the pitch hold works, rad.
+    pub trim_elevator_rad: f64,
+    /// Staleness limit, s.
+    pub staleness_s: f64,
+    /// Detector thresholds, SI.
+    pub detector: DetectorConfig,
+    /// F-factor thresholds.
+    pub f_factor: FFactorThresholds,
+    /// NAMED_VALUE_FLOAT rate, Hz.
+    pub advisory_rate_hz: f64,
+    /// STATUSTEXT repeat interval, s.
+    pub advisory_repeat_s: f64,
+}
+
+impl Config {
+    /// Read and validate a file.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the file and the field.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Parse and validate TOML text; `path` names it in errors.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the file and the field.
+    pub fn from_toml(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let raw: RawConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            file: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        Self::from_raw(raw, path)
+    }
+
+    /// Validate a raw file.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the file and the field.
+    pub fn from_raw(raw: RawConfig, path: &Path) -> Result<Self, ConfigError> {
+        let bad = |field: &str, reason: String| ConfigError::Invalid {
+            file: path.to_path_buf(),
+            field: field.to_string(),
+            reason,
+        };
+        let id = |field: &str, v: Option<i64>, default: u8, lo: i64| -> Result<u8, ConfigError> {
+            let v = v.unwrap_or(i64::from(default));
+            if (lo..=255).contains(&v) {
+                Ok(v as u8)
+            } else {
+                Err(bad(field, format!("{v} outside {lo}..=255")))
+            }
+        };
+        let num = |field: &str, v: f64, lo: f64, hi: f64| -> Result<f64, ConfigError> {
+            if !v.is_finite() {
+                Err(bad(field, format!("{v} is not finite")))
+            } else if v < lo || v > hi {
+                Err(bad(field, format!("{v} outside {lo}..={hi}")))
+            } else {
+                Ok(v)
+            }
+        };
+
+        // [link]
+        let l = &raw.link;
+        let link = LinkAddress::parse(&l.address).map_err(|r| bad("link.address", r))?;
+        let system_id = id(
+            "link.system_id",
+            l.system_id,
+            crate::link::VEHICLE_SYSTEM_ID,
+            1,
+        )?;
+        let component_id = id(
+            "link.component_id",
+            l.component_id,
+            crate::link::COMPANION_COMPONENT_ID,
+            1,
+        )?;
+        let target_system = id(
+            "link.target_system",
+            l.target_system,
+            crate::link::VEHICLE_SYSTEM_ID,
+            1,
+        )?;
+        let target_component = id(
+            "link.target_component",
+            l.target_component,
+            crate::link::AUTOPILOT_COMPONENT_ID,
+            0,
+        )?;
+        let path_of = |field: &str, s: &str| -> Result<PathBuf, ConfigError> {
+            if s.trim().is_empty() {
+                Err(bad(field, "empty path".into()))
+            } else {
+                Ok(PathBuf::from(s))
+            }
+        };
+        let signing = match (&l.signing_key_file, l.signing_link_id) {
+            (None, None) => None,
+            (None, Some(_)) => {
+                return Err(bad(
+                    "link.signing_link_id",
+                    "given without link.signing_key_file".into(),
+                ));
+            }
+            (Some(k), link_id) => Some(Signing {
+                key_file: path_of("link.signing_key_file", k)?,
+                link_id: id("link.signing_link_id", link_id, 0, 0)?,
+            }),
+        };
+        let tlog = l
+            .tlog
+            .as_deref()
+            .map(|t| path_of("link.tlog", t))
+            .transpose()?;
+
+        // [guidance]
+        let g = &raw.guidance;
+        let mode = match g.mode.as_deref().unwrap_or("advisory") {
+            "advisory" => Mode::Advisory,
+            "command" => Mode::Command,
+            other => {
+                return Err(bad(
+                    "guidance.mode",
+                    format!("`{other}`: expected `advisory` or `command`"),
+                ));
+            }
+        };
+        let controller = match g.controller.as_deref().unwrap_or("procedure") {
+            "procedure" => ControllerSpec::Procedure,
+            other => {
+                return Err(bad(
+                    "guidance.controller",
+                    format!(
+                        "`{other}`: only `procedure` (the FAA/Boeing recovery procedure) is available yet"
+                    ),
+                ));
+            }
+        };
+        let aircraft_profile = g.aircraft_profile.clone().unwrap_or_else(|| "paper".into());
+        let aircraft = Aircraft::b737_800(&aircraft_profile)
+            .map_err(|e| bad("guidance.aircraft_profile", e.to_string()))?;
+        let staleness_s = num(
+            "guidance.staleness_s",
+            g.staleness_s.unwrap_or(DEFAULT_STALENESS_S),
+            0.01,
+            10.0,
+        )?;
+        let p = &aircraft.profile;
+        let trim_elevator_deg = num(
+            "guidance.trim_elevator_deg",
+            g.trim_elevator_deg.unwrap_or(0.0),
+            p.elevator.min_rad.to_degrees(),
+            p.elevator.max_rad.to_degrees(),
+        )?;
+
+        // [advisory]
+        let a = &raw.advisory;
+        let advisory_rate_hz = num("advisory.rate_hz", a.rate_hz.unwrap_or(2.0), 0.1, 50.0)?;
+        let advisory_repeat_s = num("advisory.repeat_s", a.repeat_s.unwrap_or(3.0), 0.5, 60.0)?;
+
+        // [detector]
+        let d = raw.detector;
+        num(
+            "detector.airspeed_rate_below_mps2",
+            d.airspeed_rate_below_mps2,
+            -20.0,
+            0.0,
+        )?;
+        num(
+            "detector.energy_trigger_height_below_m",
+            d.energy_trigger_height_below_m,
+            0.0,
+            3000.0,
+        )?;
+        num("detector.f_mean_at_least", d.f_mean_at_least, 0.01, 1.0)?;
+        num(
+            "detector.f_instant_at_least",
+            d.f_instant_at_least,
+            0.01,
+            1.0,
+        )?;
+        num("detector.f_instant_hold_s", d.f_instant_hold_s, 0.0, 30.0)?;
+        num("detector.armed_below_m", d.armed_below_m, 0.0, 3000.0)?;
+        num("detector.clear_after_s", d.clear_after_s, 0.0, 120.0)?;
+
+        // [f_factor]
+        let rf = raw.f_factor.unwrap_or_default();
+        let dflt = FFactorThresholds::default();
+        let f_factor = FFactorThresholds {
+            warning: num(
+                "f_factor.warning",
+                rf.warning.unwrap_or(dflt.warning),
+                0.01,
+                1.0,
+            )?,
+            severe: num(
+                "f_factor.severe",
+                rf.severe.unwrap_or(dflt.severe),
+                0.01,
+                1.0,
+            )?,
+        };
+        if f_factor.severe < f_factor.warning {
+            return Err(bad(
+                "f_factor.severe",
+                format!(
+                    "{} below f_factor.warning {}",
+                    f_factor.severe, f_factor.warning
+                ),
+            ));
+        }
+
+        // [command]
+        let c = &raw.command;
+        let ch = c.channels.unwrap_or_default();
+        let pwm = c.pwm.unwrap_or_default();
+        let channel = |name: &str, v: Option<i64>, default: u8| -> Result<u8, ConfigError> {
+            let v = v.unwrap_or(i64::from(default));
+            if (1..=i64::from(MAX_RC_CHANNEL)).contains(&v) {
+                Ok(v as u8)
+            } else {
+                Err(bad(
+                    &format!("command.channels.{name}"),
+                    format!("channel {v} outside 1..={MAX_RC_CHANNEL}"),
+                ))
+            }
+        };
+        let range = |name: &str, r: Option<RawPwm>| -> Result<PwmRange, ConfigError> {
+            let r = r.unwrap_or_default();
+            let d = PwmRange::default();
+            let us = |key: &str, v: Option<i64>, dv: u16| -> Result<u16, ConfigError> {
+                let v = v.unwrap_or(i64::from(dv));
+                if (800..=2200).contains(&v) {
+                    Ok(v as u16)
+                } else {
+                    Err(bad(
+                        &format!("command.pwm.{name}.{key}"),
+                        format!("{v} µs outside 800..=2200"),
+                    ))
+                }
+            };
+            let out = PwmRange {
+                min: us("min", r.min, d.min)?,
+                trim: us("trim", r.trim, d.trim)?,
+                max: us("max", r.max, d.max)?,
+                reversed: r.reversed.unwrap_or(false),
+            };
+            if !(out.min < out.trim && out.trim < out.max) {
+                return Err(bad(
+                    &format!("command.pwm.{name}"),
+                    format!(
+                        "need min < trim < max, got {} / {} / {}",
+                        out.min, out.trim, out.max
+                    ),
+                ));
+            }
+            Ok(out)
+        };
+        let map = RcMap {
+            aileron: RcChannel {
+                channel: channel("aileron", ch.aileron, 1)?,
+                pwm: range("aileron", pwm.aileron)?,
+            },
+            elevator: RcChannel {
+                channel: channel("elevator", ch.elevator, 2)?,
+                pwm: range("elevator", pwm.elevator)?,
+            },
+            throttle: RcChannel {
+                channel: channel("throttle", ch.throttle, 3)?,
+                pwm: range("throttle", pwm.throttle)?,
+            },
+            rudder: RcChannel {
+                channel: channel("rudder", ch.rudder, 4)?,
+                pwm: range("rudder", pwm.rudder)?,
+            },
+        };
+        let named = [
+            ("aileron", map.aileron.channel),
+            ("elevator", map.elevator.channel),
+            ("throttle", map.throttle.channel),
+            ("rudder", map.rudder.channel),
+        ];
+        for (i, (name, n)) in named.iter().enumerate() {
+            if let Some((other, _)) = named[..i].iter().find(|(_, m)| m == n) {
+                return Err(bad(
+                    &format!("command.channels.{name}"),
+                    format!("channel {n} already used by {other}"),
+                ));
+            }
+        }
+        let command = match c.output.as_deref().unwrap_or("attitude-target") {
+            "attitude-target" => CommandOutput::AttitudeTarget,
+            "rc-override" => CommandOutput::RcOverride(map),
+            other => {
+                return Err(bad(
+                    "command.output",
+                    format!("`{other}`: expected `attitude-target` or `rc-override`"),
+                ));
+            }
+        };
+
+        Ok(Self {
+            file: path.to_path_buf(),
+            link,
+            system_id,
+            component_id,
+            target_system,
+            target_component,
+            signing,
+            tlog,
+            mode,
+            command,
+            controller,
+            aircraft_profile,
+            stick_shaker_alpha_rad: aircraft.stick_shaker_alpha_rad,
+            profile: aircraft.profile,
+            trim_elevator_rad: trim_elevator_deg.to_radians(),
+            staleness_s,
+            detector: d,
+            f_factor,
+            advisory_rate_hz,
+            advisory_repeat_s,
+        })
+    }
+
+    /// A minimal configuration (advisory mode, defaults) on `address`, for tests and tools.
+    ///
+    /// # Panics
+    /// If `address` is not a valid link string.
+    pub fn minimal(address: &str) -> Self {
+        Self::from_toml(
+            &format!("[link]\naddress = \"{address}\"\n"),
+            Path::new("<minimal>"),
+        )
+        .expect("minimal config")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const EXAMPLE: &str = include_str!("../../systemd/shearguard.toml");
+
+    fn parse(text: &str) -> Result<Config, ConfigError> {
+        Config::from_toml(text, Path::new("/etc/shearguard/shearguard.toml"))
+    }
+
+    #[test]
+    fn example_config_parses() {
+        let c = parse(EXAMPLE).unwrap();
+        assert_eq!(c.link.to_string(), "udpin:0.0.0.0:14550");
+        assert_eq!(c.component_id, 191);
+        assert_eq!(c.system_id, 1);
+        assert_eq!(c.mode, Mode::Advisory);
+        assert_eq!(c.controller, ControllerSpec::Procedure);
+        assert_eq!(c.staleness_s, 0.5);
+        assert!(matches!(c.command, CommandOutput::RcOverride(_)));
+        assert!(c.signing.is_some());
+        assert!(c.tlog.is_some());
+        let d = DetectorConfig::default();
+        assert!((c.detector.armed_below_m - d.armed_below_m).abs() < 1e-9);
+        assert_eq!(
+            DetectorConfig {
+                armed_below_m: d.armed_below_m,
+                ..c.detector
+            },
+            d
+        );
+    }
+
+    #[test]
+    fn defaults_and_happy_path() {
+        let c = parse("[link]\naddress = \"serial:/dev/ttyAMA0:921600\"\n").unwrap();
+        assert_eq!(
+            c.link,
+            LinkAddress::Serial {
+                path: "/dev/ttyAMA0".into(),
+                baud: 921_600
+            }
+        );
+        assert_eq!((c.system_id, c.component_id), (1, 191));
+        assert_eq!((c.target_system, c.target_component), (1, 1));
+        assert_eq!(c.mode, Mode::Advisory);
+        assert_eq!(c.command, CommandOutput::AttitudeTarget);
+        assert_eq!(c.staleness_s, DEFAULT_STALENESS_S);
+        assert!(c.signing.is_none() && c.tlog.is_none());
+        assert_eq!(c.aircraft_profile, "paper");
+        assert!(c.stick_shaker_alpha_rad > 0.1);
+
+        let c = parse(
+            r#"
+[link]
+address = "tcpout:127.0.0.1:5760"
+system_id = 255
+[guidance]
+mode = "command"
+staleness_s = 0.3
+[command]
+output = "rc-override"
+[command.channels]
+aileron = 5
+elevator = 6
+throttle = 7
+rudder = 8
+[command.pwm.elevator]
+min = 1100
+trim = 1520
+max = 1900
+reversed = true
+[detector]
+airspeed_rate_below_mps2 = -1.5
+"#,
+        )
+        .unwrap();
+        assert_eq!(c.mode, Mode::Command);
+        assert_eq!(c.system_id, 255);
+        assert_eq!(c.staleness_s, 0.3);
+        assert_eq!(c.detector.airspeed_rate_below_mps2, -1.5);
+        let CommandOutput::RcOverride(m) = c.command else {
+            panic!()
+        };
+        assert_eq!(m.aileron.channel, 5);
+        assert_eq!(m.rudder.channel, 8);
+        assert_eq!(
+            m.elevator.pwm,
+            PwmRange {
+                min: 1100,
+                trim: 1520,
+                max: 1900,
+                reversed: true
+            }
+        );
+        for s in [
+            "udpin:0.0.0.0:14550",
+            "udpout:10.0.0.2:14550",
+            "tcpin:[::]:5760",
+            "tcpout:localhost:5760",
+            "serial:/dev/ttyUSB0:57600",
+        ] {
+            assert_eq!(LinkAddress::parse(s).unwrap().to_string(), s);
+        }
+    }
+
+    #[test]
+    fn bad_configs_name_the_field() {
+        let link = "[link]\naddress = \"udpin:0.0.0.0:14550\"\n";
+        let cases: Vec<(String, &str, &str)> = vec![
+            (
+                "[link]\naddress = \"udp:0.0.0.0:14550\"\n".into(),
+                "link.address",
+                "unknown scheme",
+            ),
+            (
+                "[link]\naddress = \"udpin:0.0.0.0:99999\"\n".into(),
+                "link.address",
+                "port",
+            ),
+            (
+                "[link]\naddress = \"serial:/dev/ttyS0:fast\"\n".into(),
+                "link.address",
+                "baud",
+            ),
+            (
+                "[link]\naddress = \"tcpout::5760\"\n".into(),
+                "link.address",
+                "empty host",
+            ),
+            (
+                format!("{link}component_id = 300\n"),
+                "link.component_id",
+                "outside",
+            ),
+            (
+                format!("{link}system_id = 0\n"),
+                "link.system_id",
+                "outside",
+            ),
+            (
+                format!("{link}signing_link_id = 3\n"),
+                "link.signing_link_id",
+                "without",
+            ),
+            (
+                format!("{link}[guidance]\nmode = \"autopilot\"\n"),
+                "guidance.mode",
+                "expected",
+            ),
+            (
+                format!("{link}[guidance]\ncontroller = \"onnx:policies/a.onnx\"\n"),
+                "guidance.controller",
+                "only `procedure`",
+            ),
+            (
+                format!("{link}[guidance]\nstaleness_s = nan\n"),
+                "guidance.staleness_s",
+                "not finite",
+            ),
+            (
+                format!("{link}[guidance]\nstaleness_s = -1.0\n"),
+                "guidance.staleness_s",
+                "outside",
+            ),
+            (
+                format!("{link}[guidance]\naircraft_profile = \"ufo\"\n"),
+                "guidance.aircraft_profile",
+                "",
+            ),
+            (
+                format!("{link}[command.channels]\nelevator = 17\n"),
+                "command.channels.elevator",
+                "channel 17 outside 1..=16",
+            ),
+            (
+                format!("{link}[command.channels]\nrudder = 1\n"),
+                "command.channels.rudder",
+                "already used by aileron",
+            ),
+            (
+                format!("{link}[command.pwm.throttle]\nmin = 1600\n"),
+                "command.pwm.throttle",
+                "min < trim < max",
+            ),
+            (
+                format!("{link}[command.pwm.aileron]\nmax = 3000\n"),
+                "command.pwm.aileron.max",
+                "outside",
+            ),
+            (
+                format!("{link}[command]\noutput = \"servo\"\n"),
+                "command.output",
+                "expected",
+            ),
+            (
+                format!("{link}[detector]\nairspeed_rate_below_mps2 = inf\n"),
+                "detector.airspeed_rate_below_mps2",
+                "not finite",
+            ),
+            (
+                format!("{link}[detector]\nclear_after_s = -2.0\n"),
+                "detector.clear_after_s",
+                "outside",
+            ),
+            (
+                format!("{link}[f_factor]\nwarning = 0.2\nsevere = 0.1\n"),
+                "f_factor.severe",
+                "below",
+            ),
+            (
+                format!("{link}[advisory]\nrate_hz = 0.0\n"),
+                "advisory.rate_hz",
+                "outside",
+            ),
+            (format!("{link}tlog = \"  \"\n"), "link.tlog", "empty"),
+        ];
+        for (text, field, why) in &cases {
+            let e = parse(text).expect_err(text);
+            assert_eq!(e.field(), Some(*field), "{text}: {e}");
+            let msg = e.to_string();
+            assert!(
+                msg.starts_with("/etc/shearguard/shearguard.toml: ")
+                    && msg.contains(field)
+                    && msg.contains(why),
+                "{msg}"
+            );
+        }
+        // Unknown keys and wrong types: toml names the key.
+        for (text, key) in [
+            (format!("{link}[guidance]\nmood = \"x\"\n"), "mood"),
+            (format!("{link}[detector]\nthreshold = 1.0\n"), "threshold"),
+            (format!("{link}[command.channels]\nflaps = 5\n"), "flaps"),
+            ("[link]\naddress = 5\n".to_string(), "address"),
+            ("[guidance]\nmode = \"advisory\"\n".to_string(), "link"),
+        ] {
+            let e = parse(&text).expect_err(&text);
+            assert!(matches!(e, ConfigError::Parse { .. }), "{e}");
+            assert!(e.to_string().contains(key), "{e}");
+        }
+    }
+}

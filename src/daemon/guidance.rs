@@ -1,0 +1,665 @@
+//! The per-tick decision, pure and deterministic: [`Telemetry`] at local time `now_s` →
+//! a [`control::Observation`](crate::control::Observation) (when every needed sample is fresh
+//! and finite, see [`staleness`](super::staleness)) → the warning detector → the controller (the
+//! FAA/Boeing recovery procedure) → STATUSTEXT / NAMED_VALUE_FLOAT advisories and, in command
+//! mode during the escape only, one command.
+//!
+//! Observation from telemetry: airspeed = VFR_HUD TAS, its rate a first-order-filtered
+//! difference of successive samples; height = GLOBAL_POSITION_INT relative altitude; vertical
+//! speed = −v_D; attitude and rates = ATTITUDE; α, β = AOA_SSA; throttle = the VFR_HUD lever;
+//! surface positions are not streamed and read 0. F-factor: `F = Ẇx/g − W_h/V` from the WIND
+//! estimate (`Ẇx` a filtered difference of the along-track wind, `x̂` the horizontal air
+//! velocity direction), and its trailing 1-km mean over the GLOBAL_POSITION_INT track.
+//!
+//! Stale or invalid telemetry: no command (from the first tick at which a sample is older than
+//! the limit), one degraded advisory per degraded period (not every tick), a release of the RC
+//! override if one was active, the rate estimators reset; one "restored" notice when it ends.
+
+use super::advisory::{self, Instruments, StatusTextEncoder, Step, StepLimits, names};
+use super::command::{self, Target};
+use super::config::{CommandOutput, Config, ControllerSpec, Mode};
+use super::staleness::{self, Fresh};
+use crate::control::detector::{Warning, WarningState};
+use crate::control::procedure::RecoveryProcedure;
+use crate::control::{ControlInput, Controller, EpisodeContext, Observation};
+use crate::link::MavMessage;
+use crate::link::convert::Telemetry;
+use crate::link::dialect::MavSeverity;
+use crate::sim::actuators::Controls;
+use crate::units::G0_MPS2;
+use crate::wind::ffactor::{self, TrailingMeanF};
+use nalgebra::Vector3;
+
+/// Time constant of the airspeed-rate and wind-rate filters, s.
+pub const RATE_FILTER_S: f64 = 0.3;
+/// A gap between samples longer than this resets a rate estimate, s.
+pub const RATE_MAX_GAP_S: f64 = 1.0;
+/// Minimum time between two step advisories, s (no flapping).
+pub const STEP_MIN_GAP_S: f64 = 1.0;
+
+/// What guidance is doing.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GuidanceState {
+    /// Monitoring, no warning.
+    Nominal,
+    /// Windshear warning: escape guidance active.
+    Warning,
+    /// Guidance unavailable (stale or invalid telemetry), with the reason.
+    Degraded(String),
+}
+
+/// One tick's output.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GuidanceOutput {
+    /// STATUSTEXT chunks and NAMED_VALUE_FLOAT values, in send order.
+    pub advisories: Vec<MavMessage>,
+    /// The command of this tick (command mode, escape active, finite inputs only).
+    pub command: Option<MavMessage>,
+    /// Sent once when commanding stops: the RC override handed back to RC (none for
+    /// SET_ATTITUDE_TARGET, which the autopilot times out).
+    pub release: Option<MavMessage>,
+    /// State after this tick.
+    pub state: GuidanceState,
+}
+
+/// A first-order-filtered derivative of a sampled signal, fed on new samples only.
+#[derive(Debug, Clone, Default)]
+struct RateEstimator {
+    last: Option<(f64, f64)>,
+    rate: Option<f64>,
+}
+
+impl RateEstimator {
+    fn push(&mut self, t_s: f64, v: f64) {
+        match self.last {
+            Some((t0, _)) if t_s <= t0 => return,
+            Some((t0, v0)) if t_s - t0 <= RATE_MAX_GAP_S => {
+                let dt = t_s - t0;
+                let raw = (v - v0) / dt;
+                let k = dt / (RATE_FILTER_S + dt);
+                let r = self.rate.map_or(raw, |r| r + k * (raw - r));
+                self.rate = Some(r);
+            }
+            _ => self.rate = None,
+        }
+        self.last = Some((t_s, v));
+    }
+
+    fn rate(&self) -> f64 {
+        self.rate.unwrap_or(0.0)
+    }
+
+    fn reset(&mut self) {
+        *self = Self::default();
+    }
+}
+
+/// The guidance state machine.
+pub struct Guidance {
+    cfg: Config,
+    warning: WarningState,
+    procedure: RecoveryProcedure,
+    text: StatusTextEncoder,
+    airspeed_rate: RateEstimator,
+    wind_rate: RateEstimator,
+    trail: TrailingMeanF,
+    last_position_s: Option<f64>,
+    escape: Option<Escape>,
+    degraded_reported: bool,
+    commanding: bool,
+    last_named_s: Option<f64>,
+}
+
+#[derive(Debug, Clone)]
+struct Escape {
+    heading_rad: f64,
+    last_step: Option<Step>,
+    last_step_s: f64,
+}
+
+impl Guidance {
+    /// Guidance for a validated configuration.
+    pub fn new(cfg: Config) -> Self {
+        let warning = WarningState::new(Warning::Detector(cfg.detector));
+        let procedure = match cfg.controller {
+            ControllerSpec::Procedure => RecoveryProcedure::default(),
+        };
+        Self {
+            cfg,
+            warning,
+            procedure,
+            text: StatusTextEncoder::default(),
+            airspeed_rate: RateEstimator::default(),
+            wind_rate: RateEstimator::default(),
+            trail: TrailingMeanF::new(ffactor::F_AVERAGING_LENGTH_M),
+            last_position_s: None,
+            escape: None,
+            degraded_reported: false,
+            commanding: false,
+            last_named_s: None,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    fn target(&self) -> Target {
+        Target {
+            system: self.cfg.target_system,
+            component: self.cfg.target_component,
+        }
+    }
+
+    fn say(&mut self, out: &mut Vec<MavMessage>, severity: MavSeverity, text: &str) {
+        out.extend(self.text.encode(severity, text));
+    }
+
+    /// The observation from fresh samples (updates the rate estimators and the 1-km mean).
+    fn observe(&mut self, f: &Fresh<'_>, now_s: f64) -> Option<Observation> {
+        let air = f.air;
+        self.airspeed_rate
+            .push(air.received_s, air.airspeed_tas_mps);
+        let v_ground = f.position.velocity_ned_mps;
+        let w = f.wind.wind_ned_mps;
+        let v_air = v_ground - w;
+        let n = v_air.x.hypot(v_air.y);
+        let x_hat = if n > 1e-6 {
+            Vector3::new(v_air.x / n, v_air.y / n, 0.0)
+        } else {
+            Vector3::zeros()
+        };
+        self.wind_rate.push(f.wind.received_s, w.dot(&x_hat));
+        let v = air.airspeed_tas_mps.max(ffactor::MIN_AIRSPEED_MPS);
+        let f_inst = self.wind_rate.rate() / G0_MPS2 - (-w.z) / v;
+        if self.last_position_s != Some(f.position.received_s) {
+            self.last_position_s = Some(f.position.received_s);
+            self.trail.push(f.position.position_ned_m, f_inst);
+        }
+        let a = f.attitude;
+        let obs = Observation {
+            t_s: now_s,
+            airspeed_mps: air.airspeed_tas_mps,
+            airspeed_rate_mps2: self.airspeed_rate.rate(),
+            height_m: f.position.height_m,
+            vertical_speed_mps: -v_ground.z,
+            pitch_rad: a.euler.pitch_rad,
+            roll_rad: a.euler.roll_rad,
+            yaw_rad: a.euler.yaw_rad,
+            rates_body_radps: [
+                a.omega_body_radps.x,
+                a.omega_body_radps.y,
+                a.omega_body_radps.z,
+            ],
+            alpha_rad: f.aoa.alpha_rad,
+            beta_rad: f.aoa.beta_rad,
+            throttle: air.throttle,
+            elevator_rad: 0.0,
+            aileron_rad: 0.0,
+            rudder_rad: 0.0,
+            f_factor: f_inst,
+            f_factor_1km: self.trail.mean(),
+        };
+        let finite = [
+            obs.airspeed_rate_mps2,
+            obs.f_factor,
+            obs.f_factor_1km,
+            obs.vertical_speed_mps,
+        ]
+        .iter()
+        .all(|x| x.is_finite());
+        finite.then_some(obs)
+    }
+
+    fn release(&mut self) -> Option<MavMessage> {
+        if !std::mem::take(&mut self.commanding) {
+            return None;
+        }
+        match self.cfg.command {
+            CommandOutput::RcOverride(map) => Some(command::rc_release(&map, self.target())),
+            CommandOutput::AttitudeTarget => None,
+        }
+    }
+
+    fn degraded(&mut self, reason: String) -> GuidanceOutput {
+        let mut advisories = Vec::new();
+        if !self.degraded_reported {
+            self.degraded_reported = true;
+            self.say(
+                &mut advisories,
+                MavSeverity::MAV_SEVERITY_ERROR,
+                &advisory::degraded_text(&reason),
+            );
+        }
+        self.airspeed_rate.reset();
+        self.wind_rate.reset();
+        GuidanceOutput {
+            advisories,
+            command: None,
+            release: self.release(),
+            state: GuidanceState::Degraded(reason),
+        }
+    }
+
+    /// One tick at local time `now_s` (s, the clock `received_s` is on).
+    pub fn tick(&mut self, tel: &Telemetry, now_s: f64) -> GuidanceOutput {
+        let fresh = match staleness::check(tel, now_s, self.cfg.staleness_s) {
+            Ok(f) => f,
+            Err(d) => return self.degraded(d.to_string()),
+        };
+        let Some(obs) = self.observe(&fresh, now_s) else {
+            return self.degraded("INVALID ESTIMATE".into());
+        };
+        let mut adv = Vec::new();
+        if std::mem::take(&mut self.degraded_reported) {
+            self.say(
+                &mut adv,
+                MavSeverity::MAV_SEVERITY_NOTICE,
+                &advisory::restored_text(),
+            );
+        }
+        let time_boot_ms = (now_s.max(0.0) * 1000.0).round().min(f64::from(u32::MAX)) as u32;
+        let instruments = Instruments {
+            pitch_rad: obs.pitch_rad,
+            roll_rad: obs.roll_rad,
+            ias_mps: fresh.air.airspeed_eas_mps,
+            airspeed_rate_mps2: obs.airspeed_rate_mps2,
+            height_m: obs.height_m,
+            vertical_speed_mps: obs.vertical_speed_mps,
+            alpha_rad: obs.alpha_rad,
+            throttle: obs.throttle,
+            f_factor_1km: obs.f_factor_1km,
+        };
+        let since = self.warning.update(&obs);
+        let mut command = None;
+        let mut release = None;
+        let mut advised: Option<Controls> = None;
+        match (since, self.escape.is_some()) {
+            (Some(_), false) => {
+                let p = &self.cfg.profile;
+                let ctx = EpisodeContext {
+                    trim: Controls {
+                        throttle: obs.throttle.clamp(p.throttle_min, p.throttle_max),
+                        elevator_rad: self.cfg.trim_elevator_rad,
+                        aileron_rad: 0.0,
+                        rudder_rad: 0.0,
+                    },
+                    trim_pitch_rad: obs.pitch_rad,
+                    initial_heading_rad: obs.yaw_rad,
+                    profile: p.clone(),
+                    stick_shaker_alpha_rad: self.cfg.stick_shaker_alpha_rad,
+                    stall_alpha_rad: p.stall_alpha_rad,
+                    control_period_s: 0.1,
+                    seed: 0,
+                    wind_seed: None,
+                };
+                self.procedure.reset(&ctx);
+                self.escape = Some(Escape {
+                    heading_rad: obs.yaw_rad,
+                    last_step: None,
+                    last_step_s: f64::NEG_INFINITY,
+                });
+                let cause = advisory::cause_text(self.warning.trigger(), &instruments);
+                self.say(
+                    &mut adv,
+                    MavSeverity::MAV_SEVERITY_CRITICAL,
+                    &advisory::trigger_text(&cause, &instruments),
+                );
+            }
+            (None, true) => {
+                self.escape = None;
+                self.say(
+                    &mut adv,
+                    MavSeverity::MAV_SEVERITY_NOTICE,
+                    &advisory::clear_text(),
+                );
+                release = self.release();
+            }
+            _ => {}
+        }
+        if let Some(esc) = self.escape.clone() {
+            let controls = self.procedure.command(&ControlInput {
+                obs,
+                warning_since_s: since,
+            });
+            let pitch_ref = self
+                .procedure
+                .pitch_reference_rad()
+                .unwrap_or(obs.pitch_rad);
+            let lim = StepLimits {
+                throttle_max: self.cfg.profile.throttle_max,
+                stick_shaker_alpha_rad: self.cfg.stick_shaker_alpha_rad,
+                initial_pitch_rad: self.procedure.params.initial_pitch_rad,
+            };
+            let step = advisory::step_of(&instruments, pitch_ref, &lim);
+            let changed = esc.last_step != Some(step);
+            let due = if changed {
+                now_s - esc.last_step_s >= STEP_MIN_GAP_S || esc.last_step.is_none()
+            } else {
+                now_s - esc.last_step_s >= self.cfg.advisory_repeat_s
+            };
+            if due {
+                self.say(
+                    &mut adv,
+                    MavSeverity::MAV_SEVERITY_CRITICAL,
+                    &advisory::step_text(&step, &instruments),
+                );
+                self.escape = Some(Escape {
+                    last_step: Some(step),
+                    last_step_s: now_s,
+                    ..esc.clone()
+                });
+            }
+            if self.cfg.mode == Mode::Command {
+                command = match self.cfg.command {
+                    CommandOutput::RcOverride(map) => {
+                        command::rc_override(&controls, &map, &self.cfg.profile, self.target())
+                    }
+                    CommandOutput::AttitudeTarget => command::attitude_target(
+                        pitch_ref,
+                        0.0,
+                        esc.heading_rad,
+                        controls.throttle,
+                        time_boot_ms,
+                        self.target(),
+                    ),
+                };
+                if command.is_some() {
+                    self.commanding = true;
+                } else {
+                    release = self.release();
+                }
+            }
+            advised = Some(Controls {
+                elevator_rad: pitch_ref,
+                ..controls
+            });
+        }
+        // NAMED_VALUE_FLOAT at the advisory rate.
+        let period = 1.0 / self.cfg.advisory_rate_hz;
+        if self
+            .last_named_s
+            .is_none_or(|t| now_s - t + 1e-9 >= period || now_s < t)
+        {
+            self.last_named_s = Some(now_s);
+            let state = if advised.is_some() { 2.0 } else { 0.0 };
+            let mut values = vec![
+                (names::STATE, state),
+                (names::F, obs.f_factor),
+                (names::F_1KM, obs.f_factor_1km),
+            ];
+            if let Some(c) = advised {
+                values.push((names::PITCH, c.elevator_rad.to_degrees()));
+                values.push((names::THROTTLE, c.throttle));
+            }
+            adv.extend(
+                values
+                    .into_iter()
+                    .filter_map(|(n, v)| advisory::named_value(n, v, time_boot_ms)),
+            );
+        }
+        GuidanceOutput {
+            advisories: adv,
+            command,
+            release,
+            state: if self.escape.is_some() {
+                GuidanceState::Warning
+            } else {
+                GuidanceState::Nominal
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::daemon::advisory::statustext_of;
+    use crate::frames::Euler;
+    use crate::link::GeoOrigin;
+    use crate::link::convert::{AirData, AoaSsa, Attitude, GlobalPosition, WindEstimate};
+    use std::path::Path;
+
+    fn config(mode: &str, output: &str) -> Config {
+        Config::from_toml(
+            &format!(
+                "[link]\naddress = \"udpin:0.0.0.0:14550\"\n[guidance]\nmode = \"{mode}\"\n[command]\noutput = \"{output}\"\n"
+            ),
+            Path::new("test.toml"),
+        )
+        .unwrap()
+    }
+
+    /// Telemetry of a 3° approach at 75 m/s from 250 m, all samples received at `t`; from
+    /// `loss_from_s` the airspeed falls at 3 m/s² (a downburst's energy loss).
+    fn telemetry(t: f64, loss_from_s: f64, throttle: f64) -> Telemetry {
+        let mut tel = Telemetry::new(GeoOrigin::new(47.0, 8.0, 400.0).unwrap());
+        let v = 75.0 - 3.0 * (t - loss_from_s).max(0.0);
+        let vs = -4.0;
+        let h = 250.0 + vs * t;
+        tel.attitude = Some(Attitude {
+            received_s: t,
+            time_boot_s: t,
+            euler: Euler {
+                roll_rad: 0.0,
+                pitch_rad: 2f64.to_radians(),
+                yaw_rad: 0.0,
+            },
+            omega_body_radps: Vector3::zeros(),
+        });
+        tel.air_data = Some(AirData {
+            received_s: t,
+            airspeed_eas_mps: v * 0.99,
+            airspeed_tas_mps: v,
+            groundspeed_mps: v,
+            heading_rad: 0.0,
+            throttle,
+            alt_amsl_m: 400.0 + h,
+            climb_rate_mps: vs,
+        });
+        tel.global_position = Some(GlobalPosition {
+            received_s: t,
+            time_boot_s: t,
+            lat_deg: 47.0,
+            lon_deg: 8.0,
+            alt_amsl_m: 400.0 + h,
+            height_m: h,
+            position_ned_m: Vector3::new(-3000.0 + v * t, 0.0, -h),
+            velocity_ned_mps: Vector3::new(v, 0.0, -vs),
+            heading_rad: Some(0.0),
+        });
+        tel.aoa_ssa = Some(AoaSsa {
+            received_s: t,
+            time_s: t,
+            alpha_rad: 5f64.to_radians(),
+            beta_rad: 0.0,
+        });
+        tel.wind = Some(WindEstimate {
+            received_s: t,
+            wind_ned_mps: Vector3::zeros(),
+            from_direction_rad: 0.0,
+            horizontal_speed_mps: 0.0,
+        });
+        tel
+    }
+
+    fn texts(o: &GuidanceOutput) -> Vec<(MavSeverity, String)> {
+        o.advisories
+            .iter()
+            .filter_map(statustext_of)
+            .filter(|(_, _, _, seq)| *seq == 0)
+            .map(|(s, t, _, _)| (s, t))
+            .collect()
+    }
+
+    fn run(
+        g: &mut Guidance,
+        ticks: std::ops::Range<usize>,
+        loss_from_s: f64,
+    ) -> Vec<GuidanceOutput> {
+        ticks
+            .map(|k| {
+                let t = k as f64 * 0.1;
+                g.tick(&telemetry(t, loss_from_s, 0.3), t + 0.02)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn energy_loss_raises_escape_and_commands_full_throttle() {
+        let cfg = config("command", "rc-override");
+        let CommandOutput::RcOverride(map) = cfg.command else {
+            panic!()
+        };
+        let mut g = Guidance::new(cfg);
+        let out = run(&mut g, 0..60, 2.0);
+        // Nominal before the loss: no commands, no text.
+        for o in &out[..20] {
+            assert_eq!(o.state, GuidanceState::Nominal);
+            assert!(o.command.is_none() && texts(o).is_empty());
+        }
+        let k = out
+            .iter()
+            .position(|o| o.state == GuidanceState::Warning)
+            .expect("the energy-loss trigger fires");
+        assert!(k > 20 && k < 30, "fires within a second of the loss: {k}");
+        let t = texts(&out[k]);
+        assert_eq!(t[0].0, MavSeverity::MAV_SEVERITY_CRITICAL);
+        assert!(t[0].1.starts_with("WINDSHEAR ESCAPE"), "{t:?}");
+        // The long trigger line is chunked and labelled in a later chunk.
+        let all: String = out[k]
+            .advisories
+            .iter()
+            .filter_map(statustext_of)
+            .map(|(_, s, _, _)| s)
+            .collect();
+        assert!(all.contains("RECOVERY PROCEDURE (FAA/BOEING)") && all.contains("ENERGY LOSS"));
+        // The step: the lever is at 0.3, so TOGA first.
+        assert!(t.iter().any(|(_, s)| s.starts_with("TOGA THRUST")), "{t:?}");
+        // RC override with full throttle from the trigger on.
+        for o in &out[k..] {
+            let Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) = &o.command else {
+                panic!("{:?}", o.command)
+            };
+            assert_eq!(command::channel(d, map.throttle.channel), Some(2000));
+            assert_eq!(d.chan5_raw, u16::MAX);
+        }
+        // NAMED_VALUE_FLOAT: the advised pitch and throttle.
+        let nv: Vec<_> = out[k..]
+            .iter()
+            .flat_map(|o| o.advisories.iter())
+            .filter_map(|m| match m {
+                MavMessage::NAMED_VALUE_FLOAT(d) => {
+                    Some((d.name.to_str().unwrap().to_string(), d.value))
+                }
+                _ => None,
+            })
+            .collect();
+        assert!(nv.contains(&("ws_thr".to_string(), 1.0)), "{nv:?}");
+        assert!(nv.contains(&("ws_state".to_string(), 2.0)));
+        assert!(nv.iter().any(|(n, v)| n == "ws_pitch" && *v > 2.0));
+    }
+
+    #[test]
+    fn stale_telemetry_stops_commands_and_reports_once() {
+        let mut g = Guidance::new(config("command", "rc-override"));
+        let out = run(&mut g, 0..40, 1.0);
+        assert!(out[39].command.is_some());
+        // The link goes quiet: the last telemetry is from t = 3.9 s.
+        let last = telemetry(3.9, 1.0, 0.3);
+        let mut degraded_texts = 0;
+        let mut releases = 0;
+        for k in 1..30 {
+            let now = 3.9 + 0.1 * k as f64;
+            let o = g.tick(&last, now);
+            if now - 3.9 > 0.5 + 1e-9 {
+                assert!(o.command.is_none(), "no command at age {:.1}", now - 3.9);
+                assert!(
+                    matches!(o.state, GuidanceState::Degraded(ref r) if r.starts_with("STALE"))
+                );
+            }
+            degraded_texts += texts(&o)
+                .iter()
+                .filter(|(s, t)| *s == MavSeverity::MAV_SEVERITY_ERROR && t.contains("UNAVAILABLE"))
+                .count();
+            releases += usize::from(o.release.is_some());
+            if let Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) = &o.release {
+                assert_eq!((d.chan1_raw, d.chan3_raw), (0, 0), "handed back to RC");
+            }
+        }
+        assert_eq!(degraded_texts, 1, "one degraded advisory, not one per tick");
+        assert_eq!(releases, 1);
+        // Fresh again: restored once, escape resumes (the warning is still latched).
+        let o = g.tick(&telemetry(7.0, 1.0, 0.3), 7.02);
+        assert!(texts(&o).iter().any(|(_, t)| t == "WS GUIDANCE RESTORED"));
+        // Missing and non-finite samples are degraded too.
+        let mut g = Guidance::new(config("command", "attitude-target"));
+        let mut tel = telemetry(0.0, 1.0, 0.3);
+        tel.wind = None;
+        assert_eq!(
+            g.tick(&tel, 0.0).state,
+            GuidanceState::Degraded("NO WIND".into())
+        );
+        let mut tel = telemetry(0.0, 1.0, 0.3);
+        tel.aoa_ssa.as_mut().unwrap().alpha_rad = f64::NAN;
+        let o = g.tick(&tel, 0.0);
+        assert_eq!(o.state, GuidanceState::Degraded("INVALID AOA".into()));
+        assert!(texts(&o).is_empty(), "already reported");
+        assert!(matches!(
+            g.tick(&telemetry(0.0, 1.0, 0.3), f64::NAN).state,
+            GuidanceState::Degraded(_)
+        ));
+    }
+
+    #[test]
+    fn advisory_mode_never_commands() {
+        for output in ["rc-override", "attitude-target"] {
+            let mut g = Guidance::new(config("advisory", output));
+            let out = run(&mut g, 0..80, 2.0);
+            assert!(out.iter().any(|o| o.state == GuidanceState::Warning));
+            assert!(
+                out.iter()
+                    .all(|o| o.command.is_none() && o.release.is_none())
+            );
+        }
+    }
+
+    #[test]
+    fn attitude_target_mode_commands_pitch_and_thrust() {
+        let mut g = Guidance::new(config("command", "attitude-target"));
+        let out = run(&mut g, 0..80, 2.0);
+        let cmds: Vec<_> = out
+            .iter()
+            .filter_map(|o| match &o.command {
+                Some(MavMessage::SET_ATTITUDE_TARGET(d)) => Some(d.clone()),
+                _ => None,
+            })
+            .collect();
+        assert!(!cmds.is_empty());
+        for d in &cmds {
+            assert_eq!(d.thrust, 1.0);
+            let pitch = 2.0 * f64::from(d.q[2]).atan2(f64::from(d.q[0]));
+            assert!(pitch.to_degrees() > 1.0 && pitch.to_degrees() <= 15.0 + 1e-3);
+        }
+        // Rotating at 2.5°/s towards 15°.
+        let last = cmds.last().unwrap();
+        assert!(f64::from(last.q[2]) > f64::from(cmds[0].q[2]));
+    }
+
+    #[test]
+    fn deterministic() {
+        let go = || {
+            let mut g = Guidance::new(config("command", "rc-override"));
+            let mut out = run(&mut g, 0..60, 2.0);
+            let last = telemetry(5.9, 2.0, 0.3);
+            out.extend((1..10).map(|k| g.tick(&last, 5.9 + 0.1 * k as f64)));
+            out.extend(run(&mut g, 70..90, 2.0));
+            out
+        };
+        let (a, b) = (go(), go());
+        assert_eq!(a.len(), b.len());
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        assert_eq!(a, b);
+    }
+}

@@ -1,0 +1,15 @@
+//! The advisory daemon's pure core (no tokio, no I/O): the validated configuration
+//! ([`config`]), the advisory text and its STATUSTEXT / NAMED_VALUE_FLOAT encoding
+//! ([`advisory`]), direct commands ([`command`]), the freshness of telemetry ([`staleness`]) and
+//! the per-tick decision ([`guidance`]: telemetry → observation → detector → controller →
+//! advisories and, in command mode, a command). The service loop, transports and signing live
+//! elsewhere and call [`guidance::Guidance::tick`].
+
+pub mod advisory;
+pub mod command;
+pub mod config;
+pub mod guidance;
+pub mod staleness;
+
+pub use config::{Config, ConfigError, Mode};
+pub use guidance::{Guidance, GuidanceOutput, GuidanceState};

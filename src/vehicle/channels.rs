@@ -1,0 +1,243 @@
+//! RC channel map and PWM ↔ actuator mapping (pure).
+//!
+//! PWM 1000–2000 µs covers the actuator profile's travel: throttle 1000 → `throttle_min`,
+//! 2000 → `throttle_max` (linear); a surface 1000 → its minimum, 1500 → 0 rad, 2000 → its
+//! maximum (piecewise linear, so an asymmetric travel keeps 1500 at neutral). Values outside
+//! 1000–2000 are clamped. 0 and 65535 (`UINT16_MAX`, and 65534 on channels 9–18) release the
+//! channel: the axis goes back to the scenario's controller.
+//!
+//! Directions (RC convention → this crate's signs, DESIGN.md): aileron PWM > 1500 rolls right
+//! (positive aileron); elevator PWM > 1500 is stick forward, nose down (positive elevator,
+//! trailing edge down); rudder PWM > 1500 is right pedal, nose right (negative rudder, whose
+//! positive is trailing edge left).
+
+use crate::sim::aircraft::{ActuatorProfile, SurfaceLimits};
+
+/// One control axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Axis {
+    /// Throttle lever.
+    Throttle,
+    /// Elevator.
+    Elevator,
+    /// Aileron.
+    Aileron,
+    /// Rudder.
+    Rudder,
+}
+
+impl Axis {
+    /// All axes, in the order of [`AxisValues`].
+    pub const ALL: [Axis; 4] = [Axis::Throttle, Axis::Elevator, Axis::Aileron, Axis::Rudder];
+
+    /// Index into per-axis arrays.
+    pub fn index(self) -> usize {
+        match self {
+            Axis::Throttle => 0,
+            Axis::Elevator => 1,
+            Axis::Aileron => 2,
+            Axis::Rudder => 3,
+        }
+    }
+}
+
+/// A per-axis value (throttle, elevator, aileron, rudder).
+pub type AxisValues<T> = [T; 4];
+
+/// A bad channel map.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ChannelMapError {
+    /// Not `AXIS=N,...`.
+    #[error(
+        "channel map `{spec}`: {reason} (expected e.g. `aileron=1,elevator=2,throttle=3,rudder=4`)"
+    )]
+    Syntax {
+        /// The spec.
+        spec: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// Which RC channel (1–18) drives which axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChannelMap {
+    /// Channel numbers (1-based) for throttle, elevator, aileron, rudder.
+    pub channels: AxisValues<u8>,
+}
+
+impl Default for ChannelMap {
+    /// ArduPilot's RCMAP defaults: ch1 aileron (roll), ch2 elevator (pitch), ch3 throttle,
+    /// ch4 rudder (yaw).
+    fn default() -> Self {
+        Self {
+            channels: [3, 2, 1, 4],
+        }
+    }
+}
+
+impl ChannelMap {
+    /// Parse `aileron=1,elevator=2,throttle=3,rudder=4` (any order; axes left out keep their
+    /// default channel; channels 1–18, each used once).
+    ///
+    /// # Errors
+    /// [`ChannelMapError`] naming the spec.
+    pub fn parse(spec: &str) -> Result<Self, ChannelMapError> {
+        let bad = |reason: String| ChannelMapError::Syntax {
+            spec: spec.to_string(),
+            reason,
+        };
+        let mut map = Self::default();
+        for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let (name, ch) = part
+                .split_once('=')
+                .ok_or_else(|| bad(format!("`{part}` is not AXIS=CHANNEL")))?;
+            let axis = match name.trim() {
+                "throttle" => Axis::Throttle,
+                "elevator" | "pitch" => Axis::Elevator,
+                "aileron" | "roll" => Axis::Aileron,
+                "rudder" | "yaw" => Axis::Rudder,
+                other => return Err(bad(format!("unknown axis `{other}`"))),
+            };
+            let n: u8 = ch
+                .trim()
+                .parse()
+                .ok()
+                .filter(|n| (1..=18).contains(n))
+                .ok_or_else(|| bad(format!("channel `{ch}` is not 1..18")))?;
+            map.channels[axis.index()] = n;
+        }
+        for i in 0..4 {
+            for j in i + 1..4 {
+                if map.channels[i] == map.channels[j] {
+                    return Err(bad(format!("channel {} used twice", map.channels[i])));
+                }
+            }
+        }
+        Ok(map)
+    }
+
+    /// The per-axis PWM values of an RC_CHANNELS_OVERRIDE (`raw[k]` = channel k + 1), `None`
+    /// where the channel is released or left alone.
+    pub fn select(&self, raw: &[u16; 18]) -> AxisValues<Option<u16>> {
+        self.channels.map(|ch| {
+            let v = raw[usize::from(ch) - 1];
+            let released = v == 0 || v == u16::MAX || (ch > 8 && v == u16::MAX - 1);
+            (!released).then_some(v)
+        })
+    }
+}
+
+/// PWM clamped to 1000–2000, as a fraction 0…1.
+pub fn pwm_fraction(pwm: u16) -> f64 {
+    (f64::from(pwm.clamp(1000, 2000)) - 1000.0) / 1000.0
+}
+
+/// A normalised stick −1…1 (clamped) onto a surface's travel: −1 → min, 0 → 0, 1 → max.
+pub fn stick_to_surface(stick: f64, limits: &SurfaceLimits) -> f64 {
+    let s = stick.clamp(-1.0, 1.0);
+    if s >= 0.0 {
+        s * limits.max_rad.max(0.0)
+    } else {
+        -s * limits.min_rad.min(0.0)
+    }
+}
+
+/// A 0…1 lever (clamped) onto the profile's throttle range.
+pub fn lever_to_throttle(lever: f64, profile: &ActuatorProfile) -> f64 {
+    let l = lever.clamp(0.0, 1.0);
+    profile.throttle_min + l * (profile.throttle_max - profile.throttle_min)
+}
+
+/// The actuator command for one axis from a PWM value.
+pub fn pwm_to_command(axis: Axis, pwm: u16, profile: &ActuatorProfile) -> f64 {
+    let f = pwm_fraction(pwm);
+    let stick = 2.0 * f - 1.0;
+    match axis {
+        Axis::Throttle => lever_to_throttle(f, profile),
+        Axis::Elevator => stick_to_surface(stick, &profile.elevator),
+        Axis::Aileron => stick_to_surface(stick, &profile.aileron),
+        Axis::Rudder => stick_to_surface(-stick, &profile.rudder),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::aircraft::EngineModel;
+
+    fn profile() -> ActuatorProfile {
+        let s = |min: f64, max: f64| SurfaceLimits {
+            min_rad: min,
+            max_rad: max,
+            rate_radps: 1.0,
+        };
+        ActuatorProfile {
+            name: "test".into(),
+            description: String::new(),
+            throttle_min: 0.1,
+            throttle_max: 1.0,
+            engine_model: EngineModel::FirstOrderLag,
+            engine_time_constant_s: 1.0,
+            elevator: s(-0.4, 0.2),
+            aileron: s(-0.3, 0.3),
+            rudder: s(-0.5, 0.5),
+            stall_alpha_rad: 0.3,
+        }
+    }
+
+    #[test]
+    fn default_map_is_ardupilot_rcmap() {
+        let m = ChannelMap::default();
+        assert_eq!(m.channels[Axis::Aileron.index()], 1);
+        assert_eq!(m.channels[Axis::Elevator.index()], 2);
+        assert_eq!(m.channels[Axis::Throttle.index()], 3);
+        assert_eq!(m.channels[Axis::Rudder.index()], 4);
+        assert_eq!(ChannelMap::parse("").unwrap(), m);
+    }
+
+    #[test]
+    fn parse_and_refuse() {
+        let m = ChannelMap::parse("throttle=5, aileron=9").unwrap();
+        assert_eq!(m.channels, [5, 2, 9, 4]);
+        assert!(ChannelMap::parse("throttle=0").is_err());
+        assert!(ChannelMap::parse("throttle=19").is_err());
+        assert!(ChannelMap::parse("flaps=5").is_err());
+        assert!(ChannelMap::parse("throttle").is_err());
+        let e = ChannelMap::parse("throttle=1").unwrap_err().to_string();
+        assert!(e.contains("used twice"), "{e}");
+    }
+
+    #[test]
+    fn select_releases_0_and_max() {
+        let m = ChannelMap::parse("rudder=10").unwrap();
+        let mut raw = [0u16; 18];
+        raw[0] = 1600; // aileron
+        raw[1] = u16::MAX; // elevator: leave alone
+        raw[2] = 2000; // throttle
+        raw[9] = u16::MAX - 1; // rudder on ch10: hand back
+        assert_eq!(m.select(&raw), [Some(2000), None, Some(1600), None]);
+        raw[9] = 1500;
+        assert_eq!(m.select(&raw)[3], Some(1500));
+    }
+
+    #[test]
+    fn pwm_maps_onto_the_profile_limits() {
+        let p = profile();
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(pwm_to_command(Axis::Throttle, 1000, &p), 0.1));
+        assert!(close(pwm_to_command(Axis::Throttle, 2000, &p), 1.0));
+        assert!(close(pwm_to_command(Axis::Throttle, 1500, &p), 0.55));
+        assert!(close(pwm_to_command(Axis::Throttle, 900, &p), 0.1));
+        assert!(close(pwm_to_command(Axis::Throttle, 2400, &p), 1.0));
+        // Asymmetric elevator: 1500 is neutral, the ends reach the limits.
+        assert!(close(pwm_to_command(Axis::Elevator, 1000, &p), -0.4));
+        assert!(close(pwm_to_command(Axis::Elevator, 1500, &p), 0.0));
+        assert!(close(pwm_to_command(Axis::Elevator, 2000, &p), 0.2));
+        assert!(close(pwm_to_command(Axis::Elevator, 1250, &p), -0.2));
+        assert!(close(pwm_to_command(Axis::Aileron, 2000, &p), 0.3));
+        // Right pedal (high PWM) is nose right: negative rudder in this crate.
+        assert!(close(pwm_to_command(Axis::Rudder, 2000, &p), -0.5));
+        assert!(close(pwm_to_command(Axis::Rudder, 1000, &p), 0.5));
+    }
+}

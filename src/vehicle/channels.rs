@@ -143,10 +143,11 @@ pub fn stick_to_surface(stick: f64, limits: &SurfaceLimits) -> f64 {
     }
 }
 
-/// A 0…1 lever (clamped) onto the profile's throttle range.
+/// A 0…1 lever on the absolute scale (the one VFR_HUD `throttle` reports as lever × 100 and the
+/// daemon commands in), clamped to the profile's throttle range: PWM 1000–2000 and thrust 0–1
+/// are lever positions, not fractions of the profile's range.
 pub fn lever_to_throttle(lever: f64, profile: &ActuatorProfile) -> f64 {
-    let l = lever.clamp(0.0, 1.0);
-    profile.throttle_min + l * (profile.throttle_max - profile.throttle_min)
+    lever.clamp(profile.throttle_min, profile.throttle_max)
 }
 
 /// The actuator command for one axis from a PWM value.
@@ -227,7 +228,10 @@ mod tests {
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
         assert!(close(pwm_to_command(Axis::Throttle, 1000, &p), 0.1));
         assert!(close(pwm_to_command(Axis::Throttle, 2000, &p), 1.0));
-        assert!(close(pwm_to_command(Axis::Throttle, 1500, &p), 0.55));
+        // Absolute lever scale (VFR_HUD throttle = lever × 100), clamped to the range.
+        assert!(close(pwm_to_command(Axis::Throttle, 1500, &p), 0.5));
+        assert!(close(pwm_to_command(Axis::Throttle, 1300, &p), 0.3));
+        assert!(close(pwm_to_command(Axis::Throttle, 1050, &p), 0.1));
         assert!(close(pwm_to_command(Axis::Throttle, 900, &p), 0.1));
         assert!(close(pwm_to_command(Axis::Throttle, 2400, &p), 1.0));
         // Asymmetric elevator: 1500 is neutral, the ends reach the limits.

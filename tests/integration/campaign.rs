@@ -76,17 +76,37 @@ fn metrics_are_deterministic_across_runs_and_thread_counts() {
     // 4 cases × 2 controllers, in (case, controller) order.
     let rows = campaign::read_metrics_csv(&a.join("metrics.csv")).unwrap();
     assert_eq!(rows.len(), 8);
+    let smooth: Vec<u64> = rows
+        .iter()
+        .step_by(2)
+        .zip(suite_cases())
+        .filter(|(_, c)| c.overrides.turbulence_seed.is_none())
+        .map(|(r, _)| r.seed)
+        .collect();
+    let mut distinct = smooth.clone();
+    distinct.sort_unstable();
+    distinct.dedup();
+    assert_eq!(
+        distinct.len(),
+        smooth.len(),
+        "smooth cases must get different seeds"
+    );
     let cases = suite_cases();
     for (i, r) in rows.iter().enumerate() {
         assert_eq!(r.case_index, i / 2);
         assert_eq!(r.case_id, cases[i / 2].id);
         assert_eq!(r.controller, ["hold", "procedure"][i % 2]);
-        // The case's turbulence seed (a hash of its id without turbulence), base values where
-        // not overridden.
-        assert_eq!(r.seed, campaign::run_seed(&cases[i / 2], 0));
+        // The case's turbulence seed; without turbulence a per-case seed shared by the
+        // controllers of that case and different between cases. Base values where not
+        // overridden.
         if let Some(s) = cases[i / 2].overrides.turbulence_seed {
             assert_eq!(r.seed, s);
         }
+        assert_eq!(
+            r.seed,
+            rows[i - i % 2].seed,
+            "controllers of one case share its seed"
+        );
         assert_eq!(r.base, "paper-nominal");
         assert_eq!(r.lateral_offset_m, 300.0);
         assert_eq!(r.crossing, "right");

@@ -5,5 +5,6 @@ mod campaign;
 mod cli;
 mod controllers;
 mod dynamics;
+mod mavlink;
 mod scenarios;
 mod util;

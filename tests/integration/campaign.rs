@@ -228,112 +228,44 @@ fn summary_counts_match_the_csv_and_the_wilson_interval() {
 #[test]
 fn bad_controller_suite_or_shard_exits_2_naming_it() {
     let d = tiny("campaign-bad");
-    let e = exits_2(
-        &d,
-        &[
-            "evaluate",
-            "--controllers",
-            "hold,warp-drive",
-            "--suite",
-            "tiny.toml",
-            "--out",
-            "o",
-        ],
-    );
-    assert!(e.contains("warp-drive"), "{e}");
-    let e = exits_2(
-        &d,
-        &[
-            "evaluate",
-            "--controllers",
-            "pid:99",
-            "--suite",
-            "tiny.toml",
-            "--out",
-            "o",
-        ],
-    );
-    assert!(e.contains("pid:99"), "{e}");
-    let e = exits_2(
-        &d,
-        &[
-            "evaluate",
-            "--controllers",
-            "hold",
-            "--suite",
-            "missing.toml",
-            "--out",
-            "o",
-        ],
-    );
-    assert!(e.contains("missing.toml"), "{e}");
     std::fs::write(
         d.join("typo.toml"),
         TINY_SUITE.replace("radius_m", "radius_mm"),
     )
     .unwrap();
-    let e = exits_2(
-        &d,
-        &[
-            "evaluate",
-            "--controllers",
-            "hold",
-            "--suite",
-            "typo.toml",
-            "--out",
-            "o",
-        ],
-    );
-    assert!(e.contains("typo.toml") && e.contains("radius_mm"), "{e}");
     // A case whose scenario cannot be resolved names the case.
     std::fs::write(
         d.join("neg.toml"),
         TINY_SUITE.replace("[600.0]", "[-600.0]"),
     )
     .unwrap();
-    let e = exits_2(
-        &d,
-        &[
+    // (controllers, suite, extra args, what the message must name)
+    let cases: [(&str, &str, &[&str], &[&str]); 8] = [
+        ("hold,warp-drive", "tiny.toml", &[], &["warp-drive"]),
+        ("pid:99", "tiny.toml", &[], &["pid:99"]),
+        ("hold", "missing.toml", &[], &["missing.toml"]),
+        ("hold", "typo.toml", &[], &["typo.toml", "radius_mm"]),
+        ("hold", "neg.toml", &[], &["case `w8_r-600_t0`"]),
+        ("hold", "tiny.toml", &["--shard", "2/2"], &["shard"]),
+        ("hold", "tiny.toml", &["--shard", "x"], &["shard"]),
+        ("hold,hold", "tiny.toml", &[], &["`hold` given twice"]),
+    ];
+    for (controllers, suite, extra, names) in cases {
+        let mut args = vec![
             "evaluate",
             "--controllers",
-            "hold",
+            controllers,
             "--suite",
-            "neg.toml",
+            suite,
             "--out",
             "o",
-        ],
-    );
-    assert!(e.contains("case `w8_r-600_t0`"), "{e}");
-    for shard in ["2/2", "x"] {
-        let e = exits_2(
-            &d,
-            &[
-                "evaluate",
-                "--controllers",
-                "hold",
-                "--suite",
-                "tiny.toml",
-                "--out",
-                "o",
-                "--shard",
-                shard,
-            ],
-        );
-        assert!(e.contains("shard"), "{e}");
+        ];
+        args.extend_from_slice(extra);
+        let e = exits_2(&d, &args);
+        for n in names {
+            assert!(e.contains(n), "{args:?}: message does not name `{n}`: {e}");
+        }
     }
-    let e = exits_2(
-        &d,
-        &[
-            "evaluate",
-            "--controllers",
-            "hold,hold",
-            "--suite",
-            "tiny.toml",
-            "--out",
-            "o",
-        ],
-    );
-    assert!(e.contains("`hold` given twice"), "{e}");
     assert!(!d.join("o").join("metrics.csv").exists());
 }
 

@@ -14,14 +14,21 @@
 //! and are suffixed.
 
 pub mod bench;
+pub mod bench_daemon;
 pub mod control;
 pub mod daemon;
+pub mod demo;
+pub mod distill;
+pub mod env;
 pub mod eval;
 pub mod frames;
+pub mod learn;
 pub mod link;
+pub mod onnx_runtime;
 pub mod plot;
 pub mod scenario;
 pub mod sim;
+pub mod training;
 pub mod units;
 pub mod vehicle;
 pub mod wind;

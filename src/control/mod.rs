@@ -6,11 +6,13 @@
 
 pub mod detector;
 pub mod loops;
+pub mod onnx_policy;
 pub mod optimal;
 pub mod pid;
 pub mod pilot;
 pub mod procedure;
 pub mod scripted;
+pub mod sop;
 
 use crate::sim::Snapshot;
 use crate::sim::actuators::Controls;
@@ -161,7 +163,7 @@ pub type ExtraFactory<'a> =
     &'a dyn Fn(&str, &str) -> Option<Result<Box<dyn Controller>, ControllerError>>;
 
 /// The built-in controller names and their arguments.
-pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], procedure, pilot[:SEED], optimal[:EVALUATIONS] (needs the scenario)";
+pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], procedure, pilot[:SEED], onnx:PATH (a policy file), sop:PATH[:DELAY_S] (an SOP file, reaction delay), optimal[:EVALUATIONS] (needs the scenario)";
 
 /// Build a controller for flying `scenario`: the built-in names of [`build`], plus those that
 /// need the scenario itself (the optimal bound, which optimises against the known wind).
@@ -173,6 +175,15 @@ pub fn build_for(
     scenario: &crate::scenario::Scenario,
 ) -> Result<Box<dyn Controller>, ControllerError> {
     build_with(spec, &|name, args| {
+        if name == "onnx" && !args.is_empty() {
+            // As `build_with`'s, plus the policy's action bounds against this aircraft.
+            return Some(
+                onnx_policy::OnnxPolicy::load(std::path::Path::new(args), None)
+                    .and_then(|p| p.check_profile(&scenario.aircraft.profile).map(|_| p))
+                    .map(|p| Box::new(p) as Box<dyn Controller>)
+                    .map_err(|e| onnx_error(spec, e)),
+            );
+        }
         (name == "optimal").then(|| {
             let mut o = optimal::OptimalOptions::default();
             if !args.is_empty() {
@@ -241,9 +252,26 @@ pub fn build_with(spec: &str, extra: ExtraFactory) -> Result<Box<dyn Controller>
             }
             Ok(Box::new(p))
         }
+        "onnx" => {
+            if args.is_empty() {
+                return Err(bad("needs the policy file: onnx:PATH".into()));
+            }
+            let p = onnx_policy::OnnxPolicy::load(std::path::Path::new(args), None)
+                .map_err(|e| onnx_error(spec, e))?;
+            Ok(Box::new(p))
+        }
+        "sop" => Ok(Box::new(sop::from_args(args).map_err(bad)?)),
         _ => Err(ControllerError::Unknown {
             name: spec.to_string(),
             known: KNOWN.to_string(),
         }),
+    }
+}
+
+/// A policy file that cannot be used as the controller `spec`.
+fn onnx_error(spec: &str, e: crate::learn::policy::PolicyError) -> ControllerError {
+    ControllerError::Args {
+        spec: spec.to_string(),
+        reason: e.to_string(),
     }
 }

@@ -13,7 +13,8 @@
 //! bytes: one message, `id = 0` (a single complete message; exactly 50 bytes needs no NUL).
 //! Longer: 50-byte chunks sharing one non-zero `id` (incrementing per long message, wrapping
 //! past 0), `chunk_seq` 0, 1, 2…; the last chunk is shorter than 50 bytes, and when the text is
-//! an exact multiple of 50 an empty terminating chunk follows.
+//! an exact multiple of 50 an empty terminating chunk follows. `chunk_seq` is a byte, so text
+//! longer than [`MAX_CHUNKED_LEN`] (256 chunks) is cut to it, ending in "...".
 
 use crate::link::MavMessage;
 use crate::link::dialect::{MavSeverity, NAMED_VALUE_FLOAT_DATA, STATUSTEXT_DATA};
@@ -21,6 +22,9 @@ use crate::units;
 
 /// STATUSTEXT `text` length, bytes.
 pub const STATUSTEXT_LEN: usize = 50;
+/// The longest text a chunked STATUSTEXT can carry: 255 full chunks and a short last one
+/// (`chunk_seq` is a u8), bytes.
+pub const MAX_CHUNKED_LEN: usize = 256 * STATUSTEXT_LEN - 1;
 /// NAMED_VALUE_FLOAT `name` length, bytes.
 pub const NAMED_VALUE_LEN: usize = 10;
 /// The label every escape line carries.
@@ -79,10 +83,17 @@ impl StatusTextEncoder {
         }
         let id = self.next_id;
         self.next_id = self.next_id.checked_add(1).unwrap_or(1);
+        // chunk_seq is a u8: at most 256 chunks, the last one short. Longer text is cut and
+        // ends in "..." (never a wrapped, ambiguous chunk_seq).
+        let mut bytes = bytes;
+        if bytes.len() > MAX_CHUNKED_LEN {
+            bytes.truncate(MAX_CHUNKED_LEN - 3);
+            bytes.extend_from_slice(b"...");
+        }
         let mut out: Vec<MavMessage> = bytes
             .chunks(STATUSTEXT_LEN)
             .enumerate()
-            .map(|(k, c)| msg(c, id, k as u8))
+            .map(|(k, c)| msg(c, id, u8::try_from(k).expect("at most 256 chunks")))
             .collect();
         if bytes.len().is_multiple_of(STATUSTEXT_LEN) {
             out.push(msg(&[], id, out.len() as u8));
@@ -332,6 +343,21 @@ mod tests {
         let mut e = StatusTextEncoder { next_id: u16::MAX };
         assert_eq!(parts(&e.encode(c, &t51))[0].1, u16::MAX);
         assert_eq!(parts(&e.encode(c, &t51))[0].1, 1);
+        // chunk_seq never wraps: 256 chunks at most, the last one short; longer text is cut
+        // and ends in "...".
+        let fits = text(MAX_CHUNKED_LEN);
+        let p = parts(&e.encode(c, &fits));
+        assert_eq!(p.len(), 256);
+        assert_eq!(p[255].2, 255);
+        assert_eq!(p[255].0.len(), 49);
+        let p = parts(&e.encode(c, &text(40_000)));
+        assert_eq!(p.len(), 256);
+        let seqs: Vec<u8> = p.iter().map(|x| x.2).collect();
+        assert_eq!(seqs, (0..=255).collect::<Vec<u8>>());
+        assert!(p[255].0.ends_with("...") && p[255].0.len() == 49);
+        let joined: String = p.iter().map(|x| x.0.as_str()).collect();
+        assert_eq!(joined.len(), MAX_CHUNKED_LEN);
+        assert_eq!(&joined[..100], &text(40_000)[..100]);
     }
 
     fn instruments() -> Instruments {

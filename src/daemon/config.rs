@@ -11,8 +11,12 @@ use std::path::{Path, PathBuf};
 
 /// Default staleness limit, s.
 pub const DEFAULT_STALENESS_S: f64 = 0.5;
+/// Default staleness limit of the WIND estimate, s.
+pub const DEFAULT_WIND_STALENESS_S: f64 = 1.5;
 /// Highest RC channel the daemon may override (ArduPilot reads 16 override channels).
 pub const MAX_RC_CHANNEL: u8 = 16;
+/// Default rate at which the daemon asks for its inputs, Hz (the guidance rate).
+pub const DEFAULT_STREAM_RATE_HZ: f64 = 10.0;
 
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -79,6 +83,9 @@ pub struct RawLink {
     pub signing_link_id: Option<i64>,
     /// Record a `.tlog` here.
     pub tlog: Option<String>,
+    /// Ask the autopilot to stream the guidance inputs at this rate, Hz (default 10; 0: do not
+    /// ask, take the streams as configured on the autopilot).
+    pub stream_rate_hz: Option<f64>,
 }
 
 /// The raw `[guidance]` table.
@@ -87,12 +94,18 @@ pub struct RawLink {
 pub struct RawGuidance {
     /// `advisory` (default) or `command`.
     pub mode: Option<String>,
-    /// Controller spec (default `procedure`).
+    /// Controller spec (default `procedure`): `procedure` or `onnx:PATH`.
     pub controller: Option<String>,
+    /// The distilled SOP (`policies/sop.toml`) whose steps are the advisory text.
+    pub sop: Option<String>,
+    /// What starts a guidance tick: `telemetry` (default) or `interval`.
+    pub tick: Option<String>,
     /// Aircraft actuator profile of the embedded 737-800 (default `paper`).
     pub aircraft_profile: Option<String>,
     /// Telemetry older than this is stale, s (default 0.5).
     pub staleness_s: Option<f64>,
+    /// WIND older than this is stale, s (default 1.5: a slow estimate, streamed at 1–2 Hz).
+    pub wind_staleness_s: Option<f64>,
     /// Elevator around which the pitch hold works, deg (default 0).
     pub trim_elevator_deg: Option<f64>,
 }
@@ -273,11 +286,16 @@ impl LinkAddress {
                 .filter(|&p| p > 0)
                 .ok_or_else(|| format!("`{s}`: port `{b}` must be an integer in 1..=65535"))
         };
+        // Listening links may take port 0: the OS chooses (tests, ephemeral endpoints).
+        let listen_port = || {
+            b.parse::<u16>()
+                .map_err(|_| format!("`{s}`: port `{b}` must be an integer in 0..=65535"))
+        };
         let host = a.to_string();
         Ok(match scheme {
             "udpin" => Self::UdpIn {
                 host,
-                port: port()?,
+                port: listen_port()?,
             },
             "udpout" => Self::UdpOut {
                 host,
@@ -285,7 +303,7 @@ impl LinkAddress {
             },
             "tcpin" => Self::TcpIn {
                 host,
-                port: port()?,
+                port: listen_port()?,
             },
             "tcpout" => Self::TcpOut {
                 host,
@@ -379,6 +397,46 @@ pub enum CommandOutput {
 pub enum ControllerSpec {
     /// The FAA/Boeing recovery procedure.
     Procedure,
+    /// An ONNX policy file (`policies/*.onnx`, see `control::onnx_policy`): it commands the
+    /// four controls; the advisory text comes from the SOP, or the recovery procedure.
+    Onnx(PathBuf),
+}
+
+impl ControllerSpec {
+    /// Parse `procedure` or `onnx:PATH`.
+    ///
+    /// # Errors
+    /// What is wrong with it.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s.split_once(':') {
+            None if s == "procedure" => Ok(Self::Procedure),
+            Some(("onnx", path)) if !path.trim().is_empty() => Ok(Self::Onnx(PathBuf::from(path))),
+            Some(("onnx", _)) => Err(format!("`{s}`: empty policy path")),
+            _ => Err(format!(
+                "`{s}`: expected `procedure` (the FAA/Boeing recovery procedure) or `onnx:PATH` (a policy file)"
+            )),
+        }
+    }
+}
+
+impl fmt::Display for ControllerSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Procedure => write!(f, "procedure"),
+            Self::Onnx(p) => write!(f, "onnx:{}", p.display()),
+        }
+    }
+}
+
+/// What starts a guidance tick (the service loop; both keep the 10 Hz interval as the deadline).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TickMode {
+    /// As soon as a complete new set of inputs has arrived (ATTITUDE, VFR_HUD,
+    /// GLOBAL_POSITION_INT, AOA_SSA, each updated since the last tick) and at least 90 % of the
+    /// period has passed; the 10 Hz interval ticks when no such tick has run for 1.5 periods.
+    Telemetry,
+    /// On every tick of the free-running 10 Hz interval.
+    Interval,
 }
 
 /// MAVLink 2 signing.
@@ -415,6 +473,12 @@ pub struct Config {
     pub command: CommandOutput,
     /// Controller.
     pub controller: ControllerSpec,
+    /// The distilled SOP file, if any (the advisory text; else the recovery procedure).
+    pub sop: Option<PathBuf>,
+    /// What starts a guidance tick.
+    pub tick: TickMode,
+    /// Rate at which to ask the autopilot for the guidance inputs, Hz (`None`: do not ask).
+    pub stream_rate_hz: Option<f64>,
     /// Profile name.
     pub aircraft_profile: String,
     /// Actuator limits.
@@ -425,6 +489,8 @@ pub struct Config {
     pub trim_elevator_rad: f64,
     /// Staleness limit, s.
     pub staleness_s: f64,
+    /// Staleness limit of WIND, s.
+    pub wind_staleness_s: f64,
     /// Detector thresholds, SI.
     pub detector: DetectorConfig,
     /// F-factor thresholds.
@@ -553,16 +619,37 @@ impl Config {
                 ));
             }
         };
-        let controller = match g.controller.as_deref().unwrap_or("procedure") {
-            "procedure" => ControllerSpec::Procedure,
+        let controller = ControllerSpec::parse(g.controller.as_deref().unwrap_or("procedure"))
+            .map_err(|r| bad("guidance.controller", r))?;
+        let sop = g
+            .sop
+            .as_deref()
+            .map(|p| path_of("guidance.sop", p))
+            .transpose()?;
+        let tick = match g.tick.as_deref().unwrap_or("telemetry") {
+            "telemetry" => TickMode::Telemetry,
+            "interval" => TickMode::Interval,
             other => {
                 return Err(bad(
-                    "guidance.controller",
-                    format!(
-                        "`{other}`: only `procedure` (the FAA/Boeing recovery procedure) is available yet"
-                    ),
+                    "guidance.tick",
+                    format!("`{other}`: expected `telemetry` or `interval`"),
                 ));
             }
+        };
+        let stream_rate_hz = match num(
+            "link.stream_rate_hz",
+            l.stream_rate_hz.unwrap_or(DEFAULT_STREAM_RATE_HZ),
+            0.0,
+            50.0,
+        )? {
+            0.0 => None,
+            r if r < 1.0 => {
+                return Err(bad(
+                    "link.stream_rate_hz",
+                    format!("{r} Hz: 0 (do not ask) or 1..=50"),
+                ));
+            }
+            r => Some(r),
         };
         let aircraft_profile = g.aircraft_profile.clone().unwrap_or_else(|| "paper".into());
         let aircraft = Aircraft::b737_800(&aircraft_profile)
@@ -570,6 +657,12 @@ impl Config {
         let staleness_s = num(
             "guidance.staleness_s",
             g.staleness_s.unwrap_or(DEFAULT_STALENESS_S),
+            0.01,
+            10.0,
+        )?;
+        let wind_staleness_s = num(
+            "guidance.wind_staleness_s",
+            g.wind_staleness_s.unwrap_or(DEFAULT_WIND_STALENESS_S),
             0.01,
             10.0,
         )?;
@@ -726,6 +819,17 @@ impl Config {
                 ));
             }
         };
+        if mode == Mode::Command
+            && command == CommandOutput::AttitudeTarget
+            && matches!(controller, ControllerSpec::Onnx(_))
+        {
+            return Err(bad(
+                "command.output",
+                format!(
+                    "`attitude-target` cannot carry the commands of `{controller}` (a policy commands the four controls, not an attitude): use `rc-override`"
+                ),
+            ));
+        }
 
         Ok(Self {
             file: path.to_path_buf(),
@@ -739,11 +843,15 @@ impl Config {
             mode,
             command,
             controller,
+            sop,
+            tick,
+            stream_rate_hz,
             aircraft_profile,
             stick_shaker_alpha_rad: aircraft.stick_shaker_alpha_rad,
             profile: aircraft.profile,
             trim_elevator_rad: trim_elevator_deg.to_radians(),
             staleness_s,
+            wind_staleness_s,
             detector: d,
             f_factor,
             advisory_rate_hz,
@@ -812,9 +920,32 @@ mod tests {
         assert_eq!(c.mode, Mode::Advisory);
         assert_eq!(c.command, CommandOutput::AttitudeTarget);
         assert_eq!(c.staleness_s, DEFAULT_STALENESS_S);
+        assert_eq!(c.wind_staleness_s, DEFAULT_WIND_STALENESS_S);
         assert!(c.signing.is_none() && c.tlog.is_none());
         assert_eq!(c.aircraft_profile, "paper");
         assert!(c.stick_shaker_alpha_rad > 0.1);
+        assert_eq!(c.controller, ControllerSpec::Procedure);
+        assert_eq!(c.tick, TickMode::Telemetry);
+        assert_eq!(c.stream_rate_hz, Some(DEFAULT_STREAM_RATE_HZ));
+        assert!(c.sop.is_none());
+
+        let c = parse(
+            "[link]\naddress = \"udpout:127.0.0.1:14550\"\nstream_rate_hz = 0\n[guidance]\nmode = \"command\"\ncontroller = \"onnx:policies/ar-ppo.onnx\"\nsop = \"policies/sop.toml\"\ntick = \"interval\"\n[command]\noutput = \"rc-override\"\n",
+        )
+        .unwrap();
+        assert_eq!(
+            c.controller,
+            ControllerSpec::Onnx("policies/ar-ppo.onnx".into())
+        );
+        assert_eq!(c.controller.to_string(), "onnx:policies/ar-ppo.onnx");
+        assert_eq!(c.sop.as_deref(), Some(Path::new("policies/sop.toml")));
+        assert_eq!(c.tick, TickMode::Interval);
+        assert_eq!(c.stream_rate_hz, None);
+        // A policy in advisory mode needs no RC map.
+        assert!(
+            parse("[link]\naddress = \"udpin:0.0.0.0:1\"\n[guidance]\ncontroller = \"onnx:a.onnx\"\n")
+                .is_ok()
+        );
 
         let c = parse(
             r#"
@@ -915,9 +1046,41 @@ airspeed_rate_below_mps2 = -1.5
                 "expected",
             ),
             (
-                format!("{link}[guidance]\ncontroller = \"onnx:policies/a.onnx\"\n"),
+                format!("{link}[guidance]\ncontroller = \"pid\"\n"),
                 "guidance.controller",
-                "only `procedure`",
+                "expected `procedure`",
+            ),
+            (
+                format!("{link}[guidance]\ncontroller = \"onnx:\"\n"),
+                "guidance.controller",
+                "empty policy path",
+            ),
+            (
+                format!(
+                    "{link}[guidance]\nmode = \"command\"\ncontroller = \"onnx:p.onnx\"\n[command]\noutput = \"attitude-target\"\n"
+                ),
+                "command.output",
+                "use `rc-override`",
+            ),
+            (
+                format!("{link}[guidance]\nsop = \"\"\n"),
+                "guidance.sop",
+                "empty path",
+            ),
+            (
+                format!("{link}[guidance]\ntick = \"often\"\n"),
+                "guidance.tick",
+                "expected `telemetry`",
+            ),
+            (
+                format!("{link}stream_rate_hz = 0.5\n"),
+                "link.stream_rate_hz",
+                "0 (do not ask)",
+            ),
+            (
+                format!("{link}stream_rate_hz = 100.0\n"),
+                "link.stream_rate_hz",
+                "outside",
             ),
             (
                 format!("{link}[guidance]\nstaleness_s = nan\n"),
@@ -927,6 +1090,11 @@ airspeed_rate_below_mps2 = -1.5
             (
                 format!("{link}[guidance]\nstaleness_s = -1.0\n"),
                 "guidance.staleness_s",
+                "outside",
+            ),
+            (
+                format!("{link}[guidance]\nwind_staleness_s = 20.0\n"),
+                "guidance.wind_staleness_s",
                 "outside",
             ),
             (

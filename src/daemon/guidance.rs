@@ -14,6 +14,22 @@
 //! Stale or invalid telemetry: no command (from the first tick at which a sample is older than
 //! the limit), one degraded advisory per degraded period (not every tick), a release of the RC
 //! override if one was active, the rate estimators reset; one "restored" notice when it ends.
+//!
+//! # Controllers
+//! `procedure` (the default): the recovery procedure both commands (command mode) and gives the
+//! advisory text. `onnx:PATH` ([`Guidance::load`] loads and checks the policy, see
+//! `control::onnx_policy`): the policy's four controls are the commands (RC override), and the
+//! advisory stays the recovery procedure, labelled as such.
+//!
+//! # Surface positions (ONNX policies)
+//! A policy's observation layout includes the elevator, aileron and rudder positions, which no
+//! telemetry message streams. Guidance estimates them: the last commanded surfaces (in advisory
+//! mode: the last advised ones, as if followed) passed through the actuator model of the
+//! configured profile — position limits, then the rate limit over the time since the previous
+//! tick — starting from, and returning to after a release, the trim (`trim_elevator_deg`, zero
+//! aileron and rudder). With a pure rate limiter as the surface model (the simulator's, see
+//! `sim::actuators`) this is exact when the aircraft applies the commands at the tick; an
+//! autopilot's servo lag or a pilot's own inputs make it an estimate.
 
 use super::advisory::{self, Instruments, StatusTextEncoder, Step, StepLimits, names};
 use super::command::{self, Target};
@@ -21,11 +37,15 @@ use super::config::{CommandOutput, Config, ControllerSpec, Mode};
 use super::staleness::{self, Fresh};
 use crate::control::detector::{Warning, WarningState};
 use crate::control::procedure::RecoveryProcedure;
+use super::config::ConfigError;
+use crate::control::onnx_policy::OnnxPolicy;
+use crate::distill::sop::{Sop, SopStep};
 use crate::control::{ControlInput, Controller, EpisodeContext, Observation};
 use crate::link::MavMessage;
 use crate::link::convert::Telemetry;
 use crate::link::dialect::MavSeverity;
 use crate::sim::actuators::Controls;
+use crate::sim::aircraft::ActuatorProfile;
 use crate::units::G0_MPS2;
 use crate::wind::ffactor::{self, TrailingMeanF};
 use nalgebra::Vector3;
@@ -94,11 +114,56 @@ impl RateEstimator {
     }
 }
 
+/// The estimated surface positions (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SurfaceEstimate {
+    position: Controls,
+    target: Controls,
+    t_s: Option<f64>,
+}
+
+impl SurfaceEstimate {
+    fn trim(trim_elevator_rad: f64) -> Self {
+        let trim = Controls {
+            throttle: 0.0,
+            elevator_rad: trim_elevator_rad,
+            aileron_rad: 0.0,
+            rudder_rad: 0.0,
+        };
+        Self {
+            position: trim,
+            target: trim,
+            t_s: None,
+        }
+    }
+
+    /// Advance to `now_s` towards the target through the profile's limits.
+    fn advance(&mut self, now_s: f64, p: &ActuatorProfile) {
+        let dt = self.t_s.map_or(0.0, |t| (now_s - t).clamp(0.0, 1.0));
+        self.t_s = Some(now_s);
+        let step = |pos: f64, target: f64, lim: &crate::sim::aircraft::SurfaceLimits| {
+            let target = if target.is_finite() {
+                lim.clip(target)
+            } else {
+                pos
+            };
+            let max = lim.rate_radps * dt;
+            pos + (target - pos).clamp(-max, max)
+        };
+        self.position.elevator_rad = step(self.position.elevator_rad, self.target.elevator_rad, &p.elevator);
+        self.position.aileron_rad = step(self.position.aileron_rad, self.target.aileron_rad, &p.aileron);
+        self.position.rudder_rad = step(self.position.rudder_rad, self.target.rudder_rad, &p.rudder);
+    }
+}
+
 /// The guidance state machine.
 pub struct Guidance {
     cfg: Config,
     warning: WarningState,
     procedure: RecoveryProcedure,
+    policy: Option<Box<dyn Controller>>,
+    sop: Option<Sop>,
+    surfaces: SurfaceEstimate,
     text: StatusTextEncoder,
     airspeed_rate: RateEstimator,
     wind_rate: RateEstimator,
@@ -113,21 +178,75 @@ pub struct Guidance {
 #[derive(Debug, Clone)]
 struct Escape {
     heading_rad: f64,
-    last_step: Option<Step>,
+    last_step: Option<StepKey>,
     last_step_s: f64,
 }
 
+/// What the current advisory step is, to tell a change from a repeat.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum StepKey {
+    /// A step of the recovery procedure.
+    Procedure(Step),
+    /// A rule of the SOP (its id).
+    Sop(usize),
+}
+
 impl Guidance {
-    /// Guidance for a validated configuration.
+    /// Guidance for a validated configuration with the recovery procedure.
+    ///
+    /// # Panics
+    /// If the configuration names a policy file that cannot be loaded (use [`Guidance::load`],
+    /// which reports it).
     pub fn new(cfg: Config) -> Self {
-        let warning = WarningState::new(Warning::Detector(cfg.detector));
-        let procedure = match cfg.controller {
-            ControllerSpec::Procedure => RecoveryProcedure::default(),
+        Self::load(cfg).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// Guidance for a validated configuration, loading (and checking the layout of) the policy
+    /// it names.
+    ///
+    /// # Errors
+    /// [`ConfigError::Invalid`] naming `guidance.controller` when the policy cannot be loaded.
+    pub fn load(cfg: Config) -> Result<Self, ConfigError> {
+        let invalid = |field: &str, reason: String| ConfigError::Invalid {
+            file: cfg.file.clone(),
+            field: field.into(),
+            reason,
         };
+        let policy = match &cfg.controller {
+            ControllerSpec::Procedure => None,
+            ControllerSpec::Onnx(path) => {
+                let p = OnnxPolicy::load(path, None)
+                    .and_then(|p| p.check_profile(&cfg.profile).map(|()| p))
+                    .map_err(|e| invalid("guidance.controller", e.to_string()))?;
+                Some(Box::new(p) as Box<dyn Controller>)
+            }
+        };
+        let sop = cfg
+            .sop
+            .as_deref()
+            .map(|p| Sop::load(p).map_err(|e| invalid("guidance.sop", e.to_string())))
+            .transpose()?;
+        let mut g = Self::with_policy(cfg, policy);
+        g.sop = sop;
+        Ok(g)
+    }
+
+    /// The SOP whose steps are the advisory, if one is loaded.
+    pub fn sop(&self) -> Option<&Sop> {
+        self.sop.as_ref()
+    }
+
+    /// Guidance whose commands come from `policy` (`None`: the recovery procedure), whatever
+    /// `cfg.controller` says (tests, tools).
+    pub fn with_policy(cfg: Config, policy: Option<Box<dyn Controller>>) -> Self {
+        let warning = WarningState::new(Warning::Detector(cfg.detector));
         Self {
+            surfaces: SurfaceEstimate::trim(cfg.trim_elevator_rad),
+            policy,
+            sop: None,
             cfg,
             warning,
-            procedure,
+            procedure: RecoveryProcedure::default(),
             text: StatusTextEncoder::default(),
             airspeed_rate: RateEstimator::default(),
             wind_rate: RateEstimator::default(),
@@ -143,6 +262,18 @@ impl Guidance {
     /// The configuration.
     pub fn config(&self) -> &Config {
         &self.cfg
+    }
+
+    /// The name of what commands the escape (`procedure`, or the policy's name).
+    pub fn commander(&self) -> String {
+        self.policy
+            .as_ref()
+            .map_or_else(|| "procedure".into(), |p| p.name())
+    }
+
+    /// The estimated elevator, aileron and rudder positions, rad (throttle unused).
+    pub fn surface_estimate(&self) -> Controls {
+        self.surfaces.position
     }
 
     fn target(&self) -> Target {
@@ -195,9 +326,9 @@ impl Guidance {
             alpha_rad: f.aoa.alpha_rad,
             beta_rad: f.aoa.beta_rad,
             throttle: air.throttle,
-            elevator_rad: 0.0,
-            aileron_rad: 0.0,
-            rudder_rad: 0.0,
+            elevator_rad: self.surfaces.position.elevator_rad,
+            aileron_rad: self.surfaces.position.aileron_rad,
+            rudder_rad: self.surfaces.position.rudder_rad,
             f_factor: f_inst,
             f_factor_1km: self.trail.mean(),
         };
@@ -213,6 +344,8 @@ impl Guidance {
     }
 
     fn release(&mut self) -> Option<MavMessage> {
+        // Whoever flies now starts from where the surfaces are; the estimate relaxes to trim.
+        self.surfaces.target = SurfaceEstimate::trim(self.cfg.trim_elevator_rad).target;
         if !std::mem::take(&mut self.commanding) {
             return None;
         }
@@ -242,9 +375,37 @@ impl Guidance {
         }
     }
 
+    /// Whether a command has been sent and not yet released (RC override in force).
+    pub fn is_commanding(&self) -> bool {
+        self.commanding
+    }
+
+    /// The daemon is stopping: the RC override handed back if one is in force, then a WARNING
+    /// that guidance is off (so its loss is never silent).
+    pub fn stop(&mut self) -> Vec<MavMessage> {
+        let mut out: Vec<MavMessage> = self.release().into_iter().collect();
+        self.say(
+            &mut out,
+            MavSeverity::MAV_SEVERITY_WARNING,
+            &format!(
+                "WS GUIDANCE OFF: DAEMON STOPPED | IF WINDSHEAR FLY {}",
+                advisory::PROCEDURE_LABEL
+            ),
+        );
+        out
+    }
+
     /// One tick at local time `now_s` (s, the clock `received_s` is on).
     pub fn tick(&mut self, tel: &Telemetry, now_s: f64) -> GuidanceOutput {
-        let fresh = match staleness::check(tel, now_s, self.cfg.staleness_s) {
+        if now_s.is_finite() {
+            self.surfaces.advance(now_s, &self.cfg.profile);
+        }
+        let fresh = match staleness::check_with(
+            tel,
+            now_s,
+            self.cfg.staleness_s,
+            self.cfg.wind_staleness_s,
+        ) {
             Ok(f) => f,
             Err(d) => return self.degraded(d.to_string()),
         };
@@ -274,7 +435,7 @@ impl Guidance {
         let since = self.warning.update(&obs);
         let mut command = None;
         let mut release = None;
-        let mut advised: Option<Controls> = None;
+        let mut advised: Option<Vec<(&'static str, f64)>> = None;
         match (since, self.escape.is_some()) {
             (Some(_), false) => {
                 let p = &self.cfg.profile;
@@ -295,17 +456,20 @@ impl Guidance {
                     wind_seed: None,
                 };
                 self.procedure.reset(&ctx);
+                if let Some(p) = self.policy.as_mut() {
+                    p.reset(&ctx);
+                }
                 self.escape = Some(Escape {
                     heading_rad: obs.yaw_rad,
                     last_step: None,
                     last_step_s: f64::NEG_INFINITY,
                 });
                 let cause = advisory::cause_text(self.warning.trigger(), &instruments);
-                self.say(
-                    &mut adv,
-                    MavSeverity::MAV_SEVERITY_CRITICAL,
-                    &advisory::trigger_text(&cause, &instruments),
-                );
+                let text = match &self.sop {
+                    Some(sop) => sop_trigger_text(sop, &cause, &instruments),
+                    None => advisory::trigger_text(&cause, &instruments),
+                };
+                self.say(&mut adv, MavSeverity::MAV_SEVERITY_CRITICAL, &text);
             }
             (None, true) => {
                 self.escape = None;
@@ -319,10 +483,16 @@ impl Guidance {
             _ => {}
         }
         if let Some(esc) = self.escape.clone() {
-            let controls = self.procedure.command(&ControlInput {
+            let input = ControlInput {
                 obs,
                 warning_since_s: since,
-            });
+            };
+            let procedure = self.procedure.command(&input);
+            let controls = match self.policy.as_mut() {
+                Some(p) => p.command(&input),
+                None => procedure,
+            };
+            self.surfaces.target = controls;
             let pitch_ref = self
                 .procedure
                 .pitch_reference_rad()
@@ -332,7 +502,15 @@ impl Guidance {
                 stick_shaker_alpha_rad: self.cfg.stick_shaker_alpha_rad,
                 initial_pitch_rad: self.procedure.params.initial_pitch_rad,
             };
-            let step = advisory::step_of(&instruments, pitch_ref, &lim);
+            let procedure_step = advisory::step_of(&instruments, pitch_ref, &lim);
+            let sop_step = self.sop.as_ref().and_then(|s| s.step(&obs));
+            let (step, step_line) = match &sop_step {
+                Some(st) => (StepKey::Sop(st.rule), sop_step_text(st, &instruments)),
+                None => (
+                    StepKey::Procedure(procedure_step),
+                    advisory::step_text(&procedure_step, &instruments),
+                ),
+            };
             let changed = esc.last_step != Some(step);
             let due = if changed {
                 now_s - esc.last_step_s >= STEP_MIN_GAP_S || esc.last_step.is_none()
@@ -340,11 +518,7 @@ impl Guidance {
                 now_s - esc.last_step_s >= self.cfg.advisory_repeat_s
             };
             if due {
-                self.say(
-                    &mut adv,
-                    MavSeverity::MAV_SEVERITY_CRITICAL,
-                    &advisory::step_text(&step, &instruments),
-                );
+                self.say(&mut adv, MavSeverity::MAV_SEVERITY_CRITICAL, &step_line);
                 self.escape = Some(Escape {
                     last_step: Some(step),
                     last_step_s: now_s,
@@ -371,9 +545,12 @@ impl Guidance {
                     release = self.release();
                 }
             }
-            advised = Some(Controls {
-                elevator_rad: pitch_ref,
-                ..controls
+            advised = Some(match &sop_step {
+                Some(st) => sop_targets(st),
+                None => vec![
+                    (names::PITCH, pitch_ref.to_degrees()),
+                    (names::THROTTLE, procedure.throttle),
+                ],
             });
         }
         // NAMED_VALUE_FLOAT at the advisory rate.
@@ -389,9 +566,8 @@ impl Guidance {
                 (names::F, obs.f_factor),
                 (names::F_1KM, obs.f_factor_1km),
             ];
-            if let Some(c) = advised {
-                values.push((names::PITCH, c.elevator_rad.to_degrees()));
-                values.push((names::THROTTLE, c.throttle));
+            if let Some(t) = advised {
+                values.extend(t);
             }
             adv.extend(
                 values
@@ -411,6 +587,41 @@ impl Guidance {
         }
     }
 }
+
+/// The trigger line with an SOP, CRITICAL: complete within its first 50 bytes ("WINDSHEAR
+/// ESCAPE: FOLLOW SOP" and the title), then the SOP's trigger, the cause and the instruments.
+pub fn sop_trigger_text(sop: &Sop, cause: &str, i: &Instruments) -> String {
+    format!(
+        "WINDSHEAR ESCAPE: SOP {} | {} | {cause} | {}",
+        sop.title.to_ascii_uppercase(),
+        sop.trigger_text(),
+        i.text()
+    )
+}
+
+/// A step line with an SOP, CRITICAL: the rule's text (≤ 50 characters, so the first chunk is
+/// complete), the rule id, the instruments.
+pub fn sop_step_text(step: &SopStep, i: &Instruments) -> String {
+    format!("{} | SOP R{} | {}", step.text, step.rule, i.text())
+}
+
+/// An SOP step's targets as NAMED_VALUE_FLOATs: `throttle` → `ws_thr` (lever 0–1),
+/// `pitch_target_rad` → `ws_pitch` (deg), `pitch_rate_radps` → `ws_prate` (deg/s); other names
+/// are not published.
+pub fn sop_targets(step: &SopStep) -> Vec<(&'static str, f64)> {
+    step.targets
+        .iter()
+        .filter_map(|(name, v)| match name.as_str() {
+            "throttle" => Some((names::THROTTLE, *v)),
+            "pitch_target_rad" => Some((names::PITCH, v.to_degrees())),
+            "pitch_rate_radps" => Some((SOP_PITCH_RATE, v.to_degrees())),
+            _ => None,
+        })
+        .collect()
+}
+
+/// NAMED_VALUE_FLOAT of an SOP's pitch-rate target, deg/s.
+pub const SOP_PITCH_RATE: &str = "ws_prate";
 
 #[cfg(test)]
 mod tests {

@@ -2,13 +2,17 @@
 //! ([`config`]), the advisory text and its STATUSTEXT / NAMED_VALUE_FLOAT encoding
 //! ([`advisory`]), direct commands ([`command`]), the freshness of telemetry ([`staleness`]) and
 //! the per-tick decision ([`guidance`]: telemetry → observation → detector → controller →
-//! advisories and, in command mode, a command). The service loop, transports and signing live
-//! elsewhere and call [`guidance::Guidance::tick`].
+//! advisories and, in command mode, a command). The service loop ([`service`]: tokio, the
+//! only async part here) and the systemd notifications ([`notify`]) drive it over the links of
+//! [`crate::link::transport`].
 
 pub mod advisory;
 pub mod command;
 pub mod config;
 pub mod guidance;
+pub mod notify;
+pub mod replay;
+pub mod service;
 pub mod staleness;
 
 pub use config::{Config, ConfigError, Mode};

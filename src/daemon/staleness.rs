@@ -107,6 +107,20 @@ fn fresh<T>(
 /// # Errors
 /// The first [`Degradation`] found, in the order attitude, air data, position, α, wind.
 pub fn check(tel: &Telemetry, now_s: f64, limit_s: f64) -> Result<Fresh<'_>, Degradation> {
+    check_with(tel, now_s, limit_s, limit_s)
+}
+
+/// As [`check`], with its own limit `wind_limit_s` (s) for WIND, a slow estimate that
+/// autopilots stream at 1–2 Hz (ArduPlane's EXTRA3 group).
+///
+/// # Errors
+/// The first [`Degradation`] found, in the order attitude, air data, position, α, wind.
+pub fn check_with(
+    tel: &Telemetry,
+    now_s: f64,
+    limit_s: f64,
+    wind_limit_s: f64,
+) -> Result<Fresh<'_>, Degradation> {
     if !now_s.is_finite() {
         return Err(Degradation::Clock);
     }
@@ -171,7 +185,7 @@ pub fn check(tel: &Telemetry, now_s: f64, limit_s: f64) -> Result<Fresh<'_>, Deg
         tel.wind.as_ref(),
         Sample::Wind,
         now_s,
-        limit_s,
+        wind_limit_s,
         |w| w.received_s,
         |w| vec![w.wind_ned_mps.x, w.wind_ned_mps.y, w.wind_ned_mps.z],
     )?;

@@ -1,5 +1,4 @@
-//! MAVLink: telemetry conversion and `.tlog` logs (the pure foundation of the advisory daemon;
-//! no transports here).
+//! MAVLink: telemetry conversion, `.tlog` logs, framing, signing and the links.
 //!
 //! - [`convert`]: the only place MAVLink's scaled units exist. [`Snapshot`](crate::sim::Snapshot)
 //!   → the messages a fixed-wing ArduPilot-style autopilot streams ([`TelemetryEncoder`]), and
@@ -7,6 +6,10 @@
 //!   out-of-range values.
 //! - [`tlog`]: `.tlog` records (8-byte big-endian µs Unix timestamp + one raw v1/v2 frame), a
 //!   writer and a resynchronising reader.
+//! - [`framing`]: the pure resynchronising frame decoder and the encoder (shared by every
+//!   link, the fuzz target and the property test); [`signing`]: MAVLink 2 message signing.
+//! - [`transport`]: UDP (in/out), TCP (client/server, reconnecting) and serial links, each run
+//!   by a tokio task behind channels ([`transport::open`] → [`transport::LinkHandle`]).
 //!
 //! The dialect is `ardupilotmega` (it includes `common`, and has WIND and AOA_SSA), built with
 //! `mav2-message-extensions` and `mav2-message-signing` (see `shared/reference/mavlink.md`).
@@ -15,7 +18,10 @@
 //! system.
 
 pub mod convert;
+pub mod framing;
+pub mod signing;
 pub mod tlog;
+pub mod transport;
 
 pub use convert::{EncoderConfig, GeoOrigin, Telemetry, TelemetryEncoder, TelemetryKind};
 pub use mavlink::dialects::ardupilotmega as dialect;

@@ -2,9 +2,14 @@
 //!
 //! PWM 1000–2000 µs covers the actuator profile's travel: throttle 1000 → `throttle_min`,
 //! 2000 → `throttle_max` (linear); a surface 1000 → its minimum, 1500 → 0 rad, 2000 → its
-//! maximum (piecewise linear, so an asymmetric travel keeps 1500 at neutral). Values outside
-//! 1000–2000 are clamped. 0 and 65535 (`UINT16_MAX`, and 65534 on channels 9–18) release the
-//! channel: the axis goes back to the scenario's controller.
+//! maximum (piecewise linear, so an asymmetric travel keeps 1500 at neutral). Values in
+//! 800–1000 and 2000–2200 saturate at the ends; values outside [`PWM_ACCEPT_MIN`]–
+//! [`PWM_ACCEPT_MAX`] are refused ([`ChannelValue::Refused`]), never clamped.
+//!
+//! Special values (MAVLink spec, RC_CHANNELS_OVERRIDE; ArduPilot treats them alike):
+//! channels 1–8: `UINT16_MAX` = ignore this field, 0 = release the channel back to RC (here:
+//! to the scenario's controller); channels 9–18: 0 and `UINT16_MAX` = ignore,
+//! `UINT16_MAX − 1` = release.
 //!
 //! Directions (RC convention → this crate's signs, DESIGN.md): aileron PWM > 1500 rolls right
 //! (positive aileron); elevator PWM > 1500 is stick forward, nose down (positive elevator,
@@ -57,6 +62,35 @@ pub enum ChannelMapError {
         /// What is wrong.
         reason: String,
     },
+}
+
+/// Lowest PWM accepted, µs.
+pub const PWM_ACCEPT_MIN: u16 = 800;
+/// Highest PWM accepted, µs.
+pub const PWM_ACCEPT_MAX: u16 = 2200;
+
+/// What one RC_CHANNELS_OVERRIDE field says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChannelValue {
+    /// A PWM in the accepted range, µs.
+    Pwm(u16),
+    /// Leave the axis as it is.
+    Ignore,
+    /// Hand the axis back (to the scenario's controller).
+    Release,
+    /// A value outside the accepted range: refused (the axis is left as it is).
+    Refused(u16),
+}
+
+/// Classify the value of channel `ch` (1-based).
+pub fn classify(ch: u8, v: u16) -> ChannelValue {
+    match (ch <= 8, v) {
+        (true, u16::MAX) | (false, 0 | u16::MAX) => ChannelValue::Ignore,
+        (true, 0) => ChannelValue::Release,
+        (false, 65_534) => ChannelValue::Release,
+        (_, v) if (PWM_ACCEPT_MIN..=PWM_ACCEPT_MAX).contains(&v) => ChannelValue::Pwm(v),
+        (_, v) => ChannelValue::Refused(v),
+    }
 }
 
 /// Which RC channel (1–18) drives which axis.
@@ -117,14 +151,10 @@ impl ChannelMap {
         Ok(map)
     }
 
-    /// The per-axis PWM values of an RC_CHANNELS_OVERRIDE (`raw[k]` = channel k + 1), `None`
-    /// where the channel is released or left alone.
-    pub fn select(&self, raw: &[u16; 18]) -> AxisValues<Option<u16>> {
-        self.channels.map(|ch| {
-            let v = raw[usize::from(ch) - 1];
-            let released = v == 0 || v == u16::MAX || (ch > 8 && v == u16::MAX - 1);
-            (!released).then_some(v)
-        })
+    /// The per-axis values of an RC_CHANNELS_OVERRIDE (`raw[k]` = channel k + 1).
+    pub fn select(&self, raw: &[u16; 18]) -> AxisValues<ChannelValue> {
+        self.channels
+            .map(|ch| classify(ch, raw[usize::from(ch) - 1]))
     }
 }
 
@@ -210,16 +240,34 @@ mod tests {
     }
 
     #[test]
-    fn select_releases_0_and_max() {
+    fn select_follows_the_mavlink_special_values() {
+        use ChannelValue::*;
         let m = ChannelMap::parse("rudder=10").unwrap();
         let mut raw = [0u16; 18];
         raw[0] = 1600; // aileron
-        raw[1] = u16::MAX; // elevator: leave alone
+        raw[1] = u16::MAX; // elevator: ignore
         raw[2] = 2000; // throttle
         raw[9] = u16::MAX - 1; // rudder on ch10: hand back
-        assert_eq!(m.select(&raw), [Some(2000), None, Some(1600), None]);
+        assert_eq!(m.select(&raw), [Pwm(2000), Ignore, Pwm(1600), Release]);
         raw[9] = 1500;
-        assert_eq!(m.select(&raw)[3], Some(1500));
+        assert_eq!(m.select(&raw)[3], Pwm(1500));
+        raw[9] = 0; // ch 9–18: 0 is ignore
+        assert_eq!(m.select(&raw)[3], Ignore);
+        raw[9] = u16::MAX;
+        assert_eq!(m.select(&raw)[3], Ignore);
+        raw[0] = 0; // ch 1–8: 0 is release
+        assert_eq!(m.select(&raw)[2], Release);
+        // Out of range: refused, not clamped; the edges are accepted.
+        for (v, want) in [
+            (799, Refused(799)),
+            (800, Pwm(800)),
+            (2200, Pwm(2200)),
+            (2201, Refused(2201)),
+            (65_534, Refused(65_534)), // special only on ch 9–18
+        ] {
+            assert_eq!(classify(3, v), want, "{v}");
+        }
+        assert_eq!(classify(12, 300), Refused(300));
     }
 
     #[test]

@@ -1,9 +1,29 @@
 //! The vehicle's numeric core (pure, no I/O, no tokio): the simulator stepped at the physics
 //! rate, the scenario's controller at the control rate, commands received over MAVLink
 //! overriding it per axis while fresh, and the telemetry schedule. The async loop in
-//! [`super`] feeds it datagrams and clocks and sends what it returns.
+//! [`super`] feeds it messages and clocks and sends what it returns.
+//!
+//! # Commands (as ArduPlane treats them, `shared/reference/mavlink.md` §3)
+//! - RC_CHANNELS_OVERRIDE and MANUAL_CONTROL are honoured only from the system ids in
+//!   [`VehicleCore::gcs_sysids`] (ArduPilot: only `SYSID_MYGCS`, default 255). The default,
+//!   [`DEFAULT_GCS_SYSIDS`], is 255 (a GCS) and 1 (the daemon's default system id: a
+//!   companion on the vehicle's own system), so the daemon's default configuration can fly
+//!   it; `--gcs-sysid 255` emulates ArduPilot exactly. Others are counted
+//!   ([`InputCounters::rejected_sysid`]) and dropped.
+//! - RC_CHANNELS_OVERRIDE per channel (MAVLink spec): channels 1–8: `UINT16_MAX` = ignore
+//!   (the axis keeps whatever it had), 0 = release to the scenario's controller; channels
+//!   9–18: 0 and `UINT16_MAX` = ignore, `UINT16_MAX − 1` = release. Other values must be a PWM
+//!   in 800–2200 µs (else refused and counted, [`InputCounters::out_of_range`]; the axis keeps
+//!   what it had); 800–1000 and 2000–2200 saturate at the travel ends.
+//! - MANUAL_CONTROL: `INT16_MAX` = axis unused (kept); values outside ±1000 are refused and
+//!   counted.
+//! - SET_ATTITUDE_TARGET (ArduPlane GUIDED semantics): roll from `q` is applied when the
+//!   attitude is not ignored or the roll-rate-ignore bit is clear, pitch likewise with the
+//!   pitch-rate bit; yaw is left to the autopilot; throttle unless THROTTLE_IGNORE
+//!   (`thrust_body[0]` with THRUST_BODY_SET, as PX4). An ignored field leaves that axis's
+//!   earlier target in force; each axis has its own freshness.
 
-use super::channels::{self, Axis, AxisValues, ChannelMap};
+use super::channels::{self, Axis, AxisValues, ChannelMap, ChannelValue};
 use super::intervals::{self, IntervalChange, Schedule};
 use crate::control::detector::{Warning, WarningState};
 use crate::control::loops::{self, LoopGains, PitchHold};
@@ -36,14 +56,23 @@ pub struct InputCounters {
     pub ignored: u64,
     /// Commands answered UNSUPPORTED or DENIED.
     pub refused: u64,
+    /// RC_CHANNELS_OVERRIDE / MANUAL_CONTROL from a system id not in the GCS list.
+    pub rejected_sysid: u64,
+    /// Values refused: RC PWM outside 800–2200 µs (per channel), MANUAL_CONTROL axes outside
+    /// ±1000, non-finite attitude targets.
+    pub out_of_range: u64,
 }
 
-#[derive(Debug, Clone, Copy)]
+/// The system ids whose RC_CHANNELS_OVERRIDE / MANUAL_CONTROL are honoured by default: 255 (a
+/// GCS, ArduPilot's `SYSID_MYGCS` default) and 1 (the daemon's default system id).
+pub const DEFAULT_GCS_SYSIDS: [u8; 2] = [255, 1];
+
+/// Per-axis attitude targets: (value, received at link time s).
+#[derive(Debug, Clone, Copy, Default)]
 struct AttitudeTarget {
-    roll_rad: Option<f64>,
-    pitch_rad: Option<f64>,
-    throttle: Option<f64>,
-    at_s: f64,
+    roll_rad: Option<(f64, f64)>,
+    pitch_rad: Option<(f64, f64)>,
+    throttle: Option<(f64, f64)>,
 }
 
 /// The simulated autopilot.
@@ -61,7 +90,9 @@ pub struct VehicleCore {
     /// Freshness window of received commands, s.
     pub fresh_s: f64,
     direct: AxisValues<Option<(f64, f64)>>,
-    target: Option<AttitudeTarget>,
+    target: AttitudeTarget,
+    /// System ids whose RC_CHANNELS_OVERRIDE / MANUAL_CONTROL are honoured.
+    pub gcs_sysids: Vec<u8>,
     pitch_hold: PitchHold,
     gains: LoopGains,
     commands: Controls,
@@ -106,7 +137,8 @@ impl VehicleCore {
             map,
             fresh_s: DEFAULT_FRESH_S,
             direct: [None; 4],
-            target: None,
+            target: AttitudeTarget::default(),
+            gcs_sysids: DEFAULT_GCS_SYSIDS.to_vec(),
             pitch_hold: PitchHold::default(),
             gains: LoopGains::default(),
             commands,
@@ -176,35 +208,45 @@ impl VehicleCore {
             warning_since_s: self.warning_since_s,
         });
         let fresh = |at: f64| link_now_s - at < self.fresh_s && link_now_s >= at - 1.0;
-        let target = self.target.filter(|t| fresh(t.at_s));
+        let live = |x: Option<(f64, f64)>| x.filter(|&(_, at)| fresh(at));
+        let (pitch_t, roll_t, throttle_t) = (
+            live(self.target.pitch_rad),
+            live(self.target.roll_rad),
+            live(self.target.throttle),
+        );
         let p = &self.ctx.profile;
-        if let Some(t) = target {
-            if let Some(pitch) = t.pitch_rad {
-                c.elevator_rad = self.pitch_hold.elevator_rad(
-                    &self.gains,
-                    &obs,
-                    pitch,
-                    self.ctx.trim.elevator_rad,
-                    &p.elevator,
-                );
-            }
-            if let Some(roll) = t.roll_rad {
-                let g = &self.gains;
-                c.aileron_rad = p
-                    .aileron
-                    .clip(-(g.roll_p * (obs.roll_rad - roll) + g.roll_d * obs.rates_body_radps[0]));
-                c.rudder_rad = loops::rudder_rad(g, &obs, &p.rudder);
-            }
-            if let Some(th) = t.throttle {
-                c.throttle = th;
-            }
+        if let Some((pitch, _)) = pitch_t {
+            c.elevator_rad = self.pitch_hold.elevator_rad(
+                &self.gains,
+                &obs,
+                pitch,
+                self.ctx.trim.elevator_rad,
+                &p.elevator,
+            );
         } else {
             self.pitch_hold.reset();
         }
+        if let Some((roll, _)) = roll_t {
+            let g = &self.gains;
+            c.aileron_rad = p
+                .aileron
+                .clip(-(g.roll_p * (obs.roll_rad - roll) + g.roll_d * obs.rates_body_radps[0]));
+            c.rudder_rad = loops::rudder_rad(g, &obs, &p.rudder);
+        }
+        if let Some((th, _)) = throttle_t {
+            c.throttle = th;
+        }
         for axis in Axis::ALL {
+            // A direct override wins over an attitude target on the same axis when newer.
+            let target_at = match axis {
+                Axis::Throttle => throttle_t,
+                Axis::Elevator => pitch_t,
+                Axis::Aileron | Axis::Rudder => roll_t,
+            }
+            .map(|(_, at)| at);
             if let Some((v, at)) = self.direct[axis.index()]
                 && fresh(at)
-                && target.is_none_or(|t| at >= t.at_s)
+                && target_at.is_none_or(|t| at >= t)
             {
                 match axis {
                     Axis::Throttle => c.throttle = v,
@@ -350,7 +392,16 @@ impl VehicleCore {
         link_now_s: f64,
     ) -> Vec<MavMessage> {
         let for_us = |sys: u8| sys == 0 || sys == VEHICLE_SYSTEM_ID;
+        let from_gcs = u8::try_from(from.system_id).is_ok_and(|s| self.gcs_sysids.contains(&s));
         match msg {
+            MavMessage::RC_CHANNELS_OVERRIDE(r) if for_us(r.target_system) && !from_gcs => {
+                self.counters.rejected_sysid += 1;
+                Vec::new()
+            }
+            MavMessage::MANUAL_CONTROL(m) if for_us(m.target) && !from_gcs => {
+                self.counters.rejected_sysid += 1;
+                Vec::new()
+            }
             MavMessage::COMMAND_LONG(c) if for_us(c.target_system) => {
                 self.command(from, c.command, c.param1, c.param2)
             }
@@ -381,45 +432,69 @@ impl VehicleCore {
                 ];
                 let sel = self.map.select(&raw);
                 for axis in Axis::ALL {
-                    self.direct[axis.index()] = sel[axis.index()].map(|pwm| {
-                        (
-                            channels::pwm_to_command(axis, pwm, &self.ctx.profile),
-                            link_now_s,
-                        )
-                    });
+                    let slot = &mut self.direct[axis.index()];
+                    match sel[axis.index()] {
+                        ChannelValue::Pwm(pwm) => {
+                            *slot = Some((
+                                channels::pwm_to_command(axis, pwm, &self.ctx.profile),
+                                link_now_s,
+                            ));
+                        }
+                        ChannelValue::Release => *slot = None,
+                        ChannelValue::Ignore => {}
+                        ChannelValue::Refused(_) => self.counters.out_of_range += 1,
+                    }
                 }
                 Vec::new()
             }
             MavMessage::MANUAL_CONTROL(m) if for_us(m.target) => {
                 self.counters.commands += 1;
                 let p = &self.ctx.profile;
-                let axis = |v: i16| (v != i16::MAX).then_some(f64::from(v) / 1000.0);
+                let mut refused = 0;
+                let mut axis = |v: i16| {
+                    if v == i16::MAX {
+                        None
+                    } else if (-1000..=1000).contains(&v) {
+                        Some(f64::from(v) / 1000.0)
+                    } else {
+                        refused += 1;
+                        None
+                    }
+                };
                 let set = [
                     axis(m.z).map(|z| channels::lever_to_throttle(z, p)),
                     axis(m.x).map(|x| channels::stick_to_surface(x, &p.elevator)),
                     axis(m.y).map(|y| channels::stick_to_surface(y, &p.aileron)),
                     axis(m.r).map(|r| channels::stick_to_surface(-r, &p.rudder)),
                 ];
+                self.counters.out_of_range += refused;
                 for (slot, v) in self.direct.iter_mut().zip(set) {
-                    *slot = v.map(|v| (v, link_now_s));
+                    if let Some(v) = v {
+                        *slot = Some((v, link_now_s));
+                    }
                 }
                 Vec::new()
             }
             MavMessage::SET_ATTITUDE_TARGET(a) if for_us(a.target_system) => {
                 use crate::link::dialect::AttitudeTargetTypemask as M;
                 self.counters.commands += 1;
+                let mask = a.type_mask;
                 let q = a.q.map(f64::from);
                 let qn = (q.iter().map(|v| v * v).sum::<f64>()).sqrt();
-                let attitude = (!a
-                    .type_mask
-                    .contains(M::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE)
-                    && qn.is_finite()
-                    && qn > 0.5)
-                    .then(|| {
-                        crate::frames::euler_of(&UnitQuaternion::from_quaternion(Quaternion::new(
-                            q[0], q[1], q[2], q[3],
-                        )))
-                    });
+                let attitude_on = !mask.contains(M::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE);
+                let roll_on =
+                    attitude_on || !mask.contains(M::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE);
+                let pitch_on = attitude_on
+                    || !mask.contains(M::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE);
+                let q_ok = qn.is_finite() && qn > 0.5;
+                if (roll_on || pitch_on) && !q_ok {
+                    self.counters.out_of_range += 1;
+                }
+                let attitude = (q_ok && (roll_on || pitch_on)).then(|| {
+                    crate::frames::euler_of(&UnitQuaternion::from_quaternion(Quaternion::new(
+                        q[0], q[1], q[2], q[3],
+                    )))
+                });
                 let thrust = if a
                     .type_mask
                     .contains(M::ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)
@@ -433,16 +508,25 @@ impl VehicleCore {
                 } else {
                     Some(a.thrust)
                 };
+                let thrust = thrust.map(f64::from);
+                if thrust.is_some_and(|t| !t.is_finite()) {
+                    self.counters.out_of_range += 1;
+                }
                 let thrust = thrust
-                    .map(f64::from)
                     .filter(|t| t.is_finite())
                     .map(|t| channels::lever_to_throttle(clip(t, 0.0, 1.0), &self.ctx.profile));
-                self.target = Some(AttitudeTarget {
-                    roll_rad: attitude.map(|e| clip(e.roll_rad, -0.6, 0.6)),
-                    pitch_rad: attitude.map(|e| clip(e.pitch_rad, -0.35, 0.45)),
-                    throttle: thrust,
-                    at_s: link_now_s,
-                });
+                let now = link_now_s;
+                if let Some(e) = attitude {
+                    if roll_on {
+                        self.target.roll_rad = Some((clip(e.roll_rad, -0.6, 0.6), now));
+                    }
+                    if pitch_on {
+                        self.target.pitch_rad = Some((clip(e.pitch_rad, -0.35, 0.45), now));
+                    }
+                }
+                if let Some(t) = thrust {
+                    self.target.throttle = Some((t, now));
+                }
                 Vec::new()
             }
             _ => {
@@ -497,6 +581,132 @@ mod tests {
             v.step(0.6);
         }
         assert!((v.commands().throttle - trim).abs() < 1e-12);
+    }
+
+    fn rc_from(sys: u32, throttle: u16) -> (MavHeader, MavMessage) {
+        (
+            MavHeader {
+                system_id: sys,
+                ..gcs()
+            },
+            rc(throttle),
+        )
+    }
+
+    #[test]
+    fn rc_override_only_from_gcs_sysids() {
+        let mut v = core();
+        let trim = v.commands().throttle;
+        let _ = v.initial_telemetry();
+        let (h, m) = rc_from(42, 2000);
+        v.handle(&h, &m, 0.0);
+        let mc = MavMessage::MANUAL_CONTROL(crate::link::dialect::MANUAL_CONTROL_DATA {
+            target: 1,
+            x: 0,
+            y: 0,
+            z: 1000,
+            r: 0,
+            ..Default::default()
+        });
+        v.handle(&h, &mc, 0.0);
+        for _ in 0..10 {
+            v.step(0.05);
+        }
+        assert_eq!(v.counters.rejected_sysid, 2);
+        assert!((v.commands().throttle - trim).abs() < 1e-12, "not moved");
+        // The daemon's default system id (1) and a GCS (255) are honoured by default; with
+        // only 255 configured (ArduPilot's SYSID_MYGCS), 1 is refused.
+        for (sys, accepted) in [(1, true), (255, true)] {
+            let mut v = core();
+            let (h, m) = rc_from(sys, 2000);
+            v.handle(&h, &m, 0.0);
+            v.step(0.05);
+            assert_eq!(v.commands().throttle == v.profile().throttle_max, accepted);
+        }
+        let mut v = core();
+        v.gcs_sysids = vec![255];
+        let (h, m) = rc_from(1, 2000);
+        v.handle(&h, &m, 0.0);
+        assert_eq!(v.counters.rejected_sysid, 1);
+    }
+
+    #[test]
+    fn rc_ignore_keeps_release_releases_and_out_of_range_is_refused() {
+        let mut v = core();
+        let trim = v.commands().throttle;
+        let _ = v.initial_telemetry();
+        v.handle(&gcs(), &rc(2000), 0.0);
+        v.step(0.05);
+        let full = v.profile().throttle_max;
+        assert_eq!(v.commands().throttle, full);
+        // UINT16_MAX: ignore — the override stays in force (fresh from t = 0).
+        v.handle(&gcs(), &rc(u16::MAX), 0.1);
+        for _ in 0..10 {
+            v.step(0.2);
+        }
+        assert_eq!(v.commands().throttle, full, "ignore must not move the axis");
+        // Out of range: refused and counted, the axis keeps its override.
+        v.handle(&gcs(), &rc(2500), 0.25);
+        v.handle(&gcs(), &rc(500), 0.25);
+        for _ in 0..10 {
+            v.step(0.3);
+        }
+        assert_eq!(v.counters.out_of_range, 2);
+        assert_eq!(v.commands().throttle, full, "refused, not clamped");
+        // 0 on channels 1–8: released to the scenario's controller at once.
+        v.handle(&gcs(), &rc(0), 0.35);
+        for _ in 0..10 {
+            v.step(0.35);
+        }
+        assert!((v.commands().throttle - trim).abs() < 1e-12);
+        // 800 and 2200 are accepted and saturate.
+        v.handle(&gcs(), &rc(2200), 0.4);
+        for _ in 0..10 {
+            v.step(0.4);
+        }
+        assert_eq!(v.commands().throttle, full);
+    }
+
+    fn attitude_target(mask: u8, pitch_rad: f32, thrust: f32) -> MavMessage {
+        use crate::link::dialect::{AttitudeTargetTypemask, SET_ATTITUDE_TARGET_DATA};
+        let h = pitch_rad / 2.0;
+        MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+            time_boot_ms: 0,
+            q: [h.cos(), 0.0, h.sin(), 0.0],
+            body_roll_rate: 0.0,
+            body_pitch_rate: 0.0,
+            body_yaw_rate: 0.0,
+            thrust,
+            target_system: 1,
+            target_component: 1,
+            type_mask: AttitudeTargetTypemask::from_bits_retain(mask),
+            thrust_body: [thrust, 0.0, 0.0],
+        })
+    }
+
+    #[test]
+    fn attitude_target_ignore_bits_are_honoured() {
+        let mut v = core();
+        // Everything but yaw rate: roll, pitch and throttle set.
+        v.handle(&gcs(), &attitude_target(0b0000_0100, 0.2, 0.9), 0.0);
+        assert!(v.target.pitch_rad.is_some() && v.target.roll_rad.is_some());
+        assert_eq!(v.target.throttle, Some((f64::from(0.9f32), 0.0)));
+        // THROTTLE_IGNORE: the earlier throttle stays in force (its own freshness).
+        v.handle(&gcs(), &attitude_target(0b0100_0100, 0.1, 0.0), 0.2);
+        assert_eq!(v.target.throttle, Some((f64::from(0.9f32), 0.0)));
+        assert!((v.target.pitch_rad.unwrap().0 - 0.1).abs() < 1e-6);
+        // ATTITUDE_IGNORE with all rate bits set: no angle is taken from q.
+        v.handle(&gcs(), &attitude_target(0b1000_0111, 0.3, 0.5), 0.3);
+        assert!((v.target.pitch_rad.unwrap().0 - 0.1).abs() < 1e-6);
+        assert_eq!(v.target.throttle, Some((0.5, 0.3)));
+        // ATTITUDE_IGNORE but the pitch-rate bit clear: pitch from q (ArduPlane), not roll.
+        v.handle(&gcs(), &attitude_target(0b1000_0101, 0.3, 0.5), 0.4);
+        assert_eq!(v.target.pitch_rad.map(|p| p.1), Some(0.4));
+        assert_eq!(v.target.roll_rad.map(|r| r.1), Some(0.2));
+        // Non-finite values are refused and counted.
+        v.handle(&gcs(), &attitude_target(0b0000_0100, f32::NAN, f32::NAN), 0.5);
+        assert_eq!(v.counters.out_of_range, 2);
+        assert_eq!(v.target.throttle, Some((0.5, 0.4)));
     }
 
     #[test]

@@ -1,22 +1,29 @@
 //! The built-in simulator endpoint: the simulator behaves like a fixed-wing ArduPilot-style
-//! autopilot (system 1, component 1) on a MAVLink 2 UDP link.
+//! autopilot (system 1, component 1) on a MAVLink 2 link of any kind the transport offers
+//! (`udpin:`, `udpout:`, `tcpin:`, `tcpout:`, `serial:`; see [`crate::link::transport`]),
+//! optionally signed.
 //!
 //! - [`core`]: the pure numeric part ([`VehicleCore`]): physics, the scenario's controller,
-//!   per-axis command overrides while fresh (< 0.5 s), the telemetry schedule, command replies.
+//!   per-axis command overrides while fresh (< 0.5 s), the telemetry schedule, command replies,
+//!   and which senders and values are honoured (GCS system ids, RC special values, PWM range,
+//!   SET_ATTITUDE_TARGET ignore bits).
 //! - [`channels`]: the RC channel map and PWM → actuator mapping; [`intervals`]: the
 //!   message-interval bookkeeping.
-//! - this module: the link string, and the tokio loop (real time at `--speed`, or `--lockstep`
-//!   as fast as possible), with SIGINT/SIGTERM shutdown and an optional `.tlog`.
+//! - this module: the tokio loop over a [`LinkHandle`] (real time at `--speed`, or
+//!   `--lockstep` as fast as possible), with SIGINT/SIGTERM shutdown and an optional `.tlog`.
 //!
-//! UDP is done here on a `tokio::net::UdpSocket`, framing and parsing with `mavlink` on
-//! buffers, rather than with mavlink's `udpin` transport, which replies only to the last sender
-//! and drops undecodable input without telling (`shared/reference/mavlink.md` §0.3–0.4):
-//! here every peer that sent something in the last [`PEER_TIMEOUT_S`] gets the stream, and a
-//! datagram with no valid frame, or a frame that does not decode, is counted and dropped.
+//! The `.tlog` is written here, not by the link, on the **simulation clock** (the start's Unix
+//! time plus simulated time; after the end, the final-state stream's clock), so a lockstep run
+//! replays at the pace it was flown (`shearguard replay`). Sent messages are recorded as the
+//! vehicle frames them (MAVLink 2, its own sequence numbers, unsigned, link bits 3); received
+//! frames as they arrived (link bits 0).
 //!
-//! In lockstep with `udpin`, the episode starts when the first datagram arrives (nobody would
-//! hear it otherwise); after the end the final state keeps streaming at wall-clock rates (its
-//! time fields advancing) unless `exit_at_end`.
+//! Link behaviour is the transport's: on `udpin` the stream goes to the **last sender** of an
+//! accepted frame (one ground station at a time; put a router in front for several), bad
+//! frames are counted and dropped. In lockstep, the episode starts once the link is connected
+//! (for `udpin`/`tcpin`: when a peer has sent something or connected; nobody would hear it
+//! otherwise); after the end the final state keeps streaming at wall-clock rates (its time
+//! fields advancing) unless `exit_at_end`.
 
 pub mod channels;
 pub mod core;
@@ -25,26 +32,22 @@ pub mod intervals;
 pub use channels::ChannelMap;
 pub use core::VehicleCore;
 
-use crate::link::tlog::unix_time_us_now;
-use crate::link::{MavHeader, MavMessage, TlogError, TlogWriter, vehicle_header};
-use mavlink::{MAVLinkMessageRaw, MavlinkVersion, Message};
-use std::fs::File;
-use std::io::BufWriter;
+use crate::daemon::config::LinkAddress;
+use crate::link::signing::{SigningError, SigningKey, SigningSetup};
+use crate::link::tlog::{TlogError, TlogWriter, unix_time_us_now};
+use crate::link::transport::{self, LinkError, LinkHandle, LinkOptions, LinkState, LinkStats};
+use crate::link::{MavHeader, MavMessage, vehicle_header};
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
-use tokio::net::UdpSocket;
 use tokio::time::Instant;
-
-/// A peer that has been silent this long stops receiving the stream (udpin), s.
-pub const PEER_TIMEOUT_S: f64 = 10.0;
 
 /// Errors of the vehicle endpoint.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum VehicleError {
-    /// A link string that is not `udpin:HOST:PORT` or `udpout:HOST:PORT`.
-    #[error("bad --link `{link}`: {reason} (expected udpin:HOST:PORT or udpout:HOST:PORT)")]
+    /// A link string that does not parse.
+    #[error("bad --link `{link}`: {reason}")]
     BadLink {
         /// The string.
         link: String,
@@ -54,76 +57,58 @@ pub enum VehicleError {
     /// A bad option.
     #[error("{0}")]
     BadOption(String),
-    /// The socket could not be set up.
-    #[error("link {link}: {source}")]
-    Socket {
-        /// The link.
-        link: String,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// The log could not be written.
+    /// The link could not be opened.
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    /// The signing key could not be read.
+    #[error(transparent)]
+    Signing(#[from] SigningError),
+    /// The runtime could not be built.
+    #[error("runtime: {0}")]
+    Runtime(std::io::Error),
+    /// The `.tlog` could not be written.
     #[error(transparent)]
     Tlog(#[from] TlogError),
 }
 
-/// The link mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LinkMode {
-    /// Bind the address; send to whoever sends to us.
-    UdpIn,
-    /// Send to the address from an ephemeral port.
-    UdpOut,
+/// Parse a `--link` string (`udpin:HOST:PORT`, `udpout:HOST:PORT`, `tcpin:HOST:PORT`,
+/// `tcpout:HOST:PORT`, `serial:PATH:BAUD`; port 0 lets the OS choose for udpin/tcpin).
+///
+/// # Errors
+/// [`VehicleError::BadLink`].
+pub fn parse_link(link: &str) -> Result<LinkAddress, VehicleError> {
+    let link = if let Some(rest) = link.strip_prefix("udpin:localhost:") {
+        format!("udpin:127.0.0.1:{rest}")
+    } else {
+        link.to_string()
+    };
+    LinkAddress::parse(&link).map_err(|reason| VehicleError::BadLink {
+        link: link.clone(),
+        reason,
+    })
 }
 
-/// A parsed `--link`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct LinkSpec {
-    /// Mode.
-    pub mode: LinkMode,
-    /// Address bound (udpin) or sent to (udpout).
-    pub addr: SocketAddr,
-}
-
-impl std::str::FromStr for LinkSpec {
-    type Err = VehicleError;
-
-    fn from_str(link: &str) -> Result<Self, VehicleError> {
-        let bad = |reason: &str| VehicleError::BadLink {
-            link: link.to_string(),
-            reason: reason.to_string(),
-        };
-        let (scheme, rest) = link.split_once(':').ok_or_else(|| bad("no scheme"))?;
-        let mode = match scheme {
-            "udpin" => LinkMode::UdpIn,
-            "udpout" => LinkMode::UdpOut,
-            "tcpin" | "tcpout" | "serial" | "udpbcast" | "file" => {
-                return Err(bad(&format!(
-                    "`{scheme}` is not supported by the vehicle yet"
-                )));
-            }
-            _ => return Err(bad(&format!("unknown scheme `{scheme}`"))),
-        };
-        let rest = if rest == "localhost" || rest.starts_with("localhost:") {
-            rest.replacen("localhost", "127.0.0.1", 1)
-        } else {
-            rest.to_string()
-        };
-        let addr: SocketAddr = rest
-            .parse()
-            .map_err(|_| bad(&format!("`{rest}` is not an IP:PORT")))?;
-        if mode == LinkMode::UdpOut && (addr.port() == 0 || addr.ip().is_unspecified()) {
-            return Err(bad("udpout needs a concrete address and a port"));
-        }
-        Ok(Self { mode, addr })
-    }
+/// Signing from the command line: `--signing-key FILE --signing-link-id N
+/// [--require-signing]` (outgoing frames are always signed when a key is given).
+///
+/// # Errors
+/// [`VehicleError::Signing`] naming the key file.
+pub fn signing_from_args(
+    key_file: &Path,
+    link_id: u8,
+    require: bool,
+) -> Result<SigningSetup, VehicleError> {
+    Ok(SigningSetup {
+        require_signed: require,
+        ..SigningSetup::strict(SigningKey::load(key_file)?, link_id)
+    })
 }
 
 /// How to run.
 #[derive(Debug, Clone)]
 pub struct VehicleOptions {
     /// The link.
-    pub link: LinkSpec,
+    pub link: LinkAddress,
     /// As fast as possible instead of real time.
     pub lockstep: bool,
     /// Real-time factor (simulated seconds per wall second).
@@ -132,12 +117,28 @@ pub struct VehicleOptions {
     pub exit_at_end: bool,
     /// Record everything sent and received here.
     pub tlog: Option<PathBuf>,
+    /// MAVLink 2 signing.
+    pub signing: Option<SigningSetup>,
 }
 
-/// Counters of a run.
+impl VehicleOptions {
+    /// Real time on `link`, no log, no signing.
+    pub fn new(link: LinkAddress) -> Self {
+        Self {
+            link,
+            lockstep: false,
+            speed: 1.0,
+            exit_at_end: false,
+            tlog: None,
+            signing: None,
+        }
+    }
+}
+
+/// Counters of a datagram parser ([`parse_datagram`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct LinkCounters {
-    /// Datagrams received.
+    /// Datagrams received (the caller counts them).
     pub datagrams: u64,
     /// Frames decoded.
     pub frames: u64,
@@ -145,9 +146,9 @@ pub struct LinkCounters {
     pub bad_datagrams: u64,
     /// CRC-valid frames that did not decode (unknown enum value, …), dropped.
     pub undecodable: u64,
-    /// Messages sent (to each peer counted once).
+    /// Messages sent (the caller counts them).
     pub sent: u64,
-    /// Send errors (ignored).
+    /// Send errors (the caller counts them).
     pub send_errors: u64,
 }
 
@@ -155,7 +156,7 @@ pub struct LinkCounters {
 #[derive(Debug, Clone, Copy)]
 pub struct RunSummary {
     /// Link counters.
-    pub link: LinkCounters,
+    pub link: LinkStats,
     /// Input counters.
     pub input: core::InputCounters,
     /// Simulation time reached, s.
@@ -164,120 +165,22 @@ pub struct RunSummary {
     pub finished: bool,
 }
 
-/// Parse every frame of one datagram (v1 or v2).
+/// Parse every frame of one datagram (v1 or v2) with the links' decoder
+/// ([`crate::link::framing::parse_frames`]), for callers that do their own UDP.
 pub fn parse_datagram(
     buf: &[u8],
     counters: &mut LinkCounters,
 ) -> Vec<(MavHeader, MavMessage, Vec<u8>)> {
-    let mut reader = mavlink::MavlinkReader::new(buf);
-    let mut out = Vec::new();
-    let mut any = false;
-    while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
-        any = true;
-        let (bytes, version) = match &raw {
-            MAVLinkMessageRaw::V1(m) => (m.raw_bytes().to_vec(), MavlinkVersion::V1),
-            MAVLinkMessageRaw::V2(m) => (m.raw_bytes().to_vec(), MavlinkVersion::V2),
-        };
-        match MavMessage::parse(version, raw.message_id(), raw.payload()) {
-            Ok(msg) => {
-                counters.frames += 1;
-                let h = MavHeader {
-                    system_id: raw.system_id(),
-                    component_id: raw.component_id(),
-                    sequence: raw.sequence(),
-                };
-                out.push((h, msg, bytes));
-            }
-            Err(_) => counters.undecodable += 1,
-        }
-    }
-    if !any {
+    let (frames, c) = crate::link::framing::parse_frames(buf);
+    counters.frames += c.frames;
+    counters.undecodable += c.decode_errors;
+    if c.frames + c.decode_errors == 0 {
         counters.bad_datagrams += 1;
     }
-    out
-}
-
-struct Link {
-    socket: UdpSocket,
-    mode: LinkMode,
-    fixed: Option<SocketAddr>,
-    peers: Vec<(SocketAddr, Instant)>,
-    seq: u8,
-    tlog: Option<TlogWriter<BufWriter<File>>>,
-    counters: LinkCounters,
-}
-
-impl Link {
-    async fn open(spec: &LinkSpec, tlog: Option<&PathBuf>) -> Result<Self, VehicleError> {
-        let err = |source| VehicleError::Socket {
-            link: format!("{:?} {}", spec.mode, spec.addr),
-            source,
-        };
-        let bind: SocketAddr = match spec.mode {
-            LinkMode::UdpIn => spec.addr,
-            LinkMode::UdpOut if spec.addr.ip().is_loopback() => "127.0.0.1:0".parse().unwrap(),
-            LinkMode::UdpOut => "0.0.0.0:0".parse().unwrap(),
-        };
-        let socket = UdpSocket::bind(bind).await.map_err(err)?;
-        let tlog = tlog.map(|p| TlogWriter::create(p)).transpose()?;
-        Ok(Self {
-            socket,
-            mode: spec.mode,
-            fixed: (spec.mode == LinkMode::UdpOut).then_some(spec.addr),
-            peers: Vec::new(),
-            seq: 0,
-            tlog,
-            counters: LinkCounters::default(),
-        })
-    }
-
-    fn has_peer(&self) -> bool {
-        self.fixed.is_some() || !self.peers.is_empty()
-    }
-
-    async fn send(&mut self, msgs: &[MavMessage]) -> Result<(), VehicleError> {
-        if msgs.is_empty() {
-            return Ok(());
-        }
-        let now = Instant::now();
-        self.peers
-            .retain(|(_, seen)| now.duration_since(*seen).as_secs_f64() < PEER_TIMEOUT_S);
-        let targets: Vec<SocketAddr> = match self.fixed {
-            Some(a) => vec![a],
-            None => self.peers.iter().map(|p| p.0).collect(),
-        };
-        for m in msgs {
-            let header = vehicle_header(self.seq);
-            self.seq = self.seq.wrapping_add(1);
-            let mut buf = Vec::with_capacity(300);
-            if mavlink::write_v2_msg(&mut buf, header, m).is_err() {
-                self.counters.send_errors += 1;
-                continue;
-            }
-            if let Some(t) = &mut self.tlog {
-                t.write_raw(unix_time_us_now(), &buf)?;
-            }
-            for to in &targets {
-                match self.socket.send_to(&buf, to).await {
-                    Ok(_) => self.counters.sent += 1,
-                    Err(_) => self.counters.send_errors += 1,
-                }
-            }
-        }
-        Ok(())
-    }
-
-    fn note_peer(&mut self, from: SocketAddr) {
-        if self.mode != LinkMode::UdpIn {
-            return;
-        }
-        let now = Instant::now();
-        if let Some(p) = self.peers.iter_mut().find(|p| p.0 == from) {
-            p.1 = now;
-        } else if self.peers.len() < 16 {
-            self.peers.push((from, now));
-        }
-    }
+    frames
+        .into_iter()
+        .map(|f| (f.header, f.message, f.raw))
+        .collect()
 }
 
 async fn shutdown_signal() {
@@ -302,18 +205,57 @@ async fn shutdown_signal() {
     }
 }
 
-/// A bound vehicle, before it runs (so a caller can learn the local address).
+/// Output: the link's queue, and the `.tlog` on the simulation clock.
+struct Output {
+    tx: tokio::sync::mpsc::Sender<(MavHeader, MavMessage)>,
+    tlog: Option<TlogWriter<std::io::BufWriter<std::fs::File>>>,
+    seq: u8,
+    t_unix0_us: u64,
+}
+
+impl Output {
+    fn stamp(&self, clock_s: f64) -> u64 {
+        self.t_unix0_us + (clock_s.max(0.0) * 1e6) as u64
+    }
+
+    async fn send(&mut self, msgs: Vec<MavMessage>, clock_s: f64) -> Result<(), VehicleError> {
+        let ts = (self.stamp(clock_s) & !3) | transport::TLOG_LINK_SENT;
+        for m in msgs {
+            let h = vehicle_header(self.seq);
+            self.seq = self.seq.wrapping_add(1);
+            if let Some(t) = &mut self.tlog {
+                t.write_message(ts, h, &m)?;
+            }
+            // The link numbers the frames itself.
+            if self.tx.send((h, m)).await.is_err() {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    fn received(&mut self, raw: &[u8], clock_s: f64) -> Result<(), VehicleError> {
+        let ts = self.stamp(clock_s) & !3;
+        if let Some(t) = &mut self.tlog {
+            t.write_raw(ts, raw)?;
+        }
+        Ok(())
+    }
+}
+
+/// A vehicle with its link open, before it runs (so a caller can learn the local address).
 pub struct Vehicle {
     core: VehicleCore,
-    link: Link,
+    link: LinkHandle,
     opts: VehicleOptions,
+    tlog: Option<TlogWriter<std::io::BufWriter<std::fs::File>>>,
 }
 
 impl Vehicle {
-    /// Bind the link and open the log.
+    /// Open the link (and its log).
     ///
     /// # Errors
-    /// [`VehicleError`] for a bad speed, a socket or a log that cannot be opened.
+    /// [`VehicleError`] for a bad speed or a link that cannot be opened.
     pub async fn bind(core: VehicleCore, opts: VehicleOptions) -> Result<Self, VehicleError> {
         if !(opts.speed.is_finite() && opts.speed > 0.0 && opts.speed <= 1000.0) {
             return Err(VehicleError::BadOption(format!(
@@ -321,25 +263,47 @@ impl Vehicle {
                 opts.speed
             )));
         }
-        let link = Link::open(&opts.link, opts.tlog.as_ref()).await?;
-        Ok(Self { core, link, opts })
+        let tlog = opts.tlog.as_deref().map(TlogWriter::create).transpose()?;
+        let link = transport::open(
+            &opts.link,
+            LinkOptions {
+                signing: opts.signing.clone(),
+                ..LinkOptions::default()
+            },
+        )
+        .await?;
+        Ok(Self {
+            core,
+            link,
+            opts,
+            tlog,
+        })
     }
 
-    /// The local socket address.
-    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
-        self.link.socket.local_addr()
+    /// The local socket address (UDP, TCP server).
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        self.link.local_addr
+    }
+
+    /// The link's live counters.
+    pub fn link_stats(&self) -> LinkStats {
+        self.link.stats()
     }
 
     /// Run until the end (with `exit_at_end`), `stop` resolves, or SIGINT/SIGTERM.
     ///
     /// # Errors
-    /// [`VehicleError::Tlog`] if the log cannot be written.
+    /// [`VehicleError::Tlog`] if the log cannot be written (the link counts its own failures).
     pub async fn run_until(
-        mut self,
+        self,
         stop: impl std::future::Future<Output = ()>,
     ) -> Result<RunSummary, VehicleError> {
-        let Self { core, link, opts } = &mut self;
-        let mut buf = vec![0u8; 65_536];
+        let Self {
+            mut core,
+            mut link,
+            opts,
+            tlog,
+        } = self;
         let t0 = Instant::now();
         let link_now = |t0: Instant| t0.elapsed().as_secs_f64();
         let speed = if opts.lockstep { 1.0 } else { opts.speed };
@@ -351,15 +315,25 @@ impl Vehicle {
         let mut sim_wall0 = t0;
         let mut end_wall: Option<Instant> = None;
         let mut end_t = 0.0;
+        let mut out = Output {
+            tx: link.outgoing.clone(),
+            tlog,
+            seq: 0,
+            t_unix0_us: unix_time_us_now(),
+        };
+        // The clock of the log: simulated time, then the final stream's.
+        let mut clock_s = 0.0;
         tokio::pin!(stop);
         let signal = shutdown_signal();
         tokio::pin!(signal);
+        let mut state = link.state.clone();
         loop {
-            if !started && (link.has_peer() || !opts.lockstep) {
+            let connected = matches!(*state.borrow(), LinkState::Connected { .. });
+            if !started && (connected || !opts.lockstep) {
                 started = true;
                 sim_wall0 = Instant::now();
                 let m = core.initial_telemetry();
-                link.send(&m).await?;
+                out.send(m, clock_s).await?;
             }
             if core.finished() && end_wall.is_none() {
                 end_wall = Some(Instant::now());
@@ -373,51 +347,50 @@ impl Vehicle {
                 biased;
                 _ = &mut signal => break,
                 _ = &mut stop => break,
-                r = link.socket.recv_from(&mut buf) => {
-                    let Ok((n, from)) = r else { continue };
-                    link.counters.datagrams += 1;
-                    let frames = parse_datagram(&buf[..n], &mut link.counters);
-                    if !frames.is_empty() {
-                        link.note_peer(from);
-                    }
-                    for (h, msg, raw) in frames {
-                        if let Some(t) = &mut link.tlog {
-                            t.write_raw(unix_time_us_now(), &raw)?;
-                        }
-                        let replies = core.handle(&h, &msg, link_now(t0));
-                        link.send(&replies).await?;
-                    }
+                m = link.incoming.recv() => {
+                    let Some(m) = m else { break };
+                    out.received(&m.raw, clock_s)?;
+                    let replies = core.handle(&m.header, &m.message, link_now(t0));
+                    out.send(replies, clock_s).await?;
+                }
+                r = state.changed(), if !started => {
+                    if r.is_err() { break }
                 }
                 _ = tokio::task::yield_now(), if lock_ready => {
                     // One control period per turn, so received commands interleave.
                     for _ in 0..10 {
                         let m = core.step(link_now(t0));
-                        link.send(&m).await?;
+                        clock_s = core.t_s();
+                        out.send(m, clock_s).await?;
                         if core.finished() { break; }
                     }
                 }
                 _ = ticker.tick(), if started && !lock_ready => {
                     if let Some(e) = end_wall {
                         let t = end_t + e.elapsed().as_secs_f64() * speed;
+                        clock_s = clock_s.max(t);
                         let m = core.stream_final(t);
-                        link.send(&m).await?;
+                        out.send(m, clock_s).await?;
                     } else {
                         let target = sim_wall0.elapsed().as_secs_f64() * speed;
                         let mut n = 0;
                         while core.t_s() + 0.5 * dt < target && !core.finished() && n < 2000 {
                             let m = core.step(link_now(t0));
-                            link.send(&m).await?;
+                            clock_s = core.t_s();
+                            out.send(m, clock_s).await?;
                             n += 1;
                         }
                     }
                 }
             }
         }
-        if let Some(t) = &mut link.tlog {
+        if let Some(t) = &mut out.tlog {
             t.flush()?;
         }
+        drop(out);
+        let stats = link.close().await;
         Ok(RunSummary {
-            link: link.counters,
+            link: stats,
             input: core.counters,
             t_s: core.t_s(),
             finished: core.finished(),
@@ -433,15 +406,17 @@ pub fn run_blocking(core: VehicleCore, opts: VehicleOptions) -> Result<RunSummar
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
-        .map_err(|source| VehicleError::Socket {
-            link: "runtime".into(),
-            source,
-        })?;
+        .map_err(VehicleError::Runtime)?;
     rt.block_on(async move {
+        let link = opts.link.to_string();
+        let signed = opts.signing.is_some();
         let v = Vehicle::bind(core, opts).await?;
         eprintln!(
-            "vehicle: system 1 component 1 on udp {}",
-            v.local_addr().map(|a| a.to_string()).unwrap_or_default()
+            "vehicle: system 1 component 1 on {link}{}{}",
+            v.local_addr()
+                .map(|a| format!(" (local {a})"))
+                .unwrap_or_default(),
+            if signed { ", signed" } else { "" }
         );
         v.run_until(std::future::pending()).await
     })

@@ -6,6 +6,7 @@ use crate::link::dialect::{
     HEARTBEAT_DATA, MavAutopilot, MavModeFlag, MavState, MavType, RC_CHANNELS_OVERRIDE_DATA,
 };
 use std::time::Duration;
+use tokio::net::UdpSocket;
 
 async fn recv_until(
     sock: &UdpSocket,
@@ -49,13 +50,7 @@ async fn udp_stream_and_rc_override() {
         crate::control::build("hold").unwrap(),
         ChannelMap::default(),
     );
-    let opts = VehicleOptions {
-        link: "udpin:127.0.0.1:0".parse().unwrap(),
-        lockstep: false,
-        speed: 1.0,
-        exit_at_end: false,
-        tlog: None,
-    };
+    let opts = VehicleOptions::new(parse_link("udpin:127.0.0.1:0").unwrap());
     let v = Vehicle::bind(core, opts).await.unwrap();
     let addr = v.local_addr().unwrap();
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
@@ -125,26 +120,27 @@ async fn udp_stream_and_rc_override() {
     assert!(risen.is_ok(), "VFR_HUD throttle did not rise");
     stop_tx.send(()).unwrap();
     let summary = task.await.unwrap().unwrap();
-    assert!(summary.link.bad_datagrams >= 1, "{summary:?}");
+    assert!(summary.link.bad_frame >= 1, "{summary:?}");
     assert!(summary.input.commands >= 1);
     assert!(!summary.finished);
 }
 
 #[test]
 fn link_strings() {
-    let l: LinkSpec = "udpin:127.0.0.1:14550".parse().unwrap();
-    assert_eq!(l.mode, LinkMode::UdpIn);
-    let l: LinkSpec = "udpout:localhost:14551".parse().unwrap();
-    assert_eq!((l.mode, l.addr.port()), (LinkMode::UdpOut, 14551));
-    for bad in [
-        "",
-        "udp:1.2.3.4:5",
-        "udpin:nohost",
-        "tcpin:127.0.0.1:5760",
-        "udpout:0.0.0.0:1",
-        "udpin:127.0.0.1:99999",
+    let l = parse_link("udpin:127.0.0.1:14550").unwrap();
+    assert_eq!(l.to_string(), "udpin:127.0.0.1:14550");
+    let l = parse_link("udpin:localhost:14551").unwrap();
+    assert_eq!(l.to_string(), "udpin:127.0.0.1:14551");
+    for good in [
+        "udpout:127.0.0.1:1",
+        "tcpin:0.0.0.0:5760",
+        "tcpout:localhost:5760",
+        "serial:/dev/ttyUSB0:57600",
     ] {
-        let e = bad.parse::<LinkSpec>().unwrap_err().to_string();
+        assert_eq!(parse_link(good).unwrap().to_string(), good);
+    }
+    for bad in ["", "udp:1.2.3.4:5", "udpin:nohost", "udpin:127.0.0.1:99999", "udpout:1.2.3.4:0"] {
+        let e = parse_link(bad).unwrap_err().to_string();
         assert!(e.contains("bad --link"), "{bad}: {e}");
     }
 }

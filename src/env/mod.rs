@@ -1,0 +1,592 @@
+//! The reinforcement-learning environment over the simulator and a scenario.
+//!
+//! One episode is one encounter drawn from the scenario's `[randomize]` ranges with an explicit
+//! seed ([`Scenario::sample`]): the aircraft holds the trimmed approach (trim commands, as every
+//! controller does before the warning) until the scenario's warning time (the seed's 10 s), and
+//! the agent flies from there to the end of the episode (40 s) at the control rate (10 Hz): 300
+//! decisions. Starting at the warning keeps the policy comparable with the other controllers and
+//! the optimal bound (all of which act from the warning) and with the daemon, which runs the
+//! policy only once the trigger has fired.
+//!
+//! Terminations: crash (height ≤ the crash height), stall (α ≥ the stall α, 15°), a diverged
+//! solution; truncation at the time limit. **Success** (the meta-objective's): reaching the time
+//! limit with neither crash nor stall.
+//!
+//! Reward features φ ([`Features`]) are returned every step; the manual reward of the seed
+//! (MR-PPO) and AR-PPO's learned reward are both `η·φ`.
+
+pub mod obs;
+
+use crate::control::{EpisodeContext, Observation};
+use crate::scenario::{Scenario, ScenarioError};
+use crate::sim::actuators::Controls;
+use crate::sim::{Outcome, Simulator};
+use crate::wind::ffactor::TrailingMeanF;
+use crate::wind::WindSum;
+pub use obs::{ACTION_FIELDS, ObsField, ObsLayout, action_bounds, to_physical};
+use serde::{Deserialize, Serialize};
+
+/// Errors of the environment.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EnvError {
+    /// Unknown observation layout.
+    #[error("unknown observation layout `{0}` (known: paper, instruments)")]
+    UnknownLayout(String),
+    /// A drawn scenario could not be resolved.
+    #[error("drawing an encounter from scenario `{scenario}` (seed {seed}): {source}")]
+    Draw {
+        /// Scenario name.
+        scenario: String,
+        /// Seed.
+        seed: u64,
+        /// Cause.
+        #[source]
+        source: Box<ScenarioError>,
+    },
+    /// A training checkpoint that does not fit.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+    /// The warning time is not inside the episode.
+    #[error(
+        "scenario `{scenario}`: warning time {warning_s} s must lie in [0, duration {duration_s} s)"
+    )]
+    Warning {
+        /// Scenario name.
+        scenario: String,
+        /// Warning time, s.
+        warning_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+    },
+}
+
+/// Number of reward features.
+pub const N_FEATURES: usize = 7;
+
+/// Names of the reward features, in order (the manual reward's terms).
+pub const FEATURE_NAMES: [&str; N_FEATURES] = [
+    "alive", "e_V", "e_h", "e_theta", "e_phi", "e_psi", "violation",
+];
+
+/// Constants of the manual reward's error terms (the seed gives the weights and the targets;
+/// its airspeed error form and `h_safe` are not published, so they are stated here).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ErrorForms {
+    /// Safe approach speed below which airspeed is penalised, m/s (seed: 70).
+    pub v_ref_mps: f64,
+    /// Unit of the airspeed deficit inside the Huber loss, m/s.
+    pub v_scale_mps: f64,
+    /// Height below which altitude is penalised, m: 1500 ft, the top of the reactive windshear
+    /// warning envelope (the seed's "critical decision height" is not given).
+    pub h_safe_m: f64,
+    /// Unit of the height deficit inside the Huber loss, m.
+    pub h_scale_m: f64,
+    /// Go-around pitch target, rad (seed: 15°).
+    pub pitch_target_rad: f64,
+    /// α at or above which a step is a violation, rad (seed: 15°; the profile's stall α).
+    pub violation_alpha_rad: f64,
+}
+
+impl Default for ErrorForms {
+    fn default() -> Self {
+        Self {
+            v_ref_mps: 70.0,
+            v_scale_mps: 1.0,
+            h_safe_m: 457.2,
+            h_scale_m: 10.0,
+            pitch_target_rad: 15f64.to_radians(),
+            violation_alpha_rad: 15f64.to_radians(),
+        }
+    }
+}
+
+/// Huber loss with δ = 1: `x²/2` for |x| ≤ 1, `|x| − 1/2` beyond.
+pub fn huber(x: f64) -> f64 {
+    let a = x.abs();
+    if a <= 1.0 { 0.5 * a * a } else { a - 0.5 }
+}
+
+/// The reward features of one step, all ≥ 0, in the order of [`FEATURE_NAMES`]:
+/// - `alive` = 1 while flying (0 on the violating step);
+/// - `e_V = huber(max(0, V_ref − V)/V_scale)`, `e_h = huber(max(0, h_safe − h)/h_scale)`
+///   (the seed: penalised only below V_ref and h_safe, Huber "to prevent exploding gradients");
+/// - `e_θ = |θ − θ_target|`, `e_φ = |φ|`, `e_ψ = |ψ − ψ_ref|` in **degrees**.
+///
+/// Units: the seed's weights (λ_V 0.5, λ_h 0.3, λ_θ = λ_φ = λ_ψ = 0.1 against R_alive 1 and
+/// P_violation 1000) only make sense if each term is O(1) per step at typical deviations, so
+/// the airspeed deficit is in m/s, the height deficit in tens of metres and the angles in
+/// degrees (with radians the attitude terms would be ~50× weaker than the seed's narrative of
+/// an agent pulled towards 15° pitch implies).
+/// - `violation` = 1 on a crash or α ≥ 15° (the seed's P_violation, which terminates).
+pub type Features = [f64; N_FEATURES];
+
+/// The seed's manual reward weights (its Table 1) on [`Features`]: `R = R_alive − λ_V e_V −
+/// λ_h e_h − λ_θ e_θ − λ_φ e_φ − λ_ψ e_ψ − P_violation` (the seed's printed equation shows `+`
+/// before the λ_h…λ_ψ terms; they are penalties, as its text says).
+pub const MANUAL_WEIGHTS: [f64; N_FEATURES] = [1.0, 0.5, 0.3, 0.1, 0.1, 0.1, 1000.0];
+
+/// Signs of the features in the reward: `R = Σ_j sign_j · w_j · φ_j` with every weight > 0.
+pub const FEATURE_SIGNS: [f64; N_FEATURES] = [1.0, -1.0, -1.0, -1.0, -1.0, -1.0, -1.0];
+
+/// `Σ_j sign_j w_j φ_j`.
+pub fn reward(weights: &[f64; N_FEATURES], phi: &Features) -> f64 {
+    (0..N_FEATURES)
+        .map(|j| FEATURE_SIGNS[j] * weights[j] * phi[j])
+        .sum()
+}
+
+/// The sparse episodic meta-objective of AR-PPO (seed Table 1: crash −100, success +50; its
+/// minimum-altitude term is not published, so it is stated here):
+/// `R_meta = −100·1[crash or stall] + 50·1[success] + κ·clip((h_min − h_floor)/h_scale, −1, 1)`
+/// with `h_min` the episode's minimum height. Paid once, at the episode's last step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MetaObjective {
+    /// On a crash or stall (seed: −100).
+    pub crash: f64,
+    /// On success (seed: +50).
+    pub success: f64,
+    /// κ, the weight of the minimum-height term.
+    pub altitude_weight: f64,
+    /// h_floor, m: the minimum height worth 0.
+    pub altitude_floor_m: f64,
+    /// h_scale, m.
+    pub altitude_scale_m: f64,
+}
+
+impl Default for MetaObjective {
+    fn default() -> Self {
+        Self {
+            crash: -100.0,
+            success: 50.0,
+            altitude_weight: 50.0,
+            altitude_floor_m: 300.0,
+            altitude_scale_m: 200.0,
+        }
+    }
+}
+
+impl MetaObjective {
+    /// The objective of one finished episode.
+    pub fn value(&self, failed: bool, success: bool, min_height_m: f64) -> f64 {
+        let mut r = 0.0;
+        if failed {
+            r += self.crash;
+        }
+        if success {
+            r += self.success;
+        }
+        r + self.altitude_weight
+            * ((min_height_m - self.altitude_floor_m) / self.altitude_scale_m).clamp(-1.0, 1.0)
+    }
+}
+
+/// Environment settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EnvConfig {
+    /// What the policy sees.
+    pub layout: ObsLayout,
+    /// The manual reward's error terms.
+    pub errors: ErrorForms,
+    /// The meta-objective (reported by every episode; used by AR-PPO).
+    pub meta: MetaObjective,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            layout: ObsLayout::Instruments,
+            errors: ErrorForms::default(),
+            meta: MetaObjective::default(),
+        }
+    }
+}
+
+/// What one step returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepResult {
+    /// Reward features of the step.
+    pub features: Features,
+    /// Crash, stall or divergence: the episode ended with no future.
+    pub terminated: bool,
+    /// Time limit reached (the state has a future: bootstrap).
+    pub truncated: bool,
+    /// The meta-objective, on the last step of an episode.
+    pub meta: Option<f64>,
+    /// Outcome after the step.
+    pub outcome: Outcome,
+}
+
+/// Summary of a finished episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeSummary {
+    /// The seed it was drawn with.
+    pub seed: u64,
+    /// Outcome (running = survived to the time limit).
+    pub outcome: Outcome,
+    /// Minimum height, m.
+    pub min_height_m: f64,
+    /// Minimum airspeed, m/s.
+    pub min_airspeed_mps: f64,
+    /// Steps the agent flew.
+    pub steps: usize,
+    /// The meta-objective.
+    pub meta: f64,
+    /// The drawn maximum downdraft, m/s (if the scenario has a ring).
+    pub max_downdraft_mps: Option<f64>,
+}
+
+impl EpisodeSummary {
+    /// Survived to the time limit.
+    pub fn success(&self) -> bool {
+        self.outcome == Outcome::Running
+    }
+}
+
+/// One environment: a scenario family, the current encounter and the simulator.
+#[derive(Debug)]
+pub struct Env {
+    base: Scenario,
+    cfg: EnvConfig,
+    scenario: Scenario,
+    sim: Simulator,
+    wind: WindSum,
+    f_mean: TrailingMeanF,
+    ctx: EpisodeContext,
+    low: [f32; 4],
+    high: [f32; 4],
+    control_every: usize,
+    n_steps_total: usize,
+    step_index: usize,
+    agent_steps: usize,
+    seed: u64,
+    last_obs: Observation,
+    done: bool,
+}
+
+impl Env {
+    /// An environment over `base` (its `[randomize]` ranges define the encounters); reset with
+    /// seed 0.
+    ///
+    /// # Errors
+    /// [`EnvError`] if the scenario cannot be drawn or its warning lies outside the episode.
+    pub fn new(base: &Scenario, cfg: EnvConfig) -> Result<Self, EnvError> {
+        let w = base.encounter.warning_time_s;
+        if !(0.0..base.duration_s).contains(&w) {
+            return Err(EnvError::Warning {
+                scenario: base.name.clone(),
+                warning_s: w,
+                duration_s: base.duration_s,
+            });
+        }
+        let scenario = base.clone();
+        let wind = scenario.wind_field(None);
+        let sim = scenario.simulator(&wind);
+        let (low, high) = action_bounds(&scenario.aircraft.profile);
+        let snap = sim.snapshot(&wind);
+        let mut env = Self {
+            base: base.clone(),
+            cfg,
+            ctx: crate::eval::episode::context(&scenario, 0),
+            scenario,
+            sim,
+            wind,
+            f_mean: TrailingMeanF::new(1000.0),
+            low,
+            high,
+            control_every: 1,
+            n_steps_total: 0,
+            step_index: 0,
+            agent_steps: 0,
+            seed: 0,
+            last_obs: Observation::from_snapshot(&snap),
+            done: false,
+        };
+        env.reset(0)?;
+        Ok(env)
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &EnvConfig {
+        &self.cfg
+    }
+
+    /// Observation dimension.
+    pub fn obs_len(&self) -> usize {
+        self.cfg.layout.len()
+    }
+
+    /// The encounter being flown.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The simulator (state, metrics).
+    pub fn simulator(&self) -> &Simulator {
+        &self.sim
+    }
+
+    /// The last observation (instruments, SI).
+    pub fn observation(&self) -> &Observation {
+        &self.last_obs
+    }
+
+    /// Physical action bounds (low, high).
+    pub fn action_bounds(&self) -> ([f32; 4], [f32; 4]) {
+        (self.low, self.high)
+    }
+
+    /// Draw a new encounter with `seed`, fly the approach to the warning on the trim commands,
+    /// and return the first observation.
+    ///
+    /// # Errors
+    /// [`EnvError::Draw`].
+    pub fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        self.scenario = self.base.sample(seed).map_err(|e| EnvError::Draw {
+            scenario: self.base.name.clone(),
+            seed,
+            source: Box::new(e),
+        })?;
+        self.seed = seed;
+        self.wind = self.scenario.wind_field(None);
+        self.sim = self.scenario.simulator(&self.wind);
+        self.ctx = crate::eval::episode::context(&self.scenario, seed);
+        self.f_mean = TrailingMeanF::new(1000.0);
+        let dt = self.sim.config.dt_s;
+        self.control_every = ((self.scenario.control_period_s / dt).round() as usize).max(1);
+        self.n_steps_total = (self.scenario.duration_s / dt).round() as usize;
+        let warn_steps = (self.scenario.encounter.warning_time_s / dt).round() as usize;
+        self.step_index = 0;
+        self.agent_steps = 0;
+        self.done = false;
+        let trim = self.ctx.trim;
+        while self.step_index < warn_steps {
+            if self.step_index % self.control_every == 0 {
+                self.observe();
+            }
+            self.step_index += 1;
+            if self.sim.step(&trim, &mut self.wind).is_terminal() {
+                // An encounter that ends before the warning leaves the agent nothing to do;
+                // it is reported as terminated at the first step.
+                self.done = true;
+                break;
+            }
+        }
+        self.observe();
+        Ok(self.obs_vector())
+    }
+
+    fn observe(&mut self) {
+        let mut snap = self.sim.snapshot(&self.wind);
+        snap.f_factor_1km = self.f_mean.push(snap.position_ned_m, snap.f_factor);
+        self.last_obs = Observation::from_snapshot(&snap);
+    }
+
+    /// The current observation vector in the configured layout.
+    pub fn obs_vector(&self) -> Vec<f32> {
+        let mut v = vec![0.0; self.obs_len()];
+        self.write_obs(&mut v);
+        v
+    }
+
+    /// Write the current observation vector into `out`.
+    pub fn write_obs(&self, out: &mut [f32]) {
+        self.cfg
+            .layout
+            .write(&self.last_obs, self.ctx.initial_heading_rad, out);
+    }
+
+    /// Features of the current state (after a step that ended with `outcome`).
+    fn features(&self, outcome: Outcome) -> Features {
+        let e = &self.cfg.errors;
+        let o = &self.last_obs;
+        let violation = matches!(outcome, Outcome::Crashed | Outcome::Stalled)
+            || o.alpha_rad >= e.violation_alpha_rad
+            || o.height_m <= self.sim.config.rules.crash_height_m;
+        let flying = !outcome.is_terminal() && !violation;
+        [
+            if flying { 1.0 } else { 0.0 },
+            huber((e.v_ref_mps - o.airspeed_mps).max(0.0) / e.v_scale_mps),
+            huber((e.h_safe_m - o.height_m).max(0.0) / e.h_scale_m),
+            (o.pitch_rad - e.pitch_target_rad).abs().to_degrees(),
+            o.roll_rad.abs().to_degrees(),
+            crate::control::loops::wrap_pi(o.yaw_rad - self.ctx.initial_heading_rad)
+                .abs()
+                .to_degrees(),
+            if violation || outcome == Outcome::Diverged {
+                1.0
+            } else {
+                0.0
+            },
+        ]
+    }
+
+    /// Apply a canonical action (each channel in [−1, 1], clipped) for one control period.
+    pub fn step(&mut self, canonical: &[f32; 4]) -> StepResult {
+        let phys = to_physical(canonical, &self.low, &self.high);
+        let c = obs::controls_of(&phys);
+        self.step_controls(&c)
+    }
+
+    /// Apply physical controls for one control period.
+    pub fn step_controls(&mut self, c: &Controls) -> StepResult {
+        let mut outcome = self.sim.outcome;
+        if !self.done {
+            for _ in 0..self.control_every {
+                if self.step_index >= self.n_steps_total {
+                    break;
+                }
+                self.step_index += 1;
+                outcome = self.sim.step(c, &mut self.wind);
+                if outcome.is_terminal() {
+                    break;
+                }
+            }
+            self.observe();
+            self.agent_steps += 1;
+        }
+        let features = self.features(outcome);
+        let terminated = outcome.is_terminal() || features[6] > 0.0;
+        let truncated = !terminated && self.step_index >= self.n_steps_total;
+        self.done = terminated || truncated;
+        let meta = self.done.then(|| {
+            let m = &self.sim.metrics;
+            self.cfg.meta.value(terminated, truncated, m.min_height_m)
+        });
+        StepResult {
+            features,
+            terminated,
+            truncated,
+            meta,
+            outcome,
+        }
+    }
+
+    /// Whether the episode is over.
+    pub fn done(&self) -> bool {
+        self.done
+    }
+
+    /// Summary of the current (usually finished) episode.
+    pub fn summary(&self) -> EpisodeSummary {
+        let m = &self.sim.metrics;
+        let failed = self.sim.outcome.is_terminal() || self.last_obs.alpha_rad >= self.cfg.errors.violation_alpha_rad;
+        let outcome = if self.sim.outcome.is_terminal() {
+            self.sim.outcome
+        } else if failed {
+            Outcome::Stalled
+        } else {
+            Outcome::Running
+        };
+        let success = self.done && !failed;
+        EpisodeSummary {
+            seed: self.seed,
+            outcome,
+            min_height_m: m.min_height_m,
+            min_airspeed_mps: m.min_airspeed_mps,
+            steps: self.agent_steps,
+            meta: self.cfg.meta.value(failed, success, m.min_height_m),
+            max_downdraft_mps: max_downdraft_mps(&self.scenario),
+        }
+    }
+}
+
+/// The maximum (axis) downdraft of the scenario's first vortex ring, m/s.
+pub fn max_downdraft_mps(s: &Scenario) -> Option<f64> {
+    s.wind.iter().find_map(|w| match w {
+        crate::scenario::ResolvedWind::VortexRing {
+            max_axis_downdraft_mps,
+            ..
+        } => Some(*max_axis_downdraft_mps),
+        _ => None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn nominal() -> Scenario {
+        crate::scenario::load("paper-nominal").unwrap()
+    }
+
+    #[test]
+    fn manual_reward_is_the_seed_table() {
+        let phi = [1.0, 2.0, 3.0, 0.1, 0.2, 0.3, 0.0];
+        let r = reward(&MANUAL_WEIGHTS, &phi);
+        let expect = 1.0 - 0.5 * 2.0 - 0.3 * 3.0 - 0.1 * 0.1 - 0.1 * 0.2 - 0.1 * 0.3;
+        assert!((r - expect).abs() < 1e-12);
+        assert_eq!(reward(&MANUAL_WEIGHTS, &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]), -1000.0);
+        assert_eq!(huber(0.5), 0.125);
+        assert_eq!(huber(-3.0), 2.5);
+    }
+
+    #[test]
+    fn meta_objective_terms() {
+        let m = MetaObjective::default();
+        assert_eq!(m.value(true, false, 0.0), -150.0);
+        assert_eq!(m.value(false, true, 500.0), 100.0);
+        assert_eq!(m.value(false, true, 400.0), 75.0);
+    }
+
+    #[test]
+    fn episode_starts_at_the_warning_and_runs_300_steps() {
+        let calm = crate::scenario::load("calm").unwrap();
+        let mut env = Env::new(&calm, EnvConfig::default()).unwrap();
+        let o = env.reset(3).unwrap();
+        assert_eq!(o.len(), 16);
+        assert!((env.observation().t_s - 10.0).abs() < 1e-9);
+        // Hold the trim commands in calm air: flies to the time limit.
+        let trim = crate::eval::episode::context(env.scenario(), 0).trim;
+        let mut n = 0;
+        loop {
+            let r = env.step_controls(&trim);
+            n += 1;
+            if r.terminated || r.truncated {
+                assert!(r.meta.is_some());
+                break;
+            }
+            assert!(r.meta.is_none());
+        }
+        assert_eq!(n, 300);
+        assert!((env.observation().t_s - 40.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn same_seed_same_episode() {
+        let mut a = Env::new(&nominal(), EnvConfig::default()).unwrap();
+        let mut b = Env::new(&nominal(), EnvConfig::default()).unwrap();
+        let oa = a.reset(11).unwrap();
+        let ob = b.reset(11).unwrap();
+        assert_eq!(oa, ob);
+        let oc = b.reset(12).unwrap();
+        assert_ne!(oa, oc, "different seeds draw different encounters");
+        b.reset(11).unwrap();
+        for k in 0..50 {
+            let act = [1.0, -0.2 + 0.01 * k as f32, 0.0, 0.05];
+            let ra = a.step(&act);
+            let rb = b.step(&act);
+            assert_eq!(ra, rb);
+        }
+        assert_eq!(a.obs_vector(), b.obs_vector());
+    }
+
+    #[test]
+    fn full_nose_up_stalls_and_is_a_violation() {
+        let mut env = Env::new(&nominal(), EnvConfig::default()).unwrap();
+        env.reset(1).unwrap();
+        let mut last = None;
+        for _ in 0..300 {
+            let r = env.step(&[1.0, -1.0, 0.0, 0.0]);
+            if r.terminated {
+                last = Some(r);
+                break;
+            }
+        }
+        let r = last.expect("a full pull stalls within the episode");
+        assert_eq!(r.features[6], 1.0);
+        assert_eq!(r.features[0], 0.0);
+        assert!(r.meta.unwrap() < -50.0);
+        assert!(!env.summary().success());
+    }
+}

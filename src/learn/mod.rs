@@ -1,0 +1,11 @@
+//! Learning: policy networks and their file format.
+//!
+//! - [`policy`]: the deterministic MLP policy ([`policy::PolicyNet`]): in-graph observation
+//!   normalisation, tanh hidden layers, clipped canonical action mapped to physical units.
+//! - [`onnx`]: the policy file (`policies/*.onnx`): export, metadata, and parsing back.
+
+pub mod nn;
+pub mod ppo;
+pub mod export;
+pub mod onnx;
+pub mod policy;

@@ -1,0 +1,554 @@
+//! A small hand-written f32 multilayer perceptron with manual backpropagation, forward-mode
+//! directional derivatives (for the meta-gradient) and Adam — on `matrixmultiply`'s sgemm.
+//!
+//! Why by hand (see `shared/reference/crates.md` §1): for 2×64 tanh networks it is 2–3× faster
+//! than candle or burn, bit-reproducible, gives forward-mode JVPs (which neither framework
+//! has) and exports to ONNX straight from the same weight arrays. Every gradient here is
+//! checked against central finite differences in f64 arithmetic on the same network (tests).
+//!
+//! Parameters live in one flat `[f32]` (layer by layer: weight `[out][in]` row-major — ONNX
+//! `Gemm transB=1` — then bias), so Adam, global-norm clipping and meta-gradient directions are
+//! plain vector operations. Hidden layers use tanh, the output layer is linear.
+
+use nalgebra::DMatrix;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// The shape of an MLP and where each layer's parameters sit in the flat vector.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MlpShape {
+    /// Layer widths, input first: `[n_in, h1, …, n_out]`.
+    pub sizes: Vec<usize>,
+    offsets: Vec<usize>,
+    n_params: usize,
+}
+
+/// Per-batch activations kept for the backward pass.
+#[derive(Debug, Clone, Default)]
+pub struct Workspace {
+    /// `acts[0]` = input, `acts[l]` = output of layer l (after tanh for hidden layers).
+    pub acts: Vec<Vec<f32>>,
+    delta: Vec<f32>,
+    delta_prev: Vec<f32>,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn gemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    rsa: isize,
+    csa: isize,
+    b: &[f32],
+    rsb: isize,
+    csb: isize,
+    beta: f32,
+    c: &mut [f32],
+    rsc: isize,
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    debug_assert!(c.len() >= (m - 1) * rsc as usize + n);
+    // SAFETY: the slices cover every element addressed by the (row, column) strides given:
+    // A is m×k, B is k×n, C is m×n with unit column stride; checked by the callers' shapes
+    // (and the debug assertion above for C).
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            rsa,
+            csa,
+            b.as_ptr(),
+            rsb,
+            csb,
+            beta,
+            c.as_mut_ptr(),
+            rsc,
+            1,
+        );
+    }
+}
+
+impl MlpShape {
+    /// A shape with the given widths (at least input and output).
+    ///
+    /// # Panics
+    /// With fewer than two sizes or a zero width.
+    pub fn new(sizes: &[usize]) -> Self {
+        assert!(sizes.len() >= 2 && sizes.iter().all(|&s| s > 0), "MLP sizes {sizes:?}");
+        let mut offsets = Vec::with_capacity(sizes.len() - 1);
+        let mut o = 0;
+        for w in sizes.windows(2) {
+            offsets.push(o);
+            o += w[0] * w[1] + w[1];
+        }
+        Self {
+            sizes: sizes.to_vec(),
+            offsets,
+            n_params: o,
+        }
+    }
+
+    /// Number of parameters.
+    pub fn n_params(&self) -> usize {
+        self.n_params
+    }
+
+    /// Number of layers (weight matrices).
+    pub fn n_layers(&self) -> usize {
+        self.sizes.len() - 1
+    }
+
+    /// Input width.
+    pub fn n_in(&self) -> usize {
+        self.sizes[0]
+    }
+
+    /// Output width.
+    pub fn n_out(&self) -> usize {
+        *self.sizes.last().expect("sizes")
+    }
+
+    /// Layer `l`'s (weight, bias) slices.
+    pub fn layer<'a>(&self, p: &'a [f32], l: usize) -> (&'a [f32], &'a [f32]) {
+        let (i, o) = (self.sizes[l], self.sizes[l + 1]);
+        let w0 = self.offsets[l];
+        (&p[w0..w0 + i * o], &p[w0 + i * o..w0 + i * o + o])
+    }
+
+    /// Orthogonal initialisation (Saxe et al.; CleanRL's): each weight matrix a gain times a
+    /// (semi-)orthogonal matrix from the QR of a seeded Gaussian, biases zero. `hidden_gain`
+    /// for hidden layers, `out_gain` for the output layer.
+    pub fn init_orthogonal(&self, hidden_gain: f32, out_gain: f32, seed: u64) -> Vec<f32> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut p = vec![0.0f32; self.n_params];
+        for l in 0..self.n_layers() {
+            let (i, o) = (self.sizes[l], self.sizes[l + 1]);
+            let (big, small) = (i.max(o), i.min(o));
+            let g = DMatrix::<f64>::from_fn(big, small, |_, _| StandardNormal.sample(&mut rng));
+            let qr = g.qr();
+            let (q, r) = (qr.q(), qr.r());
+            let gain = if l + 1 == self.n_layers() {
+                out_gain
+            } else {
+                hidden_gain
+            };
+            let w0 = self.offsets[l];
+            for a in 0..o {
+                for b in 0..i {
+                    // W is o×i; q is big×small with orthonormal columns.
+                    let (row, col) = if o >= i { (a, b) } else { (b, a) };
+                    let sign = if r[(col, col)] < 0.0 { -1.0 } else { 1.0 };
+                    p[w0 + a * i + b] = gain * (sign * q[(row, col)]) as f32;
+                }
+            }
+        }
+        p
+    }
+
+    /// Forward pass on a batch `x` (n × n_in, row-major); activations kept in `ws`. Returns the
+    /// output (n × n_out).
+    pub fn forward<'w>(&self, p: &[f32], x: &[f32], n: usize, ws: &'w mut Workspace) -> &'w [f32] {
+        assert_eq!(x.len(), n * self.n_in(), "input shape");
+        let nl = self.n_layers();
+        ws.acts.resize(nl + 1, Vec::new());
+        ws.acts[0].clear();
+        ws.acts[0].extend_from_slice(x);
+        for l in 0..nl {
+            let (i, o) = (self.sizes[l], self.sizes[l + 1]);
+            let (w, b) = self.layer(p, l);
+            let (before, after) = ws.acts.split_at_mut(l + 1);
+            let inp = &before[l];
+            let out = &mut after[0];
+            out.clear();
+            for _ in 0..n {
+                out.extend_from_slice(b);
+            }
+            // out (n×o) += inp (n×i) · Wᵀ (i×o)
+            gemm(n, i, o, inp, i as isize, 1, w, 1, i as isize, 1.0, out, o as isize);
+            if l + 1 < nl {
+                for v in out.iter_mut() {
+                    *v = v.tanh();
+                }
+            }
+        }
+        &ws.acts[nl]
+    }
+
+    /// Backward pass after [`forward`](Self::forward): `d_out` (n × n_out) is ∂L/∂output;
+    /// the parameter gradient is ADDED to `grad`. Returns nothing about the input.
+    pub fn backward(&self, p: &[f32], ws: &mut Workspace, d_out: &[f32], n: usize, grad: &mut [f32]) {
+        let nl = self.n_layers();
+        assert_eq!(d_out.len(), n * self.n_out(), "output-gradient shape");
+        assert_eq!(grad.len(), self.n_params, "gradient length");
+        let mut delta = std::mem::take(&mut ws.delta);
+        let mut delta_prev = std::mem::take(&mut ws.delta_prev);
+        delta.clear();
+        delta.extend_from_slice(d_out);
+        for l in (0..nl).rev() {
+            let (i, o) = (self.sizes[l], self.sizes[l + 1]);
+            let (w, _) = self.layer(p, l);
+            let w0 = self.offsets[l];
+            let inp = &ws.acts[l];
+            {
+                let (gw, gb) = grad[w0..w0 + i * o + o].split_at_mut(i * o);
+                // dW (o×i) += deltaᵀ (o×n) · inp (n×i)
+                gemm(o, n, i, &delta, 1, o as isize, inp, i as isize, 1, 1.0, gw, i as isize);
+                for r in 0..n {
+                    for (g, d) in gb.iter_mut().zip(&delta[r * o..(r + 1) * o]) {
+                        *g += d;
+                    }
+                }
+            }
+            if l > 0 {
+                delta_prev.clear();
+                delta_prev.resize(n * i, 0.0);
+                // d inp (n×i) = delta (n×o) · W (o×i)
+                gemm(n, o, i, &delta, o as isize, 1, w, i as isize, 1, 0.0, &mut delta_prev, i as isize);
+                // through the tanh of layer l−1's output
+                for (d, h) in delta_prev.iter_mut().zip(inp.iter()) {
+                    *d *= 1.0 - h * h;
+                }
+                std::mem::swap(&mut delta, &mut delta_prev);
+            }
+        }
+        ws.delta = delta;
+        ws.delta_prev = delta_prev;
+    }
+
+    /// Forward-mode directional derivative: the output `y(x; p)` and `dy = ∂y/∂p · dp` for
+    /// the batch `x` (both n × n_out), in f64 for accuracy.
+    pub fn jvp(&self, p: &[f32], dp: &[f32], x: &[f32], n: usize) -> (Vec<f64>, Vec<f64>) {
+        assert_eq!(dp.len(), self.n_params);
+        let nl = self.n_layers();
+        let mut h: Vec<f64> = x.iter().map(|&v| f64::from(v)).collect();
+        let mut dh = vec![0.0f64; h.len()];
+        for l in 0..nl {
+            let (i, o) = (self.sizes[l], self.sizes[l + 1]);
+            let (w, b) = self.layer(p, l);
+            let (dw, db) = self.layer(dp, l);
+            let mut z = vec![0.0f64; n * o];
+            let mut dz = vec![0.0f64; n * o];
+            for r in 0..n {
+                let hr = &h[r * i..(r + 1) * i];
+                let dhr = &dh[r * i..(r + 1) * i];
+                for a in 0..o {
+                    let wr = &w[a * i..(a + 1) * i];
+                    let dwr = &dw[a * i..(a + 1) * i];
+                    let mut s = f64::from(b[a]);
+                    let mut ds = f64::from(db[a]);
+                    for k in 0..i {
+                        s += f64::from(wr[k]) * hr[k];
+                        ds += f64::from(dwr[k]) * hr[k] + f64::from(wr[k]) * dhr[k];
+                    }
+                    z[r * o + a] = s;
+                    dz[r * o + a] = ds;
+                }
+            }
+            if l + 1 < nl {
+                for (zv, dzv) in z.iter_mut().zip(dz.iter_mut()) {
+                    let t = zv.tanh();
+                    *dzv *= 1.0 - t * t;
+                    *zv = t;
+                }
+            }
+            h = z;
+            dh = dz;
+        }
+        (h, dh)
+    }
+}
+
+/// Adam (Kingma & Ba) with bias correction, ε outside the square root (PyTorch's), no weight
+/// decay.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Adam {
+    /// β1.
+    pub beta1: f32,
+    /// β2.
+    pub beta2: f32,
+    /// ε (PPO: 1e-5).
+    pub eps: f32,
+    /// First moments.
+    pub m: Vec<f32>,
+    /// Second moments.
+    pub v: Vec<f32>,
+    /// Steps taken.
+    pub t: u32,
+}
+
+impl Adam {
+    /// Adam state for `n` parameters.
+    pub fn new(n: usize, eps: f32) -> Self {
+        Self {
+            beta1: 0.9,
+            beta2: 0.999,
+            eps,
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+            t: 0,
+        }
+    }
+
+    /// One descent step `p ← p − lr·m̂/(√v̂ + ε)` with gradient `g`.
+    pub fn step(&mut self, p: &mut [f32], g: &[f32], lr: f32) {
+        assert_eq!(p.len(), self.m.len());
+        assert_eq!(g.len(), self.m.len());
+        self.t += 1;
+        let bc1 = 1.0 - self.beta1.powi(self.t as i32);
+        let bc2 = 1.0 - self.beta2.powi(self.t as i32);
+        let step = lr * bc2.sqrt() / bc1;
+        let eps_hat = self.eps * bc2.sqrt();
+        for i in 0..p.len() {
+            self.m[i] = self.beta1 * self.m[i] + (1.0 - self.beta1) * g[i];
+            self.v[i] = self.beta2 * self.v[i] + (1.0 - self.beta2) * g[i] * g[i];
+            p[i] -= step * self.m[i] / (self.v[i].sqrt() + eps_hat);
+        }
+    }
+
+    /// The frozen per-parameter preconditioner of the next Adam step (t + 1) at the current
+    /// state, `P_i = (1 − β1)·√(1 − β2^t)/(1 − β1^t) / (√v_i + ε√(1 − β2^t))` (the LIRPG
+    /// look-ahead's, `shared/reference/algorithms.md` §1.3): that step's sensitivity to its
+    /// gradient with the second moment held constant.
+    pub fn preconditioner(&self) -> Vec<f32> {
+        let t = (self.t + 1) as i32;
+        let bc1 = 1.0 - self.beta1.powi(t);
+        let bc2 = 1.0 - self.beta2.powi(t);
+        let eps_hat = self.eps * bc2.sqrt();
+        self.v
+            .iter()
+            .map(|v| (1.0 - self.beta1) * bc2.sqrt() / bc1 / (v.sqrt() + eps_hat))
+            .collect()
+    }
+}
+
+/// The L2 norm of the concatenation of some vectors.
+pub fn global_norm(parts: &[&[f32]]) -> f32 {
+    parts
+        .iter()
+        .flat_map(|p| p.iter())
+        .map(|&g| f64::from(g) * f64::from(g))
+        .sum::<f64>()
+        .sqrt() as f32
+}
+
+/// Scale the vectors so that their global norm is at most `max_norm` (torch's
+/// `clip_grad_norm_`); returns the norm before clipping.
+pub fn clip_global_norm(parts: &mut [&mut [f32]], max_norm: f32) -> f32 {
+    let norm = global_norm(&parts.iter().map(|p| &**p).collect::<Vec<_>>());
+    let scale = max_norm / (norm + 1e-6);
+    if scale < 1.0 {
+        for p in parts.iter_mut() {
+            for g in p.iter_mut() {
+                *g *= scale;
+            }
+        }
+    }
+    norm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f32 {
+        *seed = (1_103_515_245u64.wrapping_mul(*seed) + 12_345) % (1 << 31);
+        (*seed as f64 / (1u64 << 31) as f64 - 0.5) as f32
+    }
+
+    /// f64 reference forward of the same network (independent code path: plain loops).
+    fn forward_f64(shape: &MlpShape, p: &[f64], x: &[f64]) -> Vec<f64> {
+        let mut h = x.to_vec();
+        for l in 0..shape.n_layers() {
+            let (i, o) = (shape.sizes[l], shape.sizes[l + 1]);
+            let w0 = shape.offsets[l];
+            let mut z: Vec<f64> = (0..o)
+                .map(|a| p[w0 + i * o + a] + (0..i).map(|k| p[w0 + a * i + k] * h[k]).sum::<f64>())
+                .collect();
+            if l + 1 < shape.n_layers() {
+                z.iter_mut().for_each(|v| *v = v.tanh());
+            }
+            h = z;
+        }
+        h
+    }
+
+    #[test]
+    fn orthogonal_init_is_orthogonal_and_seeded() {
+        let s = MlpShape::new(&[5, 8, 3]);
+        let p = s.init_orthogonal(2f32.sqrt(), 0.01, 7);
+        assert_eq!(p, s.init_orthogonal(2f32.sqrt(), 0.01, 7));
+        assert_ne!(p, s.init_orthogonal(2f32.sqrt(), 0.01, 8));
+        // Layer 0: W is 8×5 with orthonormal columns scaled by √2: WᵀW = 2 I.
+        let (w, b) = s.layer(&p, 0);
+        assert!(b.iter().all(|&v| v == 0.0));
+        for c1 in 0..5 {
+            for c2 in 0..5 {
+                let d: f32 = (0..8).map(|r| w[r * 5 + c1] * w[r * 5 + c2]).sum();
+                let want = if c1 == c2 { 2.0 } else { 0.0 };
+                assert!((d - want).abs() < 1e-5, "({c1},{c2}) {d}");
+            }
+        }
+        // Layer 1: W is 3×8 with orthonormal rows × 0.01.
+        let (w, _) = s.layer(&p, 1);
+        for r1 in 0..3 {
+            let d: f32 = (0..8).map(|k| w[r1 * 8 + k] * w[r1 * 8 + k]).sum();
+            assert!((d - 1e-4).abs() < 1e-8);
+        }
+    }
+
+    #[test]
+    fn forward_matches_an_f64_reference() {
+        let s = MlpShape::new(&[4, 16, 16, 3]);
+        let p = s.init_orthogonal(1.3, 0.7, 1);
+        let mut seed = 12_345;
+        let n = 37;
+        let x: Vec<f32> = (0..n * 4).map(|_| 3.0 * lcg(&mut seed)).collect();
+        let mut ws = Workspace::default();
+        let y = s.forward(&p, &x, n, &mut ws).to_vec();
+        let p64: Vec<f64> = p.iter().map(|&v| f64::from(v)).collect();
+        for r in 0..n {
+            let x64: Vec<f64> = x[r * 4..r * 4 + 4].iter().map(|&v| f64::from(v)).collect();
+            let want = forward_f64(&s, &p64, &x64);
+            for a in 0..3 {
+                assert!((f64::from(y[r * 3 + a]) - want[a]).abs() < 1e-5);
+            }
+        }
+    }
+
+    #[test]
+    fn backward_matches_central_finite_differences() {
+        // Loss L = Σ c ⊙ y on a batch; gradient vs central differences in f64 on the same
+        // network (f64 reference forward), every parameter.
+        let s = MlpShape::new(&[3, 7, 5, 2]);
+        let p = s.init_orthogonal(1.5, 1.0, 3);
+        let mut seed = 99;
+        let n = 6;
+        let x: Vec<f32> = (0..n * 3).map(|_| 2.0 * lcg(&mut seed)).collect();
+        let c: Vec<f32> = (0..n * 2).map(|_| lcg(&mut seed)).collect();
+        let mut ws = Workspace::default();
+        s.forward(&p, &x, n, &mut ws);
+        let mut g = vec![0.0f32; s.n_params()];
+        s.backward(&p, &mut ws, &c, n, &mut g);
+        let p64: Vec<f64> = p.iter().map(|&v| f64::from(v)).collect();
+        let loss = |q: &[f64]| -> f64 {
+            (0..n)
+                .map(|r| {
+                    let x64: Vec<f64> = x[r * 3..r * 3 + 3].iter().map(|&v| f64::from(v)).collect();
+                    let y = forward_f64(&s, q, &x64);
+                    (0..2).map(|a| f64::from(c[r * 2 + a]) * y[a]).sum::<f64>()
+                })
+                .sum()
+        };
+        let h = 1e-6;
+        for i in 0..s.n_params() {
+            let mut a = p64.clone();
+            let mut b = p64.clone();
+            a[i] += h;
+            b[i] -= h;
+            let fd = (loss(&a) - loss(&b)) / (2.0 * h);
+            assert!(
+                (fd - f64::from(g[i])).abs() < 1e-4 * (1.0 + fd.abs()),
+                "param {i}: fd {fd} backprop {}",
+                g[i]
+            );
+        }
+        // Accumulates: a second backward doubles the gradient.
+        let g1 = g.clone();
+        s.forward(&p, &x, n, &mut ws);
+        s.backward(&p, &mut ws, &c, n, &mut g);
+        for (a, b) in g.iter().zip(&g1) {
+            assert!((a - 2.0 * b).abs() <= 1e-6 * (1.0 + b.abs()));
+        }
+    }
+
+    #[test]
+    fn jvp_matches_finite_differences_and_backprop() {
+        let s = MlpShape::new(&[3, 6, 2]);
+        let p = s.init_orthogonal(1.2, 0.9, 5);
+        let mut seed = 5;
+        let dp: Vec<f32> = (0..s.n_params()).map(|_| lcg(&mut seed)).collect();
+        let n = 4;
+        let x: Vec<f32> = (0..n * 3).map(|_| lcg(&mut seed)).collect();
+        let (y, dy) = s.jvp(&p, &dp, &x, n);
+        let p64: Vec<f64> = p.iter().map(|&v| f64::from(v)).collect();
+        let eps = 1e-6;
+        for r in 0..n {
+            let x64: Vec<f64> = x[r * 3..r * 3 + 3].iter().map(|&v| f64::from(v)).collect();
+            let plus: Vec<f64> = p64.iter().zip(&dp).map(|(a, d)| a + eps * f64::from(*d)).collect();
+            let minus: Vec<f64> = p64.iter().zip(&dp).map(|(a, d)| a - eps * f64::from(*d)).collect();
+            let yp = forward_f64(&s, &plus, &x64);
+            let ym = forward_f64(&s, &minus, &x64);
+            let y0 = forward_f64(&s, &p64, &x64);
+            for a in 0..2 {
+                let fd = (yp[a] - ym[a]) / (2.0 * eps);
+                assert!((fd - dy[r * 2 + a]).abs() < 1e-7, "{fd} vs {}", dy[r * 2 + a]);
+                assert!((y0[a] - y[r * 2 + a]).abs() < 1e-12);
+            }
+        }
+        // dyᵀc = (Jᵀc)·dp: forward mode agrees with reverse mode.
+        let c: Vec<f32> = (0..n * 2).map(|_| lcg(&mut seed)).collect();
+        let mut ws = Workspace::default();
+        s.forward(&p, &x, n, &mut ws);
+        let mut g = vec![0.0f32; s.n_params()];
+        s.backward(&p, &mut ws, &c, n, &mut g);
+        let lhs: f64 = dy.iter().zip(&c).map(|(a, b)| a * f64::from(*b)).sum();
+        let rhs: f64 = g.iter().zip(&dp).map(|(a, b)| f64::from(*a) * f64::from(*b)).sum();
+        assert!((lhs - rhs).abs() < 1e-5 * (1.0 + lhs.abs()), "{lhs} vs {rhs}");
+    }
+
+    #[test]
+    fn adam_first_step_moves_by_lr_and_preconditioner_predicts_the_next_step() {
+        let mut adam = Adam::new(3, 1e-5);
+        // Parameters near zero, so that f32 resolves steps of 1e-6.
+        let mut p = vec![1e-3f32, -2e-3, 5e-4];
+        let g = vec![0.3f32, -4.0, 0.02];
+        adam.step(&mut p, &g, 3e-4);
+        // First bias-corrected step: Δ = −lr·g/(|g| + ε) ≈ −lr·sign(g).
+        assert!((p[0] - (1e-3 - 3e-4)).abs() < 1e-8);
+        assert!((p[1] - (-2e-3 + 3e-4)).abs() < 1e-8);
+        // The next step's sensitivity to its gradient, once the second moment is stationary
+        // (after many steps of similar gradients, as in a long run, which is when holding v
+        // constant is a good approximation): perturb the gradient by δ in one coordinate and
+        // compare the change of the step with lr·P·δ.
+        for _ in 0..5000 {
+            adam.step(&mut p, &g, 3e-4);
+        }
+        p = vec![0.0; 3]; // (parameters do not enter Adam's state; near zero f32 resolves 1e-9)
+        let pc = adam.preconditioner();
+        let g2 = g.clone();
+        for i in 0..3 {
+            let delta = 0.01 * g2[i].abs();
+            let (mut a1, mut a2) = (adam.clone(), adam.clone());
+            let (mut p1, mut p2) = (p.clone(), p.clone());
+            a1.step(&mut p1, &g2, 3e-4);
+            let mut g3 = g2.clone();
+            g3[i] += delta;
+            a2.step(&mut p2, &g3, 3e-4);
+            let observed = f64::from(p1[i]) - f64::from(p2[i]);
+            let predicted = 3e-4 * f64::from(pc[i]) * f64::from(delta);
+            assert!(
+                (observed - predicted).abs() < 0.02 * predicted.abs(),
+                "coordinate {i}: observed {observed:e}, predicted {predicted:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn clipping_scales_to_the_max_norm() {
+        let mut a = vec![3.0f32, 0.0];
+        let mut b = vec![4.0f32];
+        let n = clip_global_norm(&mut [&mut a, &mut b], 0.5);
+        assert!((n - 5.0).abs() < 1e-6);
+        assert!((global_norm(&[&a, &b]) - 0.5).abs() < 1e-5);
+        let mut c = vec![0.1f32];
+        clip_global_norm(&mut [&mut c], 0.5);
+        assert_eq!(c, vec![0.1]);
+    }
+}

@@ -1,0 +1,369 @@
+//! `shearguard train`: a training run with its files — learning-curve CSV, resumable checkpoints,
+//! periodic greedy evaluations (the training distribution and a zero-shot scenario), and the
+//! exported policy. The learning itself is [`crate::learn::ppo`] (pure); this module owns the
+//! I/O around it.
+
+use crate::learn::export;
+use crate::learn::onnx;
+use crate::learn::policy::PolicyError;
+use crate::learn::ppo::{IterationLog, TrainConfig, Trainer, TrainerState};
+use crate::scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Errors of a training run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrainError {
+    /// Environment.
+    #[error(transparent)]
+    Env(#[from] crate::env::EnvError),
+    /// Export.
+    #[error(transparent)]
+    Policy(#[from] PolicyError),
+    /// A file.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A checkpoint that cannot be read or does not fit.
+    #[error("checkpoint {path}: {reason}")]
+    Checkpoint {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// One periodic evaluation of the greedy policy.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalPoint {
+    /// Iteration.
+    pub iteration: u64,
+    /// Environment steps.
+    pub global_step: u64,
+    /// Wall time since the run started (this process; resumed runs add the checkpoint's), s.
+    pub wall_s: f64,
+    /// Survival over the training-distribution draws.
+    pub train_survival: f64,
+    /// Mean minimum height over them, m.
+    #[serde(with = "crate::learn::ppo::nan_null")]
+    pub train_mean_min_height_m: f64,
+    /// The zero-shot scenario (as written): survived?
+    pub zero_shot_survived: bool,
+    /// Its minimum height, m.
+    #[serde(with = "crate::learn::ppo::nan_null")]
+    pub zero_shot_min_height_m: f64,
+}
+
+/// What to do around the learning.
+#[derive(Debug, Clone)]
+pub struct RunFiles {
+    /// Scenario name (recorded in the policy).
+    pub scenario_name: String,
+    /// The exported policy.
+    pub out: PathBuf,
+    /// Learning curve CSV (default: next to the policy, `NAME.curve.csv`).
+    pub curve: PathBuf,
+    /// Evaluations CSV (`NAME.eval.csv`).
+    pub evals: PathBuf,
+    /// Checkpoint file (`NAME.ckpt.json`), written every `checkpoint_every` iterations and at
+    /// the end; a run resumes from it when it exists and `resume` is set.
+    pub checkpoint: PathBuf,
+    /// Iterations between checkpoints.
+    pub checkpoint_every: u64,
+    /// Resume from the checkpoint if present.
+    pub resume: bool,
+    /// Zero-shot scenario evaluated every `eval_every` iterations (e.g. paper-severe).
+    pub zero_shot: Option<Scenario>,
+    /// Iterations between evaluations (0: only at the end).
+    pub eval_every: u64,
+    /// Training-distribution draws per evaluation.
+    pub eval_episodes: usize,
+}
+
+impl RunFiles {
+    /// Defaults derived from the policy path.
+    pub fn for_policy(out: &Path, scenario_name: &str) -> Self {
+        let stem = out.with_extension("");
+        let with = |ext: &str| PathBuf::from(format!("{}.{ext}", stem.display()));
+        Self {
+            scenario_name: scenario_name.to_string(),
+            out: out.to_path_buf(),
+            curve: with("curve.csv"),
+            evals: with("eval.csv"),
+            checkpoint: with("ckpt.json"),
+            checkpoint_every: 10,
+            resume: true,
+            zero_shot: None,
+            eval_every: 10,
+            eval_episodes: 16,
+        }
+    }
+}
+
+/// The result of a run.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// Learning curve.
+    pub log: Vec<IterationLog>,
+    /// Evaluations.
+    pub evals: Vec<EvalPoint>,
+    /// Wall time of this process, s.
+    pub wall_s: f64,
+    /// Whether it resumed from a checkpoint.
+    pub resumed: bool,
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
+    move |source| TrainError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Write `bytes` to `path` atomically (temporary sibling, then rename).
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let name = path.file_name().and_then(|s| s.to_str()).unwrap_or("out");
+    let tmp = dir.join(format!(".tmp-{name}"));
+    let res = std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|_| f.sync_all()))
+        .and_then(|_| std::fs::rename(&tmp, path));
+    if res.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    res.map_err(io_err(path))
+}
+
+/// The learning curve as CSV (one row per iteration; η by feature name).
+pub fn curve_csv(log: &[IterationLog]) -> String {
+    let mut s = String::from(
+        "iteration,global_step,episodes,episodes_now,mean_manual_return,mean_meta,survival,mean_min_height_m,",
+    );
+    s += &crate::env::FEATURE_NAMES
+        .iter()
+        .map(|n| format!("eta_{n}"))
+        .collect::<Vec<_>>()
+        .join(",");
+    s += ",meta_grad_norm,meta_grad_cos,policy_loss,value_loss,approx_kl,clip_fraction,explained_variance,action_std,learning_rate\n";
+    for l in log {
+        s += &format!(
+            "{},{},{},{},{},{},{},{},",
+            l.iteration,
+            l.global_step,
+            l.episodes,
+            l.episodes_now,
+            l.mean_manual_return,
+            l.mean_meta,
+            l.survival,
+            l.mean_min_height_m
+        );
+        s += &l.eta.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(",");
+        s += &format!(
+            ",{},{},{},{},{},{},{},{},{}\n",
+            l.meta_grad_norm,
+            l.meta_grad_cos,
+            l.policy_loss,
+            l.value_loss,
+            l.approx_kl,
+            l.clip_fraction,
+            l.explained_variance,
+            l.action_std,
+            l.learning_rate
+        );
+    }
+    s
+}
+
+fn evals_csv(e: &[EvalPoint]) -> String {
+    let mut s = String::from(
+        "iteration,global_step,wall_s,train_survival,train_mean_min_height_m,zero_shot_survived,zero_shot_min_height_m\n",
+    );
+    for p in e {
+        s += &format!(
+            "{},{},{:.2},{},{},{},{}\n",
+            p.iteration,
+            p.global_step,
+            p.wall_s,
+            p.train_survival,
+            p.train_mean_min_height_m,
+            p.zero_shot_survived,
+            p.zero_shot_min_height_m
+        );
+    }
+    s
+}
+
+/// Checkpoint file contents.
+#[derive(Debug, Serialize, Deserialize)]
+struct Checkpoint {
+    format: String,
+    scenario: String,
+    wall_s: f64,
+    evals: Vec<EvalPoint>,
+    state: TrainerState,
+}
+
+const CHECKPOINT_FORMAT: &str = "shearguard-train-checkpoint-1";
+
+/// The policy network of the trainer's current agent.
+pub fn current_policy(t: &Trainer, scenario: &Scenario, name: &str) -> crate::learn::policy::PolicyNet {
+    let (lo, hi) = crate::env::action_bounds(&scenario.aircraft.profile);
+    let meta = export::metadata(
+        &t.cfg,
+        name,
+        &[
+            ("iterations", t.iteration.to_string()),
+            ("global_step", t.global_step.to_string()),
+            (
+                "eta",
+                serde_json::to_string(&t.log.last().map(|l| l.eta)).expect("eta serialises"),
+            ),
+        ],
+    );
+    export::policy_net(&t.agent, t.cfg.env.layout, lo, hi, meta)
+}
+
+/// Evaluate the greedy policy: `n` training draws (fixed seeds 1..=n, disjoint from the
+/// training seeds' stream) and the zero-shot scenario as written.
+///
+/// # Errors
+/// Environment errors.
+pub fn evaluate(
+    t: &Trainer,
+    scenario: &Scenario,
+    files: &RunFiles,
+    wall_s: f64,
+) -> Result<EvalPoint, TrainError> {
+    let net = current_policy(t, scenario, &files.scenario_name);
+    let layout = t.cfg.env.layout;
+    let n = files.eval_episodes.max(1);
+    let seeds: Vec<u64> = (1..=n as u64).map(|s| 0xE7A1_0000 + s).collect();
+    let results: Vec<_> = std::thread::scope(|sc| {
+        let hs: Vec<_> = seeds
+            .chunks(n.div_ceil(t.cfg.ppo.threads.max(1)))
+            .map(|ch| {
+                let net = &net;
+                sc.spawn(move || {
+                    ch.iter()
+                        .map(|&s| export::evaluate_net(net, scenario, layout, s, true))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        hs.into_iter().flat_map(|h| h.join().expect("evaluation thread")).collect()
+    });
+    let mut surv = 0.0;
+    let mut h = 0.0;
+    for r in &results {
+        let r = r.as_ref().map_err(|e| TrainError::Checkpoint {
+            path: files.checkpoint.clone(),
+            reason: e.to_string(),
+        })?;
+        surv += f64::from(u8::from(r.success()));
+        h += r.min_height_m;
+    }
+    let (zs, zh) = match &files.zero_shot {
+        Some(z) => {
+            let r = export::evaluate_net(&net, z, layout, 0, false)?;
+            (r.success(), r.min_height_m)
+        }
+        None => (false, f64::NAN),
+    };
+    Ok(EvalPoint {
+        iteration: t.iteration,
+        global_step: t.global_step,
+        wall_s,
+        train_survival: surv / n as f64,
+        train_mean_min_height_m: h / n as f64,
+        zero_shot_survived: zs,
+        zero_shot_min_height_m: zh,
+    })
+}
+
+/// Run (or resume) a training run to completion, writing the curve, evaluations, checkpoints
+/// and the policy. `progress` is called after every iteration and evaluation.
+///
+/// # Errors
+/// [`TrainError`] naming the file.
+pub fn run(
+    scenario: &Scenario,
+    cfg: TrainConfig,
+    files: &RunFiles,
+    progress: &mut dyn FnMut(&Trainer, &IterationLog, Option<&EvalPoint>),
+) -> Result<RunResult, TrainError> {
+    let start = Instant::now();
+    let (mut t, mut evals, wall0, resumed) = if files.resume && files.checkpoint.exists() {
+        let text = std::fs::read_to_string(&files.checkpoint).map_err(io_err(&files.checkpoint))?;
+        let ck: Checkpoint = serde_json::from_str(&text).map_err(|e| TrainError::Checkpoint {
+            path: files.checkpoint.clone(),
+            reason: e.to_string(),
+        })?;
+        if ck.format != CHECKPOINT_FORMAT {
+            return Err(TrainError::Checkpoint {
+                path: files.checkpoint.clone(),
+                reason: format!("format `{}`, expected `{CHECKPOINT_FORMAT}`", ck.format),
+            });
+        }
+        if ck.state.cfg != cfg {
+            return Err(TrainError::Checkpoint {
+                path: files.checkpoint.clone(),
+                reason: "it belongs to a run with another configuration (algorithm, seed, steps or hyperparameters); remove it or use --no-resume".into(),
+            });
+        }
+        (Trainer::restore(scenario, ck.state)?, ck.evals, ck.wall_s, true)
+    } else {
+        (Trainer::new(scenario, cfg)?, Vec::new(), 0.0, false)
+    };
+    let save = |t: &Trainer, evals: &[EvalPoint], wall: f64| -> Result<(), TrainError> {
+        let ck = Checkpoint {
+            format: CHECKPOINT_FORMAT.into(),
+            scenario: files.scenario_name.clone(),
+            wall_s: wall,
+            evals: evals.to_vec(),
+            state: t.state(),
+        };
+        let json = serde_json::to_vec(&ck).map_err(|e| TrainError::Checkpoint {
+            path: files.checkpoint.clone(),
+            reason: e.to_string(),
+        })?;
+        write_atomic(&files.checkpoint, &json)?;
+        write_atomic(&files.curve, curve_csv(&t.log).as_bytes())?;
+        write_atomic(&files.evals, evals_csv(evals).as_bytes())
+    };
+    while !t.finished() {
+        let log = t.iterate();
+        let wall = wall0 + start.elapsed().as_secs_f64();
+        let mut ev = None;
+        if (files.eval_every > 0 && t.iteration % files.eval_every == 0) || t.finished() {
+            let e = evaluate(&t, scenario, files, wall)?;
+            evals.push(e);
+            ev = evals.last().cloned();
+        }
+        progress(&t, &log, ev.as_ref());
+        if t.iteration % files.checkpoint_every.max(1) == 0 || t.finished() {
+            save(&t, &evals, wall)?;
+        }
+    }
+    let net = current_policy(&t, scenario, &files.scenario_name);
+    let bytes = onnx::to_onnx_bytes(&net)?;
+    write_atomic(&files.out, &bytes)?;
+    Ok(RunResult {
+        log: t.log.clone(),
+        evals,
+        wall_s: start.elapsed().as_secs_f64(),
+        resumed,
+    })
+}

@@ -1,0 +1,392 @@
+//! Policy files through ONNX Runtime (`ort`, the onnxruntime 1.31.1 library): the exported graph
+//! against the Rust forward pass, metadata as the runtime reads it, the batch dimension, layout
+//! and profile checks, corrupted files, and the `onnx:PATH` controller in an episode.
+//!
+//! These tests need the runtime library (`bash scripts/setup-onnxruntime.sh`, which
+//! `tests/run.sh` runs first). Without it they are skipped with a message, except under CI
+//! (`CI` set and not `false`/`0`), where a missing library fails them.
+
+use crate::util::{self, temp_dir};
+use rand::{Rng, SeedableRng};
+use shearguard::control::onnx_policy::{NetPolicy, OnnxPolicy};
+use shearguard::control::{ControlInput, Controller, EpisodeContext};
+use shearguard::env::{ObsLayout, action_bounds};
+use shearguard::eval::episode::{self, WarningMode};
+use shearguard::learn::onnx::{read_metadata, to_model, to_onnx_bytes, write_onnx};
+use shearguard::learn::policy::{PolicyError, PolicyNet, random_for_layout};
+use shearguard::onnx_runtime::{self, PolicySession};
+use shearguard::sim::actuators::Controls;
+use shearguard::sim::aircraft::Aircraft;
+use std::io::Write;
+use std::path::Path;
+
+/// Whether the runtime is there; a loud skip without it, a failure under CI. A library that is
+/// there but does not load is always a failure.
+fn runtime_or_skip(test: &str) -> bool {
+    match onnx_runtime::locate() {
+        Ok(path) => {
+            if let Err(e) = onnx_runtime::environment() {
+                panic!("{test}: {} is there but does not load: {e}", path.display());
+            }
+            true
+        }
+        Err(e) => {
+            let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0");
+            assert!(
+                !ci,
+                "{test}: CI requires the runtime library: {e} (tests/run.sh runs `{}` first)",
+                onnx_runtime::SETUP_COMMAND
+            );
+            // Straight to the stderr stream, past the test harness's capture: a skip is loud.
+            let _ = writeln!(
+                std::io::stderr(),
+                "\n*** SKIPPED {test}: {e}\n*** run `{}` to enable the ONNX Runtime tests\n",
+                onnx_runtime::SETUP_COMMAND
+            );
+            false
+        }
+    }
+}
+
+fn net(layout: ObsLayout, hidden: &[usize], profile: &str, seed: u64) -> PolicyNet {
+    let (lo, hi) = action_bounds(&Aircraft::b737_800(profile).unwrap().profile);
+    random_for_layout(layout, hidden, lo, hi, seed)
+}
+
+/// Observations spread to ±15 σ around the normaliser's mean (the ±10 clip is exercised).
+fn observations(net: &PolicyNet, n: usize, seed: u64) -> Vec<f32> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let std = net.obs_std();
+    (0..n * net.n_obs())
+        .map(|i| {
+            let j = i % net.n_obs();
+            net.obs_mean[j] + rng.random_range(-15.0f32..15.0) * std[j]
+        })
+        .collect()
+}
+
+#[test]
+fn onnx_runtime_matches_the_rust_forward_on_random_observations() {
+    if !runtime_or_skip("onnx_runtime_matches_the_rust_forward_on_random_observations") {
+        return;
+    }
+    let n = 1500;
+    for (layout, hidden, seed) in [
+        (ObsLayout::Instruments, vec![64, 64], 1),
+        (ObsLayout::Paper, vec![16], 2),
+        (ObsLayout::Instruments, vec![128, 128, 32], 3),
+        (ObsLayout::Paper, vec![], 4),
+    ] {
+        let p = net(layout, &hidden, "paper", seed);
+        let bytes = to_onnx_bytes(&p).unwrap();
+        let mut s = PolicySession::from_bytes(&bytes, p.n_obs()).unwrap();
+        let obs = observations(&p, n, 100 + seed);
+        let got = s.run(&obs, n).unwrap();
+        let want = p.forward_batch(&obs, n);
+        assert_eq!(got.len(), n);
+        let mut max = 0.0f32;
+        let mut interior = 0;
+        for (a, b) in got.iter().zip(&want) {
+            for i in 0..4 {
+                max = max.max((a[i] - b[i]).abs());
+                if b[i] > p.action_low[i] + 1e-6 && b[i] < p.action_high[i] - 1e-6 {
+                    interior += 1;
+                }
+            }
+        }
+        assert!(
+            max <= 1e-5,
+            "{layout:?} {hidden:?}: max |ORT − Rust| = {max:e}"
+        );
+        // Not a vacuous comparison of saturated actions.
+        assert!(
+            interior > n,
+            "{layout:?} {hidden:?}: only {interior} of {} actions unsaturated",
+            4 * n
+        );
+        // The batch dimension: one at a time gives the batch's rows.
+        for k in 0..40 {
+            let d = p.n_obs();
+            let one = s.run(&obs[k * d..(k + 1) * d], 1).unwrap();
+            for i in 0..4 {
+                assert!((one[0][i] - got[k][i]).abs() <= 1e-6, "row {k} channel {i}");
+            }
+        }
+        // A wrong batch size is an error, not a panic.
+        assert!(matches!(
+            s.run(&obs[..p.n_obs() + 1], 1),
+            Err(PolicyError::Runtime { .. })
+        ));
+    }
+}
+
+#[test]
+fn metadata_round_trips_through_onnx_runtime() {
+    if !runtime_or_skip("metadata_round_trips_through_onnx_runtime") {
+        return;
+    }
+    let mut p = net(ObsLayout::Instruments, &[8], "paper", 5);
+    p.metadata.insert("algorithm".into(), "ar-ppo".into());
+    p.metadata
+        .insert("scenarios".into(), "paper-nominal,paper-severe".into());
+    p.metadata
+        .insert("note".into(), "ünïcode ✓, \"quoted\"".into());
+    let bytes = to_onnx_bytes(&p).unwrap();
+    let s = PolicySession::from_bytes(&bytes, 16).unwrap();
+    let via_ort = s.custom_metadata().unwrap();
+    assert_eq!(via_ort, read_metadata(&bytes).unwrap());
+    assert_eq!(via_ort["algorithm"], "ar-ppo");
+    assert_eq!(via_ort["scenarios"], "paper-nominal,paper-severe");
+    assert_eq!(via_ort["note"], "ünïcode ✓, \"quoted\"");
+    assert_eq!(via_ort["seed"], "5");
+    assert_eq!(via_ort["shearguard_version"], env!("CARGO_PKG_VERSION"));
+    assert!(!via_ort["git_revision"].is_empty());
+    let ol: serde_json::Value = serde_json::from_str(&via_ort["observation_layout"]).unwrap();
+    assert_eq!(ol["layout"], "instruments");
+    assert_eq!(ol["fields"][13]["name"], "elevator_rad");
+    assert_eq!(ol["fields"][13]["unit"], "rad");
+    let al: serde_json::Value = serde_json::from_str(&via_ort["action_layout"]).unwrap();
+    assert_eq!(al[3]["name"], "aileron_rad");
+    assert_eq!(al[0]["low"].as_f64().unwrap() as f32, p.action_low[0]);
+}
+
+/// A recording of one flight: each control input and the command given.
+struct Recorder<C: Controller> {
+    inner: C,
+    log: Vec<(ControlInput, Controls)>,
+}
+
+impl<C: Controller> Controller for Recorder<C> {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        self.inner.reset(ctx);
+    }
+    fn command(&mut self, i: &ControlInput) -> Controls {
+        let c = self.inner.command(i);
+        self.log.push((*i, c));
+        c
+    }
+}
+
+#[test]
+fn onnx_controller_flies_what_the_net_computes() {
+    if !runtime_or_skip("onnx_controller_flies_what_the_net_computes") {
+        return;
+    }
+    let dir = temp_dir("onnx-controller");
+    let file = dir.join("p.onnx");
+    let p = net(ObsLayout::Instruments, &[32, 32], "paper", 6);
+    write_onnx(&p, &file).unwrap();
+    let sc = util::scenario("paper-nominal");
+    // Fly the Rust net, recording every decision; the ONNX controller built from the spec must
+    // give the same commands for the same inputs.
+    let mut rec = Recorder {
+        inner: NetPolicy::new(p.clone(), Some(ObsLayout::Instruments)).unwrap(),
+        log: Vec::new(),
+    };
+    let flight = episode::fly(&sc, &mut rec, WarningMode::Fixed, None);
+    assert!(flight.warning_s.is_some());
+    let spec = format!("onnx:{}", file.display());
+    let mut c = shearguard::control::build_for(&spec, &sc).unwrap();
+    assert_eq!(c.name(), spec);
+    c.reset(&episode::context(&sc, 0));
+    let trim = episode::context(&sc, 0).trim;
+    let (mut before, mut after) = (0, 0);
+    for (input, want) in &rec.log {
+        let got = c.command(input);
+        if input.warning_since_s.is_none() {
+            assert_eq!(got, trim, "the trim before the warning");
+            before += 1;
+        } else {
+            for (g, w) in [
+                (got.throttle, want.throttle),
+                (got.elevator_rad, want.elevator_rad),
+                (got.rudder_rad, want.rudder_rad),
+                (got.aileron_rad, want.aileron_rad),
+            ] {
+                assert!(
+                    (g - w).abs() <= 1e-5,
+                    "t {}: {got:?} vs {want:?}",
+                    input.obs.t_s
+                );
+            }
+            after += 1;
+        }
+    }
+    assert!(
+        before > 50 && after > 5,
+        "{before} before, {after} after the warning"
+    );
+}
+
+#[test]
+fn layout_and_profile_mismatches_are_refused_naming_file_and_field() {
+    if !runtime_or_skip("layout_and_profile_mismatches_are_refused_naming_file_and_field") {
+        return;
+    }
+    let dir = temp_dir("onnx-mismatch");
+    let good = dir.join("good.onnx");
+    write_onnx(&net(ObsLayout::Instruments, &[8], "paper", 7), &good).unwrap();
+    assert!(OnnxPolicy::load(&good, Some(ObsLayout::Instruments)).is_ok());
+
+    let e = OnnxPolicy::load(&good, Some(ObsLayout::Paper))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("good.onnx") && e.contains("observation_layout.layout") && e.contains("paper"),
+        "{e}"
+    );
+
+    let mut p = net(ObsLayout::Instruments, &[8], "paper", 8);
+    p.obs_units[7] = "deg".into();
+    let units = dir.join("units.onnx");
+    write_onnx(&p, &units).unwrap();
+    let e = OnnxPolicy::load(&units, None).unwrap_err();
+    assert!(matches!(e.root(), PolicyError::Layout { .. }), "{e:?}");
+    let e = e.to_string();
+    assert!(
+        e.contains("units.onnx")
+            && e.contains("fields[7].unit")
+            && e.contains("alpha_rad")
+            && e.contains("`deg`")
+            && e.contains("`rad`"),
+        "{e}"
+    );
+
+    let mut p = net(ObsLayout::Paper, &[8], "paper", 9);
+    p.obs_names.swap(0, 1);
+    p.obs_units.swap(0, 1);
+    let order = dir.join("order.onnx");
+    write_onnx(&p, &order).unwrap();
+    let e = OnnxPolicy::load(&order, None).unwrap_err().to_string();
+    assert!(
+        e.contains("order.onnx") && e.contains("fields[0].name") && e.contains("`height_m`"),
+        "{e}"
+    );
+
+    // Bounds of another actuator profile: refused for this scenario's aircraft.
+    let other = dir.join("published.onnx");
+    write_onnx(&net(ObsLayout::Instruments, &[8], "published", 10), &other).unwrap();
+    let sc = util::scenario("paper-nominal");
+    let e = match shearguard::control::build_for(&format!("onnx:{}", other.display()), &sc) {
+        Ok(_) => panic!("a policy for other actuator limits was accepted"),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        e.contains("published.onnx") && e.contains("action_layout[") && e.contains("expected"),
+        "{e}"
+    );
+}
+
+fn load_err(path: &Path) -> String {
+    match OnnxPolicy::load(path, None) {
+        Ok(_) => panic!("{} was accepted", path.display()),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn corrupted_files_give_clear_errors() {
+    if !runtime_or_skip("corrupted_files_give_clear_errors") {
+        return;
+    }
+    let dir = temp_dir("onnx-corrupt");
+    let p = net(ObsLayout::Instruments, &[16], "paper", 11);
+    let bytes = to_onnx_bytes(&p).unwrap();
+    for (name, data) in [
+        ("empty.onnx", Vec::new()),
+        ("half.onnx", bytes[..bytes.len() / 2].to_vec()),
+        ("last-byte.onnx", bytes[..bytes.len() - 1].to_vec()),
+        ("text.onnx", b"definitely not protobuf".repeat(20)),
+    ] {
+        let f = dir.join(name);
+        std::fs::write(&f, &data).unwrap();
+        let e = load_err(&f);
+        assert!(e.contains(name), "{e}");
+    }
+    let e = load_err(&dir.join("missing.onnx"));
+    assert!(e.contains("missing.onnx"), "{e}");
+
+    // Readable metadata, but a graph ONNX Runtime refuses: the runtime's error, naming the file.
+    let mut m = to_model(&p).unwrap();
+    m.graph.as_mut().unwrap().node[3].op_type = "NoSuchOp".into();
+    let f = dir.join("bad-op.onnx");
+    std::fs::write(&f, protobuf::Message::write_to_bytes(&m).unwrap()).unwrap();
+    let e = load_err(&f);
+    assert!(
+        e.contains("bad-op.onnx") && e.contains("ONNX Runtime") && e.contains("NoSuchOp"),
+        "{e}"
+    );
+    // A graph with a different interface (another input name).
+    let mut m = to_model(&p).unwrap();
+    let g = m.graph.as_mut().unwrap();
+    g.input[0].name = "state".into();
+    g.node[0].input[0] = "state".into();
+    let f = dir.join("renamed.onnx");
+    std::fs::write(&f, protobuf::Message::write_to_bytes(&m).unwrap()).unwrap();
+    let e = load_err(&f);
+    assert!(e.contains("renamed.onnx") && e.contains("`obs`"), "{e}");
+}
+
+#[test]
+fn cli_policy_commands() {
+    let dir = temp_dir("onnx-cli");
+    util::ok(
+        &dir,
+        &[
+            "policy", "random", "--layout", "paper", "--hidden", "8,4", "--seed", "3", "--out",
+            "p.onnx",
+        ],
+    );
+    let show = util::ok(&dir, &["policy", "show", "p.onnx", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&show).unwrap();
+    assert_eq!(v["observation_layout"]["layout"], "paper");
+    assert_eq!(v["network"]["hidden"], serde_json::json!([8, 4]));
+    assert_eq!(v["metadata"]["seed"], "3");
+    let text = util::ok(&dir, &["policy", "show", "p.onnx"]);
+    assert!(text.contains("yaw_deviation_rad"), "{text}");
+
+    let p = shearguard::learn::onnx::read_onnx(&dir.join("p.onnx")).unwrap();
+    let obs = observations(&p, 20, 5);
+    let mut csv = p.obs_names.join(",") + "\n";
+    for row in obs.chunks(5) {
+        csv += &row
+            .iter()
+            .map(|v| v.to_string())
+            .collect::<Vec<_>>()
+            .join(",");
+        csv += "\n";
+    }
+    std::fs::write(dir.join("obs.csv"), csv).unwrap();
+    util::ok(
+        &dir,
+        &[
+            "policy", "eval", "p.onnx", "--in", "obs.csv", "--out", "act.csv",
+        ],
+    );
+    let out = std::fs::read_to_string(dir.join("act.csv")).unwrap();
+    let mut lines = out.lines();
+    assert_eq!(
+        lines.next(),
+        Some("throttle,elevator_rad,rudder_rad,aileron_rad")
+    );
+    let want = p.forward_batch(&obs, 20);
+    for (line, w) in lines.zip(&want) {
+        let got: Vec<f32> = line.split(',').map(|c| c.parse().unwrap()).collect();
+        assert_eq!(got, w.to_vec(), "the Rust engine's values, exactly");
+    }
+    let e = util::exits_2(&dir, &["policy", "show", "obs.csv"]);
+    assert!(
+        e.contains("obs.csv") && e.contains("not an ONNX model"),
+        "{e}"
+    );
+    let e = util::exits_2(
+        &dir,
+        &[
+            "policy", "random", "--layout", "pixels", "--seed", "1", "--out", "x.onnx",
+        ],
+    );
+    assert!(e.contains("pixels"), "{e}");
+}

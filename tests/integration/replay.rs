@@ -1,0 +1,205 @@
+//! `shearguard replay`: determinism at two speeds on a short log, the timeline's contents, and
+//! bad logs refused with the file and the byte offset named.
+
+use crate::util::{exits_2, ok, s, temp_dir};
+use shearguard::daemon::Config;
+use shearguard::daemon::replay::{self, EventKind, Speed};
+use shearguard::link::{MavHeader, TlogWriter, vehicle_header};
+use shearguard::vehicle::{ChannelMap, VehicleCore};
+use std::path::{Path, PathBuf};
+
+/// Unix time of the first record, µs.
+const T0_US: u64 = 1_765_000_000_000_000;
+
+/// A short log: paper-severe flown by the vehicle core with the recovery procedure, recorded
+/// from `from_s` to `to_s` on the simulation clock (what `vehicle --tlog` writes); a GCS
+/// heartbeat every second from another sender (which guidance must ignore). Returns the
+/// record offsets.
+fn write_log(path: &Path, from_s: f64, to_s: f64) -> Vec<u64> {
+    let scenario = shearguard::scenario::load("paper-severe").unwrap();
+    let controller = shearguard::control::build_for("procedure", &scenario).unwrap();
+    let mut core = VehicleCore::new(&scenario, controller, ChannelMap::default());
+    let mut w = TlogWriter::create(path).unwrap();
+    let mut offsets = Vec::new();
+    let mut offset = 0u64;
+    let mut seq = 0u8;
+    let mut next_gcs_s = from_s;
+    let mut put = |w: &mut TlogWriter<_>, ts: u64, h: MavHeader, m| {
+        offsets.push(offset);
+        offset += w.write_message(ts, h, &m).unwrap() as u64;
+    };
+    let _ = core.initial_telemetry();
+    while core.t_s() < to_s && !core.finished() {
+        let msgs = core.step(core.t_s());
+        let t = core.t_s();
+        if t < from_s {
+            continue;
+        }
+        let ts = T0_US + ((t - from_s) * 1e6) as u64;
+        if t >= next_gcs_s {
+            next_gcs_s += 1.0;
+            let hb = shearguard::daemon::service::heartbeat(
+                &shearguard::daemon::GuidanceState::Nominal,
+            );
+            let h = MavHeader {
+                system_id: 255,
+                component_id: 190,
+                sequence: 0,
+            };
+            put(&mut w, ts, h, hb);
+        }
+        for m in msgs {
+            put(&mut w, ts, vehicle_header(seq), m);
+            seq = seq.wrapping_add(1);
+        }
+    }
+    w.flush().unwrap();
+    offsets
+}
+
+fn command_config(output: &str) -> Config {
+    Config::from_toml(
+        &format!(
+            "[link]\naddress = \"udpin:127.0.0.1:14550\"\n[guidance]\nmode = \"command\"\n[command]\noutput = \"{output}\"\n"
+        ),
+        Path::new("replay-test.toml"),
+    )
+    .unwrap()
+}
+
+fn short_log(tag: &str) -> (crate::util::TempDir, PathBuf, Vec<u64>) {
+    let dir = temp_dir(tag);
+    let p = dir.join("short.tlog");
+    // 4 s around the trigger (the 1-km mean F-factor of the downburst, about 24 s in).
+    let offsets = write_log(&p, 21.0, 25.0);
+    (dir, p, offsets)
+}
+
+#[test]
+fn replay_is_identical_at_max_and_ten_times() {
+    let (_dir, p, _) = short_log("replay-speeds");
+    for output in ["rc-override", "attitude-target"] {
+        let mut live = Vec::new();
+        let fast = replay::replay(&p, command_config(output), Speed::Max, false, |e| {
+            live.push(e.clone());
+        })
+        .unwrap();
+        let paced =
+            replay::replay(&p, command_config(output), Speed::Factor(10.0), false, |_| {}).unwrap();
+        assert_eq!(fast.events, paced.events, "{output}: timelines differ");
+        assert_eq!(live, fast.events, "the callback sees every event, in order");
+        let (a, b) = (fast.summary, paced.summary);
+        assert_eq!(
+            (a.records, a.ticks, a.autopilot_messages, a.named_values),
+            (b.records, b.ticks, b.autopilot_messages, b.named_values)
+        );
+        // Pacing: 4 s of log at 10x takes at least 0.4 s of wall time.
+        assert!(b.wall_s >= 0.9 * a.duration_s / 10.0, "{b:?}");
+        // The timeline has what the daemon would have done: degraded until the inputs are
+        // complete, restored, the trigger, a CRITICAL advisory labelled as the procedure, and
+        // commands from the trigger on (command mode).
+        let kinds: Vec<EventKind> = fast.events.iter().map(|e| e.kind).collect();
+        let first = |k| kinds.iter().position(|&x| x == k);
+        let trig = first(EventKind::Trigger).expect("a trigger in the log");
+        assert!(first(EventKind::Degraded) < first(EventKind::Restored));
+        assert!(first(EventKind::Restored).unwrap() < trig);
+        let crit = fast
+            .events
+            .iter()
+            .find(|e| e.kind == EventKind::Advisory && e.severity == Some("CRITICAL"))
+            .unwrap();
+        assert!(crit.text.starts_with("WINDSHEAR ESCAPE"), "{crit:?}");
+        assert!(crit.text.contains("RECOVERY PROCEDURE (FAA/BOEING)"));
+        let trig_t = fast.events[trig].t_s;
+        let cmds: Vec<_> = fast
+            .events
+            .iter()
+            .filter(|e| e.kind == EventKind::Command)
+            .collect();
+        assert!(!cmds.is_empty());
+        assert!(cmds.iter().all(|c| c.t_s >= trig_t));
+        let name = if output == "rc-override" {
+            "RC_CHANNELS_OVERRIDE"
+        } else {
+            "SET_ATTITUDE_TARGET"
+        };
+        assert!(cmds.iter().all(|c| c.text.starts_with(name)), "{:?}", cmds[0]);
+        // The GCS heartbeats (255/190) never reached the telemetry.
+        assert!(a.autopilot_messages < a.records);
+    }
+}
+
+#[test]
+fn advisory_mode_replays_without_commands_and_the_cli_writes_the_csv() {
+    let (dir, p, _) = short_log("replay-cli");
+    let out = dir.join("timeline.csv");
+    let stdout = ok(&dir, &["replay", s(&p), "--speed", "max", "--out", s(&out)]);
+    assert!(stdout.contains("TRIGGER"), "{stdout}");
+    assert!(!stdout.contains("COMMAND"), "advisory mode by default: {stdout}");
+    let csv = std::fs::read_to_string(&out).unwrap();
+    assert!(csv.starts_with("t_s,event,severity,text\n"));
+    assert!(csv.contains(",ADVISORY,CRITICAL,"), "{csv}");
+    // Same events with the library at max speed in advisory mode.
+    let cfg = Config::from_toml(
+        "[link]\naddress = \"udpin:127.0.0.1:14550\"\n",
+        Path::new("x.toml"),
+    )
+    .unwrap();
+    let r = replay::replay(&p, cfg, Speed::Max, false, |_| {}).unwrap();
+    assert_eq!(csv.lines().count(), r.events.len() + 1);
+    let stdout = ok(&dir, &["replay", s(&p), "--mode", "command", "--speed", "20"]);
+    assert!(stdout.contains("COMMAND"), "{stdout}");
+}
+
+#[test]
+fn bad_logs_are_refused_with_file_and_offset() {
+    let (dir, p, offsets) = short_log("replay-bad");
+    let good = std::fs::read(&p).unwrap();
+    // A flipped payload byte in record 30: CRC mismatch at its offset.
+    let k = 30;
+    let mut bad = good.clone();
+    bad[offsets[k] as usize + 8 + 12] ^= 0x55;
+    let bp = dir.join("flipped.tlog");
+    std::fs::write(&bp, &bad).unwrap();
+    let cfg = || command_config("rc-override");
+    let e = replay::replay(&bp, cfg(), Speed::Max, false, |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(s(&bp)), "{e}");
+    assert!(
+        e.contains(&format!("byte offset {}", offsets[k])),
+        "{e} (want offset {})",
+        offsets[k]
+    );
+    assert!(e.contains("CRC mismatch"), "{e}");
+    // With --skip-bad it goes on, counting one bad region and losing one record.
+    let r = replay::replay(&bp, cfg(), Speed::Max, true, |_| {}).unwrap();
+    assert_eq!(r.summary.skipped_bad, 1);
+    assert_eq!(r.summary.records as usize, offsets.len() - 1);
+    // Cut in the middle of the last record.
+    let cut = dir.join("cut.tlog");
+    let last = *offsets.last().unwrap() as usize;
+    std::fs::write(&cut, &good[..last + 12]).unwrap();
+    let e = replay::replay(&cut, cfg(), Speed::Max, false, |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!("byte offset {last}")) && e.contains("cut short"),
+        "{e}"
+    );
+    // Not a log at all: the CLI exits 2 naming the file and offset 0; an empty file has no
+    // records.
+    let junk = dir.join("junk.tlog");
+    std::fs::write(&junk, b"this is not a telemetry log\n".repeat(20)).unwrap();
+    let stderr = exits_2(&dir, &["replay", s(&junk)]);
+    assert!(
+        stderr.contains(s(&junk)) && stderr.contains("byte offset 0"),
+        "{stderr}"
+    );
+    let empty = dir.join("empty.tlog");
+    std::fs::write(&empty, b"").unwrap();
+    let stderr = exits_2(&dir, &["replay", s(&empty)]);
+    assert!(stderr.contains("no MAVLink record"), "{stderr}");
+    let stderr = exits_2(&dir, &["replay", s(&dir.join("missing.tlog"))]);
+    assert!(stderr.contains("missing.tlog"), "{stderr}");
+}

@@ -101,7 +101,14 @@ fn run_one(input: &[u8], rng: &mut Rng) -> DecodeCounts {
         i += n;
     }
     d.decode(&[], true, None, &mut c, &mut out);
-    assert_eq!(out, whole, "stream and datagram decoders disagree");
+    let raws = |v: &[shearguard::link::framing::DecodedFrame]| -> Vec<Vec<u8>> {
+        v.iter().map(|f| f.raw.clone()).collect()
+    };
+    assert_eq!(
+        raws(&out),
+        raws(&whole),
+        "stream and datagram decoders disagree"
+    );
     counts
 }
 

@@ -226,7 +226,7 @@ pub fn latency(opts: &LatencyOptions) -> Result<LatencyBench, BenchError> {
     let _ = std::fs::remove_dir_all(&dir);
     let (mut lat, misses, flood, outcome) = result?;
     lat.sort_by(f64::total_cmp);
-    let link = stats.link.clone().unwrap_or_default();
+    let link = stats.link.unwrap_or_default();
     let us = |s: f64| s * 1e6;
     Ok(LatencyBench {
         samples: lat.len(),
@@ -390,7 +390,12 @@ fn drive(
 ///
 /// # Errors
 /// [`BenchError`] for a bad option or socket.
-pub fn flood(to: &str, rate_hz: f64, seconds: f64, key_hex: &str) -> Result<FloodReport, BenchError> {
+pub fn flood(
+    to: &str,
+    rate_hz: f64,
+    seconds: f64,
+    key_hex: &str,
+) -> Result<FloodReport, BenchError> {
     if !(rate_hz > 0.0 && rate_hz <= 200_000.0 && seconds > 0.0 && seconds <= 600.0) {
         return Err(BenchError::Option(format!(
             "--rate {rate_hz} must be in (0, 200000] and --seconds {seconds} in (0, 600]"

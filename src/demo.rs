@@ -70,14 +70,14 @@ pub enum DemoError {
         /// Name asked for.
         name: String,
         /// Why.
-        source: scenario::ScenarioError,
+        source: Box<scenario::ScenarioError>,
     },
     /// The daemon configuration or policy.
     #[error(transparent)]
-    Config(#[from] ConfigError),
+    Config(Box<ConfigError>),
     /// The daemon could not start.
     #[error(transparent)]
-    Daemon(#[from] DaemonError),
+    Daemon(Box<DaemonError>),
     /// A controller of the comparison flights.
     #[error(transparent)]
     Controller(#[from] control::ControllerError),
@@ -98,6 +98,18 @@ pub enum DemoError {
     /// The loop did not finish.
     #[error("the closed loop stopped before the episode ended: {0}")]
     Stalled(String),
+}
+
+impl From<ConfigError> for DemoError {
+    fn from(e: ConfigError) -> Self {
+        Self::Config(Box::new(e))
+    }
+}
+
+impl From<DaemonError> for DemoError {
+    fn from(e: DaemonError) -> Self {
+        Self::Daemon(Box::new(e))
+    }
 }
 
 fn io_err(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> DemoError {
@@ -200,7 +212,9 @@ pub struct ClosedLoop {
 }
 
 fn severity_name(s: MavSeverity) -> String {
-    format!("{s:?}").trim_start_matches("MAV_SEVERITY_").to_string()
+    format!("{s:?}")
+        .trim_start_matches("MAV_SEVERITY_")
+        .to_string()
 }
 
 /// STATUSTEXT reassembly (`reference/mavlink.md` §4.1: id 0 whole; else chunks until a short
@@ -216,7 +230,7 @@ impl Reassembly {
             return None;
         };
         let text = d.text.to_str().unwrap_or_default().to_string();
-        let short = d.text.iter().any(|&b| b == 0);
+        let short = d.text.contains(&0);
         if d.id == 0 {
             return Some((d.severity, text));
         }
@@ -263,11 +277,7 @@ async fn closed_loop(
     let commander = Guidance::load(cfg.clone())?.commander();
     let controller = control::build("hold")?;
     let mut core = VehicleCore::new(scenario, controller, ChannelMap::default());
-    let mut tlog = opts
-        .tlog
-        .as_deref()
-        .map(TlogWriter::create)
-        .transpose()?;
+    let mut tlog = opts.tlog.as_deref().map(TlogWriter::create).transpose()?;
     let notifier = Notifier::disabled();
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let daemon = service::run_daemon(cfg, &notifier, async {
@@ -485,7 +495,9 @@ pub struct DemoReport {
 /// The daemon configuration of the demo (command mode, RC override, telemetry ticks), with the
 /// SOP file as the advisory if given and the scenario's detector thresholds (where it arms).
 pub fn demo_daemon_toml(controller: &str, sop: Option<&Path>, sc: &Scenario) -> String {
-    let sop = sop.map_or_else(String::new, |p| format!("sop = {:?}\n", p.display().to_string()));
+    let sop = sop.map_or_else(String::new, |p| {
+        format!("sop = {:?}\n", p.display().to_string())
+    });
     format!(
         "[guidance]\nmode = \"command\"\ncontroller = {:?}\n{sop}[command]\noutput = \"rc-override\"\n{}",
         controller,
@@ -539,7 +551,7 @@ fn rows_of(snaps: &[Snapshot]) -> Vec<Row> {
 pub fn run(opts: &DemoOptions, on_event: &mut dyn FnMut(&str)) -> Result<DemoReport, DemoError> {
     let sc = scenario::load(&opts.scenario).map_err(|source| DemoError::Scenario {
         name: opts.scenario.clone(),
-        source,
+        source: Box::new(source),
     })?;
     std::fs::create_dir_all(&opts.out)
         .map_err(io_err(format!("creating {}", opts.out.display())))?;
@@ -708,7 +720,10 @@ fn figure(
     ];
     plot::time_history(
         path,
-        &format!("{}: advisory daemon in command mode vs no assistance", sc.name),
+        &format!(
+            "{}: advisory daemon in command mode vs no assistance",
+            sc.name
+        ),
         &t,
         &panels,
         Some(sc.encounter.window_s),

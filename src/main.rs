@@ -72,6 +72,19 @@ enum Command {
         #[command(subcommand)]
         command: PolicyCommand,
     },
+    /// Learning-curve figures (the seed's Fig. 4: mean ± std over seeds) and AR-PPO's η
+    /// trajectory from the `*.curve.csv` files of a directory of runs.
+    TrainReport {
+        /// Directory with ALGO-sSEED.curve.csv files.
+        #[arg(long, default_value = "policies/runs")]
+        runs: PathBuf,
+        /// Output directory for the figures.
+        #[arg(long, default_value = "policies/figures")]
+        out: PathBuf,
+        /// Moving-average window, iterations.
+        #[arg(long, default_value_t = 10)]
+        smooth: usize,
+    },
     /// Train an escape policy with PPO on the manual reward (mr-ppo) or the meta-learned
     /// reward (ar-ppo); writes the ONNX policy, its learning curve, evaluations and checkpoints.
     Train(TrainArgs),
@@ -424,6 +437,21 @@ enum EngineArg {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Training throughput: environment steps/s including PPO updates, on all worker threads.
+    Train {
+        /// Environment steps.
+        #[arg(long, default_value_t = 400_000)]
+        steps: u64,
+        /// Worker threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// ar-ppo | mr-ppo.
+        #[arg(long, default_value = "ar-ppo")]
+        algo: String,
+        /// Print JSON only.
+        #[arg(long)]
+        json: bool,
+    },
     /// Replay throughput (messages/s) of a .tlog through the daemon's pipeline at max speed
     /// (compare with pymavlink reading the same log: tests/oracles/link_oracle.py --bench).
     Replay {
@@ -476,7 +504,8 @@ enum BenchCommand {
         /// Teacher: an ONNX policy file or a controller spec.
         #[arg(long, default_value = "procedure")]
         policy: String,
-        /// Episodes (seeded draws of paper-nominal's [randomize] ranges).
+        /// Escapes to distil (seeded draws of paper-nominal's [randomize] ranges, flown until
+        /// that many are kept).
         #[arg(long, default_value_t = 100)]
         episodes: usize,
         /// Worker threads (0: all cores).
@@ -583,6 +612,51 @@ fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Train(a) => train(a),
+        Command::TrainReport { runs, out, smooth } => {
+            let curves = shearguard::training::learning_figures(&runs, &out, smooth)
+                .context("drawing the learning curves")?;
+            for c in &curves {
+                let n = c.meta.len();
+                let tail = |v: &[f64]| {
+                    let w = &v[n.saturating_sub(20)..];
+                    w.iter().filter(|x| x.is_finite()).sum::<f64>() / w.len().max(1) as f64
+                };
+                println!(
+                    "{} seed {}: {} iterations, last-20 mean return {:.1}, J {:.1}, survival {:.3}",
+                    c.algorithm,
+                    c.seed,
+                    n,
+                    tail(&c.manual_return),
+                    tail(&c.meta),
+                    tail(&c.survival)
+                );
+            }
+            println!("wrote {}/learning-curves.png|svg and eta.png|svg", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench {
+            command:
+                BenchCommand::Train {
+                    steps,
+                    threads,
+                    algo,
+                    json,
+                },
+        } => {
+            let sc = shearguard::scenario::load("paper-nominal").context("loading paper-nominal")?;
+            let alg = shearguard::learn::ppo::Algorithm::parse(&algo).context("--algo: ar-ppo | mr-ppo")?;
+            let b = shearguard::training::bench_train(&sc, alg, steps, threads.max(1))
+                .context("training benchmark")?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&b)?);
+            } else {
+                println!(
+                    "{}: {} environment steps in {:.2} s on {} threads: {:.0} steps/s ({:.0} steps/s after the first iteration), PPO updates included",
+                    b.algorithm, b.steps, b.wall_s, b.threads, b.steps_per_s, b.steady_steps_per_s
+                );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Daemon(a) => daemon_cmd(a),
         Command::Replay(a) => replay_cmd(a),
         Command::Bench {
@@ -625,7 +699,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 .with_context(|| format!("benchmarking the distillation of `{policy}`"))?;
             if !json {
                 eprintln!(
-                    "bench distill ({}, {} episodes, {} kept, {} samples, {} threads): distillation {:.2} s (W-MSSA + labels {:.2} s, modes + PrefixSpan {:.3} s, CART + SOP {:.2} s); rollouts {:.2} s",
+                    "bench distill ({}, {} episodes flown, {} distilled, {} samples, {} threads): distillation {:.2} s (W-MSSA + labels {:.2} s, modes + PrefixSpan {:.3} s, CART + SOP {:.2} s); rollouts {:.2} s",
                     b.teacher,
                     b.episodes,
                     b.kept,
@@ -1582,7 +1656,12 @@ fn bench_replay_cmd(tlog: &Path, repeat: u32, json: bool) -> Result<ExitCode> {
     if !json {
         eprintln!(
             "bench replay: {} messages ({:.1} s of log, {} ticks) in {:.4} s (best of {}): {:.0} messages/s",
-            s.records, s.duration_s, s.ticks, best, repeat.max(1), rate
+            s.records,
+            s.duration_s,
+            s.ticks,
+            best,
+            repeat.max(1),
+            rate
         );
     }
     println!("{}", serde_json::to_string_pretty(&j)?);
@@ -1897,7 +1976,17 @@ fn read_signal_table(path: &Path) -> Result<shearguard::distill::signal_io::Tabl
 }
 
 fn fmt_list(v: &[f64], n: usize) -> String {
-    let s: Vec<String> = v.iter().take(n).map(|x| format!("{x:.6}")).collect();
+    let s: Vec<String> = v
+        .iter()
+        .take(n)
+        .map(|x| {
+            if *x == 0.0 || x.abs() >= 0.01 {
+                format!("{x:.6}")
+            } else {
+                format!("{x:.3e}")
+            }
+        })
+        .collect();
     let more = if v.len() > n { ", …" } else { "" };
     format!("[{}{more}]", s.join(", "))
 }
@@ -2070,6 +2159,10 @@ struct DistillArgs {
     /// heading for).
     #[arg(long, default_value_t = 0.0)]
     target_lookahead_s: f64,
+    /// Extra training weight of the samples within 2° of the stick-shaker α (0: uniform; the
+    /// default 4 gives them 5 times the weight of the others).
+    #[arg(long, default_value_t = 4.0)]
+    critical_weight: f64,
     /// Tree depth limit (≤ 4).
     #[arg(long, default_value_t = 4)]
     max_depth: usize,
@@ -2126,6 +2219,7 @@ fn distill_cmd(a: DistillArgs) -> Result<ExitCode> {
     };
     cfg.max_depth = a.max_depth;
     cfg.target_lookahead_s = a.target_lookahead_s;
+    cfg.critical_weight = a.critical_weight;
     cfg.max_leaves = a.max_leaves;
     cfg.min_leaf_fraction = a.min_leaf_fraction;
     cfg.baselines = list(&a.baselines);
@@ -2251,7 +2345,12 @@ fn demo_cmd(a: DemoArgs) -> Result<ExitCode> {
         line(&r.in_process),
         format!(
             "daemon: {} ticks ({} on telemetry, {} on the interval), {} deadline misses, {} commands, {} advisories",
-            s.ticks, s.telemetry_ticks, s.interval_ticks, s.deadline_misses, s.commands_sent, s.advisories_sent
+            s.ticks,
+            s.telemetry_ticks,
+            s.interval_ticks,
+            s.deadline_misses,
+            s.commands_sent,
+            s.advisories_sent
         ),
         format!(
             "wrote {}",

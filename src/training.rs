@@ -170,7 +170,12 @@ pub fn curve_csv(log: &[IterationLog]) -> String {
             l.survival,
             l.mean_min_height_m
         );
-        s += &l.eta.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(",");
+        s += &l
+            .eta
+            .iter()
+            .map(|v| format!("{v}"))
+            .collect::<Vec<_>>()
+            .join(",");
         s += &format!(
             ",{},{},{},{},{},{},{},{},{}\n",
             l.meta_grad_norm,
@@ -219,7 +224,11 @@ struct Checkpoint {
 const CHECKPOINT_FORMAT: &str = "shearguard-train-checkpoint-1";
 
 /// The policy network of the trainer's current agent.
-pub fn current_policy(t: &Trainer, scenario: &Scenario, name: &str) -> crate::learn::policy::PolicyNet {
+pub fn current_policy(
+    t: &Trainer,
+    scenario: &Scenario,
+    name: &str,
+) -> crate::learn::policy::PolicyNet {
     let (lo, hi) = crate::env::action_bounds(&scenario.aircraft.profile);
     let meta = export::metadata(
         &t.cfg,
@@ -263,7 +272,9 @@ pub fn evaluate(
                 })
             })
             .collect();
-        hs.into_iter().flat_map(|h| h.join().expect("evaluation thread")).collect()
+        hs.into_iter()
+            .flat_map(|h| h.join().expect("evaluation thread"))
+            .collect()
     });
     let mut surv = 0.0;
     let mut h = 0.0;
@@ -323,7 +334,12 @@ pub fn run(
                 reason: "it belongs to a run with another configuration (algorithm, seed, steps or hyperparameters); remove it or use --no-resume".into(),
             });
         }
-        (Trainer::restore(scenario, ck.state)?, ck.evals, ck.wall_s, true)
+        (
+            Trainer::restore(scenario, ck.state)?,
+            ck.evals,
+            ck.wall_s,
+            true,
+        )
     } else {
         (Trainer::new(scenario, cfg)?, Vec::new(), 0.0, false)
     };
@@ -365,5 +381,325 @@ pub fn run(
         evals,
         wall_s: start.elapsed().as_secs_f64(),
         resumed,
+    })
+}
+
+/// One learning curve read back from its CSV.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    /// Algorithm (from the file name `ALGO-sSEED.curve.csv`).
+    pub algorithm: String,
+    /// Seed.
+    pub seed: u64,
+    /// Environment steps per row.
+    pub steps: Vec<f64>,
+    /// Mean manual-reward return per row.
+    pub manual_return: Vec<f64>,
+    /// Mean meta-objective per row.
+    pub meta: Vec<f64>,
+    /// Survival per row.
+    pub survival: Vec<f64>,
+    /// η per row.
+    pub eta: Vec<[f64; crate::env::N_FEATURES]>,
+}
+
+/// Read a learning-curve CSV written by [`run`] (columns by name).
+///
+/// # Errors
+/// [`TrainError::Checkpoint`] naming the file, line and column.
+pub fn read_curve(path: &Path) -> Result<Curve, TrainError> {
+    let bad = |reason: String| TrainError::Checkpoint {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| bad("empty file".into()))?
+        .split(',')
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| bad(format!("no column `{name}`")))
+    };
+    let (c_step, c_ret, c_meta, c_surv) = (
+        col("global_step")?,
+        col("mean_manual_return")?,
+        col("mean_meta")?,
+        col("survival")?,
+    );
+    let c_eta: Vec<usize> = crate::env::FEATURE_NAMES
+        .iter()
+        .map(|n| col(&format!("eta_{n}")))
+        .collect::<Result<_, _>>()?;
+    let stem = path
+        .file_name()
+        .and_then(|s| s.to_str())
+        .and_then(|s| s.strip_suffix(".curve.csv"))
+        .ok_or_else(|| bad("the name must be ALGO-sSEED.curve.csv".into()))?;
+    let (algorithm, seed) = stem
+        .rsplit_once("-s")
+        .and_then(|(a, s)| s.parse::<u64>().ok().map(|s| (a.to_string(), s)))
+        .ok_or_else(|| bad("the name must be ALGO-sSEED.curve.csv".into()))?;
+    let mut c = Curve {
+        algorithm,
+        seed,
+        steps: vec![],
+        manual_return: vec![],
+        meta: vec![],
+        survival: vec![],
+        eta: vec![],
+    };
+    for (k, line) in lines.enumerate() {
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |i: usize| -> Result<f64, TrainError> {
+            let s = f
+                .get(i)
+                .ok_or_else(|| bad(format!("line {}: too few fields", k + 2)))?;
+            s.parse::<f64>().map_err(|_| {
+                bad(format!(
+                    "line {}, column `{}`: `{s}` is not a number",
+                    k + 2,
+                    header[i]
+                ))
+            })
+        };
+        c.steps.push(num(c_step)?);
+        c.manual_return.push(num(c_ret)?);
+        c.meta.push(num(c_meta)?);
+        c.survival.push(num(c_surv)?);
+        let mut e = [0.0; crate::env::N_FEATURES];
+        for (j, &ci) in c_eta.iter().enumerate() {
+            e[j] = num(ci)?;
+        }
+        c.eta.push(e);
+    }
+    Ok(c)
+}
+
+/// Trailing moving average over `w` rows, skipping non-finite values.
+pub fn smooth(x: &[f64], w: usize) -> Vec<f64> {
+    (0..x.len())
+        .map(|i| {
+            let lo = (i + 1).saturating_sub(w.max(1));
+            let v: Vec<f64> = x[lo..=i]
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .collect();
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            }
+        })
+        .collect()
+}
+
+/// Mean and (population) std across runs at each row index (rows up to the shortest run).
+pub fn mean_std(runs: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
+    let n = runs.iter().map(Vec::len).min().unwrap_or(0);
+    let k = runs.len().max(1) as f64;
+    let mut m = vec![0.0; n];
+    let mut s = vec![0.0; n];
+    for i in 0..n {
+        let mu = runs.iter().map(|r| r[i]).sum::<f64>() / k;
+        m[i] = mu;
+        s[i] = (runs.iter().map(|r| (r[i] - mu).powi(2)).sum::<f64>() / k).sqrt();
+    }
+    (m, s)
+}
+
+/// The paper's Fig. 4 analogue — mean ± std over seeds of the (smoothed) manual-reward return,
+/// meta-objective and survival against environment steps, both algorithms — and AR-PPO's η
+/// trajectory (η_j/η0_j, mean over seeds), from the curve CSVs in `dir`. Writes
+/// `learning-curves.{png,svg}` and `eta.{png,svg}` into `out`; returns the curves read.
+///
+/// # Errors
+/// Reading or drawing.
+pub fn learning_figures(
+    dir: &Path,
+    out: &Path,
+    smooth_rows: usize,
+) -> Result<Vec<Curve>, TrainError> {
+    use crate::plot::{XyPanel, XySeries, xy_chart};
+    let mut curves = Vec::new();
+    let rd = std::fs::read_dir(dir).map_err(io_err(dir))?;
+    let mut paths: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.to_str().is_some_and(|s| s.ends_with(".curve.csv")))
+        .collect();
+    paths.sort();
+    for p in &paths {
+        curves.push(read_curve(p)?);
+    }
+    if curves.is_empty() {
+        return Err(TrainError::Checkpoint {
+            path: dir.to_path_buf(),
+            reason: "no *.curve.csv files".into(),
+        });
+    }
+    std::fs::create_dir_all(out).map_err(io_err(out))?;
+    let algos: Vec<String> = {
+        let mut a: Vec<String> = curves.iter().map(|c| c.algorithm.clone()).collect();
+        a.sort();
+        a.dedup();
+        a
+    };
+    let panel = |label: &str, pick: &dyn Fn(&Curve) -> &Vec<f64>| -> XyPanel {
+        let mut series = Vec::new();
+        for (ai, a) in algos.iter().enumerate() {
+            let runs: Vec<&Curve> = curves.iter().filter(|c| &c.algorithm == a).collect();
+            let sm: Vec<Vec<f64>> = runs.iter().map(|c| smooth(pick(c), smooth_rows)).collect();
+            let (m, s) = mean_std(&sm);
+            let x: Vec<f64> = runs[0].steps[..m.len()].iter().map(|v| v / 1e6).collect();
+            let every = (m.len() / 25).max(1);
+            let iv = (0..m.len())
+                .map(|i| {
+                    if i % every == 0 {
+                        [m[i] - s[i], m[i] + s[i]]
+                    } else {
+                        [f64::NAN, f64::NAN]
+                    }
+                })
+                .collect();
+            series.push(XySeries {
+                label: format!("{} (mean ± std, {} seeds)", a, runs.len()),
+                x,
+                y: m,
+                color: ai,
+                y_interval: Some(iv),
+                ..Default::default()
+            });
+        }
+        XyPanel {
+            y_label: label.to_string(),
+            series,
+            legend: crate::plot::LegendPosition::LowerRight,
+            ..Default::default()
+        }
+    };
+    let panels = vec![
+        panel("episode return (manual reward)", &|c| &c.manual_return),
+        panel("meta-objective J", &|c| &c.meta),
+        panel("survival (training episodes)", &|c| &c.survival),
+    ];
+    let perr = |e: crate::plot::PlotError| TrainError::Checkpoint {
+        path: out.to_path_buf(),
+        reason: e.to_string(),
+    };
+    for ext in ["png", "svg"] {
+        xy_chart(
+            &out.join(format!("learning-curves.{ext}")),
+            "Learning curves on the 15 m/s training distribution (cf. the seed's Fig. 4)",
+            "environment steps (millions)",
+            &panels,
+            None,
+        )
+        .map_err(perr)?;
+    }
+    if let Some(a) = algos.iter().find(|a| a.as_str() == "ar-ppo") {
+        let runs: Vec<&Curve> = curves.iter().filter(|c| &c.algorithm == a).collect();
+        let mut series = Vec::new();
+        for j in 1..crate::env::N_FEATURES {
+            let rel: Vec<Vec<f64>> = runs
+                .iter()
+                .map(|c| {
+                    c.eta
+                        .iter()
+                        .map(|e| e[j] / crate::env::MANUAL_WEIGHTS[j])
+                        .collect()
+                })
+                .collect();
+            let (m, _) = mean_std(&rel);
+            series.push(XySeries {
+                label: crate::env::FEATURE_NAMES[j].to_string(),
+                x: runs[0].steps[..m.len()].iter().map(|v| v / 1e6).collect(),
+                y: m,
+                color: j,
+                ..Default::default()
+            });
+        }
+        let p = XyPanel {
+            y_label: "η / η0 (mean over seeds)".into(),
+            series,
+            legend: crate::plot::LegendPosition::UpperLeft,
+            ..Default::default()
+        };
+        for ext in ["png", "svg"] {
+            xy_chart(
+                &out.join(format!("eta.{ext}")),
+                "AR-PPO: learned reward weights relative to the manual ones",
+                "environment steps (millions)",
+                std::slice::from_ref(&p),
+                None,
+            )
+            .map_err(perr)?;
+        }
+    }
+    Ok(curves)
+}
+
+/// Training throughput.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TrainBench {
+    /// Environment steps taken.
+    pub steps: u64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// Environment steps per second, rollouts and PPO updates included.
+    pub steps_per_s: f64,
+    /// Of the wall time, the share spent in the first iteration's setup is excluded: steps/s
+    /// over iterations 2… only.
+    pub steady_steps_per_s: f64,
+    /// Algorithm.
+    pub algorithm: String,
+}
+
+/// Measure training throughput: `steps` environment steps of `algorithm` with the default
+/// hyperparameters on `scenario`, `threads` workers.
+///
+/// # Errors
+/// Environment errors.
+pub fn bench_train(
+    scenario: &Scenario,
+    algorithm: crate::learn::ppo::Algorithm,
+    steps: u64,
+    threads: usize,
+) -> Result<TrainBench, TrainError> {
+    use crate::learn::ppo::{MetaConfig, PpoConfig};
+    let cfg = TrainConfig {
+        algorithm,
+        env: crate::env::EnvConfig::default(),
+        ppo: PpoConfig {
+            threads,
+            ..Default::default()
+        },
+        meta: MetaConfig::default(),
+        seed: 1,
+        total_steps: steps,
+    };
+    let start = Instant::now();
+    let mut t = Trainer::new(scenario, cfg)?;
+    t.iterate();
+    let after_first = Instant::now();
+    let first_steps = t.global_step;
+    while !t.finished() {
+        t.iterate();
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let steady = after_first.elapsed().as_secs_f64();
+    Ok(TrainBench {
+        steps: t.global_step,
+        threads,
+        wall_s: wall,
+        steps_per_s: t.global_step as f64 / wall,
+        steady_steps_per_s: (t.global_step - first_steps) as f64 / steady.max(1e-9),
+        algorithm: algorithm.name().into(),
     })
 }

@@ -943,8 +943,10 @@ mod tests {
         assert_eq!(c.stream_rate_hz, None);
         // A policy in advisory mode needs no RC map.
         assert!(
-            parse("[link]\naddress = \"udpin:0.0.0.0:1\"\n[guidance]\ncontroller = \"onnx:a.onnx\"\n")
-                .is_ok()
+            parse(
+                "[link]\naddress = \"udpin:0.0.0.0:1\"\n[guidance]\ncontroller = \"onnx:a.onnx\"\n"
+            )
+            .is_ok()
         );
 
         let c = parse(

@@ -33,14 +33,14 @@
 
 use super::advisory::{self, Instruments, StatusTextEncoder, Step, StepLimits, names};
 use super::command::{self, Target};
+use super::config::ConfigError;
 use super::config::{CommandOutput, Config, ControllerSpec, Mode};
 use super::staleness::{self, Fresh};
 use crate::control::detector::{Warning, WarningState};
-use crate::control::procedure::RecoveryProcedure;
-use super::config::ConfigError;
 use crate::control::onnx_policy::OnnxPolicy;
-use crate::distill::sop::{Sop, SopStep};
+use crate::control::procedure::RecoveryProcedure;
 use crate::control::{ControlInput, Controller, EpisodeContext, Observation};
+use crate::distill::sop::{Sop, SopStep};
 use crate::link::MavMessage;
 use crate::link::convert::Telemetry;
 use crate::link::dialect::MavSeverity;
@@ -150,9 +150,18 @@ impl SurfaceEstimate {
             let max = lim.rate_radps * dt;
             pos + (target - pos).clamp(-max, max)
         };
-        self.position.elevator_rad = step(self.position.elevator_rad, self.target.elevator_rad, &p.elevator);
-        self.position.aileron_rad = step(self.position.aileron_rad, self.target.aileron_rad, &p.aileron);
-        self.position.rudder_rad = step(self.position.rudder_rad, self.target.rudder_rad, &p.rudder);
+        self.position.elevator_rad = step(
+            self.position.elevator_rad,
+            self.target.elevator_rad,
+            &p.elevator,
+        );
+        self.position.aileron_rad = step(
+            self.position.aileron_rad,
+            self.target.aileron_rad,
+            &p.aileron,
+        );
+        self.position.rudder_rad =
+            step(self.position.rudder_rad, self.target.rudder_rad, &p.rudder);
     }
 }
 
@@ -856,6 +865,184 @@ mod tests {
         // Rotating at 2.5°/s towards 15°.
         let last = cmds.last().unwrap();
         assert!(f64::from(last.q[2]) > f64::from(cmds[0].q[2]));
+    }
+
+    const SOP: &str = r#"
+format = "shearguard-sop/1"
+title = "Test escape"
+
+[trigger]
+warning = true
+
+[[rule]]
+id = 1
+if = { pitch_deg = { at_most = 10.0 } }
+then = { thrust = "toga", pitch_target_deg = 15.0, roll = "wings-level" }
+
+[[rule]]
+id = 2
+if = {}
+then = { thrust = "hold", pitch = "hold", roll = "wings-level" }
+"#;
+
+    #[test]
+    fn sop_steps_are_the_advisory_and_its_targets_published() {
+        let mut g = Guidance::new(config("advisory", "rc-override"));
+        g.sop = Some(Sop::from_toml_str(SOP).unwrap());
+        let out = run(&mut g, 0..60, 2.0);
+        let k = out
+            .iter()
+            .position(|o| o.state == GuidanceState::Warning)
+            .unwrap();
+        let t = texts(&out[k]);
+        assert!(
+            t[0].1.starts_with("WINDSHEAR ESCAPE: SOP TEST ESCAPE"),
+            "{t:?}"
+        );
+        // The telemetry's pitch is 2 deg: rule 1, whose text comes first (≤ 50 bytes: the
+        // first chunk holds all of it).
+        let rule1 = Sop::from_toml_str(SOP).unwrap().rules[0].step_text();
+        assert!(t[1].1.starts_with(&rule1), "{t:?}");
+        let all: String = out[k]
+            .advisories
+            .iter()
+            .filter_map(statustext_of)
+            .map(|(_, s, _, _)| s)
+            .collect();
+        assert!(
+            all.contains("| SOP R1 |") && !all.contains(advisory::PROCEDURE_LABEL),
+            "{all}"
+        );
+        let nv: Vec<(String, f32)> = out[k..]
+            .iter()
+            .flat_map(|o| o.advisories.iter())
+            .filter_map(|m| match m {
+                MavMessage::NAMED_VALUE_FLOAT(d) => {
+                    Some((d.name.to_str().unwrap().to_string(), d.value))
+                }
+                _ => None,
+            })
+            .collect();
+        assert!(nv.contains(&("ws_pitch".into(), 15.0)), "{nv:?}");
+        assert!(nv.contains(&("ws_thr".into(), 1.0)), "{nv:?}");
+        // Rule 2 (pitch held) once the aircraft is above 10 deg: a new step, rate 0.
+        let st = g
+            .sop()
+            .unwrap()
+            .step(&Observation {
+                pitch_rad: 12f64.to_radians(),
+                ..obs_at(5.0)
+            })
+            .unwrap();
+        assert_eq!(st.rule, 2);
+        assert_eq!(sop_targets(&st), vec![(SOP_PITCH_RATE, 0.0)]);
+    }
+
+    fn obs_at(t: f64) -> Observation {
+        Observation {
+            t_s: t,
+            airspeed_mps: 70.0,
+            airspeed_rate_mps2: -2.5,
+            height_m: 250.0,
+            vertical_speed_mps: -4.0,
+            pitch_rad: 0.05,
+            roll_rad: 0.0,
+            yaw_rad: 0.0,
+            rates_body_radps: [0.0; 3],
+            alpha_rad: 0.1,
+            beta_rad: 0.0,
+            throttle: 0.3,
+            elevator_rad: 0.0,
+            aileron_rad: 0.0,
+            rudder_rad: 0.0,
+            f_factor: 0.0,
+            f_factor_1km: 0.0,
+        }
+    }
+
+    /// A stand-in policy: full nose-up elevator and right aileron, recording what it saw.
+    struct Recorder(std::sync::Arc<std::sync::Mutex<Vec<Observation>>>);
+
+    impl Controller for Recorder {
+        fn name(&self) -> String {
+            "recorder".into()
+        }
+        fn reset(&mut self, _ctx: &EpisodeContext) {}
+        fn command(&mut self, i: &ControlInput) -> Controls {
+            self.0.lock().unwrap().push(i.obs);
+            Controls {
+                throttle: 1.0,
+                elevator_rad: -1.0,
+                aileron_rad: 1.0,
+                rudder_rad: 0.0,
+            }
+        }
+    }
+
+    #[test]
+    fn a_policy_commands_and_sees_the_estimated_surfaces() {
+        let cfg = config("command", "rc-override");
+        let profile = cfg.profile.clone();
+        let CommandOutput::RcOverride(map) = cfg.command else {
+            panic!()
+        };
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let mut g = Guidance::with_policy(cfg, Some(Box::new(Recorder(seen.clone()))));
+        assert_eq!(g.commander(), "recorder");
+        let out = run(&mut g, 0..60, 2.0);
+        let cmds: Vec<_> = out
+            .iter()
+            .filter_map(|o| match &o.command {
+                Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) => Some(d.clone()),
+                _ => None,
+            })
+            .collect();
+        assert!(!cmds.is_empty());
+        // The policy's full nose-up elevator, clipped to the profile: channel 2 at its end.
+        for d in &cmds {
+            assert_eq!(command::channel(d, map.elevator.channel), Some(1000));
+            assert_eq!(command::channel(d, map.aileron.channel), Some(2000));
+        }
+        // The surfaces it saw move from trim at the profile's rate limits, 0.1 s per tick.
+        let seen = seen.lock().unwrap();
+        assert!(seen.len() >= 3);
+        assert_eq!(seen[0].elevator_rad, 0.0);
+        for w in seen.windows(2) {
+            let dt = w[1].t_s - w[0].t_s;
+            let de = w[1].elevator_rad - w[0].elevator_rad;
+            let want = (profile.elevator.rate_radps * dt)
+                .min(w[0].elevator_rad - profile.elevator.min_rad);
+            assert!(
+                (de + want).abs() < 1e-9,
+                "elevator step {de}, want {}",
+                -want
+            );
+            assert!(w[1].elevator_rad >= profile.elevator.min_rad - 1e-12);
+            assert!(w[1].aileron_rad <= profile.aileron.max_rad + 1e-12);
+            assert!(w[1].aileron_rad >= w[0].aileron_rad);
+        }
+        assert!(
+            (g.surface_estimate().elevator_rad - seen.last().unwrap().elevator_rad).abs() < 0.1
+        );
+        drop(seen);
+        // Stale: released, and the estimate relaxes towards trim.
+        let last = telemetry(5.9, 2.0, 0.3);
+        let before = g.surface_estimate().elevator_rad;
+        for k in 1..12 {
+            g.tick(&last, 5.9 + 0.1 * k as f64);
+        }
+        assert!(g.surface_estimate().elevator_rad > before);
+        assert!(!g.is_commanding());
+        // Nothing to release any more: only the (chunked) WARNING.
+        let stop = g.stop();
+        assert!(stop.iter().all(|m| matches!(m, MavMessage::STATUSTEXT(d)
+            if d.severity == MavSeverity::MAV_SEVERITY_WARNING)));
+        assert!(
+            statustext_of(&stop[0])
+                .unwrap()
+                .1
+                .starts_with("WS GUIDANCE OFF")
+        );
     }
 
     #[test]

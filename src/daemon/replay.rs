@@ -240,7 +240,8 @@ pub fn command_text(m: &MavMessage) -> String {
         }
         MavMessage::SET_ATTITUDE_TARGET(d) => {
             let [w, x, y, z] = d.q.map(f64::from);
-            let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+            let q =
+                nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
             let e = crate::frames::euler_of(&q);
             format!(
                 "SET_ATTITUDE_TARGET pitch_deg={:.1} roll_deg={:.1} yaw_deg={:.1} thrust={:.2} type_mask={:#04x}",
@@ -367,7 +368,10 @@ pub fn replay(
         let record = match item? {
             TlogItem::Record(r) => r,
             TlogItem::Bad(b) => {
-                if matches!(b.kind, BadKind::UnknownMessage { .. } | BadKind::Decode { .. }) {
+                if matches!(
+                    b.kind,
+                    BadKind::UnknownMessage { .. } | BadKind::Decode { .. }
+                ) {
                     s.skipped_unknown += 1;
                     continue;
                 }
@@ -409,8 +413,9 @@ pub fn replay(
             next_interval_k += 1;
             let due = match tick_mode {
                 TickMode::Interval => true,
-                TickMode::Telemetry => last_telemetry_tick
-                    .is_none_or(|t| at - t >= FALLBACK_PERIODS * PERIOD_S - 1e-9),
+                TickMode::Telemetry => {
+                    last_telemetry_tick.is_none_or(|t| at - t >= FALLBACK_PERIODS * PERIOD_S - 1e-9)
+                }
             };
             if due {
                 run_tick(&mut pipeline, &mut tl, &mut s, at);

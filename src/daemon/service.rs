@@ -398,10 +398,10 @@ impl Loop {
         let now_s = self.now_s();
         let out = self.pipeline.tick(now_s);
         self.stats.ticks += 1;
-        if let Some(c) = out.command {
-            if self.send(c) {
-                self.stats.commands_sent += 1;
-            }
+        if let Some(c) = out.command
+            && self.send(c)
+        {
+            self.stats.commands_sent += 1;
         }
         if let Some(r) = out.release {
             if self.send(r) {
@@ -582,8 +582,8 @@ pub async fn run<I: Inbound>(
         }
     };
     lp.stats.ingest = lp.pipeline.counters;
-    lp.stats.telemetry_rejected = lp.pipeline.telemetry.counters.non_finite
-        + lp.pipeline.telemetry.counters.out_of_range;
+    lp.stats.telemetry_rejected =
+        lp.pipeline.telemetry.counters.non_finite + lp.pipeline.telemetry.counters.out_of_range;
     lp.stats.end = Some(end);
     let status = match end {
         ServiceEnd::Shutdown => "stopping (signal)",
@@ -739,4 +739,3 @@ pub fn init_logging(json: bool) {
         builder.without_time().with_ansi(false).try_init()
     };
 }
-

@@ -655,6 +655,8 @@ pub struct Samples {
     pub iteration: Vec<usize>,
     /// Sample time, s.
     pub t_s: Vec<f64>,
+    /// Training weight.
+    pub weight: Vec<f64>,
 }
 
 impl Samples {
@@ -681,8 +683,20 @@ impl Samples {
         self.instruments.iter().map(|i| i.read_si(o)).collect()
     }
 
-    /// Add the post-warning samples of a labelled rollout (those with a finite target).
-    pub fn push(&mut self, r: &Rollout, l: &Labels, episode: usize, iteration: usize) {
+    /// Add the post-warning samples of a labelled rollout (those with a finite target), each
+    /// with weight `1 + critical_weight` where α is within `critical_margin_rad` of the
+    /// stick-shaker α (VIPER's idea: the shallow tree's capacity goes where a wrong action is
+    /// costly; training only — α need not be an input), 1 elsewhere.
+    pub fn push(
+        &mut self,
+        r: &Rollout,
+        l: &Labels,
+        episode: usize,
+        iteration: usize,
+        critical_weight: f64,
+        critical_margin_rad: f64,
+    ) {
+        let critical_alpha = r.ctx.stick_shaker_alpha_rad - critical_margin_rad;
         for k in l.first..r.obs.len() {
             if !l.pitch_target_rad[k].is_finite() {
                 continue;
@@ -695,6 +709,11 @@ impl Samples {
             self.episode.push(episode);
             self.iteration.push(iteration);
             self.t_s.push(r.obs[k].t_s);
+            self.weight.push(if r.obs[k].alpha_rad >= critical_alpha {
+                1.0 + critical_weight
+            } else {
+                1.0
+            });
         }
     }
 
@@ -708,6 +727,7 @@ impl Samples {
         self.episode.extend(&o.episode);
         self.iteration.extend(&o.iteration);
         self.t_s.extend(&o.t_s);
+        self.weight.extend(&o.weight);
     }
 }
 

@@ -14,7 +14,8 @@
 //! - [`signal_io`]: the trajectory-CSV side of `shearguard signal` (parsing from text, writing to
 //!   a writer; the binary owns the files).
 //!
-//! Pure numeric code: no file system, no threads, no randomness without an explicit seed.
+//! These five modules are pure numeric code: no file system, no threads, no randomness without
+//! an explicit seed.
 
 pub mod cart;
 pub mod dataset;

@@ -148,6 +148,10 @@ pub struct DistillConfig {
     pub rules_from: RulesFrom,
     /// The pitch target label is the teacher's target this far ahead, s.
     pub target_lookahead_s: f64,
+    /// Extra training weight of the samples near the stick shaker (0: uniform weights).
+    pub critical_weight: f64,
+    /// "Near": α within this of the stick-shaker α, deg.
+    pub critical_margin_deg: f64,
     /// Tree depth limit (≤ 4).
     pub max_depth: usize,
     /// Tree leaf limit (≤ 8).
@@ -187,6 +191,8 @@ impl DistillConfig {
             with_f_factor: false,
             rules_from: RulesFrom::PitchTarget,
             target_lookahead_s: 0.0,
+            critical_weight: 4.0,
+            critical_margin_deg: 2.0,
             max_depth: 4,
             max_leaves: 8,
             min_leaf_fraction: 0.02,
@@ -219,6 +225,19 @@ impl DistillConfig {
             return bad(format!(
                 "minimum support {} outside (0, 1]",
                 self.min_support
+            ));
+        }
+        if !(self.critical_weight.is_finite() && self.critical_weight >= 0.0) {
+            return bad(format!(
+                "critical weight {} must be ≥ 0",
+                self.critical_weight
+            ));
+        }
+        if !(self.target_lookahead_s.is_finite() && (0.0..=10.0).contains(&self.target_lookahead_s))
+        {
+            return bad(format!(
+                "target lookahead {} s outside 0..10",
+                self.target_lookahead_s
             ));
         }
         if self.dagger_iters > 20 {
@@ -464,10 +483,22 @@ fn label_batch(rollouts: Vec<Rollout>, cfg: &DistillConfig) -> Result<Batch, Pip
     })
 }
 
-fn samples_of(b: &Batch, instruments: &[Instrument], iteration: usize) -> Samples {
+fn samples_of(
+    b: &Batch,
+    instruments: &[Instrument],
+    iteration: usize,
+    cfg: &DistillConfig,
+) -> Samples {
     let mut s = Samples::new(instruments.to_vec());
     for (i, (r, l)) in b.rollouts.iter().zip(&b.labels).enumerate() {
-        s.push(r, l, i, iteration);
+        s.push(
+            r,
+            l,
+            i,
+            iteration,
+            cfg.critical_weight,
+            cfg.critical_margin_deg.to_radians(),
+        );
     }
     s
 }
@@ -713,10 +744,11 @@ type Fitted = (Tree, Tree, Vec<(Rule, RulePath)>);
 fn fit(samples: &Samples, cfg: &DistillConfig, throttle_max: f64) -> Result<Fitted, PipelineError> {
     let p = tree_params(cfg, samples.len());
     let modes: Vec<usize> = samples.mode.iter().map(|m| m.index()).collect();
-    let mode_tree = Tree::fit_classifier(&samples.x, &modes, None, &p)?;
+    let w = Some(samples.weight.as_slice());
+    let mode_tree = Tree::fit_classifier(&samples.x, &modes, w, &p)?;
     let rules_tree = match cfg.rules_from {
         RulesFrom::PitchTarget => {
-            Tree::fit_regressor(&samples.x, &samples.pitch_target_rad, None, &p)?
+            Tree::fit_regressor(&samples.x, &samples.pitch_target_rad, w, &p)?
         }
         RulesFrom::Modes => mode_tree.clone(),
     };
@@ -914,7 +946,7 @@ pub fn distill(cfg: &DistillConfig) -> Result<DistillOutcome, PipelineError> {
     let batch0 = label_batch(kept, cfg)?;
     tm.wmssa_s = t0.elapsed().as_secs_f64();
     let instruments = dataset::instruments(cfg.with_alpha, cfg.with_f_factor);
-    let samples0 = samples_of(&batch0, &instruments, 0);
+    let samples0 = samples_of(&batch0, &instruments, 0, cfg);
     if samples0.is_empty() {
         return Err(DatasetError::Empty("no post-warning samples".into()).into());
     }
@@ -954,7 +986,7 @@ pub fn distill(cfg: &DistillConfig) -> Result<DistillOutcome, PipelineError> {
         let (survival, h) = score(&rollouts);
         let t0 = Instant::now();
         let b = label_batch(rollouts, cfg)?;
-        let own = samples_of(&b, &instruments, k + 1);
+        let own = samples_of(&b, &instruments, k + 1, cfg);
         tm.dagger_relabel_s += t0.elapsed().as_secs_f64();
         iterates.push(IterateSummary {
             iteration: k,
@@ -1854,9 +1886,9 @@ pub fn write_outputs(o: &DistillOutcome, sop_path: &Path, dir: &Path) -> Result<
 pub struct DistillBench {
     /// Teacher.
     pub teacher: String,
-    /// Episodes flown.
+    /// Episodes flown (seeded draws of paper-nominal, until enough escapes were kept).
     pub episodes: usize,
-    /// Escapes kept.
+    /// Escapes kept and distilled.
     pub kept: usize,
     /// Samples.
     pub samples: usize,
@@ -1880,21 +1912,31 @@ pub struct DistillBench {
     pub git_revision: String,
 }
 
-/// Distil `episodes` seeded draws of paper-nominal flown by `teacher`, end to end without the
-/// closed-loop parts: the rollouts are timed separately from W-MSSA + modes + PrefixSpan + CART.
+/// Distil `episodes` successful escapes of `teacher` on seeded draws of paper-nominal, end to end
+/// without the closed-loop parts: the rollouts are timed separately from W-MSSA + modes +
+/// PrefixSpan + CART.
 ///
 /// # Errors
 /// As [`distill`].
 pub fn bench(teacher: &str, episodes: usize, jobs: usize) -> Result<DistillBench, PipelineError> {
     let mut cfg = DistillConfig::new(Teacher::parse(teacher), "F");
-    cfg.episodes = episodes;
     cfg.jobs = jobs;
-    let (cases, _) = training_cases(&cfg)?;
     let f = dataset::spec_factory(&cfg.teacher.spec);
+    // Fly draws until `episodes` escapes are kept (at most 4 × `episodes` draws), so that
+    // exactly that many episodes are distilled.
     let t0 = Instant::now();
-    let flown = dataset::fly_cases(&cases, &f, None, cfg.warning, jobs)?;
+    let mut kept: Vec<Rollout> = Vec::new();
+    let mut flown_n = 0;
+    while kept.len() < episodes && flown_n < 4 * episodes.max(1) {
+        let want = (episodes - kept.len()).max(1);
+        cfg.episodes = flown_n + want;
+        let (cases, _) = training_cases(&cfg)?;
+        let flown = dataset::fly_cases(&cases[flown_n..], &f, None, cfg.warning, jobs)?;
+        flown_n += want;
+        kept.extend(flown.into_iter().filter(|r| r.survived()));
+    }
+    kept.truncate(episodes);
     let rollouts_s = t0.elapsed().as_secs_f64();
-    let kept: Vec<Rollout> = flown.into_iter().filter(|r| r.survived()).collect();
     if kept.is_empty() {
         return Err(DatasetError::Empty("the teacher survived no episode".into()).into());
     }
@@ -1902,7 +1944,7 @@ pub fn bench(teacher: &str, episodes: usize, jobs: usize) -> Result<DistillBench
     let t1 = Instant::now();
     let b = label_batch(kept, &cfg)?;
     let instruments = dataset::instruments(false, false);
-    let samples = samples_of(&b, &instruments, 0);
+    let samples = samples_of(&b, &instruments, 0, &cfg);
     let wmssa_s = t1.elapsed().as_secs_f64();
     let t2 = Instant::now();
     let db: Vec<Vec<Mode>> = b
@@ -1925,7 +1967,7 @@ pub fn bench(teacher: &str, episodes: usize, jobs: usize) -> Result<DistillBench
     let cart_s = t3.elapsed().as_secs_f64();
     Ok(DistillBench {
         teacher: teacher.into(),
-        episodes,
+        episodes: flown_n,
         kept: b.rollouts.len(),
         samples: samples.len(),
         rollouts_s,
@@ -1985,6 +2027,7 @@ mod tests {
             s.episode.push(0);
             s.iteration.push(0);
             s.t_s.push(0.1 * k as f64);
+            s.weight.push(1.0);
         }
         s
     }

@@ -21,8 +21,8 @@ use crate::control::{EpisodeContext, Observation};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::actuators::Controls;
 use crate::sim::{Outcome, Simulator};
-use crate::wind::ffactor::TrailingMeanF;
 use crate::wind::WindSum;
+use crate::wind::ffactor::TrailingMeanF;
 pub use obs::{ACTION_FIELDS, ObsField, ObsLayout, action_bounds, to_physical};
 use serde::{Deserialize, Serialize};
 
@@ -66,7 +66,13 @@ pub const N_FEATURES: usize = 7;
 
 /// Names of the reward features, in order (the manual reward's terms).
 pub const FEATURE_NAMES: [&str; N_FEATURES] = [
-    "alive", "e_V", "e_h", "e_theta", "e_phi", "e_psi", "violation",
+    "alive",
+    "e_V",
+    "e_h",
+    "e_theta",
+    "e_phi",
+    "e_psi",
+    "violation",
 ];
 
 /// Constants of the manual reward's error terms (the seed gives the weights and the targets;
@@ -361,7 +367,7 @@ impl Env {
         self.done = false;
         let trim = self.ctx.trim;
         while self.step_index < warn_steps {
-            if self.step_index % self.control_every == 0 {
+            if self.step_index.is_multiple_of(self.control_every) {
                 self.observe();
             }
             self.step_index += 1;
@@ -470,7 +476,8 @@ impl Env {
     /// Summary of the current (usually finished) episode.
     pub fn summary(&self) -> EpisodeSummary {
         let m = &self.sim.metrics;
-        let failed = self.sim.outcome.is_terminal() || self.last_obs.alpha_rad >= self.cfg.errors.violation_alpha_rad;
+        let failed = self.sim.outcome.is_terminal()
+            || self.last_obs.alpha_rad >= self.cfg.errors.violation_alpha_rad;
         let outcome = if self.sim.outcome.is_terminal() {
             self.sim.outcome
         } else if failed {
@@ -516,7 +523,10 @@ mod tests {
         let r = reward(&MANUAL_WEIGHTS, &phi);
         let expect = 1.0 - 0.5 * 2.0 - 0.3 * 3.0 - 0.1 * 0.1 - 0.1 * 0.2 - 0.1 * 0.3;
         assert!((r - expect).abs() < 1e-12);
-        assert_eq!(reward(&MANUAL_WEIGHTS, &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]), -1000.0);
+        assert_eq!(
+            reward(&MANUAL_WEIGHTS, &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]),
+            -1000.0
+        );
         assert_eq!(huber(0.5), 0.125);
         assert_eq!(huber(-3.0), 2.5);
     }

@@ -253,7 +253,10 @@ mod tests {
         ObsLayout::Instruments.write(&o, 0.0, &mut v);
         assert!((v[3] - (6.2 - std::f32::consts::TAU)).abs() < 1e-5);
         assert_eq!(v[13], -0.02);
-        assert_eq!(v[14], 0.004, "rudder before aileron, as in the action order");
+        assert_eq!(
+            v[14], 0.004,
+            "rudder before aileron, as in the action order"
+        );
         o.yaw_rad = 0.5;
         let mut p = vec![0.0f32; 5];
         ObsLayout::Paper.write(&o, 0.4, &mut p);

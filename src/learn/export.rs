@@ -46,7 +46,11 @@ pub fn policy_net(
 }
 
 /// Metadata of a trained policy (the exporter adds the layouts, git revision and version).
-pub fn metadata(cfg: &TrainConfig, scenario: &str, extra: &[(&str, String)]) -> BTreeMap<String, String> {
+pub fn metadata(
+    cfg: &TrainConfig,
+    scenario: &str,
+    extra: &[(&str, String)],
+) -> BTreeMap<String, String> {
     let mut m = BTreeMap::new();
     m.insert("algorithm".into(), cfg.algorithm.name().into());
     m.insert("scenarios".into(), scenario.into());
@@ -54,7 +58,11 @@ pub fn metadata(cfg: &TrainConfig, scenario: &str, extra: &[(&str, String)]) -> 
     m.insert("total_steps".into(), cfg.total_steps.to_string());
     m.insert(
         "action_order".into(),
-        ACTION_FIELDS.iter().map(|f| f.name).collect::<Vec<_>>().join(","),
+        ACTION_FIELDS
+            .iter()
+            .map(|f| f.name)
+            .collect::<Vec<_>>()
+            .join(","),
     );
     m.insert(
         "train_config".into(),

@@ -81,7 +81,10 @@ impl MlpShape {
     /// # Panics
     /// With fewer than two sizes or a zero width.
     pub fn new(sizes: &[usize]) -> Self {
-        assert!(sizes.len() >= 2 && sizes.iter().all(|&s| s > 0), "MLP sizes {sizes:?}");
+        assert!(
+            sizes.len() >= 2 && sizes.iter().all(|&s| s > 0),
+            "MLP sizes {sizes:?}"
+        );
         let mut offsets = Vec::with_capacity(sizes.len() - 1);
         let mut o = 0;
         for w in sizes.windows(2) {
@@ -171,7 +174,9 @@ impl MlpShape {
                 out.extend_from_slice(b);
             }
             // out (n×o) += inp (n×i) · Wᵀ (i×o)
-            gemm(n, i, o, inp, i as isize, 1, w, 1, i as isize, 1.0, out, o as isize);
+            gemm(
+                n, i, o, inp, i as isize, 1, w, 1, i as isize, 1.0, out, o as isize,
+            );
             if l + 1 < nl {
                 for v in out.iter_mut() {
                     *v = v.tanh();
@@ -183,7 +188,14 @@ impl MlpShape {
 
     /// Backward pass after [`forward`](Self::forward): `d_out` (n × n_out) is ∂L/∂output;
     /// the parameter gradient is ADDED to `grad`. Returns nothing about the input.
-    pub fn backward(&self, p: &[f32], ws: &mut Workspace, d_out: &[f32], n: usize, grad: &mut [f32]) {
+    pub fn backward(
+        &self,
+        p: &[f32],
+        ws: &mut Workspace,
+        d_out: &[f32],
+        n: usize,
+        grad: &mut [f32],
+    ) {
         let nl = self.n_layers();
         assert_eq!(d_out.len(), n * self.n_out(), "output-gradient shape");
         assert_eq!(grad.len(), self.n_params, "gradient length");
@@ -199,7 +211,9 @@ impl MlpShape {
             {
                 let (gw, gb) = grad[w0..w0 + i * o + o].split_at_mut(i * o);
                 // dW (o×i) += deltaᵀ (o×n) · inp (n×i)
-                gemm(o, n, i, &delta, 1, o as isize, inp, i as isize, 1, 1.0, gw, i as isize);
+                gemm(
+                    o, n, i, &delta, 1, o as isize, inp, i as isize, 1, 1.0, gw, i as isize,
+                );
                 for r in 0..n {
                     for (g, d) in gb.iter_mut().zip(&delta[r * o..(r + 1) * o]) {
                         *g += d;
@@ -210,7 +224,20 @@ impl MlpShape {
                 delta_prev.clear();
                 delta_prev.resize(n * i, 0.0);
                 // d inp (n×i) = delta (n×o) · W (o×i)
-                gemm(n, o, i, &delta, o as isize, 1, w, i as isize, 1, 0.0, &mut delta_prev, i as isize);
+                gemm(
+                    n,
+                    o,
+                    i,
+                    &delta,
+                    o as isize,
+                    1,
+                    w,
+                    i as isize,
+                    1,
+                    0.0,
+                    &mut delta_prev,
+                    i as isize,
+                );
                 // through the tanh of layer l−1's output
                 for (d, h) in delta_prev.iter_mut().zip(inp.iter()) {
                     *d *= 1.0 - h * h;
@@ -481,14 +508,26 @@ mod tests {
         let eps = 1e-6;
         for r in 0..n {
             let x64: Vec<f64> = x[r * 3..r * 3 + 3].iter().map(|&v| f64::from(v)).collect();
-            let plus: Vec<f64> = p64.iter().zip(&dp).map(|(a, d)| a + eps * f64::from(*d)).collect();
-            let minus: Vec<f64> = p64.iter().zip(&dp).map(|(a, d)| a - eps * f64::from(*d)).collect();
+            let plus: Vec<f64> = p64
+                .iter()
+                .zip(&dp)
+                .map(|(a, d)| a + eps * f64::from(*d))
+                .collect();
+            let minus: Vec<f64> = p64
+                .iter()
+                .zip(&dp)
+                .map(|(a, d)| a - eps * f64::from(*d))
+                .collect();
             let yp = forward_f64(&s, &plus, &x64);
             let ym = forward_f64(&s, &minus, &x64);
             let y0 = forward_f64(&s, &p64, &x64);
             for a in 0..2 {
                 let fd = (yp[a] - ym[a]) / (2.0 * eps);
-                assert!((fd - dy[r * 2 + a]).abs() < 1e-7, "{fd} vs {}", dy[r * 2 + a]);
+                assert!(
+                    (fd - dy[r * 2 + a]).abs() < 1e-7,
+                    "{fd} vs {}",
+                    dy[r * 2 + a]
+                );
                 assert!((y0[a] - y[r * 2 + a]).abs() < 1e-12);
             }
         }
@@ -499,8 +538,15 @@ mod tests {
         let mut g = vec![0.0f32; s.n_params()];
         s.backward(&p, &mut ws, &c, n, &mut g);
         let lhs: f64 = dy.iter().zip(&c).map(|(a, b)| a * f64::from(*b)).sum();
-        let rhs: f64 = g.iter().zip(&dp).map(|(a, b)| f64::from(*a) * f64::from(*b)).sum();
-        assert!((lhs - rhs).abs() < 1e-5 * (1.0 + lhs.abs()), "{lhs} vs {rhs}");
+        let rhs: f64 = g
+            .iter()
+            .zip(&dp)
+            .map(|(a, b)| f64::from(*a) * f64::from(*b))
+            .sum();
+        assert!(
+            (lhs - rhs).abs() < 1e-5 * (1.0 + lhs.abs()),
+            "{lhs} vs {rhs}"
+        );
     }
 
     #[test]

@@ -225,7 +225,8 @@ impl RunningMeanStd {
     pub fn normalize(&self, x: &[f32], out: &mut [f32]) {
         for i in 0..x.len() {
             let s = (self.var[i] as f32 + super::policy::OBS_VAR_EPS).sqrt();
-            out[i] = ((x[i] - self.mean[i] as f32) / s).clamp(-super::policy::OBS_CLIP, super::policy::OBS_CLIP);
+            out[i] = ((x[i] - self.mean[i] as f32) / s)
+                .clamp(-super::policy::OBS_CLIP, super::policy::OBS_CLIP);
         }
     }
 }
@@ -317,7 +318,11 @@ pub mod nan_null {
 
     /// Serialise NaN as `null`.
     pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
-        if v.is_nan() { s.serialize_none() } else { s.serialize_f64(*v) }
+        if v.is_nan() {
+            s.serialize_none()
+        } else {
+            s.serialize_f64(*v)
+        }
     }
 
     /// Deserialise `null` as NaN.
@@ -500,8 +505,8 @@ impl Trainer {
     pub fn eta(&self) -> [f64; N_FEATURES] {
         let mut e = MANUAL_WEIGHTS;
         if self.cfg.algorithm == Algorithm::ArPpo {
-            for j in 0..N_FEATURES {
-                e[j] *= self.zeta[j].exp();
+            for (w, z) in e.iter_mut().zip(&self.zeta) {
+                *w *= z.exp();
             }
         }
         e
@@ -546,14 +551,22 @@ impl Trainer {
                         let mut ws_a = Workspace::default();
                         let mut ws_c = Workspace::default();
                         let mut norm = vec![0.0f32; m * n_obs];
-                        let value_of = |obs: &[f32], k: usize, ws_c: &mut Workspace, params: &[f32]| -> Vec<f32> {
+                        let value_of = |obs: &[f32],
+                                        k: usize,
+                                        ws_c: &mut Workspace,
+                                        params: &[f32]|
+                         -> Vec<f32> {
                             c_shape.forward(params, obs, k, ws_c).to_vec()
                         };
                         for _t in 0..t_n {
                             for (j, w) in ws.iter().enumerate() {
-                                agent.obs_rms.normalize(&w.obs_raw, &mut norm[j * n_obs..(j + 1) * n_obs]);
+                                agent
+                                    .obs_rms
+                                    .normalize(&w.obs_raw, &mut norm[j * n_obs..(j + 1) * n_obs]);
                             }
-                            let mu = a_shape.forward(&agent.actor[..n_ap], &norm, m, &mut ws_a).to_vec();
+                            let mu = a_shape
+                                .forward(&agent.actor[..n_ap], &norm, m, &mut ws_a)
+                                .to_vec();
                             let v = value_of(&norm, m, &mut ws_c, &agent.critic);
                             let mv = if meta_on {
                                 value_of(&norm, m, &mut ws_c, &agent.meta_critic)
@@ -589,12 +602,14 @@ impl Trainer {
                                         agent.obs_rms.normalize(&o, &mut on);
                                         fv = value_of(&on, 1, &mut ws_c, &agent.critic)[0];
                                         if meta_on {
-                                            fmv = value_of(&on, 1, &mut ws_c, &agent.meta_critic)[0];
+                                            fmv =
+                                                value_of(&on, 1, &mut ws_c, &agent.meta_critic)[0];
                                         }
                                     }
                                     out.final_value.push(fv);
                                     out.final_meta_value.push(fmv);
-                                    out.episodes.push((w.index, w.env.summary(), w.manual_return));
+                                    out.episodes
+                                        .push((w.index, w.env.summary(), w.manual_return));
                                     w.episodes_done += 1;
                                     w.episode_seed = w.seed_for();
                                     w.actions_this_episode.clear();
@@ -611,7 +626,9 @@ impl Trainer {
                             }
                         }
                         for (j, w) in ws.iter().enumerate() {
-                            agent.obs_rms.normalize(&w.obs_raw, &mut norm[j * n_obs..(j + 1) * n_obs]);
+                            agent
+                                .obs_rms
+                                .normalize(&w.obs_raw, &mut norm[j * n_obs..(j + 1) * n_obs]);
                         }
                         out.last_value = value_of(&norm, m, &mut ws_c, &agent.critic);
                         out.last_meta_value = if meta_on {
@@ -623,7 +640,10 @@ impl Trainer {
                     })
                 })
                 .collect();
-            handles.into_iter().map(|h| h.join().expect("rollout thread")).collect()
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("rollout thread"))
+                .collect()
         });
         // Interleave the per-thread, env-major-within-step data into step-major order.
         let mut b = Batch::default();
@@ -653,10 +673,12 @@ impl Trainer {
                 for j in 0..*m {
                     let src = t * m + j;
                     let dst = t * e_n + off + j;
-                    b.obs[dst * n_obs..(dst + 1) * n_obs].copy_from_slice(&c.obs[src * n_obs..(src + 1) * n_obs]);
+                    b.obs[dst * n_obs..(dst + 1) * n_obs]
+                        .copy_from_slice(&c.obs[src * n_obs..(src + 1) * n_obs]);
                     b.raw_obs[dst * n_obs..(dst + 1) * n_obs]
                         .copy_from_slice(&c.raw_obs[src * n_obs..(src + 1) * n_obs]);
-                    b.actions[dst * 4..dst * 4 + 4].copy_from_slice(&c.actions[src * 4..src * 4 + 4]);
+                    b.actions[dst * 4..dst * 4 + 4]
+                        .copy_from_slice(&c.actions[src * 4..src * 4 + 4]);
                     b.logp[dst] = c.logp[src];
                     b.values[dst] = c.values[src];
                     b.meta_values[dst] = c.meta_values[src];
@@ -701,8 +723,21 @@ impl Trainer {
         )
     }
 
-    fn weighted_logp_grad(&self, actor: &[f32], obs: &[f32], actions: &[f32], w: &[f64]) -> Vec<f32> {
-        weighted_logp_grad(&self.agent.actor_shape(), actor, obs, actions, w, self.cfg.ppo.threads)
+    fn weighted_logp_grad(
+        &self,
+        actor: &[f32],
+        obs: &[f32],
+        actions: &[f32],
+        w: &[f64],
+    ) -> Vec<f32> {
+        weighted_logp_grad(
+            &self.agent.actor_shape(),
+            actor,
+            obs,
+            actions,
+            w,
+            self.cfg.ppo.threads,
+        )
     }
 
     fn directional_logp(&self, actor: &[f32], u: &[f32], obs: &[f32], actions: &[f32]) -> Vec<f64> {
@@ -741,36 +776,56 @@ impl Trainer {
             let w = normalized(&meta_adv);
             let wn: Vec<f64> = w.iter().map(|v| v / n as f64).collect();
             let g_meta = self.weighted_logp_grad(&self.agent.actor, &b.obs, &b.actions, &wn);
-            let u: Vec<f32> = g_meta.iter().zip(&snap.precond).map(|(g, p)| g * p).collect();
+            let u: Vec<f32> = g_meta
+                .iter()
+                .zip(&snap.precond)
+                .map(|(g, p)| g * p)
+                .collect();
             let c = self.directional_logp(&snap.actor, &u, &snap.obs, &snap.actions);
             let grad_eta = meta_gradient(&c, &snap.d_adv, snap.alpha);
             let eta = self.eta();
             let mut gz: Vec<f32> = (0..N_FEATURES)
-                .map(|j| if j == 0 { 0.0 } else { (eta[j] * grad_eta[j]) as f32 })
+                .map(|j| {
+                    if j == 0 {
+                        0.0
+                    } else {
+                        (eta[j] * grad_eta[j]) as f32
+                    }
+                })
                 .collect();
-            meta_grad_norm = clip_global_norm(&mut [&mut gz], self.cfg.meta.max_grad_norm as f32) as f64;
+            meta_grad_norm =
+                clip_global_norm(&mut [&mut gz], self.cfg.meta.max_grad_norm as f32) as f64;
             let gzf: [f64; N_FEATURES] = std::array::from_fn(|j| f64::from(gz[j]));
             if let Some(prev) = self.prev_meta_grad {
                 let dot: f64 = (0..N_FEATURES).map(|j| prev[j] * gzf[j]).sum();
                 let na: f64 = prev.iter().map(|v| v * v).sum::<f64>().sqrt();
                 let nb: f64 = gzf.iter().map(|v| v * v).sum::<f64>().sqrt();
-                meta_grad_cos = if na > 0.0 && nb > 0.0 { dot / (na * nb) } else { 0.0 };
+                meta_grad_cos = if na > 0.0 && nb > 0.0 {
+                    dot / (na * nb)
+                } else {
+                    0.0
+                };
             }
             self.prev_meta_grad = Some(gzf);
             // Ascent: Adam descends, so feed −∇.
             let mut z: Vec<f32> = self.zeta.iter().map(|&v| v as f32).collect();
             let neg: Vec<f32> = gz.iter().map(|g| -g).collect();
-            self.adam_zeta.step(&mut z, &neg, self.cfg.meta.learning_rate as f32);
+            self.adam_zeta
+                .step(&mut z, &neg, self.cfg.meta.learning_rate as f32);
             let bnd = self.cfg.meta.zeta_bound;
-            for j in 1..N_FEATURES {
-                self.zeta[j] = f64::from(z[j]).clamp(-bnd, bnd);
+            for (zeta, &zj) in self.zeta.iter_mut().zip(&z).skip(1) {
+                *zeta = f64::from(zj).clamp(-bnd, bnd);
             }
             self.zeta[0] = 0.0;
         }
 
         // Inner rewards with the current η, scaled by the running std of the discounted return.
         let eta = self.eta();
-        let raw_r: Vec<f64> = b.features.iter().map(|phi| env::reward(&eta, phi)).collect();
+        let raw_r: Vec<f64> = b
+            .features
+            .iter()
+            .map(|phi| env::reward(&eta, phi))
+            .collect();
         let mut scale = 1.0;
         if self.cfg.ppo.normalize_reward {
             let mut rets = Vec::with_capacity(n);
@@ -787,7 +842,10 @@ impl Trainer {
             self.ret_rms.update(&rets);
             scale = 1.0 / (self.ret_rms.var[0] + 1e-8).sqrt();
         }
-        let rewards: Vec<f64> = raw_r.iter().map(|r| (r * scale).clamp(-10.0, 10.0)).collect();
+        let rewards: Vec<f64> = raw_r
+            .iter()
+            .map(|r| (r * scale).clamp(-10.0, 10.0))
+            .collect();
         let (adv, ret) = self.gae(
             &rewards,
             &b.values,
@@ -799,8 +857,7 @@ impl Trainer {
         );
 
         // The meta snapshot of this batch: ∂Â/∂η through the batch normalisation.
-        let n_minibatch_steps =
-            (self.cfg.ppo.epochs * n.div_ceil(self.cfg.ppo.minibatch)) as f64;
+        let n_minibatch_steps = (self.cfg.ppo.epochs * n.div_ceil(self.cfg.ppo.minibatch)) as f64;
         if meta_on {
             let psi = feature_gae(
                 &b.features,
@@ -863,7 +920,14 @@ impl Trainer {
     }
 
     /// PPO epochs over the batch. Returns [policy loss, value loss, approx KL, clip fraction].
-    fn update(&mut self, b: &Batch, adv: &[f64], ret: &[f64], meta_ret: &[f64], lr: f64) -> [f64; 4] {
+    fn update(
+        &mut self,
+        b: &Batch,
+        adv: &[f64],
+        ret: &[f64],
+        meta_ret: &[f64],
+        lr: f64,
+    ) -> [f64; 4] {
         let p = self.cfg.ppo.clone();
         let n = adv.len();
         let meta_on = self.cfg.algorithm == Algorithm::ArPpo;
@@ -886,7 +950,7 @@ impl Trainer {
                 let mb_adv = normalized(&mb_adv);
                 let ranges = split_ranges(bsz, p.threads.max(1));
                 let agent = &self.agent;
-                let parts: Vec<(Vec<f32>, Vec<f32>, Vec<f32>, [f64; 4])> = std::thread::scope(|sc| {
+                let parts: Vec<GradParts> = std::thread::scope(|sc| {
                     let hs: Vec<_> = ranges
                         .iter()
                         .map(|r| {
@@ -897,7 +961,8 @@ impl Trainer {
                                 let k = r.len();
                                 let mut ga = vec![0.0f32; agent.actor.len()];
                                 let mut gc = vec![0.0f32; agent.critic.len()];
-                                let mut gm = vec![0.0f32; if meta_on { agent.meta_critic.len() } else { 0 }];
+                                let mut gm =
+                                    vec![0.0f32; if meta_on { agent.meta_critic.len() } else { 0 }];
                                 let mut st = [0.0f64; 4];
                                 if k == 0 {
                                     return (ga, gc, gm, st);
@@ -908,7 +973,9 @@ impl Trainer {
                                     x.extend_from_slice(&b.obs[i * n_obs..(i + 1) * n_obs]);
                                 }
                                 let mut ws = Workspace::default();
-                                let mu = a_shape.forward(&agent.actor[..n_ap], &x, k, &mut ws).to_vec();
+                                let mu = a_shape
+                                    .forward(&agent.actor[..n_ap], &x, k, &mut ws)
+                                    .to_vec();
                                 let ls = &agent.actor[n_ap..];
                                 let mut d_mu = vec![0.0f32; k * 4];
                                 let mut d_ls = [0.0f64; 4];
@@ -926,7 +993,11 @@ impl Trainer {
                                     if (ratio - 1.0).abs() > eps {
                                         st[3] += 1.0;
                                     }
-                                    let g_lp = if pg1 >= pg2 { -ah * ratio / bsz as f64 } else { 0.0 };
+                                    let g_lp = if pg1 >= pg2 {
+                                        -ah * ratio / bsz as f64
+                                    } else {
+                                        0.0
+                                    };
                                     for c in 0..4 {
                                         let s = f64::from(ls[c]).exp();
                                         let z = (f64::from(a[c]) - f64::from(mu[jj * 4 + c])) / s;
@@ -934,17 +1005,28 @@ impl Trainer {
                                         d_ls[c] += g_lp * (z * z - 1.0);
                                     }
                                 }
-                                a_shape.backward(&agent.actor[..n_ap], &mut ws, &d_mu, k, &mut ga[..n_ap]);
+                                a_shape.backward(
+                                    &agent.actor[..n_ap],
+                                    &mut ws,
+                                    &d_mu,
+                                    k,
+                                    &mut ga[..n_ap],
+                                );
                                 for c in 0..4 {
                                     ga[n_ap + c] += d_ls[c] as f32;
                                 }
                                 // Value losses (inner critic; meta critic for AR-PPO).
-                                let mut value_grad = |params: &[f32], old: &[f32], targets: &[f64], g: &mut [f32]| -> f64 {
+                                let mut value_grad = |params: &[f32],
+                                                      old: &[f32],
+                                                      targets: &[f64],
+                                                      g: &mut [f32]|
+                                 -> f64 {
                                     let v = c_shape.forward(params, &x, k, &mut ws).to_vec();
                                     let mut dv = vec![0.0f32; k];
                                     let mut loss = 0.0;
                                     for (jj, &i) in ids.iter().enumerate() {
-                                        let (vv, vo, rt) = (f64::from(v[jj]), f64::from(old[i]), targets[i]);
+                                        let (vv, vo, rt) =
+                                            (f64::from(v[jj]), f64::from(old[i]), targets[i]);
                                         let vc = vo + (vv - vo).clamp(-eps, eps);
                                         let (l1, l2) = ((vv - rt).powi(2), (vc - rt).powi(2));
                                         loss += 0.5 * l1.max(l2);
@@ -962,17 +1044,31 @@ impl Trainer {
                                 };
                                 st[1] += value_grad(&agent.critic, &b.values, ret, &mut gc);
                                 if meta_on {
-                                    value_grad(&agent.meta_critic, &b.meta_values, meta_ret, &mut gm);
+                                    value_grad(
+                                        &agent.meta_critic,
+                                        &b.meta_values,
+                                        meta_ret,
+                                        &mut gm,
+                                    );
                                 }
                                 (ga, gc, gm, st)
                             })
                         })
                         .collect();
-                    hs.into_iter().map(|h| h.join().expect("update thread")).collect()
+                    hs.into_iter()
+                        .map(|h| h.join().expect("update thread"))
+                        .collect()
                 });
                 let mut ga = vec![0.0f32; self.agent.actor.len()];
                 let mut gc = vec![0.0f32; self.agent.critic.len()];
-                let mut gm = vec![0.0f32; if meta_on { self.agent.meta_critic.len() } else { 0 }];
+                let mut gm = vec![
+                    0.0f32;
+                    if meta_on {
+                        self.agent.meta_critic.len()
+                    } else {
+                        0
+                    }
+                ];
                 for (a, c, m, st) in parts {
                     add_into(&mut ga, &a);
                     add_into(&mut gc, &c);
@@ -988,10 +1084,12 @@ impl Trainer {
                 }
                 clip_global_norm(&mut [&mut ga, &mut gc], p.max_grad_norm as f32);
                 self.adam_actor.step(&mut self.agent.actor, &ga, lr as f32);
-                self.adam_critic.step(&mut self.agent.critic, &gc, lr as f32);
+                self.adam_critic
+                    .step(&mut self.agent.critic, &gc, lr as f32);
                 if meta_on {
                     clip_global_norm(&mut [&mut gm], p.max_grad_norm as f32);
-                    self.adam_meta_critic.step(&mut self.agent.meta_critic, &gm, lr as f32);
+                    self.adam_meta_critic
+                        .step(&mut self.agent.meta_critic, &gm, lr as f32);
                 }
                 // Keep σ in a sane range.
                 for c in 0..4 {
@@ -999,7 +1097,12 @@ impl Trainer {
                 }
             }
         }
-        [acc[0] / count, acc[1] / count, acc[2] / count, acc[3] / count]
+        [
+            acc[0] / count,
+            acc[1] / count,
+            acc[2] / count,
+            acc[3] / count,
+        ]
     }
 }
 
@@ -1135,6 +1238,7 @@ pub fn gae(
 ) -> (Vec<f64>, Vec<f64>) {
     let t_n = rewards.len() / e_n;
     let mut adv = vec![0.0; t_n * e_n];
+    #[allow(clippy::needless_range_loop)] // e indexes the step-major layout, not just last_values
     for e in 0..e_n {
         let mut next_adv = 0.0;
         for t in (0..t_n).rev() {
@@ -1155,7 +1259,11 @@ pub fn gae(
             adv[i] = next_adv;
         }
     }
-    let ret = adv.iter().zip(values).map(|(a, &v)| a + f64::from(v)).collect();
+    let ret = adv
+        .iter()
+        .zip(values)
+        .map(|(a, &v)| a + f64::from(v))
+        .collect();
     (adv, ret)
 }
 
@@ -1255,7 +1363,12 @@ pub fn weighted_logp_grad(
                     }
                     let mut ws = Workspace::default();
                     let mu = shape
-                        .forward(&actor[..n_ap], &obs[r.start * n_obs..r.end * n_obs], k, &mut ws)
+                        .forward(
+                            &actor[..n_ap],
+                            &obs[r.start * n_obs..r.end * n_obs],
+                            k,
+                            &mut ws,
+                        )
                         .to_vec();
                     let log_std = &actor[n_ap..];
                     let mut d_mu = vec![0.0f32; k * 4];
@@ -1276,7 +1389,9 @@ pub fn weighted_logp_grad(
                 })
             })
             .collect();
-        hs.into_iter().map(|h| h.join().expect("gradient thread")).collect()
+        hs.into_iter()
+            .map(|h| h.join().expect("gradient thread"))
+            .collect()
     });
     sum_parts(parts)
 }
@@ -1307,10 +1422,15 @@ pub fn directional_logp(
         .collect()
 }
 
-fn split_ranges(
-n: usize, parts: usize) -> Vec<std::ops::Range<usize>> {
+/// One thread's share of a minibatch: actor, critic and meta-critic gradients, and the loss
+/// statistics (policy loss, value loss, approx. KL, clipped count).
+type GradParts = (Vec<f32>, Vec<f32>, Vec<f32>, [f64; 4]);
+
+fn split_ranges(n: usize, parts: usize) -> Vec<std::ops::Range<usize>> {
     let per = n.div_ceil(parts.max(1));
-    (0..parts).map(|i| (i * per).min(n)..((i + 1) * per).min(n)).collect()
+    (0..parts)
+        .map(|i| (i * per).min(n)..((i + 1) * per).min(n))
+        .collect()
 }
 
 fn add_into(a: &mut [f32], b: &[f32]) {
@@ -1343,10 +1463,18 @@ fn explained_variance(values: &[f32], returns: &[f64]) -> f64 {
     let n = returns.len() as f64;
     let mr = returns.iter().sum::<f64>() / n;
     let var_r = returns.iter().map(|r| (r - mr).powi(2)).sum::<f64>() / n;
-    let diff: Vec<f64> = returns.iter().zip(values).map(|(r, &v)| r - f64::from(v)).collect();
+    let diff: Vec<f64> = returns
+        .iter()
+        .zip(values)
+        .map(|(r, &v)| r - f64::from(v))
+        .collect();
     let md = diff.iter().sum::<f64>() / n;
     let var_d = diff.iter().map(|d| (d - md).powi(2)).sum::<f64>() / n;
-    if var_r == 0.0 { f64::NAN } else { 1.0 - var_d / var_r }
+    if var_r == 0.0 {
+        f64::NAN
+    } else {
+        1.0 - var_d / var_r
+    }
 }
 
 #[cfg(test)]
@@ -1396,7 +1524,12 @@ mod tests {
             d5,
         ];
         for t in 0..6 {
-            assert!((adv[t] - want[t]).abs() < 1e-12, "t = {t}: {} vs {}", adv[t], want[t]);
+            assert!(
+                (adv[t] - want[t]).abs() < 1e-12,
+                "t = {t}: {} vs {}",
+                adv[t],
+                want[t]
+            );
             assert!((ret[t] - (want[t] + v64[t])).abs() < 1e-12);
         }
     }
@@ -1426,7 +1559,9 @@ mod tests {
         let fv: Vec<f32> = (0..n).map(|i| if trunc[i] { 0.3 } else { 0.0 }).collect();
         let last = vec![0.2f32, -0.1];
         let (g, l) = (0.97, 0.9);
-        let precond: Vec<f32> = (0..actor.len()).map(|_| (1.0 + lcg(&mut seed)) as f32).collect();
+        let precond: Vec<f32> = (0..actor.len())
+            .map(|_| (1.0 + lcg(&mut seed)) as f32)
+            .collect();
         let alpha = 0.5;
         // Second batch for the outer objective.
         let obs2: Vec<f32> = (0..n * 3).map(|_| (2.0 * lcg(&mut seed)) as f32).collect();
@@ -1528,7 +1663,14 @@ mod tests {
         assert_eq!(a.agent, c.agent, "resumed run equals the uninterrupted one");
         assert_eq!(a.eta(), c.eta());
         assert_ne!(a.eta(), MANUAL_WEIGHTS, "AR-PPO moved η");
-        let mut d = Trainer::new(&sc, TrainConfig { seed: 6, ..tiny(Algorithm::ArPpo) }).unwrap();
+        let mut d = Trainer::new(
+            &sc,
+            TrainConfig {
+                seed: 6,
+                ..tiny(Algorithm::ArPpo)
+            },
+        )
+        .unwrap();
         d.iterate();
         assert_ne!(d.agent.actor, a.agent.actor);
     }
@@ -1547,7 +1689,13 @@ mod tests {
         assert!(t.episodes > 0);
         // The exported network's action equals the agent's mean action mapped to the limits.
         let (lo, hi) = env::action_bounds(&sc.aircraft.profile);
-        let net = super::super::export::policy_net(&t.agent, t.cfg.env.layout, lo, hi, Default::default());
+        let net = super::super::export::policy_net(
+            &t.agent,
+            t.cfg.env.layout,
+            lo,
+            hi,
+            Default::default(),
+        );
         let mut e = env::Env::new(&sc, EnvConfig::default()).unwrap();
         let o = e.reset(77).unwrap();
         let want = env::to_physical(&t.agent.mean_action(&o), &lo, &hi);

@@ -152,7 +152,10 @@ fn declared_len(b: &[u8]) -> Result<Option<(usize, bool)>, ()> {
             }
             let signed = flags & IFLAG_SIGNED != 0;
             let sig = if signed { SIGNATURE_TRAILER_LEN } else { 0 };
-            Ok(Some((V2_HEADER_LEN + usize::from(b[1]) + CRC_LEN + sig, signed)))
+            Ok(Some((
+                V2_HEADER_LEN + usize::from(b[1]) + CRC_LEN + sig,
+                signed,
+            )))
         }
     }
 }
@@ -375,7 +378,13 @@ pub fn check_input(bytes: &[u8]) -> DecodeCounts {
             .expect("rust-mavlink accepts every delivered frame");
         let m = MavMessage::parse(f.version, raw.message_id(), raw.payload())
             .expect("rust-mavlink decodes every delivered frame");
-        assert_eq!(m, f.message);
+        // Bit-exact (NaN payloads compare unequal as floats).
+        let (mut a, mut b) = ([0u8; 255], [0u8; 255]);
+        let (na, nb) = (m.ser(f.version, &mut a), f.message.ser(f.version, &mut b));
+        assert_eq!(
+            (m.message_id(), &a[..na]),
+            (f.message.message_id(), &b[..nb])
+        );
         assert_eq!(
             (raw.system_id(), raw.component_id(), raw.sequence()),
             (f.header.system_id, f.header.component_id, f.header.sequence)
@@ -528,7 +537,9 @@ mod tests {
         let mut bytes = Vec::new();
         for k in 0..5u8 {
             bytes.extend_from_slice(b"\x00junk\xfd\x09");
-            bytes.extend(encode_frame(MavlinkVersion::V2, &h(k), &attitude(k.into()), None).unwrap());
+            bytes.extend(
+                encode_frame(MavlinkVersion::V2, &h(k), &attitude(k.into()), None).unwrap(),
+            );
         }
         for cut in 1..bytes.len() {
             let mut d = FrameDecoder::new();

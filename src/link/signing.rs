@@ -420,7 +420,10 @@ mod tests {
         let mut t = signed_frame(&mut tx, 1);
         t[10] ^= 1;
         assert_eq!(rx.verify(&t, true, 0, 1, 1), Verdict::BadSignature);
-        assert_eq!(rx.verify(&[0xFD], false, 0, 1, 1), Verdict::RejectedUnsigned);
+        assert_eq!(
+            rx.verify(&[0xFD], false, 0, 1, 1),
+            Verdict::RejectedUnsigned
+        );
         // Allow-list and non-required signing.
         let mut lax = Signer::new(SigningSetup {
             allow_unsigned_ids: vec![109],

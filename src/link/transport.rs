@@ -100,7 +100,10 @@ impl Default for Backoff {
 impl Backoff {
     /// The delay before attempt `attempt` (1-based).
     pub fn delay(&self, attempt: u32) -> Duration {
-        let f = self.factor.max(1.0).powi(attempt.saturating_sub(1).min(64) as i32);
+        let f = self
+            .factor
+            .max(1.0)
+            .powi(attempt.saturating_sub(1).min(64) as i32);
         let s = (self.initial.as_secs_f64() * f).min(self.max.as_secs_f64());
         Duration::from_secs_f64(s.max(0.0))
     }
@@ -451,8 +454,13 @@ impl Core {
     fn decode(&mut self, data: &[u8], end_of_unit: bool) -> usize {
         let mut counts = DecodeCounts::default();
         let mut out = std::mem::take(&mut self.scratch);
-        self.decoder
-            .decode(data, end_of_unit, self.signer.as_mut(), &mut counts, &mut out);
+        self.decoder.decode(
+            data,
+            end_of_unit,
+            self.signer.as_mut(),
+            &mut counts,
+            &mut out,
+        );
         self.counters.add_decode(&counts);
         let n = out.len();
         if n > 0 {
@@ -808,11 +816,7 @@ pub async fn open(addr: &LinkAddress, opts: LinkOptions) -> Result<LinkHandle, L
         link: link.clone(),
         source,
     };
-    let tlog = opts
-        .tlog
-        .as_deref()
-        .map(TlogWriter::create)
-        .transpose()?;
+    let tlog = opts.tlog.as_deref().map(TlogWriter::create).transpose()?;
     let (in_tx, in_rx) = mpsc::channel(opts.incoming_capacity.max(1));
     let (out_tx, out_rx) = mpsc::channel(opts.outgoing_capacity.max(1));
     let (state_tx, state_rx) = watch::channel(LinkState::Connecting);

@@ -482,8 +482,8 @@ impl VehicleCore {
                 let q = a.q.map(f64::from);
                 let qn = (q.iter().map(|v| v * v).sum::<f64>()).sqrt();
                 let attitude_on = !mask.contains(M::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE);
-                let roll_on =
-                    attitude_on || !mask.contains(M::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE);
+                let roll_on = attitude_on
+                    || !mask.contains(M::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE);
                 let pitch_on = attitude_on
                     || !mask.contains(M::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE);
                 let q_ok = qn.is_finite() && qn > 0.5;
@@ -704,7 +704,11 @@ mod tests {
         assert_eq!(v.target.pitch_rad.map(|p| p.1), Some(0.4));
         assert_eq!(v.target.roll_rad.map(|r| r.1), Some(0.2));
         // Non-finite values are refused and counted.
-        v.handle(&gcs(), &attitude_target(0b0000_0100, f32::NAN, f32::NAN), 0.5);
+        v.handle(
+            &gcs(),
+            &attitude_target(0b0000_0100, f32::NAN, f32::NAN),
+            0.5,
+        );
         assert_eq!(v.counters.out_of_range, 2);
         assert_eq!(v.target.throttle, Some((0.5, 0.4)));
     }

@@ -139,7 +139,13 @@ fn link_strings() {
     ] {
         assert_eq!(parse_link(good).unwrap().to_string(), good);
     }
-    for bad in ["", "udp:1.2.3.4:5", "udpin:nohost", "udpin:127.0.0.1:99999", "udpout:1.2.3.4:0"] {
+    for bad in [
+        "",
+        "udp:1.2.3.4:5",
+        "udpin:nohost",
+        "udpin:127.0.0.1:99999",
+        "udpout:1.2.3.4:0",
+    ] {
         let e = parse_link(bad).unwrap_err().to_string();
         assert!(e.contains("bad --link"), "{bad}: {e}");
     }

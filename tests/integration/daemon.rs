@@ -38,9 +38,7 @@ fn config(extra: &str, sc: &shearguard::scenario::Scenario) -> Config {
 }
 
 fn command_toml(stream: &str) -> String {
-    format!(
-        "{stream}\n[guidance]\nmode = \"command\"\n[command]\noutput = \"rc-override\"\n"
-    )
+    format!("{stream}\n[guidance]\nmode = \"command\"\n[command]\noutput = \"rc-override\"\n")
 }
 
 /// What the fake vehicle saw from the loop: (virtual time s, message).
@@ -150,18 +148,28 @@ async fn stale_telemetry_stops_commands_within_half_a_second() {
         last_command - last_fed <= 0.5 + 1e-6,
         "last command {last_command:.3} s, last telemetry {last_fed:.3} s"
     );
-    assert!(last_command > last_fed, "the loop ticked on after the telemetry stopped");
+    assert!(
+        last_command > last_fed,
+        "the loop ticked on after the telemetry stopped"
+    );
     // The RC override is handed back and a degraded advisory raised, once, right after.
     let release = out
         .iter()
         .find(|(t, m)| *t > last_fed && is_release(m))
         .expect("a release");
-    assert!(release.0 - last_fed <= 0.6 + 1e-6, "released at {:.3}", release.0);
+    assert!(
+        release.0 - last_fed <= 0.6 + 1e-6,
+        "released at {:.3}",
+        release.0
+    );
     let degraded: Vec<_> = out
         .iter()
         .filter(|(t, _)| *t > last_fed)
         .filter_map(|(t, m)| text(m).map(|x| (*t, x)))
-        .filter(|(_, (sev, s))| *sev == MavSeverity::MAV_SEVERITY_ERROR && s.starts_with("WS GUIDANCE UNAVAILABLE: STALE"))
+        .filter(|(_, (sev, s))| {
+            *sev == MavSeverity::MAV_SEVERITY_ERROR
+                && s.starts_with("WS GUIDANCE UNAVAILABLE: STALE")
+        })
         .collect();
     assert_eq!(degraded.len(), 1, "{degraded:?}");
     assert!(degraded[0].0 - last_fed <= 0.6 + 1e-6);
@@ -210,8 +218,16 @@ async fn shutdown_releases_the_override_and_says_so() {
     assert!((14..=16).contains(&pings), "{pings} pings in 15 s at 1 Hz");
     assert_eq!(pings as u64, stats.watchdog_pings);
     assert_eq!(notifier.counts().1, 0, "no notification lost");
-    assert!(got.last().unwrap().starts_with("STOPPING=1\nSTATUS=stopping"), "{got:?}");
-    assert!(got.iter().any(|g| g.starts_with("STATUS=guidance WINDSHEAR ESCAPE")));
+    assert!(
+        got.last()
+            .unwrap()
+            .starts_with("STOPPING=1\nSTATUS=stopping"),
+        "{got:?}"
+    );
+    assert!(
+        got.iter()
+            .any(|g| g.starts_with("STATUS=guidance WINDSHEAR ESCAPE"))
+    );
     // Our HEARTBEAT: every field explicit; the stream requests at start.
     let hb = out
         .iter()
@@ -236,7 +252,10 @@ async fn shutdown_releases_the_override_and_says_so() {
         "SET_MESSAGE_INTERVAL at 10 Hz for the inputs"
     );
     // The vehicle honoured them: every tick came from a complete set.
-    assert!(stats.telemetry_ticks > 100 && stats.interval_ticks <= 2, "{stats:?}");
+    assert!(
+        stats.telemetry_ticks > 100 && stats.interval_ticks <= 2,
+        "{stats:?}"
+    );
 }
 
 /// Telemetry the way the vehicle sends it, for the property test.
@@ -327,9 +346,11 @@ fn garbage_and_out_of_range_telemetry_never_command() {
                 // A random payload decoded as a random telemetry id, from the autopilot.
                 let id = [30u32, 74, 33, 11020, 168, 0, 1][rng.random_range(0..7)];
                 let payload: Vec<u8> = (0..rng.random_range(0..60)).map(|_| rng.random()).collect();
-                if let Ok(r) =
-                    <MavMessage as mavlink::Message>::parse(mavlink::MavlinkVersion::V2, id, &payload)
-                    && mavlink::Message::message_name(&r) != victim
+                if let Ok(r) = <MavMessage as mavlink::Message>::parse(
+                    mavlink::MavlinkVersion::V2,
+                    id,
+                    &payload,
+                ) && mavlink::Message::message_name(&r) != victim
                     && !inputs.contains(&mavlink::Message::message_name(&r))
                 {
                     p.ingest(&autopilot, &r, *t);
@@ -440,10 +461,21 @@ fn closed_loop_over_mavlink_matches_the_in_process_flight() {
             reference.warning_s.expect("the detector fires"),
             1.0,
         );
-        assert!(flown.rows.len() >= 400, "the whole 40 s: {}", flown.rows.len());
+        assert!(
+            flown.rows.len() >= 400,
+            "the whole 40 s: {}",
+            flown.rows.len()
+        );
         assert!(flown.service.commands_sent > 200, "{:?}", flown.service);
         assert_eq!(flown.service.deadline_misses, 0);
-        assert!(flown.received.get("RC_CHANNELS_OVERRIDE").copied().unwrap_or(0) > 200);
+        assert!(
+            flown
+                .received
+                .get("RC_CHANNELS_OVERRIDE")
+                .copied()
+                .unwrap_or(0)
+                > 200
+        );
     }
 }
 
@@ -476,7 +508,14 @@ fn demo_writes_its_outputs_and_says_what_it_flew() {
     }
     let o = util::run_in(
         &dir,
-        &["demo", "--out", s(&out), "--policy", s(&dir.join("missing.onnx")), "--json"],
+        &[
+            "demo",
+            "--out",
+            s(&out),
+            "--policy",
+            s(&dir.join("missing.onnx")),
+            "--json",
+        ],
     );
     let stderr = String::from_utf8_lossy(&o.stderr);
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -513,15 +552,30 @@ fn bad_daemon_configs_are_refused_naming_the_field() {
     };
     let link = "[link]\naddress = \"udpin:127.0.0.1:14550\"\n";
     let cases = [
-        (format!("{link}[guidance]\nmode = \"autopilot\"\n"), "guidance.mode"),
         (
-            format!("{link}[guidance]\ncontroller = \"onnx:{}\"\n", s(&dir.join("no.onnx"))),
+            format!("{link}[guidance]\nmode = \"autopilot\"\n"),
+            "guidance.mode",
+        ),
+        (
+            format!(
+                "{link}[guidance]\ncontroller = \"onnx:{}\"\n",
+                s(&dir.join("no.onnx"))
+            ),
             "guidance.controller",
         ),
-        (format!("{link}[guidance]\nsop = \"{}\"\n", s(&dir.join("no.toml"))), "guidance.sop"),
-        (format!("{link}signing_key_file = \"{}\"\n", s(&dir.join("no.key"))), "link.signing_key_file"),
+        (
+            format!("{link}[guidance]\nsop = \"{}\"\n", s(&dir.join("no.toml"))),
+            "guidance.sop",
+        ),
+        (
+            format!("{link}signing_key_file = \"{}\"\n", s(&dir.join("no.key"))),
+            "link.signing_key_file",
+        ),
         ("[link]\naddress = \"udp:1\"\n".to_string(), "link.address"),
-        (format!("{link}[command.channels]\nelevator = 99\n"), "command.channels.elevator"),
+        (
+            format!("{link}[command.channels]\nelevator = 99\n"),
+            "command.channels.elevator",
+        ),
     ];
     for (k, (text, field)) in cases.iter().enumerate() {
         let p = write(&format!("bad{k}.toml"), text);
@@ -530,10 +584,26 @@ fn bad_daemon_configs_are_refused_naming_the_field() {
     }
     // A flag overrides the file, and is checked the same way.
     let good = write("good.toml", link);
-    let e = exits_2(&dir, &["daemon", "--config", s(&good), "--link", "tcpout:host"]);
+    let e = exits_2(
+        &dir,
+        &["daemon", "--config", s(&good), "--link", "tcpout:host"],
+    );
     assert!(e.contains("link.address"), "{e}");
-    let o = ok(&dir, &["daemon", "--config", s(&good), "--mode", "command", "--check"]);
-    assert!(o.contains("OK") && o.contains("Command") && o.contains("procedure"), "{o}");
+    let o = ok(
+        &dir,
+        &[
+            "daemon",
+            "--config",
+            s(&good),
+            "--mode",
+            "command",
+            "--check",
+        ],
+    );
+    assert!(
+        o.contains("OK") && o.contains("Command") && o.contains("procedure"),
+        "{o}"
+    );
 }
 
 #[test]
@@ -545,10 +615,15 @@ fn daemon_notifies_systemd_and_stops_cleanly_on_sigterm() {
         .unwrap()
         .port();
     let cfg = dir.join("shearguard.toml");
-    std::fs::write(&cfg, format!("[link]\naddress = \"udpin:127.0.0.1:{port}\"\n")).unwrap();
+    std::fs::write(
+        &cfg,
+        format!("[link]\naddress = \"udpin:127.0.0.1:{port}\"\n"),
+    )
+    .unwrap();
     let sock_path = dir.join("notify.sock");
     let sock = UnixDatagram::bind(&sock_path).unwrap();
-    sock.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    sock.set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
     let tlog = dir.join("d.tlog");
     let child = Command::new(env!("CARGO_BIN_EXE_shearguard"))
         .args(["daemon", "--config", s(&cfg), "--tlog", s(&tlog)])
@@ -563,7 +638,10 @@ fn daemon_notifies_systemd_and_stops_cleanly_on_sigterm() {
         String::from_utf8_lossy(&buf[..k]).into_owned()
     };
     let first = recv();
-    assert!(first.starts_with("READY=1\nSTATUS=link udpin:127.0.0.1:"), "{first}");
+    assert!(
+        first.starts_with("READY=1\nSTATUS=link udpin:127.0.0.1:"),
+        "{first}"
+    );
     // Watchdog pings at half of WatchdogSec while the loop runs (interleaved with STATUS).
     let mut pings = 0;
     while pings < 3 {
@@ -586,7 +664,10 @@ fn daemon_notifies_systemd_and_stops_cleanly_on_sigterm() {
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{stderr}");
-    assert!(stderr.contains("daemon started") && stderr.contains("stopped"), "{stderr}");
+    assert!(
+        stderr.contains("daemon started") && stderr.contains("stopped"),
+        "{stderr}"
+    );
     assert!(tlog.is_file(), "the .tlog is flushed and closed");
 }
 
@@ -632,12 +713,22 @@ fn systemd_unit_verifies_and_scores_at_most_2() {
     let path = dir.join("shearguard.service");
     std::fs::write(
         &path,
-        unit.replace("/usr/local/bin/shearguard", env!("CARGO_BIN_EXE_shearguard")),
+        unit.replace(
+            "/usr/local/bin/shearguard",
+            env!("CARGO_BIN_EXE_shearguard"),
+        ),
     )
     .unwrap();
-    let v = Command::new(analyze).arg("verify").arg(&path).output().unwrap();
+    let v = Command::new(analyze)
+        .arg("verify")
+        .arg(&path)
+        .output()
+        .unwrap();
     let verr = String::from_utf8_lossy(&v.stderr);
-    assert!(v.status.success() && verr.trim().is_empty(), "verify: {verr}");
+    assert!(
+        v.status.success() && verr.trim().is_empty(),
+        "verify: {verr}"
+    );
     let sec = Command::new(analyze)
         .args(["security", "--offline=yes"])
         .arg(&path)
@@ -646,7 +737,10 @@ fn systemd_unit_verifies_and_scores_at_most_2() {
     let text = String::from_utf8_lossy(&sec.stdout);
     let level: f64 = text
         .lines()
-        .find_map(|l| l.split("Overall exposure level for shearguard.service:").nth(1))
+        .find_map(|l| {
+            l.split("Overall exposure level for shearguard.service:")
+                .nth(1)
+        })
         .and_then(|r| r.split_whitespace().next())
         .and_then(|x| x.parse().ok())
         .unwrap_or_else(|| panic!("no exposure level in:\n{text}"));

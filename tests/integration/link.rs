@@ -10,6 +10,9 @@
 //!   property test over seeded random mutations of valid frames, checked against rust-mavlink's
 //!   independent reader.
 
+use mavlink::Message;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use shearguard::daemon::config::LinkAddress;
 use shearguard::link::dialect::{
     ATTITUDE_DATA, HEARTBEAT_DATA, MavAutopilot, MavModeFlag, MavSeverity, MavState, MavType,
@@ -21,9 +24,6 @@ use shearguard::link::framing::{
 use shearguard::link::signing::{Signer, SigningKey, SigningSetup, Verdict};
 use shearguard::link::transport::{self, Incoming, LinkHandle, LinkOptions, LinkState};
 use shearguard::link::{MavHeader, MavMessage, MavlinkVersion};
-use mavlink::Message;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use std::time::Duration;
 use tokio::net::UdpSocket;
 
@@ -144,9 +144,12 @@ async fn udp_in_out_round_trip() {
         .await
         .unwrap();
     let port = a.local_addr.unwrap().port();
-    let mut b = transport::open(&addr(&format!("udpout:127.0.0.1:{port}")), LinkOptions::default())
-        .await
-        .unwrap();
+    let mut b = transport::open(
+        &addr(&format!("udpout:127.0.0.1:{port}")),
+        LinkOptions::default(),
+    )
+    .await
+    .unwrap();
     assert_eq!(a.state.borrow().clone(), LinkState::Connecting);
     // Nobody has sent to A yet: its output is dropped and counted.
     send(&a, hdr(1, 1), attitude(0)).await;
@@ -193,7 +196,10 @@ async fn udpin_replies_to_the_last_accepted_sender() {
     c2.send_to(&frame(&heartbeat(), 0, None), to).await.unwrap();
     recv_match(&mut a, |_| true).await;
     let peer = c2.local_addr().unwrap().to_string();
-    wait_state(&mut a, |s| *s == LinkState::Connected { peer: peer.clone() }).await;
+    wait_state(&mut a, |s| {
+        *s == LinkState::Connected { peer: peer.clone() }
+    })
+    .await;
     send(&a, hdr(1, 1), attitude(2)).await;
     let got = raw_recv(&c2, None, &mut c, |_| true).await.unwrap();
     assert_eq!(time_of(&got.message), Some(2));
@@ -243,9 +249,15 @@ async fn tcp_client_reconnects_after_the_server_drops() {
         .unwrap();
     wait_state(&mut client, |s| matches!(s, LinkState::Connected { .. })).await;
     send(&client, hdr(255, 190), attitude(1)).await;
-    assert_eq!(time_of(&recv_match(&mut server, |_| true).await.message), Some(1));
+    assert_eq!(
+        time_of(&recv_match(&mut server, |_| true).await.message),
+        Some(1)
+    );
     send(&server, hdr(1, 1), attitude(2)).await;
-    assert_eq!(time_of(&recv_match(&mut client, |_| true).await.message), Some(2));
+    assert_eq!(
+        time_of(&recv_match(&mut client, |_| true).await.message),
+        Some(2)
+    );
     // The server goes away: the client notices and retries.
     server.close().await;
     wait_state(&mut client, |s| matches!(s, LinkState::Reconnecting { .. })).await;
@@ -255,9 +267,15 @@ async fn tcp_client_reconnects_after_the_server_drops() {
         .unwrap();
     wait_state(&mut client, |s| matches!(s, LinkState::Connected { .. })).await;
     send(&client, hdr(255, 190), attitude(3)).await;
-    assert_eq!(time_of(&recv_match(&mut server, |_| true).await.message), Some(3));
+    assert_eq!(
+        time_of(&recv_match(&mut server, |_| true).await.message),
+        Some(3)
+    );
     send(&server, hdr(1, 1), attitude(4)).await;
-    assert_eq!(time_of(&recv_match(&mut client, |_| true).await.message), Some(4));
+    assert_eq!(
+        time_of(&recv_match(&mut client, |_| true).await.message),
+        Some(4)
+    );
     let stats = client.close().await;
     assert_eq!(stats.reconnects, 1, "{stats:?}");
     assert_eq!((stats.frames_out, stats.frames_in), (2, 2));
@@ -276,7 +294,10 @@ async fn tcp_server_serves_one_client_at_a_time() {
     first.write_all(b"\x00\x01garbage\xfd").await.unwrap();
     first.write_all(&f[..7]).await.unwrap();
     first.write_all(&f[7..]).await.unwrap();
-    assert_eq!(time_of(&recv_match(&mut server, |_| true).await.message), Some(5));
+    assert_eq!(
+        time_of(&recv_match(&mut server, |_| true).await.message),
+        Some(5)
+    );
     assert!(server.stats().bad_frame >= 1);
     // A second client while the first is connected: accepted and closed at once (EOF).
     let mut second = tokio::net::TcpStream::connect(sa).await.unwrap();
@@ -401,7 +422,10 @@ async fn serial_over_a_pty() {
     .unwrap_or_else(|e| panic!("frames on the master side: {e}; {:?}", link.stats()));
     assert_eq!(got, vec![100, 101, 102, 103, 104]);
     let stats = link.close().await;
-    assert_eq!((stats.frames_in, stats.frames_out, stats.bad_frame), (10, 5, 1));
+    assert_eq!(
+        (stats.frames_in, stats.frames_out, stats.bad_frame),
+        (10, 5, 1)
+    );
 }
 
 fn key(b: u8) -> SigningKey {
@@ -461,12 +485,12 @@ async fn signing_matrix() {
         assert_eq!(got.raw[got.raw.len() - 13], 7, "our link id");
         // The same frame again is a replay; with another key it is forged; unverified it is
         // still delivered (signed).
-        assert_eq!(
-            verifier.verify(&got.raw, true, 30, 1, 1),
-            Verdict::Replayed
-        );
+        assert_eq!(verifier.verify(&got.raw, true, 30, 1, 1), Verdict::Replayed);
         let mut other = Signer::new(SigningSetup::strict(key(9), 0));
-        assert_eq!(other.verify(&got.raw, true, 30, 1, 1), Verdict::BadSignature);
+        assert_eq!(
+            other.verify(&got.raw, true, 30, 1, 1),
+            Verdict::BadSignature
+        );
         let (plain, _) = parse_frames(&got.raw);
         assert!(plain[0].signed);
         let s = link.close().await;
@@ -624,7 +648,8 @@ fn property_random_mutations() {
                     2 => f.truncate(rng.random_range(0..f.len())),
                     3 => {
                         let i = rng.random_range(0..f.len());
-                        let junk: Vec<u8> = (0..rng.random_range(1..40)).map(|_| rng.random()).collect();
+                        let junk: Vec<u8> =
+                            (0..rng.random_range(1..40)).map(|_| rng.random()).collect();
                         f.splice(i..i, junk);
                     }
                     4 => {
@@ -638,7 +663,13 @@ fn property_random_mutations() {
             // Random garbage between frames sometimes, including marker bytes.
             if rng.random_bool(0.3) {
                 let junk: Vec<u8> = (0..rng.random_range(1..30))
-                    .map(|_| if rng.random_bool(0.2) { 0xFD } else { rng.random() })
+                    .map(|_| {
+                        if rng.random_bool(0.2) {
+                            0xFD
+                        } else {
+                            rng.random()
+                        }
+                    })
                     .collect();
                 bytes.extend(junk);
             }
@@ -730,7 +761,11 @@ async fn dropping_the_handle_ends_the_task_and_flushes_the_tlog() {
         .map(Result::unwrap)
         .collect();
     assert_eq!(recs.len(), 2);
-    assert_eq!((recs[0].link(), recs[1].link()), (0, 3), "received, then sent");
+    assert_eq!(
+        (recs[0].link(), recs[1].link()),
+        (0, 3),
+        "received, then sent"
+    );
     assert!(matches!(recs[0].frame.message, MavMessage::HEARTBEAT(_)));
     assert_eq!(time_of(&recs[1].frame.message), Some(5));
 }

@@ -38,9 +38,8 @@ fn write_log(path: &Path, from_s: f64, to_s: f64) -> Vec<u64> {
         let ts = T0_US + ((t - from_s) * 1e6) as u64;
         if t >= next_gcs_s {
             next_gcs_s += 1.0;
-            let hb = shearguard::daemon::service::heartbeat(
-                &shearguard::daemon::GuidanceState::Nominal,
-            );
+            let hb =
+                shearguard::daemon::service::heartbeat(&shearguard::daemon::GuidanceState::Nominal);
             let h = MavHeader {
                 system_id: 255,
                 component_id: 190,
@@ -84,8 +83,14 @@ fn replay_is_identical_at_max_and_ten_times() {
             live.push(e.clone());
         })
         .unwrap();
-        let paced =
-            replay::replay(&p, command_config(output), Speed::Factor(10.0), false, |_| {}).unwrap();
+        let paced = replay::replay(
+            &p,
+            command_config(output),
+            Speed::Factor(10.0),
+            false,
+            |_| {},
+        )
+        .unwrap();
         assert_eq!(fast.events, paced.events, "{output}: timelines differ");
         assert_eq!(live, fast.events, "the callback sees every event, in order");
         let (a, b) = (fast.summary, paced.summary);
@@ -123,7 +128,11 @@ fn replay_is_identical_at_max_and_ten_times() {
         } else {
             "SET_ATTITUDE_TARGET"
         };
-        assert!(cmds.iter().all(|c| c.text.starts_with(name)), "{:?}", cmds[0]);
+        assert!(
+            cmds.iter().all(|c| c.text.starts_with(name)),
+            "{:?}",
+            cmds[0]
+        );
         // The GCS heartbeats (255/190) never reached the telemetry.
         assert!(a.autopilot_messages < a.records);
     }
@@ -135,7 +144,10 @@ fn advisory_mode_replays_without_commands_and_the_cli_writes_the_csv() {
     let out = dir.join("timeline.csv");
     let stdout = ok(&dir, &["replay", s(&p), "--speed", "max", "--out", s(&out)]);
     assert!(stdout.contains("TRIGGER"), "{stdout}");
-    assert!(!stdout.contains("COMMAND"), "advisory mode by default: {stdout}");
+    assert!(
+        !stdout.contains("COMMAND"),
+        "advisory mode by default: {stdout}"
+    );
     let csv = std::fs::read_to_string(&out).unwrap();
     assert!(csv.starts_with("t_s,event,severity,text\n"));
     assert!(csv.contains(",ADVISORY,CRITICAL,"), "{csv}");
@@ -147,7 +159,10 @@ fn advisory_mode_replays_without_commands_and_the_cli_writes_the_csv() {
     .unwrap();
     let r = replay::replay(&p, cfg, Speed::Max, false, |_| {}).unwrap();
     assert_eq!(csv.lines().count(), r.events.len() + 1);
-    let stdout = ok(&dir, &["replay", s(&p), "--mode", "command", "--speed", "20"]);
+    let stdout = ok(
+        &dir,
+        &["replay", s(&p), "--mode", "command", "--speed", "20"],
+    );
     assert!(stdout.contains("COMMAND"), "{stdout}");
 }
 

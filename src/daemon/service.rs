@@ -52,8 +52,8 @@
 //!
 //! # Shutdown
 //! The `shutdown` future (SIGTERM/SIGINT in the daemon): STOPPING=1, the RC override handed
-//! back if one is in force, a WARNING "guidance off" advisory, then the link is closed, which
-//! flushes the `.tlog`; exit status 0.
+//! back if one is in force, a WARNING "guidance off" advisory; once the link has taken them
+//! from the queue (at most 1 s) the link is closed, which flushes the `.tlog`; exit status 0.
 
 use super::config::{Config, ConfigError, Mode, TickMode};
 use super::guidance::{Guidance, GuidanceOutput, GuidanceState};
@@ -598,6 +598,13 @@ pub async fn run<I: Inbound>(
         lp.stats.releases_sent += 1;
         info!("RC override handed back at shutdown");
     }
+    // Let the link take the last messages (the release, "guidance off") before the caller
+    // drops the input channel, which ends the link task (at most 1 s).
+    let drain_until = Instant::now() + Duration::from_secs(1);
+    while lp.outgoing.capacity() < lp.outgoing.max_capacity() && Instant::now() < drain_until {
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    }
+    tokio::task::yield_now().await;
     match end {
         ServiceEnd::Shutdown => info!(status = %lp.status_line(&link_desc), "stopped"),
         ServiceEnd::LinkClosed => error!(status = %lp.status_line(&link_desc), "link closed"),

@@ -544,7 +544,7 @@ pub struct Labels {
     pub pitch_target_rad: Vec<f64>,
     /// The instantaneous target from the raw elevator (for the figures), rad.
     pub pitch_target_raw_rad: Vec<f64>,
-    /// The reconstructed throttle lever.
+    /// The reconstructed throttle lever, clipped to the lever's range.
     pub throttle: Vec<f64>,
     /// The synergistic mode at each sample (from the reconstructed lever and attitude).
     pub modes: Vec<Mode>,
@@ -601,17 +601,19 @@ pub fn labels(
             target[k] = inst[(k + shift).min(n - 1)];
         }
     }
+    // The lever cannot pass its stops: the reconstruction's overshoot of a TOGA step is clipped
+    // before the modes are read from it.
+    let (lo, hi) = (r.ctx.profile.throttle_min, r.ctx.profile.throttle_max);
+    let throttle: Vec<f64> = rec.rec[CH_THROTTLE]
+        .iter()
+        .map(|v| v.clamp(lo, hi))
+        .collect();
     Labels {
         first,
         pitch_target_rad: target,
         pitch_target_raw_rad: target_raw,
-        throttle: rec.rec[CH_THROTTLE].clone(),
-        modes: modes.modes(
-            &rec.rec[CH_THROTTLE],
-            &rec.rec[CH_PITCH],
-            dt,
-            r.ctx.profile.throttle_max,
-        ),
+        modes: modes.modes(&throttle, &rec.rec[CH_PITCH], dt, hi),
+        throttle,
     }
 }
 

@@ -160,8 +160,11 @@ pub fn environment() -> Result<&'static Environment, PolicyError> {
                 path.display()
             )
         })?;
+        // Telemetry off: Microsoft's builds enable it by default and write a device id and an
+        // event database under ~/.cache (seen with strace); an avionics daemon must not.
         let env = builder
             .with_name("shearguard")
+            .with_telemetry(false)
             .build()
             .map_err(|e| format!("ONNX Runtime: creating the environment: {e}"))?;
         Ok((path, env))

@@ -79,7 +79,7 @@ pub const N_SAMPLES: usize = 400;
 #[non_exhaustive]
 pub enum DatasetError {
     /// A scenario or suite that cannot be loaded.
-    #[error("{what}: {source}")]
+    #[error("{what}")]
     Scenario {
         /// What was being loaded.
         what: String,
@@ -88,7 +88,7 @@ pub enum DatasetError {
         source: Box<ScenarioError>,
     },
     /// A controller that cannot be built.
-    #[error("controller `{spec}` for case `{case_id}`: {source}")]
+    #[error("controller `{spec}` for case `{case_id}`")]
     Controller {
         /// The spec.
         spec: String,
@@ -109,7 +109,7 @@ pub enum DatasetError {
         message: String,
     },
     /// A numeric step failed.
-    #[error("case `{case_id}`: {source}")]
+    #[error("case `{case_id}`")]
     Numeric {
         /// The case.
         case_id: String,

@@ -264,7 +264,7 @@ pub enum PipelineError {
     #[error("{0}")]
     Config(String),
     /// A file.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file.
         path: PathBuf,

@@ -67,13 +67,13 @@ pub const MAX_RULES: usize = 16;
 #[non_exhaustive]
 pub enum SopError {
     /// The file cannot be read.
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read: {cause}")]
     Io {
         /// The file.
         path: String,
-        /// Cause.
-        #[source]
-        source: std::io::Error,
+        /// Cause (in the message, so that the follower's and the daemon's one-line errors carry
+        /// it).
+        cause: std::io::Error,
     },
     /// TOML syntax, an unknown key, a missing key or a wrong type.
     #[error("{path}: {message}")]
@@ -758,9 +758,9 @@ impl Sop {
     /// [`SopError`] naming the file and the field.
     pub fn load(path: impl AsRef<Path>) -> Result<Sop, SopError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| SopError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| SopError::Io {
             path: path.display().to_string(),
-            source,
+            cause,
         })?;
         Self::parse(&text, &path.display().to_string())
     }

@@ -56,7 +56,7 @@ use tokio::net::UdpSocket;
 use tokio::time::Instant;
 
 /// Default policy file.
-pub const DEFAULT_POLICY: &str = "policies/ar-ppo.onnx";
+pub const DEFAULT_POLICY: &str = "policies/ar-ppo-detector.onnx";
 /// Default SOP file.
 pub const DEFAULT_SOP: &str = "policies/sop.toml";
 

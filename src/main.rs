@@ -220,6 +220,10 @@ struct TrainArgs {
     /// Iterations between evaluations.
     #[arg(long, default_value_t = 10)]
     eval_every: u64,
+    /// The agent takes over at the warning time plus U(0, this) s (a detector fires later than
+    /// the fixed warning).
+    #[arg(long, default_value_t = 0.0)]
+    warning_jitter: f64,
     /// Start afresh even if a checkpoint exists.
     #[arg(long)]
     no_resume: bool,
@@ -1742,6 +1746,7 @@ fn train(a: TrainArgs) -> Result<ExitCode> {
         algorithm,
         env: shearguard::env::EnvConfig {
             layout,
+            warning_jitter_s: a.warning_jitter.max(0.0),
             ..Default::default()
         },
         ppo,

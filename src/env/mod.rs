@@ -196,6 +196,11 @@ pub struct EnvConfig {
     pub errors: ErrorForms,
     /// The meta-objective (reported by every episode; used by AR-PPO).
     pub meta: MetaObjective,
+    /// The agent takes over at the scenario's warning time plus U(0, this) s drawn from the
+    /// episode seed (rounded to the control period): a reactive detector fires later than the
+    /// seed's fixed 10 s. 0 (the default): always at the warning time.
+    #[serde(default)]
+    pub warning_jitter_s: f64,
 }
 
 impl Default for EnvConfig {
@@ -204,6 +209,7 @@ impl Default for EnvConfig {
             layout: ObsLayout::Instruments,
             errors: ErrorForms::default(),
             meta: MetaObjective::default(),
+            warning_jitter_s: 0.0,
         }
     }
 }
@@ -361,7 +367,16 @@ impl Env {
         let dt = self.sim.config.dt_s;
         self.control_every = ((self.scenario.control_period_s / dt).round() as usize).max(1);
         self.n_steps_total = (self.scenario.duration_s / dt).round() as usize;
-        let warn_steps = (self.scenario.encounter.warning_time_s / dt).round() as usize;
+        let mut warn_s = self.scenario.encounter.warning_time_s;
+        if self.cfg.warning_jitter_s > 0.0 {
+            use rand::{Rng, SeedableRng};
+            let mut rng =
+                rand_chacha::ChaCha8Rng::seed_from_u64(crate::wind::mix_seed(seed ^ 0x5741_524E));
+            let extra = rng.random_range(0.0..self.cfg.warning_jitter_s);
+            let period = self.scenario.control_period_s;
+            warn_s = (warn_s + (extra / period).round() * period).min(self.scenario.duration_s - period);
+        }
+        let warn_steps = (warn_s / dt).round() as usize;
         self.step_index = 0;
         self.agent_steps = 0;
         self.done = false;
@@ -598,5 +613,25 @@ mod tests {
         assert_eq!(r.features[0], 0.0);
         assert!(r.meta.unwrap() < -50.0);
         assert!(!env.summary().success());
+    }
+
+    #[test]
+    fn warning_jitter_delays_the_start_by_a_seeded_multiple_of_the_control_period() {
+        let cfg = EnvConfig {
+            warning_jitter_s: 4.0,
+            ..Default::default()
+        };
+        let mut env = Env::new(&nominal(), cfg).unwrap();
+        let mut starts = Vec::new();
+        for seed in 0..20 {
+            env.reset(seed).unwrap();
+            let t = env.observation().t_s;
+            assert!((10.0..14.0 + 1e-9).contains(&t), "start {t}");
+            assert!(((t * 10.0).round() - t * 10.0).abs() < 1e-6, "on a control instant: {t}");
+            starts.push(t);
+        }
+        env.reset(3).unwrap();
+        assert_eq!(env.observation().t_s, starts[3], "seeded");
+        assert!(starts.iter().any(|&t| t > 12.0) && starts.iter().any(|&t| t < 12.0));
     }
 }

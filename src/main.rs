@@ -602,14 +602,22 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     json,
                 },
         } => {
-            let bytes = std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
+            let bytes =
+                std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
             let b = shearguard::onnx_runtime::bench(&bytes, batch, iters, 7)
                 .with_context(|| format!("benchmarking {}", file.display()))?;
             if !json {
                 eprintln!(
                     "bench policy ({} bytes, obs {} -> {:?} -> 4): ONNX Runtime {:.2} µs single, {:.1} µs batch {}; Rust {:.2} µs single, {:.1} µs batch; max |diff| {:.2e}",
-                    b.file_bytes, b.n_obs, b.hidden, b.ort_single_us, b.ort_batch_us, b.batch,
-                    b.rust_single_us, b.rust_batch_us, b.max_abs_diff
+                    b.file_bytes,
+                    b.n_obs,
+                    b.hidden,
+                    b.ort_single_us,
+                    b.ort_batch_us,
+                    b.batch,
+                    b.rust_single_us,
+                    b.rust_batch_us,
+                    b.max_abs_diff
                 );
             }
             println!("{}", serde_json::to_string_pretty(&b)?);
@@ -635,7 +643,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     tail(&c.survival)
                 );
             }
-            println!("wrote {}/learning-curves.png|svg and eta.png|svg", out.display());
+            println!(
+                "wrote {}/learning-curves.png|svg and eta.png|svg",
+                out.display()
+            );
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench {
@@ -647,8 +658,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     json,
                 },
         } => {
-            let sc = shearguard::scenario::load("paper-nominal").context("loading paper-nominal")?;
-            let alg = shearguard::learn::ppo::Algorithm::parse(&algo).context("--algo: ar-ppo | mr-ppo")?;
+            let sc =
+                shearguard::scenario::load("paper-nominal").context("loading paper-nominal")?;
+            let alg = shearguard::learn::ppo::Algorithm::parse(&algo)
+                .context("--algo: ar-ppo | mr-ppo")?;
             let b = shearguard::training::bench_train(&sc, alg, steps, threads.max(1))
                 .context("training benchmark")?;
             if json {
@@ -1527,7 +1540,8 @@ fn policy_cmd(c: PolicyCommand) -> Result<ExitCode> {
     use shearguard::learn::onnx;
     match c {
         PolicyCommand::Show { file, json } => {
-            let bytes = std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
+            let bytes =
+                std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
             let info = onnx::describe(&bytes).with_context(|| file.display().to_string())?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&info)?);
@@ -1541,7 +1555,8 @@ fn policy_cmd(c: PolicyCommand) -> Result<ExitCode> {
             out,
             engine,
         } => {
-            let bytes = std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
+            let bytes =
+                std::fs::read(&file).with_context(|| format!("reading {}", file.display()))?;
             let net = onnx::from_onnx_bytes(&bytes).with_context(|| file.display().to_string())?;
             let text = std::fs::read_to_string(&input)
                 .with_context(|| format!("reading {}", input.display()))?;
@@ -1568,9 +1583,16 @@ fn policy_cmd(c: PolicyCommand) -> Result<ExitCode> {
             let hidden = hidden
                 .split(',')
                 .filter(|s| !s.trim().is_empty())
-                .map(|s| s.trim().parse::<usize>().ok().filter(|&h| (1..=4096).contains(&h)))
+                .map(|s| {
+                    s.trim()
+                        .parse::<usize>()
+                        .ok()
+                        .filter(|&h| (1..=4096).contains(&h))
+                })
                 .collect::<Option<Vec<_>>>()
-                .with_context(|| format!("--hidden {hidden}: widths must be integers in 1..=4096"))?;
+                .with_context(|| {
+                    format!("--hidden {hidden}: widths must be integers in 1..=4096")
+                })?;
             let ac = shearguard::sim::aircraft::Aircraft::b737_800(&profile)
                 .with_context(|| format!("--profile {profile}"))?;
             let (lo, hi) = shearguard::env::action_bounds(&ac.profile);

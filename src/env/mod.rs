@@ -374,7 +374,8 @@ impl Env {
                 rand_chacha::ChaCha8Rng::seed_from_u64(crate::wind::mix_seed(seed ^ 0x5741_524E));
             let extra = rng.random_range(0.0..self.cfg.warning_jitter_s);
             let period = self.scenario.control_period_s;
-            warn_s = (warn_s + (extra / period).round() * period).min(self.scenario.duration_s - period);
+            warn_s =
+                (warn_s + (extra / period).round() * period).min(self.scenario.duration_s - period);
         }
         let warn_steps = (warn_s / dt).round() as usize;
         self.step_index = 0;
@@ -627,7 +628,10 @@ mod tests {
             env.reset(seed).unwrap();
             let t = env.observation().t_s;
             assert!((10.0..14.0 + 1e-9).contains(&t), "start {t}");
-            assert!(((t * 10.0).round() - t * 10.0).abs() < 1e-6, "on a control instant: {t}");
+            assert!(
+                ((t * 10.0).round() - t * 10.0).abs() < 1e-6,
+                "on a control instant: {t}"
+            );
             starts.push(t);
         }
         env.reset(3).unwrap();

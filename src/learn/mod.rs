@@ -4,8 +4,8 @@
 //!   normalisation, tanh hidden layers, clipped canonical action mapped to physical units.
 //! - [`onnx`]: the policy file (`policies/*.onnx`): export, metadata, and parsing back.
 
-pub mod nn;
-pub mod ppo;
 pub mod export;
+pub mod nn;
 pub mod onnx;
 pub mod policy;
+pub mod ppo;

@@ -424,12 +424,22 @@ fn closed_loop_over_mavlink_matches_the_in_process_flight() {
     closed_loop_matches("procedure");
 }
 
-/// The shipped AR-PPO policy through the same loop. Ignored: in-process with the detector's
+/// The daemon's policy (AR-PPO trained to take over at 10 s + U(0, 4) s) through the same loop:
+/// measured 355.3 m over MAVLink against 364.2 m in-process.
+#[test]
+fn detector_policy_closed_loop_over_mavlink_matches_the_in_process_flight() {
+    if crate::onnx::runtime_or_skip("detector_policy_closed_loop") {
+        closed_loop_matches("onnx:policies/ar-ppo-detector.onnx");
+    }
+}
+
+/// The paper-protocol AR-PPO policy (take-over at exactly 10 s) through the same loop. Ignored
+/// because it fails, and that is a finding (policies/REPORT.md): in-process with the detector's
 /// warning it survives paper-severe with α peaking at 14.81° (0.19° from the 15° stall rule);
 /// over MAVLink (warning 0.4 s later, the airspeed rate a filtered difference of VFR_HUD) it
 /// stalls. Run with `cargo test --release --test integration -- --ignored policy_closed_loop`.
 #[test]
-#[ignore = "the shipped policy stalls over MAVLink (0.19 deg alpha margin in-process); see the doc comment"]
+#[ignore = "the paper-protocol policy stalls over MAVLink (0.19 deg alpha margin in-process); see the doc comment"]
 fn policy_closed_loop_over_mavlink_matches_the_in_process_flight() {
     closed_loop_matches("onnx:policies/ar-ppo.onnx");
 }

@@ -22,7 +22,7 @@ use std::path::Path;
 
 /// Whether the runtime is there; a loud skip without it, a failure under CI. A library that is
 /// there but does not load is always a failure.
-fn runtime_or_skip(test: &str) -> bool {
+pub(crate) fn runtime_or_skip(test: &str) -> bool {
     match onnx_runtime::locate() {
         Ok(path) => {
             if let Err(e) = onnx_runtime::environment() {

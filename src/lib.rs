@@ -22,6 +22,7 @@ pub mod distill;
 pub mod env;
 pub mod eval;
 pub mod frames;
+pub mod fsutil;
 pub mod learn;
 pub mod link;
 pub mod onnx_runtime;

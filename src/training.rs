@@ -9,7 +9,6 @@ use crate::learn::policy::PolicyError;
 use crate::learn::ppo::{IterationLog, TrainConfig, Trainer, TrainerState};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -129,22 +128,10 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
     }
 }
 
-/// Write `bytes` to `path` atomically (temporary sibling, then rename).
+/// Write `bytes` to `path` atomically ([`crate::fsutil::write_atomic`]).
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-    let name = path.file_name().and_then(|s| s.to_str()).unwrap_or("out");
-    let tmp = dir.join(format!(".tmp-{name}"));
-    let res = std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(bytes).and_then(|_| f.sync_all()))
-        .and_then(|_| std::fs::rename(&tmp, path));
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res.map_err(io_err(path))
+    crate::fsutil::write_atomic(path, bytes)
+        .map_err(|(path, source)| TrainError::Io { path, source })
 }
 
 /// The learning curve as CSV (one row per iteration; η by feature name).
@@ -221,7 +208,7 @@ struct Checkpoint {
     state: TrainerState,
 }
 
-const CHECKPOINT_FORMAT: &str = "shearguard-train-checkpoint-1";
+const CHECKPOINT_FORMAT: &str = "shearguard-train-checkpoint-2";
 
 /// The policy network of the trainer's current agent.
 pub fn current_policy(
@@ -231,18 +218,19 @@ pub fn current_policy(
 ) -> crate::learn::policy::PolicyNet {
     let (lo, hi) = crate::env::action_bounds(&scenario.aircraft.profile);
     let meta = export::metadata(
-        &t.cfg,
+        &t.learner.cfg,
         name,
         &[
-            ("iterations", t.iteration.to_string()),
-            ("global_step", t.global_step.to_string()),
+            ("iterations", t.learner.iteration.to_string()),
+            ("global_step", t.learner.global_step.to_string()),
             (
                 "eta",
-                serde_json::to_string(&t.log.last().map(|l| l.eta)).expect("eta serialises"),
+                serde_json::to_string(&t.learner.log.last().map(|l| l.eta))
+                    .expect("eta serialises"),
             ),
         ],
     );
-    export::policy_net(&t.agent, t.cfg.env.layout, lo, hi, meta)
+    export::policy_net(&t.learner.agent, t.learner.cfg.env.layout, lo, hi, meta)
 }
 
 /// Evaluate the greedy policy: `n` training draws (fixed seeds 1..=n, disjoint from the
@@ -257,12 +245,12 @@ pub fn evaluate(
     wall_s: f64,
 ) -> Result<EvalPoint, TrainError> {
     let net = current_policy(t, scenario, &files.scenario_name);
-    let layout = t.cfg.env.layout;
+    let layout = t.learner.cfg.env.layout;
     let n = files.eval_episodes.max(1);
     let seeds: Vec<u64> = (1..=n as u64).map(|s| 0xE7A1_0000 + s).collect();
     let results: Vec<_> = std::thread::scope(|sc| {
         let hs: Vec<_> = seeds
-            .chunks(n.div_ceil(t.cfg.ppo.threads.max(1)))
+            .chunks(n.div_ceil(t.learner.cfg.ppo.threads.max(1)))
             .map(|ch| {
                 let net = &net;
                 sc.spawn(move || {
@@ -278,11 +266,8 @@ pub fn evaluate(
     });
     let mut surv = 0.0;
     let mut h = 0.0;
-    for r in &results {
-        let r = r.as_ref().map_err(|e| TrainError::Checkpoint {
-            path: files.checkpoint.clone(),
-            reason: e.to_string(),
-        })?;
+    for r in results {
+        let r = r?;
         surv += f64::from(u8::from(r.success()));
         h += r.min_height_m;
     }
@@ -294,8 +279,8 @@ pub fn evaluate(
         None => (false, f64::NAN),
     };
     Ok(EvalPoint {
-        iteration: t.iteration,
-        global_step: t.global_step,
+        iteration: t.learner.iteration,
+        global_step: t.learner.global_step,
         wall_s,
         train_survival: surv / n as f64,
         train_mean_min_height_m: h / n as f64,
@@ -328,7 +313,7 @@ pub fn run(
                 reason: format!("format `{}`, expected `{CHECKPOINT_FORMAT}`", ck.format),
             });
         }
-        if ck.state.cfg != cfg {
+        if ck.state.learner.cfg != cfg {
             return Err(TrainError::Checkpoint {
                 path: files.checkpoint.clone(),
                 reason: "it belongs to a run with another configuration (algorithm, seed, steps or hyperparameters); remove it or use --no-resume".into(),
@@ -356,20 +341,20 @@ pub fn run(
             reason: e.to_string(),
         })?;
         write_atomic(&files.checkpoint, &json)?;
-        write_atomic(&files.curve, curve_csv(&t.log).as_bytes())?;
+        write_atomic(&files.curve, curve_csv(&t.learner.log).as_bytes())?;
         write_atomic(&files.evals, evals_csv(evals).as_bytes())
     };
     while !t.finished() {
         let log = t.iterate();
         let wall = wall0 + start.elapsed().as_secs_f64();
         let mut ev = None;
-        if (files.eval_every > 0 && t.iteration % files.eval_every == 0) || t.finished() {
+        if (files.eval_every > 0 && t.learner.iteration % files.eval_every == 0) || t.finished() {
             let e = evaluate(&t, scenario, files, wall)?;
             evals.push(e);
             ev = evals.last().cloned();
         }
         progress(&t, &log, ev.as_ref());
-        if t.iteration % files.checkpoint_every.max(1) == 0 || t.finished() {
+        if t.learner.iteration % files.checkpoint_every.max(1) == 0 || t.finished() {
             save(&t, &evals, wall)?;
         }
     }
@@ -377,7 +362,7 @@ pub fn run(
     let bytes = onnx::to_onnx_bytes(&net)?;
     write_atomic(&files.out, &bytes)?;
     Ok(RunResult {
-        log: t.log.clone(),
+        log: t.learner.log.clone(),
         evals,
         wall_s: start.elapsed().as_secs_f64(),
         resumed,
@@ -688,18 +673,18 @@ pub fn bench_train(
     let mut t = Trainer::new(scenario, cfg)?;
     t.iterate();
     let after_first = Instant::now();
-    let first_steps = t.global_step;
+    let first_steps = t.learner.global_step;
     while !t.finished() {
         t.iterate();
     }
     let wall = start.elapsed().as_secs_f64();
     let steady = after_first.elapsed().as_secs_f64();
     Ok(TrainBench {
-        steps: t.global_step,
+        steps: t.learner.global_step,
         threads,
         wall_s: wall,
-        steps_per_s: t.global_step as f64 / wall,
-        steady_steps_per_s: (t.global_step - first_steps) as f64 / steady.max(1e-9),
+        steps_per_s: t.learner.global_step as f64 / wall,
+        steady_steps_per_s: (t.learner.global_step - first_steps) as f64 / steady.max(1e-9),
         algorithm: algorithm.name().into(),
     })
 }

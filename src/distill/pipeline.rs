@@ -1742,29 +1742,13 @@ impl DistillOutcome {
     }
 }
 
-/// Write `bytes` to `path` through a temporary sibling and a rename.
+/// Write `bytes` to `path` atomically ([`crate::fsutil::write_atomic`]).
 ///
 /// # Errors
 /// [`PipelineError::Io`] naming the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PipelineError> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let io = |p: &Path| {
-        let p = p.to_path_buf();
-        move |source| PipelineError::Io { path: p, source }
-    };
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let name = path.file_name().and_then(|s| s.to_str()).unwrap_or("out");
-    let tmp = dir.join(format!(".tmp-{name}"));
-    let res = std::fs::write(&tmp, bytes)
-        .map_err(io(&tmp))
-        .and_then(|_| std::fs::rename(&tmp, path).map_err(io(path)));
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res
+    crate::fsutil::write_atomic(path, bytes)
+        .map_err(|(path, source)| PipelineError::Io { path, source })
 }
 
 /// Draw a figure into a temporary sibling and rename it into place.

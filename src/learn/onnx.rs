@@ -351,32 +351,13 @@ pub fn write_onnx(net: &PolicyNet, path: &Path) -> Result<(), PolicyError> {
     write_atomic(path, &bytes)
 }
 
-/// Write `bytes` to `path` through a temporary sibling and a rename.
+/// Write `bytes` to `path` atomically ([`crate::fsutil::write_atomic`]).
 ///
 /// # Errors
 /// [`PolicyError::Io`] naming the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PolicyError> {
-    let io = |p: &Path| {
-        let p = p.to_path_buf();
-        move |cause| PolicyError::Io { path: p, cause }
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let name = path
-        .file_name()
-        .and_then(|s| s.to_str())
-        .unwrap_or("policy");
-    let tmp = dir.join(format!(".tmp-{}-{name}", std::process::id()));
-    let res = std::fs::write(&tmp, bytes)
-        .map_err(io(&tmp))
-        .and_then(|_| std::fs::rename(&tmp, path).map_err(io(path)));
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res
+    crate::fsutil::write_atomic(path, bytes)
+        .map_err(|(path, cause)| PolicyError::Io { path, cause })
 }
 
 /// Parse a model (no structural checks).

@@ -395,14 +395,15 @@ struct MetaSnapshot {
     alpha: f64,
 }
 
-/// A training run.
-#[derive(Debug)]
-pub struct Trainer {
+/// Everything a run has learned and counted: the networks, the optimisers, the normalisers, the
+/// meta-learner and the learning curve (the environments aside). It serialises as is, so a
+/// checkpoint is this plus the environments' replay records.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Learner {
     /// The run's definition.
     pub cfg: TrainConfig,
     /// Networks and normaliser.
     pub agent: Agent,
-    workers: Vec<Worker>,
     adam_actor: Adam,
     adam_critic: Adam,
     adam_meta_critic: Adam,
@@ -412,7 +413,6 @@ pub struct Trainer {
     adam_zeta: Adam,
     prev_meta_grad: Option<[f64; N_FEATURES]>,
     pending: Option<MetaSnapshot>,
-    rng: ChaCha8Rng,
     /// Iterations done.
     pub iteration: u64,
     /// Environment steps done.
@@ -421,6 +421,15 @@ pub struct Trainer {
     pub episodes: u64,
     /// Learning-curve rows.
     pub log: Vec<IterationLog>,
+}
+
+/// A training run: the learner, the environments and the minibatch RNG.
+#[derive(Debug)]
+pub struct Trainer {
+    /// What the run has learned so far.
+    pub learner: Learner,
+    workers: Vec<Worker>,
+    rng: ChaCha8Rng,
 }
 
 /// `log N(a; μ, diag σ²)` summed over the channels (f64).
@@ -474,38 +483,40 @@ impl Trainer {
         let n_a = actor.len();
         let n_c = critic.len();
         Ok(Self {
-            agent: Agent {
-                actor_sizes,
-                actor,
-                critic_sizes,
-                critic,
-                meta_critic,
-                obs_rms: RunningMeanStd::new(n_obs),
+            learner: Learner {
+                agent: Agent {
+                    actor_sizes,
+                    actor,
+                    critic_sizes,
+                    critic,
+                    meta_critic,
+                    obs_rms: RunningMeanStd::new(n_obs),
+                },
+                adam_actor: Adam::new(n_a, 1e-5),
+                adam_critic: Adam::new(n_c, 1e-5),
+                adam_meta_critic: Adam::new(n_c, 1e-5),
+                ret_rms: RunningMeanStd::new(1),
+                ret_acc: vec![0.0; cfg.ppo.num_envs],
+                zeta: [0.0; N_FEATURES],
+                adam_zeta: Adam::new(N_FEATURES, 1e-5),
+                prev_meta_grad: None,
+                pending: None,
+                iteration: 0,
+                global_step: 0,
+                episodes: 0,
+                log: Vec::new(),
+                cfg,
             },
             workers,
-            adam_actor: Adam::new(n_a, 1e-5),
-            adam_critic: Adam::new(n_c, 1e-5),
-            adam_meta_critic: Adam::new(n_c, 1e-5),
-            ret_rms: RunningMeanStd::new(1),
-            ret_acc: vec![0.0; cfg.ppo.num_envs],
-            zeta: [0.0; N_FEATURES],
-            adam_zeta: Adam::new(N_FEATURES, 1e-5),
-            prev_meta_grad: None,
-            pending: None,
             rng: ChaCha8Rng::seed_from_u64(crate::wind::mix_seed(s ^ 4)),
-            iteration: 0,
-            global_step: 0,
-            episodes: 0,
-            log: Vec::new(),
-            cfg,
         })
     }
 
     /// The reward weights in use: η = η0 ⊙ e^ζ (MR-PPO: η0).
     pub fn eta(&self) -> [f64; N_FEATURES] {
         let mut e = MANUAL_WEIGHTS;
-        if self.cfg.algorithm == Algorithm::ArPpo {
-            for (w, z) in e.iter_mut().zip(&self.zeta) {
+        if self.learner.cfg.algorithm == Algorithm::ArPpo {
+            for (w, z) in e.iter_mut().zip(&self.learner.zeta) {
                 *w *= z.exp();
             }
         }
@@ -514,25 +525,25 @@ impl Trainer {
 
     /// Iterations the run will take.
     pub fn total_iterations(&self) -> u64 {
-        let per = (self.cfg.ppo.num_envs * self.cfg.ppo.num_steps) as u64;
-        self.cfg.total_steps.div_ceil(per).max(1)
+        let per = (self.learner.cfg.ppo.num_envs * self.learner.cfg.ppo.num_steps) as u64;
+        self.learner.cfg.total_steps.div_ceil(per).max(1)
     }
 
     /// Whether the run is complete.
     pub fn finished(&self) -> bool {
-        self.iteration >= self.total_iterations()
+        self.learner.iteration >= self.total_iterations()
     }
 
     fn rollout(&mut self) -> Batch {
-        let p = &self.cfg.ppo;
+        let p = &self.learner.cfg.ppo;
         let (t_n, e_n) = (p.num_steps, p.num_envs);
-        let n_obs = self.cfg.env.layout.len();
-        let agent = &self.agent;
+        let n_obs = self.learner.cfg.env.layout.len();
+        let agent = &self.learner.agent;
         let a_shape = agent.actor_shape();
         let c_shape = agent.critic_shape();
         let n_ap = a_shape.n_params();
         let log_std: Vec<f32> = agent.actor[n_ap..].to_vec();
-        let meta_on = self.cfg.algorithm == Algorithm::ArPpo;
+        let meta_on = self.learner.cfg.algorithm == Algorithm::ArPpo;
         let threads = p.threads.clamp(1, e_n);
         let per = e_n.div_ceil(threads);
         let eta0 = MANUAL_WEIGHTS;
@@ -717,7 +728,7 @@ impl Trainer {
             last_values,
             &b.terminated,
             &b.truncated,
-            self.cfg.ppo.num_envs,
+            self.learner.cfg.ppo.num_envs,
             gamma,
             lambda,
         )
@@ -731,29 +742,32 @@ impl Trainer {
         w: &[f64],
     ) -> Vec<f32> {
         weighted_logp_grad(
-            &self.agent.actor_shape(),
+            &self.learner.agent.actor_shape(),
             actor,
             obs,
             actions,
             w,
-            self.cfg.ppo.threads,
+            self.learner.cfg.ppo.threads,
         )
     }
 
     fn directional_logp(&self, actor: &[f32], u: &[f32], obs: &[f32], actions: &[f32]) -> Vec<f64> {
-        directional_logp(&self.agent.actor_shape(), actor, u, obs, actions)
+        directional_logp(&self.learner.agent.actor_shape(), actor, u, obs, actions)
     }
 
     /// One iteration: rollout, (AR-PPO: meta step on the previous batch), advantages, PPO update.
     pub fn iterate(&mut self) -> IterationLog {
-        let frac = 1.0 - self.iteration as f64 / self.total_iterations() as f64;
-        let lr = self.cfg.ppo.learning_rate * frac;
+        let frac = 1.0 - self.learner.iteration as f64 / self.total_iterations() as f64;
+        let lr = self.learner.cfg.ppo.learning_rate * frac;
         let b = self.rollout();
-        let (t_n, e_n) = (self.cfg.ppo.num_steps, self.cfg.ppo.num_envs);
+        let (t_n, e_n) = (
+            self.learner.cfg.ppo.num_steps,
+            self.learner.cfg.ppo.num_envs,
+        );
         let n = t_n * e_n;
-        self.global_step += n as u64;
-        self.agent.obs_rms.update(&b.raw_obs);
-        let meta_on = self.cfg.algorithm == Algorithm::ArPpo;
+        self.learner.global_step += n as u64;
+        self.learner.agent.obs_rms.update(&b.raw_obs);
+        let meta_on = self.learner.cfg.algorithm == Algorithm::ArPpo;
 
         // Meta advantages (AR-PPO): GAE on the sparse meta reward with the meta critic.
         let (meta_adv, meta_ret) = if meta_on {
@@ -763,8 +777,8 @@ impl Trainer {
                 &b.final_meta_value,
                 &b.last_meta_value,
                 &b,
-                self.cfg.meta.gamma,
-                self.cfg.meta.gae_lambda,
+                self.learner.cfg.meta.gamma,
+                self.learner.cfg.meta.gae_lambda,
             );
             (a, r)
         } else {
@@ -772,10 +786,11 @@ impl Trainer {
         };
         let mut meta_grad_norm = 0.0;
         let mut meta_grad_cos = 0.0;
-        if meta_on && let Some(snap) = self.pending.take() {
+        if meta_on && let Some(snap) = self.learner.pending.take() {
             let w = normalized(&meta_adv);
             let wn: Vec<f64> = w.iter().map(|v| v / n as f64).collect();
-            let g_meta = self.weighted_logp_grad(&self.agent.actor, &b.obs, &b.actions, &wn);
+            let g_meta =
+                self.weighted_logp_grad(&self.learner.agent.actor, &b.obs, &b.actions, &wn);
             let u: Vec<f32> = g_meta
                 .iter()
                 .zip(&snap.precond)
@@ -794,9 +809,9 @@ impl Trainer {
                 })
                 .collect();
             meta_grad_norm =
-                clip_global_norm(&mut [&mut gz], self.cfg.meta.max_grad_norm as f32) as f64;
+                clip_global_norm(&mut [&mut gz], self.learner.cfg.meta.max_grad_norm as f32) as f64;
             let gzf: [f64; N_FEATURES] = std::array::from_fn(|j| f64::from(gz[j]));
-            if let Some(prev) = self.prev_meta_grad {
+            if let Some(prev) = self.learner.prev_meta_grad {
                 let dot: f64 = (0..N_FEATURES).map(|j| prev[j] * gzf[j]).sum();
                 let na: f64 = prev.iter().map(|v| v * v).sum::<f64>().sqrt();
                 let nb: f64 = gzf.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -806,17 +821,18 @@ impl Trainer {
                     0.0
                 };
             }
-            self.prev_meta_grad = Some(gzf);
+            self.learner.prev_meta_grad = Some(gzf);
             // Ascent: Adam descends, so feed −∇.
-            let mut z: Vec<f32> = self.zeta.iter().map(|&v| v as f32).collect();
+            let mut z: Vec<f32> = self.learner.zeta.iter().map(|&v| v as f32).collect();
             let neg: Vec<f32> = gz.iter().map(|g| -g).collect();
-            self.adam_zeta
-                .step(&mut z, &neg, self.cfg.meta.learning_rate as f32);
-            let bnd = self.cfg.meta.zeta_bound;
-            for (zeta, &zj) in self.zeta.iter_mut().zip(&z).skip(1) {
+            self.learner
+                .adam_zeta
+                .step(&mut z, &neg, self.learner.cfg.meta.learning_rate as f32);
+            let bnd = self.learner.cfg.meta.zeta_bound;
+            for (zeta, &zj) in self.learner.zeta.iter_mut().zip(&z).skip(1) {
                 *zeta = f64::from(zj).clamp(-bnd, bnd);
             }
-            self.zeta[0] = 0.0;
+            self.learner.zeta[0] = 0.0;
         }
 
         // Inner rewards with the current η, scaled by the running std of the discounted return.
@@ -827,20 +843,21 @@ impl Trainer {
             .map(|phi| env::reward(&eta, phi))
             .collect();
         let mut scale = 1.0;
-        if self.cfg.ppo.normalize_reward {
+        if self.learner.cfg.ppo.normalize_reward {
             let mut rets = Vec::with_capacity(n);
             for t in 0..t_n {
                 for e in 0..e_n {
                     let i = t * e_n + e;
-                    self.ret_acc[e] = self.ret_acc[e] * self.cfg.ppo.gamma + raw_r[i];
-                    rets.push(self.ret_acc[e] as f32);
+                    self.learner.ret_acc[e] =
+                        self.learner.ret_acc[e] * self.learner.cfg.ppo.gamma + raw_r[i];
+                    rets.push(self.learner.ret_acc[e] as f32);
                     if b.terminated[i] || b.truncated[i] {
-                        self.ret_acc[e] = 0.0;
+                        self.learner.ret_acc[e] = 0.0;
                     }
                 }
             }
-            self.ret_rms.update(&rets);
-            scale = 1.0 / (self.ret_rms.var[0] + 1e-8).sqrt();
+            self.learner.ret_rms.update(&rets);
+            scale = 1.0 / (self.learner.ret_rms.var[0] + 1e-8).sqrt();
         }
         let rewards: Vec<f64> = raw_r
             .iter()
@@ -852,27 +869,28 @@ impl Trainer {
             &b.final_value,
             &b.last_value,
             &b,
-            self.cfg.ppo.gamma,
-            self.cfg.ppo.gae_lambda,
+            self.learner.cfg.ppo.gamma,
+            self.learner.cfg.ppo.gae_lambda,
         );
 
         // The meta snapshot of this batch: ∂Â/∂η through the batch normalisation.
-        let n_minibatch_steps = (self.cfg.ppo.epochs * n.div_ceil(self.cfg.ppo.minibatch)) as f64;
+        let n_minibatch_steps =
+            (self.learner.cfg.ppo.epochs * n.div_ceil(self.learner.cfg.ppo.minibatch)) as f64;
         if meta_on {
             let psi = feature_gae(
                 &b.features,
                 &b.terminated,
                 &b.truncated,
                 e_n,
-                self.cfg.ppo.gamma * self.cfg.ppo.gae_lambda,
+                self.learner.cfg.ppo.gamma * self.learner.cfg.ppo.gae_lambda,
             );
             let d_adv = advantage_jacobian(&adv, &psi, scale);
-            self.pending = Some(MetaSnapshot {
+            self.learner.pending = Some(MetaSnapshot {
                 obs: b.obs.clone(),
                 actions: b.actions.clone(),
                 d_adv,
-                actor: self.agent.actor.clone(),
-                precond: self.adam_actor.preconditioner(),
+                actor: self.learner.agent.actor.clone(),
+                precond: self.learner.adam_actor.preconditioner(),
                 alpha: lr * n_minibatch_steps,
             });
         }
@@ -881,7 +899,7 @@ impl Trainer {
 
         // Episode statistics.
         let k = b.episodes.len();
-        self.episodes += k as u64;
+        self.learner.episodes += k as u64;
         let mean = |f: &dyn Fn(&(usize, EpisodeSummary, f64)) -> f64| {
             if k == 0 {
                 f64::NAN
@@ -889,12 +907,12 @@ impl Trainer {
                 b.episodes.iter().map(f).sum::<f64>() / k as f64
             }
         };
-        self.iteration += 1;
-        let n_ap = self.agent.actor_shape().n_params();
+        self.learner.iteration += 1;
+        let n_ap = self.learner.agent.actor_shape().n_params();
         let log = IterationLog {
-            iteration: self.iteration,
-            global_step: self.global_step,
-            episodes: self.episodes,
+            iteration: self.learner.iteration,
+            global_step: self.learner.global_step,
+            episodes: self.learner.episodes,
             episodes_now: k,
             mean_manual_return: mean(&|e| e.2),
             mean_meta: mean(&|e| e.1.meta),
@@ -908,14 +926,14 @@ impl Trainer {
             approx_kl: stats[2],
             clip_fraction: stats[3],
             explained_variance: explained_variance(&b.values, &ret),
-            action_std: self.agent.actor[n_ap..]
+            action_std: self.learner.agent.actor[n_ap..]
                 .iter()
                 .map(|&l| f64::from(l).exp())
                 .sum::<f64>()
                 / 4.0,
             learning_rate: lr,
         };
-        self.log.push(log.clone());
+        self.learner.log.push(log.clone());
         log
     }
 
@@ -928,11 +946,11 @@ impl Trainer {
         meta_ret: &[f64],
         lr: f64,
     ) -> [f64; 4] {
-        let p = self.cfg.ppo.clone();
+        let p = self.learner.cfg.ppo.clone();
         let n = adv.len();
-        let meta_on = self.cfg.algorithm == Algorithm::ArPpo;
-        let a_shape = self.agent.actor_shape();
-        let c_shape = self.agent.critic_shape();
+        let meta_on = self.learner.cfg.algorithm == Algorithm::ArPpo;
+        let a_shape = self.learner.agent.actor_shape();
+        let c_shape = self.learner.agent.critic_shape();
         let n_obs = a_shape.n_in();
         let n_ap = a_shape.n_params();
         let mut idx: Vec<usize> = (0..n).collect();
@@ -949,7 +967,7 @@ impl Trainer {
                 let mb_adv: Vec<f64> = mb.iter().map(|&i| adv[i]).collect();
                 let mb_adv = normalized(&mb_adv);
                 let ranges = split_ranges(bsz, p.threads.max(1));
-                let agent = &self.agent;
+                let agent = &self.learner.agent;
                 let parts: Vec<GradParts> = std::thread::scope(|sc| {
                     let hs: Vec<_> = ranges
                         .iter()
@@ -1059,12 +1077,12 @@ impl Trainer {
                         .map(|h| h.join().expect("update thread"))
                         .collect()
                 });
-                let mut ga = vec![0.0f32; self.agent.actor.len()];
-                let mut gc = vec![0.0f32; self.agent.critic.len()];
+                let mut ga = vec![0.0f32; self.learner.agent.actor.len()];
+                let mut gc = vec![0.0f32; self.learner.agent.critic.len()];
                 let mut gm = vec![
                     0.0f32;
                     if meta_on {
-                        self.agent.meta_critic.len()
+                        self.learner.agent.meta_critic.len()
                     } else {
                         0
                     }
@@ -1083,17 +1101,24 @@ impl Trainer {
                     ga[n_ap + c] -= p.ent_coef as f32;
                 }
                 clip_global_norm(&mut [&mut ga, &mut gc], p.max_grad_norm as f32);
-                self.adam_actor.step(&mut self.agent.actor, &ga, lr as f32);
-                self.adam_critic
-                    .step(&mut self.agent.critic, &gc, lr as f32);
+                self.learner
+                    .adam_actor
+                    .step(&mut self.learner.agent.actor, &ga, lr as f32);
+                self.learner
+                    .adam_critic
+                    .step(&mut self.learner.agent.critic, &gc, lr as f32);
                 if meta_on {
                     clip_global_norm(&mut [&mut gm], p.max_grad_norm as f32);
-                    self.adam_meta_critic
-                        .step(&mut self.agent.meta_critic, &gm, lr as f32);
+                    self.learner.adam_meta_critic.step(
+                        &mut self.learner.agent.meta_critic,
+                        &gm,
+                        lr as f32,
+                    );
                 }
                 // Keep σ in a sane range.
                 for c in 0..4 {
-                    self.agent.actor[n_ap + c] = self.agent.actor[n_ap + c].clamp(-5.0, 1.0);
+                    self.learner.agent.actor[n_ap + c] =
+                        self.learner.agent.actor[n_ap + c].clamp(-5.0, 1.0);
                 }
             }
         }
@@ -1119,34 +1144,17 @@ pub struct WorkerState {
 /// Everything needed to resume a run exactly where it stopped (a checkpoint).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TrainerState {
-    /// The run's definition.
-    pub cfg: TrainConfig,
-    /// Networks and normaliser.
-    pub agent: Agent,
+    /// The learner.
+    pub learner: Learner,
     workers: Vec<WorkerState>,
-    adam_actor: Adam,
-    adam_critic: Adam,
-    adam_meta_critic: Adam,
-    ret_rms: RunningMeanStd,
-    ret_acc: Vec<f64>,
-    zeta: [f64; N_FEATURES],
-    adam_zeta: Adam,
-    prev_meta_grad: Option<[f64; N_FEATURES]>,
-    pending: Option<MetaSnapshot>,
     rng_word_pos: u128,
-    iteration: u64,
-    global_step: u64,
-    episodes: u64,
-    /// Learning-curve rows so far.
-    pub log: Vec<IterationLog>,
 }
 
 impl Trainer {
     /// The resumable state.
     pub fn state(&self) -> TrainerState {
         TrainerState {
-            cfg: self.cfg.clone(),
-            agent: self.agent.clone(),
+            learner: self.learner.clone(),
             workers: self
                 .workers
                 .iter()
@@ -1158,20 +1166,7 @@ impl Trainer {
                     rng_word_pos: w.rng.get_word_pos(),
                 })
                 .collect(),
-            adam_actor: self.adam_actor.clone(),
-            adam_critic: self.adam_critic.clone(),
-            adam_meta_critic: self.adam_meta_critic.clone(),
-            ret_rms: self.ret_rms.clone(),
-            ret_acc: self.ret_acc.clone(),
-            zeta: self.zeta,
-            adam_zeta: self.adam_zeta.clone(),
-            prev_meta_grad: self.prev_meta_grad,
-            pending: self.pending.clone(),
             rng_word_pos: self.rng.get_word_pos(),
-            iteration: self.iteration,
-            global_step: self.global_step,
-            episodes: self.episodes,
-            log: self.log.clone(),
         }
     }
 
@@ -1182,7 +1177,7 @@ impl Trainer {
     /// # Errors
     /// An environment error, or a state that does not fit the configuration.
     pub fn restore(scenario: &Scenario, st: TrainerState) -> Result<Self, env::EnvError> {
-        let mut t = Self::new(scenario, st.cfg.clone())?;
+        let mut t = Self::new(scenario, st.learner.cfg.clone())?;
         if st.workers.len() != t.workers.len() {
             return Err(env::EnvError::Checkpoint(format!(
                 "{} environments in the checkpoint, {} in its configuration",
@@ -1202,21 +1197,8 @@ impl Trainer {
             w.manual_return = s.manual_return;
             w.rng.set_word_pos(s.rng_word_pos);
         }
-        t.agent = st.agent;
-        t.adam_actor = st.adam_actor;
-        t.adam_critic = st.adam_critic;
-        t.adam_meta_critic = st.adam_meta_critic;
-        t.ret_rms = st.ret_rms;
-        t.ret_acc = st.ret_acc;
-        t.zeta = st.zeta;
-        t.adam_zeta = st.adam_zeta;
-        t.prev_meta_grad = st.prev_meta_grad;
-        t.pending = st.pending;
+        t.learner = st.learner;
         t.rng.set_word_pos(st.rng_word_pos);
-        t.iteration = st.iteration;
-        t.global_step = st.global_step;
-        t.episodes = st.episodes;
-        t.log = st.log;
         Ok(t)
     }
 }
@@ -1659,8 +1641,11 @@ mod tests {
         b.iterate();
         c.iterate();
         c.iterate();
-        assert_eq!(a.agent, b.agent, "same seed, same weights");
-        assert_eq!(a.agent, c.agent, "resumed run equals the uninterrupted one");
+        assert_eq!(a.learner.agent, b.learner.agent, "same seed, same weights");
+        assert_eq!(
+            a.learner.agent, c.learner.agent,
+            "resumed run equals the uninterrupted one"
+        );
         assert_eq!(a.eta(), c.eta());
         assert_ne!(a.eta(), MANUAL_WEIGHTS, "AR-PPO moved η");
         let mut d = Trainer::new(
@@ -1672,7 +1657,7 @@ mod tests {
         )
         .unwrap();
         d.iterate();
-        assert_ne!(d.agent.actor, a.agent.actor);
+        assert_ne!(d.learner.agent.actor, a.learner.agent.actor);
     }
 
     #[test]
@@ -1684,21 +1669,21 @@ mod tests {
             assert!(l.policy_loss.is_finite() && l.value_loss.is_finite());
             assert_eq!(l.eta, MANUAL_WEIGHTS, "MR-PPO keeps the manual weights");
         }
-        assert_eq!(t.log.len(), 4);
-        assert_eq!(t.global_step, 640);
-        assert!(t.episodes > 0);
+        assert_eq!(t.learner.log.len(), 4);
+        assert_eq!(t.learner.global_step, 640);
+        assert!(t.learner.episodes > 0);
         // The exported network's action equals the agent's mean action mapped to the limits.
         let (lo, hi) = env::action_bounds(&sc.aircraft.profile);
         let net = super::super::export::policy_net(
-            &t.agent,
-            t.cfg.env.layout,
+            &t.learner.agent,
+            t.learner.cfg.env.layout,
             lo,
             hi,
             Default::default(),
         );
         let mut e = env::Env::new(&sc, EnvConfig::default()).unwrap();
         let o = e.reset(77).unwrap();
-        let want = env::to_physical(&t.agent.mean_action(&o), &lo, &hi);
+        let want = env::to_physical(&t.learner.agent.mean_action(&o), &lo, &hi);
         let got = net.forward(&o);
         for i in 0..4 {
             assert!((want[i] - got[i]).abs() < 1e-5, "{want:?} vs {got:?}");

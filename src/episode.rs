@@ -39,6 +39,8 @@ pub struct Flight {
     pub warning_s: Option<f64>,
     /// What raised it.
     pub trigger: Option<Trigger>,
+    /// What the controller's run-time assurance monitor did (`None`: not monitored).
+    pub assurance: Option<crate::contract::AssuranceCounts>,
 }
 
 /// The episode context a controller is reset with for `scenario` and `seed` (the turbulence
@@ -162,5 +164,6 @@ pub fn fly(
         episode,
         warning_s: handover.warning_since_s(),
         trigger: handover.trigger(),
+        assurance: controller.assurance(),
     }
 }

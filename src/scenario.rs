@@ -473,6 +473,9 @@ pub struct RandomizeFile {
     /// Approach modes to draw from.
     #[serde(default)]
     pub approach_mode: Option<Vec<ApproachMode>>,
+    /// Dryden W20, kt (0 = none; replaces the base's turbulence). Drawn after the axes above.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub turbulence_w20_kt: Option<[f64; 2]>,
     // --- issue 11 §3: model and sensor uncertainty (scenario/uncertainty.rs) ---
     /// Landing mass, kg (the airspeed keeps its multiple of V_ref).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -967,6 +970,9 @@ fn check_sampleable(file: &ScenarioFile, path: &Path) -> Result<(), ScenarioErro
     );
     push("warning_height_ft", &r.warning_height_ft, |o, v| {
         o.warning_height_ft = Some(v)
+    });
+    push("turbulence_w20_kt", &r.turbulence_w20_kt, |o, v| {
+        o.turbulence_w20_kt = Some(v)
     });
     for m in r.approach_mode.iter().flatten() {
         trials.push((
@@ -1621,6 +1627,7 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             return Err(field_err(path, "randomize.crossing", "must not be empty"));
         }
         pair("warning_height_ft", &r.warning_height_ft, 50.0)?;
+        pair("turbulence_w20_kt", &r.turbulence_w20_kt, 0.0)?;
         if matches!(&r.approach_mode, Some(v) if v.is_empty()) {
             return Err(field_err(
                 path,
@@ -1886,6 +1893,7 @@ impl Scenario {
         if let Some(modes) = &r.approach_mode {
             o.approach_mode = Some(modes[rng.random_range(0..modes.len())]);
         }
+        o.turbulence_w20_kt = draw(&mut rng, &r.turbulence_w20_kt);
         o.uncertainty = uncertainty::draw(r, seed);
         let mut file = self.file.clone();
         file.apply(&o);
@@ -1961,7 +1969,10 @@ pub struct GridFile {
     pub sensor_noise_scale: Vec<f64>,
 }
 
-/// A suite file: a base scenario and a grid of variations.
+/// A suite file: a base scenario and a grid of variations, or several parts (`[[part]]`), each
+/// with its own base, grid and seeds (an operational suite mixes approach and take-off bases and
+/// burst models). A part's `[part.randomize]` (or its base's `[randomize]`) and `weight` make the
+/// suite a training distribution too ([`TrainingMixture`]).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SuiteFile {
@@ -1969,16 +1980,57 @@ pub struct SuiteFile {
     pub name: String,
     /// Description.
     pub description: String,
-    /// Base scenario (name or path).
+    /// Base scenario (name or path); empty when the suite has parts.
+    #[serde(default)]
     pub base: String,
     /// Turbulence seeds: each turbulent grid point is run once per seed.
     #[serde(default)]
     pub seeds: Vec<u64>,
     /// The grid.
+    #[serde(default)]
     pub grid: GridFile,
+    /// The parts (`[[part]]`), instead of `base` and `grid`.
+    #[serde(default, rename = "part", skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<SuitePart>,
     /// Where `base` was found relative to the suite file (set by [`load_suite`]).
     #[serde(skip)]
     pub base_location: Option<String>,
+}
+
+/// One part of a suite: a base scenario with its grid (evaluation) and its draw (training).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SuitePart {
+    /// Short name, the first part of each of its case ids (letters, digits and `-`).
+    pub name: String,
+    /// Base scenario (name or path, relative to the suite file).
+    pub base: String,
+    /// Turbulence seeds of the grid.
+    #[serde(default)]
+    pub seeds: Vec<u64>,
+    /// The grid (empty: the base as written, one case).
+    #[serde(default)]
+    pub grid: GridFile,
+    /// Share of the training episodes drawn from this part (relative; default 1).
+    #[serde(default = "default_weight")]
+    pub weight: f64,
+    /// The training draw (replaces the base's `[randomize]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub randomize: Option<RandomizeFile>,
+    /// Where `base` was found relative to the suite file (set by [`load_suite`]).
+    #[serde(skip)]
+    pub base_location: Option<String>,
+}
+
+fn default_weight() -> f64 {
+    1.0
+}
+
+impl SuitePart {
+    /// The name or path to load the base scenario from.
+    pub fn scenario_ref(&self) -> &str {
+        self.base_location.as_deref().unwrap_or(&self.base)
+    }
 }
 
 /// One member of an expanded suite.
@@ -2042,19 +2094,201 @@ pub fn load_suite(name_or_path: &str) -> Result<(SuiteFile, PathBuf), ScenarioEr
         path: path.clone(),
         message: e.to_string(),
     })?;
-    if path.is_file() {
+    match (suite.base.is_empty(), suite.parts.is_empty()) {
+        (true, true) => {
+            return Err(field_err(
+                &path,
+                "base",
+                "missing: a suite needs `base` (with `[grid]`) or `[[part]]` entries",
+            ));
+        }
+        (false, false) => {
+            return Err(field_err(
+                &path,
+                "part",
+                "a suite has either `base` and `[grid]` or `[[part]]` entries, not both",
+            ));
+        }
+        _ => {}
+    }
+    if !suite.base.is_empty() && path.is_file() {
         suite.base_location = Some(resolve_in_suite(&path, &suite.base)?);
     }
-    for (i, &h) in suite.grid.warning_height_ft.iter().enumerate() {
+    check_grid(&path, "grid", &suite.grid)?;
+    let mut names: Vec<&str> = Vec::new();
+    for (i, part) in suite.parts.iter_mut().enumerate() {
+        let f = |k: &str| format!("part[{i}].{k}");
+        if part.name.is_empty()
+            || !part
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-')
+        {
+            return Err(field_err(
+                &path,
+                f("name"),
+                format!("`{}`: use letters, digits and `-` only", part.name),
+            ));
+        }
         check(
             &path,
-            &format!("grid.warning_height_ft[{i}]"),
+            &f("weight"),
+            part.weight,
+            part.weight > 0.0,
+            "must be positive",
+        )?;
+        check_grid(&path, &f("grid"), &part.grid)?;
+        if path.is_file() {
+            part.base_location = Some(
+                resolve_in_suite(&path, &part.base)
+                    .map_err(|e| rename_field(e, "base", &f("base")))?,
+            );
+        }
+    }
+    for (i, part) in suite.parts.iter().enumerate() {
+        if names.contains(&part.name.as_str()) {
+            return Err(field_err(
+                &path,
+                format!("part[{i}].name"),
+                format!("`{}` names two parts", part.name),
+            ));
+        }
+        names.push(&part.name);
+    }
+    Ok((suite, path))
+}
+
+fn check_grid(path: &Path, prefix: &str, grid: &GridFile) -> Result<(), ScenarioError> {
+    for (i, &h) in grid.warning_height_ft.iter().enumerate() {
+        check(
+            path,
+            &format!("{prefix}.warning_height_ft[{i}]"),
             h,
             (50.0..=5000.0).contains(&h),
             "must be in [50, 5000] ft",
         )?;
     }
-    Ok((suite, path))
+    Ok(())
+}
+
+/// A suite read as a training distribution: each part's base scenario with its draw
+/// (`[part.randomize]`, else the base's own `[randomize]`), picked by weight from the episode seed.
+#[derive(Debug, Clone)]
+pub struct TrainingMixture {
+    /// The suite's name.
+    pub name: String,
+    /// Where it came from.
+    pub source: String,
+    /// The parts: name, scenario (with its draw), weight.
+    pub parts: Vec<(String, Scenario, f64)>,
+}
+
+/// Load a suite as a training distribution. A suite without parts is one part (its base with the
+/// base's `[randomize]`).
+///
+/// # Errors
+/// [`ScenarioError`] naming the suite file and `part[i].…` (a part with no draw at all, a
+/// `[part.randomize]` that cannot be sampled).
+pub fn load_training_mixture(name_or_path: &str) -> Result<TrainingMixture, ScenarioError> {
+    let (suite, path) = load_suite(name_or_path)?;
+    let mut parts = Vec::new();
+    let listed: Vec<SuitePart> = if suite.parts.is_empty() {
+        vec![SuitePart {
+            name: suite.name.clone(),
+            base: suite.base.clone(),
+            seeds: Vec::new(),
+            grid: GridFile::default(),
+            weight: 1.0,
+            randomize: None,
+            base_location: suite.base_location.clone(),
+        }]
+    } else {
+        suite.parts.clone()
+    };
+    for (i, p) in listed.iter().enumerate() {
+        let mut sc = load(p.scenario_ref())?;
+        if let Some(r) = &p.randomize {
+            let mut f = sc.file.clone();
+            f.randomize = Some(r.clone());
+            let src = PathBuf::from(&sc.source);
+            sc = resolve(f.clone(), &src)
+                .and_then(|s| check_sampleable(&f, &src).map(|()| s))
+                .map_err(|e| field_err(&path, format!("part[{i}].randomize"), format!("{e}")))?;
+        }
+        if sc.randomize.is_none() {
+            return Err(field_err(
+                &path,
+                format!("part[{i}].randomize"),
+                format!(
+                    "part `{}`: neither the part nor its base `{}` has a [randomize] draw",
+                    p.name, p.base
+                ),
+            ));
+        }
+        parts.push((p.name.clone(), sc, p.weight));
+    }
+    Ok(TrainingMixture {
+        name: suite.name,
+        source: path.display().to_string(),
+        parts,
+    })
+}
+
+impl TrainingMixture {
+    /// One scenario: the only part as given.
+    pub fn single(scenario: &Scenario) -> Self {
+        Self {
+            name: scenario.name.clone(),
+            source: scenario.source.clone(),
+            parts: vec![(scenario.name.clone(), scenario.clone(), 1.0)],
+        }
+    }
+
+    /// The part an episode seed draws (by weight; a single part always, without using the seed,
+    /// so a one-scenario mixture draws exactly what [`Scenario::sample`] does).
+    pub fn pick(&self, seed: u64) -> usize {
+        if self.parts.len() <= 1 {
+            return 0;
+        }
+        let total: f64 = self.parts.iter().map(|p| p.2).sum();
+        let mut rng = ChaCha8Rng::seed_from_u64(crate::wind::mix_seed(seed ^ 0x5041_5254));
+        let mut x = rng.random_range(0.0..total);
+        for (i, p) in self.parts.iter().enumerate() {
+            if x < p.2 {
+                return i;
+            }
+            x -= p.2;
+        }
+        self.parts.len() - 1
+    }
+
+    /// The encounter of episode `seed`: the picked part's draw.
+    ///
+    /// # Errors
+    /// [`ScenarioError`] from the draw.
+    pub fn sample(&self, seed: u64) -> Result<Scenario, ScenarioError> {
+        self.parts[self.pick(seed)].1.sample(seed)
+    }
+
+    /// The first part's scenario (action bounds, warning time and other shared facts).
+    pub fn first(&self) -> &Scenario {
+        &self.parts[0].1
+    }
+}
+
+fn rename_field(e: ScenarioError, from: &str, to: &str) -> ScenarioError {
+    match e {
+        ScenarioError::Field {
+            path,
+            field,
+            reason,
+        } if field == from => ScenarioError::Field {
+            path,
+            field: to.to_string(),
+            reason,
+        },
+        other => other,
+    }
 }
 
 /// A scenario named inside a suite file, resolved relative to that file: a path (with a `/` or
@@ -2101,7 +2335,39 @@ fn resolve_in_suite(suite_path: &Path, name: &str) -> Result<String, ScenarioErr
 impl SuiteFile {
     /// Expand the grid (empty axes keep the base value). Turbulent points are repeated once per
     /// seed. A zero lateral offset is only run once (the crossing side is then meaningless).
+    /// A suite with parts expands each part in order, its case ids prefixed with the part's name.
     pub fn expand(&self) -> Vec<SuiteCase> {
+        if self.parts.is_empty() {
+            return expand_grid(
+                &self.base,
+                self.base_location.as_ref(),
+                &self.grid,
+                &self.seeds,
+            );
+        }
+        let mut out = Vec::new();
+        for p in &self.parts {
+            for mut c in expand_grid(&p.base, p.base_location.as_ref(), &p.grid, &p.seeds) {
+                c.id = if c.id.is_empty() {
+                    p.name.clone()
+                } else {
+                    format!("{}_{}", p.name, c.id)
+                };
+                out.push(c);
+            }
+        }
+        out
+    }
+}
+
+/// The cases of one grid over `base`.
+fn expand_grid(
+    base: &str,
+    base_location: Option<&String>,
+    g: &GridFile,
+    seeds: &[u64],
+) -> Vec<SuiteCase> {
+    {
         fn axis<T: Clone>(v: &[T]) -> Vec<Option<T>> {
             if v.is_empty() {
                 vec![None]
@@ -2109,7 +2375,6 @@ impl SuiteFile {
                 v.iter().cloned().map(Some).collect()
             }
         }
-        let g = &self.grid;
         let mut out = Vec::new();
         for mode in axis(&g.approach_mode) {
             for hw in axis(&g.warning_height_ft) {
@@ -2122,8 +2387,8 @@ impl SuiteFile {
                                 }
                                 for turb in axis(&g.turbulence_w20_kt) {
                                     let seeds: Vec<Option<u64>> =
-                                        if turb.unwrap_or(0.0) > 0.0 && !self.seeds.is_empty() {
-                                            self.seeds.iter().copied().map(Some).collect()
+                                        if turb.unwrap_or(0.0) > 0.0 && !seeds.is_empty() {
+                                            seeds.iter().copied().map(Some).collect()
                                         } else {
                                             vec![None]
                                         };
@@ -2157,8 +2422,8 @@ impl SuiteFile {
                                         }
                                         out.push(SuiteCase {
                                             id: id.join("_"),
-                                            base: self.base.clone(),
-                                            location: self.base_location.clone(),
+                                            base: base.to_string(),
+                                            location: base_location.cloned(),
                                             overrides: Overrides {
                                                 max_downdraft_mps: w,
                                                 radius_m: r,

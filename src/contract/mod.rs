@@ -136,4 +136,24 @@ pub trait Controller: Send {
     fn reset(&mut self, ctx: &EpisodeContext);
     /// The commands for this control step.
     fn command(&mut self, input: &ControlInput) -> Controls;
+    /// What a run-time assurance monitor around the controller did in this episode (`None`:
+    /// the controller is not monitored).
+    fn assurance(&self) -> Option<AssuranceCounts> {
+        None
+    }
+}
+
+/// What a run-time assurance monitor did during one episode: the columns of a campaign's
+/// `metrics.csv` (issue 12 §2).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct AssuranceCounts {
+    /// Interventions: hand-overs to the recovery function, entries into the α protection and
+    /// into the thrust rule.
+    pub interventions: u32,
+    /// Time under the recovery function, s.
+    pub recovery_time_s: f64,
+    /// Time with the elevator limited by the α protection, s.
+    pub alpha_limited_time_s: f64,
+    /// Time with the throttle raised by the thrust rule, s.
+    pub thrust_raised_time_s: f64,
 }

@@ -208,7 +208,31 @@ pub struct RunMetrics {
     pub max_rudder_rate_degps: f64,
     /// When the warning started, s (`None`: never).
     pub warning_s: Option<f64>,
+    // --- issue 11 §4 / 12 §2: what the per-axis tables and the bar need ---
+    /// Phase and the mode flown before the warning (`approach-trim-held`,
+    /// `approach-autopilot`, `approach-pilot`, `takeoff`).
+    pub phase: String,
+    /// Height above the runway when the warning started, m (`None`: no warning).
+    pub warning_height_m: Option<f64>,
+    /// The first burst's model (`vortex-ring`, `oseguera-bowles`, `vicroy`, `none`).
+    pub burst_model: String,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// The model perturbation other than the mass (`nominal`, or e.g. `cd1.3+thr0.85`).
+    pub model_error: String,
+    /// What the controller saw (`true-state`, `mavlink`).
+    pub sensors: String,
+    /// Run-time assurance interventions (`None`: the controller is not monitored).
+    pub rta_interventions: Option<u32>,
+    /// Time under the recovery function, s (`None`: not monitored).
+    pub rta_recovery_time_s: Option<f64>,
+    /// Lowest throttle commanded while the warning was active below 1,000 ft above the runway
+    /// (`None`: never there).
+    pub min_throttle_warning_low: Option<f64>,
 }
+
+/// The height below which the warning's thrust rule applies (issue 12 §2: 1,000 ft AGL), m.
+pub const THRUST_RULE_HEIGHT_M: f64 = 304.8;
 
 /// The columns of `metrics.csv`, in order.
 pub const METRICS_COLUMNS: &[&str] = &[
@@ -237,6 +261,15 @@ pub const METRICS_COLUMNS: &[&str] = &[
     "max_aileron_rate_degps",
     "max_rudder_rate_degps",
     "warning_s",
+    "phase",
+    "warning_height_m",
+    "burst_model",
+    "mass_kg",
+    "model_error",
+    "sensors",
+    "rta_interventions",
+    "rta_recovery_time_s",
+    "min_throttle_warning_low",
 ];
 
 /// Decimals of each float column (the others are integers or text).
@@ -248,7 +281,10 @@ fn decimals(column: &str) -> usize {
         | "max_rudder_rate_degps"
         | "min_height_m" => 3,
         "radius_m" | "lateral_offset_m" | "turbulence_w20_kt" => 1,
-        "end_time_s" | "time_above_shaker_s" | "warning_s" => 2,
+        "end_time_s" | "time_above_shaker_s" | "warning_s" | "rta_recovery_time_s" => 2,
+        "warning_height_m" => 1,
+        "mass_kg" => 0,
+        "min_throttle_warning_low" => 3,
         _ => 4,
     }
 }
@@ -345,6 +381,28 @@ fn scenario_geometry(sc: &Scenario) -> (f64, f64, f64) {
     (w, r, turb)
 }
 
+/// The phase column: `takeoff`, or `approach-` and the mode flown before the warning.
+pub fn phase_name(sc: &Scenario) -> String {
+    match sc.approach.phase {
+        crate::approach::Phase::Takeoff => "takeoff".to_string(),
+        crate::approach::Phase::Approach => format!("approach-{}", sc.approach.mode.as_str()),
+    }
+}
+
+/// The first burst's model name.
+pub fn burst_model_name(sc: &Scenario) -> &'static str {
+    sc.file
+        .wind
+        .iter()
+        .find_map(|w| match w {
+            WindFile::VortexRing { .. } => Some("vortex-ring"),
+            WindFile::OsegueraBowles { .. } => Some("oseguera-bowles"),
+            WindFile::Vicroy { .. } => Some("vicroy"),
+            WindFile::Dryden { .. } | WindFile::Steady { .. } => None,
+        })
+        .unwrap_or("none")
+}
+
 /// The outcome as the CSV writes it.
 pub fn outcome_name(o: Outcome) -> &'static str {
     match o {
@@ -411,6 +469,31 @@ impl RunMetrics {
                 "max_rudder_rate_degps",
             ),
             warning_s: flight.warning_s.map(|w| q(w, "warning_s")),
+            phase: phase_name(scenario),
+            warning_height_m: flight.warning_s.and_then(|w| {
+                ep.rows
+                    .iter()
+                    .find(|r| r.snapshot.t_s + 1e-6 >= w)
+                    .map(|r| q(r.snapshot.height_m, "warning_height_m"))
+            }),
+            burst_model: burst_model_name(scenario).to_string(),
+            mass_kg: q(scenario.aircraft.mass_kg, "mass_kg"),
+            model_error: crate::scenario::uncertainty::model_error_label(&scenario.file.model),
+            sensors: scenario.file.sensors.model.name().to_string(),
+            rta_interventions: flight.assurance.map(|a| a.interventions),
+            rta_recovery_time_s: flight
+                .assurance
+                .map(|a| q(a.recovery_time_s, "rta_recovery_time_s")),
+            min_throttle_warning_low: flight.warning_s.and_then(|w| {
+                ep.rows
+                    .iter()
+                    .filter(|r| {
+                        r.snapshot.t_s + 1e-6 >= w && r.snapshot.height_m < THRUST_RULE_HEIGHT_M
+                    })
+                    .map(|r| r.snapshot.commands.throttle)
+                    .min_by(f64::total_cmp)
+                    .map(|x| q(x, "min_throttle_warning_low"))
+            }),
         }
     }
 
@@ -444,6 +527,23 @@ impl RunMetrics {
             f(self.max_rudder_rate_degps, "max_rudder_rate_degps"),
             self.warning_s
                 .map(|w| f(w, "warning_s"))
+                .unwrap_or_default(),
+            self.phase.clone(),
+            self.warning_height_m
+                .map(|h| f(h, "warning_height_m"))
+                .unwrap_or_default(),
+            self.burst_model.clone(),
+            f(self.mass_kg, "mass_kg"),
+            self.model_error.clone(),
+            self.sensors.clone(),
+            self.rta_interventions
+                .map(|n| n.to_string())
+                .unwrap_or_default(),
+            self.rta_recovery_time_s
+                .map(|t| f(t, "rta_recovery_time_s"))
+                .unwrap_or_default(),
+            self.min_throttle_warning_low
+                .map(|x| f(x, "min_throttle_warning_low"))
                 .unwrap_or_default(),
         ]
     }
@@ -824,6 +924,13 @@ pub fn parse_metrics_csv<R: BufRead>(
                 )
             })
         };
+        let opt = |k: usize| -> Result<Option<f64>, MetricsError> {
+            if f[k].is_empty() {
+                Ok(None)
+            } else {
+                num(k).map(Some)
+            }
+        };
         let text = |k: usize| -> Result<String, MetricsError> {
             if f[k].is_empty() {
                 Err(err(n, format!("{}: empty", METRICS_COLUMNS[k])))
@@ -881,6 +988,22 @@ pub fn parse_metrics_csv<R: BufRead>(
             } else {
                 Some(num(24)?)
             },
+            phase: text(25)?,
+            warning_height_m: opt(26)?,
+            burst_model: text(27)?,
+            mass_kg: num(28)?,
+            model_error: text(29)?,
+            sensors: text(30)?,
+            rta_interventions: if f[31].is_empty() {
+                None
+            } else {
+                Some(
+                    u32::try_from(int(31)?)
+                        .map_err(|_| err(n, "rta_interventions too large".into()))?,
+                )
+            },
+            rta_recovery_time_s: opt(32)?,
+            min_throttle_warning_low: opt(33)?,
         });
     }
     if !header_seen {
@@ -1107,6 +1230,122 @@ pub struct Summary {
     pub overall: Vec<SummaryRow>,
     /// How the campaign was run, when known.
     pub campaign: Option<CampaignInfo>,
+    /// Per-axis tables (height band, phase, intensity bin, burst model, mass, model error,
+    /// sensors, turbulence), each only when the runs take more than one value on that axis.
+    #[serde(default)]
+    pub axes: Vec<AxisTable>,
+}
+
+/// One per-axis table: per bin of the axis, per controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AxisTable {
+    /// The axis (`height band`, `phase`, …).
+    pub axis: String,
+    /// The bins, in order.
+    pub bins: Vec<String>,
+    /// `(bin, row)`: the row's `max_downdraft_mps` is `None`.
+    pub rows: Vec<(String, SummaryRow)>,
+}
+
+/// The height band of a run: from the height at the warning (`no warning` without one).
+pub fn height_band(r: &RunMetrics) -> String {
+    match r.warning_height_m {
+        None => "no warning".to_string(),
+        Some(h) => {
+            let ft = crate::units::m_to_ft(h);
+            let band = if ft < 500.0 {
+                "< 500 ft"
+            } else if ft < 1000.0 {
+                "500-1000 ft"
+            } else if ft < 1500.0 {
+                "1000-1500 ft"
+            } else {
+                ">= 1500 ft"
+            };
+            band.to_string()
+        }
+    }
+}
+
+/// The intensity bin of a run (5 m/s wide, `[lo, hi)`).
+pub fn intensity_bin(r: &RunMetrics) -> String {
+    let lo = (r.max_downdraft_mps / 5.0).floor() * 5.0;
+    format!("{lo:.0}-{:.0} m/s", lo + 5.0)
+}
+
+/// The mass bin of a run (4 t wide).
+fn mass_bin(r: &RunMetrics) -> String {
+    let lo = (r.mass_kg / 4000.0).floor() * 4.0;
+    format!("{lo:.0}-{:.0} t", lo + 4.0)
+}
+
+/// The axes of the per-axis tables: name and the bin of a run.
+pub const AXES: &[(&str, fn(&RunMetrics) -> String)] = &[
+    ("height band (at the warning)", height_band),
+    ("phase", |r| r.phase.clone()),
+    ("intensity", intensity_bin),
+    ("burst model", |r| r.burst_model.clone()),
+    ("mass", mass_bin),
+    ("model error", |r| r.model_error.clone()),
+    ("sensors", |r| r.sensors.clone()),
+    ("turbulence W20 (kt)", |r| {
+        format!("{}", r.turbulence_w20_kt)
+    }),
+];
+
+/// The per-axis tables of `rows` (axes with a single bin are left out).
+pub fn axis_tables(rows: &[RunMetrics]) -> Vec<AxisTable> {
+    let controllers = controllers_of(rows);
+    let mut out = Vec::new();
+    for (axis, bin_of) in AXES {
+        let mut bins: Vec<String> = Vec::new();
+        for r in rows {
+            let b = bin_of(r);
+            if !bins.contains(&b) {
+                bins.push(b);
+            }
+        }
+        if bins.len() < 2 {
+            continue;
+        }
+        bins.sort_by(|a, b| {
+            natural_key(a)
+                .partial_cmp(&natural_key(b))
+                .unwrap_or(a.cmp(b))
+        });
+        let mut table = Vec::new();
+        for b in &bins {
+            for c in &controllers {
+                let at: Vec<&RunMetrics> = rows
+                    .iter()
+                    .filter(|r| &r.controller == c && &bin_of(r) == b)
+                    .collect();
+                if !at.is_empty() {
+                    table.push((b.clone(), SummaryRow::of(c, None, &at)));
+                }
+            }
+        }
+        out.push(AxisTable {
+            axis: (*axis).to_string(),
+            bins,
+            rows: table,
+        });
+    }
+    out
+}
+
+/// Sort key of a bin label: its leading number if it has one (`< 500 ft` first), else the text.
+fn natural_key(s: &str) -> (f64, String) {
+    let t = s.trim_start_matches(['<', '>', '=', ' ']);
+    let num: String = t
+        .chars()
+        .take_while(|c| c.is_ascii_digit() || *c == '.')
+        .collect();
+    let mut k = num.parse::<f64>().unwrap_or(f64::INFINITY);
+    if s.starts_with('<') {
+        k -= 0.5;
+    }
+    (k, s.to_string())
 }
 
 /// The controllers of `rows` in order of first appearance.
@@ -1151,6 +1390,7 @@ pub fn summarize(rows: &[RunMetrics]) -> Summary {
         by_intensity,
         overall,
         campaign: None,
+        axes: axis_tables(rows),
     }
 }
 
@@ -1218,6 +1458,32 @@ impl Summary {
                 line(&mut s, r);
             }
             line(&mut s, o);
+        }
+        for t in &self.axes {
+            let _ = writeln!(s, "\n## By {}\n", t.axis);
+            let _ = writeln!(
+                s,
+                "| {} | controller | runs | survived | survival | 95 % CI | min height mean (m) | min height worst (m) | crashed / stalled / diverged |",
+                t.axis
+            );
+            let _ = writeln!(s, "|---|---|---:|---:|---:|---|---:|---:|---:|");
+            for (b, r) in &t.rows {
+                let _ = writeln!(
+                    s,
+                    "| {b} | {} | {} | {} | {:.1} % | [{:.1}, {:.1}] % | {:.1} | {:.1} | {} / {} / {} |",
+                    r.controller,
+                    r.runs,
+                    r.survived,
+                    100.0 * r.survival_rate,
+                    100.0 * r.survival_ci95[0],
+                    100.0 * r.survival_ci95[1],
+                    r.min_height_mean_m,
+                    r.min_height_worst_m,
+                    r.failures[0],
+                    r.failures[1],
+                    r.failures[2]
+                );
+            }
         }
         s
     }
@@ -1301,6 +1567,15 @@ mod tests {
             max_aileron_rate_degps: 0.0,
             max_rudder_rate_degps: 0.0,
             warning_s: Some(10.0),
+            phase: "approach-trim-held".into(),
+            warning_height_m: Some(500.0),
+            burst_model: "vortex-ring".into(),
+            mass_kg: 64000.0,
+            model_error: "nominal".into(),
+            sensors: "true-state".into(),
+            rta_interventions: None,
+            rta_recovery_time_s: None,
+            min_throttle_warning_low: None,
         }
     }
 

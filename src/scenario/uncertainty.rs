@@ -116,6 +116,33 @@ impl UncertaintyOverrides {
     }
 }
 
+/// A short label of the model perturbation other than the mass (the campaign's `model_error`
+/// column): `nominal`, or the perturbed terms joined by `+` (`cd1.3+thr0.85`), tags as in case ids.
+pub fn model_error_label(m: &ModelUncertainty) -> String {
+    let d = ModelUncertainty::default();
+    let mut parts = Vec::new();
+    let mut push = |tag: &str, v: f64, nominal: f64| {
+        if v != nominal {
+            parts.push(format!("{tag}{v}"));
+        }
+    };
+    push("cg", m.cg_shift_mac, d.cg_shift_mac);
+    push("cla", m.cl_alpha_scale, d.cl_alpha_scale);
+    push("cma", m.cm_alpha_scale, d.cm_alpha_scale);
+    push("cmq", m.cm_q_scale, d.cm_q_scale);
+    push("cd", m.cd0_scale, d.cd0_scale);
+    push("thr", m.thrust_scale, d.thrust_scale);
+    if let Some(l) = m.engine_time_constant_s {
+        push("lag", l, f64::NAN);
+    }
+    push("rate", m.actuator_rate_scale, d.actuator_rate_scale);
+    if parts.is_empty() {
+        "nominal".to_string()
+    } else {
+        parts.join("+")
+    }
+}
+
 /// The aircraft with `[model]` applied, and the initial condition with the airspeed at the same
 /// multiple of V_ref when `[model] mass_kg` changes the mass (V_ref = 1.23 V_SR from the stall
 /// model's CLmax: `sim::uncertainty::vref_eas_mps`).
@@ -436,6 +463,7 @@ mod tests {
             description: String::new(),
             base: "paper-nominal".into(),
             base_location: None,
+            parts: vec![],
             seeds: vec![],
             grid: GridFile {
                 max_downdraft_mps: vec![15.0],

@@ -56,12 +56,39 @@ fn read(p: &Path) -> String {
 }
 
 /// The table lines of a summary.md (timing-free).
+/// The first table of the summary (the per-intensity one).
 fn table(summary: &str) -> Vec<String> {
     summary
         .lines()
-        .filter(|l| l.starts_with('|'))
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'))
         .map(str::to_string)
         .collect()
+}
+
+#[test]
+fn per_axis_tables_partition_every_controllers_runs() {
+    let rows: Vec<campaign::RunMetrics> = {
+        let d = tiny("campaign-axes");
+        let out = evaluate(&d, "out", &["--no-figures"]);
+        campaign::read_metrics_csv(&out.join("metrics.csv")).unwrap()
+    };
+    let s = campaign::summarize(&rows);
+    // The tiny suite varies intensity and turbulence: both tables are there.
+    let axes: Vec<&str> = s.axes.iter().map(|t| t.axis.as_str()).collect();
+    assert!(axes.contains(&"intensity"), "{axes:?}");
+    for t in &s.axes {
+        for c in campaign::controllers_of(&rows) {
+            let mine: Vec<_> = t.rows.iter().filter(|(_, r)| r.controller == c).collect();
+            let n: usize = mine.iter().map(|(_, r)| r.runs).sum();
+            let k: usize = mine.iter().map(|(_, r)| r.survived).sum();
+            let all: Vec<_> = rows.iter().filter(|r| r.controller == c).collect();
+            assert_eq!(n, all.len(), "{}: {c}", t.axis);
+            assert_eq!(k, all.iter().filter(|r| r.survived).count(), "{}", t.axis);
+        }
+    }
+    let md = s.to_markdown();
+    assert!(md.contains("## By intensity"), "{md}");
 }
 
 #[test]

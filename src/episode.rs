@@ -57,6 +57,7 @@ pub fn context(scenario: &Scenario, seed: u64) -> EpisodeContext {
         seed,
         wind_seed: None,
         phase: scenario.approach.phase,
+        detector_warning: false,
     }
 }
 
@@ -119,6 +120,7 @@ pub fn fly(
     let mut sim = scenario.simulator(&wind);
     let mut ctx = context(scenario, seed.unwrap_or(0));
     ctx.wind_seed = seed;
+    ctx.detector_warning = warning == WarningMode::Detector;
     controller.reset(&ctx);
     // The switch point: the scenario's approach mode until the warning, the controller from it.
     let mut handover = Handover::new(scenario, warning_source(scenario, warning), ctx.seed);

@@ -113,6 +113,10 @@ pub struct EpisodeContext {
     /// Approach or take-off (the recovery procedure has a take-off variant).
     #[serde(default)]
     pub phase: crate::approach::Phase,
+    /// Whether the episode's warning comes from the detector (else at the scenario's fixed
+    /// time): what a controller that plans ahead (the optimal bound) must plan with.
+    #[serde(default)]
+    pub detector_warning: bool,
 }
 
 /// One control decision's input.

@@ -12,8 +12,10 @@
 //! ([`crate::eval::miele`]) where the same optimiser reaches the published optimum.
 //!
 //! The optimisation runs in [`Controller::reset`], because only then are the episode's seeds
-//! known; results are cached per seed. The schedule is optimised for the scenario's fixed warning
-//! time and flown relative to whatever warning the episode raises.
+//! known; results are cached per seed and warning source. The schedule is optimised with the
+//! episode's own warning source (the fixed time, or the detector on the same observations, as
+//! [`EpisodeContext::detector_warning`] says) and flown relative to the warning the episode
+//! raises, so the optimised episode and the flown one are the same.
 
 use super::loops::{self, LoopGains, PitchHold};
 use super::{ControlInput, Controller, EpisodeContext};
@@ -144,9 +146,14 @@ impl Controller for ScheduleFollower {
 }
 
 /// Fly a schedule and score it.
-fn score(scenario: &Scenario, schedule: &PitchSchedule, wind_seed: Option<u64>) -> f64 {
+fn score(
+    scenario: &Scenario,
+    schedule: &PitchSchedule,
+    wind_seed: Option<u64>,
+    warning: WarningMode,
+) -> f64 {
     let mut c = ScheduleFollower::new(schedule.clone());
-    let f = episode::fly(scenario, &mut c, WarningMode::Fixed, wind_seed);
+    let f = episode::fly(scenario, &mut c, warning, wind_seed);
     let m = f.episode.metrics.min_height_m;
     match f.episode.outcome {
         Outcome::Running => m,
@@ -164,6 +171,20 @@ pub fn optimise(
     wind_seed: Option<u64>,
     seed: u64,
 ) -> OptimalSolution {
+    optimise_with(scenario, opts, wind_seed, seed, WarningMode::Fixed)
+}
+
+/// [`optimise`] with the episode's warning source.
+///
+/// # Panics
+/// Never for valid options (the bounds and start point are built consistently).
+pub fn optimise_with(
+    scenario: &Scenario,
+    opts: &OptimalOptions,
+    wind_seed: Option<u64>,
+    seed: u64,
+    warning: WarningMode,
+) -> OptimalSolution {
     let span = (scenario.duration_s - scenario.encounter.warning_time_s).max(opts.knot_spacing_s);
     let n = (span / opts.knot_spacing_s).ceil() as usize;
     let [lo, hi] = opts.pitch_bounds_rad;
@@ -180,7 +201,7 @@ pub fn optimise(
         ..Default::default()
     };
     let r = optimize::maximize(
-        |x| score(scenario, &make(x), wind_seed),
+        |x| score(scenario, &make(x), wind_seed, warning),
         &x0,
         &vec![lo; n],
         &vec![hi; n],
@@ -200,7 +221,7 @@ pub struct OptimalBound {
     scenario: Scenario,
     /// Options.
     pub options: OptimalOptions,
-    cache: BTreeMap<(Option<u64>, u64), OptimalSolution>,
+    cache: BTreeMap<(Option<u64>, u64, bool), OptimalSolution>,
     current: Option<OptimalSolution>,
     follower: Option<ScheduleFollower>,
 }
@@ -229,16 +250,22 @@ impl Controller for OptimalBound {
     }
 
     fn reset(&mut self, ctx: &EpisodeContext) {
-        let key = (ctx.wind_seed, ctx.seed);
+        let key = (ctx.wind_seed, ctx.seed, ctx.detector_warning);
+        let warning = if ctx.detector_warning {
+            WarningMode::Detector
+        } else {
+            WarningMode::Fixed
+        };
         let sol = self
             .cache
             .entry(key)
             .or_insert_with(|| {
-                optimise(
+                optimise_with(
                     &self.scenario,
                     &self.options,
                     ctx.wind_seed,
                     crate::wind::mix_seed(ctx.seed),
+                    warning,
                 )
             })
             .clone();

@@ -371,6 +371,7 @@ impl Guidance {
                     seed: 0,
                     wind_seed: None,
                     phase: Default::default(),
+                    detector_warning: true,
                 };
                 self.procedure.reset(&ctx);
                 if let Some(p) = self.policy.as_mut() {

@@ -7,7 +7,7 @@ use crate::learn::export;
 use crate::learn::onnx;
 use crate::learn::policy::PolicyError;
 use crate::learn::ppo::{IterationLog, TrainConfig, Trainer, TrainerState};
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, TrainingMixture};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -255,12 +255,23 @@ pub fn current_policy(
 /// Environment errors.
 pub fn evaluate(
     t: &Trainer,
-    scenario: &Scenario,
+    mixture: &TrainingMixture,
     files: &RunFiles,
     wall_s: f64,
 ) -> Result<EvalPoint, TrainError> {
-    let net = current_policy(t, scenario, &files.scenario_name);
-    let layout = t.learner.cfg.env.layout;
+    let net = current_policy(t, mixture.first(), &files.scenario_name);
+    // The operational runs are evaluated in their own environment (the detector's take-over,
+    // the thrust rule); the paper-protocol ones as they always were (the fixed warning, no
+    // jitter), so their shipped evaluation files reproduce.
+    let run_env = t.learner.cfg.env;
+    let env_cfg = if run_env.detector_warning || run_env.thrust_rule || run_env.errors.relative {
+        run_env
+    } else {
+        crate::env::EnvConfig {
+            layout: run_env.layout,
+            ..Default::default()
+        }
+    };
     let n = files.eval_episodes.max(1);
     let seeds: Vec<u64> = (1..=n as u64).map(|s| 0xE7A1_0000 + s).collect();
     let results: Vec<_> = std::thread::scope(|sc| {
@@ -270,7 +281,7 @@ pub fn evaluate(
                 let net = &net;
                 sc.spawn(move || {
                     ch.iter()
-                        .map(|&s| export::evaluate_net(net, scenario, layout, s, true))
+                        .map(|&s| export::evaluate_net_in(net, mixture, env_cfg, s))
                         .collect::<Vec<_>>()
                 })
             })
@@ -288,7 +299,7 @@ pub fn evaluate(
     }
     let (zs, zh) = match &files.zero_shot {
         Some(z) => {
-            let r = export::evaluate_net(&net, z, layout, 0, false)?;
+            let r = export::evaluate_net_with(&net, z, env_cfg, 0, false)?;
             (r.success(), r.min_height_m)
         }
         None => (false, f64::NAN),
@@ -315,6 +326,19 @@ pub fn run(
     files: &RunFiles,
     progress: &mut dyn FnMut(&Trainer, &IterationLog, Option<&EvalPoint>),
 ) -> Result<RunResult, TrainError> {
+    run_mixture(&TrainingMixture::single(scenario), cfg, files, progress)
+}
+
+/// [`run`] on a training mixture (`train --suite`: a suite's parts with their draws).
+///
+/// # Errors
+/// [`TrainError`] naming the file.
+pub fn run_mixture(
+    mixture: &TrainingMixture,
+    cfg: TrainConfig,
+    files: &RunFiles,
+    progress: &mut dyn FnMut(&Trainer, &IterationLog, Option<&EvalPoint>),
+) -> Result<RunResult, TrainError> {
     let start = Instant::now();
     let (mut t, mut evals, wall0, resumed) = if files.resume && files.checkpoint.exists() {
         let text = std::fs::read_to_string(&files.checkpoint).map_err(io_err(&files.checkpoint))?;
@@ -335,13 +359,13 @@ pub fn run(
             });
         }
         (
-            Trainer::restore(scenario, ck.state)?,
+            Trainer::restore_mixture(mixture, ck.state)?,
             ck.evals,
             ck.wall_s,
             true,
         )
     } else {
-        (Trainer::new(scenario, cfg)?, Vec::new(), 0.0, false)
+        (Trainer::with_mixture(mixture, cfg)?, Vec::new(), 0.0, false)
     };
     let save = |t: &Trainer, evals: &[EvalPoint], wall: f64| -> Result<(), TrainError> {
         let ck = Checkpoint {
@@ -364,7 +388,7 @@ pub fn run(
         let wall = wall0 + start.elapsed().as_secs_f64();
         let mut ev = None;
         if (files.eval_every > 0 && t.learner.iteration % files.eval_every == 0) || t.finished() {
-            let e = evaluate(&t, scenario, files, wall)?;
+            let e = evaluate(&t, mixture, files, wall)?;
             evals.push(e);
             ev = evals.last().cloned();
         }
@@ -373,7 +397,7 @@ pub fn run(
             save(&t, &evals, wall)?;
         }
     }
-    let net = current_policy(&t, scenario, &files.scenario_name);
+    let net = current_policy(&t, mixture.first(), &files.scenario_name);
     let bytes = onnx::to_onnx_bytes(&net)?;
     write_atomic(&files.out, &bytes)?;
     Ok(RunResult {

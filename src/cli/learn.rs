@@ -8,8 +8,33 @@ pub(crate) struct TrainArgs {
     #[arg(long, value_parser = ["ar-ppo", "mr-ppo"])]
     algo: String,
     /// Training scenario (its [randomize] ranges are the training distribution).
-    #[arg(long, default_value = "paper-nominal")]
+    #[arg(long, default_value = "paper-nominal", conflicts_with = "suite")]
     scenario: String,
+    /// Train on a suite instead (e.g. scenarios/suites/ops-train.toml): its parts, picked by
+    /// weight, each drawn from its [part.randomize] ranges.
+    #[arg(long)]
+    suite: Option<String>,
+    /// The environment: `paper` (the seed's reward forms, the fixed warning) or `operational`
+    /// (issue 12 §1: relative height and speed errors, the α-margin term, the relative
+    /// meta-objective, the detector's take-over and the thrust rule); the switches below turn
+    /// single parts of it off for ablations.
+    #[arg(long, value_parser = ["paper", "operational"], default_value = "paper")]
+    env: String,
+    /// Ablation: relative error forms (operational default on).
+    #[arg(long, value_parser = ["on", "off"])]
+    relative_errors: Option<String>,
+    /// Ablation: the α-margin term in place of the pitch-target term (operational default on).
+    #[arg(long, value_parser = ["on", "off"])]
+    alpha_margin: Option<String>,
+    /// Ablation: the detector's take-over (operational default on).
+    #[arg(long, value_parser = ["on", "off"])]
+    detector_warning: Option<String>,
+    /// Ablation: the thrust rule on the actions (operational default on).
+    #[arg(long, value_parser = ["on", "off"])]
+    thrust_rule: Option<String>,
+    /// Hidden widths, comma-separated (default 64,64).
+    #[arg(long)]
+    hidden: Option<String>,
     /// Seed of everything random.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -19,7 +44,7 @@ pub(crate) struct TrainArgs {
     /// The policy file to write (curve, evaluations and checkpoint go next to it).
     #[arg(long)]
     out: PathBuf,
-    /// Observation layout: instruments | paper.
+    /// Observation layout: instruments | paper | operational.
     #[arg(long, default_value = "instruments")]
     layout: String,
     /// Zero-shot scenario evaluated during training.
@@ -174,8 +199,14 @@ pub(crate) fn policy_cmd(c: PolicyCommand) -> Result<ExitCode> {
 
 pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
     use shearguard::learn::ppo::{Algorithm, MetaConfig, PpoConfig, TrainConfig};
-    let scenario = shearguard::scenario::load(&a.scenario)
-        .with_context(|| format!("loading scenario `{}`", a.scenario))?;
+    let mixture = match &a.suite {
+        Some(s) => shearguard::scenario::load_training_mixture(s)
+            .with_context(|| format!("loading training suite `{s}`"))?,
+        None => shearguard::scenario::TrainingMixture::single(
+            &shearguard::scenario::load(&a.scenario)
+                .with_context(|| format!("loading scenario `{}`", a.scenario))?,
+        ),
+    };
     let zero_shot = shearguard::scenario::load(&a.zero_shot)
         .with_context(|| format!("loading scenario `{}`", a.zero_shot))?;
     let layout = shearguard::env::ObsLayout::parse(&a.layout).context("--layout")?;
@@ -192,19 +223,49 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
     if let Some(r) = a.rollout {
         ppo.num_steps = r.max(1);
     }
+    if let Some(h) = &a.hidden {
+        ppo.hidden = h
+            .split(',')
+            .map(|w| w.trim().parse::<usize>().ok().filter(|&w| w > 0))
+            .collect::<Option<Vec<_>>>()
+            .with_context(|| format!("--hidden `{h}`: comma-separated positive widths"))?;
+    }
+    let mut env = if a.env == "operational" {
+        shearguard::env::EnvConfig::operational(layout)
+    } else {
+        shearguard::env::EnvConfig {
+            layout,
+            ..Default::default()
+        }
+    };
+    env.warning_jitter_s = a.warning_jitter.max(0.0);
+    let on = |v: &Option<String>| v.as_deref().map(|s| s == "on");
+    if let Some(r) = on(&a.relative_errors) {
+        env.errors.relative = r;
+        env.meta = if r {
+            shearguard::env::MetaObjective::operational()
+        } else {
+            shearguard::env::MetaObjective::default()
+        };
+    }
+    if let Some(m) = on(&a.alpha_margin) {
+        env.errors.alpha_margin_rad = m.then(|| 1f64.to_radians());
+    }
+    if let Some(d) = on(&a.detector_warning) {
+        env.detector_warning = d;
+    }
+    if let Some(t) = on(&a.thrust_rule) {
+        env.thrust_rule = t;
+    }
     let cfg = TrainConfig {
         algorithm,
-        env: shearguard::env::EnvConfig {
-            layout,
-            warning_jitter_s: a.warning_jitter.max(0.0),
-            ..Default::default()
-        },
+        env,
         ppo,
         meta: MetaConfig::default(),
         seed: a.seed,
         total_steps: a.steps,
     };
-    let mut files = shearguard::training::RunFiles::for_policy(&a.out, &scenario.name);
+    let mut files = shearguard::training::RunFiles::for_policy(&a.out, &mixture.name);
     files.resume = !a.no_resume;
     files.zero_shot = Some(zero_shot);
     files.eval_every = a.eval_every;
@@ -223,7 +284,7 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
         b
     };
     let quiet = a.quiet;
-    let res = shearguard::training::run(&scenario, cfg, &files, &mut |t, l, ev| {
+    let res = shearguard::training::run_mixture(&mixture, cfg, &files, &mut |t, l, ev| {
         bar.set_position(l.global_step.min(total));
         let eta = l.eta.iter().skip(1).map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(" ");
         let msg = format!(

@@ -19,7 +19,7 @@
 pub use crate::format::obs;
 
 use crate::control::{EpisodeContext, Observation};
-use crate::scenario::{Scenario, ScenarioError};
+use crate::scenario::{Scenario, ScenarioError, TrainingMixture};
 use crate::sim::actuators::Controls;
 use crate::sim::{Outcome, Simulator};
 use crate::wind::WindSum;
@@ -32,7 +32,7 @@ use serde::{Deserialize, Serialize};
 #[non_exhaustive]
 pub enum EnvError {
     /// Unknown observation layout.
-    #[error("unknown observation layout `{0}` (known: paper, instruments)")]
+    #[error("unknown observation layout `{0}` (known: paper, instruments, operational)")]
     UnknownLayout(String),
     /// A drawn scenario could not be resolved.
     #[error("drawing an encounter from scenario `{scenario}` (seed {seed}): {source}")]
@@ -93,6 +93,18 @@ pub struct ErrorForms {
     pub pitch_target_rad: f64,
     /// α at or above which a step is a violation, rad (seed: 15°; the profile's stall α).
     pub violation_alpha_rad: f64,
+    /// Issue 12 §1, the operational forms: the height error is the height lost since the
+    /// warning (`h_safe` = the height at the warning) and the airspeed error is the deficit below
+    /// 1.1 V_SR of the episode's aircraft, mass and configuration (the stick-shaker speed in
+    /// 1 g flight, about 0.9 V_ref), instead of the absolute 457.2 m and 70 m/s. `false` (the
+    /// default): the paper-protocol forms above.
+    #[serde(default)]
+    pub relative: bool,
+    /// Issue 12 §1: when set, the attitude term `e_θ` becomes the α margin term
+    /// `max(0, α − (α_shaker − margin))` in degrees (the stick-shaker α less this margin, rad)
+    /// instead of the distance to the 15° go-around pitch. `None` (default): the seed's e_θ.
+    #[serde(default)]
+    pub alpha_margin_rad: Option<f64>,
 }
 
 impl Default for ErrorForms {
@@ -104,9 +116,26 @@ impl Default for ErrorForms {
             h_scale_m: 10.0,
             pitch_target_rad: 15f64.to_radians(),
             violation_alpha_rad: 15f64.to_radians(),
+            relative: false,
+            alpha_margin_rad: None,
         }
     }
 }
+
+impl ErrorForms {
+    /// The operational forms (issue 12 §1): relative height and speed errors and the α margin
+    /// term with a 1° margin below the shaker.
+    pub fn operational() -> Self {
+        Self {
+            relative: true,
+            alpha_margin_rad: Some(1f64.to_radians()),
+            ..Self::default()
+        }
+    }
+}
+
+/// The stick-shaker speed over V_SR used by the relative airspeed error.
+pub const SHAKER_SPEED_OVER_VSR: f64 = 1.1;
 
 /// Huber loss with δ = 1: `x²/2` for |x| ≤ 1, `|x| − 1/2` beyond.
 pub fn huber(x: f64) -> f64 {
@@ -159,6 +188,11 @@ pub struct MetaObjective {
     pub altitude_floor_m: f64,
     /// h_scale, m.
     pub altitude_scale_m: f64,
+    /// Issue 12 §1: the minimum-height term on the height lost since the warning,
+    /// `κ·clip((h_min − (h_warning − h_floor_loss))/h_scale, −1, 1)` with `altitude_floor_m` read
+    /// as the loss worth 0 (so the term does not punish a low encounter for being low).
+    #[serde(default)]
+    pub relative: bool,
 }
 
 impl Default for MetaObjective {
@@ -169,11 +203,47 @@ impl Default for MetaObjective {
             altitude_weight: 50.0,
             altitude_floor_m: 300.0,
             altitude_scale_m: 200.0,
+            relative: false,
         }
     }
 }
 
 impl MetaObjective {
+    /// The operational objective: the seed's crash/success payments and the minimum-height term
+    /// on the height lost since the warning (a 50 m loss worth 0, scale 50 m).
+    pub fn operational() -> Self {
+        Self {
+            altitude_floor_m: 50.0,
+            altitude_scale_m: 50.0,
+            relative: true,
+            ..Self::default()
+        }
+    }
+
+    /// The objective of one finished episode whose warning came at `warning_height_m`.
+    pub fn value_at(
+        &self,
+        failed: bool,
+        success: bool,
+        min_height_m: f64,
+        warning_height_m: f64,
+    ) -> f64 {
+        if self.relative {
+            let floor = warning_height_m - self.altitude_floor_m;
+            let mut r = 0.0;
+            if failed {
+                r += self.crash;
+            }
+            if success {
+                r += self.success;
+            }
+            r + self.altitude_weight
+                * ((min_height_m - floor) / self.altitude_scale_m).clamp(-1.0, 1.0)
+        } else {
+            self.value(failed, success, min_height_m)
+        }
+    }
+
     /// The objective of one finished episode.
     pub fn value(&self, failed: bool, success: bool, min_height_m: f64) -> f64 {
         let mut r = 0.0;
@@ -202,6 +272,24 @@ pub struct EnvConfig {
     /// seed's fixed 10 s. 0 (the default): always at the warning time.
     #[serde(default)]
     pub warning_jitter_s: f64,
+    /// Issue 12 §1: the agent takes over when the scenario's detector fires on the policy's own
+    /// observation (the sensor model's, if any), as the daemon does; if it has not fired
+    /// `detector_fallback_s` after the fixed warning time, then (so that every episode trains
+    /// the escape). `false` (default): the fixed time (plus the jitter).
+    #[serde(default)]
+    pub detector_warning: bool,
+    /// See `detector_warning`, s.
+    #[serde(default = "default_detector_fallback_s")]
+    pub detector_fallback_s: f64,
+    /// Issue 12 §2's thrust rule applied to the agent's actions (the run-time assurance the
+    /// policy will fly under): no throttle below maximum while the warning is active below
+    /// 1,000 ft above the runway (on the observed height). `false` (default): the raw action.
+    #[serde(default)]
+    pub thrust_rule: bool,
+}
+
+fn default_detector_fallback_s() -> f64 {
+    6.0
 }
 
 impl Default for EnvConfig {
@@ -211,6 +299,25 @@ impl Default for EnvConfig {
             errors: ErrorForms::default(),
             meta: MetaObjective::default(),
             warning_jitter_s: 0.0,
+            detector_warning: false,
+            detector_fallback_s: default_detector_fallback_s(),
+            thrust_rule: false,
+        }
+    }
+}
+
+impl EnvConfig {
+    /// The operational environment (issue 12 §1): `layout`, relative errors, the α margin term,
+    /// the relative meta-objective, the detector's take-over and the thrust rule.
+    pub fn operational(layout: ObsLayout) -> Self {
+        Self {
+            layout,
+            errors: ErrorForms::operational(),
+            meta: MetaObjective::operational(),
+            warning_jitter_s: 0.0,
+            detector_warning: true,
+            detector_fallback_s: default_detector_fallback_s(),
+            thrust_rule: true,
         }
     }
 }
@@ -259,8 +366,12 @@ impl EpisodeSummary {
 /// One environment: a scenario family, the current encounter and the simulator.
 #[derive(Debug)]
 pub struct Env {
-    base: Scenario,
+    mixture: TrainingMixture,
     cfg: EnvConfig,
+    /// Height when the agent took over, m (the relative forms' reference).
+    takeover_height_m: f64,
+    /// The relative airspeed error's floor for this episode, m/s.
+    v_floor_mps: f64,
     scenario: Scenario,
     sim: Simulator,
     wind: WindSum,
@@ -301,22 +412,36 @@ impl Env {
     /// # Errors
     /// [`EnvError`] if the scenario cannot be drawn or its warning lies outside the episode.
     pub fn new(base: &Scenario, cfg: EnvConfig) -> Result<Self, EnvError> {
-        let w = base.encounter.warning_time_s;
-        if !(0.0..base.duration_s).contains(&w) {
-            return Err(EnvError::Warning {
-                scenario: base.name.clone(),
-                warning_s: w,
-                duration_s: base.duration_s,
-            });
+        Self::with_mixture(&TrainingMixture::single(base), cfg)
+    }
+
+    /// An environment over a training mixture (a suite's parts, picked by weight from the
+    /// episode seed, each drawn from its own ranges); reset with seed 0.
+    ///
+    /// # Errors
+    /// As [`Env::new`], for any part.
+    pub fn with_mixture(mixture: &TrainingMixture, cfg: EnvConfig) -> Result<Self, EnvError> {
+        for (_, sc, _) in &mixture.parts {
+            let w = sc.encounter.warning_time_s;
+            if !(0.0..sc.duration_s).contains(&w) {
+                return Err(EnvError::Warning {
+                    scenario: sc.name.clone(),
+                    warning_s: w,
+                    duration_s: sc.duration_s,
+                });
+            }
         }
+        let base = mixture.first();
         let scenario = base.clone();
         let wind = scenario.wind_field(None);
         let sim = scenario.simulator(&wind);
         let (low, high) = action_bounds(&scenario.aircraft.profile);
         let snap = sim.snapshot(&wind);
         let mut env = Self {
-            base: base.clone(),
+            mixture: mixture.clone(),
             cfg,
+            takeover_height_m: 0.0,
+            v_floor_mps: 0.0,
             ctx: crate::episode::context(&scenario, 0),
             scenario,
             sim,
@@ -375,11 +500,12 @@ impl Env {
     /// # Errors
     /// [`EnvError::Draw`].
     pub fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
-        self.scenario = self.base.sample(seed).map_err(|e| EnvError::Draw {
-            scenario: self.base.name.clone(),
+        self.scenario = self.mixture.sample(seed).map_err(|e| EnvError::Draw {
+            scenario: self.mixture.name.clone(),
             seed,
             source: Box::new(e),
         })?;
+        self.v_floor_mps = SHAKER_SPEED_OVER_VSR * self.scenario.approach.speeds.v_sr_mps;
         self.seed = seed;
         self.wind = self.scenario.wind_field(None);
         self.sim = self.scenario.simulator(&self.wind);
@@ -398,13 +524,25 @@ impl Env {
             warn_s =
                 (warn_s + (extra / period).round() * period).min(self.scenario.duration_s - period);
         }
-        let warn_steps = (warn_s / dt).round() as usize;
+        // With the detector, the fixed time plus the fallback is the latest take-over.
+        let latest_s = if self.cfg.detector_warning {
+            let period = self.scenario.control_period_s;
+            (warn_s + self.cfg.detector_fallback_s).min(self.scenario.duration_s - period)
+        } else {
+            warn_s
+        };
+        let warn_steps = (latest_s / dt).round() as usize;
         self.step_index = 0;
         self.agent_steps = 0;
         self.done = false;
         // The approach mode until the warning (the same switch point as every other controller;
         // `trim-held`: the trim commands).
         let mut approach = approach_of(&self.scenario, warn_s, seed);
+        let mut detector = self.cfg.detector_warning.then(|| {
+            crate::contract::detector::WarningState::new(
+                crate::contract::detector::Warning::Detector(self.scenario.detector),
+            )
+        });
         let mut commands = self.ctx.trim;
         self.sensor = crate::episode::sensor_model(
             &self.scenario,
@@ -417,6 +555,11 @@ impl Env {
             self.sense_sample();
             if self.step_index.is_multiple_of(self.control_every) {
                 let snap = self.observe();
+                if let Some(d) = detector.as_mut()
+                    && d.update(&self.policy_observation().clone()).is_some()
+                {
+                    break;
+                }
                 if let Some(c) = approach.approach_command(&snap) {
                     commands = c;
                 }
@@ -433,6 +576,7 @@ impl Env {
             }
         }
         self.observe();
+        self.takeover_height_m = self.last_obs.height_m;
         Ok(self.obs_vector())
     }
 
@@ -487,11 +631,22 @@ impl Env {
             || o.alpha_rad >= e.violation_alpha_rad
             || o.height_m <= self.sim.config.rules.crash_height_m;
         let flying = !outcome.is_terminal() && !violation;
+        let (v_floor, h_safe) = if e.relative {
+            (self.v_floor_mps, self.takeover_height_m)
+        } else {
+            (e.v_ref_mps, e.h_safe_m)
+        };
+        let e_theta = match e.alpha_margin_rad {
+            Some(m) => (o.alpha_rad - (self.ctx.stick_shaker_alpha_rad - m))
+                .max(0.0)
+                .to_degrees(),
+            None => (o.pitch_rad - e.pitch_target_rad).abs().to_degrees(),
+        };
         [
             if flying { 1.0 } else { 0.0 },
-            huber((e.v_ref_mps - o.airspeed_mps).max(0.0) / e.v_scale_mps),
-            huber((e.h_safe_m - o.height_m).max(0.0) / e.h_scale_m),
-            (o.pitch_rad - e.pitch_target_rad).abs().to_degrees(),
+            huber((v_floor - o.airspeed_mps).max(0.0) / e.v_scale_mps),
+            huber((h_safe - o.height_m).max(0.0) / e.h_scale_m),
+            e_theta,
             o.roll_rad.abs().to_degrees(),
             crate::control::loops::wrap_pi(o.yaw_rad - self.ctx.initial_heading_rad)
                 .abs()
@@ -513,6 +668,13 @@ impl Env {
 
     /// Apply physical controls for one control period.
     pub fn step_controls(&mut self, c: &Controls) -> StepResult {
+        let mut c = *c;
+        if self.cfg.thrust_rule
+            && self.policy_observation().height_m < crate::contract::THRUST_RULE_HEIGHT_M
+        {
+            c.throttle = c.throttle.max(self.ctx.profile.throttle_max);
+        }
+        let c = &c;
         let mut outcome = self.sim.outcome;
         if !self.done {
             if let Some(sm) = self.sensor.as_mut() {
@@ -538,7 +700,12 @@ impl Env {
         self.done = terminated || truncated;
         let meta = self.done.then(|| {
             let m = &self.sim.metrics;
-            self.cfg.meta.value(terminated, truncated, m.min_height_m)
+            self.cfg.meta.value_at(
+                terminated,
+                truncated,
+                m.min_height_m,
+                self.takeover_height_m,
+            )
         });
         StepResult {
             features,
@@ -573,7 +740,10 @@ impl Env {
             min_height_m: m.min_height_m,
             min_airspeed_mps: m.min_airspeed_mps,
             steps: self.agent_steps,
-            meta: self.cfg.meta.value(failed, success, m.min_height_m),
+            meta: self
+                .cfg
+                .meta
+                .value_at(failed, success, m.min_height_m, self.takeover_height_m),
             max_downdraft_mps: max_downdraft_mps(&self.scenario),
         }
     }

@@ -231,8 +231,7 @@ pub struct RunMetrics {
     pub min_throttle_warning_low: Option<f64>,
 }
 
-/// The height below which the warning's thrust rule applies (issue 12 §2: 1,000 ft AGL), m.
-pub const THRUST_RULE_HEIGHT_M: f64 = 304.8;
+pub use crate::contract::THRUST_RULE_HEIGHT_M;
 
 /// The columns of `metrics.csv`, in order.
 pub const METRICS_COLUMNS: &[&str] = &[

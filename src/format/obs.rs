@@ -51,6 +51,30 @@ const INSTRUMENTS: [ObsField; 16] = [
     f("aileron_rad", "rad"),
 ];
 
+/// Issue 12 §1: the instruments plus the F-factor a reactive windshear system computes (from
+/// inertial and air data; the sensor model's estimate when observations go through it) and its
+/// trailing 1-km mean.
+const OPERATIONAL: [ObsField; 18] = [
+    INSTRUMENTS[0],
+    INSTRUMENTS[1],
+    INSTRUMENTS[2],
+    INSTRUMENTS[3],
+    INSTRUMENTS[4],
+    INSTRUMENTS[5],
+    INSTRUMENTS[6],
+    INSTRUMENTS[7],
+    INSTRUMENTS[8],
+    INSTRUMENTS[9],
+    INSTRUMENTS[10],
+    INSTRUMENTS[11],
+    INSTRUMENTS[12],
+    INSTRUMENTS[13],
+    INSTRUMENTS[14],
+    INSTRUMENTS[15],
+    f("f_factor", "1"),
+    f("f_factor_1km", "1"),
+];
+
 /// The four actions, in the order of the policy's output: throttle lever (normalised), elevator,
 /// rudder, aileron (rad; elevator positive trailing edge down, so a pull-up is negative).
 pub const ACTION_FIELDS: [ObsField; 4] = [
@@ -62,7 +86,7 @@ pub const ACTION_FIELDS: [ObsField; 4] = [
 
 /// An observation layout name that is not one of [`ObsLayout::ALL`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown observation layout `{0}` (known: paper, instruments)")]
+#[error("unknown observation layout `{0}` (known: paper, instruments, operational)")]
 pub struct UnknownLayout(pub String);
 
 /// Which instruments a policy sees.
@@ -75,17 +99,24 @@ pub enum ObsLayout {
     /// provide: vertical speed, airspeed rate, α, β, body rates, throttle and surface positions.
     #[default]
     Instruments,
+    /// The instruments plus the F-factor and its 1-km mean (issue 12 §1).
+    Operational,
 }
 
 impl ObsLayout {
     /// Every layout.
-    pub const ALL: [ObsLayout; 2] = [ObsLayout::Paper, ObsLayout::Instruments];
+    pub const ALL: [ObsLayout; 3] = [
+        ObsLayout::Paper,
+        ObsLayout::Instruments,
+        ObsLayout::Operational,
+    ];
 
     /// Its name in files and on the command line.
     pub fn name(self) -> &'static str {
         match self {
             Self::Paper => "paper",
             Self::Instruments => "instruments",
+            Self::Operational => "operational",
         }
     }
 
@@ -105,6 +136,7 @@ impl ObsLayout {
         match self {
             Self::Paper => &PAPER,
             Self::Instruments => &INSTRUMENTS,
+            Self::Operational => &OPERATIONAL,
         }
     }
 
@@ -135,7 +167,7 @@ impl ObsLayout {
         for (o, v) in out.iter_mut().zip(base) {
             *o = v as f32;
         }
-        if self == Self::Instruments {
+        if self != Self::Paper {
             let rest = [
                 obs.vertical_speed_mps,
                 obs.airspeed_rate_mps2,
@@ -152,6 +184,10 @@ impl ObsLayout {
             for (o, v) in out[5..].iter_mut().zip(rest) {
                 *o = v as f32;
             }
+        }
+        if self == Self::Operational {
+            out[16] = obs.f_factor as f32;
+            out[17] = obs.f_factor_1km as f32;
         }
     }
 
@@ -215,8 +251,10 @@ mod tests {
             assert_eq!(names.len(), l.len());
         }
         assert!(ObsLayout::parse("pixels").is_err());
-        // The paper layout is a prefix of the instruments layout.
+        // The paper layout is a prefix of the instruments layout, which is one of the
+        // operational layout.
         assert_eq!(&INSTRUMENTS[..5], &PAPER[..]);
+        assert_eq!(&OPERATIONAL[..16], &INSTRUMENTS[..]);
     }
 
     #[test]
@@ -266,5 +304,13 @@ mod tests {
         ObsLayout::Paper.write(&o, 0.4, &mut p);
         assert!((p[3] - 0.1).abs() < 1e-6);
         assert_eq!(&p[..3], &[75.0, 500.0, 0.1]);
+        o.f_factor = 0.12;
+        o.f_factor_1km = 0.08;
+        let mut q = vec![0.0f32; ObsLayout::Operational.len()];
+        ObsLayout::Operational.write(&o, 0.4, &mut q);
+        let mut i = vec![0.0f32; ObsLayout::Instruments.len()];
+        ObsLayout::Instruments.write(&o, 0.4, &mut i);
+        assert_eq!(&q[..16], &i[..], "operational extends instruments");
+        assert_eq!(&q[16..], &[0.12, 0.08]);
     }
 }

@@ -86,15 +86,46 @@ pub fn evaluate_net(
     seed: u64,
     randomize: bool,
 ) -> Result<EpisodeSummary, env::EnvError> {
-    let mut sc = scenario.clone();
-    if !randomize {
-        sc.randomize = None;
-    }
     let cfg = env::EnvConfig {
         layout,
         ..Default::default()
     };
-    let mut e = Env::new(&sc, cfg)?;
+    evaluate_net_with(net, scenario, cfg, seed, randomize)
+}
+
+/// [`evaluate_net`] in an environment with the settings `cfg` (a run's own: its warning,
+/// error forms and thrust rule).
+///
+/// # Errors
+/// An environment error.
+pub fn evaluate_net_with(
+    net: &PolicyNet,
+    scenario: &Scenario,
+    cfg: env::EnvConfig,
+    seed: u64,
+    randomize: bool,
+) -> Result<EpisodeSummary, env::EnvError> {
+    let mut sc = scenario.clone();
+    if !randomize {
+        sc.randomize = None;
+    }
+    run_greedy(net, Env::new(&sc, cfg)?, seed)
+}
+
+/// The greedy policy on episode `seed` of a training mixture, in an environment with `cfg`.
+///
+/// # Errors
+/// An environment error.
+pub fn evaluate_net_in(
+    net: &PolicyNet,
+    mixture: &crate::scenario::TrainingMixture,
+    cfg: env::EnvConfig,
+    seed: u64,
+) -> Result<EpisodeSummary, env::EnvError> {
+    run_greedy(net, Env::with_mixture(mixture, cfg)?, seed)
+}
+
+fn run_greedy(net: &PolicyNet, mut e: Env, seed: u64) -> Result<EpisodeSummary, env::EnvError> {
     let mut obs = e.reset(seed)?;
     while !e.done() {
         let a = net.forward(&obs);

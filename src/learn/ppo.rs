@@ -478,6 +478,17 @@ impl Trainer {
     /// # Errors
     /// An environment error.
     pub fn new(scenario: &Scenario, cfg: TrainConfig) -> Result<Self, env::EnvError> {
+        Self::with_mixture(&crate::scenario::TrainingMixture::single(scenario), cfg)
+    }
+
+    /// A fresh run on a training mixture (a suite's parts, each with its draw).
+    ///
+    /// # Errors
+    /// An environment error.
+    pub fn with_mixture(
+        mixture: &crate::scenario::TrainingMixture,
+        cfg: TrainConfig,
+    ) -> Result<Self, env::EnvError> {
         let n_obs = cfg.env.layout.len();
         let mut actor_sizes = vec![n_obs];
         actor_sizes.extend(&cfg.ppo.hidden);
@@ -495,7 +506,7 @@ impl Trainer {
         let mut workers = Vec::with_capacity(cfg.ppo.num_envs);
         for i in 0..cfg.ppo.num_envs {
             let mut w = Worker {
-                env: env::Env::new(scenario, cfg.env)?,
+                env: env::Env::with_mixture(mixture, cfg.env)?,
                 rng: ChaCha8Rng::seed_from_u64(crate::wind::mix_seed(s ^ (1000 + i as u64))),
                 obs_raw: Vec::new(),
                 episode_seed: 0,
@@ -1214,7 +1225,18 @@ impl Trainer {
     /// # Errors
     /// An environment error, or a state that does not fit the configuration.
     pub fn restore(scenario: &Scenario, st: TrainerState) -> Result<Self, env::EnvError> {
-        let mut t = Self::new(scenario, st.learner.cfg.clone())?;
+        Self::restore_mixture(&crate::scenario::TrainingMixture::single(scenario), st)
+    }
+
+    /// [`Trainer::restore`] on a training mixture.
+    ///
+    /// # Errors
+    /// An environment error.
+    pub fn restore_mixture(
+        mixture: &crate::scenario::TrainingMixture,
+        st: TrainerState,
+    ) -> Result<Self, env::EnvError> {
+        let mut t = Self::with_mixture(mixture, st.learner.cfg.clone())?;
         if st.workers.len() != t.workers.len() {
             return Err(env::EnvError::Checkpoint(format!(
                 "{} environments in the checkpoint, {} in its configuration",

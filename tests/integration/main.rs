@@ -13,6 +13,7 @@ mod layers;
 mod link;
 mod mavlink;
 mod onnx;
+mod ops_suites;
 mod replay;
 mod scenarios;
 mod sensor;

@@ -479,7 +479,12 @@ pub struct DemoReport {
     pub notes: Vec<String>,
     /// The flight with the daemon in command mode, over MAVLink.
     pub assisted: FlightSummary,
-    /// The same encounter with the stick and throttle held at trim (no assistance).
+    /// The same encounter with the daemon commanding the FAA/Boeing recovery procedure over
+    /// MAVLink (what a crew following the advisory flies at best); `None` when the daemon's own
+    /// controller is the procedure (no policy).
+    pub procedure: Option<FlightSummary>,
+    /// The same encounter without assistance: the approach mode flies on (the autopilot, the
+    /// pilot model, or the trim held), no escape.
     pub unassisted: FlightSummary,
     /// The daemon's controller flown in-process (no MAVLink) with the detector's warning: the
     /// reference the MAVLink loop should reproduce.
@@ -636,11 +641,45 @@ pub fn run(opts: &DemoOptions, on_event: &mut dyn FnMut(&str)) -> Result<DemoRep
         flown.outcome,
         warning_s,
     );
-    // Without assistance: the vehicle's own controller, stick and throttle at trim.
+    // The daemon commanding the book procedure, over MAVLink, beside it.
+    let procedure_flight = if spec == "procedure" {
+        None
+    } else {
+        on_event(&format!(
+            "flying {} again with the daemon commanding the FAA/Boeing recovery procedure",
+            sc.name
+        ));
+        let lo = LoopOptions {
+            daemon_toml: demo_daemon_toml("procedure", sop, &sc),
+            tlog: None,
+            realtime: opts.realtime,
+            grace_s: 10.0,
+        };
+        Some(fly_over_mavlink(&sc, &lo, &mut |_| {})?)
+    };
+    let procedure = procedure_flight.as_ref().map(|f| {
+        FlightSummary::of(
+            "daemon (procedure) over MAVLink",
+            &f.rows,
+            f.outcome,
+            f.advisories
+                .iter()
+                .find(|a| a.severity == "CRITICAL")
+                .map(|a| a.t_s),
+        )
+    });
+    // Without assistance: no warning ever hands over, so the approach mode flies on (the trim
+    // held where the scenario has none).
+    let mut quiet = sc.clone();
+    quiet.encounter.warning_time_s = f64::INFINITY;
     let mut hold = control::build("hold")?;
-    let un = episode::fly(&sc, hold.as_mut(), WarningMode::Fixed, None);
+    let un = episode::fly(&quiet, hold.as_mut(), WarningMode::Fixed, None);
     let un_rows: Vec<Snapshot> = un.episode.rows.iter().map(|r| r.snapshot).collect();
-    let unassisted = FlightSummary::of("nobody (trim held)", &un_rows, un.episode.outcome, None);
+    let nobody = match sc.approach.mode {
+        crate::approach::ApproachMode::TrimHeld => "nobody (trim held)".to_string(),
+        m => format!("nobody (the {} flies on)", m.as_str()),
+    };
+    let unassisted = FlightSummary::of(&nobody, &un_rows, un.episode.outcome, None);
     // The daemon's controller flown in-process with the detector.
     let mut ctl: Box<dyn Controller> = control::build_for(&spec, &sc)?;
     let ip = episode::fly(&sc, ctl.as_mut(), WarningMode::Detector, None);
@@ -655,13 +694,24 @@ pub fn run(opts: &DemoOptions, on_event: &mut dyn FnMut(&str)) -> Result<DemoRep
     let csv = opts.out.join("assisted.csv");
     write_atomic(&csv, |w| run::write_csv(&rows_of(&flown.rows), w))?;
     files.push(csv);
+    if let Some(f) = &procedure_flight {
+        let csv = opts.out.join("procedure.csv");
+        write_atomic(&csv, |w| run::write_csv(&rows_of(&f.rows), w))?;
+        files.push(csv);
+    }
     let csv = opts.out.join("unassisted.csv");
     write_atomic(&csv, |w| run::write_csv(&un.episode.rows, w))?;
     files.push(csv);
     let fig = opts.out.join("demo.png");
+    let mut flights: Vec<(String, &[Snapshot])> =
+        vec![(format!("daemon ({spec}) over MAVLink"), &flown.rows)];
+    if let Some(f) = &procedure_flight {
+        flights.push(("daemon (procedure) over MAVLink".into(), &f.rows));
+    }
+    flights.push((format!("no assistance: {nobody}"), &un_rows));
     crate::fsutil::write_atomic_with(
         &fig,
-        |tmp| figure(tmp, &sc, &flown.rows, &un_rows, &spec).map_err(DemoError::from),
+        |tmp| figure(tmp, &sc, &flights).map_err(DemoError::from),
         |_, e| io_err(format!("writing {}", fig.display()))(e),
     )?;
     files.push(fig);
@@ -670,6 +720,7 @@ pub fn run(opts: &DemoOptions, on_event: &mut dyn FnMut(&str)) -> Result<DemoRep
         controller: spec,
         notes,
         assisted,
+        procedure,
         unassisted,
         in_process,
         advisories: flown.advisories,
@@ -686,45 +737,36 @@ pub fn run(opts: &DemoOptions, on_event: &mut dyn FnMut(&str)) -> Result<DemoRep
     Ok(report)
 }
 
-/// The comparison figure: both flights on a common 10 Hz time axis.
-fn figure(
-    path: &Path,
-    sc: &Scenario,
-    assisted: &[Snapshot],
-    unassisted: &[Snapshot],
-    spec: &str,
-) -> Result<(), PlotError> {
-    let n = assisted.len().max(unassisted.len());
+/// The comparison figure: the flights side by side on a common 10 Hz time axis.
+fn figure(path: &Path, sc: &Scenario, flights: &[(String, &[Snapshot])]) -> Result<(), PlotError> {
+    let n = flights.iter().map(|f| f.1.len()).max().unwrap_or(0);
     let t: Vec<f64> = (0..n).map(|k| k as f64 * 0.1).collect();
     let pad = |rows: &[Snapshot], f: fn(&Snapshot) -> f64| -> Vec<f64> {
         (0..n)
             .map(|k| rows.get(k).map_or(f64::NAN, f))
             .collect::<Vec<_>>()
     };
-    let two = |y_label: &str, f: fn(&Snapshot) -> f64| Panel {
+    let panel = |y_label: &str, f: fn(&Snapshot) -> f64| Panel {
         y_label: y_label.into(),
-        series: vec![
-            Series {
-                label: format!("daemon ({spec}) over MAVLink"),
-                values: pad(assisted, f),
-            },
-            Series {
-                label: "no assistance (trim held)".into(),
-                values: pad(unassisted, f),
-            },
-        ],
+        series: flights
+            .iter()
+            .map(|(label, rows)| Series {
+                label: label.clone(),
+                values: pad(rows, f),
+            })
+            .collect(),
     };
     let panels = [
-        two("height (m)", |s| s.height_m),
-        two("airspeed (m/s)", |s| s.airspeed_mps),
-        two("pitch (deg)", |s| s.euler.pitch_rad.to_degrees()),
-        two("alpha (deg)", |s| s.alpha_rad.to_degrees()),
-        two("throttle (0-1)", |s| s.actuators.throttle),
+        panel("height (m)", |s| s.height_m),
+        panel("airspeed (m/s)", |s| s.airspeed_mps),
+        panel("pitch (deg)", |s| s.euler.pitch_rad.to_degrees()),
+        panel("alpha (deg)", |s| s.alpha_rad.to_degrees()),
+        panel("throttle (0-1)", |s| s.actuators.throttle),
     ];
     plot::time_history(
         path,
         &format!(
-            "{}: advisory daemon in command mode vs no assistance",
+            "{}: the advisory daemon in command mode (policy, procedure) vs no assistance",
             sc.name
         ),
         &t,

@@ -1870,9 +1870,17 @@ impl Scenario {
     /// # Errors
     /// A resolution error of the drawn variation.
     pub fn sample(&self, seed: u64) -> Result<Scenario, ScenarioError> {
-        let Some(r) = &self.randomize else {
+        let Some(o) = self.draw(seed) else {
             return Ok(self.clone());
         };
+        let mut file = self.file.clone();
+        file.apply(&o);
+        resolve(file, Path::new(&self.source))
+    }
+
+    /// The variation [`Scenario::sample`] applies for `seed` (`None` without `[randomize]`).
+    pub fn draw(&self, seed: u64) -> Option<Overrides> {
+        let r = self.randomize.as_ref()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         fn draw(rng: &mut ChaCha8Rng, range: &Option<[f64; 2]>) -> Option<f64> {
             range.map(|[a, b]| if b > a { rng.random_range(a..=b) } else { a })
@@ -1895,9 +1903,7 @@ impl Scenario {
         }
         o.turbulence_w20_kt = draw(&mut rng, &r.turbulence_w20_kt);
         o.uncertainty = uncertainty::draw(r, seed);
-        let mut file = self.file.clone();
-        file.apply(&o);
-        resolve(file, Path::new(&self.source))
+        Some(o)
     }
 }
 
@@ -2268,6 +2274,24 @@ impl TrainingMixture {
     /// [`ScenarioError`] from the draw.
     pub fn sample(&self, seed: u64) -> Result<Scenario, ScenarioError> {
         self.parts[self.pick(seed)].1.sample(seed)
+    }
+
+    /// Evaluation cases drawn from the mixture: episode seeds `seeds`, each the case
+    /// `draw{seed}_{part}` with the drawn variation as its overrides (so a campaign flies exactly
+    /// the training draw of that seed; `evaluate --draws`).
+    pub fn draw_cases(&self, seeds: impl IntoIterator<Item = u64>) -> Vec<SuiteCase> {
+        seeds
+            .into_iter()
+            .map(|seed| {
+                let (name, sc, _) = &self.parts[self.pick(seed)];
+                SuiteCase {
+                    id: format!("draw{seed}_{name}"),
+                    base: sc.source.clone(),
+                    overrides: sc.draw(seed).unwrap_or_default(),
+                    location: None,
+                }
+            })
+            .collect()
     }
 
     /// The first part's scenario (action bounds, warning time and other shared facts).

@@ -56,6 +56,11 @@ struct EvaluateRunArgs {
     /// Write no figures (and skip the paper-nominal/paper-severe flights).
     #[arg(long)]
     no_figures: bool,
+    /// Fly N draws of the suite read as a training distribution (its parts picked by weight,
+    /// each drawn from its [part.randomize] ranges; episode seeds 0x0EA1_0001..) instead of its
+    /// grid: e.g. the baselines on ops-train.
+    #[arg(long, value_name = "N")]
+    draws: Option<u64>,
     /// No progress bar on stderr.
     #[arg(long)]
     no_progress: bool,
@@ -72,14 +77,24 @@ pub(crate) fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode> {
     }
 }
 
+/// The episode seeds of `evaluate --draws` start above this (disjoint from the training
+/// evaluations' 0xE7A1_0000 + k and from any seed a trainer's ChaCha8 stream is likely to hit).
+const DRAW_SEED_BASE: u64 = 0x0EA1_0000;
+
 fn evaluate_run(a: EvaluateRunArgs) -> Result<ExitCode> {
     let suite_arg = a.suite.context("--suite is required")?;
     let out = a.out.context("--out is required")?;
     let (suite, path) =
         scenario::load_suite(&suite_arg).with_context(|| format!("loading suite `{suite_arg}`"))?;
+    let cases = match a.draws {
+        Some(n) => scenario::load_training_mixture(&suite_arg)
+            .with_context(|| format!("loading suite `{suite_arg}` as a training distribution"))?
+            .draw_cases((1..=n).map(|k| DRAW_SEED_BASE + k)),
+        None => suite.expand(),
+    };
     let spec = CampaignSpec {
         controllers: a.controllers,
-        cases: suite.expand(),
+        cases,
         warning: a.warning.into(),
         jobs: a.jobs.unwrap_or(0),
         shard: a.shard,

@@ -319,6 +319,10 @@ pub(crate) fn demo_cmd(a: DemoArgs) -> Result<ExitCode> {
     print_lines([
         format!("== {}: summary", r.scenario),
         line(&r.assisted),
+    ]
+    .into_iter()
+    .chain(r.procedure.iter().map(line))
+    .chain([
         line(&r.unassisted),
         line(&r.in_process),
         format!(
@@ -338,6 +342,6 @@ pub(crate) fn demo_cmd(a: DemoArgs) -> Result<ExitCode> {
                 .collect::<Vec<_>>()
                 .join(", ")
         ),
-    ])?;
+    ]))?;
     Ok(ExitCode::SUCCESS)
 }

@@ -210,3 +210,23 @@ fn the_operational_env_takes_over_at_the_detector_and_holds_thrust_low() {
     // The detector does not always fire at the fixed time.
     assert!(takeovers.iter().any(|d| d.abs() > 0.05), "{takeovers:?}");
 }
+
+#[test]
+fn draw_cases_fly_exactly_the_training_draws() {
+    let mix = scenario::load_training_mixture(root().join(OPS_TRAIN).to_str().unwrap()).unwrap();
+    let cases = mix.draw_cases([3, 4, 5, 6, 7, 8]);
+    for (c, seed) in cases.iter().zip(3u64..) {
+        let part = &mix.parts[mix.pick(seed)].0;
+        assert_eq!(c.id, format!("draw{seed}_{part}"));
+        let flown = scenario::load_with(c.scenario_ref(), &c.overrides).unwrap();
+        let drawn = mix.sample(seed).unwrap();
+        // The campaign's case resolves to the very encounter training draws (the draw ranges
+        // themselves, [part.randomize], are not part of the flown scenario).
+        let mut a = flown.file.clone();
+        let mut b = drawn.file.clone();
+        a.randomize = None;
+        b.randomize = None;
+        assert_eq!(a, b, "{}", c.id);
+        assert_eq!(flown.initial.trim, drawn.initial.trim, "{}", c.id);
+    }
+}

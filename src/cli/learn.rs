@@ -29,8 +29,10 @@ pub(crate) struct TrainArgs {
     /// Ablation: the detector's take-over (operational default on).
     #[arg(long, value_parser = ["on", "off"])]
     detector_warning: Option<String>,
-    /// Ablation: the thrust rule on the actions (operational default on).
-    #[arg(long, value_parser = ["on", "off"])]
+    /// Ablation: the thrust rule on the actions (operational default on): `on` (every height
+    /// while the warning is active, the operational default), `low` (only below 1,000 ft, the
+    /// first operational runs), `off`.
+    #[arg(long, value_parser = ["on", "low", "off"])]
     thrust_rule: Option<String>,
     /// Hidden widths, comma-separated (default 64,64).
     #[arg(long)]
@@ -254,8 +256,9 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
     if let Some(d) = on(&a.detector_warning) {
         env.detector_warning = d;
     }
-    if let Some(t) = on(&a.thrust_rule) {
-        env.thrust_rule = t;
+    if let Some(t) = a.thrust_rule.as_deref() {
+        env.thrust_rule = t != "off";
+        env.thrust_rule_all_heights = t == "on";
     }
     let cfg = TrainConfig {
         algorithm,

@@ -286,6 +286,12 @@ pub struct EnvConfig {
     /// 1,000 ft above the runway (on the observed height). `false` (default): the raw action.
     #[serde(default)]
     pub thrust_rule: bool,
+    /// The thrust rule at every height while the warning is active (the recovery procedure's
+    /// "maximum thrust" for the whole escape), not only below 1,000 ft. The operational default
+    /// since the first operational runs flew 40-60 % throttle above 1,000 ft and lost height to
+    /// the procedure there.
+    #[serde(default)]
+    pub thrust_rule_all_heights: bool,
 }
 
 fn default_detector_fallback_s() -> f64 {
@@ -302,6 +308,7 @@ impl Default for EnvConfig {
             detector_warning: false,
             detector_fallback_s: default_detector_fallback_s(),
             thrust_rule: false,
+            thrust_rule_all_heights: false,
         }
     }
 }
@@ -318,6 +325,7 @@ impl EnvConfig {
             detector_warning: true,
             detector_fallback_s: default_detector_fallback_s(),
             thrust_rule: true,
+            thrust_rule_all_heights: true,
         }
     }
 }
@@ -670,7 +678,8 @@ impl Env {
     pub fn step_controls(&mut self, c: &Controls) -> StepResult {
         let mut c = *c;
         if self.cfg.thrust_rule
-            && self.policy_observation().height_m < crate::contract::THRUST_RULE_HEIGHT_M
+            && (self.cfg.thrust_rule_all_heights
+                || self.policy_observation().height_m < crate::contract::THRUST_RULE_HEIGHT_M)
         {
             c.throttle = c.throttle.max(self.ctx.profile.throttle_max);
         }

@@ -8,7 +8,8 @@
 //! [`sim`] → [`contract`] (what a controller sees and returns, the warning) → [`scenario`] →
 //! [`link`] → [`sensor`] (what the daemon sees) → [`episode`] → [`format`] (the policy file,
 //! the SOP file) → [`onnx_runtime`] → [`control`] → [`env`] → [`learn`], [`training`] →
-//! [`eval`] → [`distill`] → [`daemon`], [`vehicle`] → [`demo`] → [`bench`], [`bench_daemon`] →
+//! [`eval`] → [`distill`] → [`daemon`], [`vehicle`] → [`demo`] → [`bench`], [`bench_daemon`],
+//! [`bench_routing`] →
 //! the CLI (the binary).
 //!
 //! Everything in this crate is SI inside (m, s, kg, N, rad); other units exist only at the edges
@@ -17,6 +18,7 @@
 pub mod approach;
 pub mod bench;
 pub mod bench_daemon;
+pub mod bench_routing;
 pub mod contract;
 pub mod control;
 pub mod daemon;

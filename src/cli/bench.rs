@@ -74,6 +74,23 @@ pub(crate) fn run(command: BenchCommand) -> Result<ExitCode> {
             seed,
             json,
         } => bench_latency_cmd(seconds, flood_rate, seed, json),
+        BenchCommand::Routing {
+            rate,
+            seconds,
+            broadcast_every,
+            slice,
+            bystander,
+            json,
+        } => bench_routing_cmd(
+            &shearguard::bench_routing::RoutingOptions {
+                rate_hz: rate,
+                seconds,
+                broadcast_every,
+                slice_s: slice,
+                bystander,
+            },
+            json,
+        ),
         BenchCommand::Flood {
             to,
             rate,
@@ -218,6 +235,31 @@ pub(crate) enum BenchCommand {
         /// Seed of the link and flood keys.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Print JSON only.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The latency the MAVLink router adds per forwarded frame on loopback: a sender on one
+    /// udpin link of a two-link hub, a receiver on the other, paced COMMAND_LONG frames
+    /// (addressed and broadcast), against the same frames sent directly (p50/p99/p99.9/max,
+    /// rate, losses).
+    Routing {
+        /// Frames/s.
+        #[arg(long, default_value_t = 20_000.0)]
+        rate: f64,
+        /// Seconds per path (direct and routed each; they alternate in slices).
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// Every n-th frame is a broadcast (0: none).
+        #[arg(long, default_value_t = 4)]
+        broadcast_every: u32,
+        /// Slice length, s.
+        #[arg(long, default_value_t = 0.5)]
+        slice: f64,
+        /// Also run a second ground station on the receiver's link that must get only the
+        /// broadcasts.
+        #[arg(long)]
+        bystander: bool,
         /// Print JSON only.
         #[arg(long)]
         json: bool,
@@ -368,6 +410,38 @@ fn bench_latency_cmd(seconds: f64, flood_rate: f64, seed: u64, json: bool) -> Re
             b.service.max_tick_lateness_s * 1e6,
             b.service.max_tick_compute_s * 1e6,
             b.outcome
+        );
+    }
+    println!("{}", serde_json::to_string_pretty(&b)?);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench_routing_cmd(
+    opts: &shearguard::bench_routing::RoutingOptions,
+    json: bool,
+) -> Result<ExitCode> {
+    let b = shearguard::bench_routing::routing(opts).context("running the routing benchmark")?;
+    if !json {
+        let p = |x: &shearguard::bench_routing::PathStats| {
+            format!(
+                "p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.0} µs, {:.0} frames/s, {} of {} lost",
+                x.p50_us, x.p99_us, x.p999_us, x.max_us, x.achieved_rate_hz, x.lost, x.sent
+            )
+        };
+        eprintln!(
+            "bench routing ({:.0} frames/s, {} s per path, load {:?} -> {:?}): direct {}; routed {}; added by routing p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs (target p99 <= 50 µs); forward drops {}, frames back to the sender {}; {}",
+            b.rate_target_hz,
+            b.seconds_per_path,
+            b.load_average_start,
+            b.load_average_end,
+            p(&b.direct),
+            p(&b.routed),
+            b.added_p50_us,
+            b.added_p99_us,
+            b.added_p999_us,
+            b.hub.hub.forward_dropped,
+            b.sender_got_back,
+            b.machine
         );
     }
     println!("{}", serde_json::to_string_pretty(&b)?);

@@ -9,6 +9,9 @@
 //! - Garbage, truncated and bit-flipped frames are counted and never fatal, on UDP and TCP; a
 //!   property test over seeded random mutations of valid frames, checked against rust-mavlink's
 //!   independent reader.
+//! - `bench routing` at a low rate for a fraction of a second: every frame arrives, routed ones
+//!   through the hub (addressed ones at the receiver only, broadcasts at both peers of the
+//!   receiver's link and at the hub's consumer), none back to the sender (no timings asserted).
 
 use mavlink::Message;
 use rand::{Rng, SeedableRng};
@@ -858,4 +861,45 @@ async fn dropping_the_handle_ends_the_task_and_flushes_the_tlog() {
     );
     assert!(matches!(recs[0].frame.message, MavMessage::HEARTBEAT(_)));
     assert_eq!(time_of(&recs[1].frame.message), Some(5));
+}
+
+#[test]
+fn routing_bench_forwards_every_frame_to_the_right_peers_only() {
+    use shearguard::bench_routing::{RoutingOptions, routing};
+    let b = routing(&RoutingOptions {
+        rate_hz: 500.0,
+        seconds: 0.4,
+        broadcast_every: 4,
+        slice_s: 0.1,
+        bystander: true,
+    })
+    .unwrap();
+    for (name, p) in [("direct", &b.direct), ("routed", &b.routed)] {
+        // 2 slices of 50 frames per path; every 4th frame of the run is a broadcast.
+        assert_eq!(p.sent, 200, "{name}");
+        assert_eq!(p.sent_broadcast, 50, "{name}");
+        assert_eq!((p.received, p.lost, p.duplicates), (200, 0, 0), "{name}");
+        // Direct frames came from the sender's socket, routed ones from the hub's link 1.
+        assert_eq!(p.wrong_source, 0, "{name}");
+        assert!(p.p50_us.is_finite() && p.max_us >= p.p99_us, "{name}");
+    }
+    // Nothing of the benchmark came back to the sender; the receivers' HEARTBEATs (broadcast)
+    // did reach it through the hub.
+    assert_eq!(b.sender_got_back, 0);
+    assert!(b.sender_heartbeats > 0);
+    // The bystander (another system on the receiver's link) got every routed broadcast and
+    // none of the frames addressed to the receiver; the hub's consumer got the broadcasts too.
+    assert_eq!((b.bystander_addressed, b.bystander_broadcast), (0, 50));
+    assert_eq!(b.local_delivered, 50);
+    assert_eq!(b.hub.hub.forward_dropped, 0);
+    // Link 1 sent the routed frames: 150 addressed + 50 broadcasts to two peers.
+    let l1 = &b.hub.links[1];
+    assert!(l1.stats.forwarded_out >= 200, "{:?}", l1.stats);
+    let to_receiver = l1
+        .peers
+        .iter()
+        .map(|p| p.frames_out)
+        .max()
+        .unwrap_or_default();
+    assert!(to_receiver >= 200, "{:?}", l1.peers);
 }

@@ -776,7 +776,9 @@ impl Core {
 
     fn sent(&mut self, frame: &[u8]) {
         inc(&self.counters.frames_out);
-        self.log(unix_time_us_now() | TLOG_LINK_SENT, frame);
+        if self.tlog.is_some() {
+            self.log(unix_time_us_now() | TLOG_LINK_SENT, frame);
+        }
     }
 
     fn peer_sent(&self, peer: PeerId, ok: bool) {
@@ -1055,10 +1057,12 @@ async fn run_udp(mut core: Core, sock: UdpSocket, mode: UdpMode) {
             UdpMode::In => {
                 let t = core.udp_targets(&to);
                 if t.is_empty() {
-                    // Nobody (left) to send to; peers that timed out are published. (A frame
-                    // forwarded back to its only peer has nobody else to go to: not a loss.)
-                    core.udp_refresh();
+                    // A frame forwarded back to its only peer has nobody else to go to: not a
+                    // loss, nothing changed (a broadcast from that peer, e.g. every HEARTBEAT
+                    // of a lone ground station, must not rebuild the peer list each time).
+                    // Otherwise nobody (left) to send to: peers that timed out are published.
                     if !matches!(to, Dest::Except(_)) {
+                        core.udp_refresh();
                         inc(&core.counters.no_peer);
                     }
                     continue;

@@ -113,6 +113,10 @@ pub struct EpisodeContext {
     /// Approach or take-off (the recovery procedure has a take-off variant).
     #[serde(default)]
     pub phase: crate::approach::Phase,
+    /// Whether the episode's warning comes from the detector (else at the scenario's fixed
+    /// time): what a controller that plans ahead (the optimal bound) must plan with.
+    #[serde(default)]
+    pub detector_warning: bool,
 }
 
 /// One control decision's input.
@@ -142,6 +146,10 @@ pub trait Controller: Send {
         None
     }
 }
+
+/// The height below which the warning's thrust rule applies (issue 12 §2: 1,000 ft above the
+/// runway), m.
+pub const THRUST_RULE_HEIGHT_M: f64 = 304.8;
 
 /// What a run-time assurance monitor did during one episode: the columns of a campaign's
 /// `metrics.csv` (issue 12 §2).

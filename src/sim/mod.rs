@@ -14,6 +14,7 @@ pub mod aircraft;
 pub mod atmosphere;
 pub mod eom;
 pub mod modes;
+mod peaks;
 pub mod run;
 pub mod trim;
 pub mod uncertainty;
@@ -219,7 +220,7 @@ pub struct Simulator {
     pub outcome: Outcome,
     /// Metrics so far.
     pub metrics: Metrics,
-    initial_yaw_rad: f64,
+    peaks: peaks::AttitudePeaks,
     last_aux: Aux,
 }
 
@@ -251,7 +252,7 @@ impl Simulator {
             commands,
             outcome: Outcome::Running,
             metrics: Metrics::new(),
-            initial_yaw_rad,
+            peaks: peaks::AttitudePeaks::new(initial_yaw_rad),
             last_aux: Aux::default(),
         };
         let (_, aux) = eom::derivative(&sim.ctx(), wind, 0.0, &sim.x);
@@ -394,13 +395,7 @@ impl Simulator {
         self.t_s = self.steps as f64 * dt;
         let h = -self.x[2];
         m.min_height_m = m.min_height_m.min(h);
-        let e = frames::euler_of(&eom::attitude(&self.x));
-        m.peak_abs_pitch_rad = m.peak_abs_pitch_rad.max(e.pitch_rad.abs());
-        m.peak_abs_roll_rad = m.peak_abs_roll_rad.max(e.roll_rad.abs());
-        let dyaw = (e.yaw_rad - self.initial_yaw_rad + std::f64::consts::PI)
-            .rem_euclid(std::f64::consts::TAU)
-            - std::f64::consts::PI;
-        m.peak_abs_yaw_change_rad = m.peak_abs_yaw_change_rad.max(dyaw.abs());
+        self.peaks.update(&eom::attitude(&self.x), m);
         if h <= self.config.rules.crash_height_m {
             self.outcome = Outcome::Crashed;
         }

@@ -116,7 +116,7 @@ impl AttitudePeaks {
 mod tests {
     use super::*;
     use crate::frames;
-    use nalgebra::{Quaternion, Vector3};
+    use nalgebra::Vector3;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -165,7 +165,7 @@ mod tests {
                 ) * rate;
                 w *= 0.999;
                 let dq = UnitQuaternion::from_scaled_axis(w * 0.01);
-                q = UnitQuaternion::from_quaternion(Quaternion::from(q.into_inner()) * *dq);
+                q = UnitQuaternion::from_quaternion(q.into_inner() * *dq);
                 if step % 1000 == 999 {
                     a = Metrics::new();
                     b = Metrics::new();
@@ -191,7 +191,7 @@ mod tests {
             (0.0999999, 0.1999999, 0.2999999),
             (0.1000001, 0.2000001, 0.3000001),
             (-0.2, -0.3, -0.4),
-            (3.0, 1.5707963267948966, 3.1),
+            (3.0, std::f64::consts::FRAC_PI_2, 3.1),
             (0.0, 0.0, 0.0),
         ] {
             let q = UnitQuaternion::from_euler_angles(r, p, y);

@@ -1278,8 +1278,11 @@ fn mass_bin(r: &RunMetrics) -> String {
     format!("{lo:.0}-{:.0} t", lo + 4.0)
 }
 
+/// The bin of a run on one axis.
+pub type BinOf = fn(&RunMetrics) -> String;
+
 /// The axes of the per-axis tables: name and the bin of a run.
-pub const AXES: &[(&str, fn(&RunMetrics) -> String)] = &[
+pub const AXES: &[(&str, BinOf)] = &[
     ("height band (at the warning)", height_band),
     ("phase", |r| r.phase.clone()),
     ("intensity", intensity_bin),

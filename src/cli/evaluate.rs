@@ -31,7 +31,8 @@ enum EvaluateCommand {
 #[derive(Args)]
 struct EvaluateRunArgs {
     /// Comma-separated controller specs `NAME[:ARGS]` (hold, toga-pitch:DEG[:RATE_DEGPS],
-    /// pid[:PITCH_DEG], procedure, pilot[:SEED], optimal[:EVALUATIONS], ...).
+    /// pid[:PITCH_DEG], procedure, pilot[:SEED], optimal[:EVALUATIONS], onnx:PATH (monitored),
+    /// onnx-bare:PATH, rta:SPEC, ...).
     #[arg(long, value_delimiter = ',', required = true)]
     controllers: Vec<String>,
     /// Suite name (embedded, e.g. F) or path (e.g. scenarios/suites/F.toml).
@@ -59,6 +60,11 @@ struct EvaluateRunArgs {
     /// No progress bar on stderr.
     #[arg(long)]
     no_progress: bool,
+    /// Run-time assurance around the policies: `on` (default; `onnx:PATH` is bounded by the
+    /// monitor) or `off` (the bare policies, named `onnx-bare:PATH` in the files; the
+    /// paper-protocol reproduction).
+    #[arg(long, value_enum, default_value_t = RtaArg::On)]
+    rta: RtaArg,
 }
 
 pub(crate) fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode> {
@@ -78,7 +84,7 @@ fn evaluate_run(a: EvaluateRunArgs) -> Result<ExitCode> {
     let (suite, path) =
         scenario::load_suite(&suite_arg).with_context(|| format!("loading suite `{suite_arg}`"))?;
     let spec = CampaignSpec {
-        controllers: a.controllers,
+        controllers: a.controllers.iter().map(|c| a.rta.apply(c)).collect(),
         cases: suite.expand(),
         warning: a.warning.into(),
         jobs: a.jobs.unwrap_or(0),

@@ -9,7 +9,8 @@ pub(crate) struct SimulateArgs {
     #[arg(long, default_value = "paper-severe")]
     scenario: String,
     /// Controller `NAME[:ARGS]`: hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], procedure,
-    /// pilot[:SEED], onnx:PATH (a policy file), optimal[:EVALUATIONS].
+    /// pilot[:SEED], onnx:PATH (a policy file, under the run-time assurance monitor unless
+    /// `--rta off`), onnx-bare:PATH, rta:SPEC, optimal[:EVALUATIONS].
     #[arg(
         long,
         visible_alias = "script",
@@ -20,6 +21,9 @@ pub(crate) struct SimulateArgs {
     /// Windshear warning: at the scenario's fixed time (the seed's 10 s) or from the detector.
     #[arg(long, value_enum, default_value_t = WarningArg::Fixed)]
     warning: WarningArg,
+    /// Run-time assurance around a policy: `on` (default) or `off` (the bare policy).
+    #[arg(long, value_enum, default_value_t = RtaArg::On)]
+    rta: RtaArg,
     /// A control table CSV (`t_s,throttle,elevator_deg,rudder_deg,aileron_deg`, zero-order hold).
     #[arg(long)]
     controls: Option<PathBuf>,
@@ -104,8 +108,9 @@ pub(crate) struct TrimArgs {
     json: bool,
 }
 
-pub(crate) fn simulate(a: SimulateArgs) -> Result<ExitCode> {
+pub(crate) fn simulate(mut a: SimulateArgs) -> Result<ExitCode> {
     let sc = load_scenario(&a.scenario)?;
+    a.controller = a.rta.apply(&a.controller);
     let mut controller: Box<dyn Controller> = match &a.controls {
         Some(p) => Box::new(ScriptedController::new(Script::Table(
             ControlTable::load(p)
@@ -149,6 +154,7 @@ pub(crate) fn simulate(a: SimulateArgs) -> Result<ExitCode> {
         "peak_abs_roll_deg": m.peak_abs_roll_rad.to_degrees(),
         "peak_abs_yaw_change_deg": m.peak_abs_yaw_change_rad.to_degrees(),
         "time_above_stick_shaker_s": m.time_above_shaker_s,
+        "rta": flight.assurance,
         "peak_f_factor": ep.peak_f_factor,
         "peak_f_factor_1km": ep.peak_f_factor_1km,
     });
@@ -188,6 +194,12 @@ pub(crate) fn simulate(a: SimulateArgs) -> Result<ExitCode> {
             "peak F-factor {:.3} instantaneous, {:.3} 1-km mean",
             ep.peak_f_factor, ep.peak_f_factor_1km
         );
+        if let Some(r) = &flight.assurance {
+            println!(
+                "assurance     {} interventions, {:.1} s under the procedure, {:.1} s α-limited, {:.1} s thrust raised",
+                r.interventions, r.recovery_time_s, r.alpha_limited_time_s, r.thrust_raised_time_s
+            );
+        }
         if let Some(o) = &a.out {
             println!("trajectory    {}", o.display());
         }

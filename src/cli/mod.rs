@@ -34,6 +34,27 @@ enum WarningArg {
     Detector,
 }
 
+/// `--rta`: the run-time assurance monitor around `onnx:PATH` policies (on by default), or the
+/// bare policies (`off`: `onnx:PATH` flies as `onnx-bare:PATH`, `rta:SPEC` as SPEC).
+#[derive(Clone, Copy, ValueEnum, Default)]
+enum RtaArg {
+    #[default]
+    On,
+    Off,
+}
+
+impl RtaArg {
+    /// `spec` as this setting flies it.
+    fn apply(self, spec: &str) -> String {
+        use shearguard::control::rta::RtaMode;
+        let mode = match self {
+            Self::On => RtaMode::On,
+            Self::Off => RtaMode::Off,
+        };
+        shearguard::control::with_rta(spec, mode)
+    }
+}
+
 impl From<WarningArg> for WarningMode {
     fn from(w: WarningArg) -> Self {
         match w {

@@ -51,7 +51,27 @@ pub type ExtraFactory<'a> =
     &'a dyn Fn(&str, &str) -> Option<Result<Box<dyn Controller>, ControllerError>>;
 
 /// The built-in controller names and their arguments.
-pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], procedure, pilot[:SEED], onnx:PATH (a policy file), rta:SPEC (SPEC bounded by the run-time assurance monitor; for rta:onnx:PATH with the file's training envelope), sop:PATH[:DELAY_S] (an SOP file, reaction delay), optimal[:EVALUATIONS] (needs the scenario)";
+pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], procedure, pilot[:SEED], onnx:PATH (a policy file, bounded by the run-time assurance monitor with the file's training envelope), onnx-bare:PATH (the policy file without the monitor), rta:SPEC (SPEC bounded by the monitor), sop:PATH[:DELAY_S] (an SOP file, reaction delay), optimal[:EVALUATIONS] (needs the scenario)";
+
+/// The bare policy's name: `onnx-bare:PATH` is the policy file without the run-time assurance
+/// monitor (what `onnx:PATH` was before the monitor; `--rta off`).
+pub const BARE_ONNX: &str = "onnx-bare";
+
+/// `spec` with the run-time assurance monitor on (unchanged) or off: `onnx:PATH` becomes
+/// `onnx-bare:PATH` and `rta:SPEC` becomes SPEC (itself with the monitor off); other specs are
+/// unchanged (they are not monitored unless asked).
+pub fn with_rta(spec: &str, mode: rta::RtaMode) -> String {
+    if mode == rta::RtaMode::On {
+        return spec.to_string();
+    }
+    if let Some(inner) = spec.strip_prefix("rta:") {
+        return with_rta(inner, mode);
+    }
+    match spec.strip_prefix("onnx:") {
+        Some(path) => format!("{BARE_ONNX}:{path}"),
+        None => spec.to_string(),
+    }
+}
 
 /// Build a controller for flying `scenario`: the built-in names of [`build`], plus those that
 /// need the scenario itself (the optimal bound, which optimises against the known wind).
@@ -63,7 +83,7 @@ pub fn build_for(
     scenario: &crate::scenario::Scenario,
 ) -> Result<Box<dyn Controller>, ControllerError> {
     build_with(spec, &|name, args| {
-        if name == "onnx" && !args.is_empty() {
+        if name == BARE_ONNX && !args.is_empty() {
             // As `build_with`'s, plus the policy's action bounds against this aircraft.
             return Some(
                 onnx_policy::OnnxPolicy::load(std::path::Path::new(args), None)
@@ -106,6 +126,16 @@ pub fn build_with(spec: &str, extra: ExtraFactory) -> Result<Box<dyn Controller>
     if name == "rta" {
         return rta_for(spec, args, extra);
     }
+    if name == "onnx" {
+        // The policy is monitored by default: `onnx:PATH` is `rta:onnx-bare:PATH`.
+        if args.is_empty() {
+            return Err(ControllerError::Args {
+                spec: spec.to_string(),
+                reason: "needs the policy file: onnx:PATH".into(),
+            });
+        }
+        return rta_for(spec, &format!("{BARE_ONNX}:{args}"), extra);
+    }
     if let Some(c) = extra(name, args) {
         return c;
     }
@@ -143,9 +173,9 @@ pub fn build_with(spec: &str, extra: ExtraFactory) -> Result<Box<dyn Controller>
             }
             Ok(Box::new(p))
         }
-        "onnx" => {
+        BARE_ONNX => {
             if args.is_empty() {
-                return Err(bad("needs the policy file: onnx:PATH".into()));
+                return Err(bad(format!("needs the policy file: {BARE_ONNX}:PATH")));
             }
             let p = onnx_policy::OnnxPolicy::load(std::path::Path::new(args), None)
                 .map_err(|e| onnx_error(spec, e))?;
@@ -174,9 +204,18 @@ fn rta_for(
             reason: "needs the controller it bounds: rta:SPEC".into(),
         });
     }
+    // A policy is bounded once: `rta:onnx:PATH` is `onnx:PATH`.
+    let bare;
+    let inner_spec = match inner_spec.strip_prefix("onnx:") {
+        Some(path) => {
+            bare = format!("{BARE_ONNX}:{path}");
+            bare.as_str()
+        }
+        None => inner_spec,
+    };
     let inner = build_with(inner_spec, extra)?;
-    let mut rta = Rta::new(inner, RtaMode::On);
-    if let Some(path) = inner_spec.strip_prefix("onnx:") {
+    let mut rta = Rta::new(inner, RtaMode::On).named(spec);
+    if let Some(path) = inner_spec.strip_prefix(&format!("{BARE_ONNX}:")) {
         let net = crate::format::onnx::read_onnx(std::path::Path::new(path))
             .map_err(|e| onnx_error(spec, e))?;
         let layout = crate::format::obs::ObsLayout::parse(&net.layout).map_err(|_| {

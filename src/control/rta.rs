@@ -51,7 +51,7 @@
 //! untouched (bit-identical to the bare controller; tested).
 
 use super::procedure::RecoveryProcedure;
-use crate::contract::{ControlInput, Controller, EpisodeContext, Observation};
+use crate::contract::{AssuranceCounts, ControlInput, Controller, EpisodeContext, Observation};
 use crate::format::obs::ObsLayout;
 use crate::sim::actuators::Controls;
 use crate::sim::aircraft::SurfaceLimits;
@@ -314,6 +314,17 @@ pub struct RtaStats {
     pub thrust_raised_time_s: f64,
 }
 
+impl From<RtaStats> for AssuranceCounts {
+    fn from(s: RtaStats) -> Self {
+        Self {
+            interventions: s.interventions(),
+            recovery_time_s: s.recovery_time_s,
+            alpha_limited_time_s: s.alpha_limited_time_s,
+            thrust_raised_time_s: s.thrust_raised_time_s,
+        }
+    }
+}
+
 impl RtaStats {
     /// All interventions: hand-overs, α and thrust.
     pub fn interventions(&self) -> u32 {
@@ -346,6 +357,7 @@ pub struct Rta {
     /// Settings.
     pub params: RtaParams,
     mode: RtaMode,
+    label: Option<String>,
     ctx: Option<EpisodeContext>,
     obs: Vec<f32>,
     last_t_s: Option<f64>,
@@ -391,6 +403,7 @@ impl Rta {
             params: RtaParams::default(),
             envelope: None,
             mode,
+            label: None,
             ctx: None,
             obs: Vec::new(),
             last_t_s: None,
@@ -403,6 +416,12 @@ impl Rta {
             last: RtaStep::default(),
             stats: RtaStats::default(),
         }
+    }
+
+    /// Name the monitored controller `label` (the spec it was built from).
+    pub fn named(mut self, label: &str) -> Self {
+        self.label = Some(label.to_string());
+        self
     }
 
     /// Check the observation against `envelope`.
@@ -491,10 +510,15 @@ impl Rta {
 
 impl Controller for Rta {
     fn name(&self) -> String {
-        match self.mode {
-            RtaMode::On => format!("{}+rta", self.inner.name()),
-            RtaMode::Off => self.inner.name(),
+        match (self.mode, &self.label) {
+            (RtaMode::On, Some(l)) => l.clone(),
+            (RtaMode::On, None) => format!("{}+rta", self.inner.name()),
+            (RtaMode::Off, _) => self.inner.name(),
         }
+    }
+
+    fn assurance(&self) -> Option<AssuranceCounts> {
+        (self.mode == RtaMode::On).then(|| self.stats.into())
     }
 
     fn reset(&mut self, ctx: &EpisodeContext) {

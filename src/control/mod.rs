@@ -197,7 +197,7 @@ fn rta_for(
     inner_spec: &str,
     extra: ExtraFactory,
 ) -> Result<Box<dyn Controller>, ControllerError> {
-    use rta::{Envelope, Rta, RtaMode};
+    use rta::{Rta, RtaMode};
     if inner_spec.is_empty() {
         return Err(ControllerError::Args {
             spec: spec.to_string(),
@@ -216,27 +216,54 @@ fn rta_for(
     let inner = build_with(inner_spec, extra)?;
     let mut rta = Rta::new(inner, RtaMode::On).named(spec);
     if let Some(path) = inner_spec.strip_prefix(&format!("{BARE_ONNX}:")) {
-        let net = crate::format::onnx::read_onnx(std::path::Path::new(path))
-            .map_err(|e| onnx_error(spec, e))?;
-        let layout = crate::format::obs::ObsLayout::parse(&net.layout).map_err(|_| {
-            ControllerError::Args {
-                spec: spec.to_string(),
-                reason: format!("{path}: observation layout `{}`", net.layout),
-            }
-        })?;
-        let bad = |e: rta::EnvelopeError| ControllerError::Args {
-            spec: spec.to_string(),
-            reason: format!("{path}: {e}"),
-        };
-        let env = match Envelope::from_metadata(layout, &net.metadata).map_err(bad)? {
-            Some(e) => e,
-            None => {
-                Envelope::from_normalisation(layout, &net.obs_mean, &net.obs_var).map_err(bad)?
-            }
-        };
-        rta = rta.with_envelope(env);
+        rta = rta.with_envelope(policy_envelope(spec, std::path::Path::new(path))?);
     }
     Ok(Box::new(rta))
+}
+
+/// The training envelope of the policy file at `path`: the one it declares
+/// (`observation_envelope`) or, for files without one, its normalisation mean ± 5σ.
+///
+/// # Errors
+/// [`ControllerError::Args`] naming `spec` and the file.
+pub fn policy_envelope(
+    spec: &str,
+    path: &std::path::Path,
+) -> Result<rta::Envelope, ControllerError> {
+    use rta::Envelope;
+    let net = crate::format::onnx::read_onnx(path).map_err(|e| onnx_error(spec, e))?;
+    let bad = |reason: String| ControllerError::Args {
+        spec: spec.to_string(),
+        reason: format!("{}: {reason}", path.display()),
+    };
+    let layout = crate::format::obs::ObsLayout::parse(&net.layout)
+        .map_err(|_| bad(format!("observation layout `{}`", net.layout)))?;
+    match Envelope::from_metadata(layout, &net.metadata).map_err(|e| bad(e.to_string()))? {
+        Some(e) => Ok(e),
+        None => Envelope::from_normalisation(layout, &net.obs_mean, &net.obs_var)
+            .map_err(|e| bad(e.to_string())),
+    }
+}
+
+/// The policy file at `path` (its action bounds checked against `profile`) under the run-time
+/// assurance monitor with its training envelope, in `mode` (`Off`: the bare policy's commands,
+/// bit for bit): what `onnx:PATH` builds, for callers that need the monitor's state (the daemon
+/// says its hand-overs on STATUSTEXT).
+///
+/// # Errors
+/// [`ControllerError::Args`] naming `onnx:PATH`.
+pub fn monitored_policy(
+    path: &std::path::Path,
+    profile: &crate::sim::aircraft::ActuatorProfile,
+    mode: rta::RtaMode,
+) -> Result<rta::Rta, ControllerError> {
+    let spec = format!("onnx:{}", path.display());
+    let p = onnx_policy::OnnxPolicy::load(path, None)
+        .and_then(|p| p.check_profile(profile).map(|_| p))
+        .map_err(|e| onnx_error(&spec, e))?;
+    Ok(rta::Rta::new(Box::new(p), mode)
+        .named(&spec)
+        .with_envelope(policy_envelope(&spec, path)?))
 }
 
 /// A policy file that cannot be used as the controller `spec`.

@@ -494,7 +494,8 @@ impl Rta {
         let ki = schedule * p.alpha_hold_i;
         let cmd = raw + ki * h.integral;
         // Integrate only while the command is not saturated in the error's direction.
-        let saturated = (cmd >= limits.max_rad && err > 0.0) || (cmd <= limits.min_rad && err < 0.0);
+        let saturated =
+            (cmd >= limits.max_rad && err > 0.0) || (cmd <= limits.min_rad && err < 0.0);
         if !saturated {
             h.integral = (h.integral + err * dt).clamp(-p.alpha_hold_i_limit, p.alpha_hold_i_limit);
         }

@@ -98,6 +98,9 @@ pub struct RawGuidance {
     pub mode: Option<String>,
     /// Controller spec (default `procedure`): `procedure` or `onnx:PATH`.
     pub controller: Option<String>,
+    /// Run-time assurance around the policy (default `on`): `on` (the policy bounded by the
+    /// recovery procedure, `control::rta`) or `off` (the bare policy).
+    pub rta: Option<String>,
     /// The distilled SOP (`policies/sop.toml`) whose steps are the advisory text.
     pub sop: Option<String>,
     /// What starts a guidance tick: `telemetry` (default) or `interval`.
@@ -450,6 +453,8 @@ pub struct Config {
     pub rc_stated: RcStated,
     /// Controller.
     pub controller: ControllerSpec,
+    /// Run-time assurance around a policy (`guidance.rta`).
+    pub rta: crate::control::rta::RtaMode,
     /// The distilled SOP file, if any (the advisory text; else the recovery procedure).
     pub sop: Option<PathBuf>,
     /// What starts a guidance tick.
@@ -632,6 +637,13 @@ impl Config {
         };
         let controller = ControllerSpec::parse(g.controller.as_deref().unwrap_or("procedure"))
             .map_err(|r| bad("guidance.controller", r))?;
+        let rta_text = g.rta.as_deref().unwrap_or("on");
+        let rta = crate::control::rta::RtaMode::parse(rta_text).ok_or_else(|| {
+            bad(
+                "guidance.rta",
+                format!("`{rta_text}`: expected `on` or `off`"),
+            )
+        })?;
         let sop = g
             .sop
             .as_deref()
@@ -923,6 +935,7 @@ impl Config {
             rc_source,
             rc_stated,
             controller,
+            rta,
             sop,
             tick,
             stream_rate_hz,

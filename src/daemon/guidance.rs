@@ -42,8 +42,8 @@ use super::config::{CommandOutput, Config, ControllerSpec, Mode, RcSource};
 use super::conventions::{self, Conventions};
 use super::staleness::{self, Fresh};
 use crate::control::detector::{Warning, WarningState};
-use crate::control::onnx_policy::OnnxPolicy;
 use crate::control::procedure::RecoveryProcedure;
+use crate::control::rta::Rta;
 use crate::control::{ControlInput, Controller, EpisodeContext, Observation};
 use crate::format::sop::{Sop, SopStep};
 use crate::link::MavMessage;
@@ -84,13 +84,70 @@ pub struct GuidanceOutput {
     pub state: GuidanceState,
 }
 
+/// At most one α-protection or thrust-rule notice per this many seconds (hand-overs to the
+/// procedure and back, which have their own hysteresis, are always said).
+pub const RTA_TEXT_MIN_GAP_S: f64 = 5.0;
+
+/// The run-time assurance monitor's STATUSTEXT: a line when control passes to the procedure
+/// (naming the input that left the training envelope) and back, when the α protection starts
+/// limiting the elevator, when it is released, and when the thrust rule raises the throttle.
+#[derive(Debug, Clone, Default)]
+struct RtaText {
+    alpha_said: bool,
+    thrust_raised: bool,
+    last_minor_s: Option<f64>,
+}
+
+impl RtaText {
+    /// The line to say after the monitor's step, if any.
+    fn update(&mut self, rta: &Rta, now_s: f64) -> Option<String> {
+        let st = rta.last_step();
+        let mut major = None;
+        if let Some(k) = st.handed_over {
+            let what = rta
+                .envelope()
+                .and_then(|e| e.layout.fields().get(k).map(|f| f.name.to_string()))
+                .unwrap_or_else(|| format!("input {k}"));
+            major = Some(format!(
+                "RTA: PROCEDURE IN COMMAND: {what} outside the policy's training envelope"
+            ));
+        } else if st.handed_back {
+            major = Some("RTA: POLICY BACK IN COMMAND: inside its training envelope".into());
+        }
+        let due = self
+            .last_minor_s
+            .is_none_or(|t| now_s - t >= RTA_TEXT_MIN_GAP_S);
+        let mut minor = None;
+        // The α notices wait until due (the state is kept); a thrust notice not due is dropped.
+        if st.alpha_limited && !self.alpha_said && due {
+            self.alpha_said = true;
+            minor = Some("RTA: ALPHA PROTECTION: elevator limited below the shaker".to_string());
+        } else if !st.alpha_engaged && self.alpha_said && due {
+            self.alpha_said = false;
+            minor = Some("RTA: alpha protection released".to_string());
+        }
+        if st.thrust_raised && !self.thrust_raised && minor.is_none() && due {
+            minor = Some("RTA: THRUST RULE: maximum thrust below 1000 ft in the warning".into());
+        }
+        self.thrust_raised = st.thrust_raised;
+        if major.is_some() {
+            return major;
+        }
+        if minor.is_some() {
+            self.last_minor_s = Some(now_s);
+        }
+        minor
+    }
+}
+
 /// The guidance state machine.
 pub struct Guidance {
     cfg: Config,
     warning: WarningState,
     procedure: RecoveryProcedure,
-    policy: Option<Box<dyn Controller>>,
+    policy: Option<Rta>,
     sop: Option<Sop>,
+    rta_text: RtaText,
     estimator: Estimator,
     text: StatusTextEncoder,
     escape: Option<Escape>,
@@ -139,19 +196,18 @@ impl Guidance {
         };
         let policy = match &cfg.controller {
             ControllerSpec::Procedure => None,
-            ControllerSpec::Onnx(path) => {
-                let p = OnnxPolicy::load(path, None)
-                    .and_then(|p| p.check_profile(&cfg.profile).map(|()| p))
-                    .map_err(|e| invalid("guidance.controller", e.to_string()))?;
-                Some(Box::new(p) as Box<dyn Controller>)
-            }
+            ControllerSpec::Onnx(path) => Some(
+                crate::control::monitored_policy(path, &cfg.profile, cfg.rta)
+                    .map_err(|e| invalid("guidance.controller", e.to_string()))?,
+            ),
         };
         let sop = cfg
             .sop
             .as_deref()
             .map(|p| Sop::load(p).map_err(|e| invalid("guidance.sop", e.to_string())))
             .transpose()?;
-        let mut g = Self::with_policy(cfg, policy);
+        let mut g = Self::with_policy(cfg, None);
+        g.policy = policy;
         g.sop = sop;
         Ok(g)
     }
@@ -162,8 +218,10 @@ impl Guidance {
     }
 
     /// Guidance whose commands come from `policy` (`None`: the recovery procedure), whatever
-    /// `cfg.controller` says (tests, tools).
+    /// `cfg.controller` says (tests, tools), under the run-time assurance monitor as
+    /// `cfg.rta` says (without an envelope: α protection and the thrust rule).
     pub fn with_policy(cfg: Config, policy: Option<Box<dyn Controller>>) -> Self {
+        let policy = policy.map(|p| Rta::new(p, cfg.rta));
         let warning = WarningState::new(Warning::Detector(cfg.detector));
         let rc = match (cfg.command, cfg.rc_source) {
             (CommandOutput::RcOverride(map), RcSource::Config) => {
@@ -176,6 +234,7 @@ impl Guidance {
             estimator: Estimator::new(cfg.trim_elevator_rad),
             policy,
             sop: None,
+            rta_text: RtaText::default(),
             cfg,
             warning,
             procedure: RecoveryProcedure::default(),
@@ -376,6 +435,7 @@ impl Guidance {
                 if let Some(p) = self.policy.as_mut() {
                     p.reset(&ctx);
                 }
+                self.rta_text = RtaText::default();
                 self.escape = Some(Escape {
                     heading_rad: obs.yaw_rad,
                     last_step: None,
@@ -409,6 +469,11 @@ impl Guidance {
                 Some(p) => p.command(&input),
                 None => procedure,
             };
+            if let Some(p) = &self.policy
+                && let Some(line) = self.rta_text.update(p, now_s)
+            {
+                self.say(&mut adv, MavSeverity::MAV_SEVERITY_WARNING, &line);
+            }
             self.estimator.commanded(&controls);
             let pitch_ref = self
                 .procedure
@@ -911,6 +976,9 @@ then = { thrust = "hold", pitch = "hold", roll = "wings-level" }
             panic!()
         };
         let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let mut cfg = cfg;
+        // The bare policy's commands (the monitor's are tested in `control::rta`).
+        cfg.rta = crate::control::rta::RtaMode::Off;
         let mut g = Guidance::with_policy(cfg, Some(Box::new(Recorder(seen.clone()))));
         assert_eq!(g.commander(), "recorder");
         let out = run(&mut g, 0..60, 2.0);

@@ -188,9 +188,10 @@ fn onnx_controller_flies_what_the_net_computes() {
     };
     let flight = episode::fly(&sc, &mut rec, WarningMode::Fixed, None);
     assert!(flight.warning_s.is_some());
-    let spec = format!("onnx:{}", file.display());
+    // The bare policy (`onnx:PATH` is it under the run-time assurance monitor).
+    let spec = format!("onnx-bare:{}", file.display());
     let mut c = shearguard::control::build_for(&spec, &sc).unwrap();
-    assert_eq!(c.name(), spec);
+    assert_eq!(c.name(), format!("onnx:{}", file.display()));
     c.reset(&episode::context(&sc, 0));
     let trim = episode::context(&sc, 0).trim;
     let (mut before, mut after) = (0, 0);
@@ -389,4 +390,73 @@ fn cli_policy_commands() {
         ],
     );
     assert!(e.contains("pixels"), "{e}");
+}
+
+/// A small suite of low autopilot approaches into the burst, warned at several heights (the
+/// scenario's fixed warning).
+const LOW_APPROACHES: &str = r#"name = "low-approaches"
+description = "approach-low-autopilot at four warning heights and two intensities."
+base = "approach-low-autopilot"
+seeds = [0]
+
+[grid]
+warning_height_ft = [300.0, 500.0, 700.0, 900.0]
+max_downdraft_mps = [12.0, 18.0]
+"#;
+
+/// Issue 12 §2–3: `onnx:PATH` is the policy under the run-time assurance monitor. Over the
+/// whole suite's trajectories it never commands less than maximum thrust while the warning is
+/// active below 1,000 ft (the campaign's `min_throttle_warning_low`); its runs carry the
+/// monitor's counts, while the bare policy's (`onnx-bare:PATH`) and the procedure's do not —
+/// and the bare policy does cut thrust there, so the rule is what holds it.
+#[test]
+fn the_monitored_policy_keeps_maximum_thrust_in_a_low_warning() {
+    if !runtime_or_skip("the_monitored_policy_keeps_maximum_thrust_in_a_low_warning") {
+        return;
+    }
+    use shearguard::eval::campaign::{self, CampaignSpec};
+    let suite: shearguard::scenario::SuiteFile = toml::from_str(LOW_APPROACHES).unwrap();
+    let on = "onnx:policies/ar-ppo-detector.onnx";
+    let off = "onnx-bare:policies/ar-ppo-detector.onnx";
+    // The warning at the stated heights (all below 1,000 ft).
+    let spec = CampaignSpec::new(
+        vec![on.into(), off.into(), "procedure".into()],
+        suite.expand(),
+    );
+    let res = campaign::run_with(&spec, &|_, _| {}).unwrap();
+    let max = util::scenario("approach-low-autopilot")
+        .aircraft
+        .profile
+        .throttle_max;
+    let (mut low_on, mut bare_cut) = (0, 0);
+    for r in &res.rows {
+        match r.controller.as_str() {
+            c if c == on => {
+                assert!(r.rta_interventions.is_some(), "{}: counts", r.case_id);
+                assert!(r.rta_recovery_time_s.is_some());
+                if let Some(t) = r.min_throttle_warning_low {
+                    assert_eq!(t, max, "{}: throttle {t} below 1,000 ft", r.case_id);
+                    low_on += 1;
+                }
+            }
+            c if c == off => {
+                assert_eq!(
+                    r.rta_interventions, None,
+                    "the bare policy is not monitored"
+                );
+                bare_cut += usize::from(r.min_throttle_warning_low.is_some_and(|t| t < max));
+            }
+            _ => {
+                assert_eq!(r.rta_interventions, None, "the procedure is not monitored");
+                assert_eq!(r.rta_recovery_time_s, None);
+            }
+        }
+    }
+    assert_eq!(res.rows.len(), 8 * 3);
+    assert_eq!(low_on, 8, "every case warns below 1,000 ft");
+    // Measured: the bare policy is below maximum thrust there in all 8 cases.
+    assert!(
+        bare_cut >= 1,
+        "the bare policy never cut thrust: the rule was not tested"
+    );
 }

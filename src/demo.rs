@@ -55,10 +55,14 @@ use std::time::Duration;
 use tokio::net::UdpSocket;
 use tokio::time::Instant;
 
-/// Default policy file.
-pub const DEFAULT_POLICY: &str = "policies/ar-ppo-detector.onnx";
+/// The demo's scenario: a low autopilot approach into a microburst (issue 12 §5).
+pub const DEFAULT_SCENARIO: &str = "approach-low-severe";
+
+/// The demo's policy: the operational AR-PPO policy (issue 12 §1).
+pub const DEFAULT_POLICY: &str = "policies/ar-ppo-ops.onnx";
+
 /// Default SOP file.
-pub const DEFAULT_SOP: &str = "policies/sop.toml";
+pub const DEFAULT_SOP: &str = "policies/sop-ops.toml";
 
 /// Errors of the demo.
 #[derive(Debug, thiserror::Error)]
@@ -459,7 +463,7 @@ pub struct DemoOptions {
 impl Default for DemoOptions {
     fn default() -> Self {
         Self {
-            scenario: "paper-severe".into(),
+            scenario: DEFAULT_SCENARIO.into(),
             policy: DEFAULT_POLICY.into(),
             sop: DEFAULT_SOP.into(),
             out: "out/demo".into(),

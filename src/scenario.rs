@@ -76,6 +76,10 @@ pub const EMBEDDED: &[(&str, &str)] = &[
         include_str!("../scenarios/approach-low-autopilot.toml"),
     ),
     ("takeoff", include_str!("../scenarios/takeoff.toml")),
+    (
+        "approach-low-severe",
+        include_str!("../scenarios/approach-low-severe.toml"),
+    ),
 ];
 
 /// Suites shipped with the crate: `(name, TOML text)`.

@@ -59,8 +59,8 @@ pub(crate) struct DaemonArgs {
 
 #[derive(Args)]
 pub(crate) struct DemoArgs {
-    /// Scenario name or path.
-    #[arg(long, default_value = "paper-severe")]
+    /// Scenario name or path (e.g. paper-severe for the paper's encounter).
+    #[arg(long, default_value = shearguard::demo::DEFAULT_SCENARIO)]
     scenario: String,
     /// The policy the daemon runs (the recovery procedure when the file is missing).
     #[arg(long, default_value = shearguard::demo::DEFAULT_POLICY)]

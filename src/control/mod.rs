@@ -216,7 +216,11 @@ fn rta_for(
     let inner = build_with(inner_spec, extra)?;
     let mut rta = Rta::new(inner, RtaMode::On).named(spec);
     if let Some(path) = inner_spec.strip_prefix(&format!("{BARE_ONNX}:")) {
-        rta = rta.with_envelope(policy_envelope(spec, std::path::Path::new(path))?);
+        let path = std::path::Path::new(path);
+        let net = crate::format::onnx::read_onnx(path).map_err(|e| onnx_error(spec, e))?;
+        rta = rta
+            .with_envelope(policy_envelope(spec, path)?)
+            .with_thrust_rule_height(rta::thrust_rule_height_of(&net.metadata));
     }
     Ok(Box::new(rta))
 }
@@ -261,9 +265,11 @@ pub fn monitored_policy(
     let p = onnx_policy::OnnxPolicy::load(path, None)
         .and_then(|p| p.check_profile(profile).map(|_| p))
         .map_err(|e| onnx_error(&spec, e))?;
+    let net = crate::format::onnx::read_onnx(path).map_err(|e| onnx_error(&spec, e))?;
     Ok(rta::Rta::new(Box::new(p), mode)
         .named(&spec)
-        .with_envelope(policy_envelope(&spec, path)?))
+        .with_envelope(policy_envelope(&spec, path)?)
+        .with_thrust_rule_height(rta::thrust_rule_height_of(&net.metadata)))
 }
 
 /// A policy file that cannot be used as the controller `spec`.

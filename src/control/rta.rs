@@ -57,6 +57,23 @@ use crate::sim::actuators::Controls;
 use crate::sim::aircraft::SurfaceLimits;
 use serde::{Deserialize, Serialize};
 
+/// The thrust rule's height for a policy file with `metadata`: every height (`f64::INFINITY`)
+/// when its training configuration (`train_config`) trained it under the rule at every height
+/// (`env.thrust_rule_all_heights`, the operational policies: their throttle output was never
+/// flown while the warning was active, so it must not be now), else 1,000 ft.
+pub fn thrust_rule_height_of(metadata: &std::collections::BTreeMap<String, String>) -> f64 {
+    let all = metadata
+        .get("train_config")
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(t).ok())
+        .and_then(|v| v["env"]["thrust_rule_all_heights"].as_bool())
+        .unwrap_or(false);
+    if all {
+        f64::INFINITY
+    } else {
+        RtaParams::default().thrust_rule_height_m
+    }
+}
+
 /// The metadata key of a policy file's training envelope: a JSON array of `[low, high]` per
 /// observation input, in the file's observation layout (SI, as the layout's units).
 pub const ENVELOPE_KEY: &str = "observation_envelope";
@@ -421,6 +438,13 @@ impl Rta {
     /// Name the monitored controller `label` (the spec it was built from).
     pub fn named(mut self, label: &str) -> Self {
         self.label = Some(label.to_string());
+        self
+    }
+
+    /// The thrust rule below `height_m` (`f64::INFINITY`: at every height while the warning is
+    /// active, as a policy trained under that rule declares; see [`thrust_rule_height_of`]).
+    pub fn with_thrust_rule_height(mut self, height_m: f64) -> Self {
+        self.params.thrust_rule_height_m = height_m;
         self
     }
 

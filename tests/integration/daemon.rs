@@ -526,8 +526,17 @@ fn demo_writes_its_outputs_and_says_what_it_flew() {
             s(&dir.join("missing.toml")),
         ],
     );
+    // The default demo: the low autopilot approach (approach-low-severe); without a policy the
+    // daemon commands the procedure, and nobody = the autopilot flying on into the burst.
+    assert!(
+        stdout.contains("== approach-low-severe: summary"),
+        "{stdout}"
+    );
     assert!(stdout.contains("daemon (procedure) over MAVLink") && stdout.contains("survived"));
-    assert!(stdout.contains("nobody (trim held)") && stdout.contains("stalled"));
+    assert!(
+        stdout.contains("nobody (the autopilot flies on)"),
+        "{stdout}"
+    );
     for f in [
         "demo.tlog",
         "assisted.csv",

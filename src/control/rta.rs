@@ -910,6 +910,30 @@ mod tests {
     }
 
     #[test]
+    fn thrust_rule_height_follows_the_training_configuration() {
+        let mut m = std::collections::BTreeMap::new();
+        let low = crate::units::ft_to_m(1000.0);
+        assert_eq!(thrust_rule_height_of(&m), low, "no train_config: 1,000 ft");
+        m.insert(
+            "train_config".to_string(),
+            r#"{"env":{"thrust_rule":true}}"#.to_string(),
+        );
+        assert_eq!(thrust_rule_height_of(&m), low, "rule below 1,000 ft only");
+        m.insert(
+            "train_config".to_string(),
+            r#"{"env":{"thrust_rule":true,"thrust_rule_all_heights":true}}"#.to_string(),
+        );
+        assert_eq!(thrust_rule_height_of(&m), f64::INFINITY);
+        // The shipped files: the operational policy was trained under the rule at every height,
+        // the paper-protocol ones not.
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let ops = crate::format::onnx::read_onnx(&root.join("policies/ar-ppo-ops.onnx")).unwrap();
+        assert_eq!(thrust_rule_height_of(&ops.metadata), f64::INFINITY);
+        let paper = crate::format::onnx::read_onnx(&root.join("policies/ar-ppo.onnx")).unwrap();
+        assert_eq!(thrust_rule_height_of(&paper.metadata), low);
+    }
+
+    #[test]
     fn envelope_metadata_round_trip_and_fallback() {
         let layout = ObsLayout::Paper;
         let n = layout.len();

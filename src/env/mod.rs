@@ -228,24 +228,21 @@ impl MetaObjective {
         min_height_m: f64,
         warning_height_m: f64,
     ) -> f64 {
-        if self.relative {
-            let floor = warning_height_m - self.altitude_floor_m;
-            let mut r = 0.0;
-            if failed {
-                r += self.crash;
-            }
-            if success {
-                r += self.success;
-            }
-            r + self.altitude_weight
-                * ((min_height_m - floor) / self.altitude_scale_m).clamp(-1.0, 1.0)
+        let floor = if self.relative {
+            warning_height_m - self.altitude_floor_m
         } else {
-            self.value(failed, success, min_height_m)
-        }
+            self.altitude_floor_m
+        };
+        self.value_above(failed, success, min_height_m, floor)
     }
 
     /// The objective of one finished episode.
     pub fn value(&self, failed: bool, success: bool, min_height_m: f64) -> f64 {
+        self.value_above(failed, success, min_height_m, self.altitude_floor_m)
+    }
+
+    /// The payments and the minimum-height term with the height worth 0 at `floor_m`.
+    fn value_above(&self, failed: bool, success: bool, min_height_m: f64, floor_m: f64) -> f64 {
         let mut r = 0.0;
         if failed {
             r += self.crash;
@@ -254,7 +251,7 @@ impl MetaObjective {
             r += self.success;
         }
         r + self.altitude_weight
-            * ((min_height_m - self.altitude_floor_m) / self.altitude_scale_m).clamp(-1.0, 1.0)
+            * ((min_height_m - floor_m) / self.altitude_scale_m).clamp(-1.0, 1.0)
     }
 }
 

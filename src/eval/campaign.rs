@@ -982,11 +982,7 @@ pub fn parse_metrics_csv<R: BufRead>(
             max_elevator_rate_degps: num(21)?,
             max_aileron_rate_degps: num(22)?,
             max_rudder_rate_degps: num(23)?,
-            warning_s: if f[24].is_empty() {
-                None
-            } else {
-                Some(num(24)?)
-            },
+            warning_s: opt(24)?,
             phase: text(25)?,
             warning_height_m: opt(26)?,
             burst_model: text(27)?,

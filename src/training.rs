@@ -86,6 +86,12 @@ pub struct RunFiles {
     pub eval_every: u64,
     /// Training-distribution draws per evaluation.
     pub eval_episodes: usize,
+    /// The warm start's demonstrations (`NAME.demos.json`): read when the file exists and was
+    /// made for this mixture, environment and warm start, else flown and written.
+    pub demonstrations: PathBuf,
+    /// The warm start's report (`NAME.bc.json`): the demonstrations' size and the teacher's
+    /// survival, the regression's error per epoch.
+    pub warm_start_report: PathBuf,
 }
 
 impl RunFiles {
@@ -104,6 +110,8 @@ impl RunFiles {
             zero_shot: None,
             eval_every: 10,
             eval_episodes: 16,
+            demonstrations: with("demos.json"),
+            warm_start_report: with("bc.json"),
         }
     }
 }
@@ -119,6 +127,111 @@ pub struct RunResult {
     pub wall_s: f64,
     /// Whether it resumed from a checkpoint.
     pub resumed: bool,
+    /// The warm start of a fresh run that has one.
+    pub warm_start: Option<WarmStartReport>,
+}
+
+/// What the behaviour-cloning warm start did (written as `NAME.bc.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WarmStartReport {
+    /// The settings.
+    pub settings: crate::learn::bc::WarmStart,
+    /// Teacher episodes flown.
+    pub episodes: usize,
+    /// Of which the teacher survived.
+    pub survived: usize,
+    /// Mean height the teacher lost from the take-over, m.
+    pub mean_height_loss_m: f64,
+    /// Demonstration rows.
+    pub rows: usize,
+    /// Whether the demonstrations were read from the file rather than flown.
+    pub from_file: bool,
+    /// Wall time to obtain the demonstrations, s.
+    pub demonstrations_wall_s: f64,
+    /// Mean squared error of the canonical action, before and after each epoch.
+    pub mse_per_epoch: Vec<f64>,
+}
+
+/// The demonstrations file: the data and what it was made for.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct DemonstrationsFile {
+    format: String,
+    mixture: String,
+    env: crate::env::EnvConfig,
+    draws: usize,
+    teacher_evaluations: usize,
+    data: crate::learn::bc::Demonstrations,
+}
+
+const DEMONSTRATIONS_FORMAT: &str = "shearguard-demonstrations/1";
+
+/// The warm start of a fresh run: demonstrations (from `files.demonstrations` if it fits),
+/// the regression, the actor and normaliser set.
+fn warm_start(
+    t: &mut Trainer,
+    mixture: &TrainingMixture,
+    ws: crate::learn::bc::WarmStart,
+    files: &RunFiles,
+) -> Result<WarmStartReport, TrainError> {
+    use crate::learn::bc;
+    let cfg = t.learner.cfg.clone();
+    let start = Instant::now();
+    let fits = |f: &DemonstrationsFile| {
+        f.format == DEMONSTRATIONS_FORMAT
+            && f.mixture == mixture.name
+            && f.env == cfg.env
+            && f.draws == ws.draws
+            && f.teacher_evaluations == ws.teacher_evaluations
+    };
+    let cached = std::fs::read_to_string(&files.demonstrations)
+        .ok()
+        .and_then(|text| serde_json::from_str::<DemonstrationsFile>(&text).ok())
+        .filter(fits);
+    let from_file = cached.is_some();
+    let data = match cached {
+        Some(f) => f.data,
+        None => {
+            let data = bc::demonstrations(mixture, cfg.env, &ws, cfg.ppo.threads)?;
+            let file = DemonstrationsFile {
+                format: DEMONSTRATIONS_FORMAT.into(),
+                mixture: mixture.name.clone(),
+                env: cfg.env,
+                draws: ws.draws,
+                teacher_evaluations: ws.teacher_evaluations,
+                data,
+            };
+            let json = serde_json::to_vec(&file).map_err(|e| TrainError::Checkpoint {
+                path: files.demonstrations.clone(),
+                reason: e.to_string(),
+            })?;
+            write_atomic(&files.demonstrations, &json)?;
+            file.data
+        }
+    };
+    let demonstrations_wall_s = start.elapsed().as_secs_f64();
+    let shape = crate::learn::nn::MlpShape::new(&t.learner.agent.actor_sizes)
+        .with_activation(t.learner.agent.activation);
+    let mut mlp = t.learner.agent.actor[..shape.n_params()].to_vec();
+    let mut rms = crate::learn::ppo::RunningMeanStd::new(data.n_obs);
+    rms.update(&data.obs);
+    let fit = bc::fit(&shape, &mut mlp, &rms, &data, &ws, cfg.seed);
+    t.warm_start(&mlp, rms);
+    let report = WarmStartReport {
+        settings: ws,
+        episodes: data.episodes,
+        survived: data.survived,
+        mean_height_loss_m: data.mean_height_loss_m,
+        rows: data.len(),
+        from_file,
+        demonstrations_wall_s,
+        mse_per_epoch: fit.mse_per_epoch,
+    };
+    let json = serde_json::to_vec_pretty(&report).map_err(|e| TrainError::Checkpoint {
+        path: files.warm_start_report.clone(),
+        reason: e.to_string(),
+    })?;
+    write_atomic(&files.warm_start_report, &json)?;
+    Ok(report)
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
@@ -367,6 +480,10 @@ pub fn run_mixture(
     } else {
         (Trainer::with_mixture(mixture, cfg)?, Vec::new(), 0.0, false)
     };
+    let warm = match t.learner.cfg.warm_start {
+        Some(ws) if !resumed => Some(warm_start(&mut t, mixture, ws, files)?),
+        _ => None,
+    };
     let save = |t: &Trainer, evals: &[EvalPoint], wall: f64| -> Result<(), TrainError> {
         let ck = Checkpoint {
             format: CHECKPOINT_FORMAT.into(),
@@ -405,6 +522,7 @@ pub fn run_mixture(
         evals,
         wall_s: start.elapsed().as_secs_f64(),
         resumed,
+        warm_start: warm,
     })
 }
 
@@ -731,6 +849,8 @@ pub fn bench_train(
         meta: MetaConfig::default(),
         seed: 1,
         total_steps: steps,
+        warm_start: None,
+        curriculum: None,
     };
     let cpu0 = process_cpu_s();
     let start = Instant::now();

@@ -37,6 +37,21 @@ pub(crate) struct TrainArgs {
     /// Hidden widths, comma-separated (default 64,64).
     #[arg(long)]
     hidden: Option<String>,
+    /// Ablation (issue 12 §1): a behaviour-cloning warm start from the optimal bound, `off`
+    /// (default) or `bc[:DRAWS[:EVALUATIONS]]` (teacher draws of the training mixture, the
+    /// bound's objective evaluations per draw; default bc:96:250). The demonstrations are kept
+    /// next to the policy (`NAME.demos.json`) and reused by a run with the same settings.
+    #[arg(long, default_value = "off")]
+    warm_start: String,
+    /// Reuse the demonstrations of this file (written there if it does not fit) instead of
+    /// `NAME.demos.json`.
+    #[arg(long)]
+    demonstrations: Option<PathBuf>,
+    /// Ablation (issue 12 §1): `off` (default) or `intensity` — an easy-first curriculum over
+    /// the burst intensity (ring draws above a downdraft cap rising from 12 to 30 m/s over the
+    /// first 30 % of the steps are redrawn).
+    #[arg(long, value_parser = ["off", "intensity"], default_value = "off")]
+    curriculum: String,
     /// Seed of everything random.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -267,11 +282,16 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
         meta: MetaConfig::default(),
         seed: a.seed,
         total_steps: a.steps,
+        warm_start: parse_warm_start(&a.warm_start)?,
+        curriculum: (a.curriculum == "intensity").then(shearguard::learn::ppo::Curriculum::default),
     };
     let mut files = shearguard::training::RunFiles::for_policy(&a.out, &mixture.name);
     files.resume = !a.no_resume;
     files.zero_shot = Some(zero_shot);
     files.eval_every = a.eval_every;
+    if let Some(d) = &a.demonstrations {
+        files.demonstrations = d.clone();
+    }
     let total = cfg.total_steps;
     let bar = if a.quiet {
         indicatif::ProgressBar::hidden()
@@ -318,6 +338,20 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
     })
     .context("training")?;
     bar.finish();
+    if let Some(w) = &res.warm_start {
+        println!(
+            "warm start: {} teacher episodes ({} survived, mean height lost {:.1} m), {} rows{} in {:.0} s; action MSE {:.4} -> {:.4}; report {}",
+            w.episodes,
+            w.survived,
+            w.mean_height_loss_m,
+            w.rows,
+            if w.from_file { " read back" } else { "" },
+            w.demonstrations_wall_s,
+            w.mse_per_epoch.first().copied().unwrap_or(f64::NAN),
+            w.mse_per_epoch.last().copied().unwrap_or(f64::NAN),
+            files.warm_start_report.display()
+        );
+    }
     println!(
         "wrote {} ({} iterations, {:.1} s this process{}); curve {}, evaluations {}",
         files.out.display(),
@@ -355,4 +389,33 @@ pub(crate) fn train_report(runs: &Path, out: &Path, smooth: usize) -> Result<Exi
         out.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--warm-start off | bc[:DRAWS[:EVALUATIONS]]`.
+fn parse_warm_start(spec: &str) -> Result<Option<shearguard::learn::bc::WarmStart>> {
+    let mut it = spec.split(':');
+    match it.next() {
+        Some("off") if spec == "off" => return Ok(None),
+        Some("bc") => {}
+        _ => anyhow::bail!("--warm-start `{spec}`: expected `off` or `bc[:DRAWS[:EVALUATIONS]]`"),
+    }
+    let mut ws = shearguard::learn::bc::WarmStart::default();
+    let num = |name: &str, v: Option<&str>, into: &mut usize| -> Result<()> {
+        if let Some(v) = v {
+            *into = v
+                .parse::<usize>()
+                .ok()
+                .filter(|&n| n > 0)
+                .with_context(|| {
+                    format!("--warm-start `{spec}`: {name} `{v}` is not a positive integer")
+                })?;
+        }
+        Ok(())
+    };
+    num("DRAWS", it.next(), &mut ws.draws)?;
+    num("EVALUATIONS", it.next(), &mut ws.teacher_evaluations)?;
+    if it.next().is_some() {
+        anyhow::bail!("--warm-start `{spec}`: expected `bc[:DRAWS[:EVALUATIONS]]`");
+    }
+    Ok(Some(ws))
 }

@@ -494,6 +494,26 @@ impl Env {
         &self.last_obs
     }
 
+    /// What a controller flying this episode is told (the episode's context; `detector_warning`
+    /// as the scenario resolves it — set it from the configuration to plan with the detector).
+    pub fn context(&self) -> &crate::contract::EpisodeContext {
+        &self.ctx
+    }
+
+    /// The axis downdraft of the first vortex ring of the draw `seed` would fly (`None`: no
+    /// ring, or a draw that does not resolve — `reset` reports that one).
+    pub fn draw_max_downdraft_mps(&self, seed: u64) -> Option<f64> {
+        self.mixture
+            .sample(seed)
+            .ok()
+            .and_then(|s| max_downdraft_mps(&s))
+    }
+
+    /// The true height at the take-over, m.
+    pub fn takeover_height_m(&self) -> f64 {
+        self.takeover_height_m
+    }
+
     /// Physical action bounds (low, high).
     pub fn action_bounds(&self) -> ([f32; 4], [f32; 4]) {
         (self.low, self.high)

@@ -169,6 +169,50 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Environment steps to train for.
     pub total_steps: u64,
+    /// Issue 12 §1: the behaviour-cloning warm start from the optimal bound (`None`: a fresh
+    /// actor; absent from older checkpoints and files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_start: Option<super::bc::WarmStart>,
+    /// Issue 12 §1: an easy-first curriculum over the burst intensity (`None`: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curriculum: Option<Curriculum>,
+}
+
+/// An easy-first curriculum over the burst intensity: while the run's progress (environment
+/// steps over the total) is below `ramp_fraction`, an episode's draw is redrawn (seeded chain,
+/// at most [`CURRICULUM_TRIES`] times) while its ring's axis downdraft exceeds
+/// `start_mps + (end_mps − start_mps)·progress/ramp_fraction`; after that, the mixture as it
+/// is. Draws without a ring (Oseguera–Bowles, Vicroy) are always kept.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Curriculum {
+    /// The downdraft cap at the start, m/s.
+    pub start_mps: f64,
+    /// The cap at the end of the ramp, m/s.
+    pub end_mps: f64,
+    /// Fraction of the run over which the cap rises.
+    pub ramp_fraction: f64,
+}
+
+impl Default for Curriculum {
+    fn default() -> Self {
+        Self {
+            start_mps: 12.0,
+            end_mps: 30.0,
+            ramp_fraction: 0.3,
+        }
+    }
+}
+
+/// Redraws per episode the curriculum allows before keeping the draw.
+pub const CURRICULUM_TRIES: u64 = 32;
+
+impl Curriculum {
+    /// The cap at `progress` ∈ [0, 1] (`None`: past the ramp).
+    pub fn cap_mps(&self, progress: f64) -> Option<f64> {
+        (progress < self.ramp_fraction).then(|| {
+            self.start_mps + (self.end_mps - self.start_mps) * progress / self.ramp_fraction
+        })
+    }
 }
 
 /// Running mean and variance (Chan's parallel update, count starts at 1e-4 like gym's).
@@ -297,6 +341,26 @@ impl Worker {
         crate::wind::mix_seed(
             self.run_seed ^ ((self.index as u64) << 40) ^ self.episodes_done.wrapping_mul(0x9E37),
         )
+    }
+
+    /// The next episode's seed under the curriculum's cap (`None`: [`Self::seed_for`]).
+    fn next_seed(&self, cap_mps: Option<f64>) -> u64 {
+        let s0 = self.seed_for();
+        let Some(cap) = cap_mps else {
+            return s0;
+        };
+        for j in 0..CURRICULUM_TRIES {
+            let s = if j == 0 {
+                s0
+            } else {
+                crate::wind::mix_seed(s0 ^ j)
+            };
+            match self.env.draw_max_downdraft_mps(s) {
+                Some(w) if w > cap => continue,
+                _ => return s,
+            }
+        }
+        s0
     }
 }
 
@@ -516,7 +580,7 @@ impl Trainer {
                 index: i,
                 run_seed: s,
             };
-            w.episode_seed = w.seed_for();
+            w.episode_seed = w.next_seed(cfg.curriculum.and_then(|c| c.cap_mps(0.0)));
             w.obs_raw = w.env.reset(w.episode_seed)?;
             workers.push(w);
         }
@@ -551,6 +615,27 @@ impl Trainer {
             workers,
             rng: ChaCha8Rng::seed_from_u64(crate::wind::mix_seed(s ^ 4)),
         })
+    }
+
+    /// Start from a warm-started actor: the MLP's parameters (log σ kept as configured) and the
+    /// observation statistics they were fitted with.
+    ///
+    /// # Panics
+    /// If `mlp` is not the actor MLP's size or the statistics not the observation's.
+    pub fn warm_start(&mut self, mlp: &[f32], obs_rms: RunningMeanStd) {
+        let n_ap = self.learner.agent.actor_shape().n_params();
+        assert_eq!(mlp.len(), n_ap, "actor MLP size");
+        assert_eq!(obs_rms.mean.len(), self.learner.agent.obs_rms.mean.len());
+        self.learner.agent.actor[..n_ap].copy_from_slice(mlp);
+        self.learner.agent.obs_rms = obs_rms;
+    }
+
+    /// Whether this iteration only trains the critics (the warm start's first iterations).
+    fn actor_frozen(&self) -> bool {
+        self.learner
+            .cfg
+            .warm_start
+            .is_some_and(|w| self.learner.iteration < w.critic_warmup_iterations)
     }
 
     /// The reward weights in use: η = η0 ⊙ e^ζ (MR-PPO: η0).
@@ -588,6 +673,12 @@ impl Trainer {
         let threads = p.threads.clamp(1, e_n);
         let per = e_n.div_ceil(threads);
         let eta0 = MANUAL_WEIGHTS;
+        let progress = self.learner.global_step as f64 / self.learner.cfg.total_steps.max(1) as f64;
+        let cap_mps = self
+            .learner
+            .cfg
+            .curriculum
+            .and_then(|c| c.cap_mps(progress));
         // Each thread steps its own contiguous block of environments for the whole rollout.
         let chunks: Vec<_> = std::thread::scope(|sc| {
             let handles: Vec<_> = self
@@ -663,7 +754,7 @@ impl Trainer {
                                     out.episodes
                                         .push((w.index, w.env.summary(), w.manual_return));
                                     w.episodes_done += 1;
-                                    w.episode_seed = w.seed_for();
+                                    w.episode_seed = w.next_seed(cap_mps);
                                     w.actions_this_episode.clear();
                                     w.manual_return = 0.0;
                                     w.obs_raw = w
@@ -924,7 +1015,7 @@ impl Trainer {
         // The meta snapshot of this batch: ∂Â/∂η through the batch normalisation.
         let n_minibatch_steps =
             (self.learner.cfg.ppo.epochs * n.div_ceil(self.learner.cfg.ppo.minibatch)) as f64;
-        if meta_on {
+        if meta_on && !self.actor_frozen() {
             let psi = feature_gae(
                 &b.features,
                 &b.terminated,
@@ -997,6 +1088,7 @@ impl Trainer {
         let p = self.learner.cfg.ppo.clone();
         let n = adv.len();
         let meta_on = self.learner.cfg.algorithm == Algorithm::ArPpo;
+        let actor_frozen = self.actor_frozen();
         let a_shape = self.learner.agent.actor_shape();
         let c_shape = self.learner.agent.critic_shape();
         let n_obs = a_shape.n_in();
@@ -1149,9 +1241,11 @@ impl Trainer {
                     ga[n_ap + c] -= p.ent_coef as f32;
                 }
                 clip_global_norm(&mut [&mut ga, &mut gc], p.max_grad_norm as f32);
-                self.learner
-                    .adam_actor
-                    .step(&mut self.learner.agent.actor, &ga, lr as f32);
+                if !actor_frozen {
+                    self.learner
+                        .adam_actor
+                        .step(&mut self.learner.agent.actor, &ga, lr as f32);
+                }
                 self.learner
                     .adam_critic
                     .step(&mut self.learner.agent.critic, &gc, lr as f32);
@@ -1707,6 +1801,8 @@ mod tests {
             meta: MetaConfig::default(),
             seed: 5,
             total_steps: 4 * 40 * 4,
+            warm_start: None,
+            curriculum: None,
         }
     }
 

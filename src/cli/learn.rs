@@ -37,6 +37,12 @@ pub(crate) struct TrainArgs {
     /// Hidden widths, comma-separated (default 64,64).
     #[arg(long)]
     hidden: Option<String>,
+    /// Ablation: what the critics see: `obs` (the observation, the default) or `privileged`
+    /// (issue 12 §1's asymmetric critic: the observation plus the true state the policy cannot
+    /// see — wind and its rate along the path, true height, airspeed, α, flight-path angle,
+    /// F-factor, time since take-over). The policy file is observation-only either way.
+    #[arg(long, value_parser = ["obs", "privileged"], default_value = "obs")]
+    critic: String,
     /// Seed of everything random.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -219,6 +225,8 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
             .context("--activation: rational-tanh | libm-tanh")?,
         ..Default::default()
     };
+    ppo.critic = shearguard::learn::ppo::CriticInput::parse(&a.critic)
+        .with_context(|| format!("--critic `{}`: obs | privileged", a.critic))?;
     if let Some(e) = a.envs {
         ppo.num_envs = e.max(1);
     }

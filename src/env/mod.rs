@@ -27,6 +27,30 @@ use crate::wind::ffactor::TrailingMeanF;
 pub use obs::{ACTION_FIELDS, ObsField, ObsLayout, action_bounds, to_physical};
 use serde::{Deserialize, Serialize};
 
+/// The privileged (true-state) vector's fields, in order, with their units: what
+/// [`Env::write_privileged`] writes (the asymmetric critic's extra input; the policy never sees
+/// it). Wind at the aircraft and its rate of change along the flight path (J·v + ∂W/∂t), NED;
+/// true height above the runway; true airspeed; true α; the inertial flight-path angle; the
+/// instantaneous F-factor and its trailing 1 km mean; time since the agent took over.
+pub const PRIVILEGED_FIELDS: [&str; PRIVILEGED_LEN] = [
+    "wind_north_mps",
+    "wind_east_mps",
+    "wind_down_mps",
+    "wind_rate_north_mps2",
+    "wind_rate_east_mps2",
+    "wind_rate_down_mps2",
+    "height_m",
+    "airspeed_mps",
+    "alpha_rad",
+    "flight_path_angle_rad",
+    "f_factor",
+    "f_factor_1km",
+    "time_since_takeover_s",
+];
+
+/// Length of the privileged vector.
+pub const PRIVILEGED_LEN: usize = 13;
+
 /// Errors of the environment.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -396,6 +420,10 @@ pub struct Env {
     sensor: Option<crate::sensor::SensorModel>,
     sensed_obs: Option<Observation>,
     sampled_step: Option<usize>,
+    /// The true state at the last observation (the privileged critic's input).
+    last_snap: crate::sim::Snapshot,
+    /// Simulation time when the agent took over, s.
+    takeover_t_s: f64,
 }
 
 fn approach_of(
@@ -464,6 +492,8 @@ impl Env {
             sensor: None,
             sensed_obs: None,
             sampled_step: None,
+            last_snap: snap,
+            takeover_t_s: 0.0,
         };
         env.reset(0)?;
         Ok(env)
@@ -582,6 +612,7 @@ impl Env {
         }
         self.observe();
         self.takeover_height_m = self.last_obs.height_m;
+        self.takeover_t_s = self.last_snap.t_s;
         Ok(self.obs_vector())
     }
 
@@ -590,6 +621,7 @@ impl Env {
         let mut snap = self.sim.snapshot(&self.wind);
         snap.f_factor_1km = self.f_mean.push(snap.position_ned_m, snap.f_factor);
         self.last_obs = Observation::from_snapshot(&snap);
+        self.last_snap = snap;
         if let Some(sm) = self.sensor.as_mut() {
             self.sensed_obs = Some(sm.observe(snap.t_s, &snap));
         }
@@ -626,6 +658,36 @@ impl Env {
         self.cfg
             .layout
             .write(self.policy_observation(), self.ctx.initial_heading_rad, out);
+    }
+
+    /// Write the true state the policy does not see (the privileged critic's input,
+    /// [`PRIVILEGED_FIELDS`]) into `out` (`PRIVILEGED_LEN` values): the simulator's state at the
+    /// last observation, never the sensor model's.
+    pub fn write_privileged(&self, out: &mut [f32]) {
+        let s = &self.last_snap;
+        let v = [
+            s.wind_ned_mps.x,
+            s.wind_ned_mps.y,
+            s.wind_ned_mps.z,
+            s.wind_rate_ned_mps2.x,
+            s.wind_rate_ned_mps2.y,
+            s.wind_rate_ned_mps2.z,
+            s.height_m,
+            s.airspeed_mps,
+            s.alpha_rad,
+            s.flight_path_angle_rad,
+            s.f_factor,
+            s.f_factor_1km,
+            s.t_s - self.takeover_t_s,
+        ];
+        for (o, x) in out[..PRIVILEGED_LEN].iter_mut().zip(v) {
+            *o = x as f32;
+        }
+    }
+
+    /// The wind field being flown (its stochastic state included).
+    pub fn wind(&self) -> &WindSum {
+        &self.wind
     }
 
     /// Features of the current state (after a step that ended with `outcome`).
@@ -794,6 +856,49 @@ mod tests {
         assert_eq!(m.value(true, false, 0.0), -150.0);
         assert_eq!(m.value(false, true, 500.0), 100.0);
         assert_eq!(m.value(false, true, 400.0), 75.0);
+    }
+
+    #[test]
+    fn privileged_vector_is_the_true_state_not_the_sensed_one() {
+        use crate::wind::WindField;
+        // An operational encounter observed through the MAVLink sensor model (100 ms latency).
+        let sc = crate::scenario::load("scenarios/ops/approach-ring.toml").unwrap();
+        let mut env = Env::new(&sc, EnvConfig::default()).unwrap();
+        env.reset(7).unwrap();
+        // An independent evaluation of the same (steady, deterministic) wind field.
+        let wind = env.scenario().wind_field(None);
+        let trim = crate::episode::context(env.scenario(), 7).trim;
+        let mut p = [0.0f32; PRIVILEGED_LEN];
+        let mut sensed_differs = false;
+        let mut max_wind_mps = 0.0f64;
+        for k in 0..60 {
+            env.write_privileged(&mut p);
+            let sim = env.simulator();
+            let pos = crate::sim::eom::position(&sim.x);
+            let w = wind.wind_ned_mps(&pos, sim.t_s);
+            for i in 0..3 {
+                assert!(
+                    (f64::from(p[i]) - w[i]).abs() < 1e-4 * (1.0 + w[i].abs()),
+                    "step {k} axis {i}: {} vs {}",
+                    p[i],
+                    w[i]
+                );
+            }
+            max_wind_mps = max_wind_mps.max(w.norm());
+            assert!((f64::from(p[6]) - sim.height_m()).abs() < 1e-3);
+            assert!((f64::from(p[12]) - 0.1 * k as f64).abs() < 1e-4);
+            if (f64::from(p[6]) - env.policy_observation().height_m).abs() > 1e-2 {
+                sensed_differs = true;
+            }
+            if env.step_controls(&trim).truncated || env.done() {
+                break;
+            }
+        }
+        assert!(
+            max_wind_mps > 1.0,
+            "the encounter has wind ({max_wind_mps} m/s)"
+        );
+        assert!(sensed_differs, "the sensed height lags the true one");
     }
 
     #[test]

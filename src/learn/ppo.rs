@@ -14,6 +14,14 @@
 //! and updated after it in a fixed order; minibatch gradients are computed in two fixed halves
 //! on two threads and summed in order.
 //!
+//! Ablation switch `ppo.critic` ([`CriticInput`], issue 12 §1): with `privileged` both critics
+//! (inner and meta) read the normalised observation followed by the normalised true state the
+//! policy cannot see ([`env::Env::write_privileged`]: the wind and its rate, true height,
+//! airspeed, α, γ, F, time since take-over), with its own running statistics frozen during a
+//! rollout like the observation's; the truncation and rollout bootstraps use the privileged
+//! input of that state. The actor — and so the exported policy — sees the observation only.
+//! The default (`observation`) is bit-identical to the runs before the switch existed.
+//!
 //! AR-PPO (§1.4–1.8): η = η0 ⊙ exp(ζ), with η0 the manual weights (so AR-PPO starts as MR-PPO)
 //! and ζ_alive frozen at 0 (the normalised advantage makes η's scale unidentifiable). After the
 //! PPO update on batch B_k (θ_k → θ_{k+1}), the next batch B_{k+1} — an on-policy sample of
@@ -65,6 +73,47 @@ impl Algorithm {
     }
 }
 
+/// What the critics (the inner and the meta critic) see. The actor, and so the policy file,
+/// always sees the observation only.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CriticInput {
+    /// The policy's normalised observation (symmetric actor-critic; every run before issue 12).
+    #[default]
+    Observation,
+    /// The asymmetric critic: the normalised observation followed by the normalised true state
+    /// the policy cannot see ([`env::Env::write_privileged`], [`env::PRIVILEGED_FIELDS`]),
+    /// with its own running statistics.
+    Privileged,
+}
+
+impl CriticInput {
+    /// Its name on the command line (`obs` / `privileged`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Observation => "obs",
+            Self::Privileged => "privileged",
+        }
+    }
+
+    /// Parse `obs` / `privileged`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "obs" | "observation" => Some(Self::Observation),
+            "privileged" => Some(Self::Privileged),
+            _ => None,
+        }
+    }
+
+    /// Extra critic inputs beyond the observation.
+    pub fn extra_len(self) -> usize {
+        match self {
+            Self::Observation => 0,
+            Self::Privileged => env::PRIVILEGED_LEN,
+        }
+    }
+}
+
 /// PPO hyperparameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PpoConfig {
@@ -102,6 +151,9 @@ pub struct PpoConfig {
     /// checkpoint without the field (the shipped paper-protocol runs) means `libm-tanh`.
     #[serde(default = "Activation::legacy")]
     pub activation: Activation,
+    /// What the critics see (absent in older configurations: the observation).
+    #[serde(default)]
+    pub critic: CriticInput,
 }
 
 impl Default for PpoConfig {
@@ -123,6 +175,7 @@ impl Default for PpoConfig {
             normalize_reward: true,
             threads: 2,
             activation: Activation::RationalTanh,
+            critic: CriticInput::Observation,
         }
     }
 }
@@ -265,6 +318,10 @@ struct Batch {
     logp: Vec<f32>,
     values: Vec<f32>,
     meta_values: Vec<f32>,
+    /// The critics' normalised input rows (privileged critic only; else the critics read `obs`).
+    critic_obs: Vec<f32>,
+    /// The raw privileged rows (privileged critic only).
+    raw_priv: Vec<f32>,
     features: Vec<[f64; N_FEATURES]>,
     meta_reward: Vec<f64>,
     terminated: Vec<bool>,
@@ -319,6 +376,9 @@ pub struct Agent {
     /// `libm-tanh`).
     #[serde(default = "Activation::legacy")]
     pub activation: Activation,
+    /// Statistics of the privileged critic input (only with `ppo.critic = privileged`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub priv_rms: Option<RunningMeanStd>,
 }
 
 impl Agent {
@@ -493,7 +553,7 @@ impl Trainer {
         let mut actor_sizes = vec![n_obs];
         actor_sizes.extend(&cfg.ppo.hidden);
         actor_sizes.push(4);
-        let mut critic_sizes = vec![n_obs];
+        let mut critic_sizes = vec![n_obs + cfg.ppo.critic.extra_len()];
         critic_sizes.extend(&cfg.ppo.hidden);
         critic_sizes.push(1);
         let a_shape = MlpShape::new(&actor_sizes).with_activation(cfg.ppo.activation);
@@ -532,6 +592,8 @@ impl Trainer {
                     meta_critic,
                     obs_rms: RunningMeanStd::new(n_obs),
                     activation: cfg.ppo.activation,
+                    priv_rms: (cfg.ppo.critic == CriticInput::Privileged)
+                        .then(|| RunningMeanStd::new(env::PRIVILEGED_LEN)),
                 },
                 adam_actor: Adam::new(n_a, 1e-5),
                 adam_critic: Adam::new(n_c, 1e-5),
@@ -585,6 +647,17 @@ impl Trainer {
         let n_ap = a_shape.n_params();
         let log_std: Vec<f32> = agent.actor[n_ap..].to_vec();
         let meta_on = self.learner.cfg.algorithm == Algorithm::ArPpo;
+        // The privileged critic's statistics (None: the critics read the observation).
+        let priv_rms = match p.critic {
+            CriticInput::Observation => None,
+            CriticInput::Privileged => Some(
+                agent
+                    .priv_rms
+                    .as_ref()
+                    .expect("a privileged-critic run has privileged statistics"),
+            ),
+        };
+        let n_c = n_obs + p.critic.extra_len();
         let threads = p.threads.clamp(1, e_n);
         let per = e_n.div_ceil(threads);
         let eta0 = MANUAL_WEIGHTS;
@@ -603,6 +676,20 @@ impl Trainer {
                         let mut ws_a = Workspace::default();
                         let mut ws_c = Workspace::default();
                         let mut norm = vec![0.0f32; m * n_obs];
+                        let mut cnorm = vec![0.0f32; if priv_rms.is_some() { m * n_c } else { 0 }];
+                        let mut praw = vec![0.0f32; env::PRIVILEGED_LEN];
+                        // The critic row of one environment's current state: its normalised
+                        // observation, then its normalised privileged state.
+                        let critic_row =
+                            |e: &env::Env,
+                             obs_norm: &[f32],
+                             praw: &mut [f32],
+                             row: &mut [f32],
+                             rms: &RunningMeanStd| {
+                                row[..n_obs].copy_from_slice(obs_norm);
+                                e.write_privileged(praw);
+                                rms.normalize(praw, &mut row[n_obs..]);
+                            };
                         let value_of = |obs: &[f32],
                                         k: usize,
                                         ws_c: &mut Workspace,
@@ -619,9 +706,23 @@ impl Trainer {
                             let mu = a_shape
                                 .forward(&agent.actor[..n_ap], &norm, m, &mut ws_a)
                                 .to_vec();
-                            let v = value_of(&norm, m, &mut ws_c, &agent.critic);
+                            if let Some(rms) = priv_rms {
+                                for (j, w) in ws.iter().enumerate() {
+                                    critic_row(
+                                        &w.env,
+                                        &norm[j * n_obs..(j + 1) * n_obs],
+                                        &mut praw,
+                                        &mut cnorm[j * n_c..(j + 1) * n_c],
+                                        rms,
+                                    );
+                                    out.raw_priv.extend_from_slice(&praw);
+                                }
+                                out.critic_obs.extend_from_slice(&cnorm);
+                            }
+                            let cin = if priv_rms.is_some() { &cnorm } else { &norm };
+                            let v = value_of(cin, m, &mut ws_c, &agent.critic);
                             let mv = if meta_on {
-                                value_of(&norm, m, &mut ws_c, &agent.meta_critic)
+                                value_of(cin, m, &mut ws_c, &agent.meta_critic)
                             } else {
                                 vec![0.0; m]
                             };
@@ -652,6 +753,11 @@ impl Trainer {
                                         let o = w.env.obs_vector();
                                         let mut on = vec![0.0f32; n_obs];
                                         agent.obs_rms.normalize(&o, &mut on);
+                                        if let Some(rms) = priv_rms {
+                                            let mut row = vec![0.0f32; n_c];
+                                            critic_row(&w.env, &on, &mut praw, &mut row, rms);
+                                            on = row;
+                                        }
                                         fv = value_of(&on, 1, &mut ws_c, &agent.critic)[0];
                                         if meta_on {
                                             fmv =
@@ -682,9 +788,21 @@ impl Trainer {
                                 .obs_rms
                                 .normalize(&w.obs_raw, &mut norm[j * n_obs..(j + 1) * n_obs]);
                         }
-                        out.last_value = value_of(&norm, m, &mut ws_c, &agent.critic);
+                        if let Some(rms) = priv_rms {
+                            for (j, w) in ws.iter().enumerate() {
+                                critic_row(
+                                    &w.env,
+                                    &norm[j * n_obs..(j + 1) * n_obs],
+                                    &mut praw,
+                                    &mut cnorm[j * n_c..(j + 1) * n_c],
+                                    rms,
+                                );
+                            }
+                        }
+                        let cin = if priv_rms.is_some() { &cnorm } else { &norm };
+                        out.last_value = value_of(cin, m, &mut ws_c, &agent.critic);
                         out.last_meta_value = if meta_on {
-                            value_of(&norm, m, &mut ws_c, &agent.meta_critic)
+                            value_of(cin, m, &mut ws_c, &agent.meta_critic)
                         } else {
                             vec![0.0; m]
                         };
@@ -708,6 +826,11 @@ impl Trainer {
         let n = t_n * e_n;
         b.obs = vec![0.0; n * n_obs];
         b.raw_obs = vec![0.0; n * n_obs];
+        let n_p = p.critic.extra_len();
+        if n_p > 0 {
+            b.critic_obs = vec![0.0; n * n_c];
+            b.raw_priv = vec![0.0; n * n_p];
+        }
         b.actions = vec![0.0; n * 4];
         b.logp = vec![0.0; n];
         b.values = vec![0.0; n];
@@ -731,6 +854,12 @@ impl Trainer {
                         .copy_from_slice(&c.raw_obs[src * n_obs..(src + 1) * n_obs]);
                     b.actions[dst * 4..dst * 4 + 4]
                         .copy_from_slice(&c.actions[src * 4..src * 4 + 4]);
+                    if n_p > 0 {
+                        b.critic_obs[dst * n_c..(dst + 1) * n_c]
+                            .copy_from_slice(&c.critic_obs[src * n_c..(src + 1) * n_c]);
+                        b.raw_priv[dst * n_p..(dst + 1) * n_p]
+                            .copy_from_slice(&c.raw_priv[src * n_p..(src + 1) * n_p]);
+                    }
                     b.logp[dst] = c.logp[src];
                     b.values[dst] = c.values[src];
                     b.meta_values[dst] = c.meta_values[src];
@@ -815,6 +944,9 @@ impl Trainer {
         let n = t_n * e_n;
         self.learner.global_step += n as u64;
         self.learner.agent.obs_rms.update(&b.raw_obs);
+        if let Some(rms) = self.learner.agent.priv_rms.as_mut() {
+            rms.update(&b.raw_priv);
+        }
         let meta_on = self.learner.cfg.algorithm == Algorithm::ArPpo;
 
         // Meta advantages (AR-PPO): GAE on the sparse meta reward with the meta critic.
@@ -1000,6 +1132,8 @@ impl Trainer {
         let a_shape = self.learner.agent.actor_shape();
         let c_shape = self.learner.agent.critic_shape();
         let n_obs = a_shape.n_in();
+        let n_c = c_shape.n_in();
+        let privileged = p.critic == CriticInput::Privileged;
         let n_ap = a_shape.n_params();
         let mut idx: Vec<usize> = (0..n).collect();
         let mut acc = [0.0f64; 4];
@@ -1037,6 +1171,14 @@ impl Trainer {
                                 let mut x = Vec::with_capacity(k * n_obs);
                                 for &i in ids {
                                     x.extend_from_slice(&b.obs[i * n_obs..(i + 1) * n_obs]);
+                                }
+                                // The critics' rows (privileged: their own input).
+                                let mut xc = Vec::new();
+                                if privileged {
+                                    xc.reserve(k * n_c);
+                                    for &i in ids {
+                                        xc.extend_from_slice(&b.critic_obs[i * n_c..(i + 1) * n_c]);
+                                    }
                                 }
                                 let mut ws = Workspace::default();
                                 let mu = a_shape
@@ -1087,7 +1229,8 @@ impl Trainer {
                                                       targets: &[f64],
                                                       g: &mut [f32]|
                                  -> f64 {
-                                    let v = c_shape.forward(params, &x, k, &mut ws).to_vec();
+                                    let xin = if privileged { &xc } else { &x };
+                                    let v = c_shape.forward(params, xin, k, &mut ws).to_vec();
                                     let mut dv = vec![0.0f32; k];
                                     let mut loss = 0.0;
                                     for (jj, &i) in ids.iter().enumerate() {
@@ -1255,6 +1398,22 @@ impl Trainer {
             w.actions_this_episode = s.actions_this_episode.clone();
             w.manual_return = s.manual_return;
             w.rng.set_word_pos(s.rng_word_pos);
+        }
+        let privileged = st.learner.cfg.ppo.critic == CriticInput::Privileged;
+        if privileged != st.learner.agent.priv_rms.is_some()
+            || st.learner.agent.critic_sizes.first() != t.learner.agent.critic_sizes.first()
+        {
+            return Err(env::EnvError::Checkpoint(format!(
+                "the critic's input ({} inputs, privileged statistics {}) does not fit its \
+                 configuration (critic = {})",
+                st.learner.agent.critic_sizes.first().copied().unwrap_or(0),
+                if st.learner.agent.priv_rms.is_some() {
+                    "present"
+                } else {
+                    "absent"
+                },
+                st.learner.cfg.ppo.critic.name()
+            )));
         }
         t.learner = st.learner;
         t.rng.set_word_pos(st.rng_word_pos);
@@ -1777,6 +1936,109 @@ mod tests {
         .unwrap();
         d.iterate();
         assert_ne!(d.learner.agent.actor, a.learner.agent.actor);
+    }
+
+    #[test]
+    fn privileged_critic_same_seed_same_weights_and_checkpoint_resume_is_exact() {
+        let sc = crate::scenario::load("paper-nominal").unwrap();
+        let cfg = || {
+            let mut c = tiny(Algorithm::ArPpo);
+            c.ppo.critic = CriticInput::Privileged;
+            // Long enough rollouts that episodes end inside them (truncation bootstraps).
+            c.ppo.num_steps = 160;
+            c.total_steps = 4 * 160 * 4;
+            c
+        };
+        let mut a = Trainer::new(&sc, cfg()).unwrap();
+        let mut b = Trainer::new(&sc, cfg()).unwrap();
+        let n_obs = a.learner.cfg.env.layout.len();
+        assert_eq!(
+            a.learner.agent.actor_sizes[0], n_obs,
+            "the actor sees the observation"
+        );
+        assert_eq!(
+            a.learner.agent.critic_sizes[0],
+            n_obs + env::PRIVILEGED_LEN,
+            "the critic sees the observation and the true state"
+        );
+        a.iterate();
+        b.iterate();
+        let json = serde_json::to_string(&b.state()).unwrap();
+        assert!(json.contains("\"critic\":\"privileged\"") && json.contains("priv_rms"));
+        let mut c = Trainer::restore(&sc, serde_json::from_str(&json).unwrap()).unwrap();
+        for t in [&mut a, &mut b, &mut c] {
+            t.iterate();
+            t.iterate();
+        }
+        assert!(a.learner.episodes > 0, "episodes ended inside the rollouts");
+        assert_eq!(a.learner.agent, b.learner.agent, "same seed, same weights");
+        assert_eq!(
+            a.learner.agent, c.learner.agent,
+            "resumed run equals the uninterrupted one"
+        );
+        assert_eq!(a.eta(), c.eta());
+        // The privileged statistics follow the rollouts (count: 3 batches of 640 rows).
+        let rms = a.learner.agent.priv_rms.as_ref().unwrap();
+        assert!(
+            (rms.count - (3.0 * 640.0 + 1e-4)).abs() < 1e-6,
+            "{}",
+            rms.count
+        );
+        assert_eq!(rms.mean.len(), env::PRIVILEGED_LEN);
+        // The switch is not ignored: the observation critic learns different weights.
+        let mut o = Trainer::new(
+            &sc,
+            TrainConfig {
+                ppo: PpoConfig {
+                    critic: CriticInput::Observation,
+                    ..cfg().ppo
+                },
+                ..cfg()
+            },
+        )
+        .unwrap();
+        for _ in 0..3 {
+            o.iterate();
+        }
+        assert_ne!(o.learner.agent.actor, a.learner.agent.actor);
+        assert!(o.learner.agent.priv_rms.is_none());
+        // The policy file is observation-only either way.
+        let (lo, hi) = env::action_bounds(&sc.aircraft.profile);
+        let net = super::super::export::policy_net(
+            &a.learner.agent,
+            a.learner.cfg.env.layout,
+            lo,
+            hi,
+            Default::default(),
+        );
+        let mut e = env::Env::new(&sc, EnvConfig::default()).unwrap();
+        let obs = e.reset(77).unwrap();
+        let want = env::to_physical(&a.learner.agent.mean_action(&obs), &lo, &hi);
+        let got = net.forward(&obs);
+        for i in 0..4 {
+            assert!((want[i] - got[i]).abs() < 1e-5, "{want:?} vs {got:?}");
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_without_the_critic_field_means_the_observation_critic() {
+        let sc = crate::scenario::load("paper-nominal").unwrap();
+        let mut t = Trainer::new(&sc, tiny(Algorithm::MrPpo)).unwrap();
+        t.iterate();
+        let json = serde_json::to_string(&t.state()).unwrap();
+        assert_eq!(json.matches("\"critic\":\"observation\"").count(), 1);
+        assert!(
+            !json.contains("priv_rms"),
+            "no privileged statistics written when off"
+        );
+        let old = json.replace(",\"critic\":\"observation\"", "");
+        let st: TrainerState = serde_json::from_str(&old).unwrap();
+        assert_eq!(st.learner.cfg.ppo.critic, CriticInput::Observation);
+        assert!(Trainer::restore(&sc, st).is_ok());
+        // A privileged configuration without its statistics is refused, not guessed.
+        let mut bad: TrainerState = serde_json::from_str(&json).unwrap();
+        bad.learner.cfg.ppo.critic = CriticInput::Privileged;
+        assert!(Trainer::restore(&sc, bad).is_err());
     }
 
     #[test]

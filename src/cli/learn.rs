@@ -39,7 +39,7 @@ pub(crate) struct TrainArgs {
     hidden: Option<String>,
     /// Ablation (issue 12 §1): a behaviour-cloning warm start from the optimal bound, `off`
     /// (default) or `bc[:DRAWS[:EVALUATIONS]]` (teacher draws of the training mixture, the
-    /// bound's objective evaluations per draw; default bc:96:250). The demonstrations are kept
+    /// bound's objective evaluations per draw; default bc:128:400). The demonstrations are kept
     /// next to the policy (`NAME.demos.json`) and reused by a run with the same settings.
     #[arg(long, default_value = "off")]
     warm_start: String,
@@ -52,6 +52,12 @@ pub(crate) struct TrainArgs {
     /// first 30 % of the steps are redrawn).
     #[arg(long, value_parser = ["off", "intensity"], default_value = "off")]
     curriculum: String,
+    /// Ablation: what the critics see: `obs` (the observation, the default) or `privileged`
+    /// (issue 12 §1's asymmetric critic: the observation plus the true state the policy cannot
+    /// see — wind and its rate along the path, true height, airspeed, α, flight-path angle,
+    /// F-factor, time since take-over). The policy file is observation-only either way.
+    #[arg(long, value_parser = ["obs", "privileged"], default_value = "obs")]
+    critic: String,
     /// Seed of everything random.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -234,6 +240,8 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
             .context("--activation: rational-tanh | libm-tanh")?,
         ..Default::default()
     };
+    ppo.critic = shearguard::learn::ppo::CriticInput::parse(&a.critic)
+        .with_context(|| format!("--critic `{}`: obs | privileged", a.critic))?;
     if let Some(e) = a.envs {
         ppo.num_envs = e.max(1);
     }

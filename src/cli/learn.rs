@@ -52,6 +52,11 @@ pub(crate) struct TrainArgs {
     /// first 30 % of the steps are redrawn).
     #[arg(long, value_parser = ["off", "intensity"], default_value = "off")]
     curriculum: String,
+    /// Ablation (issue 12 §1-§2): `on` trains under the run-time assurance monitor the policy
+    /// flies under (its α limiter and thrust rule between the actions and the aircraft);
+    /// `off` (default).
+    #[arg(long, value_parser = ["on", "off"], default_value = "off")]
+    rta_in_loop: String,
     /// Ablation: what the critics see: `obs` (the observation, the default) or `privileged`
     /// (issue 12 §1's asymmetric critic: the observation plus the true state the policy cannot
     /// see — wind and its rate along the path, true height, airspeed, α, flight-path angle,
@@ -279,6 +284,7 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
     if let Some(d) = on(&a.detector_warning) {
         env.detector_warning = d;
     }
+    env.rta_in_loop = a.rta_in_loop == "on";
     if let Some(t) = a.thrust_rule.as_deref() {
         env.thrust_rule = t != "off";
         env.thrust_rule_all_heights = t == "on";

@@ -313,6 +313,13 @@ pub struct EnvConfig {
     /// the procedure there.
     #[serde(default)]
     pub thrust_rule_all_heights: bool,
+    /// Issue 12 §1-§2: train under the monitor the policy will fly under — the run-time
+    /// assurance monitor ([`crate::control::rta::Rta`]: its α limiter and its thrust rule; no
+    /// envelope, which a run in training defines) between the agent's actions and the aircraft,
+    /// fed the same sensed observations as in service. `false` (default): the raw action (and
+    /// the thrust rule above, if set).
+    #[serde(default)]
+    pub rta_in_loop: bool,
 }
 
 fn default_detector_fallback_s() -> f64 {
@@ -330,6 +337,7 @@ impl Default for EnvConfig {
             detector_fallback_s: default_detector_fallback_s(),
             thrust_rule: false,
             thrust_rule_all_heights: false,
+            rta_in_loop: false,
         }
     }
 }
@@ -347,6 +355,7 @@ impl EnvConfig {
             detector_fallback_s: default_detector_fallback_s(),
             thrust_rule: true,
             thrust_rule_all_heights: true,
+            rta_in_loop: false,
         }
     }
 }
@@ -424,6 +433,27 @@ pub struct Env {
     last_snap: crate::sim::Snapshot,
     /// Simulation time when the agent took over, s.
     takeover_t_s: f64,
+    /// The monitor in the loop (`rta_in_loop`) and the slot its wrapped controller reads the
+    /// agent's controls from.
+    rta: Option<(crate::control::rta::Rta, GivenControls)>,
+    /// The policy observation's time at the take-over, s (the monitor's warning time).
+    takeover_obs_t_s: f64,
+}
+
+/// The slot the monitor in the loop reads the agent's controls from.
+type GivenControls = std::sync::Arc<std::sync::Mutex<Controls>>;
+
+/// The "controller" inside the monitor in the loop: it returns the agent's controls.
+struct Given(GivenControls);
+
+impl crate::control::Controller for Given {
+    fn name(&self) -> String {
+        "agent".into()
+    }
+    fn reset(&mut self, _ctx: &EpisodeContext) {}
+    fn command(&mut self, _i: &crate::control::ControlInput) -> Controls {
+        *self.0.lock().expect("one thread per environment")
+    }
 }
 
 fn approach_of(
@@ -494,6 +524,8 @@ impl Env {
             sampled_step: None,
             last_snap: snap,
             takeover_t_s: 0.0,
+            rta: None,
+            takeover_obs_t_s: 0.0,
         };
         env.reset(0)?;
         Ok(env)
@@ -606,6 +638,21 @@ impl Env {
         );
         self.sensed_obs = None;
         self.sampled_step = None;
+        self.rta = self.cfg.rta_in_loop.then(|| {
+            let given: GivenControls = std::sync::Arc::new(std::sync::Mutex::new(self.ctx.trim));
+            let height_m = if self.cfg.thrust_rule_all_heights {
+                f64::INFINITY
+            } else {
+                crate::contract::THRUST_RULE_HEIGHT_M
+            };
+            let mut r = crate::control::rta::Rta::new(
+                Box::new(Given(given.clone())),
+                crate::control::rta::RtaMode::On,
+            )
+            .with_thrust_rule_height(height_m);
+            crate::control::Controller::reset(&mut r, &self.ctx);
+            (r, given)
+        });
         while self.step_index < warn_steps {
             self.sense_sample();
             if self.step_index.is_multiple_of(self.control_every) {
@@ -614,6 +661,17 @@ impl Env {
                     && d.update(&self.policy_observation().clone()).is_some()
                 {
                     break;
+                }
+                if self.rta.is_some() {
+                    // The monitor sees the approach as it does in service (its pre-warning
+                    // state is the α-hold loop's feed-forward); its output is not flown.
+                    let input = crate::control::ControlInput {
+                        obs: self.policy_observation().clone(),
+                        warning_since_s: None,
+                    };
+                    if let Some((r, _)) = self.rta.as_mut() {
+                        crate::control::Controller::command(r, &input);
+                    }
                 }
                 if let Some(c) = approach.approach_command(&snap) {
                     commands = c;
@@ -633,6 +691,7 @@ impl Env {
         self.observe();
         self.takeover_height_m = self.last_obs.height_m;
         self.takeover_t_s = self.last_snap.t_s;
+        self.takeover_obs_t_s = self.policy_observation().t_s;
         Ok(self.obs_vector())
     }
 
@@ -761,6 +820,14 @@ impl Env {
                 || self.policy_observation().height_m < crate::contract::THRUST_RULE_HEIGHT_M)
         {
             c.throttle = c.throttle.max(self.ctx.profile.throttle_max);
+        }
+        if let Some((r, given)) = self.rta.as_mut() {
+            *given.lock().expect("one thread per environment") = c;
+            let input = crate::control::ControlInput {
+                obs: self.sensed_obs.as_ref().unwrap_or(&self.last_obs).clone(),
+                warning_since_s: Some(self.takeover_obs_t_s),
+            };
+            c = crate::control::Controller::command(r, &input);
         }
         let c = &c;
         let mut outcome = self.sim.outcome;
@@ -980,6 +1047,57 @@ mod tests {
         assert_eq!(r.features[0], 0.0);
         assert!(r.meta.unwrap() < -50.0);
         assert!(!env.summary().success());
+    }
+
+    #[test]
+    fn the_monitor_in_the_loop_holds_a_full_pull_below_the_stall_and_keeps_full_thrust() {
+        // The same full nose-up, idle-thrust action that stalls above, flown under the monitor:
+        // α stays within 0.3° of the shaker (the monitor's own bound, control::rta), the
+        // episode is not a violation, and the throttle is at maximum from the take-over.
+        let cfg = EnvConfig {
+            rta_in_loop: true,
+            thrust_rule_all_heights: true,
+            ..EnvConfig::default()
+        };
+        // paper-nominal as written (not a draw of its training ranges), as the monitor's own
+        // test flies it.
+        let mut sc = nominal();
+        sc.randomize = None;
+        let mut env = Env::new(&sc, cfg).unwrap();
+        env.reset(1).unwrap();
+        let shaker = env.context().stick_shaker_alpha_rad;
+        let mut max_alpha: f64 = 0.0;
+        let mut last_throttle = env.last_obs.throttle;
+        loop {
+            let r = env.step(&[-1.0, -1.0, 0.0, 0.0]);
+            max_alpha = max_alpha.max(env.simulator().snapshot(&env.wind).alpha_rad);
+            assert_eq!(
+                r.features[6],
+                0.0,
+                "no violation under the monitor: α {:.2}° h {:.0} m at {:.1} s",
+                env.last_obs.alpha_rad.to_degrees(),
+                env.last_obs.height_m,
+                env.last_obs.t_s
+            );
+            // The lever only moves up (rate-limited towards the maximum).
+            assert!(
+                env.last_obs.throttle >= last_throttle - 1e-12,
+                "thrust rule"
+            );
+            last_throttle = env.last_obs.throttle;
+            if r.terminated || r.truncated {
+                assert!(r.truncated, "flies to the time limit");
+                break;
+            }
+        }
+        assert!(
+            max_alpha <= shaker + 0.3f64.to_radians(),
+            "max α {:.2}° vs shaker {:.2}°",
+            max_alpha.to_degrees(),
+            shaker.to_degrees()
+        );
+        assert!(env.summary().success());
+        assert!((last_throttle - env.context().profile.throttle_max).abs() < 1e-6);
     }
 
     #[test]

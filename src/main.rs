@@ -76,7 +76,7 @@ enum Command {
     },
     /// Train an escape policy with PPO on the manual reward (mr-ppo) or the meta-learned
     /// reward (ar-ppo); writes the ONNX policy, its learning curve, evaluations and checkpoints.
-    Train(learn::TrainArgs),
+    Train(Box<learn::TrainArgs>),
     /// Signal conditioning and distillation tools on CSV files: wavelet denoising, (W-)MSSA,
     /// sklearn-exact CART trees, PrefixSpan.
     Signal {
@@ -131,7 +131,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Vehicle(a) => link::vehicle_cmd(a),
         Command::Policy { command } => learn::policy_cmd(command),
         Command::Signal { command } => distill::signal_cmd(command),
-        Command::Train(a) => learn::train(a),
+        Command::Train(a) => learn::train(*a),
         Command::TrainReport { runs, out, smooth } => learn::train_report(&runs, &out, smooth),
         Command::Daemon(a) => link::daemon_cmd(a),
         Command::Replay(a) => link::replay_cmd(a),

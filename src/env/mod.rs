@@ -666,7 +666,7 @@ impl Env {
                     // The monitor sees the approach as it does in service (its pre-warning
                     // state is the α-hold loop's feed-forward); its output is not flown.
                     let input = crate::control::ControlInput {
-                        obs: self.policy_observation().clone(),
+                        obs: *self.policy_observation(),
                         warning_since_s: None,
                     };
                     if let Some((r, _)) = self.rta.as_mut() {
@@ -824,7 +824,7 @@ impl Env {
         if let Some((r, given)) = self.rta.as_mut() {
             *given.lock().expect("one thread per environment") = c;
             let input = crate::control::ControlInput {
-                obs: self.sensed_obs.as_ref().unwrap_or(&self.last_obs).clone(),
+                obs: *self.sensed_obs.as_ref().unwrap_or(&self.last_obs),
                 warning_since_s: Some(self.takeover_obs_t_s),
             };
             c = crate::control::Controller::command(r, &input);

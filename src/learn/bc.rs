@@ -109,6 +109,9 @@ pub fn canonical_of(c: &Controls, low: &[f32; 4], high: &[f32; 4]) -> [f32; 4] {
     })
 }
 
+/// One draw's outcome: its episode (`None`: it ended before the take-over) or the error.
+type Flown = (usize, Result<Option<Episode>, EnvError>);
+
 struct Episode {
     obs: Vec<f32>,
     actions: Vec<f32>,
@@ -150,7 +153,7 @@ fn demonstrate(
     let mut row = vec![0.0f32; n_obs];
     while !env.done() {
         let input = ControlInput {
-            obs: env.policy_observation().clone(),
+            obs: *env.policy_observation(),
             warning_since_s: Some(since),
         };
         let c = teacher.command(&input);
@@ -182,7 +185,7 @@ pub fn demonstrations(
     let next = std::sync::atomic::AtomicUsize::new(0);
     let mut slots: Vec<Option<Result<Option<Episode>, EnvError>>> = Vec::new();
     slots.resize_with(ws.draws, || None);
-    let results: Vec<Vec<(usize, Result<Option<Episode>, EnvError>)>> = std::thread::scope(|sc| {
+    let results: Vec<Vec<Flown>> = std::thread::scope(|sc| {
         let hs: Vec<_> = (0..threads)
             .map(|_| {
                 let next = &next;

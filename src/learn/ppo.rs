@@ -2138,6 +2138,70 @@ mod tests {
     }
 
     #[test]
+    fn a_warm_started_actor_is_held_while_the_critics_warm_up() {
+        let sc = crate::scenario::load("paper-nominal").unwrap();
+        let mut cfg = tiny(Algorithm::ArPpo);
+        cfg.total_steps *= 2;
+        cfg.warm_start = Some(super::super::bc::WarmStart {
+            critic_warmup_iterations: 2,
+            ..Default::default()
+        });
+        let mut t = Trainer::new(&sc, cfg).unwrap();
+        let n_ap = t.learner.agent.actor_shape().n_params();
+        let mlp: Vec<f32> = (0..n_ap).map(|i| 0.01 * ((i % 7) as f32 - 3.0)).collect();
+        let mut rms = RunningMeanStd::new(t.learner.agent.obs_rms.mean.len());
+        rms.update(&vec![0.5f32; rms.mean.len() * 3]);
+        t.warm_start(&mlp, rms.clone());
+        assert_eq!(&t.learner.agent.actor[..n_ap], &mlp[..]);
+        assert_eq!(t.learner.agent.obs_rms, rms);
+        let (actor0, critic0) = (
+            t.learner.agent.actor.clone(),
+            t.learner.agent.critic.clone(),
+        );
+        t.iterate();
+        t.iterate();
+        assert_eq!(t.learner.agent.actor, actor0, "held for 2 iterations");
+        assert_ne!(t.learner.agent.critic, critic0, "the critic learns");
+        t.iterate();
+        assert_ne!(t.learner.agent.actor, actor0, "then PPO moves it");
+    }
+
+    #[test]
+    fn the_curriculum_caps_the_draws_then_lets_the_mixture_be() {
+        let c = Curriculum {
+            start_mps: 11.0,
+            end_mps: 20.0,
+            ramp_fraction: 0.5,
+        };
+        assert_eq!(c.cap_mps(0.0), Some(11.0));
+        assert!((c.cap_mps(0.25).unwrap() - 15.5).abs() < 1e-12);
+        assert_eq!(c.cap_mps(0.5), None);
+        // approach-low-autopilot draws 10-20 m/s: under a cap of 11 m/s every first episode is
+        // at most 11 m/s, and without the curriculum some are above it.
+        let sc = crate::scenario::load("approach-low-autopilot").unwrap();
+        let mut cfg = tiny(Algorithm::MrPpo);
+        cfg.ppo.num_envs = 8;
+        let plain = Trainer::new(&sc, cfg.clone()).unwrap();
+        cfg.curriculum = Some(c);
+        let capped = Trainer::new(&sc, cfg).unwrap();
+        let drawn = |t: &Trainer| -> Vec<f64> {
+            t.workers
+                .iter()
+                .map(|w| crate::env::max_downdraft_mps(w.env.scenario()).unwrap())
+                .collect()
+        };
+        let (p, q) = (drawn(&plain), drawn(&capped));
+        assert!(q.iter().all(|&w| w <= 11.0 + 1e-9), "{q:?}");
+        assert!(p.iter().any(|&w| w > 11.0), "{p:?}");
+        // Draws already under the cap are kept as they were.
+        for (a, b) in p.iter().zip(&q) {
+            if *a <= 11.0 {
+                assert_eq!(a, b);
+            }
+        }
+    }
+
+    #[test]
     fn smoke_training_runs_and_logs() {
         let sc = crate::scenario::load("paper-nominal").unwrap();
         let mut t = Trainer::new(&sc, tiny(Algorithm::MrPpo)).unwrap();

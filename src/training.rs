@@ -214,7 +214,14 @@ fn warm_start(
     let mut mlp = t.learner.agent.actor[..shape.n_params()].to_vec();
     let mut rms = crate::learn::ppo::RunningMeanStd::new(data.n_obs);
     rms.update(&data.obs);
-    let fit = bc::fit(&shape, &mut mlp, &rms, &data, &ws, cfg.seed);
+    let fit = bc::fit(
+        &shape,
+        &mut mlp,
+        &|x, out| rms.normalize(x, out),
+        &data,
+        &ws,
+        cfg.seed,
+    );
     t.warm_start(&mlp, rms);
     let report = WarmStartReport {
         settings: ws,

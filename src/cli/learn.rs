@@ -57,6 +57,10 @@ pub(crate) struct TrainArgs {
     /// `off` (default).
     #[arg(long, value_parser = ["on", "off"], default_value = "off")]
     rta_in_loop: String,
+    /// Ablation: the relative airspeed error's floor over V_SR (operational default 1.1, the
+    /// shaker speed in 1 g).
+    #[arg(long)]
+    speed_floor: Option<f64>,
     /// Ablation: what the critics see: `obs` (the observation, the default) or `privileged`
     /// (issue 12 §1's asymmetric critic: the observation plus the true state the policy cannot
     /// see — wind and its rate along the path, true height, airspeed, α, flight-path angle,
@@ -285,6 +289,13 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
         env.detector_warning = d;
     }
     env.rta_in_loop = a.rta_in_loop == "on";
+    if let Some(f) = a.speed_floor {
+        anyhow::ensure!(
+            f.is_finite() && f > 0.0,
+            "--speed-floor {f}: expected a positive ratio to V_SR"
+        );
+        env.errors.speed_floor_over_vsr = Some(f);
+    }
     if let Some(t) = a.thrust_rule.as_deref() {
         env.thrust_rule = t != "off";
         env.thrust_rule_all_heights = t == "on";

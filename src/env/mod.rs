@@ -129,6 +129,11 @@ pub struct ErrorForms {
     /// instead of the distance to the 15° go-around pitch. `None` (default): the seed's e_θ.
     #[serde(default)]
     pub alpha_margin_rad: Option<f64>,
+    /// The relative airspeed error's floor over V_SR (`None`: [`SHAKER_SPEED_OVER_VSR`], the
+    /// stick-shaker speed in 1 g). An ablation: 1.0 leaves the speed between the shaker and the
+    /// stall to the α-margin term, as the procedure's "follow the shaker" does.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_floor_over_vsr: Option<f64>,
 }
 
 impl Default for ErrorForms {
@@ -142,6 +147,7 @@ impl Default for ErrorForms {
             violation_alpha_rad: 15f64.to_radians(),
             relative: false,
             alpha_margin_rad: None,
+            speed_floor_over_vsr: None,
         }
     }
 }
@@ -592,7 +598,12 @@ impl Env {
             seed,
             source: Box::new(e),
         })?;
-        self.v_floor_mps = SHAKER_SPEED_OVER_VSR * self.scenario.approach.speeds.v_sr_mps;
+        self.v_floor_mps = self
+            .cfg
+            .errors
+            .speed_floor_over_vsr
+            .unwrap_or(SHAKER_SPEED_OVER_VSR)
+            * self.scenario.approach.speeds.v_sr_mps;
         self.seed = seed;
         self.wind = self.scenario.wind_field(None);
         self.sim = self.scenario.simulator(&self.wind);

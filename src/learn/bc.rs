@@ -18,7 +18,6 @@
 //! the states actually flown.
 
 use super::nn::{Adam, MlpShape, Workspace, clip_global_norm};
-use super::ppo::RunningMeanStd;
 use crate::control::optimal::{OptimalBound, OptimalOptions};
 use crate::control::{ControlInput, Controller};
 use crate::env::{Env, EnvConfig, EnvError};
@@ -260,12 +259,13 @@ fn mse(shape: &MlpShape, params: &[f32], x: &[f32], y: &[f32]) -> f64 {
         / (n * 4) as f64
 }
 
-/// Regress the actor MLP `params` (of `shape`, without log σ) onto the demonstrations, with the
-/// observations normalised by `obs_rms`. Deterministic in `seed`.
+/// Regress the actor MLP `params` (of `shape`, without log σ) onto the demonstrations, with each
+/// observation row normalised by `normalize(raw, out)` (the trainer's observation statistics).
+/// Deterministic in `seed`.
 pub fn fit(
     shape: &MlpShape,
     params: &mut [f32],
-    obs_rms: &RunningMeanStd,
+    normalize: &dyn Fn(&[f32], &mut [f32]),
     d: &Demonstrations,
     ws: &WarmStart,
     seed: u64,
@@ -274,7 +274,7 @@ pub fn fit(
     let n_obs = d.n_obs;
     let mut x = vec![0.0f32; n * n_obs];
     for i in 0..n {
-        obs_rms.normalize(
+        normalize(
             &d.obs[i * n_obs..(i + 1) * n_obs],
             &mut x[i * n_obs..(i + 1) * n_obs],
         );
@@ -398,8 +398,12 @@ mod tests {
             ]);
         }
         let shape = MlpShape::new(&[3, 32, 32, 4]);
-        let mut rms = RunningMeanStd::new(n_obs);
-        rms.update(&d.obs);
+        // The observations are U(−2, 2): scaled to unit variance.
+        let norm = |x: &[f32], out: &mut [f32]| {
+            for (o, v) in out.iter_mut().zip(x) {
+                *o = v * 3f32.sqrt() / 2.0;
+            }
+        };
         let ws = WarmStart {
             epochs: 30,
             learning_rate: 3e-3,
@@ -408,11 +412,11 @@ mod tests {
         };
         let p0 = shape.init_orthogonal(2f32.sqrt(), 0.01, 11);
         let mut p = p0.clone();
-        let r = fit(&shape, &mut p, &rms, &d, &ws, 5);
+        let r = fit(&shape, &mut p, &norm, &d, &ws, 5);
         let (first, last) = (r.mse_per_epoch[0], *r.mse_per_epoch.last().unwrap());
         assert!(last < first / 100.0, "mse {first} → {last}");
         let mut q = p0;
-        fit(&shape, &mut q, &rms, &d, &ws, 5);
+        fit(&shape, &mut q, &norm, &d, &ws, 5);
         assert_eq!(p, q);
     }
 }

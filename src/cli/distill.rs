@@ -314,8 +314,10 @@ pub(crate) fn signal_cmd(command: SignalCommand) -> Result<ExitCode> {
 
 #[derive(Args)]
 pub(crate) struct DistillArgs {
-    /// The teacher: an ONNX policy file (`policies/ar-ppo.onnx`) or any controller spec
-    /// (`procedure`, `optimal:100`, `pid`, `onnx:PATH`).
+    /// The teacher: an ONNX policy file (`policies/ar-ppo.onnx`, flown as `onnx:PATH`: under
+    /// the run-time assurance monitor) or any controller spec (`procedure`, `optimal:100`,
+    /// `pid`, `onnx:PATH`, `onnx-bare:PATH` for the bare policy); recorded in the SOP's
+    /// provenance as `teacher`.
     #[arg(long)]
     policy: String,
     /// Evaluation suite (name or path); also the training cases unless --episodes is given.

@@ -465,6 +465,12 @@ impl Rta {
         self.last
     }
 
+    /// Below this height the thrust rule holds maximum thrust in the warning, m (infinite:
+    /// at every height).
+    pub fn thrust_rule_height_m(&self) -> f64 {
+        self.params.thrust_rule_height_m
+    }
+
     /// The envelope in use.
     pub fn envelope(&self) -> Option<&Envelope> {
         self.envelope.as_ref()

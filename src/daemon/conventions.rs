@@ -69,7 +69,7 @@ pub enum ConventionError {
         reason: String,
     },
     /// No answer after [`ATTEMPTS`] requests.
-    #[error("no PARAM_VALUE for {param} after {attempts} requests ({seconds:.0} s)")]
+    #[error("{param}: no PARAM_VALUE after {attempts} requests ({seconds:.0} s)")]
     TimedOut {
         /// The first missing parameter.
         param: String,

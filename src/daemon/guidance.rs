@@ -88,9 +88,37 @@ pub struct GuidanceOutput {
 /// procedure and back, which have their own hysteresis, are always said).
 pub const RTA_TEXT_MIN_GAP_S: f64 = 5.0;
 
-/// The run-time assurance monitor's STATUSTEXT: a line when control passes to the procedure
-/// (naming the input that left the training envelope) and back, when the α protection starts
-/// limiting the elevator, when it is released, and when the thrust rule raises the throttle.
+/// The run-time assurance monitor's notices, each one STATUSTEXT of at most 50 bytes (one
+/// message, `id` 0: whole on a MAVLink 1 link and a one-line HUD).
+pub mod rta_notice {
+    /// Control passed to the procedure: `what` (an input's name) left the training envelope.
+    pub fn handed_over(what: &str) -> String {
+        format!("RTA: PROCEDURE: {what} OUT OF ENVELOPE")
+    }
+    /// Back to the policy.
+    pub const HANDED_BACK: &str = "RTA: POLICY BACK IN COMMAND (IN ENVELOPE)";
+    /// The α limiter started limiting the elevator.
+    pub const ALPHA_ON: &str = "RTA: ALPHA PROTECTION ON: ALPHA HELD BELOW SHAKER";
+    /// … and let go.
+    pub const ALPHA_OFF: &str = "RTA: ALPHA PROTECTION RELEASED";
+    /// The thrust rule raised the throttle to maximum (the rule's height, m; infinite: every
+    /// height in the warning).
+    pub fn thrust_raised(height_m: f64) -> String {
+        if height_m.is_finite() {
+            format!(
+                "RTA: THRUST RULE: TOGA IN WARNING BELOW {:.0} FT",
+                crate::units::m_to_ft(height_m)
+            )
+        } else {
+            "RTA: THRUST RULE: TOGA IN WARNING".into()
+        }
+    }
+}
+
+/// The run-time assurance monitor's STATUSTEXT ([`rta_notice`]): a line when control passes to
+/// the procedure (naming the input that left the training envelope) and back, when the α
+/// protection starts limiting the elevator, when it is released, and when the thrust rule
+/// raises the throttle.
 #[derive(Debug, Clone, Default)]
 struct RtaText {
     alpha_said: bool,
@@ -107,12 +135,10 @@ impl RtaText {
             let what = rta
                 .envelope()
                 .and_then(|e| e.layout.fields().get(k).map(|f| f.name.to_string()))
-                .unwrap_or_else(|| format!("input {k}"));
-            major = Some(format!(
-                "RTA: PROCEDURE IN COMMAND: {what} outside the policy's training envelope"
-            ));
+                .unwrap_or_else(|| format!("INPUT {k}"));
+            major = Some(rta_notice::handed_over(&what));
         } else if st.handed_back {
-            major = Some("RTA: POLICY BACK IN COMMAND: inside its training envelope".into());
+            major = Some(rta_notice::HANDED_BACK.into());
         }
         let due = self
             .last_minor_s
@@ -121,13 +147,13 @@ impl RtaText {
         // The α notices wait until due (the state is kept); a thrust notice not due is dropped.
         if st.alpha_limited && !self.alpha_said && due {
             self.alpha_said = true;
-            minor = Some("RTA: ALPHA PROTECTION: elevator limited below the shaker".to_string());
+            minor = Some(rta_notice::ALPHA_ON.to_string());
         } else if !st.alpha_engaged && self.alpha_said && due {
             self.alpha_said = false;
-            minor = Some("RTA: alpha protection released".to_string());
+            minor = Some(rta_notice::ALPHA_OFF.to_string());
         }
         if st.thrust_raised && !self.thrust_raised && minor.is_none() && due {
-            minor = Some("RTA: THRUST RULE: maximum thrust below 1000 ft in the warning".into());
+            minor = Some(rta_notice::thrust_raised(rta.thrust_rule_height_m()));
         }
         self.thrust_raised = st.thrust_raised;
         if major.is_some() {
@@ -572,15 +598,19 @@ impl Guidance {
     }
 }
 
-/// The trigger line with an SOP, CRITICAL: complete within its first 50 bytes ("WINDSHEAR
-/// ESCAPE: FOLLOW SOP" and the title), then the SOP's trigger, the cause and the instruments.
+/// The trigger line with an SOP, CRITICAL: "WINDSHEAR ESCAPE: SOP {TITLE}" when that fits the
+/// first 50-byte STATUSTEXT chunk, else "WINDSHEAR ESCAPE: FOLLOW SOP | {TITLE}" (so the first
+/// chunk always holds a whole first clause); then the SOP's trigger, the cause and the
+/// instruments.
 pub fn sop_trigger_text(sop: &Sop, cause: &str, i: &Instruments) -> String {
-    format!(
-        "WINDSHEAR ESCAPE: SOP {} | {} | {cause} | {}",
-        sop.title.to_ascii_uppercase(),
-        sop.trigger_text(),
-        i.text()
-    )
+    let title = sop.title.to_ascii_uppercase();
+    let head = format!("WINDSHEAR ESCAPE: SOP {title}");
+    let head = if head.len() <= advisory::STATUSTEXT_LEN {
+        head
+    } else {
+        format!("WINDSHEAR ESCAPE: FOLLOW SOP | {title}")
+    };
+    format!("{head} | {} | {cause} | {}", sop.trigger_text(), i.text())
 }
 
 /// A step line with an SOP, CRITICAL: the rule's text (≤ 50 characters, so the first chunk is

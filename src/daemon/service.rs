@@ -39,6 +39,13 @@
 //! link: a full outgoing queue drops the message and counts it (a stalled link must not stall
 //! the ticks that stop commands on stale data).
 //!
+//! # Our component
+//! Messages addressed to us (our system and component 191, or component 0) are answered at
+//! once, between ticks: the parameter protocol from our read-only configuration
+//! ([`super::params`]) and the command protocol ([`super::commands`]: one COMMAND_ACK per
+//! COMMAND_LONG / COMMAND_INT, to its sender; a command for another component, such as the
+//! autopilot's, is left alone).
+//!
 //! # Streams
 //! When `link.stream_rate_hz` is set (default 10 Hz) the loop asks the autopilot with
 //! MAV_CMD_SET_MESSAGE_INTERVAL for ATTITUDE, VFR_HUD, GLOBAL_POSITION_INT, AOA_SSA and WIND
@@ -256,6 +263,46 @@ impl Pipeline {
     }
 }
 
+/// The STATUSTEXT (severity, text) that says what the RC conventions' `state` allows
+/// (`source`: where the configuration takes them from; `own_system`: our system id, which
+/// overrides go out as unless SYSID_MYGCS differs). The fixed ones fit one 50-byte STATUSTEXT;
+/// an error's text is longer and goes out chunked.
+pub fn rc_notice(state: &ReadState, source: RcSource, own_system: u32) -> (MavSeverity, String) {
+    match state {
+        ReadState::Known(c) => {
+            let gcs = if u32::from(c.gcs_sysid) == own_system {
+                String::new()
+            } else {
+                format!(", SYSID_MYGCS {}", c.gcs_sysid)
+            };
+            (
+                MavSeverity::MAV_SEVERITY_NOTICE,
+                format!("WS COMMANDS READY: RC PARAMS READ{gcs}"),
+            )
+        }
+        ReadState::Pending if source == RcSource::Config => (
+            MavSeverity::MAV_SEVERITY_NOTICE,
+            "WS COMMANDS READY: RC CONFIG, CHECKING AUTOPILOT".into(),
+        ),
+        ReadState::Pending => (
+            MavSeverity::MAV_SEVERITY_WARNING,
+            "WS COMMANDS OFF UNTIL RC PARAMS READ".into(),
+        ),
+        ReadState::Failed(e @ super::conventions::ConventionError::TimedOut { .. })
+            if source == RcSource::Config =>
+        {
+            (
+                MavSeverity::MAV_SEVERITY_WARNING,
+                format!("WS RC FROM CONFIG, UNCHECKED: {e}"),
+            )
+        }
+        ReadState::Failed(e) => (
+            MavSeverity::MAV_SEVERITY_ERROR,
+            format!("WS COMMANDS OFF: {e}"),
+        ),
+    }
+}
+
 /// Our HEARTBEAT (every field explicit).
 pub fn heartbeat(state: &GuidanceState) -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
@@ -333,6 +380,8 @@ pub struct ServiceStats {
     pub stream_requests_sent: u64,
     /// PARAM_VALUEs of our own configuration sent (component 191's parameters).
     pub own_param_values_sent: u64,
+    /// COMMAND_ACKs sent for commands addressed to us (one per COMMAND_LONG / COMMAND_INT).
+    pub command_acks_sent: u64,
     /// PARAM_REQUEST_READ sent (RC conventions).
     pub param_requests_sent: u64,
     /// PARAM_VALUE answers taken.
@@ -371,6 +420,7 @@ pub struct ServiceIo<I> {
 
 struct Loop {
     own_params: super::params::DaemonParams,
+    commands: super::commands::CommandServer,
     pipeline: Pipeline,
     outgoing: mpsc::Sender<(MavHeader, MavMessage)>,
     header: MavHeader,
@@ -462,44 +512,18 @@ impl Loop {
             CommandOutput::AttitudeTarget => None,
         };
         let source = self.rc_source;
-        let (conv, severity, said) = match client.state() {
-            ReadState::Known(c) => {
-                let gcs = if u32::from(c.gcs_sysid) == self.header.system_id {
-                    String::new()
-                } else {
-                    format!(", sent as SYSID_MYGCS {}", c.gcs_sysid)
-                };
-                (
-                    Some(*c),
-                    MavSeverity::MAV_SEVERITY_NOTICE,
-                    format!("WS COMMANDS READY: RC PARAMS READ{gcs}"),
-                )
-            }
-            ReadState::Pending if source == RcSource::Config => (
-                configured,
-                MavSeverity::MAV_SEVERITY_NOTICE,
-                "WS COMMANDS READY: RC FROM CONFIG, CHECKING AUTOPILOT".into(),
-            ),
-            ReadState::Pending => (
-                None,
-                MavSeverity::MAV_SEVERITY_WARNING,
-                "WS COMMANDS OFF UNTIL RC PARAMS READ".into(),
-            ),
-            ReadState::Failed(e @ super::conventions::ConventionError::TimedOut { .. })
+        let state = client.state();
+        let conv = match state {
+            ReadState::Known(c) => Some(*c),
+            ReadState::Pending if source == RcSource::Config => configured,
+            ReadState::Failed(super::conventions::ConventionError::TimedOut { .. })
                 if source == RcSource::Config =>
             {
-                (
-                    configured,
-                    MavSeverity::MAV_SEVERITY_WARNING,
-                    format!("WS RC FROM CONFIG, AUTOPILOT UNCHECKED: {e}"),
-                )
+                configured
             }
-            ReadState::Failed(e) => (
-                None,
-                MavSeverity::MAV_SEVERITY_ERROR,
-                format!("WS COMMANDS OFF: {e}"),
-            ),
+            _ => None,
         };
+        let (severity, said) = rc_notice(state, source, self.header.system_id);
         if self.rc_said.as_deref() == Some(said.as_str()) {
             return;
         }
@@ -627,8 +651,10 @@ pub async fn run<I: Inbound>(
         .then(|| ParamClient::new(cfg.rc_stated, (cfg.target_system, cfg.target_component)));
     let rc_source = cfg.rc_source;
     let own_params = super::params::DaemonParams::new(cfg);
+    let commands = super::commands::CommandServer::new(cfg.system_id, cfg.component_id);
     let mut lp = Loop {
         own_params,
+        commands,
         params,
         rc_source,
         rc_said: None,
@@ -718,6 +744,14 @@ pub async fn run<I: Inbound>(
                 for m in lp.own_params.answer(&r.message) {
                     if lp.send(m) {
                         lp.stats.own_param_values_sent += 1;
+                    }
+                }
+                if let Some(reply) = lp.commands.answer(&r.header, &r.message) {
+                    if lp.send(reply.ack) {
+                        lp.stats.command_acks_sent += 1;
+                    }
+                    if reply.then_heartbeat && lp.send(heartbeat(&lp.state)) {
+                        lp.stats.heartbeats_sent += 1;
                     }
                 }
                 if matches!(r.message, MavMessage::PARAM_VALUE(_)) {
@@ -902,6 +936,18 @@ pub async fn run_daemon(
         &links.iter().map(|l| l.stats()).collect::<Vec<_>>(),
     ));
     stats.routing = Some(counters.snapshot());
+    if let Some(l) = &stats.link {
+        info!(
+            frames_in = l.frames_in,
+            frames_out = l.frames_out,
+            rejected = l.rejected(),
+            bad_crc = l.bad_crc,
+            bad_frame = l.bad_frame,
+            decode_errors = l.decode_errors,
+            command_acks = stats.command_acks_sent,
+            "link counters"
+        );
+    }
     Ok(stats)
 }
 

@@ -263,7 +263,7 @@ pub type ControllerFactory<'a> =
     &'a (dyn Fn(&Case) -> Result<Box<dyn Controller>, DatasetError> + Sync);
 
 /// The factory of a controller spec (`control::build_for`, so scenario-aware specs such as
-/// `optimal:N` work; `onnx:PATH` and `sop:PATH` when registered).
+/// `optimal:N` work; `onnx:PATH`, `onnx-bare:PATH` and `sop:PATH` when registered).
 pub fn spec_factory(
     spec: &str,
 ) -> impl Fn(&Case) -> Result<Box<dyn Controller>, DatasetError> + Sync + '_ {

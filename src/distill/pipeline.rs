@@ -66,6 +66,12 @@ pub enum RulesFrom {
 }
 
 /// The teacher: a controller spec, and the policy file behind it if any.
+///
+/// A policy file is flown as the spec says: `onnx:PATH` is the policy under the run-time
+/// assurance monitor (what the daemon and every campaign fly), `onnx-bare:PATH` the bare
+/// policy (what `onnx:PATH` meant before the monitor existed, so the paper-protocol SOP is
+/// reproduced with it), `rta:SPEC` SPEC under the monitor. The spec is recorded in the SOP's
+/// provenance (`teacher`), so the file says which one it was distilled from.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Teacher {
     /// The spec given to `control::build_for`.
@@ -74,9 +80,14 @@ pub struct Teacher {
     pub file: Option<PathBuf>,
 }
 
+/// The controller prefixes whose argument is a file: `onnx:` (monitored), `onnx-bare:`
+/// (bare), `sop:` (`sop:PATH[:DELAY_S]`).
+pub const FILE_PREFIXES: [&str; 3] = ["onnx:", "onnx-bare:", "sop:"];
+
 impl Teacher {
-    /// `--policy`: a path ending in `.onnx` becomes `onnx:PATH`; `onnx:PATH` and `sop:PATH`
-    /// keep their file; anything else is a controller spec.
+    /// `--policy`: a path ending in `.onnx` becomes `onnx:PATH` (monitored, as everywhere);
+    /// `onnx:PATH`, `onnx-bare:PATH`, `sop:PATH` and any of them under `rta:` keep their file;
+    /// anything else is a controller spec.
     pub fn parse(arg: &str) -> Self {
         if arg.ends_with(".onnx") && !arg.contains(':') {
             return Self {
@@ -84,9 +95,13 @@ impl Teacher {
                 file: Some(PathBuf::from(arg)),
             };
         }
-        let file = ["onnx:", "sop:"]
+        let mut inner = arg;
+        while let Some(rest) = inner.strip_prefix("rta:") {
+            inner = rest;
+        }
+        let file = FILE_PREFIXES
             .iter()
-            .find_map(|p| arg.strip_prefix(p))
+            .find_map(|p| inner.strip_prefix(p))
             .map(|rest| {
                 // `sop:PATH:DELAY`: the file is before the delay.
                 match rest.rsplit_once(':') {
@@ -97,6 +112,21 @@ impl Teacher {
         Self {
             spec: arg.to_string(),
             file,
+        }
+    }
+
+    /// Whether a policy file flies under the run-time assurance monitor (`onnx:` or `rta:`),
+    /// `Some(false)` for `onnx-bare:`, `None` when the teacher is not a policy file.
+    pub fn monitored(&self) -> Option<bool> {
+        let s = self.spec.as_str();
+        if s.starts_with("rta:") {
+            Some(true)
+        } else if s.starts_with("onnx-bare:") {
+            Some(false)
+        } else if s.starts_with("onnx:") {
+            Some(true)
+        } else {
+            None
         }
     }
 
@@ -1093,6 +1123,7 @@ pub fn distill(cfg: &DistillConfig) -> Result<DistillOutcome, PipelineError> {
                 .unwrap_or_else(|| cfg.teacher.spec.clone()),
         ),
         policy_sha256: cfg.teacher.sha256()?,
+        teacher: Some(cfg.teacher.spec.clone()),
         dataset: Some(format!(
             "{description}, warning {}; {} of {n_flown} escapes kept; post-warning 10 Hz samples",
             format!("{:?}", cfg.warning).to_lowercase(),
@@ -1980,7 +2011,19 @@ mod tests {
         let t = Teacher::parse("policies/ar-ppo.onnx");
         assert_eq!(t.spec, "onnx:policies/ar-ppo.onnx");
         assert_eq!(t.file, Some(PathBuf::from("policies/ar-ppo.onnx")));
+        assert_eq!(t.monitored(), Some(true));
+        let t = Teacher::parse("onnx:policies/ar-ppo.onnx");
+        assert_eq!(t.file, Some(PathBuf::from("policies/ar-ppo.onnx")));
+        assert_eq!(t.monitored(), Some(true));
+        let t = Teacher::parse("onnx-bare:policies/ar-ppo.onnx");
+        assert_eq!(t.spec, "onnx-bare:policies/ar-ppo.onnx");
+        assert_eq!(t.file, Some(PathBuf::from("policies/ar-ppo.onnx")));
+        assert_eq!(t.monitored(), Some(false));
+        let t = Teacher::parse("rta:onnx-bare:p/x.onnx");
+        assert_eq!(t.file, Some(PathBuf::from("p/x.onnx")));
+        assert_eq!(t.monitored(), Some(true));
         let t = Teacher::parse("sop:a/b.toml:1.5");
+        assert_eq!(t.monitored(), None);
         assert_eq!(t.file, Some(PathBuf::from("a/b.toml")));
         let t = Teacher::parse("optimal:100");
         assert_eq!((t.spec.as_str(), t.file), ("optimal:100", None));

@@ -677,6 +677,11 @@ pub struct Provenance {
     /// SHA-256 of the policy file (hex), when the teacher is a file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy_sha256: Option<String>,
+    /// The teacher's controller spec as flown: `onnx:PATH` the policy under the run-time
+    /// assurance monitor, `onnx-bare:PATH` the bare policy (absent in files distilled before
+    /// the monitor existed, when `onnx:PATH` was the bare policy).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub teacher: Option<String>,
     /// The dataset in words.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dataset: Option<String>,

@@ -429,13 +429,20 @@ fn random_valid_values_give_bounded_commands() {
     }
 }
 
+/// The daemon commanding the FAA/Boeing procedure over MAVLink against the same procedure
+/// flown in-process, on paper-severe with the detector's warning (see [`closed_loop_matches`]
+/// for what is checked). Measured: 355.8 m minimum height over MAVLink against 365.9 m
+/// in-process, warning 12.6 s against 12.3 s.
 #[test]
 fn closed_loop_over_mavlink_matches_the_in_process_flight() {
     closed_loop_matches("procedure");
 }
 
-/// The daemon's policy (AR-PPO trained to take over at 10 s + U(0, 4) s) through the same loop:
-/// measured 355.3 m over MAVLink against 364.2 m in-process.
+/// The daemon's paper-protocol detector policy (AR-PPO trained to take over at 10 s + U(0, 4) s)
+/// through the same loop, as `onnx:` flies it on both sides: under the run-time assurance
+/// monitor (the daemon's default `[guidance] rta = "on"`, and `onnx:PATH` in-process).
+/// Measured: 321.4 m over MAVLink against 345.5 m in-process (24.1 m lower, inside the 25 m
+/// tolerance), warning 12.6 s against 12.3 s.
 #[test]
 fn detector_policy_closed_loop_over_mavlink_matches_the_in_process_flight() {
     if crate::onnx::runtime_or_skip("detector_policy_closed_loop") {
@@ -443,23 +450,50 @@ fn detector_policy_closed_loop_over_mavlink_matches_the_in_process_flight() {
     }
 }
 
-/// The paper-protocol AR-PPO policy (take-over at exactly 10 s) through the same loop. Ignored
-/// because it fails, and that is a finding (policies/REPORT.md): in-process with the detector's
-/// warning it survives paper-severe with α peaking at 14.81° (0.19° from the 15° stall rule);
-/// over MAVLink (warning 0.4 s later, the airspeed rate a filtered difference of VFR_HUD) it
-/// stalls. Run with `cargo test --release --test integration -- --ignored policy_closed_loop`.
+/// The paper-protocol AR-PPO policy (take-over at exactly 10 s) under the monitor on both
+/// sides. Measured: it survives over MAVLink, 326.8 m against 348.4 m in-process, warning
+/// 12.6 s against 12.3 s: the α protection keeps it off the stall that the bare policy meets
+/// (next test).
 #[test]
-#[ignore = "the paper-protocol policy stalls over MAVLink (0.19 deg alpha margin in-process); see the doc comment"]
 fn policy_closed_loop_over_mavlink_matches_the_in_process_flight() {
-    closed_loop_matches("onnx:policies/ar-ppo.onnx");
+    if crate::onnx::runtime_or_skip("policy_closed_loop") {
+        closed_loop_matches("onnx:policies/ar-ppo.onnx");
+    }
 }
 
+/// The same policy bare (`onnx-bare:` in-process, `[guidance] rta = "off"` in the daemon).
+/// Ignored because it fails, and that is a finding (policies/REPORT.md): in-process with the
+/// detector's warning the bare policy survives paper-severe with α peaking at 14.81° (0.19°
+/// from the 15° stall rule); over MAVLink (the warning 0.3 s later, the airspeed rate a
+/// filtered difference of VFR_HUD) it stalls. Run with `cargo test --release --test
+/// integration -- --ignored bare_policy_closed_loop`.
+#[test]
+#[ignore = "the bare paper-protocol policy stalls over MAVLink (0.19 deg alpha margin in-process); see the doc comment"]
+fn bare_policy_closed_loop_over_mavlink_matches_the_in_process_flight() {
+    closed_loop_matches("onnx-bare:policies/ar-ppo.onnx");
+}
+
+/// Fly `spec` on paper-severe through the daemon over MAVLink (the vehicle simulating the
+/// aircraft, the detector's warning, not in real time) and in-process, and check: the same
+/// outcome, and both survive; the minimum height over MAVLink within 25 m of the in-process
+/// one and the warning within 1 s (the daemon's detector sees the F-factor from the 10 Hz WIND
+/// estimate and inputs up to one period old); the whole 40 s flown; more than 200 commands and
+/// more than 200 RC_CHANNELS_OVERRIDE received by the vehicle; no missed 10 Hz deadline.
+/// `onnx-bare:PATH` is flown by the daemon as `onnx:PATH` with `[guidance] rta = "off"`.
 fn closed_loop_matches(spec: &str) {
     let sc = scenario("paper-severe");
     {
         let spec = spec.to_string();
+        let daemon_toml = match spec.strip_prefix("onnx-bare:") {
+            Some(path) => demo::demo_daemon_toml(&format!("onnx:{path}"), None, &sc).replacen(
+                "[guidance]\n",
+                "[guidance]\nrta = \"off\"\n",
+                1,
+            ),
+            None => demo::demo_daemon_toml(&spec, None, &sc),
+        };
         let lo = LoopOptions {
-            daemon_toml: demo::demo_daemon_toml(&spec, None, &sc),
+            daemon_toml,
             tlog: None,
             realtime: false,
             grace_s: 10.0,
@@ -481,7 +515,7 @@ fn closed_loop_matches(spec: &str) {
             flown.outcome, reference.episode.outcome, reference.warning_s
         );
         // The same outcome; the same encounter within the stated tolerances (measured with
-        // the procedure: 13.7 m lower and 0.4 s later over MAVLink, where the detector sees the
+        // the procedure: 10.1 m lower and 0.3 s later over MAVLink, where the detector sees the
         // F-factor from the 10 Hz WIND estimate and the inputs are up to one period old).
         assert_eq!(flown.outcome, reference.episode.outcome, "{spec}");
         assert_eq!(flown.outcome, Outcome::Running, "{spec} survives");

@@ -17,4 +17,5 @@ mod ops_suites;
 mod replay;
 mod scenarios;
 mod sensor;
+mod statustext;
 mod util;

@@ -1106,6 +1106,7 @@ impl Sop {
             opt_s(&mut s, "git_revision", &p.git_revision);
             opt_s(&mut s, "policy", &p.policy);
             opt_s(&mut s, "policy_sha256", &p.policy_sha256);
+            opt_s(&mut s, "teacher", &p.teacher);
             opt_s(&mut s, "dataset", &p.dataset);
             opt_n(&mut s, "episodes", p.episodes);
             opt_n(&mut s, "episodes_kept", p.episodes_kept);
@@ -1245,6 +1246,7 @@ impl Sop {
             kv(&mut s, "source", Some(p.source.clone()));
             kv(&mut s, "teacher", p.policy.clone());
             kv(&mut s, "teacher SHA-256", p.policy_sha256.clone());
+            kv(&mut s, "teacher flown as", p.teacher.clone());
             kv(&mut s, "dataset", p.dataset.clone());
             kv(
                 &mut s,
@@ -1572,6 +1574,7 @@ then = { thrust = "toga", pitch_target_deg = 15.0, roll = "wings-level" }
             provenance: Some(Provenance {
                 source: "hand-written".into(),
                 policy_sha256: Some("ab".repeat(32)),
+                teacher: Some("onnx-bare:p.onnx".into()),
                 features: Some(vec!["airspeed_mps".into()]),
                 closed_loop: vec![ClosedLoopRow {
                     controller: "sop".into(),

@@ -158,6 +158,7 @@ fn a_small_distillation_is_valid_reported_and_deterministic() {
     let p = sop.provenance.as_ref().unwrap();
     assert_eq!(p.source, "distilled");
     assert_eq!(p.policy.as_deref(), Some("procedure"));
+    assert_eq!(p.teacher.as_deref(), Some("procedure"), "the spec flown");
     assert_eq!(p.tree_leaves, Some(a.rules_tree.n_leaves()));
     assert_eq!(p.episodes, Some(6));
     assert!(p.open_loop.is_some());

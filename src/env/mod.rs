@@ -27,6 +27,30 @@ use crate::wind::ffactor::TrailingMeanF;
 pub use obs::{ACTION_FIELDS, ObsField, ObsLayout, action_bounds, to_physical};
 use serde::{Deserialize, Serialize};
 
+/// The privileged (true-state) vector's fields, in order, with their units: what
+/// [`Env::write_privileged`] writes (the asymmetric critic's extra input; the policy never sees
+/// it). Wind at the aircraft and its rate of change along the flight path (J·v + ∂W/∂t), NED;
+/// true height above the runway; true airspeed; true α; the inertial flight-path angle; the
+/// instantaneous F-factor and its trailing 1 km mean; time since the agent took over.
+pub const PRIVILEGED_FIELDS: [&str; PRIVILEGED_LEN] = [
+    "wind_north_mps",
+    "wind_east_mps",
+    "wind_down_mps",
+    "wind_rate_north_mps2",
+    "wind_rate_east_mps2",
+    "wind_rate_down_mps2",
+    "height_m",
+    "airspeed_mps",
+    "alpha_rad",
+    "flight_path_angle_rad",
+    "f_factor",
+    "f_factor_1km",
+    "time_since_takeover_s",
+];
+
+/// Length of the privileged vector.
+pub const PRIVILEGED_LEN: usize = 13;
+
 /// Errors of the environment.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -289,6 +313,13 @@ pub struct EnvConfig {
     /// the procedure there.
     #[serde(default)]
     pub thrust_rule_all_heights: bool,
+    /// Issue 12 §1-§2: train under the monitor the policy will fly under — the run-time
+    /// assurance monitor ([`crate::control::rta::Rta`]: its α limiter and its thrust rule; no
+    /// envelope, which a run in training defines) between the agent's actions and the aircraft,
+    /// fed the same sensed observations as in service. `false` (default): the raw action (and
+    /// the thrust rule above, if set).
+    #[serde(default)]
+    pub rta_in_loop: bool,
 }
 
 fn default_detector_fallback_s() -> f64 {
@@ -306,6 +337,7 @@ impl Default for EnvConfig {
             detector_fallback_s: default_detector_fallback_s(),
             thrust_rule: false,
             thrust_rule_all_heights: false,
+            rta_in_loop: false,
         }
     }
 }
@@ -323,6 +355,7 @@ impl EnvConfig {
             detector_fallback_s: default_detector_fallback_s(),
             thrust_rule: true,
             thrust_rule_all_heights: true,
+            rta_in_loop: false,
         }
     }
 }
@@ -396,6 +429,31 @@ pub struct Env {
     sensor: Option<crate::sensor::SensorModel>,
     sensed_obs: Option<Observation>,
     sampled_step: Option<usize>,
+    /// The true state at the last observation (the privileged critic's input).
+    last_snap: crate::sim::Snapshot,
+    /// Simulation time when the agent took over, s.
+    takeover_t_s: f64,
+    /// The monitor in the loop (`rta_in_loop`) and the slot its wrapped controller reads the
+    /// agent's controls from.
+    rta: Option<(crate::control::rta::Rta, GivenControls)>,
+    /// The policy observation's time at the take-over, s (the monitor's warning time).
+    takeover_obs_t_s: f64,
+}
+
+/// The slot the monitor in the loop reads the agent's controls from.
+type GivenControls = std::sync::Arc<std::sync::Mutex<Controls>>;
+
+/// The "controller" inside the monitor in the loop: it returns the agent's controls.
+struct Given(GivenControls);
+
+impl crate::control::Controller for Given {
+    fn name(&self) -> String {
+        "agent".into()
+    }
+    fn reset(&mut self, _ctx: &EpisodeContext) {}
+    fn command(&mut self, _i: &crate::control::ControlInput) -> Controls {
+        *self.0.lock().expect("one thread per environment")
+    }
 }
 
 fn approach_of(
@@ -464,6 +522,10 @@ impl Env {
             sensor: None,
             sensed_obs: None,
             sampled_step: None,
+            last_snap: snap,
+            takeover_t_s: 0.0,
+            rta: None,
+            takeover_obs_t_s: 0.0,
         };
         env.reset(0)?;
         Ok(env)
@@ -492,6 +554,26 @@ impl Env {
     /// The last observation (instruments, SI).
     pub fn observation(&self) -> &Observation {
         &self.last_obs
+    }
+
+    /// What a controller flying this episode is told (the episode's context; `detector_warning`
+    /// as the scenario resolves it — set it from the configuration to plan with the detector).
+    pub fn context(&self) -> &crate::contract::EpisodeContext {
+        &self.ctx
+    }
+
+    /// The axis downdraft of the first vortex ring of the draw `seed` would fly (`None`: no
+    /// ring, or a draw that does not resolve — `reset` reports that one).
+    pub fn draw_max_downdraft_mps(&self, seed: u64) -> Option<f64> {
+        self.mixture
+            .sample(seed)
+            .ok()
+            .and_then(|s| max_downdraft_mps(&s))
+    }
+
+    /// The true height at the take-over, m.
+    pub fn takeover_height_m(&self) -> f64 {
+        self.takeover_height_m
     }
 
     /// Physical action bounds (low, high).
@@ -556,6 +638,21 @@ impl Env {
         );
         self.sensed_obs = None;
         self.sampled_step = None;
+        self.rta = self.cfg.rta_in_loop.then(|| {
+            let given: GivenControls = std::sync::Arc::new(std::sync::Mutex::new(self.ctx.trim));
+            let height_m = if self.cfg.thrust_rule_all_heights {
+                f64::INFINITY
+            } else {
+                crate::contract::THRUST_RULE_HEIGHT_M
+            };
+            let mut r = crate::control::rta::Rta::new(
+                Box::new(Given(given.clone())),
+                crate::control::rta::RtaMode::On,
+            )
+            .with_thrust_rule_height(height_m);
+            crate::control::Controller::reset(&mut r, &self.ctx);
+            (r, given)
+        });
         while self.step_index < warn_steps {
             self.sense_sample();
             if self.step_index.is_multiple_of(self.control_every) {
@@ -564,6 +661,17 @@ impl Env {
                     && d.update(&self.policy_observation().clone()).is_some()
                 {
                     break;
+                }
+                if self.rta.is_some() {
+                    // The monitor sees the approach as it does in service (its pre-warning
+                    // state is the α-hold loop's feed-forward); its output is not flown.
+                    let input = crate::control::ControlInput {
+                        obs: self.policy_observation().clone(),
+                        warning_since_s: None,
+                    };
+                    if let Some((r, _)) = self.rta.as_mut() {
+                        crate::control::Controller::command(r, &input);
+                    }
                 }
                 if let Some(c) = approach.approach_command(&snap) {
                     commands = c;
@@ -582,6 +690,8 @@ impl Env {
         }
         self.observe();
         self.takeover_height_m = self.last_obs.height_m;
+        self.takeover_t_s = self.last_snap.t_s;
+        self.takeover_obs_t_s = self.policy_observation().t_s;
         Ok(self.obs_vector())
     }
 
@@ -590,6 +700,7 @@ impl Env {
         let mut snap = self.sim.snapshot(&self.wind);
         snap.f_factor_1km = self.f_mean.push(snap.position_ned_m, snap.f_factor);
         self.last_obs = Observation::from_snapshot(&snap);
+        self.last_snap = snap;
         if let Some(sm) = self.sensor.as_mut() {
             self.sensed_obs = Some(sm.observe(snap.t_s, &snap));
         }
@@ -626,6 +737,36 @@ impl Env {
         self.cfg
             .layout
             .write(self.policy_observation(), self.ctx.initial_heading_rad, out);
+    }
+
+    /// Write the true state the policy does not see (the privileged critic's input,
+    /// [`PRIVILEGED_FIELDS`]) into `out` (`PRIVILEGED_LEN` values): the simulator's state at the
+    /// last observation, never the sensor model's.
+    pub fn write_privileged(&self, out: &mut [f32]) {
+        let s = &self.last_snap;
+        let v = [
+            s.wind_ned_mps.x,
+            s.wind_ned_mps.y,
+            s.wind_ned_mps.z,
+            s.wind_rate_ned_mps2.x,
+            s.wind_rate_ned_mps2.y,
+            s.wind_rate_ned_mps2.z,
+            s.height_m,
+            s.airspeed_mps,
+            s.alpha_rad,
+            s.flight_path_angle_rad,
+            s.f_factor,
+            s.f_factor_1km,
+            s.t_s - self.takeover_t_s,
+        ];
+        for (o, x) in out[..PRIVILEGED_LEN].iter_mut().zip(v) {
+            *o = x as f32;
+        }
+    }
+
+    /// The wind field being flown (its stochastic state included).
+    pub fn wind(&self) -> &WindSum {
+        &self.wind
     }
 
     /// Features of the current state (after a step that ended with `outcome`).
@@ -679,6 +820,14 @@ impl Env {
                 || self.policy_observation().height_m < crate::contract::THRUST_RULE_HEIGHT_M)
         {
             c.throttle = c.throttle.max(self.ctx.profile.throttle_max);
+        }
+        if let Some((r, given)) = self.rta.as_mut() {
+            *given.lock().expect("one thread per environment") = c;
+            let input = crate::control::ControlInput {
+                obs: self.sensed_obs.as_ref().unwrap_or(&self.last_obs).clone(),
+                warning_since_s: Some(self.takeover_obs_t_s),
+            };
+            c = crate::control::Controller::command(r, &input);
         }
         let c = &c;
         let mut outcome = self.sim.outcome;
@@ -797,6 +946,49 @@ mod tests {
     }
 
     #[test]
+    fn privileged_vector_is_the_true_state_not_the_sensed_one() {
+        use crate::wind::WindField;
+        // An operational encounter observed through the MAVLink sensor model (100 ms latency).
+        let sc = crate::scenario::load("scenarios/ops/approach-ring.toml").unwrap();
+        let mut env = Env::new(&sc, EnvConfig::default()).unwrap();
+        env.reset(7).unwrap();
+        // An independent evaluation of the same (steady, deterministic) wind field.
+        let wind = env.scenario().wind_field(None);
+        let trim = crate::episode::context(env.scenario(), 7).trim;
+        let mut p = [0.0f32; PRIVILEGED_LEN];
+        let mut sensed_differs = false;
+        let mut max_wind_mps = 0.0f64;
+        for k in 0..60 {
+            env.write_privileged(&mut p);
+            let sim = env.simulator();
+            let pos = crate::sim::eom::position(&sim.x);
+            let w = wind.wind_ned_mps(&pos, sim.t_s);
+            for i in 0..3 {
+                assert!(
+                    (f64::from(p[i]) - w[i]).abs() < 1e-4 * (1.0 + w[i].abs()),
+                    "step {k} axis {i}: {} vs {}",
+                    p[i],
+                    w[i]
+                );
+            }
+            max_wind_mps = max_wind_mps.max(w.norm());
+            assert!((f64::from(p[6]) - sim.height_m()).abs() < 1e-3);
+            assert!((f64::from(p[12]) - 0.1 * k as f64).abs() < 1e-4);
+            if (f64::from(p[6]) - env.policy_observation().height_m).abs() > 1e-2 {
+                sensed_differs = true;
+            }
+            if env.step_controls(&trim).truncated || env.done() {
+                break;
+            }
+        }
+        assert!(
+            max_wind_mps > 1.0,
+            "the encounter has wind ({max_wind_mps} m/s)"
+        );
+        assert!(sensed_differs, "the sensed height lags the true one");
+    }
+
+    #[test]
     fn episode_starts_at_the_warning_and_runs_300_steps() {
         let calm = crate::scenario::load("calm").unwrap();
         let mut env = Env::new(&calm, EnvConfig::default()).unwrap();
@@ -855,6 +1047,57 @@ mod tests {
         assert_eq!(r.features[0], 0.0);
         assert!(r.meta.unwrap() < -50.0);
         assert!(!env.summary().success());
+    }
+
+    #[test]
+    fn the_monitor_in_the_loop_holds_a_full_pull_below_the_stall_and_keeps_full_thrust() {
+        // The same full nose-up, idle-thrust action that stalls above, flown under the monitor:
+        // α stays within 0.3° of the shaker (the monitor's own bound, control::rta), the
+        // episode is not a violation, and the throttle is at maximum from the take-over.
+        let cfg = EnvConfig {
+            rta_in_loop: true,
+            thrust_rule_all_heights: true,
+            ..EnvConfig::default()
+        };
+        // paper-nominal as written (not a draw of its training ranges), as the monitor's own
+        // test flies it.
+        let mut sc = nominal();
+        sc.randomize = None;
+        let mut env = Env::new(&sc, cfg).unwrap();
+        env.reset(1).unwrap();
+        let shaker = env.context().stick_shaker_alpha_rad;
+        let mut max_alpha: f64 = 0.0;
+        let mut last_throttle = env.last_obs.throttle;
+        loop {
+            let r = env.step(&[-1.0, -1.0, 0.0, 0.0]);
+            max_alpha = max_alpha.max(env.simulator().snapshot(&env.wind).alpha_rad);
+            assert_eq!(
+                r.features[6],
+                0.0,
+                "no violation under the monitor: α {:.2}° h {:.0} m at {:.1} s",
+                env.last_obs.alpha_rad.to_degrees(),
+                env.last_obs.height_m,
+                env.last_obs.t_s
+            );
+            // The lever only moves up (rate-limited towards the maximum).
+            assert!(
+                env.last_obs.throttle >= last_throttle - 1e-12,
+                "thrust rule"
+            );
+            last_throttle = env.last_obs.throttle;
+            if r.terminated || r.truncated {
+                assert!(r.truncated, "flies to the time limit");
+                break;
+            }
+        }
+        assert!(
+            max_alpha <= shaker + 0.3f64.to_radians(),
+            "max α {:.2}° vs shaker {:.2}°",
+            max_alpha.to_degrees(),
+            shaker.to_degrees()
+        );
+        assert!(env.summary().success());
+        assert!((last_throttle - env.context().profile.throttle_max).abs() < 1e-6);
     }
 
     #[test]

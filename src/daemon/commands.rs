@@ -155,7 +155,7 @@ mod tests {
             );
         }
         // Not a command.
-        let hb = crate::daemon::service::heartbeat(&crate::daemon::GuidanceState::Nominal);
+        let hb = MavMessage::HEARTBEAT(crate::link::dialect::HEARTBEAT_DATA::DEFAULT);
         assert_eq!(s.answer(&gcs(), &hb), None);
     }
 

@@ -31,6 +31,15 @@ pub enum TrainError {
         #[source]
         source: std::io::Error,
     },
+    /// A demonstrations file that cannot be read or was made for another run (never
+    /// overwritten).
+    #[error("demonstrations {path}: {reason}")]
+    Demonstrations {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
     /// A checkpoint that cannot be read or does not fit.
     #[error("checkpoint {path}: {reason}")]
     Checkpoint {
@@ -176,17 +185,54 @@ fn warm_start(
     use crate::learn::bc;
     let cfg = t.learner.cfg.clone();
     let start = Instant::now();
-    let fits = |f: &DemonstrationsFile| {
-        f.format == DEMONSTRATIONS_FORMAT
-            && f.mixture == mixture.name
-            && f.env == cfg.env
-            && f.draws == ws.draws
-            && f.teacher_evaluations == ws.teacher_evaluations
+    let path = &files.demonstrations;
+    let bad = |reason: String| TrainError::Demonstrations {
+        path: path.clone(),
+        reason,
     };
-    let cached = std::fs::read_to_string(&files.demonstrations)
-        .ok()
-        .and_then(|text| serde_json::from_str::<DemonstrationsFile>(&text).ok())
-        .filter(fits);
+    // An existing file is used if it was made for this run, else refused (never overwritten).
+    let cached = match std::fs::read_to_string(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(source) => {
+            return Err(TrainError::Io {
+                path: path.clone(),
+                source,
+            });
+        }
+        Ok(text) => {
+            let f: DemonstrationsFile = serde_json::from_str(&text)
+                .map_err(|e| bad(format!("not a demonstrations file: {e}")))?;
+            if f.format != DEMONSTRATIONS_FORMAT {
+                return Err(bad(format!(
+                    "format `{}`, expected `{DEMONSTRATIONS_FORMAT}`",
+                    f.format
+                )));
+            }
+            let mut differ = Vec::new();
+            if f.mixture != mixture.name {
+                differ.push(format!(
+                    "mixture `{}` (this run: `{}`)",
+                    f.mixture, mixture.name
+                ));
+            }
+            if f.env != cfg.env {
+                differ.push("the environment configuration".to_string());
+            }
+            if f.draws != ws.draws || f.teacher_evaluations != ws.teacher_evaluations {
+                differ.push(format!(
+                    "bc:{}:{} (this run: bc:{}:{})",
+                    f.draws, f.teacher_evaluations, ws.draws, ws.teacher_evaluations
+                ));
+            }
+            if !differ.is_empty() {
+                return Err(bad(format!(
+                    "made for another run ({}); remove it or pass another --demonstrations",
+                    differ.join(", ")
+                )));
+            }
+            Some(f)
+        }
+    };
     let from_file = cached.is_some();
     let data = match cached {
         Some(f) => f.data,
@@ -200,11 +246,8 @@ fn warm_start(
                 teacher_evaluations: ws.teacher_evaluations,
                 data,
             };
-            let json = serde_json::to_vec(&file).map_err(|e| TrainError::Checkpoint {
-                path: files.demonstrations.clone(),
-                reason: e.to_string(),
-            })?;
-            write_atomic(&files.demonstrations, &json)?;
+            let json = serde_json::to_vec(&file).map_err(|e| bad(e.to_string()))?;
+            write_atomic(path, &json)?;
             file.data
         }
     };
@@ -988,5 +1031,75 @@ impl std::fmt::Display for TrainBenchSeries {
             )?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::bc::WarmStart;
+    use crate::learn::ppo::{Algorithm, MetaConfig, PpoConfig};
+
+    fn cfg(draws: usize) -> TrainConfig {
+        TrainConfig {
+            algorithm: Algorithm::MrPpo,
+            env: crate::env::EnvConfig::default(),
+            ppo: PpoConfig {
+                num_envs: 2,
+                num_steps: 20,
+                minibatch: 20,
+                epochs: 1,
+                ..Default::default()
+            },
+            meta: MetaConfig::default(),
+            seed: 3,
+            total_steps: 40,
+            warm_start: Some(WarmStart {
+                draws,
+                teacher_evaluations: 12,
+                epochs: 2,
+                critic_warmup_iterations: 1,
+                ..WarmStart::default()
+            }),
+            curriculum: None,
+        }
+    }
+
+    #[test]
+    fn demonstrations_are_reused_when_they_fit_and_never_overwritten_when_they_do_not() {
+        let dir = std::env::temp_dir().join(format!("sg-demos-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let sc = crate::scenario::load("paper-nominal").unwrap();
+        let mixture = TrainingMixture::single(&sc);
+        let mut files = RunFiles::for_policy(&dir.join("p.onnx"), "paper-nominal");
+        files.resume = false;
+        files.eval_episodes = 1;
+        let mut quiet = |_: &Trainer, _: &IterationLog, _: Option<&EvalPoint>| {};
+        // Flown and written.
+        let a = run_mixture(&mixture, cfg(1), &files, &mut quiet).unwrap();
+        let wa = a.warm_start.expect("a warm start");
+        assert!(!wa.from_file && files.demonstrations.exists() && files.warm_start_report.exists());
+        // Read back, same network.
+        let b = run_mixture(&mixture, cfg(1), &files, &mut quiet).unwrap();
+        assert!(b.warm_start.expect("a warm start").from_file);
+        assert_eq!(
+            a.log.last().unwrap().policy_loss,
+            b.log.last().unwrap().policy_loss
+        );
+        // Made for another run: refused, the file untouched.
+        let before = std::fs::read(&files.demonstrations).unwrap();
+        let e = run_mixture(&mixture, cfg(2), &files, &mut quiet).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("demos.json") && msg.contains("bc:1:12"),
+            "{msg}"
+        );
+        assert_eq!(std::fs::read(&files.demonstrations).unwrap(), before);
+        // Not a demonstrations file: refused, untouched.
+        std::fs::write(&files.demonstrations, b"{\"x\": 1}").unwrap();
+        let e = run_mixture(&mixture, cfg(1), &files, &mut quiet).unwrap_err();
+        assert!(e.to_string().contains("not a demonstrations file"), "{e}");
+        assert_eq!(std::fs::read(&files.demonstrations).unwrap(), b"{\"x\": 1}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -43,8 +43,9 @@ pub(crate) struct TrainArgs {
     /// next to the policy (`NAME.demos.json`) and reused by a run with the same settings.
     #[arg(long, default_value = "off")]
     warm_start: String,
-    /// Reuse the demonstrations of this file (written there if it does not fit) instead of
-    /// `NAME.demos.json`.
+    /// The demonstrations file instead of `NAME.demos.json`: read when it was made for this run
+    /// (mixture, environment, `bc:DRAWS:EVALUATIONS`), written when absent; a file made for
+    /// another run is refused, never overwritten.
     #[arg(long)]
     demonstrations: Option<PathBuf>,
     /// Ablation (issue 12 §1): `off` (default) or `intensity` — an easy-first curriculum over

@@ -11,19 +11,23 @@ and of intensity bins (the summary's bins: < 500 / 500-1000 / 1000-1500 / >= 150
 and phases where it survives fewer cases than the baseline, and the worst such deficit.
 """
 import csv
+import importlib.util
 import math
+import os
 import statistics
 import sys
 
 
-def wilson(k, n, z=1.959963984540054):
-    if n == 0:
-        return (0.0, 0.0)
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return (c - h, c + h)
+def _load_wilson():
+    # The Wilson interval of the README tables, from scripts/summary-table.py (one copy).
+    spec = importlib.util.spec_from_file_location(
+        "summary_table", os.path.join(os.path.dirname(os.path.abspath(__file__)), "summary-table.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.wilson
+
+
+wilson = _load_wilson()
 
 
 def height_band(r):

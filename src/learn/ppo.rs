@@ -2099,21 +2099,7 @@ mod tests {
         assert_ne!(o.learner.agent.actor, a.learner.agent.actor);
         assert!(o.learner.agent.priv_rms.is_none());
         // The policy file is observation-only either way.
-        let (lo, hi) = env::action_bounds(&sc.aircraft.profile);
-        let net = super::super::export::policy_net(
-            &a.learner.agent,
-            a.learner.cfg.env.layout,
-            lo,
-            hi,
-            Default::default(),
-        );
-        let mut e = env::Env::new(&sc, EnvConfig::default()).unwrap();
-        let obs = e.reset(77).unwrap();
-        let want = env::to_physical(&a.learner.agent.mean_action(&obs), &lo, &hi);
-        let got = net.forward(&obs);
-        for i in 0..4 {
-            assert!((want[i] - got[i]).abs() < 1e-5, "{want:?} vs {got:?}");
-        }
+        assert_export_is_the_mean_action(&a, &sc);
     }
 
     #[test]
@@ -2213,7 +2199,11 @@ mod tests {
         assert_eq!(t.learner.log.len(), 4);
         assert_eq!(t.learner.global_step, 640);
         assert!(t.learner.episodes > 0);
-        // The exported network's action equals the agent's mean action mapped to the limits.
+        assert_export_is_the_mean_action(&t, &sc);
+    }
+
+    /// The exported network's action equals the agent's mean action mapped to the limits.
+    fn assert_export_is_the_mean_action(t: &Trainer, sc: &crate::scenario::Scenario) {
         let (lo, hi) = env::action_bounds(&sc.aircraft.profile);
         let net = super::super::export::policy_net(
             &t.learner.agent,
@@ -2222,7 +2212,7 @@ mod tests {
             hi,
             Default::default(),
         );
-        let mut e = env::Env::new(&sc, EnvConfig::default()).unwrap();
+        let mut e = env::Env::new(sc, EnvConfig::default()).unwrap();
         let o = e.reset(77).unwrap();
         let want = env::to_physical(&t.learner.agent.mean_action(&o), &lo, &hi);
         let got = net.forward(&o);

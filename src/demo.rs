@@ -508,7 +508,7 @@ pub fn demo_daemon_toml(controller: &str, sop: Option<&Path>, sc: &Scenario) -> 
         format!("sop = {:?}\n", p.display().to_string())
     });
     format!(
-        "[guidance]\nmode = \"command\"\ncontroller = {:?}\n{sop}[command]\noutput = \"rc-override\"\n{}",
+        "[guidance]\nmode = \"command\"\ncontroller = {:?}\n{sop}[command]\noutput = \"rc-override\"\nmodes = [\"MANUAL\"]\n{}",
         controller,
         detector_toml(&sc.detector)
     )

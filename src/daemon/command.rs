@@ -35,6 +35,7 @@
 //! left to the autopilot's coordination, and throttle and attitude are not ignored.
 
 use super::config::{PwmRange, RcMap};
+use super::conventions::AttitudeLimits;
 use crate::frames::{self, Euler};
 use crate::link::MavMessage;
 use crate::link::dialect::{
@@ -223,6 +224,74 @@ pub fn rc_override(
         throttle_pwm(c.throttle, profile, &map.throttle.pwm),
     );
     Some(MavMessage::RC_CHANNELS_OVERRIDE(m))
+}
+
+/// An FBWA stick as −1…1 of a demanded attitude: ArduPlane `ModeFBWA::update` scales a
+/// positive stick by the positive limit and a negative one by the magnitude of the negative
+/// limit (`lo_rad` < 0 < `hi_rad`), clamped.
+pub fn fbwa_stick(demand_rad: f64, lo_rad: f64, hi_rad: f64) -> f64 {
+    if demand_rad >= 0.0 {
+        (demand_rad / hi_rad).min(1.0)
+    } else {
+        -(demand_rad / lo_rad).min(1.0)
+    }
+}
+
+/// RC_CHANNELS_OVERRIDE for FBWA: the sticks as pitch and roll *demands* (`pitch_rad` nose
+/// up, `roll_rad` right wing down) scaled by the autopilot's attitude limits
+/// ([`AttitudeLimits`]: a full stick demands the limit), the rudder centred (ArduPlane
+/// coordinates the turn), the throttle direct. `None` for a non-finite input.
+pub fn fbwa_override(
+    pitch_rad: f64,
+    roll_rad: f64,
+    throttle: f64,
+    lim: &AttitudeLimits,
+    map: &RcMap,
+    profile: &ActuatorProfile,
+    target: Target,
+) -> Option<MavMessage> {
+    if ![pitch_rad, roll_rad, throttle]
+        .iter()
+        .all(|v| v.is_finite())
+    {
+        return None;
+    }
+    let mut m = all_ignored(target);
+    // ArduPilot's RC sense: larger PWM = pitch up, roll right (at RCn_REVERSED = 0).
+    let pitch = fbwa_stick(pitch_rad, lim.pitch_min_rad, lim.pitch_max_rad);
+    let roll = fbwa_stick(roll_rad, -lim.roll_rad, lim.roll_rad);
+    set_channel(
+        &mut m,
+        map.elevator.channel,
+        pwm_of_normalised(pitch, &map.elevator.pwm),
+    );
+    set_channel(
+        &mut m,
+        map.aileron.channel,
+        pwm_of_normalised(roll, &map.aileron.pwm),
+    );
+    set_channel(
+        &mut m,
+        map.rudder.channel,
+        pwm_of_normalised(0.0, &map.rudder.pwm),
+    );
+    set_channel(
+        &mut m,
+        map.throttle.channel,
+        throttle_pwm(throttle, profile, &map.throttle.pwm),
+    );
+    Some(MavMessage::RC_CHANNELS_OVERRIDE(m))
+}
+
+/// The mapped channels' values of an override (aileron, elevator, throttle, rudder), µs.
+pub fn mapped_values(m: &RC_CHANNELS_OVERRIDE_DATA, map: &RcMap) -> [Option<u16>; 4] {
+    [
+        map.aileron.channel,
+        map.elevator.channel,
+        map.throttle.channel,
+        map.rudder.channel,
+    ]
+    .map(|c| channel(m, c))
 }
 
 /// RC_CHANNELS_OVERRIDE handing the mapped channels back to RC (the rest left alone).
@@ -470,5 +539,69 @@ mod tests {
         for (a, b) in d.q.iter().zip(expect) {
             assert!((f64::from(*a) - b).abs() < 1e-7, "{:?} vs {expect:?}", d.q);
         }
+    }
+}
+
+#[cfg(test)]
+mod fbwa_tests {
+    use super::*;
+    use crate::daemon::config::RcChannel;
+
+    fn map() -> RcMap {
+        let ch = |c| RcChannel {
+            channel: c,
+            pwm: PwmRange::default(),
+        };
+        RcMap {
+            aileron: ch(1),
+            elevator: ch(2),
+            throttle: RcChannel {
+                channel: 3,
+                pwm: PwmRange {
+                    min: 1000,
+                    trim: 1000,
+                    max: 2000,
+                    reversed: false,
+                },
+            },
+            rudder: ch(4),
+        }
+    }
+
+    /// ArduPlane SITL (PTCH_LIM_MAX_DEG 25, PTCH_LIM_MIN_DEG −20): ch2 1800 µs held gave
+    /// +14.5°, 1200 µs −11.3° (measured by the reporter); the limits predict +15 / −12.
+    #[test]
+    fn fbwa_sticks_scale_by_the_autopilots_limits() {
+        let lim = AttitudeLimits {
+            pitch_max_rad: 25f64.to_radians(),
+            pitch_min_rad: -20f64.to_radians(),
+            roll_rad: 65f64.to_radians(),
+        };
+        let prof = crate::sim::aircraft::Aircraft::b737_800("paper")
+            .unwrap()
+            .profile;
+        let t = Target {
+            system: 1,
+            component: 1,
+        };
+        let get = |p: f64, r: f64, thr: f64| {
+            let Some(MavMessage::RC_CHANNELS_OVERRIDE(m)) =
+                fbwa_override(p.to_radians(), r.to_radians(), thr, &lim, &map(), &prof, t)
+            else {
+                panic!()
+            };
+            mapped_values(&m, &map())
+        };
+        assert_eq!(get(15.0, 0.0, 1.0)[1], Some(1800));
+        assert_eq!(get(-12.0, 0.0, 1.0)[1], Some(1200));
+        assert_eq!(get(0.0, 0.0, 1.0)[1], Some(1500));
+        // Beyond the limit: the stick's end, never past it.
+        assert_eq!(get(40.0, 0.0, 1.0)[1], Some(2000));
+        // Right roll above trim; rudder centred; throttle direct (full → max).
+        let v = get(0.0, 32.5, 1.0);
+        assert_eq!(v[0], Some(1750));
+        assert_eq!(v[3], Some(1500));
+        assert_eq!(v[2], Some(2000));
+        assert!(fbwa_override(f64::NAN, 0.0, 1.0, &lim, &map(), &prof, t).is_none());
     }
 }

@@ -113,6 +113,20 @@ pub struct RawGuidance {
     pub wind_staleness_s: Option<f64>,
     /// Elevator around which the pitch hold works, deg (default 0).
     pub trim_elevator_deg: Option<f64>,
+    /// Raise the warning as soon as the airborne gate opens and hold it (default false): for
+    /// tests against a real autopilot (ArduPlane SITL) and demonstrations, never in service.
+    pub forced_escape: Option<bool>,
+}
+
+/// The raw `[gate]` table: when the aircraft counts as airborne (warnings and commands only
+/// then).
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawGate {
+    /// Height above home at or above which the gate opens, m (default 15.24 = 50 ft).
+    pub min_height_m: Option<f64>,
+    /// Airspeed at or above which the gate opens, m/s (default 40).
+    pub min_airspeed_mps: Option<f64>,
 }
 
 /// The raw `[advisory]` table.
@@ -183,6 +197,12 @@ pub struct RawCommand {
     pub channels: Option<RawChannels>,
     /// PWM per channel.
     pub pwm: Option<RawPwmTable>,
+    /// The autopilot flight modes to command in (ArduPlane names; default `["FBWA"]` for
+    /// `rc-override`, `["GUIDED"]` for `attitude-target`); in any other mode advisory only.
+    pub modes: Option<Vec<String>>,
+    /// How fast the pitch demand (FBWA, GUIDED) moves toward the escape's pitch target,
+    /// deg/s (default 5).
+    pub demand_rate_dps: Option<f64>,
 }
 
 /// The `[link]` table, or several `[[link]]` tables (the first is the link to the autopilot
@@ -252,6 +272,9 @@ pub struct RawConfig {
     /// `[f_factor]` thresholds on the 1-km mean.
     #[serde(default)]
     pub f_factor: Option<RawFFactor>,
+    /// `[gate]`: when the aircraft counts as airborne.
+    #[serde(default)]
+    pub gate: RawGate,
 }
 
 /// Raw `[f_factor]`.
@@ -365,6 +388,103 @@ pub enum CommandOutput {
     /// RC_CHANNELS_OVERRIDE with a channel map.
     RcOverride(RcMap),
 }
+
+/// What a command means in an autopilot flight mode (ArduPlane, `mode_*.cpp`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CommandMode {
+    /// MANUAL: the sticks are the surfaces; the daemon's own attitude loops fly them.
+    Manual,
+    /// FBWA: the sticks are pitch and roll *demands*, scaled by the autopilot's limits
+    /// (`PTCH_LIM_MAX_DEG`, `PTCH_LIM_MIN_DEG`, `ROLL_LIMIT_DEG`); throttle direct.
+    Fbwa,
+    /// GUIDED: SET_ATTITUDE_TARGET (attitude and thrust).
+    Guided,
+}
+
+impl CommandMode {
+    /// ArduPlane's `custom_mode` number.
+    pub fn plane_mode(self) -> u32 {
+        match self {
+            Self::Manual => 0,
+            Self::Fbwa => 5,
+            Self::Guided => 15,
+        }
+    }
+
+    /// The mode's ArduPlane name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Manual => "MANUAL",
+            Self::Fbwa => "FBWA",
+            Self::Guided => "GUIDED",
+        }
+    }
+
+    /// From an ArduPlane `custom_mode` number (only the modes the daemon can command in).
+    pub fn from_plane_mode(n: u32) -> Option<Self> {
+        [Self::Manual, Self::Fbwa, Self::Guided]
+            .into_iter()
+            .find(|m| m.plane_mode() == n)
+    }
+}
+
+/// ArduPlane's name of a `custom_mode` number (for notices), `MODE n` when unknown.
+pub fn plane_mode_name(n: u32) -> String {
+    let name = match n {
+        0 => "MANUAL",
+        1 => "CIRCLE",
+        2 => "STABILIZE",
+        3 => "TRAINING",
+        4 => "ACRO",
+        5 => "FBWA",
+        6 => "FBWB",
+        7 => "CRUISE",
+        8 => "AUTOTUNE",
+        10 => "AUTO",
+        11 => "RTL",
+        12 => "LOITER",
+        13 => "TAKEOFF",
+        14 => "AVOID_ADSB",
+        15 => "GUIDED",
+        16 => "INITIALISING",
+        17 => "QSTABILIZE",
+        18 => "QHOVER",
+        19 => "QLOITER",
+        20 => "QLAND",
+        21 => "QRTL",
+        22 => "QAUTOTUNE",
+        23 => "QACRO",
+        24 => "THERMAL",
+        25 => "LOITER_ALT_QLAND",
+        _ => return format!("MODE {n}"),
+    };
+    name.into()
+}
+
+/// When the aircraft counts as airborne (see `daemon::gate`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GateConfig {
+    /// Height above home at or above which the gate opens, m.
+    pub min_height_m: f64,
+    /// Airspeed at or above which the gate opens, m/s.
+    pub min_airspeed_mps: f64,
+}
+
+impl Default for GateConfig {
+    fn default() -> Self {
+        Self {
+            // TSO-C117a / RTCA DO-220-era reactive systems: warnings inhibited below 50 ft.
+            min_height_m: crate::units::ft_to_m(50.0),
+            min_airspeed_mps: DEFAULT_GATE_AIRSPEED_MPS,
+        }
+    }
+}
+
+/// The gate's default airspeed, m/s (≈ 78 kt: below any flying 737-800 speed, above a
+/// taxi or the early take-off roll).
+pub const DEFAULT_GATE_AIRSPEED_MPS: f64 = 40.0;
+/// The default pitch-demand rate, deg/s.
+pub const DEFAULT_DEMAND_RATE_DPS: f64 = 5.0;
 
 /// Which controller flies the escape.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -481,6 +601,14 @@ pub struct Config {
     pub advisory_rate_hz: f64,
     /// STATUSTEXT repeat interval, s.
     pub advisory_repeat_s: f64,
+    /// The flight modes commanded in (`command.modes`).
+    pub command_modes: Vec<CommandMode>,
+    /// Pitch-demand rate, rad/s (`command.demand_rate_dps`).
+    pub demand_rate_radps: f64,
+    /// The airborne gate (`[gate]`).
+    pub gate: GateConfig,
+    /// `guidance.forced_escape`.
+    pub forced_escape: bool,
 }
 
 impl Config {
@@ -789,13 +917,21 @@ impl Config {
                 max: us("max", r.max, d.max)?,
                 reversed: r.reversed.unwrap_or(false),
             };
-            if !(out.min < out.trim && out.trim < out.max) {
+            // The throttle has no centre: ArduPlane's RC3_TRIM defaults to RC3_MIN.
+            let trim_ok = if name == "throttle" {
+                out.min <= out.trim && out.trim < out.max
+            } else {
+                out.min < out.trim && out.trim < out.max
+            };
+            if !trim_ok {
+                let rule = if name == "throttle" {
+                    "need min <= trim < max"
+                } else {
+                    "need min < trim < max"
+                };
                 return Err(bad(
                     &format!("command.pwm.{name}"),
-                    format!(
-                        "need min < trim < max, got {} / {} / {}",
-                        out.min, out.trim, out.max
-                    ),
+                    format!("{rule}, got {} / {} / {}", out.min, out.trim, out.max),
                 ));
             }
             Ok(out)
@@ -919,8 +1055,106 @@ impl Config {
                 ),
             ));
         }
+        let command_modes = match &c.modes {
+            None => vec![match command {
+                CommandOutput::RcOverride(_) => CommandMode::Fbwa,
+                CommandOutput::AttitudeTarget => CommandMode::Guided,
+            }],
+            Some(list) => {
+                let mut out = Vec::new();
+                for (i, m) in list.iter().enumerate() {
+                    let field = format!("command.modes[{i}]");
+                    let cm = match m.to_ascii_uppercase().as_str() {
+                        "MANUAL" => CommandMode::Manual,
+                        "FBWA" => CommandMode::Fbwa,
+                        "GUIDED" => CommandMode::Guided,
+                        other => {
+                            return Err(bad(
+                                &field,
+                                format!(
+                                    "`{other}`: the daemon commands only in MANUAL, FBWA (rc-override) or GUIDED (attitude-target); ArduPlane ignores the sticks in AUTO, TAKEOFF, RTL and LOITER"
+                                ),
+                            ));
+                        }
+                    };
+                    let fits = match command {
+                        CommandOutput::RcOverride(_) => cm != CommandMode::Guided,
+                        CommandOutput::AttitudeTarget => cm == CommandMode::Guided,
+                    };
+                    if !fits {
+                        return Err(bad(
+                            &field,
+                            format!(
+                                "`{}` does not take `{output}` commands (rc-override: MANUAL, FBWA; attitude-target: GUIDED)",
+                                cm.name()
+                            ),
+                        ));
+                    }
+                    if cm == CommandMode::Fbwa
+                        && mode == Mode::Command
+                        && matches!(controller, ControllerSpec::Onnx(_))
+                    {
+                        return Err(bad(
+                            &field,
+                            format!(
+                                "in FBWA the sticks are attitude demands and cannot carry the surface commands of `{controller}`: list MANUAL for a policy"
+                            ),
+                        ));
+                    }
+                    if !out.contains(&cm) {
+                        out.push(cm);
+                    }
+                }
+                if out.is_empty() {
+                    return Err(bad(
+                        "command.modes",
+                        "empty: name at least one mode (or use guidance.mode = \"advisory\")"
+                            .into(),
+                    ));
+                }
+                out
+            }
+        };
+        if c.modes.is_none()
+            && mode == Mode::Command
+            && matches!(controller, ControllerSpec::Onnx(_))
+            && matches!(command, CommandOutput::RcOverride(_))
+        {
+            return Err(bad(
+                "command.modes",
+                format!(
+                    "not stated: the default FBWA takes attitude demands, which cannot carry the surface commands of `{controller}`: state modes = [\"MANUAL\"]"
+                ),
+            ));
+        }
+        let demand_rate_dps = num(
+            "command.demand_rate_dps",
+            c.demand_rate_dps.unwrap_or(DEFAULT_DEMAND_RATE_DPS),
+            0.5,
+            30.0,
+        )?;
+        let gd = GateConfig::default();
+        let gate = GateConfig {
+            min_height_m: num(
+                "gate.min_height_m",
+                raw.gate.min_height_m.unwrap_or(gd.min_height_m),
+                0.0,
+                1000.0,
+            )?,
+            min_airspeed_mps: num(
+                "gate.min_airspeed_mps",
+                raw.gate.min_airspeed_mps.unwrap_or(gd.min_airspeed_mps),
+                0.0,
+                150.0,
+            )?,
+        };
+        let forced_escape = g.forced_escape.unwrap_or(false);
 
         Ok(Self {
+            command_modes,
+            demand_rate_radps: demand_rate_dps.to_radians(),
+            gate,
+            forced_escape,
             file: path.to_path_buf(),
             link,
             system_id,
@@ -1060,11 +1294,24 @@ mod tests {
         assert_eq!(c.tick, TickMode::Telemetry);
         assert_eq!(c.stream_rate_hz, Some(DEFAULT_STREAM_RATE_HZ));
         assert!(c.sop.is_none());
+        // The airborne gate and the command modes by default.
+        assert_eq!(c.gate, GateConfig::default());
+        assert!((c.gate.min_height_m - 15.24).abs() < 1e-9);
+        assert_eq!(c.command_modes, vec![CommandMode::Guided]);
+        assert!(!c.forced_escape);
+        let r = parse("[link]\naddress = \"udpin:0.0.0.0:1\"\n[command]\noutput = \"rc-override\"\n[command.pwm.throttle]\nmin = 1000\ntrim = 1000\nmax = 2000\n").unwrap();
+        assert_eq!(r.command_modes, vec![CommandMode::Fbwa]);
+        // ArduPlane's stock RC3 (trim at min) is accepted for the throttle.
+        let CommandOutput::RcOverride(m) = r.command else {
+            panic!()
+        };
+        assert_eq!((m.throttle.pwm.min, m.throttle.pwm.trim), (1000, 1000));
 
         let c = parse(
-            "[link]\naddress = \"udpout:127.0.0.1:14550\"\nstream_rate_hz = 0\n[guidance]\nmode = \"command\"\ncontroller = \"onnx:policies/ar-ppo.onnx\"\nsop = \"policies/sop.toml\"\ntick = \"interval\"\n[command]\noutput = \"rc-override\"\n",
+            "[link]\naddress = \"udpout:127.0.0.1:14550\"\nstream_rate_hz = 0\n[guidance]\nmode = \"command\"\ncontroller = \"onnx:policies/ar-ppo.onnx\"\nsop = \"policies/sop.toml\"\ntick = \"interval\"\n[command]\noutput = \"rc-override\"\nmodes = [\"manual\"]\n",
         )
         .unwrap();
+        assert_eq!(c.command_modes, vec![CommandMode::Manual]);
         assert_eq!(
             c.controller,
             ControllerSpec::Onnx("policies/ar-ppo.onnx".into())
@@ -1247,9 +1494,60 @@ airspeed_rate_below_mps2 = -1.5
                 "already used by aileron",
             ),
             (
+                format!("{link}[command.pwm.aileron]\nmin = 1600\n"),
+                "command.pwm.aileron",
+                "min < trim < max",
+            ),
+            (
                 format!("{link}[command.pwm.throttle]\nmin = 1600\n"),
                 "command.pwm.throttle",
-                "min < trim < max",
+                "min <= trim < max",
+            ),
+            (
+                format!("{link}[command]\noutput = \"rc-override\"\nmodes = [\"AUTO\"]\n"),
+                "command.modes[0]",
+                "ignores the sticks",
+            ),
+            (
+                format!(
+                    "{link}[command]\noutput = \"rc-override\"\nmodes = [\"FBWA\", \"GUIDED\"]\n"
+                ),
+                "command.modes[1]",
+                "does not take",
+            ),
+            (
+                format!("{link}[command]\noutput = \"rc-override\"\nmodes = []\n"),
+                "command.modes",
+                "empty",
+            ),
+            (
+                format!(
+                    "{link}[guidance]\nmode = \"command\"\ncontroller = \"onnx:p.onnx\"\n[command]\noutput = \"rc-override\"\n"
+                ),
+                "command.modes",
+                "MANUAL",
+            ),
+            (
+                format!(
+                    "{link}[guidance]\nmode = \"command\"\ncontroller = \"onnx:p.onnx\"\n[command]\noutput = \"rc-override\"\nmodes = [\"FBWA\"]\n"
+                ),
+                "command.modes[0]",
+                "attitude demands",
+            ),
+            (
+                format!("{link}[command]\ndemand_rate_dps = 0.0\n"),
+                "command.demand_rate_dps",
+                "outside",
+            ),
+            (
+                format!("{link}[gate]\nmin_height_m = -5.0\n"),
+                "gate.min_height_m",
+                "outside",
+            ),
+            (
+                format!("{link}[gate]\nmin_airspeed_mps = nan\n"),
+                "gate.min_airspeed_mps",
+                "not finite",
             ),
             (
                 format!("{link}[command.pwm.aileron]\nmax = 3000\n"),

@@ -5,24 +5,40 @@
 //! `RCMAP_THROTTLE`, `RCMAP_YAW`), each channel's `RCn_MIN`, `RCn_TRIM`, `RCn_MAX`,
 //! `RCn_REVERSED` (ArduPlane, "Controlling Input Throw, Trim and Reversal",
 //! <https://ardupilot.org/plane/docs/rc-throw-trim.html>), whom it takes overrides from
-//! (`SYSID_MYGCS`, default 255: ArduPilot drops RC_CHANNELS_OVERRIDE from any other system
-//! id) and how long an override lasts (`RC_OVERRIDE_TIME`, default 3 s; 0 disables
-//! overrides, −1 never times out).
+//! (`MAV_GCS_SYSID`, default 255: ArduPilot drops RC_CHANNELS_OVERRIDE from any other system
+//! id), how long an override lasts (`RC_OVERRIDE_TIME`, default 3 s; 0 disables overrides,
+//! −1 never times out) and the attitude limits that scale the sticks in FBWA
+//! (`PTCH_LIM_MAX_DEG`, `PTCH_LIM_MIN_DEG`, `ROLL_LIMIT_DEG`; ArduPlane `mode_fbwa.cpp`: a
+//! full stick demands the limit).
+//!
+//! # Parameter names by firmware
+//! ArduPilot 4.7 (2025) moved the MAVLink parameters into the `MAV_` namespace
+//! (`SYSID_MYGCS` → `MAV_GCS_SYSID`, `SYSID_THISMAV` → `MAV_SYSID`; the conversion table of
+//! `ArduPlane/Parameters.cpp`), and 4.5/4.6 moved the attitude limits from centidegrees
+//! (`LIM_PITCH_MAX`, `LIM_PITCH_MIN`, `LIM_ROLL_CD`) to degrees. A firmware has only one of
+//! each pair and does not answer a PARAM_REQUEST_READ for a name it lacks, so each
+//! [`Alternates`] is asked by **both** names at once; the first answer decides which name
+//! the firmware uses (said in [`Conventions::names`] and on STATUSTEXT). Neither answering:
+//! an unknown firmware, commands stay off.
 //!
 //! # The client
 //! [`ParamClient`] asks with PARAM_REQUEST_READ by name (MAVLink parameter protocol), first
-//! the RCMAP_* with SYSID_MYGCS and RC_OVERRIDE_TIME, then the four `RCn_*` of each mapped
-//! channel. A parameter without an answer is asked again every [`RETRY_S`] (1 s), at most
-//! [`ATTEMPTS`] (5) times: after about 5 s without it the read has **timed out** and command
-//! mode stays off (the advisory goes on); a reconnect starts a new read.
+//! the RCMAP_* with the GCS system id, RC_OVERRIDE_TIME and the attitude limits, then the
+//! four `RCn_*` of each mapped channel. A parameter without an answer is asked again every
+//! [`RETRY_S`] (1 s), at most [`ATTEMPTS`] (5) times: after about 5 s without it the read has
+//! **timed out** and command mode stays off (the advisory goes on); a reconnect or an
+//! autopilot reboot starts a new read.
 //!
 //! # Resolving
 //! [`resolve`]: the parameters → an [`RcMap`] (in `daemon::command`'s terms), the system id
 //! to send overrides as, and the time-out; every value the configuration states is compared
 //! with the autopilot's, and a difference is a [`ConventionError::Mismatch`] naming the
-//! parameter. Refused: an RC_OVERRIDE_TIME of 0 (the autopilot ignores overrides) or shorter
-//! than two command periods (0.2 s: the 10 Hz re-send could not keep it alive), a channel
-//! outside 1–16 or used twice, a PWM range that is not `min < trim < max` in 800–2200 µs.
+//! parameter. Refused: an RC_OVERRIDE_TIME of 0 (the autopilot ignores overrides), negative
+//! (−1: an override that never times out would hold the sticks for ever if the daemon died
+//! or its link broke) or shorter than two command periods (0.2 s: the 10 Hz re-send could
+//! not keep it alive), a channel outside 1–16 or used twice, a PWM range that is not
+//! `min < trim < max` in 800–2200 µs (the throttle's trim may sit at its minimum, as
+//! ArduPlane's `RC3_TRIM` default does), attitude limits that are not positive.
 
 use super::config::{Config, PwmRange, RcChannel, RcMap, RcSource, RcStated};
 use crate::link::MavMessage;
@@ -42,6 +58,67 @@ pub const COMMAND_PERIOD_S: f64 = 0.1;
 pub const RCMAP: [&str; 4] = ["RCMAP_ROLL", "RCMAP_PITCH", "RCMAP_THROTTLE", "RCMAP_YAW"];
 /// The axes of [`RCMAP`], as the configuration names them.
 pub const AXES: [&str; 4] = ["aileron", "elevator", "throttle", "rudder"];
+
+/// One parameter known by two names: the current firmware's and the older one's, with the
+/// factor from the older name's unit to the current one's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alternates {
+    /// The name in current ArduPilot (4.7 and later for the MAVLink ids).
+    pub current: &'static str,
+    /// The name in older firmware.
+    pub old: &'static str,
+    /// Multiply an old-name value by this for the current unit (centidegrees → degrees: 0.01).
+    pub old_scale: f32,
+}
+
+/// The GCS system id ArduPilot takes RC overrides from.
+pub const GCS_SYSID: Alternates = Alternates {
+    current: "MAV_GCS_SYSID",
+    old: "SYSID_MYGCS",
+    old_scale: 1.0,
+};
+/// FBWA's nose-up limit, deg (full back stick).
+pub const PITCH_MAX: Alternates = Alternates {
+    current: "PTCH_LIM_MAX_DEG",
+    old: "LIM_PITCH_MAX",
+    old_scale: 0.01,
+};
+/// FBWA's nose-down limit, deg (negative; full forward stick).
+pub const PITCH_MIN: Alternates = Alternates {
+    current: "PTCH_LIM_MIN_DEG",
+    old: "LIM_PITCH_MIN",
+    old_scale: 0.01,
+};
+/// FBWA's bank limit, deg (full stick).
+pub const ROLL_LIMIT: Alternates = Alternates {
+    current: "ROLL_LIMIT_DEG",
+    old: "LIM_ROLL_CD",
+    old_scale: 0.01,
+};
+/// Every parameter read by either of two names.
+pub const ALTERNATES: [Alternates; 4] = [GCS_SYSID, PITCH_MAX, PITCH_MIN, ROLL_LIMIT];
+
+/// The attitude limits that scale the sticks in FBWA (ArduPlane `ModeFBWA::update`: roll
+/// demand = stick · roll limit; pitch demand = stick · max limit nose-up, stick · |min limit|
+/// nose-down).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeLimits {
+    /// Nose-up limit, rad (> 0).
+    pub pitch_max_rad: f64,
+    /// Nose-down limit, rad (< 0).
+    pub pitch_min_rad: f64,
+    /// Bank limit, rad (> 0).
+    pub roll_rad: f64,
+}
+
+/// Which name of each [`Alternates`] the firmware answered to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ParamNames {
+    /// The GCS system id's name.
+    pub gcs_sysid: &'static str,
+    /// The pitch limits' names are the current ones (`PTCH_LIM_*_DEG`), else the old.
+    pub limits_current: bool,
+}
 
 /// Why the conventions cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -85,10 +162,14 @@ pub enum ConventionError {
 pub struct Conventions {
     /// Channels and PWM.
     pub map: RcMap,
-    /// The system id overrides are sent as (`SYSID_MYGCS`).
+    /// The system id the overrides are sent as (`MAV_GCS_SYSID` / `SYSID_MYGCS`).
     pub gcs_sysid: u8,
-    /// How long an override lasts, s (`None`: until released; `RC_OVERRIDE_TIME = −1`).
+    /// How long an override lasts, s (`None`: not known, the configuration's conventions).
     pub override_time_s: Option<f64>,
+    /// FBWA's stick scaling (`None`: not read, the configuration's conventions).
+    pub limits: Option<AttitudeLimits>,
+    /// The names the firmware answered to (`None`: the configuration's conventions).
+    pub names: Option<ParamNames>,
 }
 
 /// The conventions the configuration states (`source = "config"`; the autopilot's, when it
@@ -99,7 +180,18 @@ pub fn from_config(cfg: &Config, map: RcMap) -> Conventions {
         map,
         gcs_sysid: cfg.rc_stated.gcs_sysid.unwrap_or(cfg.system_id),
         override_time_s: None,
+        limits: None,
+        names: None,
     }
+}
+
+/// The value of `a` under whichever name was read (converted to the current unit), and the
+/// name used.
+pub fn alternate(params: &BTreeMap<String, f32>, a: &Alternates) -> Option<(f32, &'static str)> {
+    params
+        .get(a.current)
+        .map(|v| (*v, a.current))
+        .or_else(|| params.get(a.old).map(|v| (*v * a.old_scale, a.old)))
 }
 
 /// The autopilot's parameters → conventions, checked against what the configuration states
@@ -219,34 +311,65 @@ pub fn resolve(
             },
         };
     }
-    let gcs = get("SYSID_MYGCS")?;
+    let not_read = |a: &Alternates| ConventionError::Unusable {
+        param: format!("{}/{}", a.current, a.old),
+        value: f32::NAN,
+        reason: "not read (neither name answered: unknown firmware)".into(),
+    };
+    let (gcs, gcs_name) = alternate(params, &GCS_SYSID).ok_or_else(|| not_read(&GCS_SYSID))?;
     if gcs.fract() != 0.0 || !(1.0..=255.0).contains(&gcs) {
-        return Err(unusable("SYSID_MYGCS", gcs, "not a system id 1..=255"));
+        return Err(unusable(gcs_name, gcs, "not a system id 1..=255"));
     }
     if let Some(e) = stated
         .gcs_sysid
-        .and_then(|c| mismatch("SYSID_MYGCS", gcs, f32::from(c), "command.gcs_sysid".into()))
+        .and_then(|c| mismatch(gcs_name, gcs, f32::from(c), "command.gcs_sysid".into()))
     {
         return Err(e);
     }
     let t = get("RC_OVERRIDE_TIME")?;
-    let override_time_s = if t == -1.0 {
-        None
-    } else if t == 0.0 {
+    if t == 0.0 {
         return Err(unusable(
             "RC_OVERRIDE_TIME",
             t,
             "0 disables RC overrides on the autopilot",
         ));
-    } else if !t.is_finite() || f64::from(t) < 2.0 * COMMAND_PERIOD_S {
+    }
+    if t < 0.0 {
+        return Err(unusable(
+            "RC_OVERRIDE_TIME",
+            t,
+            "an override that never times out would hold if the daemon or its link died: set 1-5 s",
+        ));
+    }
+    if !t.is_finite() || f64::from(t) < 2.0 * COMMAND_PERIOD_S {
         return Err(unusable(
             "RC_OVERRIDE_TIME",
             t,
             "shorter than two 0.1 s command periods: the overrides would time out between re-sends",
         ));
-    } else {
-        Some(f64::from(t))
-    };
+    }
+    let override_time_s = Some(f64::from(t));
+    let mut lim = [0.0f64; 3];
+    let mut limits_current = true;
+    for (k, (a, sign)) in [(PITCH_MAX, 1.0f32), (PITCH_MIN, -1.0), (ROLL_LIMIT, 1.0)]
+        .iter()
+        .enumerate()
+    {
+        let (v, name) = alternate(params, a).ok_or_else(|| not_read(a))?;
+        if !(v * sign > 0.0 && v.abs() <= 90.0) {
+            return Err(unusable(
+                name,
+                v,
+                if *sign > 0.0 {
+                    "an attitude limit must be above 0 and at most 90 deg"
+                } else {
+                    "the nose-down limit must be below 0 and at least -90 deg"
+                },
+            ));
+        }
+        limits_current &= name == a.current;
+        lim[k] = f64::from(v).to_radians();
+    }
     let [aileron, elevator, throttle, rudder] = out;
     Ok(Conventions {
         map: RcMap {
@@ -257,6 +380,15 @@ pub fn resolve(
         },
         gcs_sysid: gcs as u8,
         override_time_s,
+        limits: Some(AttitudeLimits {
+            pitch_max_rad: lim[0],
+            pitch_min_rad: lim[1],
+            roll_rad: lim[2],
+        }),
+        names: Some(ParamNames {
+            gcs_sysid: gcs_name,
+            limits_current,
+        }),
     })
 }
 
@@ -318,8 +450,22 @@ impl ParamClient {
         let mut w: Vec<String> = RCMAP
             .iter()
             .map(|s| (*s).to_string())
-            .chain(["SYSID_MYGCS".into(), "RC_OVERRIDE_TIME".into()])
+            .chain(["RC_OVERRIDE_TIME".into()])
             .collect();
+        for a in ALTERNATES {
+            // Both names until the firmware answers to one of them.
+            match (
+                self.values.contains_key(a.current),
+                self.values.contains_key(a.old),
+            ) {
+                (true, _) => w.push(a.current.into()),
+                (false, true) => w.push(a.old.into()),
+                (false, false) => {
+                    w.push(a.current.into());
+                    w.push(a.old.into());
+                }
+            }
+        }
         if RCMAP.iter().all(|n| self.values.contains_key(*n)) {
             for n in RCMAP {
                 let ch = self.values[n];
@@ -377,8 +523,14 @@ impl ParamClient {
                 continue;
             }
             if n >= ATTEMPTS {
+                let param = ALTERNATES
+                    .iter()
+                    .find(|a| a.current == name || a.old == name)
+                    .map_or(name, |a| {
+                        format!("{} or {} (unknown firmware)", a.current, a.old)
+                    });
                 self.state = ReadState::Failed(ConventionError::TimedOut {
-                    param: name,
+                    param,
                     attempts: n,
                     seconds: now_s - started,
                 });
@@ -439,8 +591,21 @@ mod tests {
             m.insert(format!("RC{ch}_MAX"), 1900.0);
             m.insert(format!("RC{ch}_REVERSED"), 0.0);
         }
-        m.insert("SYSID_MYGCS".into(), 255.0);
+        m.insert("MAV_GCS_SYSID".into(), 255.0);
         m.insert("RC_OVERRIDE_TIME".into(), 3.0);
+        m.insert("PTCH_LIM_MAX_DEG".into(), 25.0);
+        m.insert("PTCH_LIM_MIN_DEG".into(), -20.0);
+        m.insert("ROLL_LIMIT_DEG".into(), 65.0);
+        m
+    }
+
+    /// The same autopilot on firmware before 4.7 / 4.5: the old names, limits in centidegrees.
+    fn old_firmware() -> BTreeMap<String, f32> {
+        let mut m = ardu_defaults();
+        for a in ALTERNATES {
+            let v = m.remove(a.current).unwrap();
+            m.insert(a.old.into(), v / a.old_scale);
+        }
         m
     }
 
@@ -482,6 +647,46 @@ mod tests {
         );
         assert_eq!(c.gcs_sysid, 255);
         assert_eq!(c.override_time_s, Some(3.0));
+        let lim = c.limits.unwrap();
+        assert!((lim.pitch_max_rad.to_degrees() - 25.0).abs() < 1e-9);
+        assert!((lim.pitch_min_rad.to_degrees() + 20.0).abs() < 1e-9);
+        assert!((lim.roll_rad.to_degrees() - 65.0).abs() < 1e-9);
+        assert_eq!(c.names.unwrap().gcs_sysid, "MAV_GCS_SYSID");
+        // Older firmware: the same conventions under the old names and units.
+        let o = resolve(&old_firmware(), &RcStated::default()).unwrap();
+        assert_eq!(o.map, c.map);
+        assert_eq!(o.gcs_sysid, 255);
+        let ol = o.limits.unwrap();
+        assert!((ol.pitch_max_rad - lim.pitch_max_rad).abs() < 1e-6);
+        assert!((ol.roll_rad - lim.roll_rad).abs() < 1e-6);
+        assert_eq!(
+            o.names.unwrap(),
+            ParamNames {
+                gcs_sysid: "SYSID_MYGCS",
+                limits_current: false
+            }
+        );
+        // Neither name: refused, both named.
+        let mut none = ardu_defaults();
+        none.remove("MAV_GCS_SYSID");
+        let e = resolve(&none, &RcStated::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("MAV_GCS_SYSID/SYSID_MYGCS"), "{e}");
+    }
+
+    #[test]
+    fn stock_arduplane_throttle_trim_at_minimum_is_accepted() {
+        // ArduPlane's default RC3_TRIM is RC3_MIN (1000): the throttle has no centre.
+        let mut p = ardu_defaults();
+        p.insert("RC3_MIN".into(), 1000.0);
+        p.insert("RC3_TRIM".into(), 1000.0);
+        p.insert("RC3_MAX".into(), 2000.0);
+        let c = resolve(&p, &RcStated::default()).unwrap();
+        assert_eq!(
+            (c.map.throttle.pwm.min, c.map.throttle.pwm.max),
+            (1000, 2000)
+        );
     }
 
     #[test]
@@ -521,22 +726,20 @@ mod tests {
         for (name, v, want) in [
             ("RC_OVERRIDE_TIME", 0.0, "disables"),
             ("RC_OVERRIDE_TIME", 0.1, "shorter"),
+            ("RC_OVERRIDE_TIME", -1.0, "never times out"),
+            ("PTCH_LIM_MAX_DEG", 0.0, "above 0"),
+            ("PTCH_LIM_MIN_DEG", 5.0, "below 0"),
+            ("ROLL_LIMIT_DEG", 120.0, "at most 90"),
             ("RC2_REVERSED", 2.0, "0 or 1"),
             ("RC1_TRIM", 1950.0, "MIN"),
             ("RCMAP_YAW", 1.0, "already used"),
-            ("SYSID_MYGCS", 0.0, "system id"),
+            ("MAV_GCS_SYSID", 0.0, "system id"),
         ] {
             let mut p = ardu_defaults();
             p.insert(name.into(), v);
             let e = resolve(&p, &RcStated::default()).unwrap_err().to_string();
             assert!(e.contains(want), "{name}={v}: {e}");
         }
-        let mut p = ardu_defaults();
-        p.insert("RC_OVERRIDE_TIME".into(), -1.0);
-        assert_eq!(
-            resolve(&p, &RcStated::default()).unwrap().override_time_s,
-            None
-        );
         let stated = RcStated {
             gcs_sysid: Some(1),
             ..RcStated::default()
@@ -545,7 +748,7 @@ mod tests {
             resolve(&ardu_defaults(), &stated)
                 .unwrap_err()
                 .to_string()
-                .contains("SYSID_MYGCS")
+                .contains("MAV_GCS_SYSID")
         );
     }
 
@@ -554,16 +757,23 @@ mod tests {
         let mut c = ParamClient::new(RcStated::default(), (1, 1));
         c.restart(0.0);
         let first = names(&c.poll(0.0));
-        assert_eq!(first.len(), 6);
-        assert!(first.contains(&"RCMAP_PITCH".to_string()));
+        // RCMAP ×4, RC_OVERRIDE_TIME, and both names of each of the four alternates.
+        assert_eq!(first.len(), 13, "{first:?}");
+        for a in ALTERNATES {
+            assert!(first.contains(&a.current.to_string()) && first.contains(&a.old.to_string()));
+        }
         assert!(c.poll(0.5).is_empty(), "no retry before 1 s");
         let p = ardu_defaults();
+        // Current firmware: only the current names answer.
         for n in &first {
-            assert!(c.on_value(&value(n, p[n])));
+            if let Some(v) = p.get(n) {
+                assert!(c.on_value(&value(n, *v)));
+            }
         }
         assert!(!c.on_value(&value("SOMETHING_ELSE", 1.0)));
         let second = names(&c.poll(0.6));
-        assert_eq!(second.len(), 16);
+        // The old names are no longer asked once the current ones answered.
+        assert_eq!(second.len(), 16, "{second:?}");
         assert!(second.contains(&"RC2_REVERSED".to_string()));
         assert_eq!(*c.state(), ReadState::Pending);
         assert!(!c.usable(RcSource::Autopilot) && c.usable(RcSource::Config));
@@ -582,18 +792,46 @@ mod tests {
             "{:?}",
             c.state()
         );
-        // A reconnect starts again; all answered → known.
+        // A reconnect starts again; an older firmware answers to the old names → known.
+        let p = old_firmware();
         c.restart(20.0);
         let all: Vec<String> = names(&c.poll(20.0));
         for n in &all {
-            c.on_value(&value(n, p[n]));
+            if let Some(v) = p.get(n) {
+                c.on_value(&value(n, *v));
+            }
         }
         for n in names(&c.poll(20.1)) {
             c.on_value(&value(&n, p[&n]));
         }
-        assert!(matches!(c.state(), ReadState::Known(k) if k.gcs_sysid == 255));
+        assert!(
+            matches!(c.state(), ReadState::Known(k) if k.gcs_sysid == 255
+                && k.names.unwrap().gcs_sysid == "SYSID_MYGCS"),
+            "{:?}",
+            c.state()
+        );
         // A changed value afterwards is re-checked.
         c.on_value(&value("RC2_REVERSED", 1.0));
         assert!(matches!(c.state(), ReadState::Known(k) if k.map.elevator.pwm.reversed));
+        // A firmware that knows neither name: the read times out naming both.
+        let mut c = ParamClient::new(RcStated::default(), (1, 1));
+        c.restart(0.0);
+        let mut p = ardu_defaults();
+        p.remove("MAV_GCS_SYSID");
+        for k in 0..20 {
+            for n in names(&c.poll(f64::from(k) * 0.5)) {
+                if let Some(v) = p.get(&n) {
+                    c.on_value(&value(&n, *v));
+                }
+            }
+        }
+        let ReadState::Failed(e) = c.state() else {
+            panic!("{:?}", c.state())
+        };
+        let e = e.to_string();
+        assert!(
+            e.contains("MAV_GCS_SYSID or SYSID_MYGCS (unknown firmware)"),
+            "{e}"
+        );
     }
 }

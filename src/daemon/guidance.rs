@@ -38,8 +38,9 @@
 use super::advisory::{self, Instruments, StatusTextEncoder, Step, StepLimits, names};
 use super::command::{self, Target};
 use super::config::ConfigError;
-use super::config::{CommandOutput, Config, ControllerSpec, Mode, RcSource};
+use super::config::{CommandMode, CommandOutput, Config, ControllerSpec, Mode, RcSource};
 use super::conventions::{self, Conventions};
+use super::gate;
 use super::staleness::{self, Fresh};
 use crate::control::detector::{Warning, WarningState};
 use crate::control::procedure::RecoveryProcedure;
@@ -58,6 +59,11 @@ pub const RATE_FILTER_S: f64 = estimate::RATE_FILTER_S;
 pub const RATE_MAX_GAP_S: f64 = estimate::RATE_MAX_GAP_S;
 /// Minimum time between two step advisories, s (no flapping).
 pub const STEP_MIN_GAP_S: f64 = 1.0;
+/// Telemetry missing this long after start is not said as an ERROR: the first streams take a
+/// moment to arrive (connect, SET_MESSAGE_INTERVAL), s.
+pub const STARTUP_GRACE_S: f64 = 5.0;
+/// NAMED_VALUE_FLOAT of the pitch *demand* sent in FBWA (ramped toward `ws_pitch`), deg.
+pub const DEMAND_PITCH: &str = "ws_dem";
 
 /// What guidance is doing.
 #[derive(Debug, Clone, PartialEq)]
@@ -181,6 +187,12 @@ pub struct Guidance {
     commanding: bool,
     rc: Option<Conventions>,
     last_named_s: Option<f64>,
+    first_tick_s: Option<f64>,
+    ever_fresh: bool,
+    gate_closed: Option<gate::Closed>,
+    mode_said: Option<u32>,
+    demand_pitch_rad: Option<f64>,
+    last_tick_s: Option<f64>,
 }
 
 #[derive(Debug, Clone)]
@@ -269,7 +281,22 @@ impl Guidance {
             degraded_reported: false,
             commanding: false,
             last_named_s: None,
+            first_tick_s: None,
+            ever_fresh: false,
+            gate_closed: Some(gate::Closed::NoHeartbeat),
+            mode_said: None,
+            demand_pitch_rad: None,
+            last_tick_s: None,
         }
+    }
+
+    /// Why the airborne gate is closed (`None`: open), as of the last fresh tick.
+    pub fn gate_closed(&self) -> Option<gate::Closed> {
+        self.gate_closed
+    }
+
+    fn reset_warning(&mut self) {
+        self.warning = WarningState::new(Warning::Detector(self.cfg.detector));
     }
 
     /// The RC conventions commands are built with (`None`: not known yet, or unusable: no RC
@@ -357,9 +384,14 @@ impl Guidance {
         }
     }
 
-    fn degraded(&mut self, reason: String) -> GuidanceOutput {
+    fn degraded(&mut self, reason: String, now_s: f64) -> GuidanceOutput {
         let mut advisories = Vec::new();
-        if !self.degraded_reported {
+        // No ERROR for the first seconds after start while the first telemetry arrives.
+        let in_grace = !self.ever_fresh
+            && self
+                .first_tick_s
+                .is_none_or(|t| !(now_s - t >= STARTUP_GRACE_S));
+        if !self.degraded_reported && !in_grace {
             self.degraded_reported = true;
             self.say(
                 &mut advisories,
@@ -400,7 +432,12 @@ impl Guidance {
     pub fn tick(&mut self, tel: &Telemetry, now_s: f64) -> GuidanceOutput {
         if now_s.is_finite() {
             self.estimator.surfaces.advance(now_s, &self.cfg.profile);
+            self.first_tick_s.get_or_insert(now_s);
         }
+        let dt_s = self
+            .last_tick_s
+            .map_or(0.0, |t| (now_s - t).clamp(0.0, 0.2));
+        self.last_tick_s = Some(now_s);
         let fresh = match staleness::check_with(
             tel,
             now_s,
@@ -408,11 +445,12 @@ impl Guidance {
             self.cfg.wind_staleness_s,
         ) {
             Ok(f) => f,
-            Err(d) => return self.degraded(d.to_string()),
+            Err(d) => return self.degraded(d.to_string(), now_s),
         };
         let Some(obs) = self.observe(&fresh, now_s) else {
-            return self.degraded("INVALID ESTIMATE".into());
+            return self.degraded("INVALID ESTIMATE".into(), now_s);
         };
+        self.ever_fresh = true;
         let mut adv = Vec::new();
         if std::mem::take(&mut self.degraded_reported) {
             self.say(
@@ -433,7 +471,30 @@ impl Guidance {
             throttle: obs.throttle,
             f_factor_1km: obs.f_factor_1km,
         };
-        let since = self.warning.update(&obs);
+        // The airborne gate: no warning is raised, nor a command sent, on the ground.
+        let verdict = gate::judge(tel, &obs, now_s, &self.cfg.gate);
+        self.gate_closed = verdict.closed;
+        let since = if self.escape.is_some() {
+            if verdict.hold {
+                self.warning.update(&obs)
+            } else {
+                self.reset_warning();
+                None
+            }
+        } else if verdict.is_open() {
+            if self.cfg.forced_escape && self.warning.since_s().is_none() {
+                // Test and demonstration only (`guidance.forced_escape`): warn at once.
+                self.warning = WarningState::new(Warning::Fixed {
+                    t_s: f64::NEG_INFINITY,
+                });
+            }
+            self.warning.update(&obs)
+        } else {
+            // Nothing accumulated on the ground counts once airborne.
+            self.reset_warning();
+            self.estimator.reset_hazard();
+            None
+        };
         let mut command = None;
         let mut release = None;
         let mut advised: Option<Vec<(&'static str, f64)>> = None;
@@ -463,6 +524,8 @@ impl Guidance {
                     p.reset(&ctx);
                 }
                 self.rta_text = RtaText::default();
+                self.demand_pitch_rad = Some(obs.pitch_rad);
+                self.mode_said = None;
                 self.escape = Some(Escape {
                     heading_rad: obs.yaw_rad,
                     last_step: None,
@@ -477,6 +540,7 @@ impl Guidance {
             }
             (None, true) => {
                 self.escape = None;
+                self.demand_pitch_rad = None;
                 self.say(
                     &mut adv,
                     MavSeverity::MAV_SEVERITY_NOTICE,
@@ -534,13 +598,65 @@ impl Guidance {
                     ..esc.clone()
                 });
             }
+            // The FBWA demand moves toward the escape's pitch target at the configured rate.
+            let demand = {
+                let d = self.demand_pitch_rad.unwrap_or(obs.pitch_rad);
+                let step = self.cfg.demand_rate_radps * dt_s;
+                let d = d + (pitch_ref - d).clamp(-step, step);
+                let d = if d.is_finite() { d } else { pitch_ref };
+                self.demand_pitch_rad = Some(d);
+                d
+            };
             if self.cfg.mode == Mode::Command {
-                command = match self.cfg.command {
+                let mode = flight_mode(tel);
+                let allowed = mode
+                    .and_then(CommandMode::from_plane_mode)
+                    .filter(|m| self.cfg.command_modes.contains(m));
+                command = match (allowed, self.cfg.command) {
+                    (None, _) => {
+                        if self.mode_said != Some(mode.unwrap_or(u32::MAX)) {
+                            self.mode_said = Some(mode.unwrap_or(u32::MAX));
+                            let text = mode_notice(mode, &self.cfg.command_modes);
+                            self.say(&mut adv, MavSeverity::MAV_SEVERITY_WARNING, &text);
+                        }
+                        None
+                    }
                     // Only with the autopilot's conventions known (or stated): no guessing.
-                    CommandOutput::RcOverride(_) => self.rc.and_then(|c| {
-                        command::rc_override(&controls, &c.map, &self.cfg.profile, self.target())
-                    }),
-                    CommandOutput::AttitudeTarget => command::attitude_target(
+                    (Some(CommandMode::Manual), CommandOutput::RcOverride(_)) => {
+                        self.rc.and_then(|c| {
+                            command::rc_override(
+                                &controls,
+                                &c.map,
+                                &self.cfg.profile,
+                                self.target(),
+                            )
+                        })
+                    }
+                    (Some(CommandMode::Fbwa), CommandOutput::RcOverride(_)) => {
+                        match self.rc.and_then(|c| c.limits.map(|l| (c, l))) {
+                            Some((c, lim)) => command::fbwa_override(
+                                demand,
+                                0.0,
+                                controls.throttle,
+                                &lim,
+                                &c.map,
+                                &self.cfg.profile,
+                                self.target(),
+                            ),
+                            None => {
+                                if self.rc.is_some() && self.mode_said != Some(u32::MAX - 1) {
+                                    self.mode_said = Some(u32::MAX - 1);
+                                    self.say(
+                                        &mut adv,
+                                        MavSeverity::MAV_SEVERITY_WARNING,
+                                        "WS ADVISORY ONLY: FBWA LIMITS NOT READ",
+                                    );
+                                }
+                                None
+                            }
+                        }
+                    }
+                    (Some(_), CommandOutput::AttitudeTarget) => command::attitude_target(
                         pitch_ref,
                         0.0,
                         esc.heading_rad,
@@ -548,6 +664,7 @@ impl Guidance {
                         time_boot_ms,
                         self.target(),
                     ),
+                    (Some(_), CommandOutput::RcOverride(_)) => None,
                 };
                 if command.is_some() {
                     self.commanding = true;
@@ -555,13 +672,17 @@ impl Guidance {
                     release = self.release();
                 }
             }
-            advised = Some(match &sop_step {
+            let mut targets = match &sop_step {
                 Some(st) => sop_targets(st),
                 None => vec![
                     (names::PITCH, pitch_ref.to_degrees()),
                     (names::THROTTLE, procedure.throttle),
                 ],
-            });
+            };
+            if self.commanding && flight_mode(tel) == Some(CommandMode::Fbwa.plane_mode()) {
+                targets.push((DEMAND_PITCH, demand.to_degrees()));
+            }
+            advised = Some(targets);
         }
         // NAMED_VALUE_FLOAT at the advisory rate.
         let period = 1.0 / self.cfg.advisory_rate_hz;
@@ -595,6 +716,36 @@ impl Guidance {
                 GuidanceState::Nominal
             },
         }
+    }
+}
+
+/// The autopilot's flight mode (ArduPilot's `custom_mode`), from a HEARTBEAT of an ArduPilot
+/// autopilot with the custom-mode flag; `None` otherwise (no command then).
+pub fn flight_mode(tel: &Telemetry) -> Option<u32> {
+    use crate::link::dialect::{MavAutopilot, MavModeFlag};
+    tel.heartbeat
+        .filter(|h| {
+            h.autopilot == MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA
+                && h.base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+        })
+        .map(|h| h.custom_mode)
+}
+
+/// The WARNING said once when an escape would command but the flight mode does not take
+/// commands (≤ 50 bytes): "WS ADVISORY ONLY IN AUTO: COMMANDS IN FBWA".
+pub fn mode_notice(mode: Option<u32>, allowed: &[CommandMode]) -> String {
+    let list = allowed
+        .iter()
+        .map(|m| m.name())
+        .collect::<Vec<_>>()
+        .join("/");
+    match mode {
+        Some(m) => format!(
+            "WS ADVISORY ONLY IN {}: COMMANDS IN {list}",
+            super::config::plane_mode_name(m)
+        ),
+        None => format!("WS ADVISORY ONLY: MODE UNKNOWN, CMDS IN {list}"),
     }
 }
 
@@ -664,7 +815,12 @@ mod tests {
         };
         Config::from_toml(
             &format!(
-                "[link]\naddress = \"udpin:0.0.0.0:14550\"\n[guidance]\nmode = \"{mode}\"\n[command]\noutput = \"{output}\"\n{stated}"
+                "[link]\naddress = \"udpin:0.0.0.0:14550\"\n[guidance]\nmode = \"{mode}\"\n[command]\noutput = \"{output}\"\n{modes}{stated}",
+                modes = if output == "rc-override" {
+                    "modes = [\"MANUAL\"]\n"
+                } else {
+                    ""
+                }
             ),
             Path::new("test.toml"),
         )
@@ -674,7 +830,25 @@ mod tests {
     /// Telemetry of a 3° approach at 75 m/s from 250 m, all samples received at `t`; from
     /// `loss_from_s` the airspeed falls at 3 m/s² (a downburst's energy loss).
     fn telemetry(t: f64, loss_from_s: f64, throttle: f64) -> Telemetry {
+        telemetry_in(t, loss_from_s, throttle, 0)
+    }
+
+    /// [`telemetry`] with an armed ArduPlane's HEARTBEAT in flight mode `mode` (0 MANUAL,
+    /// 5 FBWA, 15 GUIDED).
+    fn telemetry_in(t: f64, loss_from_s: f64, throttle: f64, mode: u32) -> Telemetry {
+        use crate::link::convert::Heartbeat;
+        use crate::link::dialect::{MavAutopilot, MavModeFlag, MavState, MavType};
         let mut tel = Telemetry::new(GeoOrigin::new(47.0, 8.0, 400.0).unwrap());
+        tel.heartbeat = Some(Heartbeat {
+            received_s: t,
+            mav_type: MavType::MAV_TYPE_FIXED_WING,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+            custom_mode: mode,
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
         let v = 75.0 - 3.0 * (t - loss_from_s).max(0.0);
         let vs = -4.0;
         let h = 250.0 + vs * t;
@@ -738,10 +912,14 @@ mod tests {
         ticks: std::ops::Range<usize>,
         loss_from_s: f64,
     ) -> Vec<GuidanceOutput> {
+        let mode = match g.config().command {
+            CommandOutput::AttitudeTarget => 15,
+            CommandOutput::RcOverride(_) => 0,
+        };
         ticks
             .map(|k| {
                 let t = k as f64 * 0.1;
-                g.tick(&telemetry(t, loss_from_s, 0.3), t + 0.02)
+                g.tick(&telemetry_in(t, loss_from_s, 0.3, mode), t + 0.02)
             })
             .collect()
     }
@@ -780,7 +958,7 @@ mod tests {
         // RC override with full throttle from the trigger on.
         for o in &out[k..] {
             let Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) = &o.command else {
-                panic!("{:?}", o.command)
+                panic!("{:?} {:?}", o.command, texts(o))
             };
             assert_eq!(command::channel(d, map.throttle.channel), Some(2000));
             assert_eq!(d.chan5_raw, u16::MAX);
@@ -1083,5 +1261,127 @@ then = { thrust = "hold", pitch = "hold", roll = "wings-level" }
         assert_eq!(a.len(), b.len());
         assert_eq!(format!("{a:?}"), format!("{b:?}"));
         assert_eq!(a, b);
+    }
+
+    /// Issue: a warning on the runway at 1 kt and TOGA commanded there; at boot, a nose-high
+    /// settling EKF at 7 kt. Nothing is raised or commanded with the gate closed.
+    #[test]
+    fn nothing_is_raised_or_commanded_on_the_ground_disarmed_or_at_boot() {
+        let mut g = Guidance::new(config("command", "rc-override"));
+        let ground = |t: f64, armed: bool, v: f64, pitch_deg: f64| {
+            let mut tel = telemetry_in(t, 0.0, 0.0, 0);
+            if !armed {
+                tel.heartbeat.as_mut().unwrap().base_mode =
+                    crate::link::dialect::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+            }
+            let a = tel.air_data.as_mut().unwrap();
+            a.airspeed_tas_mps = v + 0.3 * (t * 7.0).sin();
+            a.airspeed_eas_mps = a.airspeed_tas_mps;
+            let p = tel.global_position.as_mut().unwrap();
+            p.height_m = 0.0;
+            p.velocity_ned_mps = Vector3::new(v, 0.0, 0.0);
+            tel.attitude.as_mut().unwrap().euler.pitch_rad = pitch_deg.to_radians();
+            tel
+        };
+        for k in 0..600 {
+            let t = f64::from(k) * 0.1;
+            // Disarmed at boot (nose-high EKF, 7 kt), then armed on the runway at 1 kt.
+            let tel = if t < 20.0 {
+                ground(t, false, 3.6, 70.0)
+            } else {
+                ground(t, true, 0.5, 0.0)
+            };
+            let o = g.tick(&tel, t + 0.02);
+            assert!(o.command.is_none(), "{t}: {:?}", o.command);
+            assert_ne!(o.state, GuidanceState::Warning, "{t}: {:?}", texts(&o));
+        }
+        assert!(g.gate_closed().is_some());
+        // Forced escape (tests only) still waits for the gate.
+        let mut cfg = config("command", "rc-override");
+        cfg.forced_escape = true;
+        let mut g = Guidance::new(cfg);
+        let o = g.tick(&ground(1.0, true, 30.0, 0.0), 1.02);
+        assert_eq!(o.state, GuidanceState::Nominal);
+        let o = g.tick(&telemetry_in(1.1, 100.0, 0.3, 0), 1.12);
+        assert_eq!(o.state, GuidanceState::Warning);
+    }
+
+    #[test]
+    fn commands_only_in_the_listed_modes_fbwa_sticks_are_ramped_demands() {
+        let mut cfg = config("command", "rc-override");
+        cfg.command_modes = vec![CommandMode::Fbwa];
+        cfg.forced_escape = true;
+        let CommandOutput::RcOverride(map) = cfg.command else {
+            panic!()
+        };
+        let mut g = Guidance::new(cfg.clone());
+        // FBWA limits as ArduPlane's defaults (25 / -20 / 65 deg).
+        let mut c = conventions::from_config(&cfg, map);
+        c.limits = Some(conventions::AttitudeLimits {
+            pitch_max_rad: 25f64.to_radians(),
+            pitch_min_rad: -20f64.to_radians(),
+            roll_rad: 65f64.to_radians(),
+        });
+        g.set_conventions(Some(c));
+        // In AUTO: advisory only, said once.
+        let mut said = 0;
+        for k in 0..20 {
+            let t = f64::from(k) * 0.1;
+            let o = g.tick(&telemetry_in(t, 100.0, 0.3, 10), t + 0.02);
+            assert!(o.command.is_none());
+            said += texts(&o)
+                .iter()
+                .filter(|(_, s)| s == "WS ADVISORY ONLY IN AUTO: COMMANDS IN FBWA")
+                .count();
+        }
+        assert_eq!(said, 1);
+        // In FBWA: the pitch stick moves from the current pitch (2 deg) toward the target at
+        // 5 deg/s, never jumping to an end.
+        let mut ch2 = Vec::new();
+        for k in 20..80 {
+            let t = f64::from(k) * 0.1;
+            let o = g.tick(&telemetry_in(t, 100.0, 0.3, 5), t + 0.02);
+            let Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) = &o.command else {
+                panic!("{t}: {:?}", texts(&o))
+            };
+            ch2.push(command::channel(d, 2).unwrap());
+            assert_eq!(command::channel(d, 3), Some(2000), "TOGA direct");
+        }
+        // The demand started at the warning from the pitch then (2 deg → 1540 µs) and has
+        // moved 0.5 deg per tick since (2 s in AUTO), toward the procedure's target.
+        assert!((1540..=1700).contains(&ch2[0]), "{ch2:?}");
+        for w in ch2.windows(2) {
+            // 5 deg/s over 0.1 s = 0.5 deg = 10 µs at 25 deg per 500 µs.
+            assert!(w[1] >= w[0] && w[1] - w[0] <= 11, "{ch2:?}");
+        }
+        let target_deg = g.procedure.pitch_reference_rad().unwrap().to_degrees();
+        let want = 1500.0 + target_deg / 25.0 * 500.0;
+        assert!(
+            (f64::from(*ch2.last().unwrap()) - want).abs() <= 2.0,
+            "{ch2:?} vs {want}"
+        );
+        // Back to AUTO mid-escape: the override is handed back.
+        let o = g.tick(&telemetry_in(8.0, 100.0, 0.3, 10), 8.02);
+        assert!(o.command.is_none() && o.release.is_some());
+    }
+
+    #[test]
+    fn no_error_during_the_startup_grace() {
+        let mut g = Guidance::new(config("advisory", "rc-override"));
+        let empty = Telemetry::new(GeoOrigin::new(47.0, 8.0, 400.0).unwrap());
+        let mut errors = Vec::new();
+        for k in 0..80 {
+            let t = f64::from(k) * 0.1;
+            let o = g.tick(&empty, t);
+            if texts(&o)
+                .iter()
+                .any(|(sev, _)| *sev == MavSeverity::MAV_SEVERITY_ERROR)
+            {
+                errors.push(t);
+            }
+        }
+        // Said once, after the 5 s grace, not at 0 s.
+        assert_eq!(errors.len(), 1, "{errors:?}");
+        assert!(errors[0] >= STARTUP_GRACE_S - 1e-9, "{errors:?}");
     }
 }

@@ -12,12 +12,15 @@ pub mod command;
 pub mod commands;
 pub mod config;
 pub mod conventions;
+pub mod gate;
 pub mod guidance;
+pub mod handback;
 pub mod notify;
 pub mod params;
 pub mod replay;
 pub mod service;
 pub mod staleness;
+pub mod streams;
 
 pub use config::{Config, ConfigError, Mode};
 pub use guidance::{Guidance, GuidanceOutput, GuidanceState};

@@ -75,7 +75,9 @@
 use super::config::{CommandOutput, Config, ConfigError, Mode, RcSource, TickMode};
 use super::conventions::{ParamClient, ReadState};
 use super::guidance::{Guidance, GuidanceOutput, GuidanceState};
+use super::handback::{self, HandBack};
 use super::notify::Notifier;
+use super::streams::{self, StreamMonitor};
 use crate::link::convert::{GeoOrigin, Telemetry, UpdateOutcome};
 use crate::link::dialect::{
     COMMAND_LONG_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavModeFlag, MavSeverity, MavState,
@@ -99,8 +101,17 @@ pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
 pub const FALLBACK_PERIODS: f64 = 1.5;
 /// With telemetry ticks, at least this fraction of the period separates two ticks.
 pub const MIN_TICK_FRACTION: f64 = 0.9;
-/// MAVLink message ids the loop asks the autopilot to stream.
-pub const STREAMED_IDS: [u32; 5] = [30, 74, 33, 11020, 168];
+/// MAVLink message ids the loop asks the autopilot to stream at `link.stream_rate_hz`: the
+/// guidance inputs (ATTITUDE, VFR_HUD, GLOBAL_POSITION_INT, AOA_SSA, WIND) and RC_CHANNELS
+/// (the hand-back's confirmation).
+pub const STREAMED_IDS: [u32; 6] = [30, 74, 33, 11020, 168, 65];
+/// EXTENDED_SYS_STATE (the autopilot's landed state, for the airborne gate), asked at
+/// [`LANDED_STATE_RATE_HZ`].
+pub const LANDED_STATE_ID: u32 = 245;
+/// The rate EXTENDED_SYS_STATE is asked at, Hz.
+pub const LANDED_STATE_RATE_HZ: f64 = 2.0;
+/// At shutdown, the longest wait for the RC override's hand-back to be confirmed, s.
+pub const SHUTDOWN_HANDBACK_S: f64 = 1.5;
 
 /// A received message as the loop sees it.
 #[derive(Debug, Clone)]
@@ -273,11 +284,14 @@ pub fn rc_notice(state: &ReadState, source: RcSource, own_system: u32) -> (MavSe
             let gcs = if u32::from(c.gcs_sysid) == own_system {
                 String::new()
             } else {
-                format!(", SYSID_MYGCS {}", c.gcs_sysid)
+                format!(" GCS {}", c.gcs_sysid)
             };
+            let names = c
+                .names
+                .map_or(String::new(), |n| format!(" ({})", n.gcs_sysid));
             (
                 MavSeverity::MAV_SEVERITY_NOTICE,
-                format!("WS COMMANDS READY: RC PARAMS READ{gcs}"),
+                format!("WS COMMANDS READY: RC PARAMS READ{names}{gcs}"),
             )
         }
         ReadState::Pending if source == RcSource::Config => (
@@ -320,10 +334,12 @@ pub fn heartbeat(state: &GuidanceState) -> MavMessage {
 
 /// MAV_CMD_SET_MESSAGE_INTERVAL for each streamed input at `rate_hz`.
 pub fn stream_requests(rate_hz: f64, target_system: u8, target_component: u8) -> Vec<MavMessage> {
-    let interval_us = (1e6 / rate_hz).round() as f32;
     STREAMED_IDS
         .iter()
-        .map(|&id| {
+        .map(|&id| (id, rate_hz))
+        .chain([(LANDED_STATE_ID, LANDED_STATE_RATE_HZ)])
+        .map(|(id, hz)| {
+            let interval_us = (1e6 / hz).round() as f32;
             MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
                 param1: id as f32,
                 param2: interval_us,
@@ -391,6 +407,14 @@ pub struct ServiceStats {
     pub rc_conventions_known: Option<bool>,
     /// Messages dropped because the outgoing queue was full or closed.
     pub send_failures: u64,
+    /// Streams asked again because a rate fell below the asked one.
+    pub stream_rerequests: u64,
+    /// Autopilot reboots detected (HEARTBEAT back after a gap, `time_boot_ms` going back).
+    pub autopilot_reboots: u64,
+    /// RC override hand-backs confirmed by RC_CHANNELS.
+    pub handbacks_confirmed: u64,
+    /// Hand-backs repeated to their bound without a confirmation.
+    pub handbacks_unconfirmed: u64,
     /// WATCHDOG=1 sent.
     pub watchdog_pings: u64,
     /// Ticks whose guidance state was degraded.
@@ -433,6 +457,10 @@ struct Loop {
     params: Option<ParamClient>,
     rc_source: RcSource,
     rc_said: Option<String>,
+    streams: StreamMonitor,
+    handback: Option<HandBack>,
+    last_override: Option<crate::link::dialect::RC_CHANNELS_OVERRIDE_DATA>,
+    rc_before: Option<crate::link::convert::RcChannels>,
 }
 
 impl Loop {
@@ -464,6 +492,145 @@ impl Loop {
             if self.send(m) {
                 self.stats.stream_requests_sent += 1;
             }
+        }
+        let now = self.now_s();
+        self.streams.requested(now);
+    }
+
+    /// A command went out: remember it (the hand-back watches its values); the first of a
+    /// commanding period also remembers the RC inputs before it.
+    fn on_command_sent(&mut self, m: &MavMessage) {
+        if let MavMessage::RC_CHANNELS_OVERRIDE(d) = m {
+            if self.last_override.is_none() && self.handback.is_none() {
+                self.rc_before = self.pipeline.telemetry.rc_channels;
+            }
+            self.last_override = Some(d.clone());
+            // A new command supersedes a hand-back in progress.
+            self.handback = None;
+        }
+    }
+
+    /// A release went out: start confirming it.
+    fn on_release_sent(&mut self, m: MavMessage) {
+        let Some(c) = self.pipeline.guidance.conventions().copied() else {
+            return;
+        };
+        let now = self.now_s();
+        let confirmable = self.pipeline.telemetry.rc_channels.is_some();
+        self.handback = Some(HandBack::new(
+            m,
+            self.last_override.as_ref(),
+            self.rc_before.as_ref(),
+            &c.map,
+            confirmable,
+            now,
+        ));
+        self.last_override = None;
+    }
+
+    /// Repeat a hand-back not yet confirmed; say how it ended.
+    fn poll_handback(&mut self) {
+        let now = self.now_s();
+        let Some(h) = self.handback.as_mut() else {
+            return;
+        };
+        if let Some(m) = h.due(now) {
+            if self.send(m) {
+                self.stats.releases_sent += 1;
+            }
+            return;
+        }
+        self.finish_handback();
+    }
+
+    fn finish_handback(&mut self) {
+        let Some(h) = self.handback.as_ref() else {
+            return;
+        };
+        match h.state() {
+            handback::State::Pending => return,
+            handback::State::Confirmed(dt) => {
+                self.stats.handbacks_confirmed += 1;
+                info!(
+                    after_s = dt,
+                    releases = h.sends(),
+                    "RC override hand-back confirmed by RC_CHANNELS"
+                );
+            }
+            handback::State::Unconfirmed { confirmable } => {
+                self.stats.handbacks_unconfirmed += 1;
+                let text = if confirmable {
+                    "WS RC RELEASE NOT CONFIRMED BY RC_CHANNELS"
+                } else {
+                    "WS RC RELEASE SENT, NO RC_CHANNELS TO CONFIRM"
+                };
+                if confirmable {
+                    warn!(releases = h.sends(), "{text}");
+                    for m in self
+                        .pipeline
+                        .guidance
+                        .statustext(MavSeverity::MAV_SEVERITY_WARNING, text)
+                    {
+                        if self.send(m) {
+                            self.stats.advisories_sent += 1;
+                        }
+                    }
+                } else {
+                    info!(releases = h.sends(), "{text}");
+                }
+            }
+        }
+        self.handback = None;
+    }
+
+    /// An autopilot message: stream rates, reboots, the hand-back's confirmation.
+    fn watch_autopilot(&mut self, m: &MavMessage) {
+        let now = self.now_s();
+        let (id, boot) = match m {
+            MavMessage::ATTITUDE(d) => (30, Some(f64::from(d.time_boot_ms) / 1e3)),
+            MavMessage::SYSTEM_TIME(d) => (2, Some(f64::from(d.time_boot_ms) / 1e3)),
+            MavMessage::VFR_HUD(_) => (74, None),
+            MavMessage::GLOBAL_POSITION_INT(d) => (33, Some(f64::from(d.time_boot_ms) / 1e3)),
+            MavMessage::HEARTBEAT(_) => (0, None),
+            MavMessage::RC_CHANNELS(_) => {
+                if let (Some(h), Some(rc)) =
+                    (self.handback.as_mut(), self.pipeline.telemetry.rc_channels)
+                    && h.on_rc_channels(&rc)
+                {
+                    self.finish_handback();
+                }
+                (65, None)
+            }
+            _ => return,
+        };
+        let hb = matches!(m, MavMessage::HEARTBEAT(_));
+        if let Some(streams::Action::Rebooted) = self.streams.on_message(id, boot, hb, now) {
+            self.stats.autopilot_reboots += 1;
+            warn!("autopilot rebooted: streams and RC conventions asked again");
+            for t in self.pipeline.guidance.statustext(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                "WS AUTOPILOT REBOOT: STREAMS, RC PARAMS RE-READ",
+            ) {
+                if self.send(t) {
+                    self.stats.advisories_sent += 1;
+                }
+            }
+            self.request_streams();
+            self.restart_params();
+        }
+    }
+
+    /// About once a second: a stream below its rate is asked again (with a back-off).
+    fn poll_streams(&mut self) {
+        let now = self.now_s();
+        if let Some(streams::Action::RequestAgain) = self.streams.poll(now) {
+            self.stats.stream_rerequests += 1;
+            let rates: Vec<String> = streams::WATCHED_IDS
+                .iter()
+                .map(|id| format!("{id}:{:.1}", self.streams.rate_hz(*id, now)))
+                .collect();
+            warn!(rates_hz = %rates.join(" "), "streams below the asked rate: asked again");
+            self.request_streams();
         }
     }
 
@@ -561,16 +728,18 @@ impl Loop {
         let now_s = self.now_s();
         let out = self.pipeline.tick(now_s);
         self.stats.ticks += 1;
-        if let Some(c) = out.command
-            && self.send(c)
-        {
-            self.stats.commands_sent += 1;
+        if let Some(c) = out.command {
+            self.on_command_sent(&c);
+            if self.send(c) {
+                self.stats.commands_sent += 1;
+            }
         }
         if let Some(r) = out.release {
-            if self.send(r) {
+            if self.send(r.clone()) {
                 self.stats.releases_sent += 1;
             }
-            info!(t_s = now_s, "RC override handed back");
+            self.on_release_sent(r);
+            info!(t_s = now_s, "RC override handed back (confirming)");
         }
         for m in out.advisories {
             if let MavMessage::STATUSTEXT(d) = &m
@@ -658,6 +827,10 @@ pub async fn run<I: Inbound>(
         params,
         rc_source,
         rc_said: None,
+        streams: StreamMonitor::new(cfg.stream_rate_hz),
+        handback: None,
+        last_override: None,
+        rc_before: None,
         state: GuidanceState::Degraded("STARTING".into()),
         pipeline,
         outgoing,
@@ -693,6 +866,7 @@ pub async fn run<I: Inbound>(
                 }
                 prev_instant = Some(at);
                 lp.poll_params();
+                lp.poll_handback();
                 let due = match tick_mode {
                     TickMode::Interval => true,
                     TickMode::Telemetry => lp.last_telemetry_tick.is_none_or(|t| {
@@ -705,6 +879,7 @@ pub async fn run<I: Inbound>(
                 }
             }
             _ = beat.tick() => {
+                lp.poll_streams();
                 let hb = heartbeat(&lp.state);
                 if lp.send(hb) {
                     lp.stats.heartbeats_sent += 1;
@@ -741,6 +916,14 @@ pub async fn run<I: Inbound>(
                 let r = m.into_received();
                 let now_s = lp.now_s();
                 let complete = lp.pipeline.ingest(&r.header, &r.message, now_s);
+                {
+                    let cfg = lp.pipeline.guidance.config();
+                    if r.header.system_id == u32::from(cfg.target_system)
+                        && r.header.component_id == cfg.target_component
+                    {
+                        lp.watch_autopilot(&r.message);
+                    }
+                }
                 for m in lp.own_params.answer(&r.message) {
                     if lp.send(m) {
                         lp.stats.own_param_values_sent += 1;
@@ -793,11 +976,41 @@ pub async fn run<I: Inbound>(
     notifier.stopping(status);
     let was_commanding = lp.pipeline.guidance.is_commanding();
     for m in lp.pipeline.stop() {
-        lp.send(m);
+        let release = matches!(m, MavMessage::RC_CHANNELS_OVERRIDE(_));
+        lp.send(m.clone());
+        if release {
+            lp.on_release_sent(m);
+        }
     }
     if was_commanding {
         lp.stats.releases_sent += 1;
-        info!("RC override handed back at shutdown");
+        info!("RC override handed back at shutdown (confirming)");
+    }
+    // The hand-back is repeated until RC_CHANNELS shows the override gone (or its bound),
+    // reading the link meanwhile, before the link closes.
+    if end == ServiceEnd::Shutdown {
+        let until = Instant::now() + Duration::from_secs_f64(SHUTDOWN_HANDBACK_S);
+        while lp.handback.is_some() && Instant::now() < until {
+            tokio::select! {
+                m = incoming.recv() => {
+                    let Some(m) = m else { break };
+                    let r = m.into_received();
+                    let now_s = lp.now_s();
+                    lp.pipeline.ingest(&r.header, &r.message, now_s);
+                    let cfg = lp.pipeline.guidance.config();
+                    if r.header.system_id == u32::from(cfg.target_system)
+                        && r.header.component_id == cfg.target_component
+                    {
+                        lp.watch_autopilot(&r.message);
+                    }
+                }
+                () = tokio::time::sleep(Duration::from_millis(10)) => lp.poll_handback(),
+            }
+        }
+        if lp.handback.is_some() {
+            lp.stats.handbacks_unconfirmed += 1;
+            warn!("RC override hand-back not confirmed before shutdown");
+        }
     }
     // Let the link take the last messages (the release, "guidance off") before the caller
     // drops the input channel, which ends the link task (at most 1 s).

@@ -73,9 +73,9 @@ use crate::sim::atmosphere::{self, RHO0_KGPM3};
 use crate::{frames, units};
 use mavlink::dialects::ardupilotmega::{
     AOA_SSA_DATA, ATTITUDE_DATA, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA, HIGHRES_IMU_DATA,
-    HighresImuUpdatedFlags, LOCAL_POSITION_NED_DATA, MavAutopilot, MavMessage, MavModeFlag,
-    MavState, MavSysStatusSensor, MavSysStatusSensorExtended, MavType, SYS_STATUS_DATA,
-    VFR_HUD_DATA, WIND_DATA,
+    HighresImuUpdatedFlags, LOCAL_POSITION_NED_DATA, MavAutopilot, MavLandedState, MavMessage,
+    MavModeFlag, MavState, MavSysStatusSensor, MavSysStatusSensorExtended, MavType,
+    SYS_STATUS_DATA, VFR_HUD_DATA, WIND_DATA,
 };
 use nalgebra::Vector3;
 use std::f64::consts::TAU;
@@ -762,6 +762,28 @@ pub struct TelemetryCounters {
     pub ignored: u64,
 }
 
+/// RC_CHANNELS (65), decoded: what the autopilot takes as its RC inputs (an RC override in
+/// force shows here).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RcChannels {
+    /// Local receive time, s.
+    pub received_s: f64,
+    /// The autopilot's `time_boot_ms`, s.
+    pub time_boot_s: f64,
+    /// Channels the receiver has.
+    pub count: u8,
+    /// Channel 1–18 PWM, µs (`raw_us[0]` is channel 1; UINT16_MAX: unused).
+    pub raw_us: [u16; 18],
+}
+
+impl RcChannels {
+    /// Channel `ch` (1-based) in µs, if present.
+    pub fn channel(&self, ch: u8) -> Option<u16> {
+        let v = *self.raw_us.get(usize::from(ch).checked_sub(1)?)?;
+        (v != u16::MAX && ch <= self.count.max(8)).then_some(v)
+    }
+}
+
 /// HEARTBEAT, decoded.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Heartbeat {
@@ -1018,6 +1040,11 @@ pub struct Telemetry {
     pub aoa_ssa: Option<AoaSsa>,
     /// Latest WIND.
     pub wind: Option<WindEstimate>,
+    /// Latest EXTENDED_SYS_STATE's landed state (the autopilot's own on-ground / in-air
+    /// judgement; ArduPlane sends it when asked) and its local receive time, s.
+    pub landed: Option<(MavLandedState, f64)>,
+    /// Latest RC_CHANNELS (the autopilot's RC inputs, overrides included).
+    pub rc_channels: Option<RcChannels>,
     /// Counters.
     pub counters: TelemetryCounters,
     /// The most recent rejection.
@@ -1068,6 +1095,8 @@ impl Telemetry {
             imu: None,
             aoa_ssa: None,
             wind: None,
+            landed: None,
+            rc_channels: None,
             counters: TelemetryCounters::default(),
             last_rejection: None,
         }
@@ -1120,6 +1149,34 @@ impl Telemetry {
                 });
             }
             MavMessage::SYS_STATUS(m) => self.sys_status = Some(decode_sys_status(m, t)?),
+            MavMessage::EXTENDED_SYS_STATE(m) => self.landed = Some((m.landed_state, t)),
+            MavMessage::RC_CHANNELS(m) => {
+                self.rc_channels = Some(RcChannels {
+                    received_s: t,
+                    time_boot_s: f64::from(m.time_boot_ms) / 1e3,
+                    count: m.chancount,
+                    raw_us: [
+                        m.chan1_raw,
+                        m.chan2_raw,
+                        m.chan3_raw,
+                        m.chan4_raw,
+                        m.chan5_raw,
+                        m.chan6_raw,
+                        m.chan7_raw,
+                        m.chan8_raw,
+                        m.chan9_raw,
+                        m.chan10_raw,
+                        m.chan11_raw,
+                        m.chan12_raw,
+                        m.chan13_raw,
+                        m.chan14_raw,
+                        m.chan15_raw,
+                        m.chan16_raw,
+                        m.chan17_raw,
+                        m.chan18_raw,
+                    ],
+                });
+            }
             MavMessage::ATTITUDE(m) => self.attitude = Some(decode_attitude(m, t)?),
             MavMessage::VFR_HUD(m) => self.air_data = Some(decode_vfr_hud(m, t)?),
             MavMessage::GLOBAL_POSITION_INT(m) => {

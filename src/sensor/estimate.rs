@@ -203,6 +203,13 @@ impl Estimator {
         self.wind_rate.reset();
     }
 
+    /// On the ground: the rates and the trailing 1-km mean start again (nothing measured while
+    /// not flying counts once airborne).
+    pub fn reset_hazard(&mut self) {
+        self.reset_rates();
+        self.trail = TrailingMeanF::new(ffactor::F_AVERAGING_LENGTH_M);
+    }
+
     /// The last air-data wind estimate, NED, m/s.
     pub fn wind_ned_mps(&self) -> Vector3<f64> {
         self.wind_ned_mps

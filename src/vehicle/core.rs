@@ -183,7 +183,12 @@ impl VehicleCore {
                 t_s: scenario.encounter.warning_time_s,
             }),
             warning_since_s: None,
-            encoder: TelemetryEncoder::new(EncoderConfig::new(origin)),
+            encoder: TelemetryEncoder::new(EncoderConfig {
+                // The sticks of an RC override act as the surfaces here, as in ArduPlane's
+                // MANUAL: that is the mode reported.
+                mode: crate::link::dialect::PlaneMode::PLANE_MODE_MANUAL,
+                ..EncoderConfig::new(origin)
+            }),
             schedules: vec![Schedule::new(0.0, dt)],
             link: 0,
             f_mean,
@@ -331,6 +336,18 @@ impl VehicleCore {
     /// The autopilot's wind estimate (what WIND sends), NED, m/s.
     pub fn wind_estimate_ned_mps(&self) -> nalgebra::Vector3<f64> {
         self.wind_ekf.wind_ned_mps()
+    }
+
+    /// The flight mode HEARTBEAT reports (default MANUAL: an RC override's sticks act as the
+    /// surfaces here; SET_ATTITUDE_TARGET is taken in any mode, unlike ArduPlane, which takes
+    /// it in GUIDED only).
+    pub fn set_flight_mode(&mut self, mode: crate::link::dialect::PlaneMode) {
+        self.encoder.config.mode = mode;
+    }
+
+    /// The flight mode HEARTBEAT reports.
+    pub fn flight_mode(&self) -> crate::link::dialect::PlaneMode {
+        self.encoder.config.mode
     }
 
     /// Serve `n` links (≥ 1), each with its own telemetry schedule (new ones start at the

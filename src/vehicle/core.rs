@@ -5,7 +5,7 @@
 //!
 //! # Commands (as ArduPlane treats them, `shared/reference/mavlink.md` §3)
 //! - RC_CHANNELS_OVERRIDE and MANUAL_CONTROL are honoured only from the system ids in
-//!   [`VehicleCore::gcs_sysids`] (ArduPilot: only `SYSID_MYGCS`, default 255). The default,
+//!   [`VehicleCore::gcs_sysids`] (ArduPilot: only `MAV_GCS_SYSID`, `SYSID_MYGCS` before 4.7, default 255). The default,
 //!   [`DEFAULT_GCS_SYSIDS`], is 255 (a GCS) and 1 (the daemon's default system id: a
 //!   companion on the vehicle's own system), so the daemon's default configuration can fly
 //!   it; `--gcs-sysid 255` emulates ArduPilot exactly. Others are counted
@@ -27,7 +27,7 @@
 //!   movement on a joystick and the pitch of a vehicle": stick forward is nose down; ArduPlane
 //!   calls `manual_override(channel_pitch, x, …, reversed = true)`).
 //! - PARAM_REQUEST_READ / PARAM_REQUEST_LIST / PARAM_SET: the [`ParamTable`]
-//!   ([`ParamTable::arduplane_rc`]: ArduPlane's defaults, `SYSID_MYGCS` = the first GCS id,
+//!   ([`ParamTable::arduplane_rc`]: ArduPlane's defaults, `MAV_GCS_SYSID` = the first GCS id,
 //!   `RC_OVERRIDE_TIME` = [`DEFAULT_FRESH_S`]).
 //! - SET_ATTITUDE_TARGET (ArduPlane GUIDED semantics): roll from `q` is applied when the
 //!   attitude is not ignored or the roll-rate-ignore bit is clear, pitch likewise with the
@@ -112,9 +112,9 @@ pub struct VehicleCore {
     direct: AxisValues<Option<(f64, f64)>>,
     target: AttitudeTarget,
     /// System ids whose RC_CHANNELS_OVERRIDE / MANUAL_CONTROL are honoured (the first is
-    /// reported as `SYSID_MYGCS`).
+    /// reported as `MAV_GCS_SYSID`).
     pub gcs_sysids: Vec<u8>,
-    /// The parameter table (RCMAP_*, RCn_*, SYSID_MYGCS, RC_OVERRIDE_TIME, …).
+    /// The parameter table (RCMAP_*, RCn_*, MAV_GCS_SYSID, RC_OVERRIDE_TIME, FBWA limits, …).
     pub params: ParamTable,
     pitch_hold: PitchHold,
     gains: LoopGains,
@@ -223,12 +223,12 @@ impl VehicleCore {
         core
     }
 
-    /// SYSID_THISMAV, the scenario's facts (read-only) and link 0's stream rates.
+    /// MAV_SYSID, the scenario's facts (read-only) and link 0's stream rates.
     fn add_vehicle_params(&mut self, scenario: &Scenario) {
         use MavParamType::{MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_REAL32};
         let facts: [(&str, MavParamType, f64); 4] = [
             (
-                "SYSID_THISMAV",
+                "MAV_SYSID",
                 MAV_PARAM_TYPE_INT16,
                 f64::from(VEHICLE_SYSTEM_ID),
             ),
@@ -641,7 +641,7 @@ impl VehicleCore {
     fn param(&mut self, msg: &MavMessage) -> Vec<MavMessage> {
         self.counters.commands += 1;
         if let Some(&id) = self.gcs_sysids.first() {
-            let _ = self.params.force("SYSID_MYGCS", f32::from(id));
+            let _ = self.params.force("MAV_GCS_SYSID", f32::from(id));
         }
         let out = self
             .params

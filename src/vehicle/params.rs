@@ -271,8 +271,9 @@ impl ParamTable {
     /// The parameters a companion needs to command by RC override, with ArduPlane's defaults
     /// except where stated: `RCMAP_ROLL/PITCH/THROTTLE/YAW` (1, 2, 3, 4; from `map`),
     /// `RC1…RC16_MIN/TRIM/MAX/REVERSED` (1100/1500/1900/0, `RC_Channel.cpp`),
-    /// `SYSID_MYGCS` (255) and `RC_OVERRIDE_TIME` (ArduPlane 3 s; here `override_time_s`).
-    /// RCMAP_* and SYSID_MYGCS are read-only (ArduPilot applies RCMAP after a reboot; the
+    /// `MAV_GCS_SYSID` (255; ArduPilot 4.7's name for `SYSID_MYGCS`), `RC_OVERRIDE_TIME`
+    /// (ArduPlane 3 s; here `override_time_s`) and the FBWA limits `PTCH_LIM_MAX_DEG` 25,
+    /// `PTCH_LIM_MIN_DEG` −20, `ROLL_LIMIT_DEG` 65 (read-only). RCMAP_* and MAV_GCS_SYSID are read-only (ArduPilot applies RCMAP after a reboot; the
     /// endpoint takes both from its command line).
     ///
     /// # Panics
@@ -327,13 +328,22 @@ impl ParamTable {
             .expect("fixed names");
         }
         t.add(
-            "SYSID_MYGCS",
+            "MAV_GCS_SYSID",
             MAV_PARAM_TYPE_INT16,
             f32::from(gcs_sysid),
             true,
             Some((1.0, 255.0)),
         )
         .expect("fixed names");
+        // FBWA's stick scaling, ArduPlane 4.7 defaults (`Parameters.cpp`, as read from SITL).
+        for (name, v, range) in [
+            ("PTCH_LIM_MAX_DEG", 25.0, (0.0, 90.0)),
+            ("PTCH_LIM_MIN_DEG", -20.0, (-90.0, 0.0)),
+            ("ROLL_LIMIT_DEG", 65.0, (0.0, 90.0)),
+        ] {
+            t.add(name, MAV_PARAM_TYPE_REAL32, v, true, Some(range))
+                .expect("fixed names");
+        }
         t.add(
             "RC_OVERRIDE_TIME",
             MAV_PARAM_TYPE_REAL32,
@@ -430,7 +440,7 @@ mod tests {
     #[test]
     fn read_by_name_and_index_list_and_set() {
         let mut t = ParamTable::arduplane_rc([1, 2, 3, 4], 255, 3.0);
-        assert_eq!(t.len(), 4 + 16 * 4 + 2);
+        assert_eq!(t.len(), 4 + 16 * 4 + 2 + 3);
         let n = t.len() as u16;
         // By name (index −1).
         let (out, _) = t.handle(&read("RC2_REVERSED", -1)).unwrap();
@@ -447,7 +457,7 @@ mod tests {
             ("RC2_MIN", 1100.0),
             ("RC2_TRIM", 1500.0),
             ("RC2_MAX", 1900.0),
-            ("SYSID_MYGCS", 255.0),
+            ("MAV_GCS_SYSID", 255.0),
             ("RC_OVERRIDE_TIME", 3.0),
         ] {
             let (out, _) = t.handle(&read(name, -1)).unwrap();
@@ -479,7 +489,7 @@ mod tests {
             ("RC2_MIN", 1100.5, 1100.0),
             ("RC2_MAX", 2500.0, 1900.0),
             ("RCMAP_PITCH", 5.0, 2.0),
-            ("SYSID_MYGCS", 1.0, 255.0),
+            ("MAV_GCS_SYSID", 1.0, 255.0),
         ] {
             let (out, changed) = t.handle(&set(name, v)).unwrap();
             assert!(!changed, "{name}");

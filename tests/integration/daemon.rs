@@ -38,7 +38,9 @@ fn config(extra: &str, sc: &shearguard::scenario::Scenario) -> Config {
 }
 
 fn command_toml(stream: &str) -> String {
-    format!("{stream}\n[guidance]\nmode = \"command\"\n[command]\noutput = \"rc-override\"\n")
+    format!(
+        "{stream}\n[guidance]\nmode = \"command\"\n[command]\noutput = \"rc-override\"\nmodes = [\"MANUAL\"]\n"
+    )
 }
 
 /// What the fake vehicle saw from the loop: (virtual time s, message).
@@ -210,7 +212,9 @@ async fn shutdown_releases_the_override_and_says_so() {
     assert_eq!(stats.end, Some(ServiceEnd::Shutdown));
     // In the escape at 15 s: commands, then at the shutdown the release and a WARNING.
     let n = out.len();
-    let tail: Vec<&MavMessage> = out[n.saturating_sub(3)..].iter().map(|(_, m)| m).collect();
+    // The release, the WARNING, then the release repeated (this endpoint sends no RC_CHANNELS
+    // to confirm it by: five sends in all, 50 ms apart; `daemon::handback`).
+    let tail: Vec<&MavMessage> = out[n.saturating_sub(7)..].iter().map(|(_, m)| m).collect();
     assert!(out.iter().any(|(_, m)| is_command(m)));
     let rel = tail.iter().position(|m| is_release(m)).expect("released");
     let warn = tail
@@ -222,7 +226,16 @@ async fn shutdown_releases_the_override_and_says_so() {
         })
         .expect("a 'guidance off' warning");
     assert!(rel < warn, "{tail:?}");
-    assert_eq!(stats.releases_sent, 1);
+    assert_eq!(
+        tail.iter().filter(|m| is_release(m)).count() as u32,
+        shearguard::daemon::handback::UNCONFIRMABLE_REPEATS,
+        "{tail:?}"
+    );
+    assert_eq!(
+        stats.releases_sent,
+        u64::from(shearguard::daemon::handback::UNCONFIRMABLE_REPEATS)
+    );
+    assert_eq!(stats.handbacks_unconfirmed, 1);
     // systemd heard STATUS lines, watchdog pings (every second of the 15) and STOPPING last.
     let pings = got.iter().filter(|g| *g == "WATCHDOG=1").count();
     assert!((14..=16).contains(&pings), "{pings} pings in 15 s at 1 Hz");
@@ -258,7 +271,17 @@ async fn shutdown_releases_the_override_and_says_so() {
         .collect();
     assert_eq!(
         requests,
-        [30, 74, 33, 11020, 168].map(|id| (id, 100_000.0)),
+        // The guidance inputs and RC_CHANNELS at 10 Hz, EXTENDED_SYS_STATE at 2 Hz (asked
+        // once: the streams hold their rate here, so none is asked again).
+        [
+            (30, 100_000.0),
+            (74, 100_000.0),
+            (33, 100_000.0),
+            (11020, 100_000.0),
+            (168, 100_000.0),
+            (65, 100_000.0),
+            (245, 500_000.0)
+        ],
         "SET_MESSAGE_INTERVAL at 10 Hz for the inputs"
     );
     // The vehicle honoured them: every tick came from a complete set.

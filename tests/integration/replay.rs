@@ -16,9 +16,26 @@ const T0_US: u64 = 1_765_000_000_000_000;
 /// heartbeat every second from another sender (which guidance must ignore). Returns the
 /// record offsets.
 fn write_log(path: &Path, from_s: f64, to_s: f64) -> Vec<u64> {
+    write_log_in(
+        path,
+        from_s,
+        to_s,
+        shearguard::link::dialect::PlaneMode::PLANE_MODE_MANUAL,
+    )
+}
+
+/// A log of the vehicle reporting flight mode `mode` (MANUAL: RC overrides are surfaces;
+/// GUIDED: attitude targets).
+fn write_log_in(
+    path: &Path,
+    from_s: f64,
+    to_s: f64,
+    mode: shearguard::link::dialect::PlaneMode,
+) -> Vec<u64> {
     let scenario = shearguard::scenario::load("paper-severe").unwrap();
     let controller = shearguard::control::build_for("procedure", &scenario).unwrap();
     let mut core = VehicleCore::new(&scenario, controller, ChannelMap::default());
+    core.set_flight_mode(mode);
     let mut w = TlogWriter::create(path).unwrap();
     let mut offsets = Vec::new();
     let mut offset = 0u64;
@@ -59,7 +76,12 @@ fn write_log(path: &Path, from_s: f64, to_s: f64) -> Vec<u64> {
 fn command_config(output: &str) -> Config {
     Config::from_toml(
         &format!(
-            "[link]\naddress = \"udpin:127.0.0.1:14550\"\n[guidance]\nmode = \"command\"\n[command]\noutput = \"{output}\"\n"
+            "[link]\naddress = \"udpin:127.0.0.1:14550\"\n[guidance]\nmode = \"command\"\n[command]\noutput = \"{output}\"\n{modes}",
+            modes = if output == "rc-override" {
+                "modes = [\"MANUAL\"]\n"
+            } else {
+                ""
+            }
         ),
         Path::new("replay-test.toml"),
     )
@@ -76,15 +98,27 @@ fn short_log(tag: &str) -> (crate::util::TempDir, PathBuf, Vec<u64>) {
 
 #[test]
 fn replay_is_identical_at_max_and_ten_times() {
-    let (_dir, p, _) = short_log("replay-speeds");
+    let (_dir, p_manual, _) = short_log("replay-speeds");
+    let p_guided = p_manual.with_file_name("guided.tlog");
+    write_log_in(
+        &p_guided,
+        21.0,
+        25.0,
+        shearguard::link::dialect::PlaneMode::PLANE_MODE_GUIDED,
+    );
     for output in ["rc-override", "attitude-target"] {
+        let p = if output == "rc-override" {
+            &p_manual
+        } else {
+            &p_guided
+        };
         let mut live = Vec::new();
-        let fast = replay::replay(&p, command_config(output), Speed::Max, false, |e| {
+        let fast = replay::replay(p, command_config(output), Speed::Max, false, |e| {
             live.push(e.clone());
         })
         .unwrap();
         let paced = replay::replay(
-            &p,
+            p,
             command_config(output),
             Speed::Factor(10.0),
             false,
@@ -106,8 +140,9 @@ fn replay_is_identical_at_max_and_ten_times() {
         let kinds: Vec<EventKind> = fast.events.iter().map(|e| e.kind).collect();
         let first = |k| kinds.iter().position(|&x| x == k);
         let trig = first(EventKind::Trigger).expect("a trigger in the log");
-        assert!(first(EventKind::Degraded) < first(EventKind::Restored));
-        assert!(first(EventKind::Restored).unwrap() < trig);
+        // The inputs complete within the start-up grace: no ERROR, so no "restored" either.
+        assert!(first(EventKind::Degraded) <= first(EventKind::Restored));
+        assert!(first(EventKind::Restored).is_none_or(|r| r < trig));
         let crit = fast
             .events
             .iter()

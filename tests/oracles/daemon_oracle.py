@@ -50,7 +50,8 @@ def send_telemetry(m, t, t_boot_ms):
     lat = 39.85 + (v * t) / 111_034.0
     m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_FIXED_WING,
                          mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                         mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 15,
+                         mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                         | mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 15,
                          mavutil.mavlink.MAV_STATE_ACTIVE)
     m.mav.vfr_hud_send(v, v, 0, 30, h, 0.0)
     m.mav.global_position_int_send(t_boot_ms, int(lat * 1e7), int(-104.67 * 1e7),

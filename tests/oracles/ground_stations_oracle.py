@@ -63,7 +63,7 @@ def start(tmp, p1, p2=None):
         det = tomllib.load(f).get("detector", {})
     with open(cfg, "w") as f:
         f.write(f'[link]\naddress = "udpout:127.0.0.1:{p1}"\n[guidance]\nmode = "command"\n'
-                '[command]\noutput = "rc-override"\n[detector]\n'
+                '[command]\noutput = "rc-override"\nmodes = ["MANUAL"]\n[detector]\n'
                 + "".join(f"{k} = {float(v)!r}\n" for k, v in det.items()))
     dmn = subprocess.Popen([BIN, "daemon", "--config", cfg], stderr=subprocess.PIPE, text=True)
     return veh, dmn

@@ -58,7 +58,9 @@ def free_port():
 
 def arduplane_params(rc2_reversed):
     p = {"RCMAP_ROLL": 1, "RCMAP_PITCH": 2, "RCMAP_THROTTLE": 3, "RCMAP_YAW": 4,
-         "SYSID_MYGCS": 255, "RC_OVERRIDE_TIME": 3.0}
+         "MAV_GCS_SYSID": 255, "RC_OVERRIDE_TIME": 3.0,
+         # FBWA limits, ArduPlane 4.7 names and defaults (read from ArduPlane SITL).
+         "PTCH_LIM_MAX_DEG": 25.0, "PTCH_LIM_MIN_DEG": -20.0, "ROLL_LIMIT_DEG": 65.0}
     for ch in range(1, 17):
         p[f"RC{ch}_MIN"] = 1100
         p[f"RC{ch}_TRIM"] = 1500
@@ -74,7 +76,8 @@ def send_telemetry(m, t, t_boot_ms):
     lat = 39.85 + (v * t) / 111_034.0
     m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_FIXED_WING,
                          mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                         mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0,
+                         mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                         | mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 0,
                          mavutil.mavlink.MAV_STATE_ACTIVE)
     m.mav.vfr_hud_send(v, v, 0, 30, h, 0.0)
     m.mav.global_position_int_send(t_boot_ms, int(lat * 1e7), int(-104.67 * 1e7),
@@ -97,7 +100,8 @@ def fly(rc2_reversed, stated_reversed=None):
         with open(cfg, "w") as f:
             f.write(f'[link]\naddress = "udpin:127.0.0.1:{port}"\nstream_rate_hz = 0\n'
                     '[guidance]\nmode = "command"\n'
-                    f'[command]\noutput = "rc-override"\nsource = "autopilot"\n{stated}')
+                    f'[command]\noutput = "rc-override"\nsource = "autopilot"\nmodes = ["MANUAL"]\n'
+                    f'{stated}')
         proc = subprocess.Popen([BIN, "daemon", "--config", cfg],
                                 stderr=subprocess.PIPE, text=True)
         try:
@@ -157,9 +161,13 @@ def run(port, params, names):
 
 def check_run(label, result, pitch_above):
     first, asked, unanswered, texts = result
-    if unanswered:
-        fail(f"{label}: asked for parameters an ArduPlane does not have: {sorted(unanswered)}")
-    for n in ("RCMAP_PITCH", "RCMAP_ROLL", "RC2_REVERSED", "RC2_TRIM", "SYSID_MYGCS",
+    # The names of firmware before ArduPilot 4.7 / 4.5 are asked beside the current ones (the
+    # daemon cannot know which it talks to); nothing else may be unanswered.
+    older = {"SYSID_MYGCS", "LIM_PITCH_MAX", "LIM_PITCH_MIN", "LIM_ROLL_CD"}
+    if set(unanswered) - older:
+        fail(f"{label}: asked for parameters an ArduPlane does not have: "
+             f"{sorted(set(unanswered) - older)}")
+    for n in ("RCMAP_PITCH", "RCMAP_ROLL", "RC2_REVERSED", "RC2_TRIM", "MAV_GCS_SYSID",
               "RC_OVERRIDE_TIME"):
         if n not in asked:
             fail(f"{label}: the daemon never asked for {n} (asked {sorted(asked)})")
@@ -168,8 +176,8 @@ def check_run(label, result, pitch_above):
     msg, sysid, compid, asked_before, offtrim = first
     if (sysid, compid) != (255, 191):
         fail(f"{label}: override from {sysid}/{compid}; ArduPilot takes it only from "
-             "SYSID_MYGCS 255")
-    for n in ("RCMAP_PITCH", "RC2_REVERSED", "RC2_TRIM", "SYSID_MYGCS"):
+             "MAV_GCS_SYSID")
+    for n in ("RCMAP_PITCH", "RC2_REVERSED", "RC2_TRIM", "MAV_GCS_SYSID"):
         if n not in asked_before:
             fail(f"{label}: an override went out before {n} was read")
     raw = [msg.chan1_raw, msg.chan2_raw, msg.chan3_raw, msg.chan4_raw]

@@ -59,8 +59,9 @@ pub const RATE_FILTER_S: f64 = estimate::RATE_FILTER_S;
 pub const RATE_MAX_GAP_S: f64 = estimate::RATE_MAX_GAP_S;
 /// Minimum time between two step advisories, s (no flapping).
 pub const STEP_MIN_GAP_S: f64 = 1.0;
-/// Telemetry missing this long after start is not said as an ERROR: the first streams take a
-/// moment to arrive (connect, SET_MESSAGE_INTERVAL), s.
+/// Telemetry missing before, and this long after, the autopilot's first HEARTBEAT is not said
+/// as an ERROR: the first streams take a moment to arrive (SET_MESSAGE_INTERVAL, a booting
+/// autopilot), s. Once telemetry has been fresh, a loss is said at once.
 pub const STARTUP_GRACE_S: f64 = 5.0;
 /// NAMED_VALUE_FLOAT of the pitch *demand* sent in FBWA (ramped toward `ws_pitch`), deg.
 pub const DEMAND_PITCH: &str = "ws_dem";
@@ -432,7 +433,11 @@ impl Guidance {
     pub fn tick(&mut self, tel: &Telemetry, now_s: f64) -> GuidanceOutput {
         if now_s.is_finite() {
             self.estimator.surfaces.advance(now_s, &self.cfg.profile);
-            self.first_tick_s.get_or_insert(now_s);
+            // The start-up grace counts from the autopilot's first HEARTBEAT (a daemon
+            // started before the autopilot waits for it; streams take a moment after).
+            if tel.heartbeat.is_some() {
+                self.first_tick_s.get_or_insert(now_s);
+            }
         }
         let dt_s = self
             .last_tick_s
@@ -1370,9 +1375,17 @@ then = { thrust = "hold", pitch = "hold", roll = "wings-level" }
         let mut g = Guidance::new(config("advisory", "rc-override"));
         let empty = Telemetry::new(GeoOrigin::new(47.0, 8.0, 400.0).unwrap());
         let mut errors = Vec::new();
-        for k in 0..80 {
+        // No autopilot for 10 s: nothing said; then its HEARTBEAT alone: said 5 s later.
+        for k in 0..100 {
+            let o = g.tick(&empty, f64::from(k) * 0.1);
+            assert!(texts(&o).is_empty(), "{:?}", texts(&o));
+        }
+        let mut hb_only = telemetry_in(0.0, 100.0, 0.3, 0);
+        hb_only.attitude = None;
+        for k in 100..180 {
             let t = f64::from(k) * 0.1;
-            let o = g.tick(&empty, t);
+            hb_only.heartbeat.as_mut().unwrap().received_s = t;
+            let o = g.tick(&hb_only, t);
             if texts(&o)
                 .iter()
                 .any(|(sev, _)| *sev == MavSeverity::MAV_SEVERITY_ERROR)
@@ -1382,6 +1395,6 @@ then = { thrust = "hold", pitch = "hold", roll = "wings-level" }
         }
         // Said once, after the 5 s grace, not at 0 s.
         assert_eq!(errors.len(), 1, "{errors:?}");
-        assert!(errors[0] >= STARTUP_GRACE_S - 1e-9, "{errors:?}");
+        assert!(errors[0] >= 10.0 + STARTUP_GRACE_S - 1e-9, "{errors:?}");
     }
 }

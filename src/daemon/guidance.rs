@@ -61,7 +61,7 @@ pub const RATE_MAX_GAP_S: f64 = estimate::RATE_MAX_GAP_S;
 pub const STEP_MIN_GAP_S: f64 = 1.0;
 /// Telemetry missing before, and this long after, the autopilot's first HEARTBEAT is not said
 /// as an ERROR: the first streams take a moment to arrive (SET_MESSAGE_INTERVAL, a booting
-/// autopilot), s. Once telemetry has been fresh, a loss is said at once.
+/// autopilot coming up at its default 1 Hz), s. After it, a loss is said at once.
 pub const STARTUP_GRACE_S: f64 = 5.0;
 /// NAMED_VALUE_FLOAT of the pitch *demand* sent in FBWA (ramped toward `ws_pitch`), deg.
 pub const DEMAND_PITCH: &str = "ws_dem";
@@ -189,7 +189,6 @@ pub struct Guidance {
     rc: Option<Conventions>,
     last_named_s: Option<f64>,
     first_tick_s: Option<f64>,
-    ever_fresh: bool,
     gate_closed: Option<gate::Closed>,
     mode_said: Option<u32>,
     demand_pitch_rad: Option<f64>,
@@ -283,7 +282,6 @@ impl Guidance {
             commanding: false,
             last_named_s: None,
             first_tick_s: None,
-            ever_fresh: false,
             gate_closed: Some(gate::Closed::NoHeartbeat),
             mode_said: None,
             demand_pitch_rad: None,
@@ -388,10 +386,9 @@ impl Guidance {
     fn degraded(&mut self, reason: String, now_s: f64) -> GuidanceOutput {
         let mut advisories = Vec::new();
         // No ERROR for the first seconds after start while the first telemetry arrives.
-        let in_grace = !self.ever_fresh
-            && self
-                .first_tick_s
-                .is_none_or(|t| !(now_s - t >= STARTUP_GRACE_S));
+        let in_grace = self
+            .first_tick_s
+            .is_none_or(|t| !(now_s - t >= STARTUP_GRACE_S));
         if !self.degraded_reported && !in_grace {
             self.degraded_reported = true;
             self.say(
@@ -455,7 +452,6 @@ impl Guidance {
         let Some(obs) = self.observe(&fresh, now_s) else {
             return self.degraded("INVALID ESTIMATE".into(), now_s);
         };
-        self.ever_fresh = true;
         let mut adv = Vec::new();
         if std::mem::take(&mut self.degraded_reported) {
             self.say(

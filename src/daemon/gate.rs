@@ -77,8 +77,9 @@ pub fn judge(tel: &Telemetry, obs: &Observation, now_s: f64, cfg: &GateConfig) -
     let on_ground = tel.landed.is_some_and(|(s, t)| {
         (now_s - t).abs() <= LANDED_FRESH_S && s == MavLandedState::MAV_LANDED_STATE_ON_GROUND
     });
-    let slow = !(obs.airspeed_mps >= cfg.min_airspeed_mps);
-    let low = !(obs.height_m >= cfg.min_height_m);
+    // NaN counts as below (never opens the gate).
+    let slow = obs.airspeed_mps.is_nan() || obs.airspeed_mps < cfg.min_airspeed_mps;
+    let low = obs.height_m.is_nan() || obs.height_m < cfg.min_height_m;
     let fundamental = match hb {
         None => Some(Closed::NoHeartbeat),
         Some(h) if !h.armed() => Some(Closed::Disarmed),

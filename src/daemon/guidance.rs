@@ -388,7 +388,7 @@ impl Guidance {
         // No ERROR for the first seconds after start while the first telemetry arrives.
         let in_grace = self
             .first_tick_s
-            .is_none_or(|t| !(now_s - t >= STARTUP_GRACE_S));
+            .is_none_or(|t| now_s.is_nan() || now_s - t < STARTUP_GRACE_S);
         if !self.degraded_reported && !in_grace {
             self.degraded_reported = true;
             self.say(

@@ -366,17 +366,19 @@ pub fn attitude_target(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::daemon::config::RcChannel;
     use crate::sim::aircraft::Aircraft;
 
-    const T: Target = Target {
+    /// The autopilot (system 1, component 1).
+    pub(crate) const T: Target = Target {
         system: 1,
         component: 1,
     };
 
-    fn map() -> RcMap {
+    /// Channels 1–4, 1000/1500/2000 µs, none reversed.
+    pub(crate) fn map() -> RcMap {
         let ch = |channel| RcChannel {
             channel,
             pwm: PwmRange::default(),
@@ -389,7 +391,8 @@ mod tests {
         }
     }
 
-    fn profile() -> ActuatorProfile {
+    /// The embedded 737-800's paper profile.
+    pub(crate) fn profile() -> ActuatorProfile {
         Aircraft::b737_800("paper").unwrap().profile
     }
 
@@ -540,33 +543,6 @@ mod tests {
             assert!((f64::from(*a) - b).abs() < 1e-7, "{:?} vs {expect:?}", d.q);
         }
     }
-}
-
-#[cfg(test)]
-mod fbwa_tests {
-    use super::*;
-    use crate::daemon::config::RcChannel;
-
-    fn map() -> RcMap {
-        let ch = |c| RcChannel {
-            channel: c,
-            pwm: PwmRange::default(),
-        };
-        RcMap {
-            aileron: ch(1),
-            elevator: ch(2),
-            throttle: RcChannel {
-                channel: 3,
-                pwm: PwmRange {
-                    min: 1000,
-                    trim: 1000,
-                    max: 2000,
-                    reversed: false,
-                },
-            },
-            rudder: ch(4),
-        }
-    }
 
     /// ArduPlane SITL (PTCH_LIM_MAX_DEG 25, PTCH_LIM_MIN_DEG −20): ch2 1800 µs held gave
     /// +14.5°, 1200 µs −11.3° (measured by the reporter); the limits predict +15 / −12.
@@ -577,20 +553,17 @@ mod fbwa_tests {
             pitch_min_rad: -20f64.to_radians(),
             roll_rad: 65f64.to_radians(),
         };
-        let prof = crate::sim::aircraft::Aircraft::b737_800("paper")
-            .unwrap()
-            .profile;
-        let t = Target {
-            system: 1,
-            component: 1,
-        };
+        let prof = profile();
+        // ArduPlane's stock throttle channel: RC3_TRIM = RC3_MIN.
+        let mut map = map();
+        map.throttle.pwm.trim = map.throttle.pwm.min;
         let get = |p: f64, r: f64, thr: f64| {
             let Some(MavMessage::RC_CHANNELS_OVERRIDE(m)) =
-                fbwa_override(p.to_radians(), r.to_radians(), thr, &lim, &map(), &prof, t)
+                fbwa_override(p.to_radians(), r.to_radians(), thr, &lim, &map, &prof, T)
             else {
                 panic!()
             };
-            mapped_values(&m, &map())
+            mapped_values(&m, &map)
         };
         assert_eq!(get(15.0, 0.0, 1.0)[1], Some(1800));
         assert_eq!(get(-12.0, 0.0, 1.0)[1], Some(1200));
@@ -602,6 +575,6 @@ mod fbwa_tests {
         assert_eq!(v[0], Some(1750));
         assert_eq!(v[3], Some(1500));
         assert_eq!(v[2], Some(2000));
-        assert!(fbwa_override(f64::NAN, 0.0, 1.0, &lim, &map(), &prof, t).is_none());
+        assert!(fbwa_override(f64::NAN, 0.0, 1.0, &lim, &map, &prof, T).is_none());
     }
 }

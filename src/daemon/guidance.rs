@@ -190,7 +190,8 @@ pub struct Guidance {
     last_named_s: Option<f64>,
     first_tick_s: Option<f64>,
     gate_closed: Option<gate::Closed>,
-    mode_said: Option<u32>,
+    /// The advisory-only notice said in this escape (said once each).
+    mode_said: Option<ModeNotice>,
     demand_pitch_rad: Option<f64>,
     last_tick_s: Option<f64>,
 }
@@ -200,6 +201,15 @@ struct Escape {
     heading_rad: f64,
     last_step: Option<StepKey>,
     last_step_s: f64,
+}
+
+/// Why an escape is advisory only in command mode (each said once per escape and cause).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ModeNotice {
+    /// The flight mode (ArduPlane number; `None`: not known) is not in `command.modes`.
+    NotListed(Option<u32>),
+    /// FBWA, but the autopilot's attitude limits were not read.
+    NoLimits,
 }
 
 /// What the current advisory step is, to tell a change from a repeat.
@@ -615,8 +625,8 @@ impl Guidance {
                     .filter(|m| self.cfg.command_modes.contains(m));
                 command = match (allowed, self.cfg.command) {
                     (None, _) => {
-                        if self.mode_said != Some(mode.unwrap_or(u32::MAX)) {
-                            self.mode_said = Some(mode.unwrap_or(u32::MAX));
+                        if self.mode_said != Some(ModeNotice::NotListed(mode)) {
+                            self.mode_said = Some(ModeNotice::NotListed(mode));
                             let text = mode_notice(mode, &self.cfg.command_modes);
                             self.say(&mut adv, MavSeverity::MAV_SEVERITY_WARNING, &text);
                         }
@@ -645,8 +655,9 @@ impl Guidance {
                                 self.target(),
                             ),
                             None => {
-                                if self.rc.is_some() && self.mode_said != Some(u32::MAX - 1) {
-                                    self.mode_said = Some(u32::MAX - 1);
+                                if self.rc.is_some() && self.mode_said != Some(ModeNotice::NoLimits)
+                                {
+                                    self.mode_said = Some(ModeNotice::NoLimits);
                                     self.say(
                                         &mut adv,
                                         MavSeverity::MAV_SEVERITY_WARNING,

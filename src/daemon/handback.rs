@@ -150,21 +150,7 @@ impl HandBack {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::daemon::command::Target;
-    use crate::daemon::config::{PwmRange, RcChannel};
-
-    fn map() -> RcMap {
-        let ch = |c| RcChannel {
-            channel: c,
-            pwm: PwmRange::default(),
-        };
-        RcMap {
-            aileron: ch(1),
-            elevator: ch(2),
-            throttle: ch(3),
-            rudder: ch(4),
-        }
-    }
+    use crate::daemon::command::tests::{T, map, profile};
 
     fn rc(t: f64, v: [u16; 4]) -> RcChannels {
         let mut raw = [0u16; 18];
@@ -186,13 +172,8 @@ mod tests {
                 rudder_rad: 0.0,
             },
             &map(),
-            &crate::sim::aircraft::Aircraft::b737_800("paper")
-                .unwrap()
-                .profile,
-            Target {
-                system: 1,
-                component: 1,
-            },
+            &profile(),
+            T,
         ) else {
             panic!()
         };
@@ -205,13 +186,7 @@ mod tests {
 
     #[test]
     fn repeated_until_rc_channels_show_the_override_gone() {
-        let release = command::rc_release(
-            &map(),
-            Target {
-                system: 1,
-                component: 1,
-            },
-        );
+        let release = command::rc_release(&map(), T);
         let before = rc(0.0, [1500, 1500, 1000, 1500]);
         let l = last([2000, 1800, 2000, 1500]);
         let mut h = HandBack::new(release, Some(&l), Some(&before), &map(), true, 10.0);
@@ -230,13 +205,7 @@ mod tests {
 
     #[test]
     fn gives_up_after_the_bound_and_says_so_without_rc_channels() {
-        let release = command::rc_release(
-            &map(),
-            Target {
-                system: 1,
-                component: 1,
-            },
-        );
+        let release = command::rc_release(&map(), T);
         let l = last([2000, 1800, 2000, 1500]);
         let mut h = HandBack::new(release.clone(), Some(&l), None, &map(), true, 0.0);
         let mut t = 0.0;

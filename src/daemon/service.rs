@@ -583,6 +583,22 @@ impl Loop {
         self.handback = None;
     }
 
+    /// Whether `h` is the autopilot's (the configured target system and component).
+    fn from_autopilot(&self, h: &MavHeader) -> bool {
+        let cfg = self.pipeline.guidance.config();
+        h.system_id == u32::from(cfg.target_system) && h.component_id == cfg.target_component
+    }
+
+    /// A received message into the telemetry ([`Pipeline::ingest`]: returns whether a
+    /// telemetry tick is due) and, if it is the autopilot's, its stream and hand-back watch.
+    fn receive(&mut self, r: &Received, now_s: f64) -> bool {
+        let complete = self.pipeline.ingest(&r.header, &r.message, now_s);
+        if self.from_autopilot(&r.header) {
+            self.watch_autopilot(&r.message);
+        }
+        complete
+    }
+
     /// An autopilot message: stream rates, reboots, the hand-back's confirmation.
     fn watch_autopilot(&mut self, m: &MavMessage) {
         let now = self.now_s();
@@ -915,15 +931,7 @@ pub async fn run<I: Inbound>(
                 let Some(m) = m else { break ServiceEnd::LinkClosed };
                 let r = m.into_received();
                 let now_s = lp.now_s();
-                let complete = lp.pipeline.ingest(&r.header, &r.message, now_s);
-                {
-                    let cfg = lp.pipeline.guidance.config();
-                    if r.header.system_id == u32::from(cfg.target_system)
-                        && r.header.component_id == cfg.target_component
-                    {
-                        lp.watch_autopilot(&r.message);
-                    }
-                }
+                let complete = lp.receive(&r, now_s);
                 for m in lp.own_params.answer(&r.message) {
                     if lp.send(m) {
                         lp.stats.own_param_values_sent += 1;
@@ -937,13 +945,8 @@ pub async fn run<I: Inbound>(
                         lp.stats.heartbeats_sent += 1;
                     }
                 }
-                if matches!(r.message, MavMessage::PARAM_VALUE(_)) {
-                    let cfg = lp.pipeline.guidance.config();
-                    if r.header.system_id == u32::from(cfg.target_system)
-                        && r.header.component_id == cfg.target_component
-                    {
-                        lp.on_param_value(&r.message);
-                    }
+                if matches!(r.message, MavMessage::PARAM_VALUE(_)) && lp.from_autopilot(&r.header) {
+                    lp.on_param_value(&r.message);
                 }
                 if complete && tick_mode == TickMode::Telemetry {
                     // The autopilot's clock spaces the ticks (see `Pipeline::ingest`); the local
@@ -996,13 +999,7 @@ pub async fn run<I: Inbound>(
                     let Some(m) = m else { break };
                     let r = m.into_received();
                     let now_s = lp.now_s();
-                    lp.pipeline.ingest(&r.header, &r.message, now_s);
-                    let cfg = lp.pipeline.guidance.config();
-                    if r.header.system_id == u32::from(cfg.target_system)
-                        && r.header.component_id == cfg.target_component
-                    {
-                        lp.watch_autopilot(&r.message);
-                    }
+                    lp.receive(&r, now_s);
                 }
                 () = tokio::time::sleep(Duration::from_millis(10)) => lp.poll_handback(),
             }

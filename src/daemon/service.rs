@@ -584,7 +584,7 @@ impl Loop {
     }
 
     /// Whether `h` is the autopilot's (the configured target system and component).
-    fn from_autopilot(&self, h: &MavHeader) -> bool {
+    fn is_autopilot(&self, h: &MavHeader) -> bool {
         let cfg = self.pipeline.guidance.config();
         h.system_id == u32::from(cfg.target_system) && h.component_id == cfg.target_component
     }
@@ -593,7 +593,7 @@ impl Loop {
     /// telemetry tick is due) and, if it is the autopilot's, its stream and hand-back watch.
     fn receive(&mut self, r: &Received, now_s: f64) -> bool {
         let complete = self.pipeline.ingest(&r.header, &r.message, now_s);
-        if self.from_autopilot(&r.header) {
+        if self.is_autopilot(&r.header) {
             self.watch_autopilot(&r.message);
         }
         complete
@@ -945,7 +945,7 @@ pub async fn run<I: Inbound>(
                         lp.stats.heartbeats_sent += 1;
                     }
                 }
-                if matches!(r.message, MavMessage::PARAM_VALUE(_)) && lp.from_autopilot(&r.header) {
+                if matches!(r.message, MavMessage::PARAM_VALUE(_)) && lp.is_autopilot(&r.header) {
                     lp.on_param_value(&r.message);
                 }
                 if complete && tick_mode == TickMode::Telemetry {

@@ -56,6 +56,10 @@ enum Command {
     /// autopilot (system 1, component 1) on a MAVLink 2 UDP link; RC_CHANNELS_OVERRIDE,
     /// MANUAL_CONTROL and SET_ATTITUDE_TARGET override the controller while fresh (< 0.5 s).
     Vehicle(link::VehicleArgs),
+    /// The scenario's 737-800 and its microburst as the physics of a real ArduPlane SITL
+    /// (`arduplane --model JSON:127.0.0.1`): answers SITL's servo frames on UDP 9002 with
+    /// the aircraft's state, so that ArduPlane flies the 737 through the burst.
+    SitlPhysics(link::SitlPhysicsArgs),
     /// Policy files (`policies/*.onnx`): show, evaluate, or write a random one for tests.
     Policy {
         #[command(subcommand)]
@@ -129,6 +133,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Miele { file, json } => flight::miele_cmd(file.as_deref(), json),
         Command::Evaluate(a) => evaluate::evaluate_cmd(a),
         Command::Vehicle(a) => link::vehicle_cmd(a),
+        Command::SitlPhysics(a) => link::sitl_physics_cmd(a),
         Command::Policy { command } => learn::policy_cmd(command),
         Command::Signal { command } => distill::signal_cmd(command),
         Command::Train(a) => learn::train(*a),

@@ -181,6 +181,80 @@ pub(crate) fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `sitl-physics`.
+#[derive(clap::Args, Debug)]
+pub(crate) struct SitlPhysicsArgs {
+    /// Scenario name (embedded or scenarios/NAME.toml) or path: the aircraft and its wind.
+    #[arg(long, default_value = "paper-severe")]
+    scenario: String,
+    /// UDP address to listen on (ArduPilot SITL's `--model JSON:HOST` sends to port 9002).
+    #[arg(long, default_value = "127.0.0.1:9002")]
+    bind: std::net::SocketAddr,
+    /// Start this many seconds earlier along the scenario's trimmed flight path, s (ArduPlane
+    /// needs 20-40 s to align and arm; the trim is held until its throttle leaves idle).
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
+    lead_s: f64,
+    /// Stop this many physics seconds after ArduPlane engaged (default: the scenario's
+    /// duration); 0: run until interrupted.
+    #[arg(long, allow_negative_numbers = true)]
+    run_s: Option<f64>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `sitl-physics`: the scenario's 737-800 and wind as ArduPilot SITL's JSON physics.
+pub(crate) fn sitl_physics_cmd(a: SitlPhysicsArgs) -> Result<ExitCode> {
+    use shearguard::vehicle::json_physics::{JsonPhysics, ServoMap};
+    if !(a.lead_s.is_finite() && (0.0..=600.0).contains(&a.lead_s)) {
+        anyhow::bail!("--lead-s {}: need 0..=600 s", a.lead_s);
+    }
+    let scenario = scenario::load(&a.scenario)?;
+    let run_s = match a.run_s {
+        None => Some(scenario.duration_s),
+        Some(0.0) => None,
+        Some(v) if v.is_finite() && v > 0.0 => Some(v),
+        Some(v) => anyhow::bail!("--run-s {v}: need > 0 (or 0 for no limit)"),
+    };
+    let physics = JsonPhysics::new(&scenario, a.lead_s, ServoMap::default());
+    eprintln!(
+        "sitl-physics: {} as ArduPilot SITL JSON physics on udp {} (start ArduPlane with --model JSON:{})",
+        scenario.name,
+        a.bind,
+        a.bind.ip()
+    );
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("tokio runtime")?;
+    let sum = rt.block_on(shearguard::vehicle::run_json_physics(
+        physics,
+        a.bind,
+        run_s,
+        async {
+            let _ = tokio::signal::ctrl_c().await;
+        },
+    ))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&sum)?);
+    } else {
+        println!(
+            "frames {} (resent {}, restarts {}, bad {}), engaged at {:?} s, ended at {:.2} s ({}), min height {:?} m, max alpha {:?} deg",
+            sum.frames,
+            sum.resent,
+            sum.restarts,
+            sum.bad_frames,
+            sum.engaged_at_s,
+            sum.t_s,
+            sum.outcome,
+            sum.min_height_m.map(|h| (h * 10.0).round() / 10.0),
+            sum.max_alpha_rad
+                .map(|a| (a.to_degrees() * 100.0).round() / 100.0),
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 pub(crate) fn vehicle_cmd(a: VehicleArgs) -> Result<ExitCode> {
     use shearguard::vehicle::{self, ChannelMap, VehicleCore, VehicleOptions};
     let links = a

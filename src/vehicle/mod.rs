@@ -35,6 +35,7 @@
 pub mod channels;
 pub mod core;
 pub mod intervals;
+pub mod json_physics;
 pub mod params;
 pub mod services;
 
@@ -513,6 +514,94 @@ pub fn run_blocking(core: VehicleCore, opts: VehicleOptions) -> Result<RunSummar
         );
         v.run_until(std::future::pending()).await
     })
+}
+
+/// What a JSON-physics run did.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct JsonPhysicsSummary {
+    /// Frames stepped.
+    pub frames: u64,
+    /// Frames SITL sent again (no answer for 10 s), answered again.
+    pub resent: u64,
+    /// SITL restarts seen (its frame counter going back).
+    pub restarts: u64,
+    /// Datagrams that were not servo frames (counted, dropped).
+    pub bad_frames: u64,
+    /// Physics time at which ArduPlane took over, s.
+    pub engaged_at_s: Option<f64>,
+    /// Physics time at the end, s.
+    pub t_s: f64,
+    /// Lowest height above the runway after ArduPlane engaged, m.
+    pub min_height_m: Option<f64>,
+    /// Highest α after ArduPlane engaged, rad.
+    pub max_alpha_rad: Option<f64>,
+    /// The aircraft's outcome at the end (the scenario's rules: stall, crash, running).
+    pub outcome: String,
+}
+
+/// Serve `physics` to an ArduPilot SITL started with `--model JSON:ADDR` on the UDP socket
+/// `bind` (SITL sends to port 9002), answering each servo frame to its sender, until `stop`
+/// resolves or the scenario's duration is flown after ArduPlane engaged (`run_s`: physics
+/// seconds, `None` for no limit). A datagram that is not a servo frame is counted and dropped.
+///
+/// # Errors
+/// [`VehicleError::BadOption`] when the socket cannot be bound.
+pub async fn run_json_physics(
+    mut physics: json_physics::JsonPhysics,
+    bind: std::net::SocketAddr,
+    run_s: Option<f64>,
+    stop: impl std::future::Future<Output = ()>,
+) -> Result<JsonPhysicsSummary, VehicleError> {
+    use json_physics::{FrameOutcome, ServoFrame};
+    let sock = tokio::net::UdpSocket::bind(bind)
+        .await
+        .map_err(|e| VehicleError::BadOption(format!("JSON physics: bind {bind}: {e}")))?;
+    let mut sum = JsonPhysicsSummary::default();
+    let mut buf = [0u8; 256];
+    tokio::pin!(stop);
+    loop {
+        tokio::select! {
+            () = &mut stop => break,
+            r = sock.recv_from(&mut buf) => {
+                let Ok((n, from)) = r else { continue };
+                let Ok(frame) = ServoFrame::parse(&buf[..n]) else {
+                    sum.bad_frames += 1;
+                    continue;
+                };
+                let (outcome, reply) = physics.frame(&frame);
+                match outcome {
+                    FrameOutcome::Stepped => sum.frames += 1,
+                    FrameOutcome::Resent => sum.resent += 1,
+                    FrameOutcome::Restarted => {
+                        sum.restarts += 1;
+                        sum.frames += 1;
+                    }
+                }
+                let _ = sock.send_to(reply.as_bytes(), from).await;
+                let snap = physics.snapshot();
+                let t = snap.t_s;
+                if physics.engaged_at_s.is_some() {
+                    sum.min_height_m = Some(sum.min_height_m.map_or(snap.height_m, |h| h.min(snap.height_m)));
+                    sum.max_alpha_rad = Some(sum.max_alpha_rad.map_or(snap.alpha_rad, |a| a.max(snap.alpha_rad)));
+                }
+                // The scenario's rules ended the flight (stall, ground contact): the physics
+                // stops, and so does SITL's clock (it waits for answers).
+                if snap.outcome.is_terminal() {
+                    break;
+                }
+                if let (Some(limit), Some(e)) = (run_s, physics.engaged_at_s)
+                    && t - e >= limit
+                {
+                    break;
+                }
+            }
+        }
+    }
+    sum.engaged_at_s = physics.engaged_at_s;
+    let end = physics.snapshot();
+    sum.t_s = end.t_s;
+    sum.outcome = format!("{:?}", end.outcome).to_lowercase();
+    Ok(sum)
 }
 
 #[cfg(test)]

@@ -735,3 +735,20 @@ fn cli_simulate_writes_no_csv_when_the_figure_fails() {
         );
     }
 }
+
+/// `sitl-physics`: a lead or a run length out of range, or an unknown scenario, exits 2 naming
+/// the option (negative numbers reach the check, not the argument parser).
+#[test]
+fn sitl_physics_options_out_of_range_are_refused() {
+    let dir = temp_dir("sitl-physics-bad");
+    for (args, want) in [
+        (vec!["sitl-physics", "--lead-s", "-5"], "--lead-s -5"),
+        (vec!["sitl-physics", "--lead-s", "nan"], "--lead-s NaN"),
+        (vec!["sitl-physics", "--run-s", "-1"], "--run-s -1"),
+        (vec!["sitl-physics", "--scenario", "no-such"], "no-such"),
+    ] {
+        let e = exits_2(&dir, &args);
+        assert!(e.contains(want), "{args:?}: {e}");
+    }
+    assert!(files_in(&dir).is_empty());
+}

@@ -31,12 +31,13 @@
 //! report says so (with the reason) — the demo never fails for want of a policy. The advisory
 //! text is the recovery procedure, labelled as such.
 
-use crate::control::{self, Controller};
+use crate::contract::Controller;
+use crate::control;
 use crate::daemon::config::{Config, ConfigError};
 use crate::daemon::guidance::Guidance;
 use crate::daemon::notify::Notifier;
 use crate::daemon::service::{self, DaemonError, ServiceStats};
-use crate::eval::episode::{self, WarningMode};
+use crate::episode::{self, WarningMode};
 use crate::link::dialect::MavSeverity;
 use crate::link::tlog::unix_time_us_now;
 use crate::link::{MavMessage, TlogWriter, vehicle_header};
@@ -515,7 +516,7 @@ pub fn demo_daemon_toml(controller: &str, sop: Option<&Path>, sc: &Scenario) -> 
 }
 
 /// A `[detector]` table with these thresholds.
-pub fn detector_toml(d: &crate::control::detector::DetectorConfig) -> String {
+pub fn detector_toml(d: &crate::contract::detector::DetectorConfig) -> String {
     format!(
         "[detector]\n{}",
         toml::to_string(d).expect("plain numbers serialise")

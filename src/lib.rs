@@ -1,45 +1,33 @@
 //! shearguard: windshear (micro-downburst) escape for a Boeing 737-800 on final approach.
 //!
+//! This umbrella crate is the library's one public face: it re-exports the workspace's crates
+//! under their module names (`shearguard::sim`, `shearguard::daemon`, ...) and adds the
+//! one-process [`demo`] and the [`bench`] workloads; the binary (`src/main.rs`, `src/cli/`) is
+//! the command line.
+//!
 //! # Layout
 //! One-way layers, bottom first (the full map, with what each may import and how data flows for
 //! a campaign, a training run and the daemon, is `ARCHITECTURE.md`, checked by
-//! `tests/integration/layers.rs`):
-//! foundation ([`units`], [`frames`], [`fsutil`], [`host`], [`plot`], [`optimize`]) → [`wind`] →
-//! [`sim`] → [`contract`] (what a controller sees and returns, the warning) → [`scenario`] →
-//! [`link`] → [`sensor`] (what the daemon sees) → [`episode`] → [`format`] (the policy file,
-//! the SOP file) → [`onnx_runtime`] → [`control`] → [`env`] → [`learn`], [`training`] →
-//! [`eval`] → [`distill`] → [`daemon`], [`vehicle`] → [`demo`] → [`bench`], [`bench_daemon`],
-//! [`bench_routing`] →
-//! the CLI (the binary).
+//! `tests/integration/layers.rs`), in five crates:
+//! - `shearguard-core` (pure): [`units`], [`frames`], [`fsutil`], [`host`] → [`wind`] → [`sim`]
+//!   → [`approach`] → [`contract`] → [`scenario`];
+//! - `shearguard-link`: [`link`] (MAVLink, async transports);
+//! - `shearguard-guidance`: [`sensor`] → [`episode`] → [`format`] → [`onnx_runtime`] →
+//!   [`control`] (and [`optimize`] for the optimal bound);
+//! - `shearguard-learning`: [`env`] → [`learn`], [`training`] → [`eval`] → [`distill`]
+//!   ([`plot`] for figures);
+//! - `shearguard-endpoints`: [`daemon`], [`vehicle`];
 //!
-//! Everything in this crate is SI inside (m, s, kg, N, rad); other units exist only at the edges
-//! and are suffixed.
+//! then [`demo`] → [`bench`] → the CLI (the binary).
+//!
+//! Everything is SI inside (m, s, kg, N, rad); other units exist only at the edges and are
+//! suffixed.
 
-pub mod approach;
+pub use shearguard_core::{approach, contract, frames, fsutil, host, scenario, sim, units, wind};
+pub use shearguard_endpoints::{daemon, vehicle};
+pub use shearguard_guidance::{control, episode, format, onnx_runtime, optimize, sensor};
+pub use shearguard_learning::{distill, env, eval, learn, plot, training};
+pub use shearguard_link as link;
+
 pub mod bench;
-pub mod bench_daemon;
-pub mod bench_routing;
-pub mod contract;
-pub mod control;
-pub mod daemon;
 pub mod demo;
-pub mod distill;
-pub mod env;
-pub mod episode;
-pub mod eval;
-pub mod format;
-pub mod frames;
-pub mod fsutil;
-pub mod host;
-pub mod learn;
-pub mod link;
-pub mod onnx_runtime;
-pub mod optimize;
-pub mod plot;
-pub mod scenario;
-pub mod sensor;
-pub mod sim;
-pub mod training;
-pub mod units;
-pub mod vehicle;
-pub mod wind;

@@ -94,7 +94,7 @@ enum Command {
     /// The MAVLink advisory daemon: telemetry → windshear detector → guidance → STATUSTEXT and
     /// NAMED_VALUE_FLOAT advisories, and (command mode only) RC override / attitude targets.
     /// Runs until SIGTERM/SIGINT; sd_notify READY/WATCHDOG/STOPPING under systemd.
-    Daemon(link::DaemonArgs),
+    Daemon(shearguard::daemon::cli::DaemonArgs),
     /// The vehicle and the daemon in one process over loopback UDP through paper-severe, in
     /// command mode: live advisories, the outcome against the same encounter without
     /// assistance, a .tlog, CSVs and a figure.
@@ -138,7 +138,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Signal { command } => distill::signal_cmd(command),
         Command::Train(a) => learn::train(*a),
         Command::TrainReport { runs, out, smooth } => learn::train_report(&runs, &out, smooth),
-        Command::Daemon(a) => link::daemon_cmd(a),
+        Command::Daemon(a) => shearguard::daemon::cli::run(a),
         Command::Replay(a) => link::replay_cmd(a),
         Command::Demo(a) => link::demo_cmd(a),
         Command::Distill(a) => distill::distill_cmd(a),

@@ -5,6 +5,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 # ONNX Runtime 1.31.1 for the policy-file tests (pinned wheel into .venv/, SHA-256 checked).
 bash scripts/setup-onnxruntime.sh
-cargo test --release --all-targets
+cargo test --release --workspace --all-targets
 cargo build --release
 bash tests/oracles/run.sh

@@ -82,7 +82,7 @@ pub(crate) fn run(command: BenchCommand) -> Result<ExitCode> {
             bystander,
             json,
         } => bench_routing_cmd(
-            &shearguard::bench_routing::RoutingOptions {
+            &shearguard::bench::routing::RoutingOptions {
                 rate_hz: rate,
                 seconds,
                 broadcast_every,
@@ -97,8 +97,8 @@ pub(crate) fn run(command: BenchCommand) -> Result<ExitCode> {
             seconds,
             key,
         } => {
-            let r = shearguard::bench_daemon::flood(&to, rate, seconds, &key)?;
-            shearguard::bench_daemon::print_flood(&r)?;
+            let r = shearguard::bench::daemon::flood(&to, rate, seconds, &key)?;
+            shearguard::bench::daemon::print_flood(&r)?;
             Ok(ExitCode::SUCCESS)
         }
         BenchCommand::Distill {
@@ -388,13 +388,13 @@ fn bench_replay_cmd(tlog: &Path, repeat: u32, json: bool) -> Result<ExitCode> {
 }
 
 fn bench_latency_cmd(seconds: f64, flood_rate: f64, seed: u64, json: bool) -> Result<ExitCode> {
-    let opts = shearguard::bench_daemon::LatencyOptions {
+    let opts = shearguard::bench::daemon::LatencyOptions {
         seconds,
         flood_rate_hz: flood_rate,
         flooder: std::env::current_exe().context("locating this binary for the flooder")?,
         seed,
     };
-    let b = shearguard::bench_daemon::latency(&opts).context("running the latency benchmark")?;
+    let b = shearguard::bench::daemon::latency(&opts).context("running the latency benchmark")?;
     if !json {
         eprintln!(
             "bench latency: {} samples, p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; flood {:.0} msg/s ({} sent, {} rejected by the daemon as forged); {} ticks, {} deadline misses, max tick lateness {:.0} µs, max tick compute {:.0} µs; {}",
@@ -417,12 +417,12 @@ fn bench_latency_cmd(seconds: f64, flood_rate: f64, seed: u64, json: bool) -> Re
 }
 
 fn bench_routing_cmd(
-    opts: &shearguard::bench_routing::RoutingOptions,
+    opts: &shearguard::bench::routing::RoutingOptions,
     json: bool,
 ) -> Result<ExitCode> {
-    let b = shearguard::bench_routing::routing(opts).context("running the routing benchmark")?;
+    let b = shearguard::bench::routing::routing(opts).context("running the routing benchmark")?;
     if !json {
-        let p = |x: &shearguard::bench_routing::PathStats| {
+        let p = |x: &shearguard::bench::routing::PathStats| {
             format!(
                 "p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.0} µs, {:.0} frames/s, {} of {} lost",
                 x.p50_us, x.p99_us, x.p999_us, x.max_us, x.achieved_rate_hz, x.lost, x.sent

@@ -164,7 +164,7 @@ pub(crate) enum EngineArg {
 }
 
 pub(crate) fn policy_cmd(c: PolicyCommand) -> Result<ExitCode> {
-    use shearguard::learn::onnx;
+    use shearguard::format::onnx;
     match c {
         PolicyCommand::Show { file, json } => {
             let bytes =
@@ -206,7 +206,7 @@ pub(crate) fn policy_cmd(c: PolicyCommand) -> Result<ExitCode> {
             seed,
             out,
         } => {
-            let layout = shearguard::env::ObsLayout::parse(&layout).context("--layout")?;
+            let layout = shearguard::format::obs::ObsLayout::parse(&layout).context("--layout")?;
             let hidden = hidden
                 .split(',')
                 .filter(|s| !s.trim().is_empty())
@@ -222,8 +222,8 @@ pub(crate) fn policy_cmd(c: PolicyCommand) -> Result<ExitCode> {
                 })?;
             let ac = shearguard::sim::aircraft::Aircraft::b737_800(&profile)
                 .with_context(|| format!("--profile {profile}"))?;
-            let (lo, hi) = shearguard::env::action_bounds(&ac.profile);
-            let net = shearguard::learn::policy::random_for_layout(layout, &hidden, lo, hi, seed);
+            let (lo, hi) = shearguard::format::obs::action_bounds(&ac.profile);
+            let net = shearguard::format::policy::random_for_layout(layout, &hidden, lo, hi, seed);
             onnx::write_onnx(&net, &out).with_context(|| format!("writing {}", out.display()))?;
         }
     }
@@ -242,7 +242,7 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
     };
     let zero_shot = shearguard::scenario::load(&a.zero_shot)
         .with_context(|| format!("loading scenario `{}`", a.zero_shot))?;
-    let layout = shearguard::env::ObsLayout::parse(&a.layout).context("--layout")?;
+    let layout = shearguard::format::obs::ObsLayout::parse(&a.layout).context("--layout")?;
     let algorithm = Algorithm::parse(&a.algo).context("--algo")?;
     let mut ppo = PpoConfig {
         threads: a.threads.max(1),

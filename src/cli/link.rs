@@ -29,35 +29,6 @@ pub(crate) struct ReplayArgs {
 }
 
 #[derive(Args)]
-pub(crate) struct DaemonArgs {
-    /// The configuration file (strict TOML; see systemd/shearguard.toml).
-    #[arg(long, default_value = "/etc/shearguard/shearguard.toml")]
-    config: PathBuf,
-    /// Override `[link] address`: udpin:HOST:PORT, udpout:HOST:PORT, tcpin:HOST:PORT,
-    /// tcpout:HOST:PORT or serial:PATH:BAUD.
-    #[arg(long)]
-    link: Option<String>,
-    /// Override `[guidance] mode`.
-    #[arg(long, value_parser = ["advisory", "command"])]
-    mode: Option<String>,
-    /// Override `[guidance] controller`: procedure or onnx:PATH.
-    #[arg(long)]
-    controller: Option<String>,
-    /// Override `[guidance] sop`: the distilled SOP file.
-    #[arg(long)]
-    sop: Option<String>,
-    /// Override `[link] tlog`: record every frame here.
-    #[arg(long)]
-    tlog: Option<String>,
-    /// Logs as JSON lines (default: plain text; RUST_LOG sets the filter, default info).
-    #[arg(long)]
-    log_json: bool,
-    /// Check the configuration (and load the policy) and exit.
-    #[arg(long)]
-    check: bool,
-}
-
-#[derive(Args)]
 pub(crate) struct DemoArgs {
     /// Scenario name or path (e.g. paper-severe for the paper's encounter).
     #[arg(long, default_value = shearguard::demo::DEFAULT_SCENARIO)]
@@ -310,52 +281,6 @@ pub(crate) fn vehicle_cmd(a: VehicleArgs) -> Result<ExitCode> {
     );
     eprintln!("{}", vehicle::describe_report(&summary.report));
     Ok(ExitCode::SUCCESS)
-}
-
-pub(crate) fn daemon_cmd(a: DaemonArgs) -> Result<ExitCode> {
-    use shearguard::daemon::config::{Config, RawConfig};
-    use shearguard::daemon::notify::Notifier;
-    use shearguard::daemon::service;
-    let text = std::fs::read_to_string(&a.config)
-        .with_context(|| format!("reading {}", a.config.display()))?;
-    let mut raw: RawConfig = toml::from_str(&text)
-        .map_err(|e| anyhow::anyhow!("{}: {}", a.config.display(), e.to_string().trim_end()))?;
-    if let Some(l) = a.link {
-        raw.link.address = l;
-    }
-    if let Some(t) = a.tlog {
-        raw.link.tlog = Some(t);
-    }
-    if a.mode.is_some() {
-        raw.guidance.mode = a.mode;
-    }
-    if a.controller.is_some() {
-        raw.guidance.controller = a.controller;
-    }
-    if a.sop.is_some() {
-        raw.guidance.sop = a.sop;
-    }
-    let cfg = Config::from_raw(raw, &a.config)?;
-    if a.check {
-        let g = shearguard::daemon::Guidance::load(cfg)?;
-        println!(
-            "{}: OK (link {}, {:?} mode, escape by {})",
-            a.config.display(),
-            g.config().link,
-            g.config().mode,
-            g.commander()
-        );
-        return Ok(ExitCode::SUCCESS);
-    }
-    service::init_logging(a.log_json);
-    let notifier = Notifier::from_env();
-    let stats = service::run_blocking(cfg, &notifier)?;
-    match stats.end {
-        Some(service::ServiceEnd::LinkClosed) => {
-            bail!("the link closed (its task ended); exiting for a restart")
-        }
-        _ => Ok(ExitCode::SUCCESS),
-    }
 }
 
 pub(crate) fn demo_cmd(a: DemoArgs) -> Result<ExitCode> {

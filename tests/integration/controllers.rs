@@ -3,8 +3,9 @@
 //! attitude hold).
 
 use crate::util::{assert_within, scenario};
-use shearguard::control::{self, Controller};
-use shearguard::eval::episode::{self, Flight, WarningMode};
+use shearguard::contract::Controller;
+use shearguard::control;
+use shearguard::episode::{self, Flight, WarningMode};
 use shearguard::scenario::Scenario;
 use shearguard::sim::Outcome;
 
@@ -140,7 +141,7 @@ fn a_pull_up_is_negative_elevator_and_roll_is_opposed() {
     let trim = sc.initial.trim.controls;
     let base = {
         let wind = sc.wind_field(None);
-        shearguard::control::Observation::from_snapshot(&sc.simulator(&wind).snapshot(&wind))
+        shearguard::contract::Observation::from_snapshot(&sc.simulator(&wind).snapshot(&wind))
     };
     for spec in ["toga-pitch:15", "pid", "procedure", "pilot"] {
         let mut c = control::build_for(spec, &sc).unwrap();
@@ -148,7 +149,7 @@ fn a_pull_up_is_negative_elevator_and_roll_is_opposed() {
         let mut last = trim;
         for k in 90..=160 {
             let t = k as f64 * 0.1;
-            let obs = shearguard::control::Observation {
+            let obs = shearguard::contract::Observation {
                 t_s: t,
                 pitch_rad: 4f64.to_radians(),
                 alpha_rad: 6f64.to_radians(),
@@ -156,7 +157,7 @@ fn a_pull_up_is_negative_elevator_and_roll_is_opposed() {
                 rates_body_radps: [0.0; 3],
                 ..base
             };
-            last = c.command(&shearguard::control::ControlInput {
+            last = c.command(&shearguard::contract::ControlInput {
                 obs,
                 warning_since_s: (t >= 10.0 - 1e-9).then_some(10.0),
             });
@@ -206,8 +207,7 @@ fn lateral_loops_oppose_roll_and_yaw_rate() {
             assert!(r_roll < -0.5, "{spec}: aileron/roll correlation {r_roll}");
         } else if f.episode.outcome == Outcome::Running {
             let last = rows.last().unwrap();
-            let dpsi =
-                shearguard::control::loops::wrap_pi(last.euler.yaw_rad - sc.initial.heading_rad);
+            let dpsi = shearguard::frames::wrap_pi(last.euler.yaw_rad - sc.initial.heading_rad);
             assert!(
                 dpsi.abs() < 3f64.to_radians(),
                 "{spec}: heading off by {} deg at the end",

@@ -12,7 +12,7 @@ use shearguard::daemon::guidance::Guidance;
 use shearguard::daemon::notify::Notifier;
 use shearguard::daemon::service::{self, Pipeline, ServiceEnd, ServiceIo, ServiceStats};
 use shearguard::demo::{self, LoopOptions};
-use shearguard::eval::episode::{self, WarningMode};
+use shearguard::episode::{self, WarningMode};
 use shearguard::link::dialect::{MavSeverity, MavType};
 use shearguard::link::{MavHeader, MavMessage, vehicle_header};
 use shearguard::sim::Outcome;

@@ -3,12 +3,13 @@
 //! asserted).
 
 use crate::util::{ok, s, scenario, temp_dir};
-use shearguard::control::{self, Controller};
+use shearguard::contract::Controller;
+use shearguard::control;
 use shearguard::distill::pipeline::{self, DistillConfig, Teacher};
 use shearguard::distill::report;
-use shearguard::distill::sop::{LINE_LEN, Sop};
+use shearguard::episode::{self, WarningMode};
 use shearguard::eval::campaign::{self, CampaignSpec};
-use shearguard::eval::episode::{self, WarningMode};
+use shearguard::format::sop::{LINE_LEN, Sop};
 use shearguard::scenario::SuiteFile;
 
 const TOGA_15: &str = r#"

@@ -5,8 +5,8 @@
 
 use crate::util::{assert_close, assert_within, scenario};
 use nalgebra::{UnitQuaternion, Vector3};
+use shearguard::contract::{ControlInput, Controller, Observation};
 use shearguard::control::scripted::{Script, ScriptedController};
-use shearguard::control::{ControlInput, Controller, Observation};
 use shearguard::frames::{self, Euler};
 use shearguard::scenario::Scenario;
 use shearguard::sim::actuators::{ActuatorState, Controls};
@@ -139,7 +139,7 @@ fn fly_script(
 ) -> run::Episode {
     let mut sim = sc.simulator(wind);
     let mut ctl = ScriptedController::new(Script::parse(script).unwrap());
-    let mut ctx = shearguard::eval::episode::context(sc, 0);
+    let mut ctx = shearguard::episode::context(sc, 0);
     ctx.control_period_s = config.control_period_s;
     ctl.reset(&ctx);
     run::run_episode(&mut sim, wind, config, &mut |snap| {

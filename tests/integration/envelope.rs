@@ -7,7 +7,7 @@ use shearguard::approach::{
     self, ApproachMode, GLIDESLOPE_DOT_RAD, LOCALIZER_DOT_RAD, Phase, reference_speeds,
 };
 use shearguard::control;
-use shearguard::eval::episode::{self, WarningMode};
+use shearguard::episode::{self, WarningMode};
 use shearguard::scenario::{self, ApproachFile, Overrides, ResolvedWind, Scenario, ScenarioFile};
 use shearguard::sim::aircraft::Aircraft;
 use shearguard::sim::atmosphere;

@@ -42,43 +42,120 @@ fn layer_map(text: &str) -> Vec<(String, Vec<String>)> {
     layers
 }
 
-/// The top-level modules `src/lib.rs` declares.
-fn lib_modules() -> BTreeSet<String> {
-    let lib = std::fs::read_to_string(root().join("src/lib.rs")).unwrap();
-    lib.lines()
-        .filter_map(|l| l.trim().strip_prefix("pub mod "))
-        .map(|m| m.trim_end_matches(';').to_string())
-        .collect()
+/// The table's last column (`crate`) per layer name.
+fn crate_column(text: &str) -> BTreeMap<String, String> {
+    let start = text.find("<!-- layers -->").unwrap();
+    let end = text.find("<!-- /layers -->").unwrap();
+    let mut out = BTreeMap::new();
+    for line in text[start..end].lines() {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        // | layer | modules | what lives there | may import | crate |
+        if cells.len() < 6
+            || cells[1].is_empty()
+            || cells[1] == "layer"
+            || cells[1].starts_with('-')
+        {
+            continue;
+        }
+        out.insert(cells[1].to_string(), cells[5].trim_matches('`').to_string());
+    }
+    out
 }
 
-/// Library source files (the binary's `src/main.rs` and `src/cli/` are the top layer).
+/// The workspace's library crates, bottom first: (crate name as Rust spells it, directory, the
+/// module its root is when the whole crate is one module). The umbrella crate (`src/`) is last.
+const CRATES: &[(&str, &str, Option<&str>)] = &[
+    ("shearguard_core", "crates/core", None),
+    ("shearguard_link", "crates/link", Some("link")),
+    ("shearguard_guidance", "crates/guidance", None),
+    ("shearguard_learning", "crates/learning", None),
+    ("shearguard_endpoints", "crates/endpoints", None),
+    ("shearguard", ".", None),
+];
+
+/// The crate (index into [`CRATES`]) a library source file belongs to.
+fn crate_of(file: &Path) -> usize {
+    CRATES
+        .iter()
+        .position(|(_, dir, _)| *dir != "." && file.starts_with(root().join(dir)))
+        .unwrap_or(CRATES.len() - 1)
+}
+
+/// The top-level modules the workspace's library crates declare (`pub mod` in each `lib.rs`;
+/// a crate that is one module counts as that module), with the crate each lives in.
+fn lib_modules() -> BTreeMap<String, usize> {
+    let mut out = BTreeMap::new();
+    for (k, (_, dir, whole)) in CRATES.iter().enumerate() {
+        if let Some(m) = whole {
+            out.insert(m.to_string(), k);
+            continue;
+        }
+        let lib = std::fs::read_to_string(root().join(dir).join("src/lib.rs")).unwrap();
+        for m in lib
+            .lines()
+            .filter_map(|l| l.trim().strip_prefix("pub mod "))
+            .map(|m| m.trim_end_matches(';').to_string())
+        {
+            out.insert(m, k);
+        }
+    }
+    out
+}
+
+/// Library source files of every crate (the binaries, `src/main.rs`, `src/cli/` and
+/// `crates/endpoints/src/main.rs`, are the top layer; a crate's `lib.rs` only declares modules,
+/// except where the whole crate is one module).
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
     for e in std::fs::read_dir(dir).unwrap() {
         let p = e.unwrap().path();
+        let whole = CRATES[crate_of(&p)].2.is_some();
         if p.is_dir() {
             if p != root().join("src/cli") {
                 sources(&p, out);
             }
         } else if p.extension().is_some_and(|e| e == "rs")
-            && p != root().join("src/main.rs")
-            && p != root().join("src/lib.rs")
+            && p.file_name()
+                .is_some_and(|n| n != "main.rs" && (n != "lib.rs" || whole))
         {
             out.push(p);
         }
     }
 }
 
-/// The module path of a source file: `src/a/b.rs` → `[a, b]`, `src/a/mod.rs` → `[a]`.
-fn module_path(file: &Path) -> Vec<String> {
-    let rel = file.strip_prefix(root().join("src")).unwrap();
-    let mut v: Vec<String> = rel
+/// Every library source directory (each crate's `src/`).
+fn source_dirs() -> Vec<PathBuf> {
+    CRATES
         .iter()
-        .map(|s| s.to_string_lossy().trim_end_matches(".rs").to_string())
-        .collect();
-    if v.last().is_some_and(|l| l == "mod") {
+        .map(|(_, dir, _)| root().join(dir).join("src"))
+        .collect()
+}
+
+/// The module path of a source file: `src/a/b.rs` → `[a, b]`, `src/a/mod.rs` → `[a]`; in a
+/// crate that is one module (`link`), `crates/link/src/b.rs` → `[link, b]`.
+fn module_path(file: &Path) -> Vec<String> {
+    let (_, dir, whole) = CRATES[crate_of(file)];
+    let rel = file.strip_prefix(root().join(dir).join("src")).unwrap();
+    let mut v: Vec<String> = whole.iter().map(|m| m.to_string()).collect();
+    v.extend(
+        rel.iter()
+            .map(|s| s.to_string_lossy().trim_end_matches(".rs").to_string()),
+    );
+    if v.last().is_some_and(|l| l == "mod" || l == "lib") {
         v.pop();
     }
     v
+}
+
+/// The directory (or file stem) a top-level module's submodules live in.
+fn module_dir(module: &str) -> PathBuf {
+    let mods = lib_modules();
+    let (_, dir, whole) = CRATES[mods[module]];
+    let src = root().join(dir).join("src");
+    if whole.is_some() {
+        src
+    } else {
+        src.join(module)
+    }
 }
 
 /// The source without comments (`//…` to the end of the line, outside string literals).
@@ -158,7 +235,8 @@ fn expand(s: &[char], i: &mut usize, prefix: Vec<String>, out: &mut Vec<Vec<Stri
     }
 }
 
-/// Every absolute module path a source file names through `crate::` or `super::`.
+/// Every absolute module path a source file names through `crate::`, `super::` or another
+/// workspace crate's name (`shearguard_core::sim::…` → `sim::…`).
 fn referenced_paths(file: &Path) -> Vec<Vec<String>> {
     let text = strip_comments(&std::fs::read_to_string(file).unwrap());
     let s: Vec<char> = text.chars().collect();
@@ -168,9 +246,27 @@ fn referenced_paths(file: &Path) -> Vec<Vec<String>> {
     while i < s.len() {
         let boundary = i == 0 || !is_ident(s[i - 1]);
         let rest = |w: &str| s[i..].iter().take(w.len()).copied().eq(w.chars());
+        let named = CRATES
+            .iter()
+            .filter(|(name, _, _)| *name != "shearguard")
+            .find(|(name, _, _)| rest(&format!("{name}::")));
         if boundary && rest("crate::") {
             i += "crate::".len();
-            expand(&s, &mut i, Vec::new(), &mut out);
+            let whole = CRATES[crate_of(file)].2;
+            expand(
+                &s,
+                &mut i,
+                whole.iter().map(|m| m.to_string()).collect(),
+                &mut out,
+            );
+        } else if let Some((name, _, whole)) = named.filter(|_| boundary) {
+            i += name.len() + 2;
+            expand(
+                &s,
+                &mut i,
+                whole.iter().map(|m| m.to_string()).collect(),
+                &mut out,
+            );
         } else if boundary && rest("super::") {
             // The file's module (`mod.rs`: the directory's; a file: its parent's children).
             let mut base = here.clone();
@@ -231,12 +327,15 @@ fn find_cycle(graph: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>>
 struct Code {
     /// (file, top-level module it names) for every cross-module reference.
     refs: Vec<(PathBuf, Vec<String>)>,
-    modules: BTreeSet<String>,
+    /// The top-level modules and the crate each lives in.
+    modules: BTreeMap<String, usize>,
 }
 
 fn code() -> Code {
     let mut files = Vec::new();
-    sources(&root().join("src"), &mut files);
+    for d in source_dirs() {
+        sources(&d, &mut files);
+    }
     files.sort();
     let mut refs = Vec::new();
     for f in files {
@@ -266,29 +365,52 @@ fn every_import_points_down_the_layer_map() {
         }
     }
     let c = code();
-    for m in &c.modules {
+    for m in c.modules.keys() {
         assert!(
             layer_of.contains_key(m),
-            "src/lib.rs declares `{m}`, which ARCHITECTURE.md's layer table does not place"
+            "a lib.rs declares `{m}`, which ARCHITECTURE.md's layer table does not place"
         );
     }
     for m in layer_of.keys() {
         assert!(
-            c.modules.contains(m),
-            "ARCHITECTURE.md places `{m}`, which src/lib.rs does not declare"
+            c.modules.contains_key(m),
+            "ARCHITECTURE.md places `{m}`, which no crate's lib.rs declares"
         );
     }
+    // The crates follow the layers: a layer lives in one crate, named in the table's last
+    // column, and a crate's layers are contiguous and above the crates below it.
+    let crate_col = crate_column(&text);
+    for (name, mods) in &layers {
+        for m in mods.iter().filter(|m| *m != "cli") {
+            let k = c.modules[m];
+            let want = crate_col.get(name).map(String::as_str);
+            let got = CRATES[k].0.replace('_', "-");
+            assert_eq!(
+                want,
+                Some(got.as_str()),
+                "ARCHITECTURE.md: layer `{name}` says crate {want:?}, `{m}` lives in `{got}`"
+            );
+        }
+    }
+    let order: Vec<usize> = layers
+        .iter()
+        .flat_map(|(_, mods)| mods.iter().filter(|m| *m != "cli").map(|m| c.modules[m]))
+        .collect();
+    assert!(
+        order.windows(2).all(|w| w[0] <= w[1]),
+        "the crates are not in layer order: {order:?}"
+    );
     let mut violations = Vec::new();
     for (file, path) in &c.refs {
         let from = &module_path(file)[0];
-        let Some(to) = path.first().filter(|t| c.modules.contains(*t)) else {
+        let Some(to) = path.first().filter(|t| c.modules.contains_key(*t)) else {
             continue;
         };
         let (lf, nf) = &layer_of[from];
         let (lt, nt) = &layer_of[to];
         if lt > lf {
             violations.push(format!(
-                "{}: `crate::{}` — `{from}` ({nf}) imports `{to}` ({nt}), a layer above",
+                "{}: `{}` — `{from}` ({nf}) imports `{to}` ({nt}), a layer above",
                 file.strip_prefix(root()).unwrap().display(),
                 path.join("::"),
             ));
@@ -307,7 +429,7 @@ fn no_import_circle_between_top_level_modules() {
         let from = module_path(file)[0].clone();
         if let Some(to) = path
             .first()
-            .filter(|t| c.modules.contains(*t) && **t != from)
+            .filter(|t| c.modules.contains_key(*t) && **t != from)
         {
             g.entry(from).or_default().insert(to.clone());
         }
@@ -337,7 +459,7 @@ fn no_import_circle_between_sibling_submodules() {
         }
         let child = |p: &[String]| format!("{}::{}", p[0], p[1]);
         // Only real submodules (a file or a directory), not items of the parent module.
-        let dir = root().join("src").join(&path[0]);
+        let dir = module_dir(&path[0]);
         if dir.join(format!("{}.rs", path[1])).exists() || dir.join(&path[1]).is_dir() {
             g.entry(child(&here)).or_default().insert(child(path));
         }
@@ -369,7 +491,7 @@ fn the_use_tree_parser_expands_groups_and_resolves_super() {
         "let u = \"a//b\"; \n"
     );
     // `src/distill/pipeline.rs` names `super::figures` = `distill::figures`.
-    let f = root().join("src/distill/report.rs");
+    let f = root().join("crates/learning/src/distill/report.rs");
     let refs = referenced_paths(&f);
     assert!(
         refs.iter().any(|p| p == &["distill", "figures"]),

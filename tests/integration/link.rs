@@ -16,7 +16,7 @@
 use mavlink::Message;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use shearguard::daemon::config::LinkAddress;
+use shearguard::link::address::LinkAddress;
 use shearguard::link::dialect::{
     ATTITUDE_DATA, HEARTBEAT_DATA, MavAutopilot, MavModeFlag, MavSeverity, MavState, MavType,
     STATUSTEXT_DATA,
@@ -865,7 +865,7 @@ async fn dropping_the_handle_ends_the_task_and_flushes_the_tlog() {
 
 #[test]
 fn routing_bench_forwards_every_frame_to_the_right_peers_only() {
-    use shearguard::bench_routing::{RoutingOptions, routing};
+    use shearguard::bench::routing::{RoutingOptions, routing};
     let b = routing(&RoutingOptions {
         rate_hz: 500.0,
         seconds: 0.4,

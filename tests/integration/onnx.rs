@@ -8,12 +8,12 @@
 
 use crate::util::{self, temp_dir};
 use rand::{Rng, SeedableRng};
+use shearguard::contract::{ControlInput, Controller, EpisodeContext};
 use shearguard::control::onnx_policy::{NetPolicy, OnnxPolicy};
-use shearguard::control::{ControlInput, Controller, EpisodeContext};
-use shearguard::env::{ObsLayout, action_bounds};
-use shearguard::eval::episode::{self, WarningMode};
-use shearguard::learn::onnx::{read_metadata, to_model, to_onnx_bytes, write_onnx};
-use shearguard::learn::policy::{PolicyError, PolicyNet, random_for_layout};
+use shearguard::episode::{self, WarningMode};
+use shearguard::format::obs::{ObsLayout, action_bounds};
+use shearguard::format::onnx::{read_metadata, to_model, to_onnx_bytes, write_onnx};
+use shearguard::format::policy::{PolicyError, PolicyNet, random_for_layout};
 use shearguard::onnx_runtime::{self, PolicySession};
 use shearguard::sim::actuators::Controls;
 use shearguard::sim::aircraft::Aircraft;
@@ -349,7 +349,7 @@ fn cli_policy_commands() {
     let text = util::ok(&dir, &["policy", "show", "p.onnx"]);
     assert!(text.contains("yaw_deviation_rad"), "{text}");
 
-    let p = shearguard::learn::onnx::read_onnx(&dir.join("p.onnx")).unwrap();
+    let p = shearguard::format::onnx::read_onnx(&dir.join("p.onnx")).unwrap();
     let obs = observations(&p, 20, 5);
     let mut csv = p.obs_names.join(",") + "\n";
     for row in obs.chunks(5) {

@@ -2,7 +2,8 @@
 //! and the operational environment.
 
 use crate::util::temp_dir;
-use shearguard::env::{Env, EnvConfig, ObsLayout};
+use shearguard::env::{Env, EnvConfig};
+use shearguard::format::obs::ObsLayout;
 use shearguard::scenario::{self, TrainingMixture};
 use std::collections::{BTreeMap, BTreeSet};
 

@@ -210,7 +210,7 @@ fn the_escape_lines_are_chunked_with_their_first_clause_whole() {
         throttle: 0.0,
         f_factor_1km: -9.999,
     };
-    use shearguard::control::detector::Trigger;
+    use shearguard::contract::detector::Trigger;
     for trig in [
         Some(Trigger::EnergyLoss),
         Some(Trigger::FFactorMean),

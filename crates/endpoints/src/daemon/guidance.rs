@@ -1,0 +1,1407 @@
+//! The per-tick decision, pure and deterministic: [`Telemetry`] at local time `now_s` →
+//! a [`control::Observation`](shearguard_core::contract::Observation) (when every needed sample is fresh
+//! and finite, see [`staleness`](super::staleness)) → the warning detector → the controller (the
+//! FAA/Boeing recovery procedure) → STATUSTEXT / NAMED_VALUE_FLOAT advisories and, in command
+//! mode during the escape only, one command.
+//!
+//! Observation from telemetry: [`shearguard_guidance::sensor::estimate`], the estimator the sensor model of
+//! the campaign and the training environment shares: airspeed = VFR_HUD TAS, its rate a
+//! first-order-filtered difference of successive samples; height = GLOBAL_POSITION_INT relative
+//! altitude; vertical speed = −v_D; attitude and rates = ATTITUDE; α, β = AOA_SSA; throttle =
+//! the VFR_HUD lever; surface positions estimated from the commands (below). F-factor:
+//! `F = Ẇx/g − W_h/V` as a reactive windshear system computes it, from air data and inertial
+//! data (the wind `v_ground − v_air` with `v_air` from TAS, attitude and the vanes; `Ẇx` a
+//! filtered difference of its along-track component, `W_h` inertial against air-mass vertical
+//! speed), and its trailing 1-km mean over the GLOBAL_POSITION_INT track. The WIND message (an
+//! autopilot's EKF estimate: lagged, no vertical) is still required fresh but not used for F.
+//!
+//! Stale or invalid telemetry: no command (from the first tick at which a sample is older than
+//! the limit), one degraded advisory per degraded period (not every tick), a release of the RC
+//! override if one was active, the rate estimators reset; one "restored" notice when it ends.
+//!
+//! # Controllers
+//! `procedure` (the default): the recovery procedure both commands (command mode) and gives the
+//! advisory text. `onnx:PATH` ([`Guidance::load`] loads and checks the policy, see
+//! `control::onnx_policy`): the policy's four controls are the commands (RC override), and the
+//! advisory stays the recovery procedure, labelled as such.
+//!
+//! # Surface positions (ONNX policies)
+//! A policy's observation layout includes the elevator, aileron and rudder positions, which no
+//! telemetry message streams. Guidance estimates them: the last commanded surfaces (in advisory
+//! mode: the last advised ones, as if followed) passed through the actuator model of the
+//! configured profile — position limits, then the rate limit over the time since the previous
+//! tick — starting from, and returning to after a release, the trim (`trim_elevator_deg`, zero
+//! aileron and rudder). With a pure rate limiter as the surface model (the simulator's, see
+//! `sim::actuators`) this is exact when the aircraft applies the commands at the tick; an
+//! autopilot's servo lag or a pilot's own inputs make it an estimate.
+
+use super::advisory::{self, Instruments, StatusTextEncoder, Step, StepLimits, names};
+use super::command::{self, Target};
+use super::config::ConfigError;
+use super::config::{CommandMode, CommandOutput, Config, ControllerSpec, Mode, RcSource};
+use super::conventions::{self, Conventions};
+use super::gate;
+use super::staleness::{self, Fresh};
+use shearguard_core::contract::detector::{Warning, WarningState};
+use shearguard_core::contract::{ControlInput, Controller, EpisodeContext, Observation};
+use shearguard_core::sim::actuators::Controls;
+use shearguard_guidance::control::procedure::RecoveryProcedure;
+use shearguard_guidance::control::rta::Rta;
+use shearguard_guidance::format::sop::{Sop, SopStep};
+use shearguard_guidance::sensor::estimate::{self, Estimator, Samples};
+use shearguard_link::MavMessage;
+use shearguard_link::convert::Telemetry;
+use shearguard_link::dialect::MavSeverity;
+
+/// Time constant of the airspeed-rate and wind-rate filters, s.
+pub const RATE_FILTER_S: f64 = estimate::RATE_FILTER_S;
+/// A gap between samples longer than this resets a rate estimate, s.
+pub const RATE_MAX_GAP_S: f64 = estimate::RATE_MAX_GAP_S;
+/// Minimum time between two step advisories, s (no flapping).
+pub const STEP_MIN_GAP_S: f64 = 1.0;
+/// Telemetry missing before, and this long after, the autopilot's first HEARTBEAT is not said
+/// as an ERROR: the first streams take a moment to arrive (SET_MESSAGE_INTERVAL, a booting
+/// autopilot coming up at its default 1 Hz), s. After it, a loss is said at once.
+pub const STARTUP_GRACE_S: f64 = 5.0;
+/// NAMED_VALUE_FLOAT of the pitch *demand* sent in FBWA (ramped toward `ws_pitch`), deg.
+pub const DEMAND_PITCH: &str = "ws_dem";
+
+/// What guidance is doing.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GuidanceState {
+    /// Monitoring, no warning.
+    Nominal,
+    /// Windshear warning: escape guidance active.
+    Warning,
+    /// Guidance unavailable (stale or invalid telemetry), with the reason.
+    Degraded(String),
+}
+
+/// One tick's output.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GuidanceOutput {
+    /// STATUSTEXT chunks and NAMED_VALUE_FLOAT values, in send order.
+    pub advisories: Vec<MavMessage>,
+    /// The command of this tick (command mode, escape active, finite inputs only).
+    pub command: Option<MavMessage>,
+    /// Sent once when commanding stops: the RC override handed back to RC (none for
+    /// SET_ATTITUDE_TARGET, which the autopilot times out).
+    pub release: Option<MavMessage>,
+    /// State after this tick.
+    pub state: GuidanceState,
+}
+
+/// At most one α-protection or thrust-rule notice per this many seconds (hand-overs to the
+/// procedure and back, which have their own hysteresis, are always said).
+pub const RTA_TEXT_MIN_GAP_S: f64 = 5.0;
+
+/// The run-time assurance monitor's notices, each one STATUSTEXT of at most 50 bytes (one
+/// message, `id` 0: whole on a MAVLink 1 link and a one-line HUD).
+pub mod rta_notice {
+    /// Control passed to the procedure: `what` (an input's name) left the training envelope.
+    pub fn handed_over(what: &str) -> String {
+        format!("RTA: PROCEDURE: {what} OUT OF ENVELOPE")
+    }
+    /// Back to the policy.
+    pub const HANDED_BACK: &str = "RTA: POLICY BACK IN COMMAND (IN ENVELOPE)";
+    /// The α limiter started limiting the elevator.
+    pub const ALPHA_ON: &str = "RTA: ALPHA PROTECTION ON: ALPHA HELD BELOW SHAKER";
+    /// … and let go.
+    pub const ALPHA_OFF: &str = "RTA: ALPHA PROTECTION RELEASED";
+    /// The thrust rule raised the throttle to maximum (the rule's height, m; infinite: every
+    /// height in the warning).
+    pub fn thrust_raised(height_m: f64) -> String {
+        if height_m.is_finite() {
+            format!(
+                "RTA: THRUST RULE: TOGA IN WARNING BELOW {:.0} FT",
+                shearguard_core::units::m_to_ft(height_m)
+            )
+        } else {
+            "RTA: THRUST RULE: TOGA IN WARNING".into()
+        }
+    }
+}
+
+/// The run-time assurance monitor's STATUSTEXT ([`rta_notice`]): a line when control passes to
+/// the procedure (naming the input that left the training envelope) and back, when the α
+/// protection starts limiting the elevator, when it is released, and when the thrust rule
+/// raises the throttle.
+#[derive(Debug, Clone, Default)]
+struct RtaText {
+    alpha_said: bool,
+    thrust_raised: bool,
+    last_minor_s: Option<f64>,
+}
+
+impl RtaText {
+    /// The line to say after the monitor's step, if any.
+    fn update(&mut self, rta: &Rta, now_s: f64) -> Option<String> {
+        let st = rta.last_step();
+        let mut major = None;
+        if let Some(k) = st.handed_over {
+            let what = rta
+                .envelope()
+                .and_then(|e| e.layout.fields().get(k).map(|f| f.name.to_string()))
+                .unwrap_or_else(|| format!("INPUT {k}"));
+            major = Some(rta_notice::handed_over(&what));
+        } else if st.handed_back {
+            major = Some(rta_notice::HANDED_BACK.into());
+        }
+        let due = self
+            .last_minor_s
+            .is_none_or(|t| now_s - t >= RTA_TEXT_MIN_GAP_S);
+        let mut minor = None;
+        // The α notices wait until due (the state is kept); a thrust notice not due is dropped.
+        if st.alpha_limited && !self.alpha_said && due {
+            self.alpha_said = true;
+            minor = Some(rta_notice::ALPHA_ON.to_string());
+        } else if !st.alpha_engaged && self.alpha_said && due {
+            self.alpha_said = false;
+            minor = Some(rta_notice::ALPHA_OFF.to_string());
+        }
+        if st.thrust_raised && !self.thrust_raised && minor.is_none() && due {
+            minor = Some(rta_notice::thrust_raised(rta.thrust_rule_height_m()));
+        }
+        self.thrust_raised = st.thrust_raised;
+        if major.is_some() {
+            return major;
+        }
+        if minor.is_some() {
+            self.last_minor_s = Some(now_s);
+        }
+        minor
+    }
+}
+
+/// The guidance state machine.
+pub struct Guidance {
+    cfg: Config,
+    warning: WarningState,
+    procedure: RecoveryProcedure,
+    policy: Option<Rta>,
+    sop: Option<Sop>,
+    rta_text: RtaText,
+    estimator: Estimator,
+    text: StatusTextEncoder,
+    escape: Option<Escape>,
+    degraded_reported: bool,
+    commanding: bool,
+    rc: Option<Conventions>,
+    last_named_s: Option<f64>,
+    first_tick_s: Option<f64>,
+    gate_closed: Option<gate::Closed>,
+    /// The advisory-only notice said in this escape (said once each).
+    mode_said: Option<ModeNotice>,
+    demand_pitch_rad: Option<f64>,
+    last_tick_s: Option<f64>,
+}
+
+#[derive(Debug, Clone)]
+struct Escape {
+    heading_rad: f64,
+    last_step: Option<StepKey>,
+    last_step_s: f64,
+}
+
+/// Why an escape is advisory only in command mode (each said once per escape and cause).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ModeNotice {
+    /// The flight mode (ArduPlane number; `None`: not known) is not in `command.modes`.
+    NotListed(Option<u32>),
+    /// FBWA, but the autopilot's attitude limits were not read.
+    NoLimits,
+}
+
+/// What the current advisory step is, to tell a change from a repeat.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum StepKey {
+    /// A step of the recovery procedure.
+    Procedure(Step),
+    /// A rule of the SOP (its id).
+    Sop(usize),
+}
+
+impl Guidance {
+    /// Guidance for a validated configuration with the recovery procedure.
+    ///
+    /// # Panics
+    /// If the configuration names a policy file that cannot be loaded (use [`Guidance::load`],
+    /// which reports it).
+    pub fn new(cfg: Config) -> Self {
+        Self::load(cfg).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// Guidance for a validated configuration, loading (and checking the layout of) the policy
+    /// it names.
+    ///
+    /// # Errors
+    /// [`ConfigError::Invalid`] naming `guidance.controller` when the policy cannot be loaded.
+    pub fn load(cfg: Config) -> Result<Self, ConfigError> {
+        let invalid = |field: &str, reason: String| ConfigError::Invalid {
+            file: cfg.file.clone(),
+            field: field.into(),
+            reason,
+        };
+        let policy = match &cfg.controller {
+            ControllerSpec::Procedure => None,
+            ControllerSpec::Onnx(path) => Some(
+                shearguard_guidance::control::monitored_policy(path, &cfg.profile, cfg.rta)
+                    .map_err(|e| invalid("guidance.controller", e.to_string()))?,
+            ),
+        };
+        let sop = cfg
+            .sop
+            .as_deref()
+            .map(|p| Sop::load(p).map_err(|e| invalid("guidance.sop", e.to_string())))
+            .transpose()?;
+        let mut g = Self::with_policy(cfg, None);
+        g.policy = policy;
+        g.sop = sop;
+        Ok(g)
+    }
+
+    /// The SOP whose steps are the advisory, if one is loaded.
+    pub fn sop(&self) -> Option<&Sop> {
+        self.sop.as_ref()
+    }
+
+    /// Guidance whose commands come from `policy` (`None`: the recovery procedure), whatever
+    /// `cfg.controller` says (tests, tools), under the run-time assurance monitor as
+    /// `cfg.rta` says (without an envelope: α protection and the thrust rule).
+    pub fn with_policy(cfg: Config, policy: Option<Box<dyn Controller>>) -> Self {
+        let policy = policy.map(|p| Rta::new(p, cfg.rta));
+        let warning = WarningState::new(Warning::Detector(cfg.detector));
+        let rc = match (cfg.command, cfg.rc_source) {
+            (CommandOutput::RcOverride(map), RcSource::Config) => {
+                Some(conventions::from_config(&cfg, map))
+            }
+            _ => None,
+        };
+        Self {
+            rc,
+            estimator: Estimator::new(cfg.trim_elevator_rad),
+            policy,
+            sop: None,
+            rta_text: RtaText::default(),
+            cfg,
+            warning,
+            procedure: RecoveryProcedure::default(),
+            text: StatusTextEncoder::default(),
+            escape: None,
+            degraded_reported: false,
+            commanding: false,
+            last_named_s: None,
+            first_tick_s: None,
+            gate_closed: Some(gate::Closed::NoHeartbeat),
+            mode_said: None,
+            demand_pitch_rad: None,
+            last_tick_s: None,
+        }
+    }
+
+    /// Why the airborne gate is closed (`None`: open), as of the last fresh tick.
+    pub fn gate_closed(&self) -> Option<gate::Closed> {
+        self.gate_closed
+    }
+
+    fn reset_warning(&mut self) {
+        self.warning = WarningState::new(Warning::Detector(self.cfg.detector));
+    }
+
+    /// The RC conventions commands are built with (`None`: not known yet, or unusable: no RC
+    /// override is sent).
+    pub fn conventions(&self) -> Option<&Conventions> {
+        self.rc.as_ref()
+    }
+
+    /// Use `c` from now on (`None`: stop commanding by RC override); returns the release of
+    /// an override in force under the old conventions.
+    pub fn set_conventions(&mut self, c: Option<Conventions>) -> Option<MavMessage> {
+        if self.rc == c {
+            return None;
+        }
+        let release = if c.is_none() { self.release() } else { None };
+        self.rc = c;
+        release
+    }
+
+    /// Take the configuration's channel map as the conventions, whatever its `source` (replay:
+    /// a log has no autopilot to ask).
+    pub fn assume_config_conventions(&mut self) {
+        if let CommandOutput::RcOverride(map) = self.cfg.command {
+            self.rc = Some(conventions::from_config(&self.cfg, map));
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// The name of what commands the escape (`procedure`, or the policy's name).
+    pub fn commander(&self) -> String {
+        self.policy
+            .as_ref()
+            .map_or_else(|| "procedure".into(), |p| p.name())
+    }
+
+    /// The estimated elevator, aileron and rudder positions, rad (throttle unused).
+    pub fn surface_estimate(&self) -> Controls {
+        self.estimator.surfaces.position
+    }
+
+    fn target(&self) -> Target {
+        Target {
+            system: self.cfg.target_system,
+            component: self.cfg.target_component,
+        }
+    }
+
+    /// STATUSTEXT chunks of `text` (the service's own notices, on the advisory's id sequence).
+    pub fn statustext(&mut self, severity: MavSeverity, text: &str) -> Vec<MavMessage> {
+        self.text.encode(severity, text)
+    }
+
+    fn say(&mut self, out: &mut Vec<MavMessage>, severity: MavSeverity, text: &str) {
+        out.extend(self.text.encode(severity, text));
+    }
+
+    /// The observation from fresh samples (updates the rate estimators and the 1-km mean).
+    fn observe(&mut self, f: &Fresh<'_>, now_s: f64) -> Option<Observation> {
+        self.estimator.observe(
+            &Samples {
+                attitude: f.attitude,
+                air: f.air,
+                position: f.position,
+                aoa: f.aoa,
+            },
+            now_s,
+        )
+    }
+
+    fn release(&mut self) -> Option<MavMessage> {
+        // Whoever flies now starts from where the surfaces are; the estimate relaxes to trim.
+        self.estimator.release();
+        if !std::mem::take(&mut self.commanding) {
+            return None;
+        }
+        match (self.cfg.command, &self.rc) {
+            (CommandOutput::RcOverride(_), Some(c)) => {
+                Some(command::rc_release(&c.map, self.target()))
+            }
+            _ => None,
+        }
+    }
+
+    fn degraded(&mut self, reason: String, now_s: f64) -> GuidanceOutput {
+        let mut advisories = Vec::new();
+        // No ERROR for the first seconds after start while the first telemetry arrives.
+        let in_grace = self
+            .first_tick_s
+            .is_none_or(|t| now_s.is_nan() || now_s - t < STARTUP_GRACE_S);
+        if !self.degraded_reported && !in_grace {
+            self.degraded_reported = true;
+            self.say(
+                &mut advisories,
+                MavSeverity::MAV_SEVERITY_ERROR,
+                &advisory::degraded_text(&reason),
+            );
+        }
+        self.estimator.reset_rates();
+        GuidanceOutput {
+            advisories,
+            command: None,
+            release: self.release(),
+            state: GuidanceState::Degraded(reason),
+        }
+    }
+
+    /// Whether a command has been sent and not yet released (RC override in force).
+    pub fn is_commanding(&self) -> bool {
+        self.commanding
+    }
+
+    /// The daemon is stopping: the RC override handed back if one is in force, then a WARNING
+    /// that guidance is off (so its loss is never silent).
+    pub fn stop(&mut self) -> Vec<MavMessage> {
+        let mut out: Vec<MavMessage> = self.release().into_iter().collect();
+        self.say(
+            &mut out,
+            MavSeverity::MAV_SEVERITY_WARNING,
+            &format!(
+                "WS GUIDANCE OFF: DAEMON STOPPED | IF WINDSHEAR FLY {}",
+                advisory::PROCEDURE_LABEL
+            ),
+        );
+        out
+    }
+
+    /// One tick at local time `now_s` (s, the clock `received_s` is on).
+    pub fn tick(&mut self, tel: &Telemetry, now_s: f64) -> GuidanceOutput {
+        if now_s.is_finite() {
+            self.estimator.surfaces.advance(now_s, &self.cfg.profile);
+            // The start-up grace counts from the autopilot's first HEARTBEAT (a daemon
+            // started before the autopilot waits for it; streams take a moment after).
+            if tel.heartbeat.is_some() {
+                self.first_tick_s.get_or_insert(now_s);
+            }
+        }
+        let dt_s = self
+            .last_tick_s
+            .map_or(0.0, |t| (now_s - t).clamp(0.0, 0.2));
+        self.last_tick_s = Some(now_s);
+        let fresh = match staleness::check_with(
+            tel,
+            now_s,
+            self.cfg.staleness_s,
+            self.cfg.wind_staleness_s,
+        ) {
+            Ok(f) => f,
+            Err(d) => return self.degraded(d.to_string(), now_s),
+        };
+        let Some(obs) = self.observe(&fresh, now_s) else {
+            return self.degraded("INVALID ESTIMATE".into(), now_s);
+        };
+        let mut adv = Vec::new();
+        if std::mem::take(&mut self.degraded_reported) {
+            self.say(
+                &mut adv,
+                MavSeverity::MAV_SEVERITY_NOTICE,
+                &advisory::restored_text(),
+            );
+        }
+        let time_boot_ms = (now_s.max(0.0) * 1000.0).round().min(f64::from(u32::MAX)) as u32;
+        let instruments = Instruments {
+            pitch_rad: obs.pitch_rad,
+            roll_rad: obs.roll_rad,
+            ias_mps: fresh.air.airspeed_eas_mps,
+            airspeed_rate_mps2: obs.airspeed_rate_mps2,
+            height_m: obs.height_m,
+            vertical_speed_mps: obs.vertical_speed_mps,
+            alpha_rad: obs.alpha_rad,
+            throttle: obs.throttle,
+            f_factor_1km: obs.f_factor_1km,
+        };
+        // The airborne gate: no warning is raised, nor a command sent, on the ground.
+        let verdict = gate::judge(tel, &obs, now_s, &self.cfg.gate);
+        self.gate_closed = verdict.closed;
+        let since = if self.escape.is_some() {
+            if verdict.hold {
+                self.warning.update(&obs)
+            } else {
+                self.reset_warning();
+                None
+            }
+        } else if verdict.is_open() {
+            if self.cfg.forced_escape && self.warning.since_s().is_none() {
+                // Test and demonstration only (`guidance.forced_escape`): warn at once.
+                self.warning = WarningState::new(Warning::Fixed {
+                    t_s: f64::NEG_INFINITY,
+                });
+            }
+            self.warning.update(&obs)
+        } else {
+            // Nothing accumulated on the ground counts once airborne.
+            self.reset_warning();
+            self.estimator.reset_hazard();
+            None
+        };
+        let mut command = None;
+        let mut release = None;
+        let mut advised: Option<Vec<(&'static str, f64)>> = None;
+        match (since, self.escape.is_some()) {
+            (Some(_), false) => {
+                let p = &self.cfg.profile;
+                let ctx = EpisodeContext {
+                    trim: Controls {
+                        throttle: obs.throttle.clamp(p.throttle_min, p.throttle_max),
+                        elevator_rad: self.cfg.trim_elevator_rad,
+                        aileron_rad: 0.0,
+                        rudder_rad: 0.0,
+                    },
+                    trim_pitch_rad: obs.pitch_rad,
+                    initial_heading_rad: obs.yaw_rad,
+                    profile: p.clone(),
+                    stick_shaker_alpha_rad: self.cfg.stick_shaker_alpha_rad,
+                    stall_alpha_rad: p.stall_alpha_rad,
+                    control_period_s: 0.1,
+                    seed: 0,
+                    wind_seed: None,
+                    phase: Default::default(),
+                    detector_warning: true,
+                };
+                self.procedure.reset(&ctx);
+                if let Some(p) = self.policy.as_mut() {
+                    p.reset(&ctx);
+                }
+                self.rta_text = RtaText::default();
+                self.demand_pitch_rad = Some(obs.pitch_rad);
+                self.mode_said = None;
+                self.escape = Some(Escape {
+                    heading_rad: obs.yaw_rad,
+                    last_step: None,
+                    last_step_s: f64::NEG_INFINITY,
+                });
+                let cause = advisory::cause_text(self.warning.trigger(), &instruments);
+                let text = match &self.sop {
+                    Some(sop) => sop_trigger_text(sop, &cause, &instruments),
+                    None => advisory::trigger_text(&cause, &instruments),
+                };
+                self.say(&mut adv, MavSeverity::MAV_SEVERITY_CRITICAL, &text);
+            }
+            (None, true) => {
+                self.escape = None;
+                self.demand_pitch_rad = None;
+                self.say(
+                    &mut adv,
+                    MavSeverity::MAV_SEVERITY_NOTICE,
+                    &advisory::clear_text(),
+                );
+                release = self.release();
+            }
+            _ => {}
+        }
+        if let Some(esc) = self.escape.clone() {
+            let input = ControlInput {
+                obs,
+                warning_since_s: since,
+            };
+            let procedure = self.procedure.command(&input);
+            let controls = match self.policy.as_mut() {
+                Some(p) => p.command(&input),
+                None => procedure,
+            };
+            if let Some(p) = &self.policy
+                && let Some(line) = self.rta_text.update(p, now_s)
+            {
+                self.say(&mut adv, MavSeverity::MAV_SEVERITY_WARNING, &line);
+            }
+            self.estimator.commanded(&controls);
+            let pitch_ref = self
+                .procedure
+                .pitch_reference_rad()
+                .unwrap_or(obs.pitch_rad);
+            let lim = StepLimits {
+                throttle_max: self.cfg.profile.throttle_max,
+                stick_shaker_alpha_rad: self.cfg.stick_shaker_alpha_rad,
+                initial_pitch_rad: self.procedure.params.initial_pitch_rad,
+            };
+            let procedure_step = advisory::step_of(&instruments, pitch_ref, &lim);
+            let sop_step = self.sop.as_ref().and_then(|s| s.step(&obs));
+            let (step, step_line) = match &sop_step {
+                Some(st) => (StepKey::Sop(st.rule), sop_step_text(st, &instruments)),
+                None => (
+                    StepKey::Procedure(procedure_step),
+                    advisory::step_text(&procedure_step, &instruments),
+                ),
+            };
+            let changed = esc.last_step != Some(step);
+            let due = if changed {
+                now_s - esc.last_step_s >= STEP_MIN_GAP_S || esc.last_step.is_none()
+            } else {
+                now_s - esc.last_step_s >= self.cfg.advisory_repeat_s
+            };
+            if due {
+                self.say(&mut adv, MavSeverity::MAV_SEVERITY_CRITICAL, &step_line);
+                self.escape = Some(Escape {
+                    last_step: Some(step),
+                    last_step_s: now_s,
+                    ..esc.clone()
+                });
+            }
+            // The FBWA demand moves toward the escape's pitch target at the configured rate.
+            let demand = {
+                let d = self.demand_pitch_rad.unwrap_or(obs.pitch_rad);
+                let step = self.cfg.demand_rate_radps * dt_s;
+                let d = d + (pitch_ref - d).clamp(-step, step);
+                let d = if d.is_finite() { d } else { pitch_ref };
+                self.demand_pitch_rad = Some(d);
+                d
+            };
+            if self.cfg.mode == Mode::Command {
+                let mode = flight_mode(tel);
+                let allowed = mode
+                    .and_then(CommandMode::from_plane_mode)
+                    .filter(|m| self.cfg.command_modes.contains(m));
+                command = match (allowed, self.cfg.command) {
+                    (None, _) => {
+                        if self.mode_said != Some(ModeNotice::NotListed(mode)) {
+                            self.mode_said = Some(ModeNotice::NotListed(mode));
+                            let text = mode_notice(mode, &self.cfg.command_modes);
+                            self.say(&mut adv, MavSeverity::MAV_SEVERITY_WARNING, &text);
+                        }
+                        None
+                    }
+                    // Only with the autopilot's conventions known (or stated): no guessing.
+                    (Some(CommandMode::Manual), CommandOutput::RcOverride(_)) => {
+                        self.rc.and_then(|c| {
+                            command::rc_override(
+                                &controls,
+                                &c.map,
+                                &self.cfg.profile,
+                                self.target(),
+                            )
+                        })
+                    }
+                    (Some(CommandMode::Fbwa), CommandOutput::RcOverride(_)) => {
+                        match self.rc.and_then(|c| c.limits.map(|l| (c, l))) {
+                            Some((c, lim)) => command::fbwa_override(
+                                demand,
+                                0.0,
+                                controls.throttle,
+                                &lim,
+                                &c.map,
+                                &self.cfg.profile,
+                                self.target(),
+                            ),
+                            None => {
+                                if self.rc.is_some() && self.mode_said != Some(ModeNotice::NoLimits)
+                                {
+                                    self.mode_said = Some(ModeNotice::NoLimits);
+                                    self.say(
+                                        &mut adv,
+                                        MavSeverity::MAV_SEVERITY_WARNING,
+                                        "WS ADVISORY ONLY: FBWA LIMITS NOT READ",
+                                    );
+                                }
+                                None
+                            }
+                        }
+                    }
+                    (Some(_), CommandOutput::AttitudeTarget) => command::attitude_target(
+                        pitch_ref,
+                        0.0,
+                        esc.heading_rad,
+                        controls.throttle,
+                        time_boot_ms,
+                        self.target(),
+                    ),
+                    (Some(_), CommandOutput::RcOverride(_)) => None,
+                };
+                if command.is_some() {
+                    self.commanding = true;
+                } else {
+                    release = self.release();
+                }
+            }
+            let mut targets = match &sop_step {
+                Some(st) => sop_targets(st),
+                None => vec![
+                    (names::PITCH, pitch_ref.to_degrees()),
+                    (names::THROTTLE, procedure.throttle),
+                ],
+            };
+            if self.commanding && flight_mode(tel) == Some(CommandMode::Fbwa.plane_mode()) {
+                targets.push((DEMAND_PITCH, demand.to_degrees()));
+            }
+            advised = Some(targets);
+        }
+        // NAMED_VALUE_FLOAT at the advisory rate.
+        let period = 1.0 / self.cfg.advisory_rate_hz;
+        if self
+            .last_named_s
+            .is_none_or(|t| now_s - t + 1e-9 >= period || now_s < t)
+        {
+            self.last_named_s = Some(now_s);
+            let state = if advised.is_some() { 2.0 } else { 0.0 };
+            let mut values = vec![
+                (names::STATE, state),
+                (names::F, obs.f_factor),
+                (names::F_1KM, obs.f_factor_1km),
+            ];
+            if let Some(t) = advised {
+                values.extend(t);
+            }
+            adv.extend(
+                values
+                    .into_iter()
+                    .filter_map(|(n, v)| advisory::named_value(n, v, time_boot_ms)),
+            );
+        }
+        GuidanceOutput {
+            advisories: adv,
+            command,
+            release,
+            state: if self.escape.is_some() {
+                GuidanceState::Warning
+            } else {
+                GuidanceState::Nominal
+            },
+        }
+    }
+}
+
+/// The autopilot's flight mode (ArduPilot's `custom_mode`), from a HEARTBEAT of an ArduPilot
+/// autopilot with the custom-mode flag; `None` otherwise (no command then).
+pub fn flight_mode(tel: &Telemetry) -> Option<u32> {
+    use shearguard_link::dialect::{MavAutopilot, MavModeFlag};
+    tel.heartbeat
+        .filter(|h| {
+            h.autopilot == MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA
+                && h.base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+        })
+        .map(|h| h.custom_mode)
+}
+
+/// The WARNING said once when an escape would command but the flight mode does not take
+/// commands (≤ 50 bytes): "WS ADVISORY ONLY IN AUTO: COMMANDS IN FBWA".
+pub fn mode_notice(mode: Option<u32>, allowed: &[CommandMode]) -> String {
+    let list = allowed
+        .iter()
+        .map(|m| m.name())
+        .collect::<Vec<_>>()
+        .join("/");
+    match mode {
+        Some(m) => format!(
+            "WS ADVISORY ONLY IN {}: COMMANDS IN {list}",
+            super::config::plane_mode_name(m)
+        ),
+        None => format!("WS ADVISORY ONLY: MODE UNKNOWN, CMDS IN {list}"),
+    }
+}
+
+/// The trigger line with an SOP, CRITICAL: "WINDSHEAR ESCAPE: SOP {TITLE}" when that fits the
+/// first 50-byte STATUSTEXT chunk, else "WINDSHEAR ESCAPE: FOLLOW SOP | {TITLE}" (so the first
+/// chunk always holds a whole first clause); then the SOP's trigger, the cause and the
+/// instruments.
+pub fn sop_trigger_text(sop: &Sop, cause: &str, i: &Instruments) -> String {
+    let title = sop.title.to_ascii_uppercase();
+    let head = format!("WINDSHEAR ESCAPE: SOP {title}");
+    let head = if head.len() <= advisory::STATUSTEXT_LEN {
+        head
+    } else {
+        format!("WINDSHEAR ESCAPE: FOLLOW SOP | {title}")
+    };
+    format!("{head} | {} | {cause} | {}", sop.trigger_text(), i.text())
+}
+
+/// A step line with an SOP, CRITICAL: the rule's text (≤ 50 characters, so the first chunk is
+/// complete), the rule id, the instruments.
+pub fn sop_step_text(step: &SopStep, i: &Instruments) -> String {
+    format!("{} | SOP R{} | {}", step.text, step.rule, i.text())
+}
+
+/// An SOP step's targets as NAMED_VALUE_FLOATs: `throttle` → `ws_thr` (lever 0–1),
+/// `pitch_target_rad` → `ws_pitch` (deg), `pitch_rate_radps` → `ws_prate` (deg/s); other names
+/// are not published.
+pub fn sop_targets(step: &SopStep) -> Vec<(&'static str, f64)> {
+    step.targets
+        .iter()
+        .filter_map(|(name, v)| match name.as_str() {
+            "throttle" => Some((names::THROTTLE, *v)),
+            "pitch_target_rad" => Some((names::PITCH, v.to_degrees())),
+            "pitch_rate_radps" => Some((SOP_PITCH_RATE, v.to_degrees())),
+            _ => None,
+        })
+        .collect()
+}
+
+/// NAMED_VALUE_FLOAT of an SOP's pitch-rate target, deg/s.
+pub const SOP_PITCH_RATE: &str = "ws_prate";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::daemon::advisory::statustext_of;
+    use nalgebra::Vector3;
+    use shearguard_core::frames::Euler;
+    use shearguard_link::GeoOrigin;
+    use shearguard_link::convert::{AirData, AoaSsa, Attitude, GlobalPosition, WindEstimate};
+    use std::path::Path;
+
+    /// With `rc-override`, every RC convention stated (`source = "config"`, 1000/1500/2000).
+    fn config(mode: &str, output: &str) -> Config {
+        let stated = if output == "rc-override" {
+            let mut t = String::from(
+                "source = \"config\"\n[command.channels]\naileron = 1\nelevator = 2\nthrottle = 3\nrudder = 4\n",
+            );
+            for a in ["aileron", "elevator", "throttle", "rudder"] {
+                t += &format!(
+                    "[command.pwm.{a}]\nmin = 1000\ntrim = 1500\nmax = 2000\nreversed = false\n"
+                );
+            }
+            t
+        } else {
+            String::new()
+        };
+        Config::from_toml(
+            &format!(
+                "[link]\naddress = \"udpin:0.0.0.0:14550\"\n[guidance]\nmode = \"{mode}\"\n[command]\noutput = \"{output}\"\n{modes}{stated}",
+                modes = if output == "rc-override" {
+                    "modes = [\"MANUAL\"]\n"
+                } else {
+                    ""
+                }
+            ),
+            Path::new("test.toml"),
+        )
+        .unwrap()
+    }
+
+    /// Telemetry of a 3° approach at 75 m/s from 250 m, all samples received at `t`; from
+    /// `loss_from_s` the airspeed falls at 3 m/s² (a downburst's energy loss).
+    fn telemetry(t: f64, loss_from_s: f64, throttle: f64) -> Telemetry {
+        telemetry_in(t, loss_from_s, throttle, 0)
+    }
+
+    /// [`telemetry`] with an armed ArduPlane's HEARTBEAT in flight mode `mode` (0 MANUAL,
+    /// 5 FBWA, 15 GUIDED).
+    fn telemetry_in(t: f64, loss_from_s: f64, throttle: f64, mode: u32) -> Telemetry {
+        use shearguard_link::convert::Heartbeat;
+        use shearguard_link::dialect::{MavAutopilot, MavModeFlag, MavState, MavType};
+        let mut tel = Telemetry::new(GeoOrigin::new(47.0, 8.0, 400.0).unwrap());
+        tel.heartbeat = Some(Heartbeat {
+            received_s: t,
+            mav_type: MavType::MAV_TYPE_FIXED_WING,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+            custom_mode: mode,
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
+        let v = 75.0 - 3.0 * (t - loss_from_s).max(0.0);
+        let vs = -4.0;
+        let h = 250.0 + vs * t;
+        tel.attitude = Some(Attitude {
+            received_s: t,
+            time_boot_s: t,
+            euler: Euler {
+                roll_rad: 0.0,
+                pitch_rad: 2f64.to_radians(),
+                yaw_rad: 0.0,
+            },
+            omega_body_radps: Vector3::zeros(),
+        });
+        tel.air_data = Some(AirData {
+            received_s: t,
+            airspeed_eas_mps: v * 0.99,
+            airspeed_tas_mps: v,
+            groundspeed_mps: v,
+            heading_rad: 0.0,
+            throttle,
+            alt_amsl_m: 400.0 + h,
+            climb_rate_mps: vs,
+        });
+        tel.global_position = Some(GlobalPosition {
+            received_s: t,
+            time_boot_s: t,
+            lat_deg: 47.0,
+            lon_deg: 8.0,
+            alt_amsl_m: 400.0 + h,
+            height_m: h,
+            position_ned_m: Vector3::new(-3000.0 + v * t, 0.0, -h),
+            velocity_ned_mps: Vector3::new(v, 0.0, -vs),
+            heading_rad: Some(0.0),
+        });
+        tel.aoa_ssa = Some(AoaSsa {
+            received_s: t,
+            time_s: t,
+            alpha_rad: 5f64.to_radians(),
+            beta_rad: 0.0,
+        });
+        tel.wind = Some(WindEstimate {
+            received_s: t,
+            wind_ned_mps: Vector3::zeros(),
+            from_direction_rad: 0.0,
+            horizontal_speed_mps: 0.0,
+        });
+        tel
+    }
+
+    fn texts(o: &GuidanceOutput) -> Vec<(MavSeverity, String)> {
+        o.advisories
+            .iter()
+            .filter_map(statustext_of)
+            .filter(|(_, _, _, seq)| *seq == 0)
+            .map(|(s, t, _, _)| (s, t))
+            .collect()
+    }
+
+    fn run(
+        g: &mut Guidance,
+        ticks: std::ops::Range<usize>,
+        loss_from_s: f64,
+    ) -> Vec<GuidanceOutput> {
+        let mode = match g.config().command {
+            CommandOutput::AttitudeTarget => 15,
+            CommandOutput::RcOverride(_) => 0,
+        };
+        ticks
+            .map(|k| {
+                let t = k as f64 * 0.1;
+                g.tick(&telemetry_in(t, loss_from_s, 0.3, mode), t + 0.02)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn energy_loss_raises_escape_and_commands_full_throttle() {
+        let cfg = config("command", "rc-override");
+        let CommandOutput::RcOverride(map) = cfg.command else {
+            panic!()
+        };
+        let mut g = Guidance::new(cfg);
+        let out = run(&mut g, 0..60, 2.0);
+        // Nominal before the loss: no commands, no text.
+        for o in &out[..20] {
+            assert_eq!(o.state, GuidanceState::Nominal);
+            assert!(o.command.is_none() && texts(o).is_empty());
+        }
+        let k = out
+            .iter()
+            .position(|o| o.state == GuidanceState::Warning)
+            .expect("the energy-loss trigger fires");
+        assert!(k > 20 && k < 30, "fires within a second of the loss: {k}");
+        let t = texts(&out[k]);
+        assert_eq!(t[0].0, MavSeverity::MAV_SEVERITY_CRITICAL);
+        assert!(t[0].1.starts_with("WINDSHEAR ESCAPE"), "{t:?}");
+        // The long trigger line is chunked and labelled in a later chunk.
+        let all: String = out[k]
+            .advisories
+            .iter()
+            .filter_map(statustext_of)
+            .map(|(_, s, _, _)| s)
+            .collect();
+        assert!(all.contains("RECOVERY PROCEDURE (FAA/BOEING)") && all.contains("ENERGY LOSS"));
+        // The step: the lever is at 0.3, so TOGA first.
+        assert!(t.iter().any(|(_, s)| s.starts_with("TOGA THRUST")), "{t:?}");
+        // RC override with full throttle from the trigger on.
+        for o in &out[k..] {
+            let Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) = &o.command else {
+                panic!("{:?} {:?}", o.command, texts(o))
+            };
+            assert_eq!(command::channel(d, map.throttle.channel), Some(2000));
+            assert_eq!(d.chan5_raw, u16::MAX);
+        }
+        // NAMED_VALUE_FLOAT: the advised pitch and throttle.
+        let nv: Vec<_> = out[k..]
+            .iter()
+            .flat_map(|o| o.advisories.iter())
+            .filter_map(|m| match m {
+                MavMessage::NAMED_VALUE_FLOAT(d) => {
+                    Some((d.name.to_str().unwrap().to_string(), d.value))
+                }
+                _ => None,
+            })
+            .collect();
+        assert!(nv.contains(&("ws_thr".to_string(), 1.0)), "{nv:?}");
+        assert!(nv.contains(&("ws_state".to_string(), 2.0)));
+        assert!(nv.iter().any(|(n, v)| n == "ws_pitch" && *v > 2.0));
+    }
+
+    #[test]
+    fn stale_telemetry_stops_commands_and_reports_once() {
+        let mut g = Guidance::new(config("command", "rc-override"));
+        let out = run(&mut g, 0..40, 1.0);
+        assert!(out[39].command.is_some());
+        // The link goes quiet: the last telemetry is from t = 3.9 s.
+        let last = telemetry(3.9, 1.0, 0.3);
+        let mut degraded_texts = 0;
+        let mut releases = 0;
+        for k in 1..30 {
+            let now = 3.9 + 0.1 * k as f64;
+            let o = g.tick(&last, now);
+            if now - 3.9 > 0.5 + 1e-9 {
+                assert!(o.command.is_none(), "no command at age {:.1}", now - 3.9);
+                assert!(
+                    matches!(o.state, GuidanceState::Degraded(ref r) if r.starts_with("STALE"))
+                );
+            }
+            degraded_texts += texts(&o)
+                .iter()
+                .filter(|(s, t)| *s == MavSeverity::MAV_SEVERITY_ERROR && t.contains("UNAVAILABLE"))
+                .count();
+            releases += usize::from(o.release.is_some());
+            if let Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) = &o.release {
+                assert_eq!((d.chan1_raw, d.chan3_raw), (0, 0), "handed back to RC");
+            }
+        }
+        assert_eq!(degraded_texts, 1, "one degraded advisory, not one per tick");
+        assert_eq!(releases, 1);
+        // Fresh again: restored once, escape resumes (the warning is still latched).
+        let o = g.tick(&telemetry(7.0, 1.0, 0.3), 7.02);
+        assert!(texts(&o).iter().any(|(_, t)| t == "WS GUIDANCE RESTORED"));
+        // Missing and non-finite samples are degraded too.
+        let mut g = Guidance::new(config("command", "attitude-target"));
+        let mut tel = telemetry(0.0, 1.0, 0.3);
+        tel.wind = None;
+        assert_eq!(
+            g.tick(&tel, 0.0).state,
+            GuidanceState::Degraded("NO WIND".into())
+        );
+        let mut tel = telemetry(0.0, 1.0, 0.3);
+        tel.aoa_ssa.as_mut().unwrap().alpha_rad = f64::NAN;
+        let o = g.tick(&tel, 0.0);
+        assert_eq!(o.state, GuidanceState::Degraded("INVALID AOA".into()));
+        assert!(texts(&o).is_empty(), "already reported");
+        assert!(matches!(
+            g.tick(&telemetry(0.0, 1.0, 0.3), f64::NAN).state,
+            GuidanceState::Degraded(_)
+        ));
+    }
+
+    #[test]
+    fn advisory_mode_never_commands() {
+        for output in ["rc-override", "attitude-target"] {
+            let mut g = Guidance::new(config("advisory", output));
+            let out = run(&mut g, 0..80, 2.0);
+            assert!(out.iter().any(|o| o.state == GuidanceState::Warning));
+            assert!(
+                out.iter()
+                    .all(|o| o.command.is_none() && o.release.is_none())
+            );
+        }
+    }
+
+    #[test]
+    fn attitude_target_mode_commands_pitch_and_thrust() {
+        let mut g = Guidance::new(config("command", "attitude-target"));
+        let out = run(&mut g, 0..80, 2.0);
+        let cmds: Vec<_> = out
+            .iter()
+            .filter_map(|o| match &o.command {
+                Some(MavMessage::SET_ATTITUDE_TARGET(d)) => Some(d.clone()),
+                _ => None,
+            })
+            .collect();
+        assert!(!cmds.is_empty());
+        for d in &cmds {
+            assert_eq!(d.thrust, 1.0);
+            let pitch = 2.0 * f64::from(d.q[2]).atan2(f64::from(d.q[0]));
+            assert!(pitch.to_degrees() > 1.0 && pitch.to_degrees() <= 15.0 + 1e-3);
+        }
+        // Rotating at 2.5°/s towards 15°.
+        let last = cmds.last().unwrap();
+        assert!(f64::from(last.q[2]) > f64::from(cmds[0].q[2]));
+    }
+
+    const SOP: &str = r#"
+format = "shearguard-sop/1"
+title = "Test escape"
+
+[trigger]
+warning = true
+
+[[rule]]
+id = 1
+if = { pitch_deg = { at_most = 10.0 } }
+then = { thrust = "toga", pitch_target_deg = 15.0, roll = "wings-level" }
+
+[[rule]]
+id = 2
+if = {}
+then = { thrust = "hold", pitch = "hold", roll = "wings-level" }
+"#;
+
+    #[test]
+    fn sop_steps_are_the_advisory_and_its_targets_published() {
+        let mut g = Guidance::new(config("advisory", "rc-override"));
+        g.sop = Some(Sop::from_toml_str(SOP).unwrap());
+        let out = run(&mut g, 0..60, 2.0);
+        let k = out
+            .iter()
+            .position(|o| o.state == GuidanceState::Warning)
+            .unwrap();
+        let t = texts(&out[k]);
+        assert!(
+            t[0].1.starts_with("WINDSHEAR ESCAPE: SOP TEST ESCAPE"),
+            "{t:?}"
+        );
+        // The telemetry's pitch is 2 deg: rule 1, whose text comes first (≤ 50 bytes: the
+        // first chunk holds all of it).
+        let rule1 = Sop::from_toml_str(SOP).unwrap().rules[0].step_text();
+        assert!(t[1].1.starts_with(&rule1), "{t:?}");
+        let all: String = out[k]
+            .advisories
+            .iter()
+            .filter_map(statustext_of)
+            .map(|(_, s, _, _)| s)
+            .collect();
+        assert!(
+            all.contains("| SOP R1 |") && !all.contains(advisory::PROCEDURE_LABEL),
+            "{all}"
+        );
+        let nv: Vec<(String, f32)> = out[k..]
+            .iter()
+            .flat_map(|o| o.advisories.iter())
+            .filter_map(|m| match m {
+                MavMessage::NAMED_VALUE_FLOAT(d) => {
+                    Some((d.name.to_str().unwrap().to_string(), d.value))
+                }
+                _ => None,
+            })
+            .collect();
+        assert!(nv.contains(&("ws_pitch".into(), 15.0)), "{nv:?}");
+        assert!(nv.contains(&("ws_thr".into(), 1.0)), "{nv:?}");
+        // Rule 2 (pitch held) once the aircraft is above 10 deg: a new step, rate 0.
+        let st = g
+            .sop()
+            .unwrap()
+            .step(&Observation {
+                pitch_rad: 12f64.to_radians(),
+                ..obs_at(5.0)
+            })
+            .unwrap();
+        assert_eq!(st.rule, 2);
+        assert_eq!(sop_targets(&st), vec![(SOP_PITCH_RATE, 0.0)]);
+    }
+
+    fn obs_at(t: f64) -> Observation {
+        Observation {
+            t_s: t,
+            airspeed_mps: 70.0,
+            airspeed_rate_mps2: -2.5,
+            height_m: 250.0,
+            vertical_speed_mps: -4.0,
+            pitch_rad: 0.05,
+            roll_rad: 0.0,
+            yaw_rad: 0.0,
+            rates_body_radps: [0.0; 3],
+            alpha_rad: 0.1,
+            beta_rad: 0.0,
+            throttle: 0.3,
+            elevator_rad: 0.0,
+            aileron_rad: 0.0,
+            rudder_rad: 0.0,
+            f_factor: 0.0,
+            f_factor_1km: 0.0,
+        }
+    }
+
+    /// A stand-in policy: full nose-up elevator and right aileron, recording what it saw.
+    struct Recorder(std::sync::Arc<std::sync::Mutex<Vec<Observation>>>);
+
+    impl Controller for Recorder {
+        fn name(&self) -> String {
+            "recorder".into()
+        }
+        fn reset(&mut self, _ctx: &EpisodeContext) {}
+        fn command(&mut self, i: &ControlInput) -> Controls {
+            self.0.lock().unwrap().push(i.obs);
+            Controls {
+                throttle: 1.0,
+                elevator_rad: -1.0,
+                aileron_rad: 1.0,
+                rudder_rad: 0.0,
+            }
+        }
+    }
+
+    #[test]
+    fn a_policy_commands_and_sees_the_estimated_surfaces() {
+        let cfg = config("command", "rc-override");
+        let profile = cfg.profile.clone();
+        let CommandOutput::RcOverride(map) = cfg.command else {
+            panic!()
+        };
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let mut cfg = cfg;
+        // The bare policy's commands (the monitor's are tested in `control::rta`).
+        cfg.rta = shearguard_guidance::control::rta::RtaMode::Off;
+        let mut g = Guidance::with_policy(cfg, Some(Box::new(Recorder(seen.clone()))));
+        assert_eq!(g.commander(), "recorder");
+        let out = run(&mut g, 0..60, 2.0);
+        let cmds: Vec<_> = out
+            .iter()
+            .filter_map(|o| match &o.command {
+                Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) => Some(d.clone()),
+                _ => None,
+            })
+            .collect();
+        assert!(!cmds.is_empty());
+        // The policy's full nose-up elevator, clipped to the profile: channel 2 at the top
+        // (ArduPilot: larger PWM = pitch up).
+        for d in &cmds {
+            assert_eq!(command::channel(d, map.elevator.channel), Some(2000));
+            assert_eq!(command::channel(d, map.aileron.channel), Some(2000));
+        }
+        // The surfaces it saw move from trim at the profile's rate limits, 0.1 s per tick.
+        let seen = seen.lock().unwrap();
+        assert!(seen.len() >= 3);
+        assert_eq!(seen[0].elevator_rad, 0.0);
+        for w in seen.windows(2) {
+            let dt = w[1].t_s - w[0].t_s;
+            let de = w[1].elevator_rad - w[0].elevator_rad;
+            let want = (profile.elevator.rate_radps * dt)
+                .min(w[0].elevator_rad - profile.elevator.min_rad);
+            assert!(
+                (de + want).abs() < 1e-9,
+                "elevator step {de}, want {}",
+                -want
+            );
+            assert!(w[1].elevator_rad >= profile.elevator.min_rad - 1e-12);
+            assert!(w[1].aileron_rad <= profile.aileron.max_rad + 1e-12);
+            assert!(w[1].aileron_rad >= w[0].aileron_rad);
+        }
+        assert!(
+            (g.surface_estimate().elevator_rad - seen.last().unwrap().elevator_rad).abs() < 0.1
+        );
+        drop(seen);
+        // Stale: released, and the estimate relaxes towards trim.
+        let last = telemetry(5.9, 2.0, 0.3);
+        let before = g.surface_estimate().elevator_rad;
+        for k in 1..12 {
+            g.tick(&last, 5.9 + 0.1 * k as f64);
+        }
+        assert!(g.surface_estimate().elevator_rad > before);
+        assert!(!g.is_commanding());
+        // Nothing to release any more: only the (chunked) WARNING.
+        let stop = g.stop();
+        assert!(stop.iter().all(|m| matches!(m, MavMessage::STATUSTEXT(d)
+            if d.severity == MavSeverity::MAV_SEVERITY_WARNING)));
+        assert!(
+            statustext_of(&stop[0])
+                .unwrap()
+                .1
+                .starts_with("WS GUIDANCE OFF")
+        );
+    }
+
+    #[test]
+    fn deterministic() {
+        let go = || {
+            let mut g = Guidance::new(config("command", "rc-override"));
+            let mut out = run(&mut g, 0..60, 2.0);
+            let last = telemetry(5.9, 2.0, 0.3);
+            out.extend((1..10).map(|k| g.tick(&last, 5.9 + 0.1 * k as f64)));
+            out.extend(run(&mut g, 70..90, 2.0));
+            out
+        };
+        let (a, b) = (go(), go());
+        assert_eq!(a.len(), b.len());
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        assert_eq!(a, b);
+    }
+
+    /// Issue: a warning on the runway at 1 kt and TOGA commanded there; at boot, a nose-high
+    /// settling EKF at 7 kt. Nothing is raised or commanded with the gate closed.
+    #[test]
+    fn nothing_is_raised_or_commanded_on_the_ground_disarmed_or_at_boot() {
+        let mut g = Guidance::new(config("command", "rc-override"));
+        let ground = |t: f64, armed: bool, v: f64, pitch_deg: f64| {
+            let mut tel = telemetry_in(t, 0.0, 0.0, 0);
+            if !armed {
+                tel.heartbeat.as_mut().unwrap().base_mode =
+                    shearguard_link::dialect::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+            }
+            let a = tel.air_data.as_mut().unwrap();
+            a.airspeed_tas_mps = v + 0.3 * (t * 7.0).sin();
+            a.airspeed_eas_mps = a.airspeed_tas_mps;
+            let p = tel.global_position.as_mut().unwrap();
+            p.height_m = 0.0;
+            p.velocity_ned_mps = Vector3::new(v, 0.0, 0.0);
+            tel.attitude.as_mut().unwrap().euler.pitch_rad = pitch_deg.to_radians();
+            tel
+        };
+        for k in 0..600 {
+            let t = f64::from(k) * 0.1;
+            // Disarmed at boot (nose-high EKF, 7 kt), then armed on the runway at 1 kt.
+            let tel = if t < 20.0 {
+                ground(t, false, 3.6, 70.0)
+            } else {
+                ground(t, true, 0.5, 0.0)
+            };
+            let o = g.tick(&tel, t + 0.02);
+            assert!(o.command.is_none(), "{t}: {:?}", o.command);
+            assert_ne!(o.state, GuidanceState::Warning, "{t}: {:?}", texts(&o));
+        }
+        assert!(g.gate_closed().is_some());
+        // Forced escape (tests only) still waits for the gate.
+        let mut cfg = config("command", "rc-override");
+        cfg.forced_escape = true;
+        let mut g = Guidance::new(cfg);
+        let o = g.tick(&ground(1.0, true, 30.0, 0.0), 1.02);
+        assert_eq!(o.state, GuidanceState::Nominal);
+        let o = g.tick(&telemetry_in(1.1, 100.0, 0.3, 0), 1.12);
+        assert_eq!(o.state, GuidanceState::Warning);
+    }
+
+    #[test]
+    fn commands_only_in_the_listed_modes_fbwa_sticks_are_ramped_demands() {
+        let mut cfg = config("command", "rc-override");
+        cfg.command_modes = vec![CommandMode::Fbwa];
+        cfg.forced_escape = true;
+        let CommandOutput::RcOverride(map) = cfg.command else {
+            panic!()
+        };
+        let mut g = Guidance::new(cfg.clone());
+        // FBWA limits as ArduPlane's defaults (25 / -20 / 65 deg).
+        let mut c = conventions::from_config(&cfg, map);
+        c.limits = Some(conventions::AttitudeLimits {
+            pitch_max_rad: 25f64.to_radians(),
+            pitch_min_rad: -20f64.to_radians(),
+            roll_rad: 65f64.to_radians(),
+        });
+        g.set_conventions(Some(c));
+        // In AUTO: advisory only, said once.
+        let mut said = 0;
+        for k in 0..20 {
+            let t = f64::from(k) * 0.1;
+            let o = g.tick(&telemetry_in(t, 100.0, 0.3, 10), t + 0.02);
+            assert!(o.command.is_none());
+            said += texts(&o)
+                .iter()
+                .filter(|(_, s)| s == "WS ADVISORY ONLY IN AUTO: COMMANDS IN FBWA")
+                .count();
+        }
+        assert_eq!(said, 1);
+        // In FBWA: the pitch stick moves from the current pitch (2 deg) toward the target at
+        // 5 deg/s, never jumping to an end.
+        let mut ch2 = Vec::new();
+        for k in 20..80 {
+            let t = f64::from(k) * 0.1;
+            let o = g.tick(&telemetry_in(t, 100.0, 0.3, 5), t + 0.02);
+            let Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) = &o.command else {
+                panic!("{t}: {:?}", texts(&o))
+            };
+            ch2.push(command::channel(d, 2).unwrap());
+            assert_eq!(command::channel(d, 3), Some(2000), "TOGA direct");
+        }
+        // The demand started at the warning from the pitch then (2 deg → 1540 µs) and has
+        // moved 0.5 deg per tick since (2 s in AUTO), toward the procedure's target.
+        assert!((1540..=1700).contains(&ch2[0]), "{ch2:?}");
+        for w in ch2.windows(2) {
+            // 5 deg/s over 0.1 s = 0.5 deg = 10 µs at 25 deg per 500 µs.
+            assert!(w[1] >= w[0] && w[1] - w[0] <= 11, "{ch2:?}");
+        }
+        let target_deg = g.procedure.pitch_reference_rad().unwrap().to_degrees();
+        let want = 1500.0 + target_deg / 25.0 * 500.0;
+        assert!(
+            (f64::from(*ch2.last().unwrap()) - want).abs() <= 2.0,
+            "{ch2:?} vs {want}"
+        );
+        // Back to AUTO mid-escape: the override is handed back.
+        let o = g.tick(&telemetry_in(8.0, 100.0, 0.3, 10), 8.02);
+        assert!(o.command.is_none() && o.release.is_some());
+    }
+
+    #[test]
+    fn no_error_during_the_startup_grace() {
+        let mut g = Guidance::new(config("advisory", "rc-override"));
+        let empty = Telemetry::new(GeoOrigin::new(47.0, 8.0, 400.0).unwrap());
+        let mut errors = Vec::new();
+        // No autopilot for 10 s: nothing said; then its HEARTBEAT alone: said 5 s later.
+        for k in 0..100 {
+            let o = g.tick(&empty, f64::from(k) * 0.1);
+            assert!(texts(&o).is_empty(), "{:?}", texts(&o));
+        }
+        let mut hb_only = telemetry_in(0.0, 100.0, 0.3, 0);
+        hb_only.attitude = None;
+        for k in 100..180 {
+            let t = f64::from(k) * 0.1;
+            hb_only.heartbeat.as_mut().unwrap().received_s = t;
+            let o = g.tick(&hb_only, t);
+            if texts(&o)
+                .iter()
+                .any(|(sev, _)| *sev == MavSeverity::MAV_SEVERITY_ERROR)
+            {
+                errors.push(t);
+            }
+        }
+        // Said once, after the 5 s grace, not at 0 s.
+        assert_eq!(errors.len(), 1, "{errors:?}");
+        assert!(errors[0] >= 10.0 + STARTUP_GRACE_S - 1e-9, "{errors:?}");
+    }
+}

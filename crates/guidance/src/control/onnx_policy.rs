@@ -1,0 +1,494 @@
+//! Learned policies as controllers: [`OnnxPolicy`] runs a policy file in ONNX Runtime (the
+//! `onnx:PATH` controller), [`NetPolicy`] runs a [`PolicyNet`] in Rust (for the trainer and
+//! tests; no runtime needed). Both hold the trim commands until the windshear warning, then fly
+//! the policy's deterministic action at every control step, with the observation built by the
+//! policy's layout ([`ObsLayout::write`]) and the episode's initial heading as the reference.
+//!
+//! A policy whose observation layout (names, units, order) or action layout (names, units, and
+//! the bounds of the aircraft's actuator profile) does not match is refused with an error naming
+//! the file, the field and both values.
+
+use crate::format::obs::{ACTION_FIELDS, ObsLayout, action_bounds, controls_of};
+use crate::format::onnx::{
+    ActionFieldMeta, ObservationLayoutMeta, action_layout_meta, observation_layout_meta,
+    parse_action_layout, parse_observation_layout, read_bytes, read_metadata,
+};
+use crate::format::policy::{N_ACTIONS, PolicyError, PolicyNet};
+use crate::onnx_runtime::PolicySession;
+use shearguard_core::contract::{ControlInput, Controller, EpisodeContext};
+use shearguard_core::sim::actuators::Controls;
+use shearguard_core::sim::aircraft::ActuatorProfile;
+use std::path::{Path, PathBuf};
+
+fn mismatch(field: String, expected: impl ToString, found: impl ToString) -> PolicyError {
+    PolicyError::Layout {
+        field,
+        expected: expected.to_string(),
+        found: found.to_string(),
+    }
+}
+
+/// Check an `observation_layout` against the built-in layouts (and `expected`, if given);
+/// returns the layout.
+///
+/// # Errors
+/// [`PolicyError::Layout`] naming the first differing field.
+pub fn check_observation_layout(
+    meta: &ObservationLayoutMeta,
+    expected: Option<ObsLayout>,
+) -> Result<ObsLayout, PolicyError> {
+    let layout = ObsLayout::parse(&meta.layout).map_err(|_| {
+        mismatch(
+            "observation_layout.layout".into(),
+            ObsLayout::ALL.map(ObsLayout::name).join(" or "),
+            format!("`{}`", meta.layout),
+        )
+    })?;
+    if let Some(want) = expected
+        && want != layout
+    {
+        return Err(mismatch(
+            "observation_layout.layout".into(),
+            want.name(),
+            layout.name(),
+        ));
+    }
+    let fields = layout.fields();
+    for (i, want) in fields.iter().enumerate() {
+        let Some(got) = meta.fields.get(i) else {
+            return Err(mismatch(
+                format!("observation_layout.fields[{i}]"),
+                format!("`{}` ({})", want.name, want.unit),
+                "nothing (too few fields)",
+            ));
+        };
+        if got.name != want.name {
+            return Err(mismatch(
+                format!("observation_layout.fields[{i}].name"),
+                format!("`{}`", want.name),
+                format!("`{}`", got.name),
+            ));
+        }
+        if got.unit != want.unit {
+            return Err(mismatch(
+                format!("observation_layout.fields[{i}].unit (`{}`)", want.name),
+                format!("`{}`", want.unit),
+                format!("`{}`", got.unit),
+            ));
+        }
+    }
+    if meta.fields.len() != fields.len() {
+        return Err(mismatch(
+            "observation_layout.fields".into(),
+            format!("{} fields ({} layout)", fields.len(), layout.name()),
+            format!("{} fields", meta.fields.len()),
+        ));
+    }
+    Ok(layout)
+}
+
+/// Check an `action_layout`'s names, units and order against [`ACTION_FIELDS`]; returns the
+/// bounds (low, high).
+///
+/// # Errors
+/// [`PolicyError::Layout`] naming the first differing field.
+pub fn check_action_layout(
+    meta: &[ActionFieldMeta],
+) -> Result<([f32; N_ACTIONS], [f32; N_ACTIONS]), PolicyError> {
+    if meta.len() != N_ACTIONS {
+        return Err(mismatch(
+            "action_layout".into(),
+            format!("{N_ACTIONS} channels"),
+            format!("{} channels", meta.len()),
+        ));
+    }
+    for (i, (got, want)) in meta.iter().zip(ACTION_FIELDS).enumerate() {
+        if got.name != want.name {
+            return Err(mismatch(
+                format!("action_layout[{i}].name"),
+                format!("`{}`", want.name),
+                format!("`{}`", got.name),
+            ));
+        }
+        if got.unit != want.unit {
+            return Err(mismatch(
+                format!("action_layout[{i}].unit (`{}`)", want.name),
+                format!("`{}`", want.unit),
+                format!("`{}`", got.unit),
+            ));
+        }
+    }
+    Ok((
+        std::array::from_fn(|i| meta[i].low),
+        std::array::from_fn(|i| meta[i].high),
+    ))
+}
+
+/// The policy's action bounds must be the actuator profile's (the policy maps its canonical
+/// action onto them; other limits mean it was trained for other actuators).
+///
+/// # Errors
+/// [`PolicyError::Layout`] naming the channel, the bound and both values.
+pub fn check_bounds(
+    low: &[f32; N_ACTIONS],
+    high: &[f32; N_ACTIONS],
+    profile: &ActuatorProfile,
+) -> Result<(), PolicyError> {
+    let (plo, phi) = action_bounds(profile);
+    let close = |a: f32, b: f32| (a - b).abs() <= 1e-6 * b.abs().max(1.0);
+    for i in 0..N_ACTIONS {
+        for (what, got, want) in [("low", low[i], plo[i]), ("high", high[i], phi[i])] {
+            if !close(got, want) {
+                return Err(mismatch(
+                    format!(
+                        "action_layout[{i}].{what} (`{}`; actuator profile `{}`)",
+                        ACTION_FIELDS[i].name, profile.name
+                    ),
+                    want,
+                    got,
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// What both policy controllers share: the layout, the bounds, the episode and the buffer.
+#[derive(Debug)]
+struct Core {
+    label: String,
+    layout: ObsLayout,
+    low: [f32; N_ACTIONS],
+    high: [f32; N_ACTIONS],
+    ctx: Option<EpisodeContext>,
+    obs: Vec<f32>,
+}
+
+impl Core {
+    fn new(
+        label: String,
+        layout: ObsLayout,
+        low: [f32; N_ACTIONS],
+        high: [f32; N_ACTIONS],
+    ) -> Self {
+        Self {
+            label,
+            layout,
+            low,
+            high,
+            ctx: None,
+            obs: vec![0.0; layout.len()],
+        }
+    }
+
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        // The trait's reset cannot fail; `build_for` checks the profile before an episode, so
+        // reaching this is a caller that skipped the check (a campaign reports it per case).
+        if let Err(e) = check_bounds(&self.low, &self.high, &ctx.profile) {
+            panic!("{}: {e}", self.label);
+        }
+        self.ctx = Some(ctx.clone());
+    }
+
+    /// The observation vector, or the trim commands before the warning.
+    fn observe(&mut self, i: &ControlInput) -> Result<&[f32], Controls> {
+        let ctx = self.ctx.as_ref().expect("reset before command");
+        if i.warning_since_s.is_none() {
+            return Err(ctx.trim);
+        }
+        self.layout
+            .write(&i.obs, ctx.initial_heading_rad, &mut self.obs);
+        Ok(&self.obs)
+    }
+}
+
+/// A policy file in ONNX Runtime (the `onnx:PATH` controller).
+#[derive(Debug)]
+pub struct OnnxPolicy {
+    path: PathBuf,
+    core: Core,
+    session: PolicySession,
+}
+
+impl OnnxPolicy {
+    /// Load a policy file: check its metadata (observation layout against `expected_layout`
+    /// or, if `None`, against the layout it names; action layout) and open an ONNX Runtime
+    /// session (the graph must take `obs` float32 [batch, n_obs] and give `action` [batch, 4]).
+    ///
+    /// # Errors
+    /// [`PolicyError::File`] naming the file (layout mismatch, unreadable, not a model, no
+    /// runtime).
+    pub fn load(path: &Path, expected_layout: Option<ObsLayout>) -> Result<Self, PolicyError> {
+        let bytes = read_bytes(path)?;
+        let in_file = |e: PolicyError| e.in_file(path);
+        let meta = read_metadata(&bytes).map_err(in_file)?;
+        let layout = parse_observation_layout(&meta)
+            .and_then(|m| check_observation_layout(&m, expected_layout))
+            .map_err(in_file)?;
+        let (low, high) = parse_action_layout(&meta)
+            .and_then(|m| check_action_layout(&m))
+            .map_err(in_file)?;
+        let session = PolicySession::from_bytes(&bytes, layout.len()).map_err(in_file)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            core: Core::new(format!("onnx:{}", path.display()), layout, low, high),
+            session,
+        })
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The observation layout.
+    pub fn layout(&self) -> ObsLayout {
+        self.core.layout
+    }
+
+    /// Check the policy's action bounds against an actuator profile.
+    ///
+    /// # Errors
+    /// [`PolicyError::File`] naming the file, the channel and both values.
+    pub fn check_profile(&self, profile: &ActuatorProfile) -> Result<(), PolicyError> {
+        check_bounds(&self.core.low, &self.core.high, profile).map_err(|e| e.in_file(&self.path))
+    }
+
+    /// The physical action for one observation vector.
+    ///
+    /// # Errors
+    /// [`PolicyError::Runtime`].
+    pub fn action(&mut self, obs: &[f32]) -> Result<[f32; N_ACTIONS], PolicyError> {
+        Ok(self.session.run(obs, 1)?[0])
+    }
+}
+
+impl Controller for OnnxPolicy {
+    fn name(&self) -> String {
+        self.core.label.clone()
+    }
+
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        self.core.reset(ctx);
+    }
+
+    fn command(&mut self, i: &ControlInput) -> Controls {
+        let obs = match self.core.observe(i) {
+            Ok(o) => o,
+            Err(trim) => return trim,
+        };
+        match self.session.run(obs, 1) {
+            Ok(a) => controls_of(&a[0]),
+            // The signature was checked at load; a failure here is the runtime's own.
+            Err(e) => panic!("{}: {e}", self.path.display()),
+        }
+    }
+}
+
+/// A [`PolicyNet`] as a controller, in Rust (no ONNX Runtime).
+#[derive(Debug, Clone)]
+pub struct NetPolicy {
+    net: PolicyNet,
+    layout: ObsLayout,
+    label: String,
+    ctx: Option<EpisodeContext>,
+    obs: Vec<f32>,
+}
+
+impl NetPolicy {
+    /// Wrap a network after checking its layouts (against `expected_layout` if given).
+    ///
+    /// # Errors
+    /// [`PolicyError::Invalid`] for a malformed network, [`PolicyError::Layout`] naming the
+    /// first differing field.
+    pub fn new(net: PolicyNet, expected_layout: Option<ObsLayout>) -> Result<Self, PolicyError> {
+        net.validate()?;
+        let layout = check_observation_layout(&observation_layout_meta(&net), expected_layout)?;
+        check_action_layout(&action_layout_meta(&net))?;
+        let label = match net.metadata.get("algorithm") {
+            Some(a) if !a.is_empty() => format!("policy:{a}"),
+            _ => "policy".to_string(),
+        };
+        Ok(Self {
+            obs: vec![0.0; layout.len()],
+            net,
+            layout,
+            label,
+            ctx: None,
+        })
+    }
+
+    /// Load a policy file into Rust (the graph must be the one shearguard writes).
+    ///
+    /// # Errors
+    /// [`PolicyError::File`] naming the file.
+    pub fn load(path: &Path, expected_layout: Option<ObsLayout>) -> Result<Self, PolicyError> {
+        let net = crate::format::onnx::read_onnx(path)?;
+        let mut p = Self::new(net, expected_layout).map_err(|e| e.in_file(path))?;
+        p.label = format!("onnx:{}", path.display());
+        Ok(p)
+    }
+
+    /// The name in tables and legends.
+    pub fn with_label(mut self, label: impl Into<String>) -> Self {
+        self.label = label.into();
+        self
+    }
+
+    /// The network.
+    pub fn net(&self) -> &PolicyNet {
+        &self.net
+    }
+
+    /// The observation layout.
+    pub fn layout(&self) -> ObsLayout {
+        self.layout
+    }
+
+    /// Check the network's action bounds against an actuator profile.
+    ///
+    /// # Errors
+    /// [`PolicyError::Layout`] naming the channel and both values.
+    pub fn check_profile(&self, profile: &ActuatorProfile) -> Result<(), PolicyError> {
+        check_bounds(&self.net.action_low, &self.net.action_high, profile)
+    }
+}
+
+impl Controller for NetPolicy {
+    fn name(&self) -> String {
+        self.label.clone()
+    }
+
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        if let Err(e) = self.check_profile(&ctx.profile) {
+            panic!("{}: {e}", self.label);
+        }
+        self.ctx = Some(ctx.clone());
+    }
+
+    fn command(&mut self, i: &ControlInput) -> Controls {
+        let ctx = self.ctx.as_ref().expect("reset before command");
+        if i.warning_since_s.is_none() {
+            return ctx.trim;
+        }
+        self.layout
+            .write(&i.obs, ctx.initial_heading_rad, &mut self.obs);
+        controls_of(&self.net.forward(&self.obs))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::format::policy::RandomSpec;
+    use shearguard_core::sim::aircraft::Aircraft;
+
+    fn profile() -> ActuatorProfile {
+        Aircraft::b737_800("paper").unwrap().profile
+    }
+
+    fn net(layout: ObsLayout, seed: u64) -> PolicyNet {
+        let (lo, hi) = action_bounds(&profile());
+        PolicyNet::random(
+            &RandomSpec {
+                layout: layout.name().into(),
+                obs_names: layout.fields().iter().map(|f| f.name.into()).collect(),
+                obs_units: layout.fields().iter().map(|f| f.unit.into()).collect(),
+                hidden: vec![8],
+                action_low: lo,
+                action_high: hi,
+            },
+            seed,
+        )
+    }
+
+    #[test]
+    fn layout_mismatches_name_the_field() {
+        let good = observation_layout_meta(&net(ObsLayout::Instruments, 1));
+        assert_eq!(
+            check_observation_layout(&good, None).unwrap(),
+            ObsLayout::Instruments
+        );
+        let e = check_observation_layout(&good, Some(ObsLayout::Paper))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("observation_layout.layout") && e.contains("paper"),
+            "{e}"
+        );
+        let mut m = good.clone();
+        m.fields[7].unit = "deg".into();
+        let e = check_observation_layout(&m, None).unwrap_err().to_string();
+        assert!(
+            e.contains("fields[7].unit") && e.contains("`deg`") && e.contains("`rad`"),
+            "{e}"
+        );
+        let mut m = good.clone();
+        m.fields.swap(0, 1);
+        let e = check_observation_layout(&m, None).unwrap_err().to_string();
+        assert!(
+            e.contains("fields[0].name") && e.contains("height_m"),
+            "{e}"
+        );
+        let mut m = good.clone();
+        m.fields.pop();
+        let e = check_observation_layout(&m, None).unwrap_err().to_string();
+        assert!(e.contains("fields[15]"), "{e}");
+        let mut m = good;
+        m.layout = "pixels".into();
+        assert!(
+            check_observation_layout(&m, None)
+                .unwrap_err()
+                .to_string()
+                .contains("`pixels`")
+        );
+    }
+
+    #[test]
+    fn action_layout_and_bounds_are_checked() {
+        let n = net(ObsLayout::Paper, 2);
+        let mut a = action_layout_meta(&n);
+        assert!(check_action_layout(&a).is_ok());
+        a.swap(2, 3);
+        let e = check_action_layout(&a).unwrap_err().to_string();
+        assert!(
+            e.contains("action_layout[2].name") && e.contains("aileron_rad"),
+            "{e}"
+        );
+        let mut p = profile();
+        assert!(check_bounds(&n.action_low, &n.action_high, &p).is_ok());
+        p.elevator.max_rad *= 0.5;
+        let e = check_bounds(&n.action_low, &n.action_high, &p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("action_layout[1].high") && e.contains("elevator_rad"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn net_policy_holds_trim_then_flies_the_net() {
+        let n = net(ObsLayout::Instruments, 3);
+        let mut c = NetPolicy::new(n.clone(), Some(ObsLayout::Instruments)).unwrap();
+        assert!(NetPolicy::new(n.clone(), Some(ObsLayout::Paper)).is_err());
+        let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
+        let ctx = crate::episode::context(&sc, 0);
+        c.reset(&ctx);
+        let wind = sc.wind_field(None);
+        let snap = sc.simulator(&wind).snapshot(&wind);
+        let obs = shearguard_core::contract::Observation::from_snapshot(&snap);
+        let before = c.command(&ControlInput {
+            obs,
+            warning_since_s: None,
+        });
+        assert_eq!(before, ctx.trim);
+        let after = c.command(&ControlInput {
+            obs,
+            warning_since_s: Some(0.0),
+        });
+        let mut v = vec![0.0; 16];
+        ObsLayout::Instruments.write(&obs, ctx.initial_heading_rad, &mut v);
+        assert_eq!(after, controls_of(&n.forward(&v)));
+    }
+}

@@ -1,0 +1,960 @@
+//! Run-time assurance (the Simplex pattern of ASTM F3269): a monitor that bounds a complex
+//! function — any [`Controller`], in practice a learned policy — with a simple recovery function,
+//! the FAA/Boeing recovery procedure ([`RecoveryProcedure`]), which runs alongside at every step so
+//! that its state (pitch schedule, α-rate filter, pitch-loop integrator) is warm when it takes
+//! over. Pure: no I/O.
+//!
+//! From the windshear warning on, at every control step, in this order:
+//!
+//! 1. **Envelope.** The observation, in the policy's layout, is checked against the envelope the
+//!    policy was trained on ([`Envelope`]). Outside it (any input), control passes to the
+//!    recovery function (all four controls). It is handed back only after every input has been
+//!    inside the envelope shrunk by `return_margin_fraction` of each range's width on every
+//!    side, continuously for `return_dwell_s`: a hysteresis in value and in time, so that an
+//!    input at the edge does not chatter.
+//! 2. **α protection** (an α limiter on the elevator of the policy; under the recovery
+//!    function, whose own pitch limit aims at the shaker, only the stall warning). The α over the next second is predicted as
+//!    `α̂ = α + T·max(α̇_f, 0)`, `T = horizon_s` = 1 s, `α̇_f` the α rate through a first-order
+//!    filter of τ = 0.1 s (`alpha_rate_filter_s`; the 0.3 s of the procedure's pitch-limit
+//!    indicator engages too late against a full nose-up elevator: measured 13.8° instead of
+//!    11.5° on `approach-low-autopilot`). When `α̂ ≥ α_shaker − margin` (margin
+//!    `alpha_margin_rad` = [`ALPHA_MARGIN_DEG`] = 2.5°: reference 10° for the 737's 12.5° shaker)
+//!    the limiter engages and the elevator is the **more nose-down** of the one in command and
+//!    an α-hold loop's. Elevator positive is trailing edge down, nose down
+//!    (Cm_δe = −1.25 < 0 in `aircraft/b737-800.toml`), so "more nose-down" is the larger one.
+//!    The α-hold loop, on the reference `α_ref = min(α_shaker − margin, θ_max − (θ − α))`:
+//!    `δe = δe₀ + G·(α_ref − α₀) + s·(K_p·(α − α_ref) + K_d·α̇_f + K_q·q + K_i·∫(α − α_ref))`,
+//!    - feed-forward from the last pre-warning state (α₀, δe₀) along the static elevator
+//!      gradient `G = −Cm_α/Cm_δe = −0.96` rad/rad;
+//!    - gains from the short period at the approach trim (M_δe ≈ −0.68 s⁻², ω_n 0.89 rad/s,
+//!      ζ 0.51, see `contract::loops`): `K_p` = 2 raises ω_n to √(0.79 + 0.68·2) ≈ 1.47
+//!      rad/s, `K_d` = 2 (on α̇_f) and `K_q` = 1 (on q) bring ζ to about 0.8; `K_i` = 0.5 removes
+//!      the steady error left by the feed-forward (thrust moment, model error);
+//!    - `s = (V₀/V)²` (1 to 4), the gain schedule for the elevator's moment ∝ dynamic pressure;
+//!    - `θ_max` = 22° (`max_pitch_rad`), the attitude of a steady maximum-thrust climb at the
+//!      reference α (≈ 10° + 12° of climb gradient at 64 t): above it the α reference comes
+//!      down by the excess, because a zoom at held α trades away the airspeed the elevator
+//!      needs (without it, a full nose-up policy reached 42° of pitch and stalled at 45 m/s).
+//!
+//!    **A stall warning always wins**: α ≥ α_shaker engages the limiter in any state, also
+//!    under the recovery function. The limiter is released after `alpha_release_s` (1 s)
+//!    without binding and with α̂ below the reference. Measured with a policy that holds full
+//!    nose-up elevator and maximum thrust from the warning (the bare one stalls on all three):
+//!    max α 12.70° on `paper-nominal`, 12.64° on `paper-severe`, 11.51° on
+//!    `approach-low-autopilot` — at most 0.20° over the 12.5° shaker, 2.3° below the 15°
+//!    stall; the test holds it to the shaker + 0.3°.
+//! 3. **Thrust.** While the warning is active below `thrust_rule_height_m` (1,000 ft AGL), the
+//!    throttle is never below maximum.
+//!
+//! [`RtaStats`] counts the interventions (entries into each kind, not steps) and the time under
+//! the recovery function. With [`RtaMode::Off`] the wrapped controller's commands pass through
+//! untouched (bit-identical to the bare controller; tested).
+
+use super::procedure::RecoveryProcedure;
+use crate::format::obs::ObsLayout;
+use serde::{Deserialize, Serialize};
+use shearguard_core::contract::{
+    AssuranceCounts, ControlInput, Controller, EpisodeContext, Observation,
+};
+use shearguard_core::sim::actuators::Controls;
+use shearguard_core::sim::aircraft::SurfaceLimits;
+
+/// The thrust rule's height for a policy file with `metadata`: every height (`f64::INFINITY`)
+/// when its training configuration (`train_config`) trained it under the rule at every height
+/// (`env.thrust_rule_all_heights`, the operational policies: their throttle output was never
+/// flown while the warning was active, so it must not be now), else 1,000 ft.
+pub fn thrust_rule_height_of(metadata: &std::collections::BTreeMap<String, String>) -> f64 {
+    let all = metadata
+        .get("train_config")
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(t).ok())
+        .and_then(|v| v["env"]["thrust_rule_all_heights"].as_bool())
+        .unwrap_or(false);
+    if all {
+        f64::INFINITY
+    } else {
+        RtaParams::default().thrust_rule_height_m
+    }
+}
+
+/// The metadata key of a policy file's training envelope: a JSON array of `[low, high]` per
+/// observation input, in the file's observation layout (SI, as the layout's units).
+pub const ENVELOPE_KEY: &str = "observation_envelope";
+
+/// How many standard deviations of the training normalisation the fallback envelope spans on
+/// each side of the mean, for policy files without [`ENVELOPE_KEY`].
+pub const FALLBACK_SIGMAS: f64 = 5.0;
+
+/// Per-input ranges of the observation a policy was trained on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Envelope {
+    /// The observation layout the ranges are in.
+    pub layout: ObsLayout,
+    /// Lower bounds, one per input.
+    pub low: Vec<f64>,
+    /// Upper bounds.
+    pub high: Vec<f64>,
+    /// Where the ranges come from (for STATUSTEXT and logs).
+    pub source: String,
+}
+
+/// An envelope that cannot be built.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
+pub enum EnvelopeError {
+    /// Bad metadata.
+    #[error("{field}: {reason}")]
+    Invalid {
+        /// The metadata field.
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl Envelope {
+    /// From explicit ranges.
+    ///
+    /// # Errors
+    /// Wrong length, or a range with low > high or a NaN.
+    pub fn new(
+        layout: ObsLayout,
+        low: Vec<f64>,
+        high: Vec<f64>,
+        source: &str,
+    ) -> Result<Self, EnvelopeError> {
+        let bad = |reason: String| EnvelopeError::Invalid {
+            field: ENVELOPE_KEY.into(),
+            reason,
+        };
+        if low.len() != layout.len() || high.len() != layout.len() {
+            return Err(bad(format!(
+                "{} ranges for the {} inputs of the `{}` layout",
+                low.len().min(high.len()),
+                layout.len(),
+                layout.name()
+            )));
+        }
+        for (i, (l, h)) in low.iter().zip(&high).enumerate() {
+            if l.is_nan() || h.is_nan() || l > h {
+                return Err(bad(format!(
+                    "input {i} (`{}`): range [{l}, {h}]",
+                    layout.fields()[i].name
+                )));
+            }
+        }
+        Ok(Self {
+            layout,
+            low,
+            high,
+            source: source.into(),
+        })
+    }
+
+    /// The fallback for policy files that declare no envelope: the training normalisation's
+    /// mean ± [`FALLBACK_SIGMAS`]·σ per input (the statistics are inside every policy graph).
+    ///
+    /// # Errors
+    /// Wrong lengths or a negative variance.
+    pub fn from_normalisation(
+        layout: ObsLayout,
+        mean: &[f32],
+        var: &[f32],
+    ) -> Result<Self, EnvelopeError> {
+        if var.iter().any(|v| *v < 0.0) {
+            return Err(EnvelopeError::Invalid {
+                field: "obs_var".into(),
+                reason: "negative variance".into(),
+            });
+        }
+        let sd = |v: f32| FALLBACK_SIGMAS * f64::from(v).sqrt();
+        Self::new(
+            layout,
+            mean.iter()
+                .zip(var)
+                .map(|(m, v)| f64::from(*m) - sd(*v))
+                .collect(),
+            mean.iter()
+                .zip(var)
+                .map(|(m, v)| f64::from(*m) + sd(*v))
+                .collect(),
+            "normalisation mean ± 5σ (no declared envelope)",
+        )
+    }
+
+    /// The envelope declared in a policy file's metadata under [`ENVELOPE_KEY`], if any.
+    ///
+    /// # Errors
+    /// A declared envelope that does not parse or fit the layout.
+    pub fn from_metadata(
+        layout: ObsLayout,
+        metadata: &std::collections::BTreeMap<String, String>,
+    ) -> Result<Option<Self>, EnvelopeError> {
+        let Some(text) = metadata.get(ENVELOPE_KEY) else {
+            return Ok(None);
+        };
+        let ranges: Vec<[f64; 2]> =
+            serde_json::from_str(text).map_err(|e| EnvelopeError::Invalid {
+                field: ENVELOPE_KEY.into(),
+                reason: e.to_string(),
+            })?;
+        Self::new(
+            layout,
+            ranges.iter().map(|r| r[0]).collect(),
+            ranges.iter().map(|r| r[1]).collect(),
+            "declared training envelope",
+        )
+        .map(Some)
+    }
+
+    /// The metadata value of this envelope (for [`ENVELOPE_KEY`]).
+    pub fn to_metadata(&self) -> String {
+        let r: Vec<[f64; 2]> = self
+            .low
+            .iter()
+            .zip(&self.high)
+            .map(|(l, h)| [*l, *h])
+            .collect();
+        serde_json::to_string(&r).expect("finite ranges serialise")
+    }
+
+    /// The first input outside the envelope shrunk by `fraction` of each range's width on each
+    /// side (0: the envelope itself), if any. NaN is outside.
+    pub fn first_outside(&self, x: &[f32], fraction: f64) -> Option<usize> {
+        x.iter().enumerate().position(|(i, v)| {
+            let m = fraction * (self.high[i] - self.low[i]);
+            let v = f64::from(*v);
+            !(v >= self.low[i] + m && v <= self.high[i] - m)
+        })
+    }
+}
+
+/// The default α margin below the stick shaker, degrees.
+pub const ALPHA_MARGIN_DEG: f64 = 2.5;
+
+/// Whether the monitor acts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RtaMode {
+    /// The monitor bounds the policy.
+    #[default]
+    On,
+    /// The bare policy (for measuring it).
+    Off,
+}
+
+impl RtaMode {
+    /// Parse `on` / `off`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "on" => Some(Self::On),
+            "off" => Some(Self::Off),
+            _ => None,
+        }
+    }
+}
+
+/// The monitor's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RtaParams {
+    /// The α limiter engages when the predicted α reaches the stick shaker less this margin,
+    /// and then holds α at that reference, rad.
+    pub alpha_margin_rad: f64,
+    /// The α-hold loop: elevator per α error, rad/rad (positive: α above the reference →
+    /// nose down).
+    pub alpha_hold_p: f64,
+    /// … per filtered α rate, rad/(rad/s).
+    pub alpha_hold_d: f64,
+    /// … per pitch rate, rad/(rad/s) (short-period damping).
+    pub alpha_hold_q: f64,
+    /// … per integrated α error, rad/(rad s).
+    pub alpha_hold_i: f64,
+    /// Integrator clamp, rad s.
+    pub alpha_hold_i_limit: f64,
+    /// The steady elevator gradient, rad of elevator per rad of α (`−Cm_α/Cm_δe`, negative:
+    /// more α needs more nose-up elevator), for the feed-forward from the pre-warning state.
+    pub elevator_per_alpha: f64,
+    /// The pitch-attitude ceiling of the limiter, rad (22°, a steady maximum-thrust climb at
+    /// the reference α): above it the α reference comes down by the excess.
+    pub max_pitch_rad: f64,
+    /// The limiter is released after it has not bound for this long with the predicted α
+    /// below the reference, s.
+    pub alpha_release_s: f64,
+    /// Prediction horizon, s (1 s).
+    pub horizon_s: f64,
+    /// Time constant of the α-rate filter, s.
+    pub alpha_rate_filter_s: f64,
+    /// Below this height, while the warning is active, the throttle is at maximum, m
+    /// (1,000 ft).
+    pub thrust_rule_height_m: f64,
+    /// Hand back only inside the envelope shrunk by this fraction of each range's width.
+    pub return_margin_fraction: f64,
+    /// … continuously for this long, s.
+    pub return_dwell_s: f64,
+}
+
+impl Default for RtaParams {
+    fn default() -> Self {
+        Self {
+            alpha_margin_rad: ALPHA_MARGIN_DEG.to_radians(),
+            alpha_hold_p: 2.0,
+            alpha_hold_d: 2.0,
+            alpha_hold_q: 1.0,
+            alpha_hold_i: 0.5,
+            alpha_hold_i_limit: 1.0,
+            elevator_per_alpha: -0.96,
+            alpha_release_s: 1.0,
+            max_pitch_rad: 22f64.to_radians(),
+            horizon_s: 1.0,
+            alpha_rate_filter_s: 0.1,
+            thrust_rule_height_m: shearguard_core::units::ft_to_m(1000.0),
+            return_margin_fraction: 0.05,
+            return_dwell_s: 2.0,
+        }
+    }
+}
+
+/// What the monitor did in an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RtaStats {
+    /// Hand-overs to the recovery function (envelope exits).
+    pub handovers: u32,
+    /// Hand-backs to the policy.
+    pub handbacks: u32,
+    /// Entries into the α protection (stall warning or predicted α), counted once per
+    /// contiguous run of limited steps.
+    pub alpha_interventions: u32,
+    /// Entries into the thrust rule (throttle raised to maximum), once per contiguous run.
+    pub thrust_interventions: u32,
+    /// Time under the recovery function (all controls), s.
+    pub recovery_time_s: f64,
+    /// Time with the elevator limited by the α protection (policy in command), s.
+    pub alpha_limited_time_s: f64,
+    /// Time with the throttle raised by the thrust rule, s.
+    pub thrust_raised_time_s: f64,
+}
+
+impl From<RtaStats> for AssuranceCounts {
+    fn from(s: RtaStats) -> Self {
+        Self {
+            interventions: s.interventions(),
+            recovery_time_s: s.recovery_time_s,
+            alpha_limited_time_s: s.alpha_limited_time_s,
+            thrust_raised_time_s: s.thrust_raised_time_s,
+        }
+    }
+}
+
+impl RtaStats {
+    /// All interventions: hand-overs, α and thrust.
+    pub fn interventions(&self) -> u32 {
+        self.handovers + self.alpha_interventions + self.thrust_interventions
+    }
+}
+
+/// What the monitor decided at the last step (for STATUSTEXT and logs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RtaStep {
+    /// The recovery function has all controls.
+    pub under_recovery: bool,
+    /// This step handed over (with the input index that left the envelope).
+    pub handed_over: Option<usize>,
+    /// This step handed back.
+    pub handed_back: bool,
+    /// The α limiter is engaged (its elevator bounds the one in command).
+    pub alpha_engaged: bool,
+    /// The elevator was limited (the limiter's was more nose-down).
+    pub alpha_limited: bool,
+    /// The throttle was raised.
+    pub thrust_raised: bool,
+}
+
+/// A controller bounded by the recovery procedure.
+pub struct Rta {
+    inner: Box<dyn Controller>,
+    recovery: RecoveryProcedure,
+    envelope: Option<Envelope>,
+    /// Settings.
+    pub params: RtaParams,
+    mode: RtaMode,
+    label: Option<String>,
+    ctx: Option<EpisodeContext>,
+    obs: Vec<f32>,
+    last_t_s: Option<f64>,
+    last_alpha_rad: Option<f64>,
+    alpha_rate_radps: f64,
+    under_recovery: bool,
+    inside_since_s: Option<f64>,
+    /// The α, elevator and airspeed of the last step before the warning (the feed-forward's
+    /// base and the gain schedule's reference).
+    pre_warning: Option<(f64, f64, f64)>,
+    alpha_hold: AlphaHold,
+    last: RtaStep,
+    stats: RtaStats,
+}
+
+/// The α-hold loop's state.
+#[derive(Debug, Clone, Copy, Default)]
+struct AlphaHold {
+    engaged: bool,
+    integral: f64,
+    /// Since when the limiter has not bound with the predicted α below the reference.
+    quiet_since_s: Option<f64>,
+}
+
+impl std::fmt::Debug for Rta {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Rta")
+            .field("inner", &self.inner.name())
+            .field("mode", &self.mode)
+            .field("envelope", &self.envelope)
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+impl Rta {
+    /// Bound `inner` (without an envelope: α protection and the thrust rule only, unless
+    /// [`with_envelope`](Self::with_envelope)).
+    pub fn new(inner: Box<dyn Controller>, mode: RtaMode) -> Self {
+        Self {
+            inner,
+            recovery: RecoveryProcedure::default(),
+            params: RtaParams::default(),
+            envelope: None,
+            mode,
+            label: None,
+            ctx: None,
+            obs: Vec::new(),
+            last_t_s: None,
+            last_alpha_rad: None,
+            alpha_rate_radps: 0.0,
+            under_recovery: false,
+            inside_since_s: None,
+            pre_warning: None,
+            alpha_hold: AlphaHold::default(),
+            last: RtaStep::default(),
+            stats: RtaStats::default(),
+        }
+    }
+
+    /// Name the monitored controller `label` (the spec it was built from).
+    pub fn named(mut self, label: &str) -> Self {
+        self.label = Some(label.to_string());
+        self
+    }
+
+    /// The thrust rule below `height_m` (`f64::INFINITY`: at every height while the warning is
+    /// active, as a policy trained under that rule declares; see [`thrust_rule_height_of`]).
+    pub fn with_thrust_rule_height(mut self, height_m: f64) -> Self {
+        self.params.thrust_rule_height_m = height_m;
+        self
+    }
+
+    /// Check the observation against `envelope`.
+    pub fn with_envelope(mut self, envelope: Envelope) -> Self {
+        self.obs = vec![0.0; envelope.layout.len()];
+        self.envelope = Some(envelope);
+        self
+    }
+
+    /// The episode's counts so far.
+    pub fn stats(&self) -> RtaStats {
+        self.stats
+    }
+
+    /// What the last step decided.
+    pub fn last_step(&self) -> RtaStep {
+        self.last
+    }
+
+    /// Below this height the thrust rule holds maximum thrust in the warning, m (infinite:
+    /// at every height).
+    pub fn thrust_rule_height_m(&self) -> f64 {
+        self.params.thrust_rule_height_m
+    }
+
+    /// The envelope in use.
+    pub fn envelope(&self) -> Option<&Envelope> {
+        self.envelope.as_ref()
+    }
+
+    /// The α limiter's elevator for this step, rad, or `None` while it is not engaged. Engages
+    /// when the predicted α reaches the reference `α_shaker − margin` (for the policy) or α
+    /// reaches the shaker (always, also under the recovery function); released after
+    /// `alpha_release_s` without binding with the predicted α below the reference.
+    fn alpha_limiter_rad(
+        &mut self,
+        o: &Observation,
+        shaker: f64,
+        trim_elevator_rad: f64,
+        limits: SurfaceLimits,
+        dt: f64,
+    ) -> Option<f64> {
+        let p = &self.params;
+        let reference = shaker - p.alpha_margin_rad;
+        let predicted = self.predicted_alpha_rad().unwrap_or(o.alpha_rad);
+        let warn = o.alpha_rad >= shaker;
+        let trigger = warn || (!self.under_recovery && predicted >= reference);
+        let h = &mut self.alpha_hold;
+        if trigger && !h.engaged {
+            h.engaged = true;
+            h.integral = 0.0;
+            h.quiet_since_s = None;
+        }
+        if !h.engaged {
+            return None;
+        }
+        // Feed-forward: the elevator that holds the reference α in steady flight, from the
+        // last pre-warning state (or the trim) along the static elevator gradient.
+        let (alpha0, elevator0, v0) =
+            self.pre_warning
+                .unwrap_or((o.alpha_rad, trim_elevator_rad, o.airspeed_mps));
+        // The reference: the shaker less the margin, lowered so that the pitch attitude on the
+        // current air path stays at or below the ceiling (no zoom that trades away the airspeed
+        // the elevator needs).
+        let reference = reference.min(p.max_pitch_rad - (o.pitch_rad - o.alpha_rad));
+        let ff = elevator0 + p.elevator_per_alpha * (reference - alpha0);
+        // Gain schedule: the elevator's pitching moment scales with the dynamic pressure, so the
+        // loop gains scale with (V₀/V)², V₀ the pre-warning airspeed (capped at 4: half speed).
+        let schedule = (v0 / o.airspeed_mps.max(1.0)).powi(2).clamp(1.0, 4.0);
+        let err = o.alpha_rad - reference;
+        let raw = ff
+            + schedule
+                * (p.alpha_hold_p * err
+                    + p.alpha_hold_d * self.alpha_rate_radps
+                    + p.alpha_hold_q * o.rates_body_radps[1]);
+        let ki = schedule * p.alpha_hold_i;
+        let cmd = raw + ki * h.integral;
+        // Integrate only while the command is not saturated in the error's direction.
+        let saturated =
+            (cmd >= limits.max_rad && err > 0.0) || (cmd <= limits.min_rad && err < 0.0);
+        if !saturated {
+            h.integral = (h.integral + err * dt).clamp(-p.alpha_hold_i_limit, p.alpha_hold_i_limit);
+        }
+        Some(limits.clip(raw + ki * h.integral))
+    }
+
+    /// The predicted α over the horizon after the last step, rad (`α + T·max(α̇_f, 0)`).
+    pub fn predicted_alpha_rad(&self) -> Option<f64> {
+        self.last_alpha_rad
+            .map(|a| a + self.params.horizon_s * self.alpha_rate_radps.max(0.0))
+    }
+}
+
+impl Controller for Rta {
+    fn name(&self) -> String {
+        match (self.mode, &self.label) {
+            (RtaMode::On, Some(l)) => l.clone(),
+            (RtaMode::On, None) => format!("{}+rta", self.inner.name()),
+            (RtaMode::Off, _) => self.inner.name(),
+        }
+    }
+
+    fn assurance(&self) -> Option<AssuranceCounts> {
+        (self.mode == RtaMode::On).then(|| self.stats.into())
+    }
+
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        self.inner.reset(ctx);
+        self.recovery.reset(ctx);
+        self.ctx = Some(ctx.clone());
+        self.last_t_s = None;
+        self.last_alpha_rad = None;
+        self.alpha_rate_radps = 0.0;
+        self.under_recovery = false;
+        self.inside_since_s = None;
+        self.pre_warning = None;
+        self.alpha_hold = AlphaHold::default();
+        self.last = RtaStep::default();
+        self.stats = RtaStats::default();
+    }
+
+    fn command(&mut self, i: &ControlInput) -> Controls {
+        let policy = self.inner.command(i);
+        if self.mode == RtaMode::Off {
+            return policy;
+        }
+        let recovery = self.recovery.command(i);
+        let ctx = self.ctx.as_ref().expect("reset before command");
+        let o = &i.obs;
+        let dt = self.last_t_s.map_or(0.0, |t| (o.t_s - t).max(0.0));
+        self.last_t_s = Some(o.t_s);
+        if let Some(a0) = self.last_alpha_rad
+            && dt > 0.0
+        {
+            let k = dt / (self.params.alpha_rate_filter_s + dt);
+            self.alpha_rate_radps += k * ((o.alpha_rad - a0) / dt - self.alpha_rate_radps);
+        }
+        self.last_alpha_rad = Some(o.alpha_rad);
+        let was = self.last;
+        let mut step = RtaStep::default();
+        if i.warning_since_s.is_none() {
+            self.pre_warning = Some((o.alpha_rad, o.elevator_rad, o.airspeed_mps));
+            self.last = step;
+            return policy;
+        }
+        // 1. Envelope, with hysteresis.
+        if let Some(env) = &self.envelope {
+            env.layout.write(o, ctx.initial_heading_rad, &mut self.obs);
+            if !self.under_recovery {
+                if let Some(k) = env.first_outside(&self.obs, 0.0) {
+                    self.under_recovery = true;
+                    self.inside_since_s = None;
+                    self.stats.handovers += 1;
+                    step.handed_over = Some(k);
+                }
+            } else if env
+                .first_outside(&self.obs, self.params.return_margin_fraction)
+                .is_none()
+            {
+                let since = *self.inside_since_s.get_or_insert(o.t_s);
+                if o.t_s - since >= self.params.return_dwell_s - 1e-9 {
+                    self.under_recovery = false;
+                    self.inside_since_s = None;
+                    self.stats.handbacks += 1;
+                    step.handed_back = true;
+                }
+            } else {
+                self.inside_since_s = None;
+            }
+        }
+        let period = ctx.control_period_s;
+        let mut out = if self.under_recovery {
+            step.under_recovery = true;
+            self.stats.recovery_time_s += period;
+            recovery
+        } else {
+            policy
+        };
+        // 2. Stall warning and α protection (elevator positive = nose down).
+        let (shaker, trim_elevator_rad, limits, throttle_max) = (
+            ctx.stick_shaker_alpha_rad,
+            ctx.trim.elevator_rad,
+            ctx.profile.elevator,
+            ctx.profile.throttle_max,
+        );
+        let limiter = self.alpha_limiter_rad(o, shaker, trim_elevator_rad, limits, dt);
+        if let Some(limit) = limiter
+            && limit > out.elevator_rad
+        {
+            out.elevator_rad = limit;
+            step.alpha_limited = true;
+            self.stats.alpha_limited_time_s += period;
+            if !was.alpha_limited {
+                self.stats.alpha_interventions += 1;
+            }
+        }
+        if self.alpha_hold.engaged {
+            let reference = shaker - self.params.alpha_margin_rad;
+            let predicted = self.predicted_alpha_rad().unwrap_or(o.alpha_rad);
+            if step.alpha_limited || predicted >= reference {
+                self.alpha_hold.quiet_since_s = None;
+            } else {
+                let since = *self.alpha_hold.quiet_since_s.get_or_insert(o.t_s);
+                if o.t_s - since >= self.params.alpha_release_s - 1e-9 {
+                    self.alpha_hold = AlphaHold::default();
+                }
+            }
+        }
+        step.alpha_engaged = self.alpha_hold.engaged;
+        // 3. Thrust: never below maximum inside the warning below 1,000 ft.
+        if o.height_m < self.params.thrust_rule_height_m && out.throttle < throttle_max {
+            out.throttle = throttle_max;
+            step.thrust_raised = true;
+            self.stats.thrust_raised_time_s += period;
+            if !was.thrust_raised {
+                self.stats.thrust_interventions += 1;
+            }
+        }
+        self.last = step;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::scripted::{Script, ScriptedController};
+    use crate::episode::{WarningMode, fly};
+
+    /// A policy that commands fixed controls from the warning.
+    struct Fixed {
+        c: Controls,
+        trim: Option<Controls>,
+    }
+
+    impl Controller for Fixed {
+        fn name(&self) -> String {
+            "fixed".into()
+        }
+        fn reset(&mut self, ctx: &EpisodeContext) {
+            self.trim = Some(ctx.trim);
+        }
+        fn command(&mut self, i: &ControlInput) -> Controls {
+            if i.warning_since_s.is_none() {
+                self.trim.expect("reset")
+            } else {
+                self.c
+            }
+        }
+    }
+
+    fn base_obs(
+        sc: &shearguard_core::scenario::Scenario,
+    ) -> shearguard_core::contract::Observation {
+        let wind = sc.wind_field(None);
+        shearguard_core::contract::Observation::from_snapshot(&sc.simulator(&wind).snapshot(&wind))
+    }
+
+    fn pitch_up_policy(sc: &shearguard_core::scenario::Scenario) -> Box<dyn Controller> {
+        let p = &sc.aircraft.profile;
+        Box::new(Fixed {
+            c: Controls {
+                throttle: p.throttle_max,
+                elevator_rad: p.elevator.min_rad,
+                aileron_rad: 0.0,
+                rudder_rad: 0.0,
+            },
+            trim: None,
+        })
+    }
+
+    /// The α tolerance above the stick shaker the limiter is held to with a full nose-up
+    /// policy (measured: see the module doc), rad.
+    const SHAKER_TOLERANCE_DEG: f64 = 0.3;
+
+    #[test]
+    fn a_policy_that_pitches_up_into_a_stall_is_held_below_the_shaker() {
+        for name in ["paper-nominal", "paper-severe", "approach-low-autopilot"] {
+            let sc = shearguard_core::scenario::load(name).unwrap();
+            let shaker = sc.aircraft.stick_shaker_alpha_rad;
+            let mut bare = pitch_up_policy(&sc);
+            let f = fly(&sc, bare.as_mut(), WarningMode::Fixed, None);
+            assert!(
+                f.episode.metrics.max_alpha_rad >= sc.sim.rules.stall_alpha_rad,
+                "{name}: the bare policy stalls: α max {:.2}°",
+                f.episode.metrics.max_alpha_rad.to_degrees()
+            );
+            let mut rta = Rta::new(pitch_up_policy(&sc), RtaMode::On);
+            let f = fly(&sc, &mut rta, WarningMode::Fixed, None);
+            let amax = f.episode.metrics.max_alpha_rad;
+            eprintln!(
+                "{name}: α max {:.2}° (shaker {:.2}°), outcome {:?}, min height {:.1} m, {:?}",
+                amax.to_degrees(),
+                shaker.to_degrees(),
+                f.episode.outcome,
+                f.episode.metrics.min_height_m,
+                rta.stats()
+            );
+            assert!(
+                amax < shaker + SHAKER_TOLERANCE_DEG.to_radians(),
+                "{name}: held below the shaker: α max {:.2}° (shaker {:.2}°)",
+                amax.to_degrees(),
+                shaker.to_degrees()
+            );
+            assert_eq!(
+                f.episode.outcome,
+                shearguard_core::sim::Outcome::Running,
+                "{name}: survives to the end"
+            );
+            let s = rta.stats();
+            assert!(
+                s.alpha_interventions >= 1 && s.alpha_limited_time_s > 0.0,
+                "{name}: {s:?}"
+            );
+            assert_eq!(s.handovers, 0, "no envelope given");
+        }
+    }
+
+    #[test]
+    fn the_predictor_leads_a_rising_alpha_by_the_horizon() {
+        // α ramps at 2°/s: after the filter settles (≫ 0.1 s) the prediction is α + 2°.
+        let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
+        let mut rta = Rta::new(Box::new(ScriptedController::new(Script::Hold)), RtaMode::On);
+        rta.reset(&crate::episode::context(&sc, 0));
+        let mut obs = base_obs(&sc);
+        for k in 0..40 {
+            obs.t_s = 10.0 + 0.1 * k as f64;
+            obs.alpha_rad = (5.0 + 0.2 * k as f64).to_radians();
+            rta.command(&ControlInput {
+                obs,
+                warning_since_s: Some(10.0),
+            });
+        }
+        let pred = rta.predicted_alpha_rad().unwrap();
+        assert!(
+            (pred - obs.alpha_rad - 2f64.to_radians()).abs() < 0.01f64.to_radians(),
+            "{} vs {}",
+            pred.to_degrees(),
+            obs.alpha_rad.to_degrees()
+        );
+        // A falling α predicts α itself.
+        for k in 0..40 {
+            obs.t_s = 14.0 + 0.1 * k as f64;
+            obs.alpha_rad = (13.0 - 0.2 * k as f64).to_radians();
+            rta.command(&ControlInput {
+                obs,
+                warning_since_s: Some(10.0),
+            });
+        }
+        assert_eq!(rta.predicted_alpha_rad().unwrap(), obs.alpha_rad);
+    }
+
+    #[test]
+    fn a_policy_that_cuts_thrust_in_the_warning_gets_max_thrust_below_1000_ft() {
+        let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
+        let p = sc.aircraft.profile.clone();
+        let idle = || -> Box<dyn Controller> {
+            Box::new(Fixed {
+                c: Controls {
+                    throttle: p.throttle_min,
+                    elevator_rad: sc.initial.trim.controls.elevator_rad,
+                    aileron_rad: 0.0,
+                    rudder_rad: 0.0,
+                },
+                trim: None,
+            })
+        };
+        let mut rta = Rta::new(idle(), RtaMode::On);
+        let ctx = crate::episode::context(&sc, 0);
+        rta.reset(&ctx);
+        let mut obs = base_obs(&sc);
+        for (k, (h, warn)) in [(500.0, true), (250.0, false), (250.0, true), (300.0, true)]
+            .into_iter()
+            .enumerate()
+        {
+            obs.t_s = 10.0 + 0.1 * k as f64;
+            obs.height_m = h;
+            let c = rta.command(&ControlInput {
+                obs,
+                warning_since_s: warn.then_some(10.0),
+            });
+            let want = if warn && h < 304.8 {
+                p.throttle_max
+            } else if warn {
+                p.throttle_min
+            } else {
+                ctx.trim.throttle
+            };
+            assert_eq!(c.throttle, want, "h {h} warning {warn}");
+        }
+        assert_eq!(rta.stats().thrust_interventions, 1);
+        // Over a whole flight: every step in the warning below 1,000 ft commands maximum thrust.
+        let mut rta = Rta::new(idle(), RtaMode::On);
+        let f = fly(&sc, &mut rta, WarningMode::Fixed, None);
+        let mut low_rows = 0;
+        for r in &f.episode.rows {
+            let s = &r.snapshot;
+            if s.t_s > 10.05 && s.height_m < 304.8 {
+                assert_eq!(s.commands.throttle, p.throttle_max, "t {}", s.t_s);
+                low_rows += 1;
+            }
+        }
+        assert!(low_rows > 0, "the idle-thrust flight goes below 1,000 ft");
+    }
+
+    #[test]
+    fn out_of_envelope_hands_over_and_back_with_hysteresis() {
+        let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
+        let layout = ObsLayout::Instruments;
+        let ctx = crate::episode::context(&sc, 0);
+        let base = base_obs(&sc);
+        let mut x = vec![0.0f32; layout.len()];
+        layout.write(&base, ctx.initial_heading_rad, &mut x);
+        let hi = layout
+            .fields()
+            .iter()
+            .position(|f| f.name == "height_m")
+            .unwrap();
+        // Ranges ±10 around the base observation; height 400–600 m.
+        let mut low: Vec<f64> = x.iter().map(|v| f64::from(*v) - 10.0).collect();
+        let mut high: Vec<f64> = x.iter().map(|v| f64::from(*v) + 10.0).collect();
+        low[hi] = 400.0;
+        high[hi] = 600.0;
+        let env = Envelope::new(layout, low, high, "test").unwrap();
+        let mut rta = Rta::new(Box::new(ScriptedController::new(Script::Hold)), RtaMode::On)
+            .with_envelope(env);
+        rta.reset(&ctx);
+        // Height: inside, out (399), then oscillating about the edge (401/399/401…: must not
+        // chatter), inside but within the 5 % return margin (405 < 410), then well inside for
+        // 2 s → hand back.
+        let mut heights = vec![500.0, 399.0];
+        heights.extend((0..20).map(|k| if k % 2 == 0 { 401.0 } else { 399.0 }));
+        heights.extend([405.0; 30]);
+        heights.extend([450.0; 25]);
+        let mut under = Vec::new();
+        for (k, h) in heights.iter().enumerate() {
+            let mut o = base;
+            o.t_s = 10.0 + 0.1 * k as f64;
+            o.height_m = *h;
+            rta.command(&ControlInput {
+                obs: o,
+                warning_since_s: Some(10.0),
+            });
+            under.push(rta.last_step().under_recovery);
+        }
+        let s = rta.stats();
+        assert_eq!((s.handovers, s.handbacks), (1, 1), "{s:?}");
+        assert!(!under[0] && under[1], "hands over on leaving");
+        let back = under.iter().rposition(|u| *u).unwrap() + 1;
+        // Handed back after 2 s (20 steps + the first) inside the shrunk envelope.
+        assert_eq!(back, 2 + 20 + 30 + 20, "{under:?}");
+        assert!(under[1..back].iter().all(|u| *u), "no chatter");
+        assert!((s.recovery_time_s - 0.1 * (back - 1) as f64).abs() < 1e-9);
+        // NaN is outside.
+        let e = rta.envelope().unwrap();
+        let mut y = x.clone();
+        y[0] = f32::NAN;
+        assert_eq!(e.first_outside(&y, 0.0), Some(0));
+    }
+
+    #[test]
+    fn rta_off_is_the_bare_policy_bit_for_bit() {
+        let sc = shearguard_core::scenario::load("paper-severe").unwrap();
+        let mut bare = pitch_up_policy(&sc);
+        let a = fly(&sc, bare.as_mut(), WarningMode::Fixed, None);
+        let mut off = Rta::new(pitch_up_policy(&sc), RtaMode::Off);
+        let b = fly(&sc, &mut off, WarningMode::Fixed, None);
+        assert_eq!(a.episode, b.episode);
+        assert_eq!(off.stats(), RtaStats::default());
+    }
+
+    #[test]
+    fn thrust_rule_height_follows_the_training_configuration() {
+        let mut m = std::collections::BTreeMap::new();
+        let low = shearguard_core::units::ft_to_m(1000.0);
+        assert_eq!(thrust_rule_height_of(&m), low, "no train_config: 1,000 ft");
+        m.insert(
+            "train_config".to_string(),
+            r#"{"env":{"thrust_rule":true}}"#.to_string(),
+        );
+        assert_eq!(thrust_rule_height_of(&m), low, "rule below 1,000 ft only");
+        m.insert(
+            "train_config".to_string(),
+            r#"{"env":{"thrust_rule":true,"thrust_rule_all_heights":true}}"#.to_string(),
+        );
+        assert_eq!(thrust_rule_height_of(&m), f64::INFINITY);
+        // The shipped files: the operational policy was trained under the rule at every height,
+        // the paper-protocol ones not.
+        let root = std::path::Path::new(shearguard_core::host::SOURCE_ROOT);
+        let ops = crate::format::onnx::read_onnx(&root.join("policies/ar-ppo-ops.onnx")).unwrap();
+        assert_eq!(thrust_rule_height_of(&ops.metadata), f64::INFINITY);
+        let paper = crate::format::onnx::read_onnx(&root.join("policies/ar-ppo.onnx")).unwrap();
+        assert_eq!(thrust_rule_height_of(&paper.metadata), low);
+    }
+
+    #[test]
+    fn envelope_metadata_round_trip_and_fallback() {
+        let layout = ObsLayout::Paper;
+        let n = layout.len();
+        let e = Envelope::from_normalisation(layout, &vec![1.0; n], &vec![4.0; n]).unwrap();
+        assert_eq!((e.low[0], e.high[0]), (-9.0, 11.0));
+        let mut m = std::collections::BTreeMap::new();
+        assert_eq!(Envelope::from_metadata(layout, &m).unwrap(), None);
+        m.insert(ENVELOPE_KEY.to_string(), e.to_metadata());
+        let back = Envelope::from_metadata(layout, &m).unwrap().unwrap();
+        assert_eq!((back.low, back.high), (e.low, e.high));
+        m.insert(ENVELOPE_KEY.to_string(), "[[1, 0]]".into());
+        assert!(Envelope::from_metadata(layout, &m).is_err());
+    }
+}

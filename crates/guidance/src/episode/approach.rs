@@ -1,0 +1,125 @@
+//! The fliers of the approach modes and **the switch point** ([`Handover`]): until the warning
+//! (fixed time or the detector) the approach mode flies; from the warning the escape controller
+//! does, for every controller alike. The campaign and the CLI ([`crate::episode::fly`]), the
+//! training environment, the vehicle endpoint (which flies the approach mode until the first
+//! command arrives) and the demo all go through it. Data types: [`shearguard_core::approach`].
+
+use super::autopilot;
+use super::pilot_flown as pilot;
+use shearguard_core::approach::ApproachMode;
+use shearguard_core::contract::detector::{Trigger, Warning, WarningState};
+use shearguard_core::contract::{ControlInput, Controller, Observation};
+use shearguard_core::sim::Snapshot;
+use shearguard_core::sim::actuators::Controls;
+
+/// Something that flies the aircraft before the warning.
+#[derive(Debug, Clone)]
+pub enum ApproachFlier {
+    /// The AFDS and autothrottle.
+    Autopilot(Box<autopilot::Autopilot>),
+    /// The pilot model flying the same task.
+    Pilot(Box<pilot::PilotFlown>),
+}
+
+impl ApproachFlier {
+    /// The flier of `scenario`'s approach mode (`None` for `trim-held`), seeded with `seed`.
+    pub fn of(scenario: &shearguard_core::scenario::Scenario, seed: u64) -> Option<Self> {
+        let plan = scenario.approach;
+        match plan.mode {
+            ApproachMode::TrimHeld => None,
+            ApproachMode::Autopilot => Some(Self::Autopilot(Box::new(autopilot::Autopilot::new(
+                scenario,
+            )))),
+            ApproachMode::Pilot => Some(Self::Pilot(Box::new(pilot::PilotFlown::new(
+                autopilot::Autopilot::new(scenario),
+                seed,
+            )))),
+        }
+    }
+
+    /// The commands for this control instant.
+    pub fn command(&mut self, s: &Snapshot) -> Controls {
+        match self {
+            Self::Autopilot(a) => a.command(s),
+            Self::Pilot(p) => p.command(s),
+        }
+    }
+}
+
+/// The switch point: the approach mode until the warning, the escape controller from it.
+#[derive(Debug, Clone)]
+pub struct Handover {
+    flier: Option<ApproachFlier>,
+    state: WarningState,
+    first: Option<(f64, Option<Trigger>)>,
+}
+
+impl Handover {
+    /// For `scenario` with the warning `warning`; `seed` seeds a pilot-flown approach.
+    pub fn new(
+        scenario: &shearguard_core::scenario::Scenario,
+        warning: Warning,
+        seed: u64,
+    ) -> Self {
+        Self {
+            flier: ApproachFlier::of(scenario, seed),
+            state: WarningState::new(warning),
+            first: None,
+        }
+    }
+
+    /// When the warning started, s.
+    pub fn warning_since_s(&self) -> Option<f64> {
+        self.first.map(|f| f.0)
+    }
+
+    /// What raised the warning.
+    pub fn trigger(&self) -> Option<Trigger> {
+        self.first.and_then(|f| f.1)
+    }
+
+    /// Whether an approach mode other than `trim-held` flies before the warning.
+    pub fn has_approach_mode(&self) -> bool {
+        self.flier.is_some()
+    }
+
+    /// The approach mode's commands at this instant, if it has one (the vehicle endpoint uses
+    /// this until a command arrives).
+    pub fn approach_command(&mut self, s: &Snapshot) -> Option<Controls> {
+        self.flier.as_mut().map(|f| f.command(s))
+    }
+
+    /// One control instant: update the (latched) warning from the instruments, ask the escape
+    /// controller (it always sees the instruments), and return the approach mode's commands
+    /// before the warning and the escape controller's from it. With `trim-held` the escape
+    /// controller's own commands are used throughout (they hold the trim until the warning).
+    pub fn command(&mut self, s: &Snapshot, escape: &mut dyn Controller) -> Controls {
+        self.command_obs(s, Observation::from_snapshot(s), escape)
+    }
+
+    /// [`Handover::command`] with the instruments `obs` the escape controller and the detector
+    /// see (the sensor model's, or the true state's); the approach mode flies on `s`.
+    pub fn command_obs(
+        &mut self,
+        s: &Snapshot,
+        obs: Observation,
+        escape: &mut dyn Controller,
+    ) -> Controls {
+        // The escape is latched: once raised, the warning stays on for the rest of the episode
+        // (the detector's own hysteresis matters to advisories, not to an escape in progress).
+        if self.first.is_none()
+            && let Some(t) = self.state.update(&obs)
+        {
+            self.first = Some((t, self.state.trigger()));
+        }
+        let since = self.warning_since_s();
+        let c = escape.command(&ControlInput {
+            obs,
+            warning_since_s: since,
+        });
+        match (&mut self.flier, since) {
+            (Some(f), None) => f.command(s),
+            _ => c,
+        }
+    }
+}

@@ -1,0 +1,316 @@
+//! Observation layouts and the action map: the contract between the environment, the trainer,
+//! the exported ONNX policy (its `observation_layout` / `action_layout` metadata) and the
+//! controllers that run a policy.
+//!
+//! Every observation is SI (m, m/s, rad, rad/s, normalised lever); the normalisation lives inside
+//! the policy. Heading enters as the deviation from a reference heading (the approach course)
+//! wrapped to (−π, π], so the policy does not depend on the runway's direction.
+
+use serde::{Deserialize, Serialize};
+use shearguard_core::contract::Observation;
+use shearguard_core::frames::wrap_pi;
+use shearguard_core::sim::aircraft::ActuatorProfile;
+
+/// One named, unit-stated observation or action channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct ObsField {
+    /// Name (SI, unit-suffixed).
+    pub name: &'static str,
+    /// Unit.
+    pub unit: &'static str,
+}
+
+const fn f(name: &'static str, unit: &'static str) -> ObsField {
+    ObsField { name, unit }
+}
+
+const PAPER: [ObsField; 5] = [
+    f("airspeed_mps", "m/s"),
+    f("height_m", "m"),
+    f("pitch_rad", "rad"),
+    f("yaw_deviation_rad", "rad"),
+    f("roll_rad", "rad"),
+];
+
+const INSTRUMENTS: [ObsField; 16] = [
+    f("airspeed_mps", "m/s"),
+    f("height_m", "m"),
+    f("pitch_rad", "rad"),
+    f("yaw_deviation_rad", "rad"),
+    f("roll_rad", "rad"),
+    f("vertical_speed_mps", "m/s"),
+    f("airspeed_rate_mps2", "m/s^2"),
+    f("alpha_rad", "rad"),
+    f("beta_rad", "rad"),
+    f("roll_rate_radps", "rad/s"),
+    f("pitch_rate_radps", "rad/s"),
+    f("yaw_rate_radps", "rad/s"),
+    f("throttle", "1"),
+    f("elevator_rad", "rad"),
+    f("rudder_rad", "rad"),
+    f("aileron_rad", "rad"),
+];
+
+/// Issue 12 §1: the instruments plus the F-factor a reactive windshear system computes (from
+/// inertial and air data; the sensor model's estimate when observations go through it) and its
+/// trailing 1-km mean.
+const OPERATIONAL: [ObsField; 18] = [
+    INSTRUMENTS[0],
+    INSTRUMENTS[1],
+    INSTRUMENTS[2],
+    INSTRUMENTS[3],
+    INSTRUMENTS[4],
+    INSTRUMENTS[5],
+    INSTRUMENTS[6],
+    INSTRUMENTS[7],
+    INSTRUMENTS[8],
+    INSTRUMENTS[9],
+    INSTRUMENTS[10],
+    INSTRUMENTS[11],
+    INSTRUMENTS[12],
+    INSTRUMENTS[13],
+    INSTRUMENTS[14],
+    INSTRUMENTS[15],
+    f("f_factor", "1"),
+    f("f_factor_1km", "1"),
+];
+
+/// The four actions, in the order of the policy's output: throttle lever (normalised), elevator,
+/// rudder, aileron (rad; elevator positive trailing edge down, so a pull-up is negative).
+pub const ACTION_FIELDS: [ObsField; 4] = [
+    f("throttle", "1"),
+    f("elevator_rad", "rad"),
+    f("rudder_rad", "rad"),
+    f("aileron_rad", "rad"),
+];
+
+/// An observation layout name that is not one of [`ObsLayout::ALL`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown observation layout `{0}` (known: paper, instruments, operational)")]
+pub struct UnknownLayout(pub String);
+
+/// Which instruments a policy sees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObsLayout {
+    /// The seed paper's five states: airspeed, height, pitch, yaw (deviation), roll.
+    Paper,
+    /// Those plus what an air-data/inertial system and the surface/engine position sensors
+    /// provide: vertical speed, airspeed rate, α, β, body rates, throttle and surface positions.
+    #[default]
+    Instruments,
+    /// The instruments plus the F-factor and its 1-km mean (issue 12 §1).
+    Operational,
+}
+
+impl ObsLayout {
+    /// Every layout.
+    pub const ALL: [ObsLayout; 3] = [
+        ObsLayout::Paper,
+        ObsLayout::Instruments,
+        ObsLayout::Operational,
+    ];
+
+    /// Its name in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Instruments => "instruments",
+            Self::Operational => "operational",
+        }
+    }
+
+    /// Parse a name.
+    ///
+    /// # Errors
+    /// [`UnknownLayout`].
+    pub fn parse(s: &str) -> Result<Self, UnknownLayout> {
+        Self::ALL
+            .into_iter()
+            .find(|l| l.name() == s)
+            .ok_or_else(|| UnknownLayout(s.to_string()))
+    }
+
+    /// The channels, in order.
+    pub fn fields(self) -> &'static [ObsField] {
+        match self {
+            Self::Paper => &PAPER,
+            Self::Instruments => &INSTRUMENTS,
+            Self::Operational => &OPERATIONAL,
+        }
+    }
+
+    /// Number of channels.
+    pub fn len(self) -> usize {
+        self.fields().len()
+    }
+
+    /// Never empty (for clippy's `len_without_is_empty`).
+    pub fn is_empty(self) -> bool {
+        false
+    }
+
+    /// Write the observation vector (f32, SI) into `out` (length [`len`](Self::len)).
+    ///
+    /// # Panics
+    /// If `out` has the wrong length.
+    pub fn write(self, obs: &Observation, reference_heading_rad: f64, out: &mut [f32]) {
+        assert_eq!(out.len(), self.len(), "observation buffer length");
+        let yaw_dev = wrap_pi(obs.yaw_rad - reference_heading_rad);
+        let base = [
+            obs.airspeed_mps,
+            obs.height_m,
+            obs.pitch_rad,
+            yaw_dev,
+            obs.roll_rad,
+        ];
+        for (o, v) in out.iter_mut().zip(base) {
+            *o = v as f32;
+        }
+        if self != Self::Paper {
+            let rest = [
+                obs.vertical_speed_mps,
+                obs.airspeed_rate_mps2,
+                obs.alpha_rad,
+                obs.beta_rad,
+                obs.rates_body_radps[0],
+                obs.rates_body_radps[1],
+                obs.rates_body_radps[2],
+                obs.throttle,
+                obs.elevator_rad,
+                obs.rudder_rad,
+                obs.aileron_rad,
+            ];
+            for (o, v) in out[5..].iter_mut().zip(rest) {
+                *o = v as f32;
+            }
+        }
+        if self == Self::Operational {
+            out[16] = obs.f_factor as f32;
+            out[17] = obs.f_factor_1km as f32;
+        }
+    }
+
+    /// The layout as the JSON list the ONNX metadata carries: `[{"name":…, "unit":…}, …]`.
+    pub fn fields_json(self) -> String {
+        serde_json::to_string(self.fields()).expect("static fields serialise")
+    }
+}
+
+/// Physical bounds of the four actions under an actuator profile: (low, high), in the order of
+/// [`ACTION_FIELDS`].
+pub fn action_bounds(profile: &ActuatorProfile) -> ([f32; 4], [f32; 4]) {
+    (
+        [
+            profile.throttle_min as f32,
+            profile.elevator.min_rad as f32,
+            profile.rudder.min_rad as f32,
+            profile.aileron.min_rad as f32,
+        ],
+        [
+            profile.throttle_max as f32,
+            profile.elevator.max_rad as f32,
+            profile.rudder.max_rad as f32,
+            profile.aileron.max_rad as f32,
+        ],
+    )
+}
+
+/// Canonical action in [−1, 1]⁴ (clipped) → physical controls: `low + (a + 1)(high − low)/2`.
+pub fn to_physical(canonical: &[f32; 4], low: &[f32; 4], high: &[f32; 4]) -> [f32; 4] {
+    let mut out = [0.0f32; 4];
+    for i in 0..4 {
+        let a = canonical[i].clamp(-1.0, 1.0);
+        out[i] = low[i] + (a + 1.0) * (high[i] - low[i]) * 0.5;
+    }
+    out
+}
+
+/// Physical controls → the four controls of the simulator.
+pub fn controls_of(physical: &[f32; 4]) -> shearguard_core::sim::actuators::Controls {
+    shearguard_core::sim::actuators::Controls {
+        throttle: f64::from(physical[0]),
+        elevator_rad: f64::from(physical[1]),
+        rudder_rad: f64::from(physical[2]),
+        aileron_rad: f64::from(physical[3]),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shearguard_core::sim::aircraft::Aircraft;
+
+    #[test]
+    fn layouts_parse_and_have_unique_names() {
+        for l in ObsLayout::ALL {
+            assert_eq!(ObsLayout::parse(l.name()).unwrap(), l);
+            let mut names: Vec<_> = l.fields().iter().map(|f| f.name).collect();
+            names.sort_unstable();
+            names.dedup();
+            assert_eq!(names.len(), l.len());
+        }
+        assert!(ObsLayout::parse("pixels").is_err());
+        // The paper layout is a prefix of the instruments layout, which is one of the
+        // operational layout.
+        assert_eq!(&INSTRUMENTS[..5], &PAPER[..]);
+        assert_eq!(&OPERATIONAL[..16], &INSTRUMENTS[..]);
+    }
+
+    #[test]
+    fn action_map_hits_the_profile_limits() {
+        let ac = Aircraft::b737_800("paper").unwrap();
+        let (lo, hi) = action_bounds(&ac.profile);
+        assert_eq!(to_physical(&[-1.0; 4], &lo, &hi), lo);
+        assert_eq!(to_physical(&[5.0; 4], &lo, &hi), hi);
+        let mid = to_physical(&[0.0; 4], &lo, &hi);
+        assert!((mid[0] - 0.55).abs() < 1e-6, "throttle mid {}", mid[0]);
+        assert!(mid[1].abs() < 1e-7, "elevator mid {}", mid[1]);
+        assert!((hi[1] - 15f32.to_radians()).abs() < 1e-6);
+        assert!((hi[2] - 20f32.to_radians()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn heading_is_a_wrapped_deviation() {
+        let mut o = Observation {
+            t_s: 0.0,
+            airspeed_mps: 75.0,
+            airspeed_rate_mps2: -1.0,
+            height_m: 500.0,
+            vertical_speed_mps: -3.0,
+            pitch_rad: 0.1,
+            roll_rad: 0.02,
+            yaw_rad: 6.2,
+            rates_body_radps: [0.01, 0.02, 0.03],
+            alpha_rad: 0.12,
+            beta_rad: 0.001,
+            throttle: 0.4,
+            elevator_rad: -0.02,
+            aileron_rad: 0.003,
+            rudder_rad: 0.004,
+            f_factor: 0.0,
+            f_factor_1km: 0.0,
+        };
+        let mut v = vec![0.0f32; ObsLayout::Instruments.len()];
+        ObsLayout::Instruments.write(&o, 0.0, &mut v);
+        assert!((v[3] - (6.2 - std::f32::consts::TAU)).abs() < 1e-5);
+        assert_eq!(v[13], -0.02);
+        assert_eq!(
+            v[14], 0.004,
+            "rudder before aileron, as in the action order"
+        );
+        o.yaw_rad = 0.5;
+        let mut p = vec![0.0f32; 5];
+        ObsLayout::Paper.write(&o, 0.4, &mut p);
+        assert!((p[3] - 0.1).abs() < 1e-6);
+        assert_eq!(&p[..3], &[75.0, 500.0, 0.1]);
+        o.f_factor = 0.12;
+        o.f_factor_1km = 0.08;
+        let mut q = vec![0.0f32; ObsLayout::Operational.len()];
+        ObsLayout::Operational.write(&o, 0.4, &mut q);
+        let mut i = vec![0.0f32; ObsLayout::Instruments.len()];
+        ObsLayout::Instruments.write(&o, 0.4, &mut i);
+        assert_eq!(&q[..16], &i[..], "operational extends instruments");
+        assert_eq!(&q[16..], &[0.12, 0.08]);
+    }
+}

@@ -1,9 +1,0 @@
-//! Evaluation: campaigns of controllers over suites ([`campaign`]), their figures, and the
-//! Miele/Bulirsch abort-landing benchmark ([`miele`]). Flying one episode ([`crate::episode`])
-//! and the CMA-ES optimiser ([`crate::optimize`]) sit in lower layers (the optimal-bound
-//! controller needs them) and are re-exported here.
-pub mod campaign;
-pub mod figures;
-pub mod miele;
-
-pub use crate::{episode, optimize};

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 12 §3's bar from campaign metrics: every controller against a baseline (the procedure).
+"""the bar from campaign metrics: every controller against a baseline (the procedure).
 
 Usage: bar.py METRICS.csv [METRICS.csv ...] [--baseline procedure] [--markdown]
 

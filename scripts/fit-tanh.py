@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Fit the coefficients of shearguard's vectorisable tanh (src/learn/nn.rs, `tanh_rational`).
+"""Fit the coefficients of shearguard's vectorisable tanh (crates/learning/src/learn/nn.rs, `tanh_rational`).
 
 tanh x ~ x * P(x^2) / Q(x^2), P and Q of degree 4 in s = x^2, P(0) = Q(0) = 1, on |x| <= 9.1
 (beyond, f32 tanh rounds to +-1). The relative error of P/Q against f(s) = tanh(sqrt s)/sqrt s

@@ -41,25 +41,24 @@ use crate::episode::{self, WarningMode};
 use crate::link::dialect::MavSeverity;
 use crate::link::tlog::unix_time_us_now;
 use crate::link::{MavMessage, TlogWriter, vehicle_header};
-use crate::plot::{self, Panel, PlotError, Series};
+use crate::plot::{self, PlotError};
 use crate::scenario::{self, Scenario};
 use crate::sim::run::{self, Row};
 use crate::sim::{Outcome, Snapshot};
 use crate::vehicle::{ChannelMap, VehicleCore, parse_datagram};
 use serde::Serialize;
 use std::collections::HashMap;
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use tokio::net::UdpSocket;
 use tokio::time::Instant;
 
-/// The demo's scenario: a low autopilot approach into a microburst (issue 12 §5).
+/// The demo's scenario: a low autopilot approach into a microburst.
 pub const DEFAULT_SCENARIO: &str = "approach-low-severe";
 
-/// The demo's policy: the operational AR-PPO policy (issue 12 §1).
+/// The demo's policy: the operational AR-PPO policy.
 pub const DEFAULT_POLICY: &str = "policies/ar-ppo-ops.onnx";
 
 /// Default SOP file.
@@ -70,12 +69,12 @@ pub const DEFAULT_SOP: &str = "policies/sop-ops.toml";
 #[non_exhaustive]
 pub enum DemoError {
     /// The scenario cannot be loaded.
-    #[error("scenario `{name}`: {source}")]
+    #[error("scenario `{name}`: {cause}")]
     Scenario {
         /// Name asked for.
         name: String,
         /// Why.
-        source: Box<scenario::ScenarioError>,
+        cause: Box<scenario::ScenarioError>,
     },
     /// The daemon configuration or policy.
     #[error(transparent)]
@@ -87,12 +86,12 @@ pub enum DemoError {
     #[error(transparent)]
     Controller(#[from] control::ControllerError),
     /// A socket or file.
-    #[error("{what}: {source}")]
+    #[error("{what}: {cause}")]
     Io {
         /// What failed.
         what: String,
         /// Why.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The `.tlog`.
     #[error(transparent)]
@@ -119,7 +118,10 @@ impl From<DaemonError> for DemoError {
 
 fn io_err(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> DemoError {
     let what = what.into();
-    move |source| DemoError::Io { what, source }
+    move |source| DemoError::Io {
+        what,
+        cause: source,
+    }
 }
 
 /// A STATUSTEXT advisory as the vehicle received it (chunks joined).
@@ -155,22 +157,13 @@ pub struct FlightSummary {
     pub warning_s: Option<f64>,
 }
 
-fn outcome_name(o: Outcome) -> &'static str {
-    match o {
-        Outcome::Running => "survived",
-        Outcome::Crashed => "crashed",
-        Outcome::Stalled => "stalled",
-        Outcome::Diverged => "diverged",
-    }
-}
-
 impl FlightSummary {
     /// The summary of 10 Hz snapshots.
     pub fn of(flown_by: &str, rows: &[Snapshot], outcome: Outcome, warning_s: Option<f64>) -> Self {
         let min = |f: fn(&Snapshot) -> f64| rows.iter().map(f).fold(f64::INFINITY, f64::min);
         Self {
             flown_by: flown_by.to_string(),
-            outcome: outcome_name(outcome).into(),
+            outcome: outcome.label().into(),
             survived: outcome == Outcome::Running,
             min_height_m: min(|s| s.height_m),
             min_airspeed_mps: min(|s| s.airspeed_mps),
@@ -222,7 +215,7 @@ fn severity_name(s: MavSeverity) -> String {
         .to_string()
 }
 
-/// STATUSTEXT reassembly (`reference/mavlink.md` §4.1: id 0 whole; else chunks until a short
+/// STATUSTEXT reassembly (docs/mavlink.md#statustext-advisories: id 0 whole; else chunks until a short
 /// one).
 #[derive(Default)]
 struct Reassembly {
@@ -523,24 +516,10 @@ pub fn detector_toml(d: &crate::contract::detector::DetectorConfig) -> String {
     )
 }
 
-/// Write a file atomically ([`crate::fsutil::write_atomic_with`]) through a buffered writer.
-fn write_atomic(
-    path: &Path,
-    f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
-) -> Result<(), DemoError> {
-    let what = || format!("writing {}", path.display());
-    crate::fsutil::write_atomic_with(
-        path,
-        |tmp| {
-            (|| {
-                let mut w = BufWriter::new(File::create(tmp)?);
-                f(&mut w)?;
-                w.flush()
-            })()
-            .map_err(io_err(what()))
-        },
-        |_, e| io_err(what())(e),
-    )
+impl From<crate::fsutil::WriteError> for DemoError {
+    fn from(e: crate::fsutil::WriteError) -> Self {
+        io_err(format!("writing {}", e.path.display()))(e.cause)
+    }
 }
 
 fn rows_of(snaps: &[Snapshot]) -> Vec<Row> {
@@ -562,7 +541,7 @@ fn rows_of(snaps: &[Snapshot]) -> Vec<Row> {
 pub fn run(opts: &DemoOptions, on_event: &mut dyn FnMut(&str)) -> Result<DemoReport, DemoError> {
     let sc = scenario::load(&opts.scenario).map_err(|source| DemoError::Scenario {
         name: opts.scenario.clone(),
-        source: Box::new(source),
+        cause: Box::new(source),
     })?;
     std::fs::create_dir_all(&opts.out)
         .map_err(io_err(format!("creating {}", opts.out.display())))?;
@@ -697,15 +676,15 @@ pub fn run(opts: &DemoOptions, on_event: &mut dyn FnMut(&str)) -> Result<DemoRep
     );
     let mut files = vec![tlog];
     let csv = opts.out.join("assisted.csv");
-    write_atomic(&csv, |w| run::write_csv(&rows_of(&flown.rows), w))?;
+    crate::fsutil::write_atomic_buffered(&csv, |w| run::write_csv(&rows_of(&flown.rows), w))?;
     files.push(csv);
     if let Some(f) = &procedure_flight {
         let csv = opts.out.join("procedure.csv");
-        write_atomic(&csv, |w| run::write_csv(&rows_of(&f.rows), w))?;
+        crate::fsutil::write_atomic_buffered(&csv, |w| run::write_csv(&rows_of(&f.rows), w))?;
         files.push(csv);
     }
     let csv = opts.out.join("unassisted.csv");
-    write_atomic(&csv, |w| run::write_csv(&un.episode.rows, w))?;
+    crate::fsutil::write_atomic_buffered(&csv, |w| run::write_csv(&un.episode.rows, w))?;
     files.push(csv);
     let fig = opts.out.join("demo.png");
     let mut flights: Vec<(String, &[Snapshot])> =
@@ -733,7 +712,7 @@ pub fn run(opts: &DemoOptions, on_event: &mut dyn FnMut(&str)) -> Result<DemoRep
         files: files.clone(),
     };
     let json = opts.out.join("summary.json");
-    write_atomic(&json, |w| {
+    crate::fsutil::write_atomic_buffered(&json, |w| {
         serde_json::to_writer_pretty(&mut *w, &report).map_err(std::io::Error::other)?;
         writeln!(w)
     })?;
@@ -751,31 +730,42 @@ fn figure(path: &Path, sc: &Scenario, flights: &[(String, &[Snapshot])]) -> Resu
             .map(|k| rows.get(k).map_or(f64::NAN, f))
             .collect::<Vec<_>>()
     };
-    let panel = |y_label: &str, f: fn(&Snapshot) -> f64| Panel {
+    let panel = |y_label: &str, f: fn(&Snapshot) -> f64| plot::XyPanel {
         y_label: y_label.into(),
         series: flights
             .iter()
-            .map(|(label, rows)| Series {
+            .enumerate()
+            .map(|(k, (label, rows))| plot::XySeries {
                 label: label.clone(),
-                values: pad(rows, f),
+                x: t.clone(),
+                y: pad(rows, f),
+                color: k,
+                ..Default::default()
             })
             .collect(),
+        // One legend for all, in the free sixth cell of the 3 × 2 grid: never over a curve.
+        legend: plot::LegendPosition::Outside,
+        ..Default::default()
     };
-    let panels = [
-        panel("height (m)", |s| s.height_m),
-        panel("airspeed (m/s)", |s| s.airspeed_mps),
-        panel("pitch (deg)", |s| s.euler.pitch_rad.to_degrees()),
-        panel("alpha (deg)", |s| s.alpha_rad.to_degrees()),
-        panel("throttle (0-1)", |s| s.actuators.throttle),
-    ];
-    plot::time_history(
-        path,
-        &format!(
+    let [a, b] = sc.encounter.window_s;
+    let fig = plot::XyFigure {
+        title: format!(
             "{}: the advisory daemon in command mode (policy, procedure) vs no assistance",
             sc.name
         ),
-        &t,
-        &panels,
-        Some(sc.encounter.window_s),
-    )
+        x_label: "t (s)".into(),
+        panels: vec![
+            panel("height (m)", |s| s.height_m),
+            panel("airspeed TAS (m/s)", |s| s.airspeed_mps),
+            panel("pitch (deg)", |s| s.euler.pitch_rad.to_degrees()),
+            panel("alpha (deg)", |s| s.alpha_rad.to_degrees()),
+            panel("throttle (0-1)", |s| s.actuators.throttle),
+        ],
+        window: Some(plot::XWindow {
+            range: sc.encounter.window_s,
+            label: format!("the scenario's encounter window {a:.0}–{b:.0} s"),
+        }),
+        marks: Vec::new(),
+    };
+    plot::xy_figure(path, &fig)
 }

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The test command of the README: the Rust test suite, then the Python oracles (SciPy) against
-# the release binary. Installs the oracles' Python packages into .venv/ itself.
+# The test command of the README: the Rust test suite, then the Python oracles (SciPy, pymavlink,
+# MAVSDK, MAVProxy, onnxruntime, PyWavelets/scikit-learn, ArduPlane SITL) against the release
+# binary. Installs the oracles' Python packages into .venv/ itself; SHEARGUARD_ORACLES=core
+# installs and runs only the core set (no MAVSDK/MAVProxy; see tests/oracles/run.sh --help).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # ONNX Runtime 1.31.1 for the policy-file tests (pinned wheel into .venv/, SHA-256 checked).

@@ -45,12 +45,12 @@ use std::time::{Duration, Instant};
 #[non_exhaustive]
 pub enum BenchError {
     /// Set-up or I/O.
-    #[error("{what}: {source}")]
+    #[error("{what}: {cause}")]
     Io {
         /// What failed.
         what: String,
         /// Why.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The daemon.
     #[error(transparent)]
@@ -71,7 +71,10 @@ pub enum BenchError {
 
 fn io_err(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> BenchError {
     let what = what.into();
-    move |source| BenchError::Io { what, source }
+    move |source| BenchError::Io {
+        what,
+        cause: source,
+    }
 }
 
 /// Options of `bench latency`.
@@ -369,7 +372,7 @@ fn drive(
             }
         }
     }
-    let outcome = format!("{:?} at {:.1} s", core.snapshot().outcome, core.t_s());
+    let outcome = format!("{} at {:.1} s", core.snapshot().outcome.label(), core.t_s());
     let flood = match flooder.take() {
         Some(mut f) => {
             let _ = f.0.wait();

@@ -62,12 +62,12 @@ const WARM_UP: f32 = 1.0;
 #[non_exhaustive]
 pub enum RoutingBenchError {
     /// A socket.
-    #[error("{what}: {source}")]
+    #[error("{what}: {cause}")]
     Io {
         /// What failed.
         what: String,
         /// Why.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The hub.
     #[error(transparent)]
@@ -82,7 +82,10 @@ pub enum RoutingBenchError {
 
 fn io_err(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> RoutingBenchError {
     let what = what.into();
-    move |source| RoutingBenchError::Io { what, source }
+    move |source| RoutingBenchError::Io {
+        what,
+        cause: source,
+    }
 }
 
 /// Options of `bench routing`.

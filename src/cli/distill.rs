@@ -188,7 +188,7 @@ pub(crate) fn signal_cmd(command: SignalCommand) -> Result<ExitCode> {
             let mut table = read_signal_table(input)?;
             let cols = table.resolve(input, Some(&a.io.columns))?;
             let reports = signal_io::denoise_table(&mut table, input, &cols, &cfg)?;
-            write_atomic(&a.io.out, |w| table.write(w))?;
+            write_atomic_buffered(&a.io.out, |w| table.write(w))?;
             if a.io.json {
                 println!("{}", serde_json::to_string_pretty(&reports)?);
             } else {
@@ -222,7 +222,7 @@ pub(crate) fn signal_cmd(command: SignalCommand) -> Result<ExitCode> {
             let t0 = std::time::Instant::now();
             let rep = signal_io::mssa_table(&mut table, input, &cols, &cfg, den.as_ref())?;
             let elapsed = t0.elapsed();
-            write_atomic(&a.io.out, |w| table.write(w))?;
+            write_atomic_buffered(&a.io.out, |w| table.write(w))?;
             if a.io.json {
                 println!("{}", serde_json::to_string_pretty(&rep)?);
             } else {
@@ -376,8 +376,9 @@ pub(crate) struct DistillArgs {
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     jobs: usize,
-    /// The SOP file to write.
-    #[arg(long, default_value = "policies/sop.toml")]
+    /// The SOP file to write (the default is under out/, never a shipped file; a shipped one,
+    /// e.g. policies/sop.toml, is overwritten only when named here).
+    #[arg(long, default_value = "out/distill/sop.toml")]
     out: PathBuf,
     /// The report directory (SOP.md, report.md, figures, patterns.csv, fidelity and closed-loop
     /// tables as Markdown and JSON).

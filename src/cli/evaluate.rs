@@ -47,7 +47,7 @@ struct EvaluateRunArgs {
     /// Run only the cases with index % N == I (merge the shards with `evaluate merge`).
     #[arg(long, value_name = "I/N")]
     shard: Option<Shard>,
-    /// Windshear warning: at the scenario's fixed time (the seed's 10 s) or from the detector.
+    /// Windshear warning: at the scenario's fixed time (the paper's 10 s) or from the detector.
     #[arg(long, value_enum, default_value_t = WarningArg::Fixed)]
     warning: WarningArg,
     /// Runs per (case, controller): the case's turbulence seed (0 without turbulence), then
@@ -196,16 +196,16 @@ fn write_evaluation(
     paper: Option<&[figures::PaperFlights]>,
     with_figures: bool,
 ) -> Result<ExitCode> {
-    write_atomic(&out.join("metrics.csv"), |w| {
+    write_atomic_buffered(&out.join("metrics.csv"), |w| {
         campaign::write_metrics_csv(rows, w)
     })?;
     let mut summary = campaign::summarize(rows);
     summary.campaign = info.clone();
     let md = summary.to_markdown();
-    write_atomic(&out.join("summary.md"), |w| w.write_all(md.as_bytes()))?;
+    write_atomic_buffered(&out.join("summary.md"), |w| w.write_all(md.as_bytes()))?;
     if let Some(i) = &info {
         let json = serde_json::to_string_pretty(i)?;
-        write_atomic(&out.join("campaign.json"), |w| writeln!(w, "{json}"))?;
+        write_atomic_buffered(&out.join("campaign.json"), |w| writeln!(w, "{json}"))?;
     }
     if with_figures {
         let dir = out.join("figures");
@@ -219,7 +219,7 @@ fn write_evaluation(
             })?;
         }
         write_figure(&dir, "min-height-vs-downdraft", &|p| {
-            figures::min_height_figure(p, &summary)
+            figures::min_height_figure(p, rows)
         })?;
         write_figure(&dir, "survival-vs-downdraft", &|p| {
             figures::survival_figure(p, &summary)

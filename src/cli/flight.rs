@@ -18,7 +18,7 @@ pub(crate) struct SimulateArgs {
         conflicts_with = "controls"
     )]
     controller: String,
-    /// Windshear warning: at the scenario's fixed time (the seed's 10 s) or from the detector.
+    /// Windshear warning: at the scenario's fixed time (the paper's 10 s) or from the detector.
     #[arg(long, value_enum, default_value_t = WarningArg::Fixed)]
     warning: WarningArg,
     /// Run-time assurance around a policy: `on` (default) or `off` (the bare policy).
@@ -65,11 +65,12 @@ pub(crate) struct WindArgs {
     /// Scenario name or path.
     #[arg(long, default_value = "paper-nominal")]
     scenario: String,
-    /// Point `N,E,D` in metres (NED, origin on the runway threshold; D = −height).
+    /// Point `N,E,D` in metres (NED, origin on the runway threshold; D = −height, so at or
+    /// above the ground D ≤ 0: `0,0,-100` is 100 m up).
     #[arg(long, allow_hyphen_values = true, required_unless_present = "section")]
     at: Option<String>,
-    /// Time, s.
-    #[arg(long, default_value_t = 0.0)]
+    /// Time, s (negative: before the scenario's start).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     t: f64,
     /// Ground-velocity `VN,VE,VD` (m/s) for the F-factor; default: the scenario's nominal
     /// approach velocity.
@@ -87,15 +88,25 @@ pub(crate) struct WindArgs {
     /// Section heatmap (PNG or SVG).
     #[arg(long, default_value = "wind-section.png")]
     plot: PathBuf,
-    /// Section half-width along track, m.
-    #[arg(long, default_value_t = 2000.0)]
+    /// Section half-width along track, m (> 0).
+    #[arg(long, default_value_t = 2000.0, allow_negative_numbers = true, value_parser = positive_m)]
     half_width_m: f64,
-    /// Section top, m.
-    #[arg(long, default_value_t = 1000.0)]
+    /// Section top, m (> 0).
+    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true, value_parser = positive_m)]
     top_m: f64,
-    /// Grid spacing, m.
-    #[arg(long, default_value_t = 20.0)]
+    /// Grid spacing, m (> 0).
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true, value_parser = positive_m)]
     spacing_m: f64,
+}
+
+/// A length that must be finite and > 0 m (negative numbers reach it: clap's error then names
+/// the option and says why, instead of taking `-20` for flags).
+fn positive_m(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(_) => Err("must be a finite length > 0 m".into()),
+        Err(e) => Err(format!("not a number ({e})")),
+    }
 }
 
 #[derive(Args)]
@@ -130,16 +141,18 @@ pub(crate) fn simulate(mut a: SimulateArgs) -> Result<ExitCode> {
             .as_ref()
             .map(|c| c.display().to_string())
             .unwrap_or(a.controller.clone());
-        plot_atomic(p, |tmp| plot_episode(tmp, &sc, ep, &label))?;
+        plot_atomic(p, |tmp| {
+            plot_episode(tmp, &sc, ep, flight.warning_s, &label)
+        })?;
     }
     if let Some(out) = &a.out {
-        write_atomic(out, |w| run::write_csv(&ep.rows, w))?;
+        write_atomic_buffered(out, |w| run::write_csv(&ep.rows, w))?;
     }
+    // The outcome's one name (`Outcome::label`, as in --json, metrics.csv and figure titles).
     let label = match ep.outcome {
-        Outcome::Running => "survived (time limit reached)",
-        Outcome::Crashed => "CRASHED",
-        Outcome::Stalled => "STALLED",
-        Outcome::Diverged => "DIVERGED (numerical)",
+        Outcome::Running => format!("{} (time limit reached)", ep.outcome.label()),
+        Outcome::Diverged => format!("{} (numerical)", ep.outcome.label()),
+        o => o.label().to_string(),
     };
     let m = &ep.metrics;
     let summary = serde_json::json!({
@@ -211,59 +224,126 @@ pub(crate) fn simulate(mut a: SimulateArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn plot_episode(path: &Path, sc: &Scenario, ep: &Episode, label: &str) -> Result<()> {
+/// Sea-level standard density, kg/m³ (EAS = √(2·q̄/ρ₀)).
+const RHO0_KGPM3: f64 = 1.225;
+
+/// The simulate figure: six panels over time, the encounter window shaded and labelled, the
+/// warning marked, the stick-shaker and stall α on the angle panel.
+fn episode_figure(
+    sc: &Scenario,
+    ep: &Episode,
+    warning_s: Option<f64>,
+    label: &str,
+) -> plot::XyFigure {
+    use plot::{LineStyle, XyPanel, XySeries};
     let t: Vec<f64> = ep.rows.iter().map(|r| r.snapshot.t_s).collect();
     let col = |f: &dyn Fn(&shearguard::sim::Snapshot) -> f64| {
         ep.rows.iter().map(|r| f(&r.snapshot)).collect::<Vec<f64>>()
     };
-    let s = |name: &str, v: Vec<f64>| Series {
+    let line = |name: &str, color: usize, y: Vec<f64>| XySeries {
         label: name.into(),
-        values: v,
+        x: t.clone(),
+        y,
+        color,
+        ..Default::default()
     };
+    let level = |name: String, color: usize, y: f64| XySeries {
+        label: name,
+        x: vec![
+            t.first().copied().unwrap_or(0.0),
+            t.last().copied().unwrap_or(0.0),
+        ],
+        y: vec![y, y],
+        color,
+        style: LineStyle::Dashed,
+        y_interval: None,
+    };
+    let panel = |y_label: &str, series: Vec<XySeries>| XyPanel {
+        y_label: y_label.into(),
+        series,
+        legend: plot::LegendPosition::Outside,
+        ..Default::default()
+    };
+    let shaker = sc.aircraft.stick_shaker_alpha_rad.to_degrees();
+    let stall = sc.sim.rules.stall_alpha_rad.to_degrees();
     let panels = vec![
-        Panel {
-            y_label: "airspeed (m/s)".into(),
-            series: vec![s("V TAS", col(&|x| x.airspeed_mps))],
-        },
-        Panel {
-            y_label: "height (m)".into(),
-            series: vec![s("h", col(&|x| x.height_m))],
-        },
-        Panel {
-            y_label: "angle (deg)".into(),
-            series: vec![
-                s("pitch", col(&|x| x.euler.pitch_rad.to_degrees())),
-                s("alpha", col(&|x| x.alpha_rad.to_degrees())),
-                s("roll", col(&|x| x.euler.roll_rad.to_degrees())),
+        panel(
+            "airspeed (m/s)",
+            vec![
+                line("TAS (true)", 0, col(&|x| x.airspeed_mps)),
+                line(
+                    "EAS (equivalent)",
+                    1,
+                    col(&|x| (2.0 * x.qbar_pa / RHO0_KGPM3).sqrt()),
+                ),
             ],
-        },
-        Panel {
-            y_label: "wind (m/s)".into(),
-            series: vec![
-                s("north", col(&|x| x.wind_ned_mps.x)),
-                s("east", col(&|x| x.wind_ned_mps.y)),
-                s("down", col(&|x| x.wind_ned_mps.z)),
+        ),
+        panel("height (m)", vec![line("h", 0, col(&|x| x.height_m))]),
+        panel(
+            "angle (deg)",
+            vec![
+                line("pitch θ", 0, col(&|x| x.euler.pitch_rad.to_degrees())),
+                line("α", 1, col(&|x| x.alpha_rad.to_degrees())),
+                line("roll φ", 2, col(&|x| x.euler.roll_rad.to_degrees())),
+                level(format!("stick shaker α {shaker:.1}°"), 4, shaker),
+                level(format!("stall α {stall:.1}°"), 1, stall),
             ],
-        },
-        Panel {
-            y_label: "throttle (-)".into(),
-            series: vec![
-                s("lever", col(&|x| x.actuators.throttle)),
-                s("engine", col(&|x| x.actuators.engine)),
+        ),
+        panel(
+            "wind (m/s, NED: + down)",
+            vec![
+                line("north", 0, col(&|x| x.wind_ned_mps.x)),
+                line("east", 1, col(&|x| x.wind_ned_mps.y)),
+                line("down", 2, col(&|x| x.wind_ned_mps.z)),
             ],
-        },
-        Panel {
-            y_label: "surface (deg)".into(),
-            series: vec![
-                s("elevator", col(&|x| x.actuators.elevator_rad.to_degrees())),
-                s("aileron", col(&|x| x.actuators.aileron_rad.to_degrees())),
-                s("rudder", col(&|x| x.actuators.rudder_rad.to_degrees())),
+        ),
+        panel(
+            "throttle (-)",
+            vec![
+                line("lever", 0, col(&|x| x.actuators.throttle)),
+                line("engine", 1, col(&|x| x.actuators.engine)),
             ],
-        },
+        ),
+        panel(
+            "surface (deg)",
+            vec![
+                line(
+                    "elevator (+ = TE down: nose down)",
+                    0,
+                    col(&|x| x.actuators.elevator_rad.to_degrees()),
+                ),
+                line("aileron", 1, col(&|x| x.actuators.aileron_rad.to_degrees())),
+                line("rudder", 2, col(&|x| x.actuators.rudder_rad.to_degrees())),
+            ],
+        ),
     ];
-    let title = format!("{} — {} — {:?}", sc.name, label, ep.outcome);
-    plot::time_history(path, &title, &t, &panels, Some(sc.encounter.window_s))
-        .map_err(anyhow::Error::from)
+    let [a, b] = sc.encounter.window_s;
+    plot::XyFigure {
+        title: format!("{} — {} — {}", sc.name, label, ep.outcome.label()),
+        x_label: "t (s)".into(),
+        panels,
+        window: Some(plot::XWindow {
+            range: sc.encounter.window_s,
+            label: format!("the scenario's encounter window {a:.0}–{b:.0} s"),
+        }),
+        marks: warning_s
+            .map(|w| plot::XMark {
+                x: w,
+                label: format!("windshear warning {w:.1} s"),
+            })
+            .into_iter()
+            .collect(),
+    }
+}
+
+fn plot_episode(
+    path: &Path,
+    sc: &Scenario,
+    ep: &Episode,
+    warning_s: Option<f64>,
+    label: &str,
+) -> Result<()> {
+    plot::xy_figure(path, &episode_figure(sc, ep, warning_s, label)).map_err(anyhow::Error::from)
 }
 
 pub(crate) fn scenario_cmd(c: ScenarioCommand) -> Result<ExitCode> {
@@ -389,6 +469,17 @@ pub(crate) fn wind_cmd(a: WindArgs) -> Result<ExitCode> {
         return wind_section(&a, &sc, &field, &v_ground);
     }
     let p = parse_vec3(a.at.as_deref().unwrap_or_default(), "--at")?;
+    if p.z > 0.0 {
+        bail!(
+            "--at {}: D = {} m is below the ground (NED: D = −height; {},{},{} is {} m up)",
+            a.at.as_deref().unwrap_or_default(),
+            p.z,
+            p.x,
+            p.y,
+            -p.z,
+            p.z
+        );
+    }
     let w = field.wind_ned_mps(&p, a.t);
     let rate = field.wind_rate_along_path_ned_mps2(&p, &v_ground, a.t);
     let f = shearguard::wind::ffactor::f_factor_at(&field, &p, &v_ground, a.t).f;
@@ -420,9 +511,6 @@ fn wind_section(
     field: &dyn WindField,
     v_ground: &Vector3<f64>,
 ) -> Result<ExitCode> {
-    if !(a.spacing_m > 0.0 && a.half_width_m > 0.0 && a.top_m > 0.0) {
-        bail!("--spacing-m, --half-width-m and --top-m must be positive");
-    }
     let [an, ae] = sc.encounter.axis_ne_m;
     let psi = sc.initial.heading_rad;
     let (tn, te) = (psi.cos(), psi.sin());
@@ -440,7 +528,6 @@ fn wind_section(
     let zs: Vec<f64> = (0..nz).map(|j| j as f64 * a.spacing_m).collect();
     let mut down = vec![vec![0.0; nx]; nz];
     let mut rows = Vec::with_capacity(nx * nz);
-    let air_speed = v_ground.norm();
     for (j, &h) in zs.iter().enumerate() {
         for (i, &s) in xs.iter().enumerate() {
             let p = Vector3::new(an + s * tn, ae + s * te, -h);
@@ -451,7 +538,7 @@ fn wind_section(
             rows.push((s, h, p, w, along, f));
         }
     }
-    write_atomic(&a.out, |out| {
+    write_atomic_buffered(&a.out, |out| {
         writeln!(
             out,
             "along_track_m,height_m,north_m,east_m,wind_north_mps,wind_east_mps,wind_down_mps,tailwind_mps,f_factor"
@@ -465,21 +552,8 @@ fn wind_section(
         }
         Ok(())
     })?;
-    plot_atomic(&a.plot, |tmp| {
-        Ok(plot::heatmap(
-            tmp,
-            &format!(
-                "{}: downdraft through the burst axis along the approach track (F at {air_speed:.0} m/s)",
-                sc.name
-            ),
-            &xs,
-            &zs,
-            &down,
-            "along track from the axis (m)",
-            "height (m)",
-            "wind down (m/s)",
-        )?)
-    })?;
+    let fig = section_figure(a, sc, xs, zs, down);
+    plot_atomic(&a.plot, |tmp| Ok(plot::heatmap(tmp, &fig)?))?;
     println!(
         "section {} x {} points: {} and {}",
         nx,
@@ -488,6 +562,61 @@ fn wind_section(
         a.plot.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The section figure: the downward wind (signed, on a diverging scale centred on zero) in
+/// the vertical plane through the burst axis along the approach track, with the scenario's
+/// nominal flight path (the trimmed initial state's straight path) over it.
+fn section_figure(
+    a: &WindArgs,
+    sc: &Scenario,
+    xs: Vec<f64>,
+    zs: Vec<f64>,
+    down: Vec<Vec<f64>>,
+) -> plot::Heatmap {
+    let [an, ae] = sc.encounter.axis_ne_m;
+    let psi = sc.initial.heading_rad;
+    let p0 = sc.initial.position_ned_m;
+    // The initial position's along-track coordinate from the axis, and its height.
+    let s0 = (p0[0] - an) * psi.cos() + (p0[1] - ae) * psi.sin();
+    let h0 = -p0[2];
+    let gamma = sc.initial.trim.flight_path_angle_rad;
+    let path: Vec<(f64, f64)> = xs
+        .iter()
+        .map(|&s| (s, h0 + (s - s0) * gamma.tan()))
+        .filter(|(_, h)| (0.0..=a.top_m).contains(h))
+        .collect();
+    let offset = sc.encounter.lateral_offset_m;
+    let path_label = format!(
+        "nominal path (trimmed, γ {:+.1}°){}",
+        gamma.to_degrees(),
+        if offset.abs() > 0.5 {
+            format!(", flown {offset:.0} m beside this plane")
+        } else {
+            String::new()
+        }
+    );
+    plot::Heatmap {
+        title: section_title(&sc.name, a.t),
+        x: xs,
+        y: zs,
+        z: down,
+        x_label: "along track from the axis (m)".into(),
+        y_label: "height (m)".into(),
+        z_label: "downward wind w_D (m/s; + down, − up)".into(),
+        scale: plot::ColorScale::Diverging,
+        lines: vec![plot::HeatmapLine {
+            label: path_label,
+            points: path,
+        }],
+    }
+}
+
+/// The section figure's title: what is plotted (the F-factor is in the CSV, not the figure).
+fn section_title(scenario: &str, t_s: f64) -> String {
+    format!(
+        "{scenario}: downward wind through the burst axis along the approach track, t = {t_s:.0} s"
+    )
 }
 
 pub(crate) fn miele_cmd(file: Option<&Path>, json: bool) -> Result<ExitCode> {

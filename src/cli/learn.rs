@@ -14,8 +14,8 @@ pub(crate) struct TrainArgs {
     /// weight, each drawn from its [part.randomize] ranges.
     #[arg(long)]
     suite: Option<String>,
-    /// The environment: `paper` (the seed's reward forms, the fixed warning) or `operational`
-    /// (issue 12 §1: relative height and speed errors, the α-margin term, the relative
+    /// The environment: `paper` (the paper's reward forms, the fixed warning) or `operational`
+    /// (relative height and speed errors, the α-margin term, the relative
     /// meta-objective, the detector's take-over and the thrust rule); the switches below turn
     /// single parts of it off for ablations.
     #[arg(long, value_parser = ["paper", "operational"], default_value = "paper")]
@@ -37,7 +37,7 @@ pub(crate) struct TrainArgs {
     /// Hidden widths, comma-separated (default 64,64).
     #[arg(long)]
     hidden: Option<String>,
-    /// Ablation (issue 12 §1): a behaviour-cloning warm start from the optimal bound, `off`
+    /// Ablation: a behaviour-cloning warm start from the optimal bound, `off`
     /// (default) or `bc[:DRAWS[:EVALUATIONS]]` (teacher draws of the training mixture, the
     /// bound's objective evaluations per draw; default bc:128:400). The demonstrations are kept
     /// next to the policy (`NAME.demos.json`) and reused by a run with the same settings.
@@ -48,12 +48,12 @@ pub(crate) struct TrainArgs {
     /// another run is refused, never overwritten.
     #[arg(long)]
     demonstrations: Option<PathBuf>,
-    /// Ablation (issue 12 §1): `off` (default) or `intensity` — an easy-first curriculum over
+    /// Ablation: `off` (default) or `intensity` — an easy-first curriculum over
     /// the burst intensity (ring draws above a downdraft cap rising from 12 to 30 m/s over the
     /// first 30 % of the steps are redrawn).
     #[arg(long, value_parser = ["off", "intensity"], default_value = "off")]
     curriculum: String,
-    /// Ablation (issue 12 §1-§2): `on` trains under the run-time assurance monitor the policy
+    /// Ablation: `on` trains under the run-time assurance monitor the policy
     /// flies under (its α limiter and thrust rule between the actions and the aircraft);
     /// `off` (default).
     #[arg(long, value_parser = ["on", "off"], default_value = "off")]
@@ -63,7 +63,7 @@ pub(crate) struct TrainArgs {
     #[arg(long)]
     speed_floor: Option<f64>,
     /// Ablation: what the critics see: `obs` (the observation, the default) or `privileged`
-    /// (issue 12 §1's asymmetric critic: the observation plus the true state the policy cannot
+    /// (the asymmetric critic: the observation plus the true state the policy cannot
     /// see — wind and its rate along the path, true height, airspeed, α, flight-path angle,
     /// F-factor, time since take-over). The policy file is observation-only either way.
     #[arg(long, value_parser = ["obs", "privileged"], default_value = "obs")]
@@ -136,6 +136,29 @@ pub(crate) enum PolicyCommand {
         #[arg(long, value_enum, default_value_t = EngineArg::Rust)]
         engine: EngineArg,
     },
+    /// Re-derive a policy file's run-time assurance envelope (`observation_envelope`) from the
+    /// states the policy reaches flying draws of its own training distribution, and write the
+    /// file with it and its derivation (`observation_envelope_derivation`: quantiles, margins,
+    /// physical limits, draws, the git revision of this tree) atomically; the network is
+    /// unchanged.
+    Envelope {
+        /// The policy file.
+        #[arg(long)]
+        policy: PathBuf,
+        /// The training suite or scenario to draw from (default: the file's `scenarios`; any
+        /// other is refused, so that no test suite, e.g. ops-test or F, ever shapes it).
+        #[arg(long)]
+        from: Option<String>,
+        /// Draws (episodes) to fly.
+        #[arg(long, default_value_t = shearguard::learn::export::ENVELOPE_EPISODES)]
+        episodes: usize,
+        /// Seed of the draws' stream.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The policy file to write (may be `--policy` itself).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Write a seeded random policy (random normaliser and weights) with the real layouts, for
     /// tests of the file format.
     Random {
@@ -197,8 +220,15 @@ pub(crate) fn policy_cmd(c: PolicyCommand) -> Result<ExitCode> {
                         .with_context(|| file.display().to_string())?
                 }
             };
-            write_atomic(&out, |w| onnx::write_actions_csv(w, &actions))?;
+            write_atomic_buffered(&out, |w| onnx::write_actions_csv(w, &actions))?;
         }
+        PolicyCommand::Envelope {
+            policy,
+            from,
+            episodes,
+            seed,
+            out,
+        } => policy_envelope(&policy, from.as_deref(), episodes, seed, &out)?,
         PolicyCommand::Random {
             layout,
             hidden,
@@ -228,6 +258,120 @@ pub(crate) fn policy_cmd(c: PolicyCommand) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `policy envelope`: see [`PolicyCommand::Envelope`].
+fn policy_envelope(
+    policy: &Path,
+    from: Option<&str>,
+    episodes: usize,
+    seed: u64,
+    out: &Path,
+) -> Result<()> {
+    use shearguard::control::rta::{Envelope, EnvelopeRule};
+    use shearguard::format::obs::ObsLayout;
+    use shearguard::learn::export;
+    if !(1..=100_000).contains(&episodes) {
+        bail!("--episodes {episodes}: must be in 1..=100000");
+    }
+    let mut net = shearguard::format::onnx::read_onnx(policy)
+        .with_context(|| format!("reading {}", policy.display()))?;
+    let trained_on = net.metadata.get("scenarios").cloned();
+    let from = match (from, &trained_on) {
+        (Some(f), _) => f.to_string(),
+        (None, Some(t)) => t.clone(),
+        (None, None) => bail!(
+            "{} does not say what it was trained on (no `scenarios` metadata): give --from",
+            policy.display()
+        ),
+    };
+    if let (Some(t), false) = (&trained_on, from.contains('/') || from.ends_with(".toml"))
+        && &from != t
+    {
+        bail!(
+            "--from {from}: {} was trained on `{t}`; its envelope comes from its own training draws only",
+            policy.display()
+        );
+    }
+    // A suite by name, path or `scenarios/suites/NAME.toml`, else a scenario.
+    let suite_file = Path::new("scenarios/suites").join(format!("{from}.toml"));
+    let mixture = match shearguard::scenario::load_training_mixture(&from) {
+        Ok(m) => m,
+        Err(_) if suite_file.is_file() => {
+            shearguard::scenario::load_training_mixture(&suite_file.display().to_string())
+                .with_context(|| format!("--from {from}: loading {}", suite_file.display()))?
+        }
+        Err(suite_err) => match shearguard::scenario::load(&from) {
+            Ok(sc) => shearguard::scenario::TrainingMixture::single(&sc),
+            Err(sc_err) => {
+                bail!("--from {from}: not a training suite ({suite_err}) nor a scenario ({sc_err})")
+            }
+        },
+    };
+    if let Some(t) = &trained_on
+        && &mixture.name != t
+    {
+        bail!(
+            "--from {from} is `{}`, but {} was trained on `{t}`: its envelope comes from its own training draws only",
+            mixture.name,
+            policy.display()
+        );
+    }
+    let layout = ObsLayout::parse(&net.layout).context("the file's observation layout")?;
+    let old = Envelope::from_metadata(layout, &net.metadata)
+        .ok()
+        .flatten()
+        .or_else(|| Envelope::from_normalisation(layout, &net.obs_mean, &net.obs_var).ok());
+    let cfg = export::training_env_of(&net.metadata, layout);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let d = export::stamp_envelope(
+        &mut net,
+        &mixture,
+        cfg,
+        &export::envelope_seeds(seed, episodes),
+        &EnvelopeRule::default(),
+        threads,
+    )
+    .with_context(|| format!("deriving the envelope of {}", policy.display()))?;
+    if d.git_revision.ends_with("-dirty") || d.git_revision == "unknown" {
+        eprintln!(
+            "warning: this build's tree is `{}`: re-stamp shipped files from a clean committed tree",
+            d.git_revision
+        );
+    }
+    let new = Envelope::from_metadata(layout, &net.metadata)?.context("the stamped envelope")?;
+    shearguard::format::onnx::write_onnx(&net, out)
+        .with_context(|| format!("writing {}", out.display()))?;
+    let mut lines = vec![
+        format!(
+            "{}: envelope from {} observations ({}), git {}",
+            out.display(),
+            d.samples,
+            d.source,
+            d.git_revision
+        ),
+        format!("method: {}", d.method),
+        format!("{:22} {:>24} {:>24}", "field", "before", "after"),
+    ];
+    let range = |e: &Option<Envelope>, i: usize| {
+        e.as_ref().map_or("-".to_string(), |e| {
+            format!("[{:.4}, {:.4}]", e.low[i], e.high[i])
+        })
+    };
+    for (i, f) in layout.fields().iter().enumerate() {
+        let mark = if d.clamped.iter().any(|c| c == f.name) {
+            " (clamped to physical limits)"
+        } else {
+            ""
+        };
+        lines.push(format!(
+            "{:22} {:>24} {:>24}{mark}",
+            f.name,
+            range(&old, i),
+            range(&Some(new.clone()), i)
+        ));
+    }
+    print_lines(lines)
 }
 
 pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {

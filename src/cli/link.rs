@@ -132,7 +132,7 @@ pub(crate) fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     })?;
     drop(out);
     if let Some(p) = &a.out {
-        write_atomic(p, |w| replay::write_timeline_csv(&r.events, w))?;
+        write_atomic_buffered(p, |w| replay::write_timeline_csv(&r.events, w))?;
     }
     let s = &r.summary;
     eprintln!(

@@ -17,14 +17,15 @@ use shearguard::control::scripted::{ControlTable, Script, ScriptedController};
 use shearguard::episode::{self, WarningMode};
 use shearguard::eval::campaign::{self, CampaignInfo, CampaignSpec, Shard};
 use shearguard::eval::figures;
-use shearguard::plot::{self, Panel, Series};
+use shearguard::fsutil::write_atomic_buffered;
+use shearguard::plot;
 use shearguard::scenario::{self, Scenario};
+use shearguard::sim::linear_modes as modes;
 use shearguard::sim::run::{self, Episode};
-use shearguard::sim::{Outcome, modes, trim};
+use shearguard::sim::{Outcome, trim};
 use shearguard::wind::WindField;
 use shearguard::wind::vortex_ring::Kernel;
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -82,25 +83,6 @@ fn atomic_io_error(target: &Path, path: PathBuf, e: std::io::Error) -> anyhow::E
         format!("creating directory {}", path.display())
     };
     anyhow::Error::new(e).context(what)
-}
-
-/// Write a file atomically ([`shearguard::fsutil::write_atomic_with`]) through a buffered
-/// writer.
-fn write_atomic(
-    path: &Path,
-    f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
-) -> Result<()> {
-    shearguard::fsutil::write_atomic_with(
-        path,
-        |tmp| {
-            let file = File::create(tmp).with_context(|| format!("creating {}", tmp.display()))?;
-            let mut w = BufWriter::new(file);
-            f(&mut w).with_context(|| format!("writing {}", tmp.display()))?;
-            w.flush()
-                .with_context(|| format!("writing {}", tmp.display()))
-        },
-        |p, e| atomic_io_error(path, p, e),
-    )
 }
 
 /// A figure path must end in `.png` or `.svg`.

@@ -752,3 +752,67 @@ fn sitl_physics_options_out_of_range_are_refused() {
     }
     assert!(files_in(&dir).is_empty());
 }
+
+/// Negative numbers on the command line: taken whole where a negative is valid (`--t -5` as
+/// `--t=-5`), refused naming the option and the rule where it is not (`--spacing-m -20`: not
+/// "unexpected argument '-2'"), and a point below the ground (NED: D > 0) refused naming `--at`.
+#[test]
+fn wind_negative_numbers_and_points_below_ground() {
+    let dir = temp_dir("wind-negative");
+    let at = [
+        "wind",
+        "--scenario",
+        "paper-nominal",
+        "--at",
+        "0,0,-100",
+        "--json",
+    ];
+    let spaced = ok(&dir, &[&at[..], &["--t", "-5"]].concat());
+    let joined = ok(&dir, &[&at[..], &["--t=-5"]].concat());
+    assert_eq!(spaced, joined);
+    assert!(spaced.contains("\"t_s\": -5"), "{spaced}");
+    for opt in ["--spacing-m", "--half-width-m", "--top-m"] {
+        for v in ["-20", "0"] {
+            let e = exits_2(
+                &dir,
+                &["wind", "--section", "--scenario", "paper-nominal", opt, v],
+            );
+            assert!(
+                e.contains(opt) && e.contains(v) && e.contains("> 0") && !e.contains("unexpected"),
+                "{opt} {v}: {e}"
+            );
+        }
+    }
+    assert!(files_in(&dir).is_empty(), "{:?}", files_in(&dir));
+    let e = exits_2(&dir, &["wind", "--at", "0,0,100"]);
+    assert!(e.contains("--at") && e.contains("below the ground"), "{e}");
+    // The ground itself is a point of the field.
+    ok(&dir, &["wind", "--at", "0,0,0"]);
+}
+
+/// A missing file's I/O error is said once: the message does not repeat its cause through the
+/// error's source chain (`… (os error 2): No such file or directory (os error 2)`).
+#[test]
+fn a_missing_file_is_reported_once() {
+    let dir = temp_dir("missing-once");
+    let missing = dir.join("missing.tlog");
+    for args in [
+        vec!["replay", s(&missing)],
+        vec!["daemon", "--config", s(&missing)],
+    ] {
+        let e = exits_2(&dir, &args);
+        assert!(e.contains(s(&missing)), "{args:?}: {e}");
+        assert_eq!(e.matches("os error 2").count(), 1, "{args:?}: {e}");
+    }
+    let cfg = dir.join("d.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[link]\naddress = \"udpin:127.0.0.1:1\"\nsigning_key_file = \"{}\"\n",
+            s(&dir.join("no.key"))
+        ),
+    )
+    .unwrap();
+    let e = exits_2(&dir, &["daemon", "--config", s(&cfg), "--check"]);
+    assert_eq!(e.matches("os error 2").count(), 1, "{e}");
+}

@@ -184,7 +184,7 @@ fn shards_merge_to_the_unsharded_run() {
     let broken: Vec<&str> = text.lines().collect();
     let mut lines: Vec<String> = broken.iter().map(|l| l.to_string()).collect();
     lines[3] = lines[3]
-        .replacen(",running,", ",flying,", 1)
+        .replacen(",survived,", ",flying,", 1)
         .replacen(",stalled,", ",flying,", 1);
     std::fs::write(d.join("junk/metrics.csv"), lines.join("\n") + "\n").unwrap();
     let e = exits_2(&d, &["evaluate", "merge", "s0", "junk", "--out", "bad"]);
@@ -343,7 +343,7 @@ fn library_campaign_orders_rows_and_respects_actuator_rates() {
         assert!(row.max_elevator_rate_degps <= 15.0 + 1e-3, "{row:?}");
         assert!(row.max_aileron_rate_degps <= 20.0 + 1e-3, "{row:?}");
         assert!(row.max_rudder_rate_degps <= 20.0 + 1e-3, "{row:?}");
-        assert_eq!(row.survived, row.outcome == "running");
+        assert_eq!(row.survived, row.outcome == "survived");
         if row.survived {
             assert_eq!(row.end_time_s, 40.0);
         }

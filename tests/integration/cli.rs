@@ -703,3 +703,130 @@ fn bench_sim_prints_json() {
     assert!(num_at(&v, "wall_s") > 0.0);
     assert!(num_at(&v, "ring_wind_evals_per_s") > 0.0);
 }
+
+/// Every `--help` text of the binary (the top level, each subcommand and each of theirs).
+fn all_help(dir: &Path) -> Vec<(String, String)> {
+    let commands = |text: &str| -> Vec<String> {
+        text.lines()
+            .skip_while(|l| !l.starts_with("Commands:"))
+            .skip(1)
+            .take_while(|l| !l.trim().is_empty())
+            .filter_map(|l| l.split_whitespace().next())
+            .filter(|c| *c != "help")
+            .map(str::to_string)
+            .collect()
+    };
+    let top = ok(dir, &["--help"]);
+    let mut out = vec![(String::new(), top.clone())];
+    for c in commands(&top) {
+        let text = ok(dir, &[&c, "--help"]);
+        for sc in commands(&text) {
+            out.push((format!("{c} {sc}"), ok(dir, &[&c, &sc, "--help"])));
+        }
+        out.push((c, text));
+    }
+    out
+}
+
+/// The help texts say what the binary does today: the demo's default scenario, every vehicle
+/// transport, no tracker jargon, no `--out` default among the shipped files, and `--ort-lib`
+/// only where a policy file may be loaded.
+#[test]
+fn help_texts_are_current_and_ort_lib_is_only_where_a_policy_loads() {
+    let dir = temp_dir("help-texts");
+    let helps = all_help(&dir);
+    assert!(helps.len() > 20, "{}", helps.len());
+    for (cmd, text) in &helps {
+        let lower = text.to_lowercase();
+        for (k, _) in lower.match_indices("issue ") {
+            let next = lower[k + 6..].chars().next();
+            assert!(
+                !next.is_some_and(|c| c.is_ascii_digit() || c == '#'),
+                "`{cmd} --help` cites a tracker issue:\n{text}"
+            );
+        }
+        for bad in [
+            "the seed repo",
+            "the seed project",
+            "(the seed)",
+            "the seed's",
+        ] {
+            assert!(!lower.contains(bad), "`{cmd} --help` says `{bad}`:\n{text}");
+        }
+        let shipped_out = text
+            .lines()
+            .find(|l| l.trim_start().starts_with("--out") && l.contains("[default: policies/"));
+        assert!(
+            shipped_out.is_none(),
+            "`{cmd} --help`: a default writes into the shipped policies/: {shipped_out:?}"
+        );
+        let loads_policy = [
+            "simulate", "evaluate", "vehicle", "policy", "daemon", "replay", "demo", "distill",
+            "bench",
+        ]
+        .iter()
+        .any(|c| cmd == c || cmd.starts_with(&format!("{c} ")));
+        assert_eq!(
+            text.contains("--ort-lib"),
+            loads_policy,
+            "`{cmd} --help` and --ort-lib:\n{text}"
+        );
+    }
+    let demo = ok(&dir, &["demo", "--help"]);
+    assert!(
+        demo.contains(shearguard::demo::DEFAULT_SCENARIO) && !demo.contains("through paper-severe"),
+        "{demo}"
+    );
+    let script =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/demo.sh"))
+            .unwrap();
+    assert!(
+        script.contains(shearguard::demo::DEFAULT_SCENARIO)
+            && !script.contains("through paper-severe"),
+        "{script}"
+    );
+    let top = ok(&dir, &["--help"]);
+    let vehicle = top
+        .lines()
+        .find(|l| l.trim_start().starts_with("vehicle"))
+        .unwrap();
+    assert!(!vehicle.contains("UDP link"), "{vehicle}");
+    let vehicle = ok(&dir, &["vehicle", "--help"]);
+    for t in ["UDP", "TCP", "serial"] {
+        assert!(vehicle.contains(t), "vehicle --help lacks {t}:\n{vehicle}");
+    }
+    // Given where it does not apply, --ort-lib is a usage error; where it applies, it is taken.
+    let e = exits_2(&dir, &["wind", "--ort-lib", "/x.so", "--at", "0,0,-100"]);
+    assert!(e.contains("--ort-lib"), "{e}");
+    ok(
+        &dir,
+        &simulate_calm(&["--ort-lib", "/no/libonnxruntime.so", "--json"]),
+    );
+}
+
+/// One name per outcome on the terminal and in --json (`Outcome::label`): `survived` and
+/// `stalled`, never `running` / `Running` / `STALLED`.
+#[test]
+fn simulate_names_the_outcome_the_same_on_the_terminal_and_in_json() {
+    let dir = temp_dir("outcome-names");
+    for (controller, name) in [("procedure", "survived"), ("hold", "stalled")] {
+        let args = [
+            "simulate",
+            "--scenario",
+            "paper-severe",
+            "--controller",
+            controller,
+        ];
+        let text = ok(&dir, &args);
+        let line = text
+            .lines()
+            .find(|l| l.starts_with("outcome"))
+            .unwrap_or_else(|| panic!("{text}"));
+        assert!(
+            line.split_whitespace().nth(1) == Some(name),
+            "{controller}: {line}"
+        );
+        let v = json(&dir, &[&args[..], &["--json"]].concat());
+        assert_eq!(v["outcome"], name, "{controller}: {v}");
+    }
+}

@@ -678,7 +678,41 @@ fn bad_daemon_configs_are_refused_naming_the_field() {
         let p = write(&format!("bad{k}.toml"), text);
         let e = exits_2(&dir, &["daemon", "--config", s(&p)]);
         assert!(e.contains(field) && e.contains(s(&p)), "{field}: {e}");
+        // `--check` refuses what a start refuses.
+        let e = exits_2(&dir, &["daemon", "--config", s(&p), "--check"]);
+        assert!(
+            e.contains(field) && e.contains(s(&p)),
+            "--check, {field}: {e}"
+        );
     }
+    // Files only a start used to open: `--check` opens them too, naming the field.
+    let file_cases = [
+        (
+            format!("{link}tlog = \"{}\"\n", s(&dir.join("no-dir/d.tlog"))),
+            "link.tlog",
+        ),
+        (format!("{link}tlog = \"{}\"\n", s(&dir)), "link.tlog"),
+        (
+            format!(
+                "[link]\naddress = \"serial:{}:57600\"\n",
+                s(&dir.join("ttyNONE"))
+            ),
+            "link.address",
+        ),
+    ];
+    for (k, (text, field)) in file_cases.iter().enumerate() {
+        let p = write(&format!("badfile{k}.toml"), text);
+        let e = exits_2(&dir, &["daemon", "--config", s(&p), "--check"]);
+        assert!(
+            e.contains(field) && e.contains(s(&p)),
+            "--check, {field}: {e}"
+        );
+    }
+    assert!(
+        !dir.join("no-dir").exists(),
+        "--check creates nothing: {:?}",
+        util::files_in(&dir)
+    );
     // A flag overrides the file, and is checked the same way.
     let good = write("good.toml", link);
     let e = exits_2(
@@ -768,6 +802,158 @@ fn daemon_notifies_systemd_and_stops_cleanly_on_sigterm() {
     assert!(tlog.is_file(), "the .tlog is flushed and closed");
 }
 
+/// The shipped example configuration: what `--check` passes, a start with the same
+/// configuration and overrides gets to READY (before, `--check` said OK and the start exited 2 on
+/// a signing key that did not exist); the state directory and the link are the test's.
+#[test]
+fn shipped_config_passes_check_and_then_starts() {
+    let dir = temp_dir("shipped-config");
+    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("systemd/shearguard.toml");
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let link = format!("udpin:127.0.0.1:{port}");
+    let tlog = dir.join("d.tlog");
+    let args = [
+        "daemon",
+        "--config",
+        s(&cfg),
+        "--link",
+        &link,
+        "--tlog",
+        s(&tlog),
+    ];
+    let o = ok(&dir, &[&args[..], &["--check"]].concat());
+    assert!(o.contains("OK"), "{o}");
+    assert!(!tlog.exists(), "--check writes no .tlog");
+    // Without the override the .tlog's directory (the unit's StateDirectory) is named.
+    if !Path::new("/var/lib/shearguard").is_dir() {
+        let e = exits_2(&dir, &["daemon", "--config", s(&cfg), "--check"]);
+        assert!(
+            e.contains("link.tlog") && e.contains("/var/lib/shearguard"),
+            "{e}"
+        );
+    }
+    let sock_path = dir.join("notify.sock");
+    let sock = UnixDatagram::bind(&sock_path).unwrap();
+    sock.set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_shearguard"))
+        .args(args)
+        .env("NOTIFY_SOCKET", &sock_path)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut buf = [0u8; 512];
+    let first = match sock.recv(&mut buf) {
+        Ok(k) => String::from_utf8_lossy(&buf[..k]).into_owned(),
+        Err(e) => {
+            let out = child.wait_with_output().unwrap();
+            panic!("no READY ({e}): {}", String::from_utf8_lossy(&out.stderr));
+        }
+    };
+    assert!(first.starts_with("READY=1"), "{first}");
+    let st = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A unit setting's value (the first `KEY=` line).
+fn unit_value<'a>(unit: &'a str, key: &str) -> Option<&'a str> {
+    unit.lines()
+        .find_map(|l| l.strip_prefix(key).and_then(|r| r.strip_prefix('=')))
+        .map(str::trim)
+}
+
+/// Run the `sudo install …` lines of docs/systemd.md's first shell block into `root` (every
+/// absolute destination under it; sources from the repository, `target/release/` the directory
+/// of the binaries under test), after its `cargo build` line (run only when the daemon is not
+/// built yet). Returns the install lines run.
+fn install_as_documented(root: &Path) -> Vec<String> {
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let doc = std::fs::read_to_string(repo.join("docs/systemd.md")).unwrap();
+    let block = doc
+        .split("```sh\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .expect("docs/systemd.md has an sh block");
+    let bin_dir = Path::new(env!("CARGO_BIN_EXE_shearguard"))
+        .parent()
+        .unwrap();
+    // What every systemd host has.
+    std::fs::create_dir_all(root.join("etc/systemd/system")).unwrap();
+    let mut run = Vec::new();
+    for line in block.lines().map(str::trim).filter(|l| !l.is_empty()) {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        if words.first() == Some(&"cargo") {
+            assert_eq!(
+                line, "cargo build --release -p shearguard-endpoints --bin shearguard-daemon",
+                "the documented build step"
+            );
+            // `cargo test --workspace` has built it; else build it as documented.
+            if !bin_dir.join("shearguard-daemon").is_file() {
+                let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+                let st = Command::new(cargo)
+                    .args(&words[1..])
+                    .current_dir(repo)
+                    .status()
+                    .unwrap();
+                assert!(st.success(), "{line}");
+            }
+            continue;
+        }
+        assert_eq!(
+            &words[..2],
+            ["sudo", "install"],
+            "an unexpected step: {line}"
+        );
+        let args: Vec<String> = words[2..]
+            .iter()
+            .map(|w| {
+                if let Some(rest) = w.strip_prefix("target/release/") {
+                    s(&bin_dir.join(rest)).to_string()
+                } else if let Some(abs) = w.strip_prefix('/') {
+                    s(&root.join(abs)).to_string()
+                } else if w.starts_with('-') || w.chars().all(|c| c.is_ascii_digit()) {
+                    (*w).to_string()
+                } else {
+                    s(&repo.join(w)).to_string()
+                }
+            })
+            .collect();
+        let st = Command::new("install").args(&args).status().unwrap();
+        assert!(st.success(), "{line}");
+        run.push(line.to_string());
+    }
+    run
+}
+
+fn mode_of(p: &Path) -> u32 {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(p)
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        .permissions()
+        .mode()
+        & 0o7777
+}
+
+/// The unit and its documented install (docs/systemd.md) agree: the steps install what
+/// `ExecStart=` runs and `Documentation=` names; `/etc/shearguard` and what it holds are
+/// readable by the transient user (systemd hands `ConfigurationDirectory=` to nobody, so that
+/// user reads it as "others"); the signing key goes by `LoadCredential=`; the installed daemon
+/// checks the installed configuration; `systemd-analyze verify` accepts the unit run against
+/// the installed binary, and `security` scores it at most 2.
 #[test]
 fn systemd_unit_verifies_and_scores_at_most_2() {
     let analyze = ["/usr/bin/systemd-analyze", "/bin/systemd-analyze"]
@@ -801,21 +987,99 @@ fn systemd_unit_verifies_and_scores_at_most_2() {
         "MemoryDenyWriteExecute=yes",
         "StateDirectory=shearguard",
         "ConfigurationDirectory=shearguard",
-        "ExecStart=/usr/local/bin/shearguard daemon --config /etc/shearguard/shearguard.toml",
+        "ExecStart=/usr/local/bin/shearguard-daemon --config /etc/shearguard/shearguard.toml",
+        "# LoadCredential=signing.key:/etc/shearguard/signing.key",
     ] {
         assert!(unit.contains(line), "the unit lacks `{}`", line.trim());
     }
-    // Verify against the binary just built (the installed path does not exist here).
+    // The documented install, into a scratch root.
     let dir = temp_dir("unit");
+    let root = dir.join("root");
+    let steps = install_as_documented(&root);
+    let exec = unit_value(&unit, "ExecStart").unwrap();
+    let mut exec_words = exec.split_whitespace();
+    let bin = exec_words.next().unwrap();
+    let installed_bin = root.join(bin.trim_start_matches('/'));
+    assert!(
+        mode_of(&installed_bin) & 0o111 == 0o111,
+        "ExecStart's {bin} is not installed executable by: {steps:#?}"
+    );
+    for doc in unit_value(&unit, "Documentation")
+        .unwrap()
+        .split_whitespace()
+    {
+        if let Some(p) = doc.strip_prefix("file://") {
+            assert!(
+                root.join(p.trim_start_matches('/')).is_file(),
+                "Documentation={doc} is not installed by: {steps:#?}"
+            );
+        } else {
+            assert!(
+                doc.starts_with("man:") || doc.starts_with("https://"),
+                "{doc}"
+            );
+        }
+    }
+    assert!(
+        root.join("etc/systemd/system/shearguard.service").is_file(),
+        "the unit is not installed"
+    );
+    let conf_dir = root
+        .join("etc")
+        .join(unit_value(&unit, "ConfigurationDirectory").unwrap());
+    let dir_mode =
+        u32::from_str_radix(unit_value(&unit, "ConfigurationDirectoryMode").unwrap(), 8).unwrap();
+    assert_eq!(
+        mode_of(&conf_dir),
+        dir_mode,
+        "the installed mode is the unit's"
+    );
+    assert_eq!(
+        dir_mode & 0o005,
+        0o005,
+        "ConfigurationDirectoryMode={dir_mode:o}: the transient user cannot enter it"
+    );
+    for e in std::fs::read_dir(&conf_dir).unwrap() {
+        let p = e.unwrap().path();
+        assert_eq!(
+            mode_of(&p) & 0o004,
+            0o004,
+            "{} cannot be read by the transient user",
+            p.display()
+        );
+    }
+    // The daemon's --config is among them, and the installed daemon checks it.
+    let config = exec_words
+        .skip_while(|w| *w != "--config")
+        .nth(1)
+        .expect("ExecStart gives --config");
+    let installed_config = root.join(config.trim_start_matches('/'));
+    assert!(installed_config.starts_with(&conf_dir), "{config}");
+    let tlog = dir.join("d.tlog");
+    let check = Command::new(&installed_bin)
+        .args([
+            "--config",
+            s(&installed_config),
+            "--tlog",
+            s(&tlog),
+            "--check",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    // Signing, when turned on, reads a root-only key through the unit's credentials.
+    let toml = std::fs::read_to_string(&installed_config).unwrap();
+    assert!(
+        toml.contains("# signing_key_file = \"/run/credentials/shearguard.service/signing.key\""),
+        "the example names the credential path, commented out"
+    );
+    // Verify against the installed binary.
     let path = dir.join("shearguard.service");
-    std::fs::write(
-        &path,
-        unit.replace(
-            "/usr/local/bin/shearguard",
-            env!("CARGO_BIN_EXE_shearguard"),
-        ),
-    )
-    .unwrap();
+    std::fs::write(&path, unit.replace(bin, s(&installed_bin))).unwrap();
     let v = Command::new(analyze)
         .arg("verify")
         .arg(&path)

@@ -1,5 +1,5 @@
 //! The distillation core (`shearguard::distill`): the verified test vectors of
-//! `shared/reference/algorithms.md` §3.4 (CART, checked there against scikit-learn 1.9.1), §4.1
+//! docs/algorithms.md#cart-rules (CART, checked there against scikit-learn 1.9.1), §4.1
 //! (db4 denoising, PyWavelets), §4.2 (MSSA, numpy SVD) and §5 (PrefixSpan, the `prefixspan`
 //! package), property tests (perfect reconstruction, impurities, weights), and the
 //! `shearguard signal` CLI. The Python oracle `tests/oracles/distill_oracle.py` compares the
@@ -14,7 +14,7 @@ use shearguard::distill::{DistillError, Lcg};
 use std::f64::consts::TAU;
 
 // ------------------------------------------------------------------------------------------------
-// Wavelets (algorithms.md §4.1)
+// Wavelets (docs/algorithms.md#wavelet-denoising)
 // ------------------------------------------------------------------------------------------------
 
 /// `x[n] = sin(2π·0.02n) + 0.5cos(2π·0.005n)` (clean) and + 0.3·u_n (noisy), n = 0..399.
@@ -166,7 +166,7 @@ fn denoise_properties_and_errors() {
 }
 
 // ------------------------------------------------------------------------------------------------
-// MSSA (algorithms.md §4.2)
+// MSSA (docs/algorithms.md#mssa)
 // ------------------------------------------------------------------------------------------------
 
 fn raw(r: usize) -> MssaConfig {
@@ -434,7 +434,7 @@ fn config_serde_names() {
 }
 
 // ------------------------------------------------------------------------------------------------
-// CART (algorithms.md §3.4)
+// CART (docs/algorithms.md#cart-rules)
 // ------------------------------------------------------------------------------------------------
 
 /// The 60×2 test data: `X[i] = 2·(u_{2i}, u_{2i+1})`; y = 0 if x0 > 0.3, 2 if x0 < −0.3 and
@@ -841,7 +841,7 @@ fn cart_input_errors() {
 }
 
 // ------------------------------------------------------------------------------------------------
-// PrefixSpan (algorithms.md §5)
+// PrefixSpan (docs/algorithms.md#control-modes-and-prefixspan)
 // ------------------------------------------------------------------------------------------------
 
 fn mode_db() -> Vec<Vec<&'static str>> {

@@ -1,7 +1,7 @@
 //! Dynamics against independent references: closed-form ballistics and conservation laws,
-//! Galilean invariance in a uniform wind, the seed's air-relative equations (wind-rate term)
+//! Galilean invariance in a uniform wind, the paper's air-relative equations (wind-rate term)
 //! against the inertial form, the specific-energy / F-factor relation, and the published
-//! 737-800 facts of reference/aircraft.md §10 (trim, stall speed, modes, TOGA response).
+//! 737-800 facts of docs/aircraft.md#checks-against-published-facts (trim, stall speed, modes, TOGA response).
 
 use crate::util::{assert_close, assert_within, scenario};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -12,9 +12,10 @@ use shearguard::scenario::Scenario;
 use shearguard::sim::actuators::{ActuatorState, Controls};
 use shearguard::sim::aircraft::Aircraft;
 use shearguard::sim::eom::{self, EomForm, ForceSwitches};
+use shearguard::sim::linear_modes as modes;
 use shearguard::sim::run::{self, EpisodeConfig};
 use shearguard::sim::trim::{self, TrimCondition, TrimUnknown};
-use shearguard::sim::{Outcome, OutcomeRules, SimConfig, Simulator, Snapshot, modes};
+use shearguard::sim::{Outcome, OutcomeRules, SimConfig, Simulator, Snapshot};
 use shearguard::units::{G0_MPS2, mps_to_kt};
 use shearguard::wind::{Calm, UniformWind, WindField};
 
@@ -192,7 +193,7 @@ fn uniform_wind_moves_the_track_but_not_the_air_relative_motion() {
     }
 }
 
-/// The seed's air-relative equations with the wind-rate term Ẇ (from the ring's analytic
+/// The paper's air-relative equations with the wind-rate term Ẇ (from the ring's analytic
 /// gradient) and the inertial form give the same trajectory through the downburst.
 #[test]
 fn seed_air_relative_form_equals_inertial_form_in_a_downburst() {
@@ -268,7 +269,7 @@ fn wind_rate_matches_finite_difference_along_the_path() {
         let fd = (wind.wind_ned_mps(&n.position_ned_m, n.t_s)
             - wind.wind_ned_mps(&p.position_ned_m, p.t_s))
             / (n.t_s - p.t_s);
-        // Skip the core edge, where the ψ-Rankine core's gradient has a kink (wind.md §1.10).
+        // Skip the core edge, where the ψ-Rankine core's gradient has a kink (docs/physics.md#stream-function).
         let curvature =
             (n.wind_rate_ned_mps2 - 2.0 * c.wind_rate_ned_mps2 + p.wind_rate_ned_mps2).norm();
         if c.wind_rate_ned_mps2.norm() < 0.2 || curvature > 0.1 * c.wind_rate_ned_mps2.norm() {
@@ -380,7 +381,7 @@ fn approach_trim(ac: &Aircraft, gamma_deg: f64, v_mps: f64) -> trim::TrimResult 
     trim::trim(ac, &c).unwrap()
 }
 
-/// aircraft.md §10 facts 2, 4, 5, 8, 9, 14: trim on the approach and level.
+/// docs/aircraft.md#checks-against-published-facts facts 2, 4, 5, 8, 9, 14: trim on the approach and level.
 #[test]
 fn trim_matches_published_facts() {
     let ac = Aircraft::b737_800("paper").unwrap();
@@ -465,7 +466,7 @@ fn stall_speed_eas_kt(mass_kg: f64) -> f64 {
     mps_to_kt(shearguard::sim::atmosphere::eas_from_tas_mps(hi, &atm))
 }
 
-/// aircraft.md §10 facts 6 and 8: stall speeds 115/119/121.5 ± 4 kt EAS at 60/64/66.36 t;
+/// docs/aircraft.md#checks-against-published-facts facts 6 and 8: stall speeds 115/119/121.5 ± 4 kt EAS at 60/64/66.36 t;
 /// V/VSR = 1.19 ± 0.05 at 75 m/s TAS, 500 m, 64 t.
 #[test]
 fn stall_speeds_match_published_facts() {
@@ -478,7 +479,7 @@ fn stall_speeds_match_published_facts() {
     assert_close("V/VSR", v_eas_kt / stall_speed_eas_kt(64_000.0), 1.19, 0.05);
 }
 
-/// aircraft.md §10 facts 3, 10-13: the linear modes about the approach trim.
+/// docs/aircraft.md#checks-against-published-facts facts 3, 10-13: the linear modes about the approach trim.
 #[test]
 fn modes_match_published_facts() {
     let ac = Aircraft::b737_800("paper").unwrap();
@@ -531,7 +532,7 @@ fn modes_match_published_facts() {
     }
 }
 
-/// aircraft.md §10 facts 17-18 and 16: TOGA from the trimmed approach.
+/// docs/aircraft.md#checks-against-published-facts facts 17-18 and 16: TOGA from the trimmed approach.
 #[test]
 fn toga_response_matches_published_facts() {
     let sc = scenario("calm");
@@ -560,7 +561,7 @@ fn toga_response_matches_published_facts() {
         "pitch not monotonic over 10 s: {thetas:?}"
     );
 
-    // Pitch attitude held at its trim value (published profile: JSBSim spool; the seed's 2.5 s
+    // Pitch attitude held at its trim value (published profile: JSBSim spool; the paper's 2.5 s
     // lag is slower by design): γ crosses 0 within 4-10 s; after spool-up
     // dV/dt + g sin γ ≈ ΔT/m ≈ 2.2 m/s² ± 20 %.
     for profile in ["published", "paper"] {

@@ -1,4 +1,4 @@
-//! The operational envelope (issue 11, part A): the approach flown before the warning
+//! The operational envelope : the approach flown before the warning
 //! (autopilot + autothrottle, pilot), encounters down to 200 ft, take-off in flaps 5, and the
 //! bad input of the new keys.
 

@@ -490,7 +490,7 @@ fn the_use_tree_parser_expands_groups_and_resolves_super() {
         strip_comments("let u = \"a//b\"; // crate::x\n"),
         "let u = \"a//b\"; \n"
     );
-    // `src/distill/pipeline.rs` names `super::figures` = `distill::figures`.
+    // `crates/learning/src/distill/pipeline/` names `super::figures` = `distill::figures`.
     let f = root().join("crates/learning/src/distill/report.rs");
     let refs = referenced_paths(&f);
     assert!(

@@ -14,6 +14,7 @@ mod link;
 mod mavlink;
 mod onnx;
 mod ops_suites;
+mod readme;
 mod replay;
 mod scenarios;
 mod sensor;

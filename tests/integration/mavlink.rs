@@ -1,10 +1,10 @@
 //! The daemon's commands fly the simulator endpoint as intended: RC_CHANNELS_OVERRIDE built by
-//! `daemon::command` and decoded by `vehicle::channels` give back the commanded SI controls on
+//! `daemon::direct` and decoded by `vehicle::channels` give back the commanded SI controls on
 //! every axis, within one microsecond of PWM resolution (regression: the throttle scales once
 //! differed, agreeing only at full throttle).
 
-use shearguard::daemon::command::{self, Target};
 use shearguard::daemon::config::{PwmRange, RcChannel, RcMap};
+use shearguard::daemon::direct::{self, Target};
 use shearguard::link::MavMessage;
 use shearguard::sim::actuators::Controls;
 use shearguard::sim::aircraft::Aircraft;
@@ -34,7 +34,7 @@ fn daemon_rc_override_round_trips_through_the_vehicle() {
                     aileron_rad: deg(aileron),
                     rudder_rad: deg(rudder),
                 };
-                let Some(MavMessage::RC_CHANNELS_OVERRIDE(m)) = command::rc_override(
+                let Some(MavMessage::RC_CHANNELS_OVERRIDE(m)) = direct::rc_override(
                     &c,
                     &map,
                     &profile,
@@ -54,7 +54,7 @@ fn daemon_rc_override_round_trips_through_the_vehicle() {
                 let back = |axis, channel| {
                     pwm_to_command(
                         axis,
-                        command::channel(&m, channel).expect("channel set"),
+                        direct::channel(&m, channel).expect("channel set"),
                         &wide,
                         &profile,
                     )
@@ -121,13 +121,13 @@ fn daemon_commands_follow_ardupilots_documented_rc_convention() {
             pwm: ardu(false),
         },
     };
-    let send =
-        |c: Controls, rev2: bool| match command::rc_override(&c, &map(rev2), &profile, target) {
-            Some(MavMessage::RC_CHANNELS_OVERRIDE(m)) => {
-                [m.chan1_raw, m.chan2_raw, m.chan3_raw, m.chan4_raw]
-            }
-            other => panic!("{other:?}"),
-        };
+    let send = |c: Controls, rev2: bool| match direct::rc_override(&c, &map(rev2), &profile, target)
+    {
+        Some(MavMessage::RC_CHANNELS_OVERRIDE(m)) => {
+            [m.chan1_raw, m.chan2_raw, m.chan3_raw, m.chan4_raw]
+        }
+        other => panic!("{other:?}"),
+    };
     let neutral = Controls {
         throttle: 0.5,
         elevator_rad: 0.0,
@@ -135,7 +135,7 @@ fn daemon_commands_follow_ardupilots_documented_rc_convention() {
         rudder_rad: 0.0,
     };
     assert_eq!(send(neutral, false), [1500, 1500, 1500, 1500]);
-    // A pull-up: the model's elevator trailing edge up (negative, DESIGN.md).
+    // A pull-up: the model's elevator trailing edge up (negative, docs/physics.md#frames-units-and-sign-conventions).
     let pull = Controls {
         elevator_rad: (-10f64).to_radians(),
         ..neutral

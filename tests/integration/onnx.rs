@@ -404,7 +404,7 @@ warning_height_ft = [300.0, 500.0, 700.0, 900.0]
 max_downdraft_mps = [12.0, 18.0]
 "#;
 
-/// Issue 12 §2–3: `onnx:PATH` is the policy under the run-time assurance monitor. Over the
+/// `onnx:PATH` is the policy under the run-time assurance monitor. Over the
 /// whole suite's trajectories it never commands less than maximum thrust while the warning is
 /// active below 1,000 ft (the campaign's `min_throttle_warning_low`); its runs carry the
 /// monitor's counts, while the bare policy's (`onnx-bare:PATH`) and the procedure's do not —

@@ -1,4 +1,4 @@
-//! Issue 11 §4 / 12 §1: the frozen operational suites, suites with parts, the training mixture
+//! The frozen operational suites, suites with parts, the training mixture
 //! and the operational environment.
 
 use crate::util::temp_dir;

@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""The real ArduPlane flies shearguard's 737-800 through the microburst while the daemon
+"""Real ArduPlane SITL flies `sitl-physics`' 737-800 through the microburst while the daemon commands.
+
+The real ArduPlane flies shearguard's 737-800 through the microburst while the daemon
 advises and commands: the whole topology of the product, end to end.
 
     shearguard sitl-physics (paper-severe: the 737 and its wind) <--UDP JSON--> ArduPlane SITL
@@ -21,26 +23,24 @@ Checks (PASS/FAIL with the numbers; exit 1 if any failed):
    |pitch rate| < 10 deg/s (ArduPlane's own loops fly the 737 steadily).
 4. daemon-commands-in-the-burst: the daemon's CRITICAL "WINDSHEAR ESCAPE" comes, and
    ArduPlane's RC_CHANNELS then show the daemon's TOGA (ch3 2000) and a nose-up pitch demand.
-5. survived: the physics' outcome after 70 s of ArduPlane flight is "running" (no stall by the
-   paper's alpha rule, no ground contact); the lowest height is reported, and ArduPlane's own
-   lowest relative altitude (its EKF, from our position and IMU) agrees with it within 5 m.
+5. survived: the physics' outcome after 70 s of ArduPlane flight is "survived" (older binaries:
+   "running"; no stall by the paper's alpha rule, no ground contact); the lowest height is
+   reported, and ArduPlane's own lowest relative altitude (its EKF, from our position and IMU)
+   agrees with it within 5 m.
 
 SKIP (exit 0) only when the SITL binary is absent or cannot execute (as arduplane_sitl_oracle).
 Runs about 110 s.
 """
+import json
 import os
 import re
 import subprocess
-import sys
-import tempfile
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import arduplane_sitl_oracle as base  # noqa: E402  (SITL discovery, instances, reporting)
-from pymavlink import mavutil  # noqa: E402
+import oracle_common as oc
+from oracle_common import M
 
 NAME = "arduplane_737_oracle"
-M = mavutil.mavlink
 LEAD_S = 40.0
 RUN_S = 70.0
 # SITL's home (plane.parm / SITL default): the physics' NED origin, the runway threshold.
@@ -61,23 +61,17 @@ JSON_FIELDS = ("timestamp", "imu: gyro", "imu: accel_body", "position", "attitud
 
 
 def main():
-    sitl_bin, cands = base.find_sitl()
-    if sitl_bin is None:
-        base.skip(f"no ArduPlane SITL binary at {cands}")
-    why = base.sitl_runs(sitl_bin)
-    if why:
-        base.skip(why)
-    parm = os.path.join(os.path.dirname(sitl_bin), "plane.parm")
-    work = tempfile.mkdtemp(prefix="sg-737-sitl-")
+    sitl_bin, parm = oc.require_sitl()
+    oc.require_binary()
+    work = oc.workdir("sg-737-sitl-")
     with open(os.path.join(work, "b737.parm"), "w") as f:
         f.writelines(f"{k} {v}\n" for k, v in B737_PARAMS.items())
-    n = base.pick_instance()
+    n = oc.pick_sitl_instance()
     procs = []
-    results = []
+    rep = oc.Report(echo=True)
 
     def check(name, ok, text):
-        results.append(ok)
-        print(f"{'PASS' if ok else 'FAIL'} {name}: {text}", flush=True)
+        rep.check(ok, text, name=name)
 
     try:
         sitl_log = os.path.join(work, "sitl.log")
@@ -96,7 +90,7 @@ def main():
         if port is None:
             raise RuntimeError(f"SITL did not say its JSON port: {open(sitl_log).read()[-500:]}")
         phys_out = os.path.join(work, "physics.json")
-        phys = subprocess.Popen([base.BIN, "sitl-physics", "--scenario", "paper-severe",
+        phys = subprocess.Popen([oc.BIN, "sitl-physics", "--scenario", "paper-severe",
                                  "--bind", f"127.0.0.1:{port}", "--lead-s", str(LEAD_S),
                                  "--run-s", str(RUN_S), "--json"],
                                 stdout=open(phys_out, "w"),
@@ -107,8 +101,7 @@ def main():
             f.write(f'[link]\naddress = "tcpout:127.0.0.1:{5762 + 10 * n}"\n'
                     '[guidance]\nmode = "command"\n[command]\noutput = "rc-override"\n'
                     '[detector]\narmed_below_m = 700.0\n')
-        gcs = mavutil.mavlink_connection(f"tcp:127.0.0.1:{5760 + 10 * n}", source_system=255,
-                                         retries=30)
+        gcs = oc.connect(f"tcp:127.0.0.1:{5760 + 10 * n}", sysid=255, compid=0, retries=30)
         gcs.wait_heartbeat(timeout=30)
         boot = time.monotonic()
         for mid, hz in ((30, 25), (33, 10), (74, 10), (65, 20)):
@@ -127,16 +120,16 @@ def main():
         check("ekf-aligned", aligned is not None and aligned <= 40.0,
               f"EKF3 using GPS {aligned if aligned is None else round(aligned, 1)} s after boot")
         if aligned is None:
-            return 1
+            oc.fail("ArduPlane's EKF never used GPS; the flight checks were not run")
         gcs.mav.param_set_send(1, 1, b"ARMING_CHECK", 0, M.MAV_PARAM_TYPE_INT32)
         time.sleep(0.3)
         gcs.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 21196,
                                   0, 0, 0, 0, 0)
         gcs.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0,
-                                  M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, base.FBWA, 0, 0, 0, 0, 0)
+                                  M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, oc.FBWA, 0, 0, 0, 0, 0)
         gcs.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 0, *HOME)
         dlog = os.path.join(work, "daemon.log")
-        dmn = subprocess.Popen([base.BIN, "daemon", "--config", cfg], stderr=open(dlog, "w"))
+        dmn = subprocess.Popen([oc.BIN, "daemon", "--config", cfg], stderr=open(dlog, "w"))
         procs.append(dmn)
         start = time.monotonic()
         warned_at = None
@@ -178,7 +171,6 @@ def main():
         except subprocess.TimeoutExpired:
             phys.send_signal(2)
             phys.wait(timeout=5)
-        import json
         try:
             s = json.load(open(phys_out))
         except ValueError:
@@ -186,29 +178,23 @@ def main():
         h = s.get("min_height_m")
         a = s.get("max_alpha_rad")
         agree = h is not None and min_h is not None and abs(h - min_h) <= 5.0
-        check("survived", s.get("outcome") == "running" and agree,
+        # "survived" is the label of `sitl-physics --json` from the current sources, "running"
+        # that of earlier binaries (the same outcome: no stall, no ground contact).
+        check("survived", s.get("outcome") in ("survived", "running") and agree,
               f"physics outcome {s.get('outcome')!r} after {s.get('t_s')} s "
               f"(ArduPlane engaged at {s.get('engaged_at_s')} s); lowest height "
               f"{h if h is None else round(h, 1)} m, max alpha "
               f"{a if a is None else round(a * 57.2958, 2)} deg; ArduPlane's lowest relative "
               f"altitude {min_h} m")
     finally:
-        for p in reversed(procs):
-            if p.poll() is None:
-                p.terminate()
-                try:
-                    p.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-    ok = all(results) and len(results) == 5
+        oc.terminate_all(procs)
     # (5 checks: json-fields, ekf-aligned, fbwa-holds-the-737, daemon-commands-in-the-burst,
     # survived.)
-    print(f"{NAME}: {sum(results)}/{len(results)} checks passed; logs in {work}")
-    if ok:
-        return 0
-    print(f"{NAME}: FAIL", file=sys.stderr)
-    return 1
+    print(f"{NAME}: {rep.passed}/{len(rep.results)} checks passed; logs in {work}")
+    if rep.failures or len(rep.results) != 5:
+        oc.fail(", ".join(rep.failed_names()) or "run incomplete")
+    return oc.ok()
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    oc.main(main)

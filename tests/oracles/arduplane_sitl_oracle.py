@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""`shearguard daemon` against a real ArduPlane SITL (the autopilot's own code, its built-in
+"""`shearguard daemon` against real ArduPlane SITL: stream rates, conventions, quiet ground, FBWA escape.
+
+`shearguard daemon` against a real ArduPlane SITL (the autopilot's own code, its built-in
 `plane` model, real time), with a pymavlink ground station attached on another SITL port
 throughout. One SITL instance serves the whole run; the daemon (command mode, procedure,
 rc-override, conventions from the autopilot, `[command] modes = ["FBWA"]`, `[gate]` 15.24 m and
@@ -41,28 +43,23 @@ SKIP (exit 0) only when the SITL binary is absent or cannot execute: $SHEARGUARD
 Runs about 2 min 15 s. On a failure the logs stay in the printed temporary directory.
 """
 import os
-import random
 import re
 import shutil
 import signal
 import socket
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
+import oracle_common as oc
+from oracle_common import M, mavutil
 
-M = mavutil.mavlink
 NAME = "arduplane_sitl_oracle"
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-BIN = os.environ.get("SHEARGUARD_BIN", os.path.join(ROOT, "target/release/shearguard"))
+BIN = oc.BIN
 
-# Plane custom modes.
-FBWA, TAKEOFF, INITIALISING = 5, 13, 16
-MODE_NAMES = {0: "MANUAL", 5: "FBWA", 10: "AUTO", 13: "TAKEOFF", 15: "GUIDED", 16: "INITIALISING"}
+FBWA, TAKEOFF, INITIALISING = oc.FBWA, oc.TAKEOFF, oc.INITIALISING
+MODE_NAMES = oc.PLANE_MODES
 GCS_SYSID = 250          # this script's ground station (not MAV_GCS_SYSID: never overrides)
 STREAM_RATE_HZ = 10.0    # asked of the daemon
 MIN_RATE_HZ = 8.0
@@ -84,7 +81,7 @@ CHECKS = ("streams-after-late-autopilot", "conventions-read", "ground-quiet", "f
           "release-on-sigterm")
 
 T0 = time.monotonic()
-results = []  # (name, ok, text)
+REP = oc.Report(echo=True)  # (name, ok, text) in REP.results
 
 
 def now():
@@ -96,71 +93,7 @@ def log(msg):
 
 
 def check(name, ok, text):
-    results.append((name, ok, text))
-    print(f"{'PASS' if ok else 'FAIL'} {name}: {text}", flush=True)
-
-
-def skip(reason):
-    print(f"{NAME}: SKIP: {reason}")
-    sys.exit(0)
-
-
-def find_sitl():
-    if os.environ.get("SHEARGUARD_SITL"):  # named: that one or none
-        cands = [os.environ["SHEARGUARD_SITL"]]
-    else:
-        cands = [os.path.join(os.path.dirname(ROOT), "shared", "sitl", "arduplane"),
-                 "/work/shared/sitl/arduplane"]
-    for c in cands:
-        if os.path.isfile(c):
-            return c, cands
-    return None, cands
-
-
-def sitl_runs(path):
-    """Why the SITL binary cannot execute, or None when `--help` runs."""
-    try:
-        r = subprocess.run([path, "--help"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                           text=True, timeout=20, errors="replace")
-    except (OSError, subprocess.TimeoutExpired) as e:
-        return f"{path}: {e}"
-    if r.returncode != 0 or "--instance" not in r.stdout:
-        return f"{path} --help: exit {r.returncode}: {r.stdout.strip()[-300:]}"
-    return None
-
-
-def port_free(port, kind):
-    s = socket.socket(socket.AF_INET, kind)
-    try:
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        s.bind(("0.0.0.0", port))
-        return True
-    except OSError:
-        return False
-    finally:
-        s.close()
-
-
-def pick_instance():
-    """A SITL instance whose TCP serial ports and UDP simulator/RC ports are all free (instances
-    30-89: ports 6060-6663, outside the ephemeral range the other oracles' free ports use)."""
-    cands = list(range(30, 90))
-    random.shuffle(cands)
-    for n in cands:
-        tcp = [5760 + 10 * n, 5762 + 10 * n, 5763 + 10 * n]
-        udp = [5501 + 10 * n, 9002 + 10 * n, 9003 + 10 * n]
-        if all(port_free(p, socket.SOCK_STREAM) for p in tcp) and \
-                all(port_free(p, socket.SOCK_DGRAM) for p in udp):
-            return n
-    raise RuntimeError("no free SITL instance in 30..89")
-
-
-def free_udp_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
+    REP.check(ok, text, name=name)
 
 
 class Link:
@@ -239,9 +172,7 @@ class Daemon:
         self.label = label
         self.lines = []  # (t, line)
         self.log = open(log_path, "w")
-        self.proc = subprocess.Popen([BIN, "daemon", "--config", cfg_path],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                     text=True, errors="replace")
+        self.proc = oc.daemon(cfg_path, stdout=subprocess.DEVNULL, errors="replace")
         self.started = now()
         self.thread = threading.Thread(target=self._read, daemon=True)
         self.thread.start()
@@ -446,21 +377,10 @@ def transcript(path, links):
 
 
 def main():
-    sitl, cands = find_sitl()
-    if sitl is None:
-        skip(f"no ArduPlane SITL binary ({', '.join(cands)})")
-    why = sitl_runs(sitl)
-    if why is not None:
-        skip(f"the ArduPlane SITL binary cannot execute: {why}")
-    parm = os.path.join(os.path.dirname(sitl), "plane.parm")
-    if not os.path.isfile(parm):
-        print(f"{NAME}: FAIL: no plane.parm beside {sitl}", file=sys.stderr)
-        sys.exit(1)
-    if not os.access(BIN, os.X_OK):
-        print(f"{NAME}: FAIL: no daemon binary at {BIN}", file=sys.stderr)
-        sys.exit(1)
+    sitl, parm = oc.require_sitl()
+    oc.require_binary()
 
-    tmp = tempfile.mkdtemp(prefix="sg-sitl-oracle-")
+    tmp = oc.workdir("sg-sitl-oracle-")
     procs, links = [], []
     ok = False
     try:
@@ -475,39 +395,32 @@ def main():
         for link in links:
             link.close()
         for p in procs:
-            try:
-                if isinstance(p, Daemon):
+            if isinstance(p, Daemon):
+                try:
                     p.kill()
-                elif p.poll() is None:
-                    p.terminate()
-                    try:
-                        p.wait(timeout=5)
-                    except subprocess.TimeoutExpired:
-                        p.kill()
-                        p.wait(timeout=5)
-            except Exception as e:  # keep killing the others
-                print(f"{NAME}: cleanup: {e}", file=sys.stderr)
-        done = {n for n, _, _ in results}
+                except Exception as e:  # noqa: BLE001  (keep killing the others)
+                    print(f"{NAME}: cleanup: {e}", file=sys.stderr)
+        oc.terminate_all([p for p in procs if not isinstance(p, Daemon)])
+        done = REP.names()
         for n in CHECKS:
             if n not in done:
                 check(n, False, "not reached (the run stopped earlier)")
-        failed = [n for n, good, _ in results if not good]
+        failed = REP.failed_names()
         if ok and not failed:
             shutil.rmtree(tmp, ignore_errors=True)
         else:
             print(f"{NAME}: logs (daemon, SITL, transcript.txt) kept in {tmp}", file=sys.stderr)
-    print(f"{NAME}: {len(results) - len(failed)}/{len(results)} checks passed in "
+    print(f"{NAME}: {len(REP.results) - len(failed)}/{len(REP.results)} checks passed in "
           f"{now():.0f} s")
     if failed or not ok:
-        print(f"{NAME}: FAIL: {', '.join(failed) or 'run incomplete'}", file=sys.stderr)
-        sys.exit(1)
-    print(f"{NAME}: OK")
+        oc.fail(', '.join(failed) or 'run incomplete')
+    oc.ok()
 
 
 def run(sitl, parm, tmp, procs, links):
-    n = pick_instance()
+    n = oc.pick_sitl_instance()
     s0, s1 = 5760 + 10 * n, 5762 + 10 * n
-    udp = free_udp_port()
+    udp = oc.free_port()
     log(f"SITL instance {n} (SERIAL0 tcp {s0}, ground station on SERIAL1 tcp {s1}); "
         f"daemon's second link udp {udp}; work dir {tmp}")
 
@@ -528,7 +441,7 @@ def run(sitl, parm, tmp, procs, links):
         check("daemon-start", False, f"the daemon exited (rc {d1.proc.returncode}) before SITL "
               f"was started:\n{d1.tail()}")
         return False
-    if not port_free(s0, socket.SOCK_STREAM):
+    if not oc.port_free(s0, socket.SOCK_STREAM):
         check("daemon-start", False, f"port {s0} is taken before SITL starts")
         return False
     sitl_dir = os.path.join(tmp, "sitl")
@@ -867,4 +780,4 @@ def run(sitl, parm, tmp, procs, links):
 
 
 if __name__ == "__main__":
-    main()
+    oc.main(main)

@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""pymavlink against `shearguard daemon` on loopback UDP: the MAVLink command protocol of the
+"""pymavlink GCS against `shearguard daemon`: COMMAND_LONG/INT answered per common.xml's COMMAND_ACK.
+
+pymavlink against `shearguard daemon` on loopback UDP: the MAVLink command protocol of the
 daemon's component (191).
 
 pymavlink plays a ground station (system 255, component 190) on the daemon's `udpin` link; no
@@ -20,47 +22,18 @@ Checked, each command sent once and the replies collected for 1 s:
 - COMMAND_LONG to 1/1 (the autopilot): no ACK from 191;
 - a COMMAND_LONG to 1/191 with a corrupted CRC and one cut in the middle: no ACK; at SIGTERM
   the daemon's "link counters" log line counts both as rejected and exactly 4 ACKs sent."""
-import os
 import re
-import signal
-import socket
-import subprocess
-import sys
-import tempfile
-import time
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
+import oracle_common as oc
+from oracle_common import M
 
-BIN = os.environ.get("SHEARGUARD_BIN", "target/release/shearguard")
-M = mavutil.mavlink
 WINDOW_S = 1.0
-
-
-def fail(msg):
-    print(f"command_ack_oracle: FAIL: {msg}", file=sys.stderr)
-    sys.exit(1)
-
-
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
+US = (1, 191)  # the daemon's component
 
 
 def collect(m, seconds):
     """Everything from 1/191 for `seconds`, with arrival order."""
-    out = []
-    end = time.time() + seconds
-    while time.time() < end:
-        msg = m.recv_match(blocking=True, timeout=0.05)
-        if msg is None or msg.get_type() == "BAD_DATA":
-            continue
-        if (msg.get_srcSystem(), msg.get_srcComponent()) == (1, 191):
-            out.append(msg)
-    return out
+    return oc.collect(m, seconds, src=US)
 
 
 def acks(msgs):
@@ -71,13 +44,13 @@ def one_ack(m, what, command, result):
     got = collect(m, WINDOW_S)
     a = acks(got)
     if len(a) != 1:
-        fail(f"{what}: {len(a)} COMMAND_ACKs from 1/191 in {WINDOW_S} s, want exactly 1: {a}")
+        oc.fail(f"{what}: {len(a)} COMMAND_ACKs from 1/191 in {WINDOW_S} s, want exactly 1: {a}")
     a = a[0]
     fields = (a.command, a.result, a.target_system, a.target_component, a.progress,
               a.result_param2)
     if fields != (command, result, 255, 190, 0, 0):
-        fail(f"{what}: ACK (command, result, target_system, target_component, progress, "
-             f"result_param2) = {fields}, want {(command, result, 255, 190, 0, 0)}")
+        oc.fail(f"{what}: ACK (command, result, target_system, target_component, progress, "
+                f"result_param2) = {fields}, want {(command, result, 255, 190, 0, 0)}")
     print(f"{what}: one COMMAND_ACK command {a.command} result {a.result} "
           f"({M.enums['MAV_RESULT'][a.result].name}) to {a.target_system}/{a.target_component}")
     return got
@@ -88,32 +61,15 @@ def long_msg(m, sys_, comp, command, p1=0.0):
 
 
 def main():
-    port = free_port()
-    with tempfile.TemporaryDirectory() as d:
-        cfg = os.path.join(d, "shearguard.toml")
-        with open(cfg, "w") as f:
-            f.write(f'[link]\naddress = "udpin:127.0.0.1:{port}"\nstream_rate_hz = 0\n'
-                    '[guidance]\nmode = "advisory"\n')
-        proc = subprocess.Popen([BIN, "daemon", "--config", cfg],
-                                stderr=subprocess.PIPE, text=True)
-        try:
-            run(port, proc)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+    oc.require_binary()
+    with oc.udp_daemon("advisory", sysid=255, compid=190) as (proc, m):
+        run(m, proc)
 
 
-def run(port, proc):
-    m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
-                                   source_component=190)
+def run(m, proc):
     # Make ourselves heard, then wait for the daemon's HEARTBEAT (1 Hz).
-    deadline = time.time() + 10
-    seen = False
-    while time.time() < deadline and not seen:
-        m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE)
-        seen = any(x.get_type() == "HEARTBEAT" for x in collect(m, 0.5))
-    if not seen:
-        fail("no HEARTBEAT from 1/191 within 10 s")
+    if oc.wait_heartbeat(m, 10, src=US) is None:
+        oc.fail("no HEARTBEAT from 1/191 within 10 s")
     sent_to_us = 0
 
     m.mav.send(long_msg(m, 1, 191, M.MAV_CMD_DO_SET_MODE))
@@ -128,7 +84,7 @@ def run(port, proc):
     kinds = [x.get_type() for x in got]
     k = kinds.index("COMMAND_ACK")
     if "HEARTBEAT" not in kinds[k + 1:]:
-        fail(f"no HEARTBEAT after the accepted REQUEST_MESSAGE: {kinds}")
+        oc.fail(f"no HEARTBEAT after the accepted REQUEST_MESSAGE: {kinds}")
 
     m.mav.send(long_msg(m, 1, 191, M.MAV_CMD_REQUEST_MESSAGE,
                         float(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)))
@@ -145,7 +101,7 @@ def run(port, proc):
     m.mav.send(long_msg(m, 1, 1, M.MAV_CMD_DO_SET_MODE))
     a = acks(collect(m, WINDOW_S))
     if a:
-        fail(f"the daemon acknowledged a command for the autopilot (1/1): {a}")
+        oc.fail(f"the daemon acknowledged a command for the autopilot (1/1): {a}")
     print("COMMAND_LONG to 1/1: no COMMAND_ACK from 1/191")
 
     # Bad frames addressed to us: a flipped CRC byte, and a frame cut in the middle.
@@ -156,27 +112,21 @@ def run(port, proc):
     m.write(bytes(frame[: len(frame) // 2]))
     a = acks(collect(m, WINDOW_S))
     if a:
-        fail(f"a bad frame was acknowledged: {a}")
+        oc.fail(f"a bad frame was acknowledged: {a}")
     print("corrupted and cut COMMAND_LONG to 1/191: no COMMAND_ACK")
 
-    proc.send_signal(signal.SIGTERM)
-    try:
-        _, err = proc.communicate(timeout=10)
-    except subprocess.TimeoutExpired:
-        fail("daemon did not exit within 10 s of SIGTERM")
-    if proc.returncode != 0:
-        fail(f"daemon exit code {proc.returncode}: {err[-2000:]}")
+    err = oc.stop_clean(proc, "daemon")
     line = next((x for x in err.splitlines() if "link counters" in x), None)
     if line is None:
-        fail(f"no 'link counters' line in the daemon's log: {err[-2000:]}")
+        oc.fail(f"no 'link counters' line in the daemon's log: {err[-2000:]}")
     counts = {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", line)}
     print(f"daemon: {line.strip()}")
     if counts.get("rejected", 0) < 2:
-        fail(f"the two bad frames were not counted as rejected: {counts}")
+        oc.fail(f"the two bad frames were not counted as rejected: {counts}")
     if counts.get("command_acks") != sent_to_us:
-        fail(f"{counts.get('command_acks')} ACKs counted, want {sent_to_us}")
-    print("command_ack_oracle: OK")
+        oc.fail(f"{counts.get('command_acks')} ACKs counted, want {sent_to_us}")
+    oc.ok()
 
 
 if __name__ == "__main__":
-    main()
+    oc.main(main)

@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""Independent oracle for shearguard's distillation core (src/distill/): PyWavelets,
+"""`shearguard signal` (distillation core) against PyWavelets, scikit-learn, prefixspan, numpy MSSA.
+
+Independent oracle for shearguard's distillation core (crates/learning/src/distill/): PyWavelets,
 scikit-learn, the `prefixspan` package and a numpy MSSA, against the release binary.
 
 Every check drives `shearguard signal ...` on seeded random inputs (numpy default_rng) and
@@ -37,10 +39,6 @@ import argparse
 import itertools
 import json
 import math
-import os
-import subprocess
-import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +46,8 @@ import pywt
 from prefixspan import PrefixSpan
 from sklearn.tree import DecisionTreeClassifier, DecisionTreeRegressor, export_text
 
-REPO = Path(__file__).resolve().parents[2]
+import oracle_common as oc
+
 SEED = 20260505
 TOL_DWT = 1e-12
 TOL_SIGMA_REL = 1e-13
@@ -59,22 +58,15 @@ TOL_THRESHOLD = 0.0   # thresholds are reproduced bit for bit (f32 values, midpo
 GD_OMEGA = 2.858
 N_RANDOM_TREES = 40
 
-failures: list[str] = []
-notes: list[str] = []
+rep = oc.Report()
+fail = rep.fail
+notes = rep.notes
 counts = {"denoise": 0, "mssa": 0, "tree": 0, "prefixspan": 0}
 tree_max_diff = {"impurity": 0.0, "value": 0.0}
 
 
-def fail(msg: str) -> None:
-    failures.append(msg)
-    print(f"FAIL: {msg}", file=sys.stderr)
-
-
 def run(bin_path: str, args: list[str]) -> str:
-    p = subprocess.run([bin_path, *args], capture_output=True, text=True)
-    if p.returncode != 0:
-        raise RuntimeError(f"shearguard {' '.join(args)} exited {p.returncode}: {p.stderr.strip()}")
-    return p.stdout
+    return oc.run_shearguard(*args, binary=bin_path, cwd=None).stdout
 
 
 def write_csv(path: Path, header: list[str], cols: list[list]) -> None:
@@ -472,14 +464,11 @@ def check_prefixspan(bin_path: str, tmp: Path, rng: np.random.Generator) -> None
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--bin", default=os.environ.get("SHEARGUARD_BIN", str(REPO / "target/release/shearguard")))
+    ap.add_argument("--bin", default=oc.BIN)
     a = ap.parse_args()
-    if not os.access(a.bin, os.X_OK):
-        print(f"distill_oracle: no executable at {a.bin}; run `cargo build --release`", file=sys.stderr)
-        return 2
+    oc.require_binary(a.bin)
     rng = np.random.default_rng(SEED)
-    with tempfile.TemporaryDirectory(prefix="shearguard-distill-oracle-") as d:
-        tmp = Path(d)
+    with oc.tempdir("shearguard-distill-oracle-") as tmp:
         try:
             check_denoise(a.bin, tmp, rng)
             check_mssa(a.bin, tmp, rng)
@@ -493,15 +482,13 @@ def main() -> int:
         print(f"note: {n}")
     print(f"trees: thresholds bit-identical; max |impurity diff| {tree_max_diff['impurity']:.1e}, "
           f"max |value diff| {tree_max_diff['value']:.1e}")
-    if failures:
-        print(f"distill_oracle: {len(failures)} FAILURE(S) ({summary} cases passed)", file=sys.stderr)
-        return 1
+    if rep.failures:
+        oc.fail(f"{len(rep.failures)} FAILURE(S) ({summary} cases passed)")
     from importlib.metadata import version
 
     libs = ", ".join(f"{p} {version(p)}" for p in ("pywavelets", "scikit-learn", "prefixspan", "numpy"))
-    print(f"distill_oracle: OK ({summary} cases; {libs})")
-    return 0
+    return oc.ok(f"{summary} cases; {libs}")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    oc.main(main)

@@ -1,4 +1,6 @@
-"""Real ground stations beside the daemon, all at once, through the vehicle's routing.
+"""MAVProxy, MAVSDK and pymavlink at once beside the daemon, routed by `shearguard vehicle`.
+
+Real ground stations beside the daemon, all at once, through the vehicle's routing.
 
 Topology (loopback): `shearguard vehicle --scenario paper-severe --speed 1` with two links,
 `udpin:P1` for the daemon (its companion port) and `udpin:P2` for the ground stations; the
@@ -16,57 +18,39 @@ The daemon must report no stale telemetry (no "STALE" in its log), and the fligh
 (the simulated time at which the episode ended: 40 s = flown through, earlier = stall or
 crash) must equal that of the run with the daemon alone. The vehicle's per-peer report must
 count the garbage on the garbage sender's own peer entry only."""
-import os
 import re
 import socket
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 import tomllib
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
-from mavsdk import Configuration, ComponentType, Mavsdk  # noqa: E402
+import oracle_common as oc
+from oracle_common import M
 from mavsdk.plugins.telemetry import Telemetry  # noqa: E402
 
-BIN = os.environ.get("SHEARGUARD_BIN", "target/release/shearguard")
+# For run.sh: this oracle needs tests/oracles/requirements-interop.txt.
+ORACLE_SET = "interop: MAVProxy and MAVSDK"
 PY = sys.executable
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SPEED = "1"
-
-
-def fail(msg):
-    print(f"ground_stations_oracle: FAIL: {msg}", file=sys.stderr)
-    sys.exit(1)
-
-
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 def start(tmp, p1, p2=None):
     links = ["--link", f"udpin:127.0.0.1:{p1}"]
     if p2 is not None:
         links += ["--link", f"udpin:127.0.0.1:{p2}"]
-    veh = subprocess.Popen([BIN, "vehicle", "--scenario", "paper-severe", "--speed", SPEED,
-                            "--exit-at-end", *links],
-                           stderr=subprocess.PIPE, text=True)
-    cfg = os.path.join(tmp, "d.toml")
+    veh = oc.shearguard("vehicle", "--scenario", "paper-severe", "--speed", SPEED,
+                        "--exit-at-end", *links)
     # The scenario's detector thresholds (it arms below 700 m), as `shearguard demo` does.
-    with open(os.path.join(ROOT, "scenarios", "paper-severe.toml"), "rb") as f:
+    with open(oc.REPO / "scenarios" / "paper-severe.toml", "rb") as f:
         det = tomllib.load(f).get("detector", {})
-    with open(cfg, "w") as f:
-        f.write(f'[link]\naddress = "udpout:127.0.0.1:{p1}"\n[guidance]\nmode = "command"\n'
-                '[command]\noutput = "rc-override"\nmodes = ["MANUAL"]\n[detector]\n'
-                + "".join(f"{k} = {float(v)!r}\n" for k, v in det.items()))
-    dmn = subprocess.Popen([BIN, "daemon", "--config", cfg], stderr=subprocess.PIPE, text=True)
-    return veh, dmn
+    cfg = oc.daemon_config(tmp, f"udpout:127.0.0.1:{p1}", mode="command", stream_rate_hz=None,
+                           name="d.toml",
+                           extra='[command]\noutput = "rc-override"\nmodes = ["MANUAL"]\n'
+                                 '[detector]\n'
+                                 + "".join(f"{k} = {float(v)!r}\n" for k, v in det.items()))
+    return veh, oc.daemon(cfg)
 
 
 def finish(veh, dmn, timeout):
@@ -75,22 +59,18 @@ def finish(veh, dmn, timeout):
     except subprocess.TimeoutExpired:
         veh.kill()
         dmn.kill()
-        fail("the vehicle did not finish its episode in time")
-    dmn.terminate()
-    try:
-        derr = dmn.communicate(timeout=10)[1]
-    except subprocess.TimeoutExpired:
-        dmn.kill()
-        fail("the daemon did not stop on SIGTERM")
+        oc.fail("the vehicle did not finish its episode in time")
+    code, derr = oc.stop(dmn, 10)
+    if code is None:
+        oc.fail("the daemon did not stop on SIGTERM")
     m = re.search(r"stopped at t = ([0-9.]+) s \(episode over\)", verr)
     if m is None:
-        fail(f"vehicle did not report the end of the episode: {verr[-2000:]}")
+        oc.fail(f"vehicle did not report the end of the episode: {verr[-2000:]}")
     return float(m.group(1)), verr, derr
 
 
 def mavsdk_client(port, out):
-    mav = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    mav.add_any_connection(f"udpout://127.0.0.1:{port}")
+    mav = oc.mavsdk_gcs(f"udpout://127.0.0.1:{port}")
     try:
         system = mav.first_autopilot(15.0)
         if system is None:
@@ -120,16 +100,9 @@ def mavsdk_client(port, out):
 
 
 def pymavlink_client(port, out):
-    m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=250,
-                                   source_component=190)
+    m = oc.connect(f"udpout:127.0.0.1:{port}", sysid=250, compid=190)
     deadline = time.time() + 20
-
-    def beat():
-        m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID,
-                             0, 0, 0)
-
-    beat()
-    if m.recv_match(type="HEARTBEAT", blocking=True, timeout=10) is None:
+    if oc.wait_heartbeat(m, 10) is None:
         out["error"] = "pymavlink: no HEARTBEAT"
         return
     set_ok = mode_ok = False
@@ -137,10 +110,10 @@ def pymavlink_client(port, out):
     while time.time() < deadline and not (set_ok and mode_ok):
         if time.time() - last > 1.0:
             last = time.time()
-            beat()
+            oc.gcs_heartbeat(m)
             if not set_ok:
                 m.mav.param_set_send(1, 1, b"SR1_EXTRA3", 4.0,
-                                     mavutil.mavlink.MAV_PARAM_TYPE_INT16)
+                                     M.MAV_PARAM_TYPE_INT16)
             if not mode_ok:
                 m.mav.param_request_read_send(1, 191, b"WS_MODE", -1)
         msg = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.2)
@@ -180,15 +153,16 @@ def garbage(port, stop):
 
 
 def main():
-    with tempfile.TemporaryDirectory() as tmp:
+    oc.require_binary()
+    with oc.tempdir() as tmp:
         # 1. The daemon alone.
-        p1 = free_port()
+        p1 = oc.free_port()
         veh, dmn = start(tmp, p1)
         t_alone, _, derr = finish(veh, dmn, 90)
         print(f"daemon alone: episode over at t = {t_alone:.2f} s")
 
         # 2. The daemon and three ground stations and a garbage sender.
-        p1, p2 = free_port(), free_port()
+        p1, p2 = oc.free_port(), oc.free_port()
         veh, dmn = start(tmp, p1, p2)
         time.sleep(0.5)
         mpx = subprocess.Popen(
@@ -209,44 +183,39 @@ def main():
         t_all, verr, derr = finish(veh, dmn, 90)
         stop.set()
         gt.join(5)
-        mpx.terminate()
-        try:
-            mout = mpx.communicate(timeout=10)[0]
-        except subprocess.TimeoutExpired:
-            mpx.kill()
-            mout = mpx.communicate()[0]
+        _, mout = oc.stop(mpx, 10)
     print(f"with ground stations: episode over at t = {t_all:.2f} s")
     for name, r in (("MAVSDK", sdk), ("pymavlink", pym)):
         if "error" in r:
-            fail(f"{name}: {r['error']}")
+            oc.fail(f"{name}: {r['error']}")
     print(f"MAVSDK: {sdk}; pymavlink: {pym}")
     params = re.search(r"Received (\d+) parameters", mout)
     if params is None:
-        fail(f"MAVProxy did not receive the parameter list:\n{mout[-3000:]}")
+        oc.fail(f"MAVProxy did not receive the parameter list:\n{mout[-3000:]}")
     if "WINDSHEAR ESCAPE" not in mout:
-        fail(f"MAVProxy did not print the daemon's advisory:\n{mout[-3000:]}")
+        oc.fail(f"MAVProxy did not print the daemon's advisory:\n{mout[-3000:]}")
     if "fence breach" in mout:
-        fail("MAVProxy reports a fence breach")
+        oc.fail("MAVProxy reports a fence breach")
     print(f"MAVProxy: {params.group(0)}, advisory printed")
     if pym.get("ws_mode") != 1.0:
-        fail(f"WS_MODE {pym.get('ws_mode')}, expected 1 (command mode)")
+        oc.fail(f"WS_MODE {pym.get('ws_mode')}, expected 1 (command mode)")
     if not 2.0 <= pym["wind_per_s"] <= 6.0:
-        fail(f"WIND at {pym['wind_per_s']}/s on the ground-station link after SR1_EXTRA3 = 4")
+        oc.fail(f"WIND at {pym['wind_per_s']}/s on the ground-station link after SR1_EXTRA3 = 4")
     if "STALE" in derr:
         lines = [ln for ln in derr.splitlines() if "STALE" in ln]
-        fail(f"the daemon reported stale telemetry: {lines[:3]}")
+        oc.fail(f"the daemon reported stale telemetry: {lines[:3]}")
     if (t_alone >= 39.9) != (t_all >= 39.9) or abs(t_alone - t_all) > 0.5:
-        fail(f"outcome differs: alone {t_alone} s, with ground stations {t_all} s")
+        oc.fail(f"outcome differs: alone {t_alone} s, with ground stations {t_all} s")
     g = f"{gaddr['a'][0]}:{gaddr['a'][1]}"
     peer = [ln for ln in verr.splitlines() if g in ln]
     if not peer or not re.search(r"in 0 rejected [1-9]", peer[0]):
-        fail(f"the garbage sender's peer entry ({g}) does not count its garbage: {peer}")
+        oc.fail(f"the garbage sender's peer entry ({g}) does not count its garbage: {peer}")
     others = [ln for ln in verr.splitlines() if ln.startswith("  peer") and g not in ln]
     if any(not re.search(r"rejected 0 ", ln) for ln in others):
-        fail(f"garbage counted against other peers: {others}")
+        oc.fail(f"garbage counted against other peers: {others}")
     print(f"garbage counted on its own peer: {peer[0].strip()}")
-    print("ground_stations_oracle: OK")
+    oc.ok()
 
 
 if __name__ == "__main__":
-    main()
+    oc.main(main)

@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""pymavlink oracle for shearguard's links, MAVLink 2 signing, tlog writing and replay.
+"""pymavlink against shearguard's links: MAVLink 2 signing, tlog writing and replay, TCP server.
+
+pymavlink oracle for shearguard's links, MAVLink 2 signing, tlog writing and replay.
 
 pymavlink shares no code with the Rust crate. Checks (each listed on failure):
 
@@ -32,41 +34,23 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
 import re
-import signal
 import socket
 import struct
 import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
-os.environ["MAVLINK20"] = "1"  # before the import, or setup_signing is lost (mavlink.md §7.2)
-from pymavlink import mavutil  # noqa: E402
+import oracle_common as oc  # first: it chooses MAVLink 2 (mavlink.md §7.2)
+from oracle_common import mavutil, recv
 from pymavlink.dialects.v20 import ardupilotmega as apm  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[2]
-BIN = os.environ.get("SHEARGUARD_BIN", str(REPO / "target/release/shearguard"))
+REPO = oc.REPO
+BIN = oc.BIN
 KEY = bytes(range(100, 132))
 WRONG_KEY = bytes(range(1, 33))
-failures: list[str] = []
-
-
-def check(ok: bool, what: str) -> bool:
-    print(("  ok    " if ok else "  FAIL  ") + what)
-    if not ok:
-        failures.append(what)
-    return ok
-
-
-def free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
+rep = oc.Report(echo=True)
+check = rep.check
 
 
 def sha256_48(key: bytes, buf: bytes) -> bytes:
@@ -74,33 +58,18 @@ def sha256_48(key: bytes, buf: bytes) -> bytes:
     return hashlib.sha256(key + buf).digest()[:6]
 
 
-def recv(m, kind, timeout=5.0, pred=None):
-    end = time.time() + timeout
-    while time.time() < end:
-        msg = m.recv_match(type=kind, blocking=True, timeout=0.2)
-        if msg is not None and (pred is None or pred(msg)):
-            return msg
-    return None
-
-
 def part_a(tmp: Path) -> None:
     print("(a) signing with the vehicle endpoint")
     keyfile = tmp / "k.key"
     keyfile.write_text(KEY.hex() + "\n")
-    port = free_port()
-    proc = subprocess.Popen(
-        [BIN, "vehicle", "--scenario", "paper-nominal", "--link", f"udpin:127.0.0.1:{port}",
-         "--signing-key", str(keyfile), "--signing-link-id", "3", "--require-signing"],
-        stderr=subprocess.PIPE, text=True)
+    port = oc.free_port()
+    proc = oc.shearguard(
+        "vehicle", "--scenario", "paper-nominal", "--link", f"udpin:127.0.0.1:{port}",
+        "--signing-key", keyfile, "--signing-link-id", "3", "--require-signing")
     try:
-        m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
-                                       source_component=190)
+        m = oc.connect(f"udpout:127.0.0.1:{port}", sysid=255, compid=190)
         m.setup_signing(KEY, sign_outgoing=True, allow_unsigned_callback=None, link_id=0)
-        hb = None
-        end = time.time() + 10
-        while hb is None and time.time() < end:
-            m.mav.heartbeat_send(apm.MAV_TYPE_GCS, apm.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            hb = recv(m, "HEARTBEAT", 0.5, lambda x: x.get_srcSystem() == 1)
+        hb = oc.wait_heartbeat(m, 10, src=1)
         if not check(hb is not None, "signed GCS gets the signed vehicle's HEARTBEAT"):
             return
         att = recv(m, "ATTITUDE")
@@ -127,12 +96,10 @@ def part_a(tmp: Path) -> None:
         ack = recv(m, "COMMAND_ACK", 5, lambda a: a.command == apm.MAV_CMD_SET_MESSAGE_INTERVAL)
         check(ack is not None and ack.result == 0, "signed SET_MESSAGE_INTERVAL is ACKed")
         # Unsigned, wrongly signed, replayed: rejected; the reply path stays with m.
-        m2 = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
-                                        source_component=191)
+        m2 = oc.connect(f"udpout:127.0.0.1:{port}", sysid=255, compid=191)
         m2.mav.command_long_send(1, 1, apm.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 30, 10000,
                                  0, 0, 0, 0, 0)
-        m3 = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
-                                        source_component=192)
+        m3 = oc.connect(f"udpout:127.0.0.1:{port}", sysid=255, compid=192)
         m3.setup_signing(WRONG_KEY, sign_outgoing=True, link_id=0)
         m3.mav.command_long_send(1, 1, apm.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 30, 10000,
                                  0, 0, 0, 0, 0)
@@ -143,12 +110,7 @@ def part_a(tmp: Path) -> None:
             check(c.recv_match(blocking=True, timeout=0.5) is None,
                   "a rejected sender gets nothing")
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            _, err = proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            _, err = proc.communicate()
+        _, err = oc.stop(proc, 10)
     check(proc.returncode == 0, f"vehicle exits 0 on SIGTERM (got {proc.returncode})")
     counts = {k: int(v) for k, v in re.findall(r"(unsigned|bad signature|replayed) (\d+)", err)}
     check(counts == {"unsigned": 1, "bad signature": 1, "replayed": 1},
@@ -217,29 +179,17 @@ def part_c(tmp: Path) -> None:
     print("(c) a shearguard vehicle tlog read by pymavlink")
     path = tmp / "vehicle.tlog"
     r = subprocess.run([BIN, "vehicle", "--scenario", "paper-nominal", "--link",
-                        f"udpout:127.0.0.1:{free_port()}", "--lockstep", "--exit-at-end",
+                        f"udpout:127.0.0.1:{oc.free_port()}", "--lockstep", "--exit-at-end",
                         "--tlog", str(path)], capture_output=True, text=True, timeout=120)
     if not check(r.returncode == 0 and path.exists(), "vehicle --lockstep --tlog runs"):
         print(r.stderr)
         return
-    tool = REPO / "target/release/examples/tlog_tool"
-    if not tool.exists():
-        subprocess.run(["cargo", "build", "--release", "--quiet", "--example", "tlog_tool"],
-                       cwd=REPO, check=True, timeout=1800)
+    tool = oc.tlog_tool(rebuild=False)  # the one in target/, built only when missing
     out = subprocess.run([str(tool), "read", str(path)], capture_output=True, text=True,
                          check=True, timeout=120).stdout
     ours = [json.loads(line) for line in out.splitlines()]
     ours = [o for o in ours if o.get("kind") == "record"]
-    log = mavutil.mavlink_connection(str(path))
-    theirs, bad = [], 0
-    while True:
-        msg = log.recv_match()
-        if msg is None:
-            break
-        if msg.get_type() == "BAD_DATA":
-            bad += 1
-            continue
-        theirs.append(msg)
+    theirs, bad = oc.read_tlog(path)
     check(bad == 0, f"pymavlink: no BAD_DATA ({bad})")
     check(len(theirs) == len(ours) and len(ours) > 1000,
           f"same record count (pymavlink {len(theirs)}, shearguard {len(ours)})")
@@ -262,12 +212,9 @@ def part_c(tmp: Path) -> None:
 
 def part_e() -> None:
     print("(e) the vehicle as a TCP server, two clients in turn")
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    proc = subprocess.Popen([BIN, "vehicle", "--scenario", "paper-nominal", "--link",
-                             f"tcpin:127.0.0.1:{port}"], stderr=subprocess.PIPE, text=True)
+    port = oc.free_port(socket.SOCK_STREAM)
+    proc = oc.shearguard("vehicle", "--scenario", "paper-nominal", "--link",
+                         f"tcpin:127.0.0.1:{port}")
     try:
         for k in (1, 2):
             m = None
@@ -286,12 +233,7 @@ def part_e() -> None:
                   f"TCP client {k} gets HEARTBEAT (fixed wing) and ATTITUDE")
             m.close()
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
+        oc.stop(proc, 10)
     check(proc.returncode == 0, "vehicle (tcpin) exits 0 on SIGTERM")
 
 
@@ -321,26 +263,21 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--bench", type=Path, help="only benchmark replay on this tlog")
     a = ap.parse_args()
-    if not Path(BIN).exists():
-        print(f"link_oracle: no binary at {BIN}", file=sys.stderr)
-        return 2
+    oc.require_binary()
     if a.bench:
         bench(a.bench)
         return 0
-    with tempfile.TemporaryDirectory() as d:
-        tmp = Path(d)
+    with oc.tempdir() as tmp:
         part_a(tmp)
         part_b(tmp)
         part_c(tmp)
         part_e()
         if (tmp / "vehicle.tlog").exists():
             bench(tmp / "vehicle.tlog")
-    if failures:
-        print(f"link_oracle: FAIL ({len(failures)}): " + "; ".join(failures), file=sys.stderr)
-        return 1
-    print("link_oracle: OK")
-    return 0
+    if rep.failures:
+        oc.fail(f"{len(rep.failures)}: " + "; ".join(rep.failures))
+    return oc.ok()
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    oc.main(main)

@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""Independent onnx/onnxruntime oracle for shearguard's policy files (`policies/*.onnx`).
+"""`shearguard policy` ONNX files against onnx's checker, onnxruntime and a NumPy evaluation.
+
+Independent onnx/onnxruntime oracle for shearguard's policy files (`policies/*.onnx`).
 
 The release binary ($SHEARGUARD_BIN) writes seeded random policies
 (`shearguard policy random --layout L --hidden H --seed S --out F.onnx`) with the real
@@ -28,10 +30,7 @@ Exit status 0 when every check passes, 1 on any failure (each one listed), 2 on 
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -39,39 +38,17 @@ import onnx
 import onnxruntime as ort
 from onnx import numpy_helper
 
-REPO = Path(__file__).resolve().parents[2]
+import oracle_common as oc
+from oracle_common import Report
+
 TOL = 1e-5
 N_OBS_ROWS = 2000
 ACTIONS = ["throttle", "elevator_rad", "rudder_rad", "aileron_rad"]
 CASES = [("instruments", "64,64", 1), ("paper", "16", 2), ("instruments", "32,24,16", 3)]
 
 
-class Report:
-    def __init__(self) -> None:
-        self.passed = 0
-        self.failures: list[str] = []
-
-    def check(self, ok: bool, what: str) -> bool:
-        if ok:
-            self.passed += 1
-        else:
-            self.failures.append(what)
-        return ok
-
-
-def binary() -> Path:
-    b = Path(os.environ.get("SHEARGUARD_BIN", REPO / "target" / "release" / "shearguard")).resolve()
-    if not b.is_file():
-        print(f"onnx_oracle: no binary at {b}; run `cargo build --release`", file=sys.stderr)
-        sys.exit(2)
-    return b
-
-
 def run(args: list[str], check: bool = True) -> subprocess.CompletedProcess:
-    p = subprocess.run([str(binary()), *args], capture_output=True, text=True, cwd=REPO)
-    if check and p.returncode != 0:
-        raise RuntimeError(f"shearguard {' '.join(args)} failed ({p.returncode}): {p.stderr}")
-    return p
+    return oc.run_shearguard(*args, check=check)
 
 
 def numpy_policy(model: onnx.ModelProto, obs: np.ndarray, meta: dict) -> np.ndarray:
@@ -221,22 +198,18 @@ def check_bad_input(r: Report, tmp: Path) -> None:
 
 
 def main() -> int:
+    oc.require_binary()
     print(f"onnx {onnx.__version__}, onnxruntime {ort.__version__}, numpy {np.__version__}")
     r = Report()
-    with tempfile.TemporaryDirectory(prefix="shearguard-onnx-oracle-") as d:
-        tmp = Path(d)
+    with oc.tempdir("shearguard-onnx-oracle-") as tmp:
         try:
             for layout, hidden, seed in CASES:
                 check_case(r, tmp, layout, hidden, seed)
             check_bad_input(r, tmp)
         except RuntimeError as e:
-            print(f"onnx_oracle: {e}", file=sys.stderr)
-            return 2
-    for fail in r.failures:
-        print(f"FAIL: {fail}")
-    print(f"onnx_oracle: {r.passed} checks passed, {len(r.failures)} failed")
-    return 1 if r.failures else 0
+            oc.setup_error(str(e))
+    return r.finish()
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    oc.main(main)

@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""pymavlink plays an ArduPlane-convention autopilot to `shearguard daemon` (command mode,
+"""pymavlink ArduPlane-convention autopilot against the daemon's RC override: PWM per ArduPilot docs.
+
+pymavlink plays an ArduPlane-convention autopilot to `shearguard daemon` (command mode,
 RC override, conventions read from the autopilot) and checks the first escape
 RC_CHANNELS_OVERRIDE's PWM direction per axis against ArduPilot's documentation, not against
 shearguard's own vehicle endpoint.
@@ -28,32 +30,13 @@ Runs:
 3. RC2_REVERSED = 1 but the config states elevator reversed = false: no override at all and
    an ERROR STATUSTEXT naming RC2_REVERSED.
 """
-import os
-import socket
-import subprocess
-import sys
-import tempfile
 import time
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
+import oracle_common as oc
+from oracle_common import M
 
-BIN = os.environ.get("SHEARGUARD_BIN", "target/release/shearguard")
 LOSS_AT_S = 2.0
 RUN_S = 5.0
-
-
-def fail(msg):
-    print(f"rc_convention_oracle: FAIL: {msg}", file=sys.stderr)
-    sys.exit(1)
-
-
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 def arduplane_params(rc2_reversed):
@@ -71,50 +54,22 @@ def arduplane_params(rc2_reversed):
 
 
 def send_telemetry(m, t, t_boot_ms):
-    v = 75.0 - 3.0 * max(0.0, t - LOSS_AT_S)
-    h = 250.0
-    lat = 39.85 + (v * t) / 111_034.0
-    m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_FIXED_WING,
-                         mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                         mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-                         | mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 0,
-                         mavutil.mavlink.MAV_STATE_ACTIVE)
-    m.mav.vfr_hud_send(v, v, 0, 30, h, 0.0)
-    m.mav.global_position_int_send(t_boot_ms, int(lat * 1e7), int(-104.67 * 1e7),
-                                   int(h * 1000), int(h * 1000), int(v * 100), 0, 0, 0)
-    m.mav.aoa_ssa_send(t_boot_ms * 1000, 5.0, 0.0)
-    m.mav.wind_send(0.0, 0.0, 0.0)
-    # roll -10 deg (left wing down), pitch 2 deg, yaw rate -0.05 rad/s (nose left).
-    m.mav.attitude_send(t_boot_ms, -0.1745, 0.035, 0.0, 0.0, 0.0, -0.05)
+    # roll -10 deg (left wing down), pitch 2 deg, yaw rate -0.05 rad/s (nose left); MANUAL.
+    oc.send_approach(m, t, t_boot_ms, LOSS_AT_S, custom_mode=0, roll=-0.1745, yawspeed=-0.05)
 
 
 def fly(rc2_reversed, stated_reversed=None):
-    port = free_port()
     params = arduplane_params(rc2_reversed)
     names = list(params)
-    with tempfile.TemporaryDirectory() as d:
-        cfg = os.path.join(d, "shearguard.toml")
-        stated = ""
-        if stated_reversed is not None:
-            stated = f"[command.pwm.elevator]\nreversed = {str(stated_reversed).lower()}\n"
-        with open(cfg, "w") as f:
-            f.write(f'[link]\naddress = "udpin:127.0.0.1:{port}"\nstream_rate_hz = 0\n'
-                    '[guidance]\nmode = "command"\n'
-                    f'[command]\noutput = "rc-override"\nsource = "autopilot"\nmodes = ["MANUAL"]\n'
-                    f'{stated}')
-        proc = subprocess.Popen([BIN, "daemon", "--config", cfg],
-                                stderr=subprocess.PIPE, text=True)
-        try:
-            return run(port, params, names)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-            proc.wait(timeout=10)
+    stated = ""
+    if stated_reversed is not None:
+        stated = f"[command.pwm.elevator]\nreversed = {str(stated_reversed).lower()}\n"
+    extra = f'[command]\noutput = "rc-override"\nsource = "autopilot"\nmodes = ["MANUAL"]\n{stated}'
+    with oc.udp_daemon("command", extra, sysid=1, compid=1) as (_, m):
+        return run(m, params, names)
 
 
-def run(port, params, names):
-    m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
-                                   source_component=1)
+def run(m, params, names):
     t0 = time.time()
     k = 0
     asked, unanswered = set(), set()
@@ -134,10 +89,10 @@ def run(port, params, names):
             name = msg.param_id
             asked.add(name)
             if msg.target_system != 1 or msg.target_component != 1:
-                fail(f"PARAM_REQUEST_READ to {msg.target_system}/{msg.target_component}")
+                oc.fail(f"PARAM_REQUEST_READ to {msg.target_system}/{msg.target_component}")
             if name in params and msg.param_index == -1:
-                ptype = (mavutil.mavlink.MAV_PARAM_TYPE_REAL32 if name == "RC_OVERRIDE_TIME"
-                         else mavutil.mavlink.MAV_PARAM_TYPE_INT16)
+                ptype = (M.MAV_PARAM_TYPE_REAL32 if name == "RC_OVERRIDE_TIME"
+                         else M.MAV_PARAM_TYPE_INT16)
                 m.mav.param_value_send(name.encode(), float(params[name]), ptype,
                                        len(names), names.index(name))
             else:
@@ -165,51 +120,52 @@ def check_run(label, result, pitch_above):
     # daemon cannot know which it talks to); nothing else may be unanswered.
     older = {"SYSID_MYGCS", "LIM_PITCH_MAX", "LIM_PITCH_MIN", "LIM_ROLL_CD"}
     if set(unanswered) - older:
-        fail(f"{label}: asked for parameters an ArduPlane does not have: "
-             f"{sorted(set(unanswered) - older)}")
+        oc.fail(f"{label}: asked for parameters an ArduPlane does not have: "
+                f"{sorted(set(unanswered) - older)}")
     for n in ("RCMAP_PITCH", "RCMAP_ROLL", "RC2_REVERSED", "RC2_TRIM", "MAV_GCS_SYSID",
               "RC_OVERRIDE_TIME"):
         if n not in asked:
-            fail(f"{label}: the daemon never asked for {n} (asked {sorted(asked)})")
+            oc.fail(f"{label}: the daemon never asked for {n} (asked {sorted(asked)})")
     if first is None:
-        fail(f"{label}: no escape RC_CHANNELS_OVERRIDE in {RUN_S} s; STATUSTEXT {texts}")
+        oc.fail(f"{label}: no escape RC_CHANNELS_OVERRIDE in {RUN_S} s; STATUSTEXT {texts}")
     msg, sysid, compid, asked_before, offtrim = first
     if (sysid, compid) != (255, 191):
-        fail(f"{label}: override from {sysid}/{compid}; ArduPilot takes it only from "
-             "MAV_GCS_SYSID")
+        oc.fail(f"{label}: override from {sysid}/{compid}; ArduPilot takes it only from "
+                "MAV_GCS_SYSID")
     for n in ("RCMAP_PITCH", "RC2_REVERSED", "RC2_TRIM", "MAV_GCS_SYSID"):
         if n not in asked_before:
-            fail(f"{label}: an override went out before {n} was read")
+            oc.fail(f"{label}: an override went out before {n} was read")
     raw = [msg.chan1_raw, msg.chan2_raw, msg.chan3_raw, msg.chan4_raw]
     ch = [offtrim.get(i, 1500) for i in range(4)]
     print(f"{label}: first escape override ch1-4 = {raw} from {sysid}/{compid}; "
           f"first value off trim per axis = {ch}")
     if pitch_above and not ch[1] > 1500:
-        fail(f"{label}: pull-up must be above RC2_TRIM 1500 with RC2_REVERSED = 0: {ch}")
+        oc.fail(f"{label}: pull-up must be above RC2_TRIM 1500 with RC2_REVERSED = 0: {ch}")
     if not pitch_above and not ch[1] < 1500:
-        fail(f"{label}: pull-up must be below RC2_TRIM 1500 with RC2_REVERSED = 1: {ch}")
+        oc.fail(f"{label}: pull-up must be below RC2_TRIM 1500 with RC2_REVERSED = 1: {ch}")
     if not ch[0] > 1500:
-        fail(f"{label}: right roll (from a left bank) must be above RC1_TRIM: {ch}")
+        oc.fail(f"{label}: right roll (from a left bank) must be above RC1_TRIM: {ch}")
     if not ch[3] > 1500:
-        fail(f"{label}: right yaw (against a left yaw rate) must be above RC4_TRIM: {ch}")
+        oc.fail(f"{label}: right yaw (against a left yaw rate) must be above RC4_TRIM: {ch}")
     if ch[2] != 1900:
-        fail(f"{label}: TOGA must be RC3_MAX 1900: {ch}")
+        oc.fail(f"{label}: TOGA must be RC3_MAX 1900: {ch}")
     if any(not 1100 <= v <= 1900 for v in ch):
-        fail(f"{label}: outside RCn_MIN..RCn_MAX: {ch}")
+        oc.fail(f"{label}: outside RCn_MIN..RCn_MAX: {ch}")
 
 
 def main():
+    oc.require_binary()
     check_run("RC2_REVERSED=0", fly(0), pitch_above=True)
     check_run("RC2_REVERSED=1", fly(1), pitch_above=False)
     first, asked, _, texts = fly(1, stated_reversed=False)
     if first is not None:
-        fail(f"config says elevator not reversed, autopilot RC2_REVERSED=1: commanded anyway {first}")
-    if not any(sev == mavutil.mavlink.MAV_SEVERITY_ERROR and "RC2_REVERSED" in t
+        oc.fail(f"config says elevator not reversed, autopilot RC2_REVERSED=1: commanded anyway {first}")
+    if not any(sev == M.MAV_SEVERITY_ERROR and "RC2_REVERSED" in t
                for sev, t in texts):
-        fail(f"no ERROR STATUSTEXT naming RC2_REVERSED on the mismatch: {texts}")
+        oc.fail(f"no ERROR STATUSTEXT naming RC2_REVERSED on the mismatch: {texts}")
     print("mismatch: no override, ERROR STATUSTEXT names RC2_REVERSED")
-    print("rc_convention_oracle: OK")
+    oc.ok()
 
 
 if __name__ == "__main__":
-    main()
+    oc.main(main)

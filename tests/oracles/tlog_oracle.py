@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""Independent pymavlink oracle for shearguard's MAVLink telemetry and `.tlog` files.
+"""pymavlink against shearguard's MAVLink telemetry and `.tlog` files (`tlog_tool`), both directions.
+
+Independent pymavlink oracle for shearguard's MAVLink telemetry and `.tlog` files.
 
 Drives the Rust side through the example binary `tlog_tool` (built here with
 `cargo build --release --example tlog_tool`, a no-op when up to date) and checks it against
@@ -30,21 +32,16 @@ import argparse
 import hashlib
 import json
 import math
-import os
 import struct
 import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
-# pymavlink pitfall (shared/reference/mavlink.md §7.2): choose MAVLink 2 before the import.
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
+import oracle_common as oc  # first: it chooses MAVLink 2 (shared/reference/mavlink.md §7.2)
+from oracle_common import Report, mavutil
 from pymavlink.dialects.v10 import ardupilotmega as mav1  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[2]
 T0_US = 1_767_225_600_000_000          # 2026-01-01T00:00:00Z, the tool's default
 ORIGIN = (39.85, -104.67, 0.0)         # lat, lon (deg), alt (m AMSL)
 KEY = bytes(range(32))                 # tlog_tool's signing key
@@ -55,19 +52,6 @@ TEL_TYPES = ["HEARTBEAT", "SYS_STATUS", "ATTITUDE", "GLOBAL_POSITION_INT", "LOCA
 ISA_T0, ISA_P0, ISA_RHO0 = 288.15, 101325.0, 1.225
 ISA_L, ISA_R, ISA_G0 = 0.0065, 287.05287, 9.80665
 WGS84_A, WGS84_F = 6378137.0, 1.0 / 298.257223563
-
-
-class Report:
-    def __init__(self) -> None:
-        self.passed = 0
-        self.failures: list[str] = []
-
-    def check(self, ok: bool, what: str) -> bool:
-        if ok:
-            self.passed += 1
-        else:
-            self.failures.append(what)
-        return ok
 
 
 def f32(x: float) -> float:
@@ -109,32 +93,6 @@ def tangent_plane(lat0: float, lon0: float, h0: float):
     return m + h0, (n + h0) * math.cos(phi)
 
 
-def tool_path(arg: str | None) -> Path:
-    """The tool: --tool or $TLOG_TOOL as given; otherwise examples/tlog_tool beside
-    $SHEARGUARD_BIN (run.sh sets it) or in target/release, (re)built by cargo first so that it
-    is never older than the sources (a no-op when it is up to date)."""
-    given = arg or os.environ.get("TLOG_TOOL")
-    if given:
-        path = Path(given)
-    else:
-        bin_ = os.environ.get("SHEARGUARD_BIN")
-        target = Path(bin_).resolve().parent if bin_ else REPO / "target/release"
-        path = target / "examples/tlog_tool"
-        if path.resolve() == (REPO / "target/release/examples/tlog_tool").resolve():
-            try:
-                subprocess.run(["cargo", "build", "--release", "--quiet", "--example",
-                                "tlog_tool"], cwd=REPO, check=True, timeout=1800)
-            except FileNotFoundError:
-                if not path.exists():
-                    raise
-                print("tlog_oracle: warning: no cargo on PATH; using the existing tool",
-                      file=sys.stderr)
-    if not path.exists():
-        raise FileNotFoundError(f"no executable at {path}; run "
-                                "`cargo build --release --example tlog_tool`")
-    return path
-
-
 def run_tool(tool: Path, *args: str) -> list[dict]:
     out = subprocess.run([str(tool), *args], check=True, capture_output=True, text=True,
                          timeout=300)
@@ -151,17 +109,7 @@ def part_a(tool: Path, tmp: Path, rep: Report) -> None:
                        "--duration-s", "3", "--rate-hz", "10")
     rep.check(len(written) == 31 * 9 + 1, f"(a) {len(written)} records written, expected 280")
 
-    conn = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
-    got = []
-    bad = 0
-    while True:
-        msg = conn.recv_match()
-        if msg is None:
-            break
-        if msg.get_type() == "BAD_DATA":
-            bad += 1
-            continue
-        got.append(msg)
+    got, bad = oc.read_tlog(path, dialect="ardupilotmega")
     rep.check(bad == 0, f"(a) pymavlink saw {bad} BAD_DATA records")
     rep.check(len(got) == len(written), f"(a) pymavlink read {len(got)} of {len(written)}")
 
@@ -389,10 +337,9 @@ def main() -> int:
     args = ap.parse_args()
     try:
         import pymavlink
-        tool = tool_path(args.tool)
+        tool = oc.tlog_tool(args.tool)
     except Exception as exc:  # noqa: BLE001
-        print(f"tlog_oracle: FAIL: setup: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 2
+        oc.setup_error(f"{type(exc).__name__}: {exc}")
     version = getattr(pymavlink, "__version__", None)
     if version is None:
         from importlib.metadata import version as dist_version
@@ -400,25 +347,11 @@ def main() -> int:
     print(f"tlog_oracle: pymavlink {version}, tool {tool}")
     rep = Report()
     t0 = time.time()
-    try:
-        with tempfile.TemporaryDirectory(prefix="tlog_oracle_") as d:
-            part_a(tool, Path(d), rep)
-            part_b(tool, Path(d), rep)
-    except Exception as exc:  # noqa: BLE001
-        print(f"tlog_oracle: FAIL: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 1
-    print(f"tlog_oracle: {rep.passed} passed, {len(rep.failures)} failed "
-          f"({time.time() - t0:.1f} s)")
-    if rep.failures:
-        print(f"tlog_oracle: FAIL: {len(rep.failures)} check(s) failed:", file=sys.stderr)
-        for f in rep.failures[:50]:
-            print(f"  - {f}", file=sys.stderr)
-        if len(rep.failures) > 50:
-            print(f"  ... and {len(rep.failures) - 50} more", file=sys.stderr)
-        return 1
-    print("tlog_oracle: OK (all checks passed)")
-    return 0
+    with oc.tempdir("tlog_oracle_") as d:
+        part_a(tool, d, rep)
+        part_b(tool, d, rep)
+    return rep.finish(f"{time.time() - t0:.1f} s")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    oc.main(main)

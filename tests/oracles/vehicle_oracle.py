@@ -1,35 +1,17 @@
 #!/usr/bin/env python3
-"""pymavlink against `shearguard vehicle --lockstep` on loopback UDP.
+"""pymavlink against `shearguard vehicle --lockstep`: HEARTBEAT, telemetry, message rates, clean exit.
+
+pymavlink against `shearguard vehicle --lockstep` on loopback UDP.
 
 Starts the vehicle on a free port, sends a HEARTBEAT (so it learns our address), checks its
 HEARTBEAT (FIXED_WING, ARDUPILOTMEGA, MAVLink 2), sane ATTITUDE / GLOBAL_POSITION_INT / VFR_HUD
 values, that SET_MESSAGE_INTERVAL is ACKed and changes the ATTITUDE rate (measured after the
 lockstep episode ended, while the final state streams at wall-clock rates), then SIGTERM and a
 clean exit."""
-import os
-import signal
-import socket
-import subprocess
-import sys
 import time
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
-
-BIN = os.environ.get("SHEARGUARD_BIN", "target/release/shearguard")
-
-
-def fail(msg):
-    print(f"vehicle_oracle: FAIL: {msg}", file=sys.stderr)
-    sys.exit(1)
-
-
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
+import oracle_common as oc
+from oracle_common import M
 
 
 def rate(m, kind, seconds):
@@ -42,64 +24,52 @@ def rate(m, kind, seconds):
             times.append(msg.time_boot_ms)
     gaps = sorted(b - a for a, b in zip(times, times[1:]) if b > a)
     if len(gaps) < 5:
-        fail(f"too few {kind} messages ({len(times)})")
+        oc.fail(f"too few {kind} messages ({len(times)})")
     return 1000.0 / gaps[len(gaps) // 2]
 
 
 def main():
-    port = free_port()
-    proc = subprocess.Popen(
-        [BIN, "vehicle", "--scenario", "paper-nominal", "--link", f"udpin:127.0.0.1:{port}", "--lockstep"],
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    oc.require_binary()
+    port = oc.free_port()
+    proc = oc.shearguard("vehicle", "--scenario", "paper-nominal",
+                         "--link", f"udpin:127.0.0.1:{port}", "--lockstep")
     try:
-        m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
-        hb = None
-        deadline = time.time() + 10
-        while hb is None and time.time() < deadline:
-            m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            hb = m.wait_heartbeat(timeout=1)
+        m = oc.connect(f"udpout:127.0.0.1:{port}", sysid=255, compid=190)
+        hb = oc.wait_heartbeat(m, 10, poll=1.0)
         if hb is None:
-            fail("no HEARTBEAT within 10 s")
+            oc.fail("no HEARTBEAT within 10 s")
         if hb.get_srcSystem() != 1 or hb.get_srcComponent() != 1:
-            fail(f"heartbeat from {hb.get_srcSystem()}/{hb.get_srcComponent()}")
-        if hb.type != mavutil.mavlink.MAV_TYPE_FIXED_WING or hb.autopilot != mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
-            fail(f"heartbeat type {hb.type} autopilot {hb.autopilot}")
+            oc.fail(f"heartbeat from {hb.get_srcSystem()}/{hb.get_srcComponent()}")
+        if hb.type != M.MAV_TYPE_FIXED_WING or hb.autopilot != M.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            oc.fail(f"heartbeat type {hb.type} autopilot {hb.autopilot}")
         att = m.recv_match(type="ATTITUDE", blocking=True, timeout=5)
         gpi = m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=5)
         hud = m.recv_match(type="VFR_HUD", blocking=True, timeout=5)
         if att is None or gpi is None or hud is None:
-            fail("missing ATTITUDE/GLOBAL_POSITION_INT/VFR_HUD")
+            oc.fail("missing ATTITUDE/GLOBAL_POSITION_INT/VFR_HUD")
         if abs(att.roll) > 3.2 or abs(att.pitch) > 1.6:
-            fail(f"attitude {att}")
+            oc.fail(f"attitude {att}")
         if not (-90e7 <= gpi.lat <= 90e7) or gpi.relative_alt < -1000 or gpi.relative_alt > 2_000_000:
-            fail(f"position {gpi}")
+            oc.fail(f"position {gpi}")
         if not (0 <= hud.airspeed < 200) or not (0 <= hud.throttle <= 100):
-            fail(f"vfr_hud {hud}")
-        m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            oc.fail(f"vfr_hud {hud}")
+        oc.gcs_heartbeat(m)
         before = rate(m, "ATTITUDE", 1.0)
-        m.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 30, 20000, 0, 0, 0, 0, 0)
+        m.mav.command_long_send(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 30, 20000, 0, 0, 0, 0, 0)
         ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=3)
-        if ack is None or ack.command != mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL or ack.result != 0:
-            fail(f"COMMAND_ACK {ack}")
+        if ack is None or ack.command != M.MAV_CMD_SET_MESSAGE_INTERVAL or ack.result != 0:
+            oc.fail(f"COMMAND_ACK {ack}")
         rate(m, "ATTITUDE", 0.3)  # what was already queued
         after = rate(m, "ATTITUDE", 1.0)
         print(f"ATTITUDE {before:.1f} Hz -> {after:.1f} Hz after SET_MESSAGE_INTERVAL(20 ms)")
         if not (after > before * 1.5 and after > 35):
-            fail(f"rate did not change: {before} -> {after}")
+            oc.fail(f"rate did not change: {before} -> {after}")
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            _, err = proc.communicate(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            fail("vehicle did not exit on SIGTERM")
-    if proc.returncode != 0:
-        fail(f"exit status {proc.returncode}: {err}")
+        code, err = oc.stop(proc, 5)
+    oc.exited_cleanly(code, err, "vehicle", 5)
     print(err.strip().splitlines()[-1] if err.strip() else "")
-    print("vehicle_oracle: OK")
+    oc.ok()
 
 
 if __name__ == "__main__":
-    main()
+    oc.main(main)

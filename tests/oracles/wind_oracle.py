@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""Independent SciPy oracle for the shearguard wind field and ISA.
+"""`shearguard wind`/`trim` against SciPy: vortex rings (quad, ellipk/ellipe), OB/Vicroy, ISA.
+
+Independent SciPy oracle for the shearguard wind field and ISA.
 
 Checks the release binary's CLI output against numerics that share no code with the Rust crate:
 
@@ -28,18 +30,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import shutil
 import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 from scipy import integrate, optimize, special
 
-REPO = Path(__file__).resolve().parents[2]
+import oracle_common as oc
+from oracle_common import Report
+
+REPO = oc.REPO
 SEED = 20240613
 N_RANDOM_POINTS = 60          # per ring scenario
 QUAD_EPSABS = 1e-10
@@ -82,23 +84,6 @@ class Cli:
         if not np.array_equal(pos, [n, e, d]):
             raise RuntimeError(f"CLI echoed position {pos.tolist()} for requested {[n, e, d]}")
         return got
-
-
-class Report:
-    def __init__(self):
-        self.failures: list[str] = []
-        self.lines: list[str] = []
-        self.passed = 0
-
-    def check(self, ok: bool, message: str):
-        if ok:
-            self.passed += 1
-        else:
-            self.failures.append(message)
-
-    def line(self, text: str):
-        self.lines.append(text)
-        print(text, flush=True)
 
 
 # --------------------------------------------------------------------------------------------
@@ -345,16 +330,8 @@ def check_analytic(cli: Cli, rep: Report, name: str, rng):
         worst_abs = max(worst_abs, err)
         if scale > 1e-3 and rel > worst_rel:
             worst_rel, where_rel = rel, where
-    worst_div = 0.0
-    div_pts = [(0.5, 0.3, 60.0), (1.0, 0.0, 30.0), (-0.4, 1.3, 150.0), (1.6, -0.9, 400.0),
-               (0.05, 0.02, 800.0)]
-    for fr_n, fr_e, h in div_pts:
-        n, e = p["axis_north_m"] + fr_n * radius, p["axis_east_m"] + fr_e * radius
-        div = divergence(cli, name, n, e, -h)
-        worst_div = max(worst_div, abs(div))
-        rep.check(abs(div) < TOL_DIVERGENCE,
-                  f"[{kind}] CLI divergence {div:.3e} 1/s >= {TOL_DIVERGENCE:g} at {name} "
-                  f"NED=({n!r}, {e!r}, {-h!r})")
+    worst_div = worst_divergence(cli, rep, kind, name, p["axis_north_m"], p["axis_east_m"],
+                                 radius)
     rep.line(f"  {name}: {len(pts)} points below the fade start ({p['fade']['start_m']:g} m)")
     rep.line(f"    max |CLI - closed form| / |V| = {worst_rel:.3e} (|V| > 1e-3 m/s; at {where_rel})")
     rep.line(f"    max |CLI - closed form|       = {worst_abs:.3e} m/s")
@@ -362,18 +339,30 @@ def check_analytic(cli: Cli, rep: Report, name: str, rng):
     return worst_rel, worst_div
 
 
-def check_ring_divergence(cli: Cli, rep: Report, name: str):
-    rings = rings_of(cli.scenario(name))
-    ring = rings[0]
+# Divergence sample points: (north, east) in radii from the axis, height (m).
+DIV_POINTS = [(0.5, 0.3, 60.0), (1.0, 0.0, 30.0), (-0.4, 1.3, 150.0), (1.6, -0.9, 400.0),
+              (0.05, 0.02, 800.0)]
+
+
+def worst_divergence(cli: Cli, rep: Report, kind: str, name: str, n0: float, e0: float,
+                     radius: float) -> float:
+    """The CLI field's divergence at DIV_POINTS about the axis (n0, e0), each checked; the
+    largest |div V|."""
     worst = 0.0
-    for fr_n, fr_e, h in [(0.5, 0.3, 60.0), (1.0, 0.0, 30.0), (-0.4, 1.3, 150.0),
-                          (1.6, -0.9, 400.0), (0.05, 0.02, 800.0)]:
-        n, e = ring["n0"] + fr_n * ring["R"], ring["e0"] + fr_e * ring["R"]
+    for fr_n, fr_e, h in DIV_POINTS:
+        n, e = n0 + fr_n * radius, e0 + fr_e * radius
         div = divergence(cli, name, n, e, -h)
         worst = max(worst, abs(div))
         rep.check(abs(div) < TOL_DIVERGENCE,
-                  f"[ring] CLI divergence {div:.3e} 1/s >= {TOL_DIVERGENCE:g} at {name} "
+                  f"[{kind}] CLI divergence {div:.3e} 1/s >= {TOL_DIVERGENCE:g} at {name} "
                   f"NED=({n!r}, {e!r}, {-h!r})")
+    return worst
+
+
+def check_ring_divergence(cli: Cli, rep: Report, name: str):
+    rings = rings_of(cli.scenario(name))
+    ring = rings[0]
+    worst = worst_divergence(cli, rep, "ring", name, ring["n0"], ring["e0"], ring["R"])
     rep.line(f"    max |div V| (CLI, central differences, {DIV_STEP_M} m) = {worst:.3e} 1/s")
     return worst
 
@@ -407,12 +396,12 @@ def check_isa(cli: Cli, rep: Report):
         raise RuntimeError("scenarios/calm.toml no longer has `height_m = 500.0` under [initial]")
     worst_rho, worst_p = 0.0, 0.0
     rows = []
-    with tempfile.TemporaryDirectory(prefix="shearguard-oracle-") as tmp:
+    with oc.tempdir("shearguard-oracle-") as tmp:
         for h in (10.0, 250.0, 500.0, 1000.0, 1500.0, 3000.0):
             if h == 500.0:
                 out = cli.json("trim", "--scenario", "calm", "--json")
             else:
-                path = Path(tmp) / f"calm-{int(h)}.toml"
+                path = tmp / f"calm-{int(h)}.toml"
                 path.write_text(calm.replace("height_m = 500.0", f"height_m = {h!r}", 1))
                 out = cli.json("trim", "--scenario", str(path), "--json")
             if abs(out["height_m"] - h) > 1e-9:
@@ -466,18 +455,14 @@ def self_test(rep: Report):
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--bin", type=Path,
-                    default=Path(os.environ.get("SHEARGUARD_BIN", REPO / "target/release/shearguard")))
+    ap.add_argument("--bin", type=Path, default=Path(oc.BIN))
     args = ap.parse_args()
-    if not args.bin.is_file() or not os.access(args.bin, os.X_OK):
-        print(f"wind_oracle: FAIL: no executable at {args.bin}; run `cargo build --release` first",
-              file=sys.stderr)
-        return 2
+    oc.require_binary(args.bin)
     print(f"wind_oracle: numpy {np.__version__}, scipy {__import__('scipy').__version__}, "
           f"binary {args.bin}")
     # Run a private copy, so a concurrent `cargo build` cannot swap the binary mid-run.
-    with tempfile.TemporaryDirectory(prefix="shearguard-oracle-bin-") as tmp:
-        private = Path(tmp) / args.bin.name
+    with oc.tempdir("shearguard-oracle-bin-") as tmp:
+        private = tmp / args.bin.name
         shutil.copy2(args.bin, private)
         return run_checks(Cli(private))
 
@@ -498,22 +483,12 @@ def run_checks(cli: Cli) -> int:
             check_analytic(cli, rep, name, rng)
         rep.line("[ISA from trim EAS/CAS]")
         check_isa(cli, rep)
-    except Exception as exc:  # a CLI or setup problem is a failure, not a crash without a message
-        print(f"wind_oracle: FAIL: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 2
+    except Exception as exc:  # noqa: BLE001  (a CLI or setup problem, with its message)
+        oc.setup_error(f"{type(exc).__name__}: {exc}")
     dt = time.monotonic() - t0
     print(f"wind_oracle: {cli.calls} CLI calls in {dt:.1f} s")
-    print(f"wind_oracle: {rep.passed} passed, {len(rep.failures)} failed")
-    if rep.failures:
-        print(f"wind_oracle: FAIL: {len(rep.failures)} check(s) failed:", file=sys.stderr)
-        for f in rep.failures[:50]:
-            print(f"  - {f}", file=sys.stderr)
-        if len(rep.failures) > 50:
-            print(f"  ... and {len(rep.failures) - 50} more", file=sys.stderr)
-        return 1
-    print("wind_oracle: OK (all checks passed)")
-    return 0
+    return rep.finish()
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    oc.main(main)

@@ -34,21 +34,52 @@ pub fn write_atomic_with<E>(
     res
 }
 
+/// A file that could not be written: the failing path (the directory, the temporary file or
+/// the target) and the I/O error. Each library error type converts it (`From`), so callers
+/// write `fsutil::write_atomic(path, bytes)?`.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {cause}", path.display())]
+pub struct WriteError {
+    /// The failing path.
+    pub path: PathBuf,
+    /// The I/O error.
+    pub cause: std::io::Error,
+}
+
 /// Write `bytes` to `path` atomically ([`write_atomic_with`]), the temporary file synced before
 /// the rename.
 ///
 /// # Errors
-/// The failing path (the directory, the temporary file or the target) and the I/O error.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), (PathBuf, std::io::Error)> {
+/// [`WriteError`] naming the failing path.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    write_atomic_buffered(path, |w| std::io::Write::write_all(w, bytes))
+}
+
+/// Write `path` atomically ([`write_atomic_with`]) through a buffered writer that `fill`
+/// writes into; flushed and synced before the rename.
+///
+/// # Errors
+/// [`WriteError`] naming the failing path.
+pub fn write_atomic_buffered(
+    path: &Path,
+    fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), WriteError> {
     use std::io::Write;
     write_atomic_with(
         path,
         |tmp| {
-            std::fs::File::create(tmp)
-                .and_then(|mut f| f.write_all(bytes).and_then(|_| f.sync_all()))
-                .map_err(|e| (tmp.to_path_buf(), e))
+            (|| {
+                let mut w = std::io::BufWriter::new(std::fs::File::create(tmp)?);
+                fill(&mut w)?;
+                w.flush()?;
+                w.get_ref().sync_all()
+            })()
+            .map_err(|cause| WriteError {
+                path: tmp.to_path_buf(),
+                cause,
+            })
         },
-        |p, e| (p, e),
+        |path, cause| WriteError { path, cause },
     )
 }
 
@@ -69,8 +100,13 @@ mod tests {
             .collect();
         assert_eq!(names, vec![std::ffi::OsString::from("f.bin")]);
         // A target that is a directory fails, names the target, and leaves nothing behind.
-        let (failed, _) = write_atomic(&dir.join("sub"), b"x").unwrap_err();
-        assert_eq!(failed, dir.join("sub"));
+        let failed = write_atomic(&dir.join("sub"), b"x").unwrap_err();
+        assert_eq!(failed.path, dir.join("sub"));
+        assert!(
+            failed
+                .to_string()
+                .starts_with(&dir.join("sub").display().to_string())
+        );
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -107,44 +107,114 @@ pub fn time_history(
     xy_chart(path, title, "t (s)", &xy, window_s)
 }
 
-#[allow(clippy::too_many_arguments)]
+/// How a heatmap maps values to colours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ColorScale {
+    /// Viridis from the smallest to the largest value (an unsigned quantity).
+    #[default]
+    Sequential,
+    /// Blue (negative) – white (zero) – red (positive), symmetric about zero: ±max |value| (a
+    /// signed quantity: zero is white, equal magnitudes of either sign equally strong).
+    Diverging,
+}
+
+/// The colour bar's range of `z` under `scale` (non-finite values left out): the data's for
+/// [`ColorScale::Sequential`], `±max |z|` for [`ColorScale::Diverging`].
+pub fn color_range(z: &[Vec<f64>], scale: ColorScale) -> (f64, f64) {
+    let (lo, hi) = finite_range(z.iter().flatten().copied()).unwrap_or((0.0, 1.0));
+    match scale {
+        ColorScale::Sequential => (lo, hi.max(lo + 1e-9)),
+        ColorScale::Diverging => {
+            let m = lo.abs().max(hi.abs()).max(1e-9);
+            (-m, m)
+        }
+    }
+}
+
+/// The colour of `v` on the bar `lo..hi` under `scale`.
+pub fn scale_color(v: f64, lo: f64, hi: f64, scale: ColorScale) -> RGBColor {
+    let u = ((v - lo) / (hi - lo).max(1e-12)).clamp(0.0, 1.0);
+    match scale {
+        ColorScale::Sequential => plotters::style::colors::colormaps::ViridisRGB::get_color(u),
+        ColorScale::Diverging => {
+            // ColorBrewer RdBu end points and a white centre.
+            let (neg, mid, pos) = (
+                [33.0, 102.0, 172.0],
+                [247.0, 247.0, 247.0],
+                [178.0, 24.0, 43.0],
+            );
+            let (a, b, t) = if u < 0.5 {
+                (mid, neg, (0.5 - u) * 2.0)
+            } else {
+                (mid, pos, (u - 0.5) * 2.0)
+            };
+            let c = |i: usize| (a[i] + (b[i] - a[i]) * t).round() as u8;
+            RGBColor(c(0), c(1), c(2))
+        }
+    }
+}
+
+/// A line drawn over a heatmap (e.g. a flight path).
+#[derive(Debug, Clone, Default)]
+pub struct HeatmapLine {
+    /// Legend label.
+    pub label: String,
+    /// Points `(x, y)` in the heatmap's axes.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A heatmap `z[j][i]` over `x[i]`, `y[j]`, with a colour bar and lines drawn over it.
+#[derive(Debug, Clone, Default)]
+pub struct Heatmap {
+    /// Title.
+    pub title: String,
+    /// X values (ascending, evenly spaced).
+    pub x: Vec<f64>,
+    /// Y values.
+    pub y: Vec<f64>,
+    /// Values, `z[j][i]`.
+    pub z: Vec<Vec<f64>>,
+    /// X-axis label with its unit.
+    pub x_label: String,
+    /// Y-axis label.
+    pub y_label: String,
+    /// The colour bar's label: the quantity, its unit and sign.
+    pub z_label: String,
+    /// Colour scale.
+    pub scale: ColorScale,
+    /// Lines over the map (black, dashed, in the legend).
+    pub lines: Vec<HeatmapLine>,
+}
+
+/// The width in pixels of the heatmap's colour-bar strip (bar, tick labels and the rotated
+/// label, none cut).
+pub const COLOR_BAR_STRIP_PX: u32 = 170;
+
 fn draw_heatmap<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
-    title: &str,
-    x: &[f64],
-    y: &[f64],
-    z: &[Vec<f64>],
-    x_label: &str,
-    y_label: &str,
-    z_label: &str,
+    h: &Heatmap,
 ) -> Result<(), String> {
+    let (x, y, z) = (&h.x, &h.y, &h.z);
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let (main, bar) = root.split_horizontally(root.dim_in_pixel().0 - 110);
-    let (zmin, zmax) = z
-        .iter()
-        .flatten()
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
-    let span = (zmax - zmin).max(1e-9);
-    let color = |v: f64| {
-        let u = ((v - zmin) / span).clamp(0.0, 1.0);
-        plotters::style::colors::colormaps::ViridisRGB::get_color(u)
-    };
+    let root = root
+        .titled(&h.title, ("sans-serif", 18))
+        .map_err(|e| e.to_string())?;
+    let (main, bar) = root.split_horizontally(root.dim_in_pixel().0 - COLOR_BAR_STRIP_PX);
+    let (zmin, zmax) = color_range(z, h.scale);
+    let span = zmax - zmin;
+    let color = |v: f64| scale_color(v, zmin, zmax, h.scale);
     let (x0, x1) = (x[0], x[x.len() - 1]);
     let (y0, y1) = (y[0], y[y.len() - 1]);
     let mut chart = ChartBuilder::on(&main)
-        .caption(title, ("sans-serif", 20))
         .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(55)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
+        .x_desc(h.x_label.as_str())
+        .y_desc(h.y_label.as_str())
         .label_style(("sans-serif", 12))
         .disable_mesh()
         .draw()
@@ -167,16 +237,44 @@ fn draw_heatmap<DB: DrawingBackend>(
                 }),
         )
         .map_err(|e| e.to_string())?;
+    for l in &h.lines {
+        let pts: Vec<(f64, f64)> = l
+            .points
+            .iter()
+            .copied()
+            .filter(|(a, b)| a.is_finite() && b.is_finite())
+            .collect();
+        let style = BLACK.stroke_width(2);
+        let anno = chart
+            .draw_series(DashedLineSeries::new(pts, 10, 5, style))
+            .map_err(|e| e.to_string())?;
+        if !l.label.is_empty() {
+            anno.label(l.label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], style));
+        }
+    }
+    if h.lines.iter().any(|l| !l.label.is_empty()) {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 12))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
     let mut cb = ChartBuilder::on(&bar)
         .margin(10)
-        .margin_top(40)
-        .y_label_area_size(55)
+        .margin_right(20)
+        .margin_top(20)
+        .x_label_area_size(40)
+        .y_label_area_size(85)
         .build_cartesian_2d(0.0..1.0, zmin..zmax)
         .map_err(|e| e.to_string())?;
     cb.configure_mesh()
         .disable_x_axis()
         .disable_mesh()
-        .y_desc(z_label)
+        .y_desc(h.z_label.as_str())
         .label_style(("sans-serif", 12))
         .draw()
         .map_err(|e| e.to_string())?;
@@ -190,28 +288,25 @@ fn draw_heatmap<DB: DrawingBackend>(
     root.present().map_err(|e| e.to_string())
 }
 
-/// A heatmap `z[j][i]` over `x[i]`, `y[j]` with a colour bar.
+/// Draw a [`Heatmap`].
 ///
 /// # Errors
 /// [`PlotError`] naming the file.
-#[allow(clippy::too_many_arguments)]
-pub fn heatmap(
-    path: &Path,
-    title: &str,
-    x: &[f64],
-    y: &[f64],
-    z: &[Vec<f64>],
-    x_label: &str,
-    y_label: &str,
-    z_label: &str,
-) -> Result<(), PlotError> {
+pub fn heatmap(path: &Path, h: &Heatmap) -> Result<(), PlotError> {
     register_font();
-    let size = (1000, 600);
-    render!(
-        path,
-        size,
-        draw_heatmap(title, x, y, z, x_label, y_label, z_label)
-    )
+    if h.x.is_empty() || h.y.is_empty() || h.z.len() != h.y.len() {
+        return Err(PlotError {
+            path: path.display().to_string(),
+            message: format!(
+                "{} x and {} y values for {} rows of z",
+                h.x.len(),
+                h.y.len(),
+                h.z.len()
+            ),
+        });
+    }
+    let size = (1100, 620);
+    render!(path, size, draw_heatmap(h))
 }
 
 /// How an x–y series is drawn.
@@ -226,6 +321,8 @@ pub enum LineStyle {
     Dashed,
     /// A thick dashed black line (a bound, e.g. the optimal controller).
     Bound,
+    /// Hollow circles, no line (single results drawn apart from a statistic, e.g. failed runs).
+    HollowMarkers,
 }
 
 /// One line of an x–y panel.
@@ -257,6 +354,99 @@ pub enum LegendPosition {
     LowerLeft,
     /// Lower right.
     LowerRight,
+    /// Outside every plotting area, never over the data: in the figure's free grid cell when
+    /// the panels leave one (one legend for all the panels that ask for it, each label once),
+    /// else in a strip right of the panel's plotting area.
+    Outside,
+}
+
+/// Where a panel's legend is drawn (see [`legend_slots`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LegendSlot {
+    /// No legend (no labelled series).
+    None,
+    /// Inside the plotting area, in this corner.
+    Inside(LegendPosition),
+    /// In the free grid cell `(row, column)`, shared with the other panels there.
+    FreeCell(usize, usize),
+    /// In a strip right of the panel's plotting area.
+    Strip,
+}
+
+/// The grid of an x–y figure of `n` panels: `(rows, columns)`.
+pub fn grid_of(n: usize) -> (usize, usize) {
+    let cols = if n > 4 { 2 } else { 1 };
+    (n.div_ceil(cols), cols)
+}
+
+/// Where each panel's legend goes: [`LegendPosition::Outside`] legends share the first free
+/// grid cell when there is one (else each gets a strip right of its plotting area); the others
+/// stay inside, in their corner.
+pub fn legend_slots(panels: &[XyPanel]) -> Vec<LegendSlot> {
+    let (rows, cols) = grid_of(panels.len());
+    let free = (panels.len() < rows * cols).then(|| {
+        let k = panels.len();
+        (k / cols, k % cols)
+    });
+    panels
+        .iter()
+        .map(|p| {
+            if p.series.iter().all(|s| s.label.is_empty()) {
+                LegendSlot::None
+            } else if p.legend == LegendPosition::Outside {
+                free.map_or(LegendSlot::Strip, |(r, c)| LegendSlot::FreeCell(r, c))
+            } else {
+                LegendSlot::Inside(p.legend)
+            }
+        })
+        .collect()
+}
+
+/// A labelled vertical line across every panel of an x–y figure (e.g. the warning time).
+#[derive(Debug, Clone, Default)]
+pub struct XMark {
+    /// Where, in x units.
+    pub x: f64,
+    /// Its label (said in the caption under the title).
+    pub label: String,
+}
+
+/// A shaded x window across every panel, with its label (what the window is).
+#[derive(Debug, Clone, Default)]
+pub struct XWindow {
+    /// `[start, end]`, x units.
+    pub range: [f64; 2],
+    /// What it is (said in the caption under the title, [`figure_caption`]; empty: nothing).
+    pub label: String,
+}
+
+/// The line under an x–y figure's title that says what the shaded window and the vertical
+/// marks are (empty: nothing to say), e.g. `grey band: encounter window 10–25 s · dashed line:
+/// windshear warning 10.0 s`.
+pub fn figure_caption(fig: &XyFigure) -> String {
+    let mut parts = Vec::new();
+    if let Some(w) = fig.window.as_ref().filter(|w| !w.label.is_empty()) {
+        parts.push(format!("grey band: {}", w.label));
+    }
+    for m in fig.marks.iter().filter(|m| !m.label.is_empty()) {
+        parts.push(format!("dashed line: {}", m.label));
+    }
+    parts.join(" · ")
+}
+
+/// An x–y figure: panels sharing the x axis, with an optional shaded window and marks.
+#[derive(Debug, Clone, Default)]
+pub struct XyFigure {
+    /// Title.
+    pub title: String,
+    /// X-axis label with its unit.
+    pub x_label: String,
+    /// Panels.
+    pub panels: Vec<XyPanel>,
+    /// Shaded window.
+    pub window: Option<XWindow>,
+    /// Vertical marks.
+    pub marks: Vec<XMark>,
 }
 
 /// One panel of an x–y figure.
@@ -281,33 +471,149 @@ fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     lo.is_finite().then_some((lo, hi))
 }
 
+fn series_color(s: &XySeries) -> RGBColor {
+    if s.style == LineStyle::Bound {
+        BLACK
+    } else {
+        COLORS[s.color % COLORS.len()]
+    }
+}
+
+fn series_width(s: &XySeries) -> u32 {
+    match s.style {
+        LineStyle::Dashed => 1,
+        LineStyle::Bound => 3,
+        _ => 2,
+    }
+}
+
+/// Draw legend entries (a sample of each series' line or marker, then its label) into `area`,
+/// top-left, one per line.
+fn draw_legend_entries<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    entries: &[&XySeries],
+) -> Result<(), String> {
+    let font = ("sans-serif", 12).into_font();
+    for (k, s) in entries.iter().enumerate() {
+        let y = 16 + 18 * k as i32;
+        let c = series_color(s);
+        let style = c.stroke_width(series_width(s));
+        match s.style {
+            LineStyle::HollowMarkers => area
+                .draw(&Circle::new((22, y), 4, c.stroke_width(2)))
+                .map_err(|e| e.to_string())?,
+            LineStyle::Dashed | LineStyle::Bound => {
+                for x0 in [10, 22] {
+                    area.draw(&PathElement::new(vec![(x0, y), (x0 + 8, y)], style))
+                        .map_err(|e| e.to_string())?;
+                }
+            }
+            _ => area
+                .draw(&PathElement::new(vec![(10, y), (34, y)], style))
+                .map_err(|e| e.to_string())?,
+        }
+        if s.style == LineStyle::Markers {
+            area.draw(&Circle::new((22, y), 4, c.filled()))
+                .map_err(|e| e.to_string())?;
+        }
+        area.draw(&Text::new(
+            s.label.clone(),
+            (42, y - 7),
+            font.clone().color(&BLACK),
+        ))
+        .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// The width in pixels of a legend strip for `entries`.
+fn strip_width(entries: &[&XySeries], panel_width: u32) -> u32 {
+    let chars = entries
+        .iter()
+        .map(|s| s.label.chars().count())
+        .max()
+        .unwrap_or(0) as u32;
+    (50 + 7 * chars).min(panel_width * 9 / 20)
+}
+
 fn draw_xy<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
-    title: &str,
-    x_label: &str,
-    panels: &[XyPanel],
-    x_window: Option<[f64; 2]>,
+    fig: &XyFigure,
 ) -> Result<(), String> {
+    let panels = &fig.panels;
+    let x_window = fig.window.as_ref().map(|w| w.range);
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root
-        .titled(title, ("sans-serif", 22))
+        .titled(&fig.title, ("sans-serif", 22))
         .map_err(|e| e.to_string())?;
-    let cols = if panels.len() > 4 { 2 } else { 1 };
-    let rows = panels.len().div_ceil(cols);
+    let caption = figure_caption(fig);
+    let root = if caption.is_empty() {
+        root
+    } else {
+        let (cap, rest) = root.split_vertically(24);
+        let w = cap.dim_in_pixel().0 as i32;
+        cap.draw(&Text::new(
+            caption,
+            (w / 2, 4),
+            ("sans-serif", 14)
+                .into_font()
+                .color(&RGBColor(60, 60, 60))
+                .pos(plotters::style::text_anchor::Pos::new(
+                    plotters::style::text_anchor::HPos::Center,
+                    plotters::style::text_anchor::VPos::Top,
+                )),
+        ))
+        .map_err(|e| e.to_string())?;
+        rest
+    };
+    let (rows, cols) = grid_of(panels.len());
     let areas = root.split_evenly((rows, cols));
-    let (x_min, x_max) = finite_range(
-        panels
-            .iter()
-            .flat_map(|p| p.series.iter().flat_map(|s| s.x.iter().copied())),
-    )
-    .unwrap_or((0.0, 1.0));
+    let slots = legend_slots(panels);
+    let mut x_values = panels
+        .iter()
+        .flat_map(|p| p.series.iter().flat_map(|s| s.x.iter().copied()))
+        .collect::<Vec<_>>();
+    x_values.extend(fig.marks.iter().map(|m| m.x));
+    let (x_min, x_max) = finite_range(x_values.into_iter()).unwrap_or((0.0, 1.0));
     let x_pad = if x_window.is_some() {
         0.0
     } else {
         (x_max - x_min) * 0.03
     };
     let (x_min, x_max) = (x_min - x_pad, (x_max + x_pad).max(x_min + 1e-9));
-    for (panel, area) in panels.iter().zip(areas.iter()) {
+    // One strip width for every strip, so the panels' x axes stay aligned.
+    let cell_w = areas.first().map_or(0, |a| a.dim_in_pixel().0);
+    let strip_w = panels
+        .iter()
+        .zip(&slots)
+        .filter(|(_, s)| **s == LegendSlot::Strip)
+        .map(|(p, _)| {
+            let l: Vec<&XySeries> = p.series.iter().filter(|s| !s.label.is_empty()).collect();
+            strip_width(&l, cell_w)
+        })
+        .max()
+        .unwrap_or(0);
+    let mut shared: Vec<&XySeries> = Vec::new();
+    for ((panel, area), slot) in panels.iter().zip(areas.iter()).zip(&slots) {
+        let labelled: Vec<&XySeries> = panel
+            .series
+            .iter()
+            .filter(|s| !s.label.is_empty())
+            .collect();
+        let (plot_area, strip) = if *slot == LegendSlot::Strip {
+            let w = area.dim_in_pixel().0;
+            let (a, b) = area.split_horizontally(w - strip_w);
+            (a, Some(b))
+        } else {
+            (area.clone(), None)
+        };
+        if let LegendSlot::FreeCell(..) = slot {
+            for s in &labelled {
+                if !shared.iter().any(|t| t.label == s.label) {
+                    shared.push(s);
+                }
+            }
+        }
         let (lo, hi) = match panel.y_range {
             Some([a, b]) => (a, b.max(a + 1e-9)),
             None => {
@@ -324,7 +630,7 @@ fn draw_xy<DB: DrawingBackend>(
                 (lo - pad, hi + pad)
             }
         };
-        let mut chart = ChartBuilder::on(area)
+        let mut chart = ChartBuilder::on(&plot_area)
             .margin(8)
             .margin_right(24)
             .x_label_area_size(35)
@@ -333,12 +639,13 @@ fn draw_xy<DB: DrawingBackend>(
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
-            .x_desc(x_label)
+            .x_desc(fig.x_label.as_str())
             .y_desc(panel.y_label.as_str())
             .label_style(("sans-serif", 12))
             .draw()
             .map_err(|e| e.to_string())?;
-        if let Some([a, b]) = x_window {
+        if let Some(w) = &fig.window {
+            let [a, b] = w.range;
             chart
                 .draw_series(std::iter::once(Rectangle::new(
                     [(a, lo), (b, hi)],
@@ -346,41 +653,56 @@ fn draw_xy<DB: DrawingBackend>(
                 )))
                 .map_err(|e| e.to_string())?;
         }
+        for m in &fig.marks {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(m.x, lo), (m.x, hi)],
+                    4,
+                    4,
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())?;
+        }
         for s in &panel.series {
-            let c = if s.style == LineStyle::Bound {
-                BLACK
-            } else {
-                COLORS[s.color % COLORS.len()]
-            };
+            let c = series_color(s);
             let pts: Vec<(f64, f64)> =
                 s.x.iter()
                     .copied()
                     .zip(s.y.iter().copied())
                     .filter(|(x, y)| x.is_finite() && y.is_finite())
                     .collect();
-            let width = match s.style {
-                LineStyle::Dashed => 1,
-                LineStyle::Bound => 3,
-                _ => 2,
-            };
-            let style = c.stroke_width(width);
-            let anno = match s.style {
-                LineStyle::Dashed | LineStyle::Bound => chart
-                    .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))
-                    .map_err(|e| e.to_string())?,
-                _ => chart
-                    .draw_series(LineSeries::new(pts.clone(), style))
-                    .map_err(|e| e.to_string())?,
-            };
-            if !s.label.is_empty() {
-                let dashed = matches!(s.style, LineStyle::Dashed | LineStyle::Bound);
-                anno.label(s.label.as_str()).legend(move |(x, y)| {
-                    if dashed {
-                        PathElement::new(vec![(x, y), (x + 7, y)], style)
-                    } else {
-                        PathElement::new(vec![(x, y), (x + 16, y)], style)
+            let style = c.stroke_width(series_width(s));
+            let inside = matches!(slot, LegendSlot::Inside(_));
+            match s.style {
+                LineStyle::HollowMarkers => {
+                    let anno = chart
+                        .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.stroke_width(2))))
+                        .map_err(|e| e.to_string())?;
+                    if inside && !s.label.is_empty() {
+                        anno.label(s.label.as_str())
+                            .legend(move |(x, y)| Circle::new((x + 8, y), 4, c.stroke_width(2)));
                     }
-                });
+                }
+                _ => {
+                    let anno = match s.style {
+                        LineStyle::Dashed | LineStyle::Bound => chart
+                            .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))
+                            .map_err(|e| e.to_string())?,
+                        _ => chart
+                            .draw_series(LineSeries::new(pts.clone(), style))
+                            .map_err(|e| e.to_string())?,
+                    };
+                    if inside && !s.label.is_empty() {
+                        let dashed = matches!(s.style, LineStyle::Dashed | LineStyle::Bound);
+                        anno.label(s.label.as_str()).legend(move |(x, y)| {
+                            if dashed {
+                                PathElement::new(vec![(x, y), (x + 7, y)], style)
+                            } else {
+                                PathElement::new(vec![(x, y), (x + 16, y)], style)
+                            }
+                        });
+                    }
+                }
             }
             if s.style == LineStyle::Markers {
                 chart
@@ -404,14 +726,16 @@ fn draw_xy<DB: DrawingBackend>(
                 }
             }
         }
-        if panel.series.iter().any(|s| !s.label.is_empty()) {
+        if let LegendSlot::Inside(pos) = slot {
             chart
                 .configure_series_labels()
-                .position(match panel.legend {
-                    LegendPosition::UpperRight => SeriesLabelPosition::UpperRight,
+                .position(match pos {
                     LegendPosition::UpperLeft => SeriesLabelPosition::UpperLeft,
                     LegendPosition::LowerLeft => SeriesLabelPosition::LowerLeft,
                     LegendPosition::LowerRight => SeriesLabelPosition::LowerRight,
+                    LegendPosition::UpperRight | LegendPosition::Outside => {
+                        SeriesLabelPosition::UpperRight
+                    }
                 })
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
@@ -419,8 +743,32 @@ fn draw_xy<DB: DrawingBackend>(
                 .draw()
                 .map_err(|e| e.to_string())?;
         }
+        if let Some(strip) = strip {
+            draw_legend_entries(&strip.margin(30, 0, 0, 0), &labelled)?;
+        }
+    }
+    if let Some(LegendSlot::FreeCell(r, c)) =
+        slots.iter().find(|s| matches!(s, LegendSlot::FreeCell(..)))
+    {
+        let cell = &areas[r * cols + c];
+        draw_legend_entries(&cell.margin(30, 0, 70, 0), &shared)?;
     }
     root.present().map_err(|e| e.to_string())
+}
+
+/// An x–y figure ([`XyFigure`]): panels sharing the x axis, each series with its own x values,
+/// with an optional labelled shaded window and labelled vertical marks.
+///
+/// # Errors
+/// [`PlotError`] naming the file.
+pub fn xy_figure(path: &Path, fig: &XyFigure) -> Result<(), PlotError> {
+    register_font();
+    let (rows, cols) = grid_of(fig.panels.len());
+    let size = match rows {
+        0 | 1 => (1000, 620),
+        _ => (if cols > 1 { 1400 } else { 900 }, 80 + 230 * rows as u32),
+    };
+    render!(path, size, draw_xy(fig))
 }
 
 /// An x–y line chart of one or more panels sharing the x axis (`x_label`), each series with its
@@ -435,12 +783,101 @@ pub fn xy_chart(
     panels: &[XyPanel],
     x_window: Option<[f64; 2]>,
 ) -> Result<(), PlotError> {
-    register_font();
-    let cols = if panels.len() > 4 { 2 } else { 1 };
-    let rows = panels.len().div_ceil(cols) as u32;
-    let size = match rows {
-        0 | 1 => (1000, 620),
-        _ => (if cols > 1 { 1400 } else { 900 }, 80 + 230 * rows),
-    };
-    render!(path, size, draw_xy(title, x_label, panels, x_window))
+    xy_figure(
+        path,
+        &XyFigure {
+            title: title.to_string(),
+            x_label: x_label.to_string(),
+            panels: panels.to_vec(),
+            window: x_window.map(|range| XWindow {
+                range,
+                label: String::new(),
+            }),
+            marks: Vec::new(),
+        },
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_diverging_scale_is_centred_on_zero_and_symmetric() {
+        // A downdraft section: −12 to +41 m/s. The bar spans ±41, zero is white, ±v mirror.
+        let z = vec![vec![-12.0, 0.0, 41.0], vec![5.0, -3.0, f64::NAN]];
+        let (lo, hi) = color_range(&z, ColorScale::Diverging);
+        assert_eq!((lo, hi), (-41.0, 41.0));
+        assert_eq!(
+            scale_color(0.0, lo, hi, ColorScale::Diverging),
+            RGBColor(247, 247, 247)
+        );
+        let lum = |c: RGBColor| u32::from(c.0) + u32::from(c.1) + u32::from(c.2);
+        for v in [1.0, 5.0, 12.0, 30.0, 41.0] {
+            let (p, n) = (
+                scale_color(v, lo, hi, ColorScale::Diverging),
+                scale_color(-v, lo, hi, ColorScale::Diverging),
+            );
+            assert!(
+                p.0 > p.2 && n.2 > n.0,
+                "red above zero, blue below: {p:?} {n:?}"
+            );
+            // Equal magnitudes are equally far from white.
+            let (dp, dn) = (741 - lum(p) as i64, 741 - lum(n) as i64);
+            assert!(dp > 0 && dn > 0);
+            let t = v / 41.0;
+            let want_p = (741.0 - (178.0 + 24.0 + 43.0)) * t;
+            let want_n = (741.0 - (33.0 + 102.0 + 172.0)) * t;
+            assert!((dp as f64 - want_p).abs() <= 3.0 && (dn as f64 - want_n).abs() <= 3.0);
+        }
+        // The sequential scale keeps the data's range.
+        assert_eq!(color_range(&z, ColorScale::Sequential), (-12.0, 41.0));
+    }
+
+    fn labelled(n: usize, legend: LegendPosition) -> Vec<XyPanel> {
+        (0..n)
+            .map(|_| XyPanel {
+                series: vec![XySeries {
+                    label: "a".into(),
+                    x: vec![0.0, 1.0],
+                    y: vec![0.0, 1.0],
+                    ..Default::default()
+                }],
+                legend,
+                ..Default::default()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn outside_legends_go_to_the_free_cell_or_a_strip_never_over_the_data() {
+        // Five panels on a 3 × 2 grid: the sixth cell is free and takes every legend.
+        assert_eq!(grid_of(5), (3, 2));
+        let s = legend_slots(&labelled(5, LegendPosition::Outside));
+        assert!(s.iter().all(|s| *s == LegendSlot::FreeCell(2, 1)), "{s:?}");
+        // Four panels fill their grid: a strip beside each.
+        let s = legend_slots(&labelled(4, LegendPosition::Outside));
+        assert!(s.iter().all(|s| *s == LegendSlot::Strip), "{s:?}");
+        // Inside legends stay in their corner; unlabelled panels get none.
+        let mut p = labelled(2, LegendPosition::LowerLeft);
+        p[1].series[0].label.clear();
+        assert_eq!(
+            legend_slots(&p),
+            vec![
+                LegendSlot::Inside(LegendPosition::LowerLeft),
+                LegendSlot::None
+            ]
+        );
+        // A strip leaves most of the panel to the plot.
+        let a = XySeries {
+            label: "daemon (onnx:policies/ar-ppo-ops.onnx) over MAVLink".into(),
+            ..Default::default()
+        };
+        assert_eq!(strip_width(&[&a], 700), 315, "at most 45 % of the panel");
+        let short = XySeries {
+            label: "lever".into(),
+            ..Default::default()
+        };
+        assert_eq!(strip_width(&[&short, &a], 2000), 50 + 7 * 51);
+    }
 }

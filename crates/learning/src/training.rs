@@ -6,6 +6,7 @@
 use crate::learn::export;
 use crate::learn::ppo::{IterationLog, TrainConfig, Trainer, TrainerState};
 use serde::{Deserialize, Serialize};
+use shearguard_core::fsutil::write_atomic;
 use shearguard_core::scenario::{Scenario, TrainingMixture};
 use shearguard_guidance::format::onnx;
 use shearguard_guidance::format::policy::PolicyError;
@@ -22,14 +23,16 @@ pub enum TrainError {
     /// Export.
     #[error(transparent)]
     Policy(#[from] PolicyError),
+    /// The run-time assurance envelope of the final policy.
+    #[error(transparent)]
+    Envelope(#[from] export::EnvelopeStampError),
     /// A file.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// Cause.
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A demonstrations file that cannot be read or was made for another run (never
     /// overwritten).
@@ -95,6 +98,9 @@ pub struct RunFiles {
     pub eval_every: u64,
     /// Training-distribution draws per evaluation.
     pub eval_episodes: usize,
+    /// Training-distribution draws the final policy flies for its run-time assurance envelope
+    /// ([`export::stamp_envelope`]; default [`export::ENVELOPE_EPISODES`]).
+    pub envelope_episodes: usize,
     /// The warm start's demonstrations (`NAME.demos.json`): read when the file exists and was
     /// made for this mixture, environment and warm start, else flown and written.
     pub demonstrations: PathBuf,
@@ -119,6 +125,7 @@ impl RunFiles {
             zero_shot: None,
             eval_every: 10,
             eval_episodes: 16,
+            envelope_episodes: export::ENVELOPE_EPISODES,
             demonstrations: with("demos.json"),
             warm_start_report: with("bc.json"),
         }
@@ -196,7 +203,7 @@ fn warm_start(
         Err(source) => {
             return Err(TrainError::Io {
                 path: path.clone(),
-                source,
+                cause: source,
             });
         }
         Ok(text) => {
@@ -287,14 +294,17 @@ fn warm_start(
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
     move |source| TrainError::Io {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     }
 }
 
-/// Write `bytes` to `path` atomically ([`shearguard_core::fsutil::write_atomic`]).
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
-    shearguard_core::fsutil::write_atomic(path, bytes)
-        .map_err(|(path, source)| TrainError::Io { path, source })
+impl From<shearguard_core::fsutil::WriteError> for TrainError {
+    fn from(e: shearguard_core::fsutil::WriteError) -> Self {
+        TrainError::Io {
+            path: e.path,
+            cause: e.cause,
+        }
+    }
 }
 
 /// The learning curve as CSV (one row per iteration; η by feature name).
@@ -380,14 +390,7 @@ pub fn current_policy(
     name: &str,
 ) -> shearguard_guidance::format::policy::PolicyNet {
     let (lo, hi) = shearguard_guidance::format::obs::action_bounds(&scenario.aircraft.profile);
-    let rms = &t.learner.agent.obs_rms;
-    let envelope: Vec<[f64; 2]> = rms
-        .min
-        .iter()
-        .zip(&rms.max)
-        .map(|(a, b)| [*a, *b])
-        .collect();
-    let mut extra = vec![
+    let extra = vec![
         ("iterations", t.learner.iteration.to_string()),
         ("global_step", t.learner.global_step.to_string()),
         (
@@ -395,18 +398,10 @@ pub fn current_policy(
             serde_json::to_string(&t.learner.log.last().map(|l| l.eta)).expect("eta serialises"),
         ),
     ];
-    // The per-input ranges the rollouts saw: the envelope the run-time assurance monitor
-    // checks (`shearguard_guidance::control::rta::ENVELOPE_KEY`).
-    if !envelope.is_empty()
-        && envelope
-            .iter()
-            .all(|r| r[0].is_finite() && r[1].is_finite())
-    {
-        extra.push((
-            shearguard_guidance::control::rta::ENVELOPE_KEY,
-            serde_json::to_string(&envelope).expect("finite ranges serialise"),
-        ));
-    }
+    // No envelope here: the run's file gets the one derived from the states the final policy
+    // reaches on training draws (`export::stamp_envelope`, in `run_mixture`). The rollouts'
+    // min/max took in every stall's last state and every exploration excursion (roll ±π,
+    // 15–144 m/s on `ar-ppo-ops`) and checked almost nothing.
     let meta = export::metadata(&t.learner.cfg, name, &extra);
     export::policy_net(&t.learner.agent, t.learner.cfg.env.layout, lo, hi, meta)
 }
@@ -548,7 +543,7 @@ pub fn run_mixture(
         })?;
         write_atomic(&files.checkpoint, &json)?;
         write_atomic(&files.curve, curve_csv(&t.learner.log).as_bytes())?;
-        write_atomic(&files.evals, evals_csv(evals).as_bytes())
+        Ok(write_atomic(&files.evals, evals_csv(evals).as_bytes())?)
     };
     while !t.finished() {
         let log = t.iterate();
@@ -564,7 +559,15 @@ pub fn run_mixture(
             save(&t, &evals, wall)?;
         }
     }
-    let net = current_policy(&t, mixture.first(), &files.scenario_name);
+    let mut net = current_policy(&t, mixture.first(), &files.scenario_name);
+    export::stamp_envelope(
+        &mut net,
+        mixture,
+        t.learner.cfg.env,
+        &export::envelope_seeds(t.learner.cfg.seed, files.envelope_episodes.max(1)),
+        &shearguard_guidance::control::rta::EnvelopeRule::default(),
+        t.learner.cfg.ppo.threads,
+    )?;
     let bytes = onnx::to_onnx_bytes(&net)?;
     write_atomic(&files.out, &bytes)?;
     Ok(RunResult {
@@ -786,7 +789,7 @@ pub fn learning_figures(
     for ext in ["png", "svg"] {
         xy_chart(
             &out.join(format!("learning-curves.{ext}")),
-            "Learning curves on the 15 m/s training distribution (cf. the seed's Fig. 4)",
+            "Learning curves on the 15 m/s training distribution (cf. the paper's Fig. 4)",
             "environment steps (millions)",
             &panels,
             None,
@@ -1074,6 +1077,7 @@ mod tests {
         let mut files = RunFiles::for_policy(&dir.join("p.onnx"), "paper-nominal");
         files.resume = false;
         files.eval_episodes = 1;
+        files.envelope_episodes = 2;
         let mut quiet = |_: &Trainer, _: &IterationLog, _: Option<&EvalPoint>| {};
         // Flown and written.
         let a = run_mixture(&mixture, cfg(1), &files, &mut quiet).unwrap();

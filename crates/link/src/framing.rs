@@ -23,7 +23,7 @@
 //! the unit right after its declared length), otherwise as [`DecodeCounts::bad_frame`]. A CRC-valid
 //! frame whose payload does not decode (an enum value the dialect lacks) is
 //! [`DecodeCounts::decode_errors`], one per frame. rust-mavlink's own reader drops both kinds
-//! silently (`shared/reference/mavlink.md` §0.3); here they are counted.
+//! silently (docs/mavlink.md#links-and-routing); here they are counted.
 //!
 //! Signed frames (v2, incompat flag 0x01) carry a 13-byte trailer; with a [`Signer`] the
 //! decoder applies its verdict ([`Verdict`]) and counts rejections; without one, signed and

@@ -15,7 +15,7 @@
 //!   routing between them (what the vehicle and the daemon run on).
 //!
 //! The dialect is `ardupilotmega` (it includes `common`, and has WIND and AOA_SSA), built with
-//! `mav2-message-extensions` and `mav2-message-signing` (see `shared/reference/mavlink.md`).
+//! `mav2-message-extensions` and `mav2-message-signing` (see docs/mavlink.md#the-mavlink-interface-of-the-advisory-daemon).
 //! Identity: the simulated vehicle is system [`VEHICLE_SYSTEM_ID`], component
 //! [`AUTOPILOT_COMPONENT_ID`]; the daemon is component [`COMPANION_COMPONENT_ID`] of the same
 //! system.

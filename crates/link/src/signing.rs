@@ -26,7 +26,7 @@
 //!
 //! rust-mavlink 0.21 has signing too, but it reports only accept/reject (no counters, no
 //! distinction between forged and replayed frames, no per-message allow-list; see
-//! `shared/reference/mavlink.md` §7.2), so this module implements the spec with `sha2`; its
+//! docs/mavlink.md#signing), so this module implements the spec with `sha2`; its
 //! output is checked against pymavlink (`tests/oracles/link_oracle.py`) and against
 //! rust-mavlink's signature function (tests below).
 
@@ -52,12 +52,12 @@ pub const TIMESTAMP_MAX: u64 = (1 << 48) - 1;
 #[non_exhaustive]
 pub enum SigningError {
     /// The key file cannot be read.
-    #[error("signing key file {file}: {source}")]
+    #[error("signing key file {file}: {cause}")]
     Read {
         /// The file.
         file: PathBuf,
         /// Why.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The key file holds something else than a key.
     #[error(
@@ -106,7 +106,7 @@ impl SigningKey {
     pub fn load(path: &Path) -> Result<Self, SigningError> {
         let bytes = std::fs::read(path).map_err(|source| SigningError::Read {
             file: path.to_path_buf(),
-            source,
+            cause: source,
         })?;
         Self::parse(&bytes, path)
     }

@@ -65,15 +65,14 @@ const CHUNK: usize = 64 * 1024;
 #[derive(Debug, thiserror::Error)]
 pub enum TlogError {
     /// Reading or writing failed.
-    #[error("{path}: I/O error at byte offset {offset}: {source}")]
+    #[error("{path}: I/O error at byte offset {offset}: {cause}")]
     Io {
         /// The file (or the label given to the stream).
         path: String,
         /// Byte offset in the log where it happened.
         offset: u64,
         /// The error.
-        #[source]
-        source: io::Error,
+        cause: io::Error,
     },
     /// A message cannot be framed as asked.
     #[error("{path}: cannot write {message} (id {message_id}) at byte offset {offset}: {reason}")]
@@ -289,7 +288,7 @@ impl TlogWriter<BufWriter<File>> {
         let file = File::create(path).map_err(|source| TlogError::Io {
             path: name.clone(),
             offset: 0,
-            source,
+            cause: source,
         })?;
         Ok(Self::new(BufWriter::new(file), name))
     }
@@ -365,7 +364,7 @@ impl<W: Write> TlogWriter<W> {
             .map_err(|source| TlogError::Io {
                 path: self.path.clone(),
                 offset: self.offset,
-                source,
+                cause: source,
             })?;
         self.offset += record.len() as u64;
         self.records += 1;
@@ -455,7 +454,7 @@ impl<W: Write> TlogWriter<W> {
         self.inner.flush().map_err(|source| TlogError::Io {
             path: self.path.clone(),
             offset: self.offset,
-            source,
+            cause: source,
         })
     }
 
@@ -516,7 +515,7 @@ impl TlogReader<File> {
         let file = File::open(path).map_err(|source| TlogError::Io {
             path: name.clone(),
             offset: 0,
-            source,
+            cause: source,
         })?;
         Ok(Self::new(file, name))
     }
@@ -586,7 +585,7 @@ impl<R: Read> TlogReader<R> {
                     self.io_error = Some(TlogError::Io {
                         path: self.path.clone(),
                         offset: self.base + old as u64,
-                        source,
+                        cause: source,
                     });
                 }
             }

@@ -59,9 +59,9 @@ pub enum Phase {
     Takeoff,
 }
 
-/// One glideslope dot, rad: full scale ±0.7° is two dots (`envelope.md` §2).
+/// One glideslope dot, rad: full scale ±0.7° is two dots (docs/envelope.md#approach-before-the-warning).
 pub const GLIDESLOPE_DOT_RAD: f64 = 0.35 * std::f64::consts::PI / 180.0;
-/// One localizer dot, rad: full scale ±2.5° is two dots (a typical runway, `envelope.md` §2).
+/// One localizer dot, rad: full scale ±2.5° is two dots (a typical runway, docs/envelope.md#approach-before-the-warning).
 pub const LOCALIZER_DOT_RAD: f64 = 1.25 * std::f64::consts::PI / 180.0;
 /// Threshold crossing height of the ILS glidepath, m (50 ft).
 pub const DEFAULT_TCH_M: f64 = 15.24;
@@ -246,7 +246,7 @@ mod tests {
 
     #[test]
     fn reference_speeds_follow_the_published_vref30() {
-        // aircraft.md §6 / §10 fact 8: Vref30 = 1.23 VSR0 = 147 ± 4 kt at 64 t; V/VSR = 1.19 at
+        // docs/aircraft.md#reference-speeds / §10 fact 8: Vref30 = 1.23 VSR0 = 147 ± 4 kt at 64 t; V/VSR = 1.19 at
         // 75 m/s TAS / 500 m.
         let ac = Aircraft::b737_800("paper").unwrap();
         let s = reference_speeds(&ac);

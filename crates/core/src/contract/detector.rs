@@ -1,12 +1,12 @@
-//! The windshear warning: a fixed time (the seed's t = 10 s), or a detector on the instruments —
-//! the seed's energy-loss trigger (airspeed rate below a threshold while low) and the F-factor
+//! The windshear warning: a fixed time (the paper's t = 10 s), or a detector on the instruments —
+//! the paper's energy-loss trigger (airspeed rate below a threshold while low) and the F-factor
 //! (instantaneous and 1-km mean) — with hysteresis. Pure: no I/O, no clock.
 
 use super::Observation;
 use serde::{Deserialize, Serialize};
 
-/// Detector thresholds. Defaults: the seed's root trigger (V̇ < −2 m/s² and h < 300 m) and the
-/// F-factor levels of `wind.md` §4.2 (1-km mean ≥ 0.105 warning — an assumption flagged there;
+/// Detector thresholds. Defaults: the paper's root trigger (V̇ < −2 m/s² and h < 300 m) and the
+/// F-factor levels of docs/physics.md#thresholds (1-km mean ≥ 0.105 warning — an assumption flagged there;
 /// instantaneous ≥ 0.15 sustained), armed below 1500 ft radio altitude.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -199,7 +199,7 @@ mod tests {
     #[test]
     fn detector_triggers_holds_and_clears_with_hysteresis() {
         let mut w = WarningState::new(Warning::Detector(DetectorConfig::default()));
-        // Energy loss high up: the seed's trigger needs h < 300 m.
+        // Energy loss high up: the paper's trigger needs h < 300 m.
         assert_eq!(w.update(&obs(1.0, 400.0, -3.0, 0.0, 0.0)), None);
         assert_eq!(w.update(&obs(1.1, 250.0, -3.0, 0.0, 0.0)), Some(1.1));
         assert_eq!(w.trigger(), Some(Trigger::EnergyLoss));

@@ -2,7 +2,7 @@
 //! rate damping and anti-windup), a rotation ramp, wings-level / heading hold on the ailerons,
 //! and a yaw damper on the rudder.
 //!
-//! Sign conventions (DESIGN.md): elevator positive trailing edge down (nose down), so a pull-up
+//! Sign conventions (docs/physics.md#frames-units-and-sign-conventions): elevator positive trailing edge down (nose down), so a pull-up
 //! is negative elevator; aileron positive rolls right; rudder positive yaws nose left.
 //!
 //! Gains were chosen on the linearised 737-800 at the approach trim (Mδe ≈ −0.68 s⁻²,

@@ -147,12 +147,12 @@ pub trait Controller: Send {
     }
 }
 
-/// The height below which the warning's thrust rule applies (issue 12 §2: 1,000 ft above the
+/// The height below which the warning's thrust rule applies (1,000 ft above the
 /// runway), m.
 pub const THRUST_RULE_HEIGHT_M: f64 = 304.8;
 
 /// What a run-time assurance monitor did during one episode: the columns of a campaign's
-/// `metrics.csv` (issue 12 §2).
+/// `metrics.csv`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct AssuranceCounts {
     /// Interventions: hand-overs to the recovery function, entries into the α protection and

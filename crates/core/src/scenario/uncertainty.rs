@@ -1,4 +1,4 @@
-//! Issue 11 §3 in scenario and suite files: model and sensor uncertainty.
+//! Model and sensor uncertainty in scenario and suite files.
 //!
 //! * `[model]` (a [`ModelUncertainty`]): the fixed perturbation of the aircraft a scenario flies
 //!   (mass with the airspeed kept at the same multiple of V_ref, CG, scale factors, engine lag,
@@ -14,7 +14,7 @@
 use super::{GridFile, RandomizeFile, ScenarioError, ScenarioFile, SuiteCase, field_err};
 use crate::contract::sensing::{SensorConfig, SensorMode};
 use crate::sim::aircraft::Aircraft;
-use crate::sim::uncertainty::{self, ModelUncertainty};
+use crate::sim::perturbation::{self, ModelUncertainty};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -145,7 +145,7 @@ pub fn model_error_label(m: &ModelUncertainty) -> String {
 
 /// The aircraft with `[model]` applied, and the initial condition with the airspeed at the same
 /// multiple of V_ref when `[model] mass_kg` changes the mass (V_ref = 1.23 V_SR from the stall
-/// model's CLmax: `sim::uncertainty::vref_eas_mps`).
+/// model's CLmax: `sim::perturbation::vref_eas_mps`).
 ///
 /// # Errors
 /// [`ScenarioError::Field`] naming `model.KEY`.
@@ -166,7 +166,7 @@ pub fn apply_model(
         // An airspeed the file states keeps its multiple of V_ref; an airspeed derived from the
         // approach speeds (absent) follows the perturbed mass by itself.
         if let Some(v) = initial.airspeed_mps.as_mut() {
-            *v *= uncertainty::vref_eas_mps(&perturbed) / uncertainty::vref_eas_mps(&aircraft);
+            *v *= perturbation::vref_eas_mps(&perturbed) / perturbation::vref_eas_mps(&aircraft);
         }
     }
     Ok((perturbed, initial))

@@ -1,7 +1,7 @@
 //! Actuators and engines: discrete, exact per-step updates outside the RK4 stages.
 //!
 //! Surfaces are pure rate limiters with position limits (exact for a rate limit). The engine is
-//! either the seed's first-order lag (exact exponential update) or JSBSim's FGSpoolUp law. Both
+//! either the paper's first-order lag (exact exponential update) or JSBSim's FGSpoolUp law. Both
 //! are updated once per physics step, before the rigid-body RK4 step, and held over it; the
 //! thrust still varies inside the step with density and Mach. Holding them makes the coupled
 //! integration first order in dt while a surface moves (measured: halving dt from 0.01 s changes
@@ -188,7 +188,7 @@ mod tests {
         t
     }
 
-    /// aircraft.md §10 fact 15: idle → 95 % of the increment in 4–5.5 s (published law, about
+    /// docs/aircraft.md#checks-against-published-facts fact 15: idle → 95 % of the increment in 4–5.5 s (published law, about
     /// 5.3 s at sea level), not instantaneous; from ~30 % thrust in 1.5–3 s.
     #[test]
     fn jsbsim_spool_meets_certification_like_response() {
@@ -203,7 +203,7 @@ mod tests {
         assert!((1.5..=3.0).contains(&t), "30%->95% in {t} s");
     }
 
-    /// The seed's first-order lag: 95 % after 3τ = 7.5 s (τ = 2.5 s), exactly.
+    /// The paper's first-order lag: 95 % after 3τ = 7.5 s (τ = 2.5 s), exactly.
     #[test]
     fn paper_lag_is_first_order_with_tau_2_5_s() {
         let t = time_to_fraction("paper", 0.1, 0.95);

@@ -235,7 +235,7 @@ mod tests {
             let sr = (cl_static(&ac, j + 2.0 * h) - cl_static(&ac, j + h)) / h;
             assert!((sl - sr).abs() < 1e-2, "slope kink at {j}: {sl} vs {sr}");
         }
-        // aircraft.md §10 fact 7: CL peaks between 13 and 17 deg and falls beyond the peak.
+        // docs/aircraft.md#checks-against-published-facts fact 7: CL peaks between 13 and 17 deg and falls beyond the peak.
         let mut best = (0.0, f64::MIN);
         for i in 0..3000 {
             let a = (i as f64 * 0.01).to_radians();

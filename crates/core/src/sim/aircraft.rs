@@ -171,7 +171,7 @@ pub struct EngineFile {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EngineModel {
-    /// The seed's law: engine setting lags the throttle with a first-order time constant, and
+    /// The paper's law: engine setting lags the throttle with a first-order time constant, and
     /// thrust = setting × maximum available thrust.
     FirstOrderLag,
     /// JSBSim FGSpoolUp: N2 rate 90/(BPR+3) %/s / (1 + 3(1 − n)³ + (1 − σ)), spool-down faster;

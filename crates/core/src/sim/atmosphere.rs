@@ -81,7 +81,7 @@ mod tests {
     use super::*;
     use crate::units::mps_to_kt;
 
-    /// aircraft.md §10 fact 1.
+    /// docs/aircraft.md#checks-against-published-facts fact 1.
     #[test]
     fn isa_at_500_m_matches_published_values() {
         let a = isa(500.0);

@@ -12,7 +12,7 @@
 //!
 //! Two equivalent forms of the translational equations are implemented:
 //!
-//! * [`EomForm::AirRelative`] — the seed paper's body-axis equations for the velocity relative to
+//! * [`EomForm::AirRelative`] — the paper's body-axis equations for the velocity relative to
 //!   the air mass V: `V̇ = F/m + g_B − ω × (V + W_B) − Ẇ_B`, where `W_B` is the wind in body
 //!   axes and `Ẇ_B = d(W_B)/dt = C_BN·Ẇ_N − ω × W_B`, with `Ẇ_N = J·ṗ + ∂W/∂t` the total rate of
 //!   the wind along the flight path (J the wind's spatial Jacobian); the navigation equation is
@@ -20,11 +20,11 @@
 //! * [`EomForm::Inertial`] (default) — integrates the velocity over the ground `v_B`:
 //!   `v̇_B = F/m + g_B − ω × v_B`, `ṗ = C_NB·v_B`, with the wind entering only through air data
 //!   (`V = v_B − W_B`), as JSBSim does. It needs one wind evaluation per stage. Substituting
-//!   `V = v_B − W_B` into the seed's form gives exactly this one; a test integrates both on a
+//!   `V = v_B − W_B` into the paper's form gives exactly this one; a test integrates both on a
 //!   downburst and compares.
 //!
 //! Rotational equations with the full inertia tensor including Ixz: `ω̇ = I⁻¹(M − ω × Iω)`
-//! (the seed's Γ = IxIz − Ixz² expansion). Attitude: `q̇ = ½ q ⊗ (0, ω)`.
+//! (the paper's Γ = IxIz − Ixz² expansion). Attitude: `q̇ = ½ q ⊗ (0, ω)`.
 
 use super::actuators::ActuatorState;
 use super::aero::{self, AirData, Coefficients, SurfacePositions};
@@ -47,7 +47,7 @@ pub enum EomForm {
     /// Velocity over the ground; wind only through air data. One wind evaluation per stage.
     #[default]
     Inertial,
-    /// The seed's air-relative form with the wind-rate term Ẇ (needs the wind gradient).
+    /// The paper's air-relative form with the wind-rate term Ẇ (needs the wind gradient).
     AirRelative,
 }
 
@@ -273,7 +273,7 @@ pub fn derivative(
     let v_dot = match ctx.form {
         EomForm::Inertial => accel - w.cross(&v_int),
         EomForm::AirRelative => {
-            // The seed's form: V̇ = F/m + g − ω×(V + W_B) − Ẇ_B, Ẇ_B = C_BN Ẇ_N − ω×W_B.
+            // The paper's form: V̇ = F/m + g − ω×(V + W_B) − Ẇ_B, Ẇ_B = C_BN Ẇ_N − ω×W_B.
             let wind_rate_ned = wind.wind_rate_along_path_ned_mps2(&p_ned, &v_ned, t_s);
             let wind_rate_body = body_from_ned * wind_rate_ned - w.cross(&wind_body);
             accel - w.cross(&(v_int + wind_body)) - wind_rate_body

@@ -13,11 +13,11 @@ pub mod aero;
 pub mod aircraft;
 pub mod atmosphere;
 pub mod eom;
-pub mod modes;
+pub mod linear_modes;
 mod peaks;
+pub mod perturbation;
 pub mod run;
 pub mod trim;
-pub mod uncertainty;
 
 use crate::frames::{self, Euler};
 use crate::wind::{WindField, WindStepContext};
@@ -34,7 +34,7 @@ pub struct OutcomeRules {
     pub crash_height_m: f64,
     /// α at or above which the aircraft has stalled, rad (the profile's by default).
     pub stall_alpha_rad: f64,
-    /// End the episode on a stall (the seed does: its P_violation terminates).
+    /// End the episode on a stall (the paper does: its P_violation terminates).
     pub terminate_on_stall: bool,
 }
 
@@ -77,7 +77,9 @@ impl SimConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Outcome {
-    /// Still flying.
+    /// Still flying; at the end of an episode, survived to the time limit. Written `survived`
+    /// (see [`Outcome::label`]); `running`, its name before, is still read.
+    #[serde(rename = "survived", alias = "running")]
     Running,
     /// Height at or below the crash height.
     Crashed,
@@ -92,6 +94,38 @@ impl Outcome {
     /// Whether the episode has ended.
     pub fn is_terminal(self) -> bool {
         self != Outcome::Running
+    }
+
+    /// The one user-facing name of an outcome, on the terminal, in `--json`, in `metrics.csv`
+    /// and in figure titles: `survived`, `crashed`, `stalled`, `diverged` (serde writes the
+    /// same).
+    pub fn label(self) -> &'static str {
+        match self {
+            Outcome::Running => "survived",
+            Outcome::Crashed => "crashed",
+            Outcome::Stalled => "stalled",
+            Outcome::Diverged => "diverged",
+        }
+    }
+
+    /// The outcome a [`Outcome::label`] names; `running` (the name of `survived` in files
+    /// written before) is read as `survived`.
+    pub fn from_label(s: &str) -> Option<Self> {
+        [
+            Outcome::Running,
+            Outcome::Crashed,
+            Outcome::Stalled,
+            Outcome::Diverged,
+        ]
+        .into_iter()
+        .find(|o| o.label() == s)
+        .or((s == "running").then_some(Outcome::Running))
+    }
+}
+
+impl std::fmt::Display for Outcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.label())
     }
 }
 
@@ -482,4 +516,35 @@ fn f_factor_from_rates(
         -wind_ned_mps.z,
         v,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Outcome;
+
+    /// One name per outcome: the label, Display and serde agree; `running` is still read.
+    #[test]
+    fn outcome_has_one_name_everywhere() {
+        for (o, name) in [
+            (Outcome::Running, "survived"),
+            (Outcome::Crashed, "crashed"),
+            (Outcome::Stalled, "stalled"),
+            (Outcome::Diverged, "diverged"),
+        ] {
+            assert_eq!(o.label(), name);
+            assert_eq!(o.to_string(), name);
+            assert_eq!(serde_json::to_string(&o).unwrap(), format!("\"{name}\""));
+            assert_eq!(Outcome::from_label(name), Some(o));
+            assert_eq!(
+                serde_json::from_str::<Outcome>(&format!("\"{name}\"")).unwrap(),
+                o
+            );
+        }
+        assert_eq!(Outcome::from_label("running"), Some(Outcome::Running));
+        assert_eq!(
+            serde_json::from_str::<Outcome>("\"running\"").unwrap(),
+            Outcome::Running
+        );
+        assert_eq!(Outcome::from_label("Running"), None);
+    }
 }

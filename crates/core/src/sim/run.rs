@@ -1,6 +1,6 @@
 //! Episodes: the simulator stepped at the physics rate, a controller called at the control rate
 //! (10 Hz by default), and the trajectory recorded at the record rate (10 Hz), with the trailing
-//! 1-km mean F-factor. Also the trajectory CSV of DESIGN.md.
+//! 1-km mean F-factor. Also the trajectory CSV of docs/physics.md#frames-units-and-sign-conventions.
 
 use super::actuators::Controls;
 use super::{Metrics, Outcome, Simulator, Snapshot};

@@ -3,7 +3,7 @@
 //! # Model
 //! Frozen turbulence (Taylor): the spatial Dryden spectra are sampled at the true airspeed `V`,
 //! so each channel is a shaping filter with time constant `τ = L/V` driven by unit-intensity
-//! white noise (`shared/reference/wind.md` §3.1–3.3):
+//! white noise (docs/physics.md#dryden-turbulence):
 //!
 //! ```text
 //! H_u(s) = σ_u √(2τ_u) / (1 + τ_u s)

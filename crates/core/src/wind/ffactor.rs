@@ -4,7 +4,7 @@
 //! F = Ẇx/g − W_h/V
 //! ```
 //!
-//! (`shared/reference/wind.md` §4.1): `W_x` is the horizontal wind along the aircraft's
+//! (docs/physics.md#definition): `W_x` is the horizontal wind along the aircraft's
 //! horizontal **air-velocity** direction (m/s, positive for a tailwind), `Ẇx` its rate of change
 //! as the aircraft experiences it (the total derivative along the path, m/s²), `W_h` the
 //! vertical wind (m/s, positive **up**, `= −wind_D`), `V` the true airspeed (m/s) and

@@ -70,7 +70,7 @@ pub trait WindField: Send + Sync + std::fmt::Debug {
     }
 
     /// Total rate of change of the wind seen by a point moving with ground velocity
-    /// `velocity_ned_mps`: `Ẇ = J·v + ∂W/∂t`, NED, m/s² (the seed's wind-rate term before it is
+    /// `velocity_ned_mps`: `Ẇ = J·v + ∂W/∂t`, NED, m/s² (the paper's wind-rate term before it is
     /// transformed to body axes).
     fn wind_rate_along_path_ned_mps2(
         &self,

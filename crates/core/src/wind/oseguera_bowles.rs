@@ -3,7 +3,7 @@
 //!
 //! Source: R. M. Oseguera and R. L. Bowles, "A simple, analytic 3-dimensional downburst model
 //! based on boundary layer stagnation flow", NASA TM-100632, 1988 (equations as transcribed by
-//! two independent public codes; see `shared/reference/wind.md` §2.1). In cylindrical
+//! two independent public codes; see docs/physics.md#oseguera-bowles-downburst). In cylindrical
 //! coordinates about the burst axis, with `h` the height above ground (m, up), `u` the radial
 //! wind (m/s, positive outward) and `w` the vertical wind (m/s, positive up):
 //!

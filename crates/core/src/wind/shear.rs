@@ -7,7 +7,7 @@
 //! with `W20` the wind speed at 20 ft AGL and `z0` the surface roughness length: 0.15 ft
 //! (0.04572 m) for Category C (terminal: approach, landing, take-off) flight phases and 2 ft
 //! otherwise (MIL-F-8785C §3.7.2.3, as implemented by MathWorks' "Wind Shear Model" block;
-//! `shared/reference/wind.md` §3.4).
+//! docs/physics.md#mean-wind-shear-profile).
 //!
 //! Near the ground the height is clipped, `h → max(h, z0)`, so the speed is exactly 0 at and
 //! below `h = z0` (4.6 cm for Category C), including below ground, and finite everywhere. The

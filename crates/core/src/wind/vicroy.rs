@@ -3,7 +3,7 @@
 //!
 //! Source: D. D. Vicroy, "A simple, analytical, axisymmetric microburst model for downdraft
 //! estimation", NASA TM-104053, 1991 (journal version *J. Aircraft* 29(6), 1992); equations as
-//! implemented in public code, see `shared/reference/wind.md` §2.2. With `h` the height above
+//! implemented in public code, see docs/physics.md#vicroy-downburst. With `h` the height above
 //! ground (m, up), `u` radial (m/s, outward), `w` vertical (m/s, up), `q = (r/r_p)^{2α}`:
 //!
 //! ```text

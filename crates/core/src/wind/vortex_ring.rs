@@ -2,7 +2,7 @@
 //! mirror image in the ground plane, with the exact (elliptic-integral) or Ivan's rational kernel
 //! and an optional divergence-free "ψ-Rankine" core; and a Schultz-type sum of several rings.
 //!
-//! Reference: `shared/reference/wind.md` §1.
+//! Reference: docs/physics.md#vortex-ring-microburst.
 //!
 //! # Conventions
 //! - Cylindrical coordinates about the ring axis: `r` ≥ 0 is the horizontal distance from the
@@ -22,7 +22,7 @@
 //! velocity is `u = −(1/r)∂ψ/∂z`, `w = +(1/r)∂ψ/∂r`, so the field is solenoidal by construction.
 //! The ground is made impermeable by the image ring (`−Z`, `−Γ`), so `w(r, 0) = 0` exactly.
 //!
-//! Every velocity is computed by one generic chain-rule code path (wind.md §1.10) from `r1e`,
+//! Every velocity is computed by one generic chain-rule code path (docs/physics.md#stream-function) from `r1e`,
 //! `r2` and `F(λ)`, `F′(λ)` (and `F″` for the analytic Jacobian). The core option B replaces `r1`
 //! by `r1e = R_c·exp((r1²/R_c² − 1)/2)` inside `r1 < R_c`, which keeps the field exactly
 //! solenoidal inside the core and unchanged outside it. Within `r < 10⁻³·R` of the axis the closed
@@ -144,7 +144,7 @@ pub enum Core {
     /// kernel, ∝ r1^{−1/2} for Ivan's). Exactly at the filament the ring contributes zero.
     #[default]
     None,
-    /// Option B of wind.md §1.6, "ψ-Rankine": inside `r1 < radius_m` the stream function uses
+    /// Option B of docs/physics.md#core-model, "ψ-Rankine": inside `r1 < radius_m` the stream function uses
     /// `r1e = R_c·exp((r1²/R_c² − 1)/2)` instead of `r1`. Unchanged outside the core, exactly
     /// solenoidal, continuous velocity (gradient kinks at `r1 = R_c`); solid-body-like rotation
     /// inside in the locally 2-D limit. Requires `0 < radius_m < R`.
@@ -295,7 +295,7 @@ fn kernel_ivan<const SECOND: bool>(lam: f64, m: f64, q: f64) -> (f64, f64, f64) 
 }
 
 /// Derivatives of ψ for one ring (radius `radius`, height `height` — negative for the image —,
-/// circulation `gamma`) at `(r, h)`, by the generic chain rule of wind.md §1.10:
+/// circulation `gamma`) at `(r, h)`, by the generic chain rule of docs/physics.md#stream-function:
 /// `ψ_x = −(Γ/2π)[S_x F + S F′ λ_x]`, with `S = r1e + r2`, `λ = (r2 − r1e)/S`.
 ///
 /// `rc` is the core radius (0 = thin). Cancellation-free forms are used:
@@ -489,7 +489,7 @@ impl VortexRing {
         ring
     }
 
-    /// The reference burst of wind.md §1.8: R = 1000 m, Z = 600 m, Γ = 5×10⁴ m²/s, exact kernel,
+    /// The reference burst of docs/physics.md#scaling-and-the-reference-burst: R = 1000 m, Z = 600 m, Γ = 5×10⁴ m²/s, exact kernel,
     /// ψ-Rankine core R_c = 250 m, image on, axis at the origin (max downdraft 18.97 m/s at
     /// 711 m AGL, peak near-ground outflow ≈ 20.7 m/s).
     pub fn reference_burst() -> Self {
@@ -942,7 +942,7 @@ mod tests {
         assert!(worst < 1e-7, "worst Biot–Savart difference {worst}");
     }
 
-    /// wind.md §1.9: (r, z, u exact, w exact, u Ivan, w Ivan).
+    /// docs/physics.md#scaling-and-the-reference-burst: (r, z, u exact, w exact, u Ivan, w Ivan).
     const TABLE: [(f64, f64, f64, f64, f64, f64); 10] = [
         (0.0, 300.0, 0.0, -11.70200, 0.0, -11.74076),
         (0.0, 710.0, 0.0, -18.96804, 0.0, -19.03088),
@@ -999,7 +999,7 @@ mod tests {
 
     #[test]
     fn core_b_profile_across_core_and_reference_facts() {
-        // wind.md §1.6, along r = R, option B (and thin outside the core).
+        // docs/physics.md#core-model, along r = R, option B (and thin outside the core).
         let b = ring(Kernel::Exact, core_b());
         let t = ring(Kernel::Exact, Core::None);
         for (z, ub, ut) in [
@@ -1215,7 +1215,7 @@ mod tests {
 
     #[test]
     fn design_table_and_max_downdraft_solver() {
-        // wind.md §1.8: Z/R → (max axis downdraft × Γ/R, at z/R).
+        // docs/physics.md#scaling-and-the-reference-burst: Z/R → (max axis downdraft × Γ/R, at z/R).
         for (zr, dmax, at) in [
             (0.3, 0.2354, 0.554),
             (0.4, 0.2947, 0.595),

@@ -8,7 +8,7 @@
 //! then the current [`Step`] derived from the instruments and the procedure's state, in pilot
 //! units (deg, kt, ft, fpm, suffixed).
 //!
-//! # STATUSTEXT chunking (`reference/mavlink.md` §4.1)
+//! # STATUSTEXT chunking (docs/mavlink.md#statustext-advisories)
 //! Text is ASCII (anything else becomes `?`, so a chunk never splits a character). Up to 50
 //! bytes: one message, `id = 0` (a single complete message; exactly 50 bytes needs no NUL).
 //! Longer: 50-byte chunks sharing one non-zero `id` (incrementing per long message, wrapping

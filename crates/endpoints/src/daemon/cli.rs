@@ -31,7 +31,9 @@ pub struct DaemonArgs {
     /// Logs as JSON lines (default: plain text; RUST_LOG sets the filter, default info).
     #[arg(long)]
     pub log_json: bool,
-    /// Check the configuration (and load the policy) and exit.
+    /// Check the configuration and open every file it names (signing keys, policy, SOP, serial
+    /// device, the .tlog's directory) as a start would, then exit: 0 and OK, or 2 naming the
+    /// field.
     #[arg(long)]
     pub check: bool,
 }
@@ -67,6 +69,7 @@ pub fn run(a: DaemonArgs) -> Result<ExitCode> {
     }
     let cfg = Config::from_raw(raw, &a.config)?;
     if a.check {
+        service::check_files(&cfg)?;
         let g = crate::daemon::Guidance::load(cfg)?;
         println!(
             "{}: OK (link {}, {:?} mode, escape by {})",

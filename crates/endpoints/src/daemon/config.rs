@@ -25,12 +25,12 @@ pub const DEFAULT_STREAM_RATE_HZ: f64 = 10.0;
 #[non_exhaustive]
 pub enum ConfigError {
     /// The file cannot be read.
-    #[error("{file}: {source}")]
+    #[error("{file}: {cause}")]
     Read {
         /// The file.
         file: PathBuf,
         /// Why.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Not TOML, or keys unknown / of the wrong type (toml's message names the key).
     #[error("{file}: {message}")]
@@ -619,7 +619,7 @@ impl Config {
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
             file: path.to_path_buf(),
-            source,
+            cause: source,
         })?;
         Self::from_toml(&text, path)
     }
@@ -1219,7 +1219,16 @@ mod tests {
         assert_eq!(c.controller, ControllerSpec::Procedure);
         assert_eq!(c.staleness_s, 0.5);
         assert!(matches!(c.command, CommandOutput::RcOverride(_)));
-        assert!(c.signing.is_some());
+        // Signing ships off (a key path that exists only once installed would fail a start);
+        // the commented line names the unit's credential path (docs/systemd.md).
+        assert!(c.signing.is_none());
+        assert!(
+            EXAMPLE.contains(
+                "# signing_key_file = \"/run/credentials/shearguard.service/signing.key\""
+            )
+        );
+        let signed = parse(&EXAMPLE.replace("# signing_key_file", "signing_key_file")).unwrap();
+        assert!(signed.signing.is_some());
         assert!(c.tlog.is_some());
         let d = DetectorConfig::default();
         assert!((c.detector.armed_below_m - d.armed_below_m).abs() < 1e-9);

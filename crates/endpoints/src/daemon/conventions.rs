@@ -30,7 +30,7 @@
 //! autopilot reboot starts a new read.
 //!
 //! # Resolving
-//! [`resolve`]: the parameters → an [`RcMap`] (in `daemon::command`'s terms), the system id
+//! [`resolve`]: the parameters → an [`RcMap`] (in `daemon::direct`'s terms), the system id
 //! to send overrides as, and the time-out; every value the configuration states is compared
 //! with the autopilot's, and a difference is a [`ConventionError::Mismatch`] naming the
 //! parameter. Refused: an RC_OVERRIDE_TIME of 0 (the autopilot ignores overrides), negative

@@ -36,10 +36,10 @@
 //! autopilot's servo lag or a pilot's own inputs make it an estimate.
 
 use super::advisory::{self, Instruments, StatusTextEncoder, Step, StepLimits, names};
-use super::command::{self, Target};
 use super::config::ConfigError;
 use super::config::{CommandMode, CommandOutput, Config, ControllerSpec, Mode, RcSource};
 use super::conventions::{self, Conventions};
+use super::direct::{self, Target};
 use super::gate;
 use super::staleness::{self, Fresh};
 use shearguard_core::contract::detector::{Warning, WarningState};
@@ -387,7 +387,7 @@ impl Guidance {
         }
         match (self.cfg.command, &self.rc) {
             (CommandOutput::RcOverride(_), Some(c)) => {
-                Some(command::rc_release(&c.map, self.target()))
+                Some(direct::rc_release(&c.map, self.target()))
             }
             _ => None,
         }
@@ -635,17 +635,12 @@ impl Guidance {
                     // Only with the autopilot's conventions known (or stated): no guessing.
                     (Some(CommandMode::Manual), CommandOutput::RcOverride(_)) => {
                         self.rc.and_then(|c| {
-                            command::rc_override(
-                                &controls,
-                                &c.map,
-                                &self.cfg.profile,
-                                self.target(),
-                            )
+                            direct::rc_override(&controls, &c.map, &self.cfg.profile, self.target())
                         })
                     }
                     (Some(CommandMode::Fbwa), CommandOutput::RcOverride(_)) => {
                         match self.rc.and_then(|c| c.limits.map(|l| (c, l))) {
-                            Some((c, lim)) => command::fbwa_override(
+                            Some((c, lim)) => direct::fbwa_override(
                                 demand,
                                 0.0,
                                 controls.throttle,
@@ -668,7 +663,7 @@ impl Guidance {
                             }
                         }
                     }
-                    (Some(_), CommandOutput::AttitudeTarget) => command::attitude_target(
+                    (Some(_), CommandOutput::AttitudeTarget) => direct::attitude_target(
                         pitch_ref,
                         0.0,
                         esc.heading_rad,
@@ -972,7 +967,7 @@ mod tests {
             let Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) = &o.command else {
                 panic!("{:?} {:?}", o.command, texts(o))
             };
-            assert_eq!(command::channel(d, map.throttle.channel), Some(2000));
+            assert_eq!(direct::channel(d, map.throttle.channel), Some(2000));
             assert_eq!(d.chan5_raw, u16::MAX);
         }
         // NAMED_VALUE_FLOAT: the advised pitch and throttle.
@@ -1214,8 +1209,8 @@ then = { thrust = "hold", pitch = "hold", roll = "wings-level" }
         // The policy's full nose-up elevator, clipped to the profile: channel 2 at the top
         // (ArduPilot: larger PWM = pitch up).
         for d in &cmds {
-            assert_eq!(command::channel(d, map.elevator.channel), Some(2000));
-            assert_eq!(command::channel(d, map.aileron.channel), Some(2000));
+            assert_eq!(direct::channel(d, map.elevator.channel), Some(2000));
+            assert_eq!(direct::channel(d, map.aileron.channel), Some(2000));
         }
         // The surfaces it saw move from trim at the profile's rate limits, 0.1 s per tick.
         let seen = seen.lock().unwrap();
@@ -1356,8 +1351,8 @@ then = { thrust = "hold", pitch = "hold", roll = "wings-level" }
             let Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) = &o.command else {
                 panic!("{t}: {:?}", texts(&o))
             };
-            ch2.push(command::channel(d, 2).unwrap());
-            assert_eq!(command::channel(d, 3), Some(2000), "TOGA direct");
+            ch2.push(direct::channel(d, 2).unwrap());
+            assert_eq!(direct::channel(d, 3), Some(2000), "TOGA direct");
         }
         // The demand started at the warning from the pitch then (2 deg → 1540 µs) and has
         // moved 0.5 deg per tick since (2 s in AUTO), toward the procedure's target.

@@ -13,8 +13,8 @@
 //! - an autopilot that never sent RC_CHANNELS cannot confirm: the release is sent
 //!   [`UNCONFIRMABLE_REPEATS`] times, [`REPEAT_S`] apart, and reported as unconfirmed.
 
-use super::command;
 use super::config::RcMap;
+use super::direct;
 use shearguard_link::MavMessage;
 use shearguard_link::convert::RcChannels;
 use shearguard_link::dialect::RC_CHANNELS_OVERRIDE_DATA;
@@ -74,7 +74,7 @@ impl HandBack {
                 map.throttle.channel,
                 map.rudder.channel,
             ];
-            for (ch, v) in chans.iter().zip(command::mapped_values(last, map)) {
+            for (ch, v) in chans.iter().zip(direct::mapped_values(last, map)) {
                 let Some(v) = v else { continue };
                 let same_as_before = before
                     .and_then(|b| b.channel(*ch))
@@ -150,7 +150,7 @@ impl HandBack {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::daemon::command::tests::{T, map, profile};
+    use crate::daemon::direct::tests::{T, map, profile};
 
     fn rc(t: f64, v: [u16; 4]) -> RcChannels {
         let mut raw = [0u16; 18];
@@ -164,7 +164,7 @@ mod tests {
     }
 
     fn last(v: [u16; 4]) -> RC_CHANNELS_OVERRIDE_DATA {
-        let Some(MavMessage::RC_CHANNELS_OVERRIDE(mut m)) = command::rc_override(
+        let Some(MavMessage::RC_CHANNELS_OVERRIDE(mut m)) = direct::rc_override(
             &shearguard_core::sim::actuators::Controls {
                 throttle: 0.5,
                 elevator_rad: 0.0,
@@ -186,7 +186,7 @@ mod tests {
 
     #[test]
     fn repeated_until_rc_channels_show_the_override_gone() {
-        let release = command::rc_release(&map(), T);
+        let release = direct::rc_release(&map(), T);
         let before = rc(0.0, [1500, 1500, 1000, 1500]);
         let l = last([2000, 1800, 2000, 1500]);
         let mut h = HandBack::new(release, Some(&l), Some(&before), &map(), true, 10.0);
@@ -205,7 +205,7 @@ mod tests {
 
     #[test]
     fn gives_up_after_the_bound_and_says_so_without_rc_channels() {
-        let release = command::rc_release(&map(), T);
+        let release = direct::rc_release(&map(), T);
         let l = last([2000, 1800, 2000, 1500]);
         let mut h = HandBack::new(release.clone(), Some(&l), None, &map(), true, 0.0);
         let mut t = 0.0;

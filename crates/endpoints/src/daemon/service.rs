@@ -50,7 +50,7 @@
 //! When `link.stream_rate_hz` is set (default 10 Hz) the loop asks the autopilot with
 //! MAV_CMD_SET_MESSAGE_INTERVAL for ATTITUDE, VFR_HUD, GLOBAL_POSITION_INT, AOA_SSA and WIND
 //! at that rate, at start and again whenever the link (re)connects (ArduPilot's intervals are
-//! per link and lost on reboot; `reference/mavlink.md` §2.2).
+//! per link and lost on reboot; docs/mavlink.md#stream-requests).
 //!
 //! # RC conventions (command mode with `rc-override`)
 //! The loop reads the autopilot's RCMAP_*, RCn_MIN/TRIM/MAX/REVERSED, SYSID_MYGCS and
@@ -444,7 +444,7 @@ pub struct ServiceIo<I> {
 
 struct Loop {
     own_params: super::params::DaemonParams,
-    commands: super::commands::CommandServer,
+    commands: super::command_protocol::CommandServer,
     pipeline: Pipeline,
     outgoing: mpsc::Sender<(MavHeader, MavMessage)>,
     header: MavHeader,
@@ -836,7 +836,7 @@ pub async fn run<I: Inbound>(
         .then(|| ParamClient::new(cfg.rc_stated, (cfg.target_system, cfg.target_component)));
     let rc_source = cfg.rc_source;
     let own_params = super::params::DaemonParams::new(cfg);
-    let commands = super::commands::CommandServer::new(cfg.system_id, cfg.component_id);
+    let commands = super::command_protocol::CommandServer::new(cfg.system_id, cfg.component_id);
     let mut lp = Loop {
         own_params,
         commands,
@@ -1060,6 +1060,96 @@ pub fn link_options(cfg: &Config) -> Result<LinkOptions, ConfigError> {
         tlog: cfg.tlog.clone(),
         ..LinkOptions::default()
     })
+}
+
+/// Open every file a configuration names, as a start would, without starting: the signing keys
+/// (read and parsed), the serial devices (present), the `.tlog` (its directory writable, the
+/// file itself writable if it exists; nothing is created or truncated). The policy and the SOP
+/// are loaded by [`Guidance::load`]. `shearguard daemon --check` runs both, so a check that
+/// passes is a start that gets past its files.
+///
+/// # Errors
+/// [`ConfigError::Invalid`] naming the field (`link.signing_key_file`,
+/// `link[].signing_key_file`, `link.address`, `link[].address`, `link.tlog`).
+pub fn check_files(cfg: &Config) -> Result<(), ConfigError> {
+    let invalid = |field: &str, reason: String| ConfigError::Invalid {
+        file: cfg.file.clone(),
+        field: field.into(),
+        reason,
+    };
+    link_options(cfg)?;
+    for e in &cfg.extra_links {
+        if let Some(s) = &e.signing {
+            SigningSetup::from_config(s, true)
+                .map_err(|err| invalid("link[].signing_key_file", err.to_string()))?;
+        }
+    }
+    let serial = |field: &str, a: &shearguard_link::address::LinkAddress| {
+        if let shearguard_link::address::LinkAddress::Serial { path, .. } = a {
+            match std::fs::metadata(path) {
+                Ok(m) if !m.is_dir() => {}
+                Ok(_) => {
+                    return Err(invalid(
+                        field,
+                        format!("serial device {path} is a directory"),
+                    ));
+                }
+                Err(e) => return Err(invalid(field, format!("serial device {path}: {e}"))),
+            }
+        }
+        Ok(())
+    };
+    serial("link.address", &cfg.link)?;
+    for e in &cfg.extra_links {
+        serial("link[].address", &e.address)?;
+    }
+    if let Some(t) = &cfg.tlog {
+        check_writable(t).map_err(|reason| invalid("link.tlog", reason))?;
+    }
+    Ok(())
+}
+
+/// Whether `path` can be created or written, leaving it as it is: an existing file is opened
+/// for writing (not truncated); else a probe file is created in its directory and removed.
+fn check_writable(path: &std::path::Path) -> Result<(), String> {
+    let shown = path.display();
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_dir() => return Err(format!("{shown} is a directory")),
+        Ok(_) => {
+            return std::fs::OpenOptions::new()
+                .write(true)
+                .open(path)
+                .map(drop)
+                .map_err(|e| format!("{shown}: cannot be written: {e}"));
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(format!("{shown}: {e}")),
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    let probe = dir.join(format!(
+        ".{}.check-{}",
+        path.file_name()
+            .map_or_else(|| "tlog".into(), |n| n.to_string_lossy().into_owned()),
+        std::process::id()
+    ));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(f) => {
+            drop(f);
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(format!(
+            "{shown}: cannot be created in {}: {e}",
+            dir.display()
+        )),
+    }
 }
 
 /// Config → guidance (the policy loaded and checked) → link → READY → [`run`] until

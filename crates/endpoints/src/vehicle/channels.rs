@@ -6,9 +6,9 @@
 //! `RCn_REVERSED = 0`: roll — larger PWM rolls right; **pitch — larger PWM pitches up**;
 //! throttle — larger PWM is more throttle; yaw — larger PWM yaws right (`RCn_REVERSED = 1`
 //! flips each). RC_CHANNELS_OVERRIDE replaces those pilot inputs. [`rc_sense`] takes this
-//! crate's controls (DESIGN.md: positive aileron rolls right; positive elevator is trailing
+//! crate's controls (docs/physics.md#frames-units-and-sign-conventions: positive aileron rolls right; positive elevator is trailing
 //! edge down, nose down; positive rudder is trailing edge left, nose left) to that sense, and
-//! both the daemon's output (`daemon::command`) and this endpoint's input use it.
+//! both the daemon's output (`daemon::direct`) and this endpoint's input use it.
 //!
 //! # PWM
 //! Each channel has ArduPilot's `RCn_MIN`, `RCn_TRIM`, `RCn_MAX`, `RCn_REVERSED`

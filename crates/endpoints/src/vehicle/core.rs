@@ -3,7 +3,7 @@
 //! overriding it per axis while fresh, and the telemetry schedule. The async loop in
 //! [`super`] feeds it messages and clocks and sends what it returns.
 //!
-//! # Commands (as ArduPlane treats them, `shared/reference/mavlink.md` §3)
+//! # Commands (as ArduPlane treats them, docs/mavlink.md#commands)
 //! - RC_CHANNELS_OVERRIDE and MANUAL_CONTROL are honoured only from the system ids in
 //!   [`VehicleCore::gcs_sysids`] (ArduPilot: only `MAV_GCS_SYSID`, `SYSID_MYGCS` before 4.7, default 255). The default,
 //!   [`DEFAULT_GCS_SYSIDS`], is 255 (a GCS) and 1 (the daemon's default system id: a
@@ -130,7 +130,7 @@ pub struct VehicleCore {
     /// vehicle's own controller throughout).
     approach: shearguard_guidance::episode::approach::Handover,
     commanded: bool,
-    /// Issue 11 §3: the WIND message is an autopilot's estimate (EKF-like: the air-data wind of
+    /// The WIND message is an autopilot's estimate (EKF-like: the air-data wind of
     /// noisy sensors, lagged, no vertical), not the true wind.
     wind_ekf: WindEkf,
     wind_noise: ChaCha8Rng,

@@ -535,7 +535,7 @@ pub struct JsonPhysicsSummary {
     pub min_height_m: Option<f64>,
     /// Highest α after ArduPlane engaged, rad.
     pub max_alpha_rad: Option<f64>,
-    /// The aircraft's outcome at the end (the scenario's rules: stall, crash, running).
+    /// The aircraft's outcome at the end (the scenario's rules; `Outcome::label`: survived, stalled, crashed, diverged).
     pub outcome: String,
 }
 
@@ -600,7 +600,7 @@ pub async fn run_json_physics(
     sum.engaged_at_s = physics.engaged_at_s;
     let end = physics.snapshot();
     sum.t_s = end.t_s;
-    sum.outcome = format!("{:?}", end.outcome).to_lowercase();
+    sum.outcome = end.outcome.label().to_string();
     Ok(sum)
 }
 

@@ -1,4 +1,4 @@
-//! Controllers: the baselines — scripted controls, the PID autopilot of the seed paper, the
+//! Controllers: the baselines — scripted controls, the PID autopilot of the paper, the
 //! FAA/Boeing recovery procedure and a human-pilot model — and the controllers that fly a file
 //! or an optimisation: the ONNX policy ([`onnx_policy`], over [`crate::format`] and
 //! [`crate::onnx_runtime`]), the SOP follower ([`sop`], over [`crate::format::sop`]) and the

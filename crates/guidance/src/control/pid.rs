@@ -1,4 +1,4 @@
-//! The seed paper's conventional baseline: from the warning, TOGA thrust, a PID pitch-attitude
+//! The paper's conventional baseline: from the warning, TOGA thrust, a PID pitch-attitude
 //! hold towards 15° (reference ramped at 3°/s), heading hold through wings-level roll control,
 //! and a yaw damper. Its weakness is structural — it holds attitude whatever the angle of attack
 //! and the energy state do — not detuned gains (see [`super::loops`] for how they were chosen).

@@ -1,4 +1,4 @@
-//! A human-pilot model for the seed's human comparison: a trained pilot flying the recovery
+//! A human-pilot model for the paper's human comparison: a trained pilot flying the recovery
 //! procedure ([`super::procedure`]) with human limitations —
 //!
 //! * **reaction delay** to the warning, drawn from U(1.0, 1.5) s (the range the issue and the
@@ -10,7 +10,7 @@
 //!   decision instants spaced U(0.25, 0.5) s apart, and are held in between;
 //! * **over-control**: the pilot applies the procedure's stick deviation from trim times a gain
 //!   drawn from U(1.0, 1.3), which with the delays gives the over-control and
-//!   pilot-induced-oscillation tendency the seed describes (with the first draft's
+//!   pilot-induced-oscillation tendency the paper describes (with the first draft's
 //!   U(0.4, 0.8) s staircase and U(1.1, 1.5) gain the loop diverged into PIO even in still air,
 //!   which a trained crew does not do; those ranges were narrowed to keep still-air flight
 //!   stable, not tuned on the encounters);
@@ -20,7 +20,7 @@
 //!
 //! Every draw comes from a ChaCha8 stream seeded by the episode seed (plus `seed_offset`), so the
 //! same seed flies the same pilot. The parameters are documented assumptions, not a fit: **the
-//! seed paper's flight-data-recorder trace of its human pilot is private**, and no data are
+//! paper's flight-data-recorder trace of its human pilot is private**, and no data are
 //! invented here.
 
 use super::procedure::RecoveryProcedure;

@@ -1,4 +1,4 @@
-//! The FAA Windshear Training Aid / Boeing windshear escape technique (`wind.md` §5.1–5.2): at the
+//! The FAA Windshear Training Aid / Boeing windshear escape technique (docs/algorithms.md#baseline-controllers): at the
 //! warning, maximum thrust; wings level; rotate at a normal rate (2.5°/s) towards an initial 15°
 //! pitch; while still descending, increase pitch in small increments (0.5°/s); never beyond the
 //! intermittent stick shaker — the pitch target is capped at θ − α − τ·max(α̇, 0) + α_shaker, the
@@ -8,7 +8,7 @@
 //! fly, so it is the baseline that matters most.
 //!
 //! **Take-off variant** (the episode's phase is `takeoff`; FAA Windshear Training Aid, take-off
-//! recovery, `envelope.md` §3): maximum thrust, pitch towards 15°, then up to the stick-shaker
+//! recovery, docs/envelope.md#take-off): maximum thrust, pitch towards 15°, then up to the stick-shaker
 //! limit while the aircraft is sinking — on take-off "sinking" also counts a loss of the height
 //! held at the warning (the aircraft is a few hundred feet above the ground, so every metre lost
 //! matters); and the nose is not lowered towards 15° while the aircraft is losing height (the

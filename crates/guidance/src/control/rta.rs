@@ -197,11 +197,24 @@ impl Envelope {
                 field: ENVELOPE_KEY.into(),
                 reason: e.to_string(),
             })?;
+        let source = match metadata
+            .get(ENVELOPE_DERIVATION_KEY)
+            .and_then(|d| serde_json::from_str::<EnvelopeDerivation>(d).ok())
+        {
+            Some(d) => format!(
+                "declared training envelope (quantiles {}–{} % + {} % margin over {} observations, clamped to physical limits)",
+                100.0 * d.rule.quantiles[0],
+                100.0 * d.rule.quantiles[1],
+                100.0 * d.rule.margin_fraction,
+                d.samples
+            ),
+            None => "declared training envelope".to_string(),
+        };
         Self::new(
             layout,
             ranges.iter().map(|r| r[0]).collect(),
             ranges.iter().map(|r| r[1]).collect(),
-            "declared training envelope",
+            &source,
         )
         .map(Some)
     }
@@ -225,6 +238,241 @@ impl Envelope {
             let v = f64::from(*v);
             !(v >= self.low[i] + m && v <= self.high[i] - m)
         })
+    }
+}
+
+/// The metadata key of how a policy file's [`ENVELOPE_KEY`] was derived: the JSON of an
+/// [`EnvelopeDerivation`].
+pub const ENVELOPE_DERIVATION_KEY: &str = "observation_envelope_derivation";
+
+/// The 737-800's maximum operating speed V_MO, 340 kt, m/s: the airspeed envelope's ceiling.
+pub const VMO_MPS: f64 = 340.0 * 1852.0 / 3600.0;
+
+/// The airspeed envelope's floor, m/s (87 kt): 0.72 of the 120 kt V_SR of the landing
+/// configuration at the scenarios' mass, so "stall-ish": below it no policy state is trusted.
+pub const AIRSPEED_FLOOR_MPS: f64 = 45.0;
+
+/// The widest range an envelope may allow for an observation field, whatever the data: the
+/// physical (or, for attitude, the upset) limits of the quantity. `None`: unbounded on that side.
+///
+/// - airspeed: [`AIRSPEED_FLOOR_MPS`] to [`VMO_MPS`];
+/// - height: the ground (0 m) up;
+/// - pitch: −10° to +25°, bank ±45°: the attitude limits beyond which the Airplane Upset
+///   Recovery Training Aid calls the airplane upset;
+/// - heading deviation ±180° (wrapped), α −10° to the 15° stall α, β ±20°;
+/// - throttle 0 to 1; the rest (rates, surfaces, F-factor) only by the data.
+pub fn physical_limits(field: &str) -> [Option<f64>; 2] {
+    let d = f64::to_radians;
+    match field {
+        "airspeed_mps" => [Some(AIRSPEED_FLOOR_MPS), Some(VMO_MPS)],
+        "height_m" => [Some(0.0), None],
+        "pitch_rad" => [Some(d(-10.0)), Some(d(25.0))],
+        "roll_rad" => [Some(d(-45.0)), Some(d(45.0))],
+        "yaw_deviation_rad" => [Some(-std::f64::consts::PI), Some(std::f64::consts::PI)],
+        "alpha_rad" => [Some(d(-10.0)), Some(d(15.0))],
+        "beta_rad" => [Some(d(-20.0)), Some(d(20.0))],
+        "throttle" => [Some(0.0), Some(1.0)],
+        _ => [None, None],
+    }
+}
+
+/// [`physical_limits`] of every field of `layout`, the surface and throttle positions bounded
+/// by the policy's action bounds when given (`low`, `high` in [`ACTION_FIELDS`] order: throttle,
+/// elevator, rudder, aileron).
+///
+/// [`ACTION_FIELDS`]: crate::format::obs::ACTION_FIELDS
+pub fn physical_limits_of(
+    layout: ObsLayout,
+    actions: Option<([f32; 4], [f32; 4])>,
+) -> Vec<[Option<f64>; 2]> {
+    layout
+        .fields()
+        .iter()
+        .map(|f| {
+            let mut lim = physical_limits(f.name);
+            let k = crate::format::obs::ACTION_FIELDS
+                .iter()
+                .position(|a| a.name == f.name);
+            if let (Some((lo, hi)), Some(k)) = (actions, k) {
+                let (l, h) = (f64::from(lo[k]), f64::from(hi[k]));
+                lim[0] = Some(lim[0].map_or(l, |v| v.max(l)));
+                lim[1] = Some(lim[1].map_or(h, |v| v.min(h)));
+            }
+            lim
+        })
+        .collect()
+}
+
+/// The smallest margin an envelope adds on each side of a field's quantile range, by unit (a
+/// field the data hold constant, e.g. the throttle under the thrust rule, still gets room for
+/// sensor noise): 1 m/s, 5 m, 2°, 1°/s, 0.5 m/s², 0.05 for a dimensionless field.
+pub fn min_margin(unit: &str) -> f64 {
+    match unit {
+        "m/s" => 1.0,
+        "m" => 5.0,
+        "rad" => 2f64.to_radians(),
+        "rad/s" => 1f64.to_radians(),
+        "m/s^2" => 0.5,
+        _ => 0.05,
+    }
+}
+
+/// How an envelope is derived from the observations a policy acted on.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EnvelopeRule {
+    /// The lower and upper quantiles of each field (0.001, 0.999: the 0.1 % and 99.9 %).
+    pub quantiles: [f64; 2],
+    /// The margin added on each side, as a fraction of the quantile range (0.1), at least
+    /// [`min_margin`] of the field's unit.
+    pub margin_fraction: f64,
+}
+
+impl Default for EnvelopeRule {
+    fn default() -> Self {
+        Self {
+            quantiles: [0.001, 0.999],
+            margin_fraction: 0.1,
+        }
+    }
+}
+
+/// How one envelope was derived (written beside it, under [`ENVELOPE_DERIVATION_KEY`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvelopeDerivation {
+    /// The method in words.
+    pub method: String,
+    /// The rule.
+    pub rule: EnvelopeRule,
+    /// Observations (rows) the quantiles are over.
+    pub samples: usize,
+    /// Per field: the quantile range of the data.
+    pub quantile_ranges: Vec<[f64; 2]>,
+    /// Per field: the physical limits it was clamped to ([`physical_limits`]).
+    pub physical_limits: Vec<[Option<f64>; 2]>,
+    /// The fields whose range a physical limit cut.
+    pub clamped: Vec<String>,
+    /// Where the observations come from (policy, draws, seeds, environment), filled by the
+    /// caller.
+    pub source: String,
+    /// The git revision of the tree that derived it.
+    pub git_revision: String,
+}
+
+/// The `q` quantile of sorted finite values (linear interpolation between order statistics).
+fn quantile_sorted(v: &[f64], q: f64) -> f64 {
+    let pos = q.clamp(0.0, 1.0) * (v.len() - 1) as f64;
+    let (i, f) = (pos.floor() as usize, pos.fract());
+    if i + 1 < v.len() {
+        v[i] + f * (v[i + 1] - v[i])
+    } else {
+        v[i]
+    }
+}
+
+impl Envelope {
+    /// Derive the envelope from `rows` (row-major observations in `layout`, the states a policy
+    /// acted on): per field the `rule`'s quantile range, widened on each side by
+    /// `margin_fraction` of its width (at least [`min_margin`]), then clamped to
+    /// `limits` (one per field: [`physical_limits_of`]). Non-finite values are left out of the
+    /// quantiles.
+    ///
+    /// # Errors
+    /// No rows, a field without a finite value, a bad rule, limits of the wrong length, or a
+    /// field whose data lie wholly outside its physical limits.
+    pub fn derive(
+        layout: ObsLayout,
+        rows: &[f32],
+        rule: &EnvelopeRule,
+        limits: &[[Option<f64>; 2]],
+        source: &str,
+    ) -> Result<(Self, EnvelopeDerivation), EnvelopeError> {
+        let bad = |reason: String| EnvelopeError::Invalid {
+            field: ENVELOPE_KEY.into(),
+            reason,
+        };
+        let [q_lo, q_hi] = rule.quantiles;
+        if !(0.0..=1.0).contains(&q_lo) || !(q_lo..=1.0).contains(&q_hi) {
+            return Err(bad(format!("quantiles {:?}", rule.quantiles)));
+        }
+        if !(rule.margin_fraction >= 0.0 && rule.margin_fraction.is_finite()) {
+            return Err(bad(format!("margin fraction {}", rule.margin_fraction)));
+        }
+        let n = layout.len();
+        if limits.len() != n {
+            return Err(bad(format!("{} limits for {n} inputs", limits.len())));
+        }
+        if rows.is_empty() || !rows.len().is_multiple_of(n) {
+            return Err(bad(format!(
+                "{} values are not whole rows of the {n} inputs of `{}`",
+                rows.len(),
+                layout.name()
+            )));
+        }
+        let (mut low, mut high, mut qr, mut lims, mut clamped) =
+            (vec![], vec![], vec![], vec![], vec![]);
+        for (i, field) in layout.fields().iter().enumerate() {
+            let mut col: Vec<f64> = rows
+                .chunks_exact(n)
+                .map(|r| f64::from(r[i]))
+                .filter(|v| v.is_finite())
+                .collect();
+            if col.is_empty() {
+                return Err(bad(format!("`{}`: no finite value", field.name)));
+            }
+            col.sort_by(f64::total_cmp);
+            let (a, b) = (quantile_sorted(&col, q_lo), quantile_sorted(&col, q_hi));
+            let m = (rule.margin_fraction * (b - a)).max(min_margin(field.unit));
+            let lim = limits[i];
+            let (lo, hi) = (
+                (a - m).max(lim[0].unwrap_or(f64::NEG_INFINITY)),
+                (b + m).min(lim[1].unwrap_or(f64::INFINITY)),
+            );
+            if lo >= hi {
+                return Err(bad(format!(
+                    "`{}`: the data [{a}, {b}] lie outside the physical limits {lim:?}",
+                    field.name
+                )));
+            }
+            if lo > a - m || hi < b + m {
+                clamped.push(field.name.to_string());
+            }
+            low.push(lo);
+            high.push(hi);
+            qr.push([a, b]);
+            lims.push(lim);
+        }
+        let [p_lo, p_hi] = rule.quantiles.map(|q| 100.0 * q);
+        let method = format!(
+            "per field the {p_lo}–{p_hi} % quantiles of the observations, widened on each side by {} % of that range (at least 1 m/s, 5 m, 2°, 1°/s, 0.5 m/s², 0.05), clamped to the physical limits",
+            100.0 * rule.margin_fraction
+        );
+        let env = Self::new(layout, low, high, &format!("derived envelope ({method})"))?;
+        Ok((
+            env,
+            EnvelopeDerivation {
+                method,
+                rule: *rule,
+                samples: rows.len() / n,
+                quantile_ranges: qr,
+                physical_limits: lims,
+                clamped,
+                source: source.to_string(),
+                git_revision: shearguard_core::host::GIT_REVISION.to_string(),
+            },
+        ))
+    }
+
+    /// Write this envelope and its derivation into policy-file metadata (replacing both keys).
+    pub fn stamp(
+        &self,
+        derivation: &EnvelopeDerivation,
+        metadata: &mut std::collections::BTreeMap<String, String>,
+    ) {
+        metadata.insert(ENVELOPE_KEY.to_string(), self.to_metadata());
+        metadata.insert(
+            ENVELOPE_DERIVATION_KEY.to_string(),
+            serde_json::to_string(derivation).expect("a derivation serialises"),
+        );
     }
 }
 
@@ -906,6 +1154,135 @@ mod tests {
         let mut y = x.clone();
         y[0] = f32::NAN;
         assert_eq!(e.first_outside(&y, 0.0), Some(0));
+    }
+
+    #[test]
+    fn a_derived_envelope_leaves_out_rare_extremes_and_hands_over_to_the_procedure() {
+        let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
+        let layout = ObsLayout::Instruments;
+        let ctx = crate::episode::context(&sc, 0);
+        let base = base_obs(&sc);
+        let n = layout.len();
+        let idx = |name: &str| layout.fields().iter().position(|f| f.name == name).unwrap();
+        let (iv, iroll) = (idx("airspeed_mps"), idx("roll_rad"));
+        let mut x = vec![0.0f32; n];
+        layout.write(&base, ctx.initial_heading_rad, &mut x);
+        // 10,000 states about the base: airspeed ±10 m/s, roll ±5°; 5 of them (0.05 %) a stall's
+        // end at 143 m/s and 180° of bank — what a min/max envelope would take in.
+        let mut rows = Vec::new();
+        for k in 0..10_000 {
+            let u = (k as f32 / 9_999.0) * 2.0 - 1.0;
+            let mut r = x.clone();
+            r[iv] += 10.0 * u;
+            r[iroll] += 5f32.to_radians() * u;
+            if k % 2_000 == 7 {
+                r[iv] = 143.0;
+                r[iroll] = 3.1;
+            }
+            rows.extend(r);
+        }
+        let rule = EnvelopeRule::default();
+        let limits = physical_limits_of(layout, None);
+        let (env, d) = Envelope::derive(layout, &rows, &rule, &limits, "test").unwrap();
+        assert_eq!(d.samples, 10_000);
+        let v0 = f64::from(x[iv]);
+        // 0.1–99.9 %: ±9.98 m/s; + 10 % of the range on each side.
+        let (lo, hi) = (env.low[iv], env.high[iv]);
+        assert!((lo - (v0 - 9.98 - 1.996)).abs() < 0.05, "{lo} vs {v0}");
+        assert!((hi - (v0 + 9.98 + 1.996)).abs() < 0.05, "{hi} vs {v0}");
+        assert!(env.high[iroll] < 7f64.to_radians(), "{}", env.high[iroll]);
+        // A field held constant gets the unit's minimum margin; limits clamp (throttle ≤ 1).
+        let ith = idx("throttle");
+        assert!((env.high[ith] - (f64::from(x[ith]) + 0.05).min(1.0)).abs() < 1e-6);
+        // Written and read back with its derivation.
+        let mut m = std::collections::BTreeMap::new();
+        env.stamp(&d, &mut m);
+        let back = Envelope::from_metadata(layout, &m).unwrap().unwrap();
+        assert_eq!((&back.low, &back.high), (&env.low, &env.high));
+        assert!(
+            back.source.contains("quantiles 0.1–99.9 %"),
+            "{}",
+            back.source
+        );
+        // Physical limits cut what the data would allow: every field's envelope inside them.
+        let wide: Vec<f32> = rows
+            .chunks_exact(n)
+            .flat_map(|r| {
+                let mut r = r.to_vec();
+                r[iroll] *= 40.0;
+                r
+            })
+            .collect();
+        let (w, dw) = Envelope::derive(layout, &wide, &rule, &limits, "wide").unwrap();
+        assert_eq!(w.high[iroll], 45f64.to_radians());
+        assert!(
+            dw.clamped.iter().any(|f| f == "roll_rad"),
+            "{:?}",
+            dw.clamped
+        );
+        // Surface positions within the policy's action bounds.
+        let ie = idx("elevator_rad");
+        let bounds = ([0.1, -0.01, -0.3, -0.3], [1.0, 0.01, 0.3, 0.3]);
+        let tight = physical_limits_of(layout, Some(bounds));
+        assert_eq!(
+            tight[ie],
+            [Some(f64::from(-0.01f32)), Some(f64::from(0.01f32))]
+        );
+        assert_eq!(tight[ith], [Some(f64::from(0.1f32)), Some(1.0)]);
+
+        // In the loop: inside, the policy (hold: the trim) flies; 30° of bank or 130 m/s is
+        // outside and the procedure takes all four controls, as the procedure alone would.
+        let fly_steps = |states: &[Observation]| {
+            let mut rta = Rta::new(Box::new(ScriptedController::new(Script::Hold)), RtaMode::On)
+                .with_envelope(env.clone());
+            let mut proc = RecoveryProcedure::default();
+            rta.reset(&ctx);
+            proc.reset(&ctx);
+            let mut out = Vec::new();
+            for (k, o) in states.iter().enumerate() {
+                let mut o = *o;
+                o.t_s = 10.0 + 0.1 * k as f64;
+                let input = ControlInput {
+                    obs: o,
+                    warning_since_s: Some(10.0),
+                };
+                let c = rta.command(&input);
+                let p = proc.command(&input);
+                out.push((rta.last_step(), c, p));
+            }
+            (out, rta.stats())
+        };
+        let inside = vec![base; 5];
+        let (steps, stats) = fly_steps(&inside);
+        assert_eq!(stats.handovers, 0);
+        assert!(steps.iter().all(|(s, _, _)| !s.under_recovery));
+        for (name, f) in [
+            (
+                "bank 30°",
+                &(|o: &mut Observation| o.roll_rad = 30f64.to_radians())
+                    as &dyn Fn(&mut Observation),
+            ),
+            ("130 m/s", &|o: &mut Observation| o.airspeed_mps = 130.0),
+        ] {
+            let mut out = base;
+            f(&mut out);
+            let (steps, stats) = fly_steps(&[base, base, out, out]);
+            assert_eq!(stats.handovers, 1, "{name}");
+            assert!(!steps[1].0.under_recovery, "{name}");
+            assert!(steps[2].0.handed_over.is_some(), "{name}");
+            for (s, c, p) in &steps[2..] {
+                assert!(s.under_recovery, "{name}");
+                assert_eq!(
+                    (c.elevator_rad, c.aileron_rad, c.rudder_rad),
+                    (p.elevator_rad, p.aileron_rad, p.rudder_rad),
+                    "{name}: the procedure's surfaces"
+                );
+                assert!(
+                    c.throttle >= p.throttle,
+                    "{name}: the procedure's thrust (or more)"
+                );
+            }
+        }
     }
 
     #[test]

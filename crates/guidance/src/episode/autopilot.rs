@@ -14,7 +14,7 @@
 //!   a yaw damper on the rudder.
 //! - **Autothrottle**: PI on the EAS error `throttle_c = throttle_trim + K_v e_V + K_vi ∫e_V`
 //!   with a thrust-lever rate limit of **0.08 per second** of the normalised lever (about
-//!   4°/s of thrust-lever angle over a 50° idle–TOGA travel; `envelope.md` §2 asks for "a few
+//!   4°/s of thrust-lever angle over a 50° idle–TOGA travel; docs/envelope.md#approach-before-the-warning asks for "a few
 //!   degrees per second": an ESTIMATE), within the profile's lever range, the integrator frozen
 //!   while the lever is at a stop.
 //!

@@ -21,7 +21,7 @@ use std::cell::RefCell;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum WarningMode {
-    /// At the scenario's `warning_time_s` (the seed: 10 s).
+    /// At the scenario's `warning_time_s` (the paper: 10 s).
     #[default]
     Fixed,
     /// The detector with the scenario's `[detector]` thresholds.
@@ -129,7 +129,7 @@ pub fn fly(
         control_period_s: scenario.control_period_s,
         record_period_s: scenario.control_period_s,
     };
-    // Issue 11 §3: with `[sensors] model = "mavlink"` the controller and the detector see the
+    // With `[sensors] model = "mavlink"` the controller and the detector see the
     // sensor model's observation (what the daemon would see), else the true state.
     let sensor = sensor_model(scenario, &sim.snapshot(&wind), seed).map(RefCell::new);
     let mut seen_f: Vec<f64> = Vec::new();

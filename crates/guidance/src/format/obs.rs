@@ -51,7 +51,7 @@ const INSTRUMENTS: [ObsField; 16] = [
     f("aileron_rad", "rad"),
 ];
 
-/// Issue 12 §1: the instruments plus the F-factor a reactive windshear system computes (from
+/// The instruments plus the F-factor a reactive windshear system computes (from
 /// inertial and air data; the sensor model's estimate when observations go through it) and its
 /// trailing 1-km mean.
 const OPERATIONAL: [ObsField; 18] = [
@@ -93,13 +93,13 @@ pub struct UnknownLayout(pub String);
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum ObsLayout {
-    /// The seed paper's five states: airspeed, height, pitch, yaw (deviation), roll.
+    /// The paper's five states: airspeed, height, pitch, yaw (deviation), roll.
     Paper,
     /// Those plus what an air-data/inertial system and the surface/engine position sensors
     /// provide: vertical speed, airspeed rate, α, β, body rates, throttle and surface positions.
     #[default]
     Instruments,
-    /// The instruments plus the F-factor and its 1-km mean (issue 12 §1).
+    /// The instruments plus the F-factor and its 1-km mean.
     Operational,
 }
 

@@ -27,6 +27,7 @@ use onnx_protobuf::{
     tensor_shape_proto::dimension, type_proto,
 };
 use serde::{Deserialize, Serialize};
+use shearguard_core::fsutil::write_atomic;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -348,16 +349,16 @@ pub fn to_onnx_bytes(net: &PolicyNet) -> Result<Vec<u8>, PolicyError> {
 /// [`PolicyError::Invalid`] for a malformed network, [`PolicyError::Io`] naming the file.
 pub fn write_onnx(net: &PolicyNet, path: &Path) -> Result<(), PolicyError> {
     let bytes = to_onnx_bytes(net)?;
-    write_atomic(path, &bytes)
+    Ok(write_atomic(path, &bytes)?)
 }
 
-/// Write `bytes` to `path` atomically ([`shearguard_core::fsutil::write_atomic`]).
-///
-/// # Errors
-/// [`PolicyError::Io`] naming the file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PolicyError> {
-    shearguard_core::fsutil::write_atomic(path, bytes)
-        .map_err(|(path, cause)| PolicyError::Io { path, cause })
+impl From<shearguard_core::fsutil::WriteError> for PolicyError {
+    fn from(e: shearguard_core::fsutil::WriteError) -> Self {
+        PolicyError::Io {
+            path: e.path,
+            cause: e.cause,
+        }
+    }
 }
 
 /// Parse a model (no structural checks).

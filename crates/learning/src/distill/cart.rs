@@ -1,7 +1,7 @@
 //! CART decision trees that reproduce scikit-learn 1.9's `DecisionTreeClassifier`
 //! (`criterion='gini'`) and `DecisionTreeRegressor` (`criterion='squared_error'`) with
 //! `splitter='best'`, `max_features=None`, `random_state=0`, node for node
-//! (`shared/reference/algorithms.md` §3.4; checked by `tests/oracles/distill_oracle.py`).
+//! (docs/algorithms.md#cart-rules; checked by `tests/oracles/distill_oracle.py`).
 //!
 //! What is copied from sklearn's `_splitter.pyx`, `_partitioner.pyx`, `_criterion.pyx`,
 //! `_tree.pyx`, `utils/_sorting.pyx` and `_classes.py`, because each of them can change a split:

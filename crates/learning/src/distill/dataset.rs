@@ -40,7 +40,7 @@
 //! without restoring the simulator mid-episode.
 
 use super::DistillError;
-use super::modes::{Mode, ModeConfig};
+use super::control_modes::{Mode, ModeConfig};
 use super::mssa::{self, WmssaConfig};
 use crate::eval::campaign;
 use serde::{Deserialize, Serialize};

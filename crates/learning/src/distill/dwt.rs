@@ -1,6 +1,6 @@
 //! db4 discrete wavelet transform with the exact semantics of PyWavelets' `pywt.dwt`, `idwt`,
 //! `wavedec`, `waverec` (mode `'symmetric'`, pywt's default) and `pywt.threshold(mode='soft')`,
-//! and VisuShrink wavelet denoising (`shared/reference/algorithms.md` §4.1).
+//! and VisuShrink wavelet denoising (docs/algorithms.md#wavelet-denoising).
 //!
 //! Conventions (verified against pywt to ≤ 1e-15):
 //! - half-sample symmetric extension `… x1 x0 | x0 x1 … x_{N−1} | x_{N−1} x_{N−2} …`;
@@ -188,7 +188,7 @@ pub enum ThresholdRule {
 #[serde(deny_unknown_fields)]
 pub struct DenoiseConfig {
     /// Decomposition level (default 3). At 10 Hz the level-3 approximation band is about
-    /// 0–0.625 Hz; faster content is shrunk (algorithms.md §4.1 caveat).
+    /// 0–0.625 Hz; faster content is shrunk (docs/algorithms.md#wavelet-denoising caveat).
     pub level: usize,
     /// Threshold rule (default universal).
     pub rule: ThresholdRule,
@@ -215,9 +215,12 @@ pub struct Denoised {
     pub lambda: Vec<f64>,
 }
 
-/// The median as numpy computes it (mean of the two middle values for an even count).
+/// The median as numpy computes it (mean of the two middle values for an even count; NaN for
+/// an empty slice, as numpy's `median` of an empty array). The one median of the workspace.
 pub fn median(v: &[f64]) -> f64 {
-    assert!(!v.is_empty(), "median of an empty slice");
+    if v.is_empty() {
+        return f64::NAN;
+    }
     let mut s = v.to_vec();
     s.sort_by(f64::total_cmp);
     let n = s.len();
@@ -305,7 +308,7 @@ mod tests {
 
     #[test]
     fn filters_are_pywt_db4() {
-        // pywt 1.9.0 `Wavelet('db4').dec_hi`, printed with repr() (algorithms.md rounds these
+        // pywt 1.9.0 `Wavelet('db4').dec_hi`, printed with repr() (docs/algorithms.md#distillation-pipeline rounds these
         // to 16 digits, 1 ulp off in three entries).
         let hi = [
             -0.2303778133088965,
@@ -357,5 +360,6 @@ mod tests {
     fn median_like_numpy() {
         assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert!(median(&[]).is_nan());
     }
 }

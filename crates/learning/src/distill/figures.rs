@@ -4,7 +4,7 @@
 //! pilot units, and the mode tree), PNG or SVG by extension.
 
 use super::cart::Tree;
-use super::modes::Mode;
+use super::control_modes::Mode;
 use super::pipeline::{DistillOutcome, Fig10, RulePath};
 use crate::plot::{self, LegendPosition, LineStyle, PlotError, XyPanel, XySeries};
 use plotters::prelude::*;

@@ -1,9 +1,9 @@
-//! The numeric core of policy distillation (issue 5): W-MSSA signal conditioning (db4 wavelet
+//! The numeric core of policy distillation: W-MSSA signal conditioning (db4 wavelet
 //! denoising with PyWavelets semantics, then multichannel SSA), sklearn-exact CART trees, and
 //! PrefixSpan over control-mode sequences.
 //!
 //! - [`dwt`]: db4 DWT/IDWT, `wavedec`/`waverec` in PyWavelets' `'symmetric'` mode, soft
-//!   thresholding (universal or level-dependent) — `shared/reference/algorithms.md` §4.1.
+//!   thresholding (universal or level-dependent) — docs/algorithms.md#wavelet-denoising.
 //! - [`mssa`]: multichannel SSA on the vertically stacked (ML × K) block trajectory matrix, the
 //!   component rules (fixed r, energy fraction, Gavish–Donoho) and W-MSSA (§4.2).
 //! - [`cart`]: decision trees that reproduce scikit-learn 1.9's `DecisionTreeClassifier` (Gini)
@@ -18,10 +18,10 @@
 //! an explicit seed.
 
 pub mod cart;
+pub mod control_modes;
 pub mod dataset;
 pub mod dwt;
 pub mod figures;
-pub mod modes;
 pub mod mssa;
 pub mod pipeline;
 pub mod prefixspan;
@@ -95,13 +95,12 @@ pub enum DistillError {
         reason: String,
     },
     /// An I/O error while reading or writing a table.
-    #[error("{}: {source}", file.display())]
+    #[error("{}: {cause}", file.display())]
     Io {
         /// The file.
         file: PathBuf,
         /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }
 
@@ -119,7 +118,7 @@ pub(crate) fn check_finite(what: &str, channels: &[Vec<f64>]) -> Result<(), Dist
     Ok(())
 }
 
-/// The deterministic test-noise generator of `shared/reference/algorithms.md`:
+/// The deterministic test-noise generator of docs/algorithms.md#distillation-pipeline:
 /// `s ← (1103515245·s + 12345) mod 2^31`, `u = s/2^31 − 0.5`, the first value after the first
 /// update. Used by tests and benchmarks so that Rust and Python fixtures agree bit for bit.
 #[derive(Debug, Clone)]
@@ -148,7 +147,7 @@ mod tests {
 
     #[test]
     fn lcg_matches_the_reference_noise() {
-        // algorithms.md §4.1: noisy[0] = sin(0) + 0.5 cos(0) + 0.3 u_0 = 0.5465462145395577.
+        // docs/algorithms.md#wavelet-denoising: noisy[0] = sin(0) + 0.5 cos(0) + 0.3 u_0 = 0.5465462145395577.
         let mut g = Lcg::new(12345);
         let u0 = g.next_u();
         assert!(

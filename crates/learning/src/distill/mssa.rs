@@ -1,5 +1,5 @@
 //! Multichannel singular spectrum analysis (MSSA) and W-MSSA (wavelet denoising, then MSSA),
-//! `shared/reference/algorithms.md` §4.2.
+//! docs/algorithms.md#mssa.
 //!
 //! # Stacking: vertical
 //! The M channels' L×K Hankel matrices (`X^(p)[i,j] = x_p[i+j]`, K = N − L + 1) are stacked
@@ -506,7 +506,7 @@ pub fn benchmark(
     })
 }
 
-/// The reference MSSA test signal (algorithms.md §4.2): `t_n = 0.1n`,
+/// The reference MSSA test signal (docs/algorithms.md#mssa): `t_n = 0.1n`,
 /// `clean_p = (1+0.1p)·sin(2π·0.25t + 0.3p) + (0.5−0.03p)·sin(2π·0.5t + 0.7p)`, plus
 /// `noise·u` from one LCG stream (seed 12345) in channel-major order (`noise = 0` for the clean
 /// signal).

@@ -1,6 +1,6 @@
 //! PrefixSpan (Pei et al. 2001/2004) over sequences of single items, as the `prefixspan`
 //! Python package (0.5.2) computes it: the support of a pattern is the number of **sequences**
-//! that contain it as a subsequence (gaps allowed), `shared/reference/algorithms.md` §5.
+//! that contain it as a subsequence (gaps allowed), docs/algorithms.md#control-modes-and-prefixspan.
 //!
 //! [`prefixspan`] projects by the first occurrence (classic PrefixSpan). [`prefixspan_gap`]
 //! adds a gap constraint — consecutive pattern items at most `max_gap` positions apart

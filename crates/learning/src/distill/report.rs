@@ -3,10 +3,11 @@
 //! ([`super::figures`], drawn from the pipeline's data). The pipeline itself returns data and
 //! imports neither this module nor the figures.
 
+use super::control_modes as modes;
 use super::figures;
-use super::modes;
-use super::pipeline::{DistillOutcome, PipelineError, write_atomic};
+use super::pipeline::{DistillOutcome, PipelineError};
 use crate::eval::campaign::{self, RunMetrics};
+use shearguard_core::fsutil::write_atomic;
 use shearguard_guidance::format::sop::Sop;
 use std::path::Path;
 

@@ -120,7 +120,7 @@ pub fn read_table<R: Read>(mut r: R, file: &Path) -> Result<Table, DistillError>
     r.read_to_string(&mut text)
         .map_err(|source| DistillError::Io {
             file: file.to_path_buf(),
-            source,
+            cause: source,
         })?;
     parse_table(&text, file)
 }

@@ -3,7 +3,7 @@
 //! One episode is one encounter drawn from the scenario's `[randomize]` ranges with an explicit
 //! seed ([`Scenario::sample`]): the aircraft flies the scenario's approach mode (the paper's:
 //! trim commands held; or the autopilot or a pilot, [`shearguard_core::approach`]) until the scenario's
-//! warning time (the seed's 10 s), and
+//! warning time (the paper's 10 s), and
 //! the agent flies from there to the end of the episode (40 s) at the control rate (10 Hz): 300
 //! decisions. Starting at the warning keeps the policy comparable with the other controllers and
 //! the optimal bound (all of which act from the warning) and with the daemon, which runs the
@@ -13,7 +13,7 @@
 //! solution; truncation at the time limit. **Success** (the meta-objective's): reaching the time
 //! limit with neither crash nor stall.
 //!
-//! Reward features φ ([`Features`]) are returned every step; the manual reward of the seed
+//! Reward features φ ([`Features`]) are returned every step; the manual reward of the paper
 //! (MR-PPO) and AR-PPO's learned reward are both `η·φ`.
 
 use serde::{Deserialize, Serialize};
@@ -57,15 +57,14 @@ pub enum EnvError {
     #[error("unknown observation layout `{0}` (known: paper, instruments, operational)")]
     UnknownLayout(String),
     /// A drawn scenario could not be resolved.
-    #[error("drawing an encounter from scenario `{scenario}` (seed {seed}): {source}")]
+    #[error("drawing an encounter from scenario `{scenario}` (seed {seed}): {cause}")]
     Draw {
         /// Scenario name.
         scenario: String,
         /// Seed.
         seed: u64,
         /// Cause.
-        #[source]
-        source: Box<ScenarioError>,
+        cause: Box<ScenarioError>,
     },
     /// A training checkpoint that does not fit.
     #[error("checkpoint: {0}")]
@@ -98,7 +97,7 @@ pub const FEATURE_NAMES: [&str; N_FEATURES] = [
     "violation",
 ];
 
-/// Constants of the manual reward's error terms (the seed gives the weights and the targets;
+/// Constants of the manual reward's error terms (the paper gives the weights and the targets;
 /// its airspeed error form and `h_safe` are not published, so they are stated here).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ErrorForms {
@@ -107,7 +106,7 @@ pub struct ErrorForms {
     /// Unit of the airspeed deficit inside the Huber loss, m/s.
     pub v_scale_mps: f64,
     /// Height below which altitude is penalised, m: 1500 ft, the top of the reactive windshear
-    /// warning envelope (the seed's "critical decision height" is not given).
+    /// warning envelope (the paper's "critical decision height" is not given).
     pub h_safe_m: f64,
     /// Unit of the height deficit inside the Huber loss, m.
     pub h_scale_m: f64,
@@ -115,16 +114,16 @@ pub struct ErrorForms {
     pub pitch_target_rad: f64,
     /// α at or above which a step is a violation, rad (seed: 15°; the profile's stall α).
     pub violation_alpha_rad: f64,
-    /// Issue 12 §1, the operational forms: the height error is the height lost since the
+    /// The operational forms: the height error is the height lost since the
     /// warning (`h_safe` = the height at the warning) and the airspeed error is the deficit below
     /// 1.1 V_SR of the episode's aircraft, mass and configuration (the stick-shaker speed in
     /// 1 g flight, about 0.9 V_ref), instead of the absolute 457.2 m and 70 m/s. `false` (the
     /// default): the paper-protocol forms above.
     #[serde(default)]
     pub relative: bool,
-    /// Issue 12 §1: when set, the attitude term `e_θ` becomes the α margin term
+    /// When set, the attitude term `e_θ` becomes the α margin term
     /// `max(0, α − (α_shaker − margin))` in degrees (the stick-shaker α less this margin, rad)
-    /// instead of the distance to the 15° go-around pitch. `None` (default): the seed's e_θ.
+    /// instead of the distance to the 15° go-around pitch. `None` (default): the paper's e_θ.
     #[serde(default)]
     pub alpha_margin_rad: Option<f64>,
     /// The relative airspeed error's floor over V_SR (`None`: [`SHAKER_SPEED_OVER_VSR`], the
@@ -151,7 +150,7 @@ impl Default for ErrorForms {
 }
 
 impl ErrorForms {
-    /// The operational forms (issue 12 §1): relative height and speed errors and the α margin
+    /// The operational forms: relative height and speed errors and the α margin
     /// term with a 1° margin below the shaker.
     pub fn operational() -> Self {
         Self {
@@ -174,19 +173,19 @@ pub fn huber(x: f64) -> f64 {
 /// The reward features of one step, all ≥ 0, in the order of [`FEATURE_NAMES`]:
 /// - `alive` = 1 while flying (0 on the violating step);
 /// - `e_V = huber(max(0, V_ref − V)/V_scale)`, `e_h = huber(max(0, h_safe − h)/h_scale)`
-///   (the seed: penalised only below V_ref and h_safe, Huber "to prevent exploding gradients");
+///   (the paper: penalised only below V_ref and h_safe, Huber "to prevent exploding gradients");
 /// - `e_θ = |θ − θ_target|`, `e_φ = |φ|`, `e_ψ = |ψ − ψ_ref|` in **degrees**.
 ///
-/// Units: the seed's weights (λ_V 0.5, λ_h 0.3, λ_θ = λ_φ = λ_ψ = 0.1 against R_alive 1 and
+/// Units: the paper's weights (λ_V 0.5, λ_h 0.3, λ_θ = λ_φ = λ_ψ = 0.1 against R_alive 1 and
 /// P_violation 1000) only make sense if each term is O(1) per step at typical deviations, so
 /// the airspeed deficit is in m/s, the height deficit in tens of metres and the angles in
-/// degrees (with radians the attitude terms would be ~50× weaker than the seed's narrative of
+/// degrees (with radians the attitude terms would be ~50× weaker than the paper's narrative of
 /// an agent pulled towards 15° pitch implies).
-/// - `violation` = 1 on a crash or α ≥ 15° (the seed's P_violation, which terminates).
+/// - `violation` = 1 on a crash or α ≥ 15° (the paper's P_violation, which terminates).
 pub type Features = [f64; N_FEATURES];
 
-/// The seed's manual reward weights (its Table 1) on [`Features`]: `R = R_alive − λ_V e_V −
-/// λ_h e_h − λ_θ e_θ − λ_φ e_φ − λ_ψ e_ψ − P_violation` (the seed's printed equation shows `+`
+/// The paper's manual reward weights (its Table 1) on [`Features`]: `R = R_alive − λ_V e_V −
+/// λ_h e_h − λ_θ e_θ − λ_φ e_φ − λ_ψ e_ψ − P_violation` (the paper's printed equation shows `+`
 /// before the λ_h…λ_ψ terms; they are penalties, as its text says).
 pub const MANUAL_WEIGHTS: [f64; N_FEATURES] = [1.0, 0.5, 0.3, 0.1, 0.1, 0.1, 1000.0];
 
@@ -216,7 +215,7 @@ pub struct MetaObjective {
     pub altitude_floor_m: f64,
     /// h_scale, m.
     pub altitude_scale_m: f64,
-    /// Issue 12 §1: the minimum-height term on the height lost since the warning,
+    /// The minimum-height term on the height lost since the warning,
     /// `κ·clip((h_min − (h_warning − h_floor_loss))/h_scale, −1, 1)` with `altitude_floor_m` read
     /// as the loss worth 0 (so the term does not punish a low encounter for being low).
     #[serde(default)]
@@ -237,7 +236,7 @@ impl Default for MetaObjective {
 }
 
 impl MetaObjective {
-    /// The operational objective: the seed's crash/success payments and the minimum-height term
+    /// The operational objective: the paper's crash/success payments and the minimum-height term
     /// on the height lost since the warning (a 50 m loss worth 0, scale 50 m).
     pub fn operational() -> Self {
         Self {
@@ -297,7 +296,7 @@ pub struct EnvConfig {
     /// seed's fixed 10 s. 0 (the default): always at the warning time.
     #[serde(default)]
     pub warning_jitter_s: f64,
-    /// Issue 12 §1: the agent takes over when the scenario's detector fires on the policy's own
+    /// The agent takes over when the scenario's detector fires on the policy's own
     /// observation (the sensor model's, if any), as the daemon does; if it has not fired
     /// `detector_fallback_s` after the fixed warning time, then (so that every episode trains
     /// the escape). `false` (default): the fixed time (plus the jitter).
@@ -306,7 +305,7 @@ pub struct EnvConfig {
     /// See `detector_warning`, s.
     #[serde(default = "default_detector_fallback_s")]
     pub detector_fallback_s: f64,
-    /// Issue 12 §2's thrust rule applied to the agent's actions (the run-time assurance the
+    /// The thrust rule applied to the agent's actions (the run-time assurance the
     /// policy will fly under): no throttle below maximum while the warning is active below
     /// 1,000 ft above the runway (on the observed height). `false` (default): the raw action.
     #[serde(default)]
@@ -317,7 +316,7 @@ pub struct EnvConfig {
     /// the procedure there.
     #[serde(default)]
     pub thrust_rule_all_heights: bool,
-    /// Issue 12 §1-§2: train under the monitor the policy will fly under — the run-time
+    /// Train under the monitor the policy will fly under — the run-time
     /// assurance monitor ([`shearguard_guidance::control::rta::Rta`]: its α limiter and its thrust rule; no
     /// envelope, which a run in training defines) between the agent's actions and the aircraft,
     /// fed the same sensed observations as in service. `false` (default): the raw action (and
@@ -347,7 +346,7 @@ impl Default for EnvConfig {
 }
 
 impl EnvConfig {
-    /// The operational environment (issue 12 §1): `layout`, relative errors, the α margin term,
+    /// The operational environment: `layout`, relative errors, the α margin term,
     /// the relative meta-objective, the detector's take-over and the thrust rule.
     pub fn operational(layout: ObsLayout) -> Self {
         Self {
@@ -428,7 +427,7 @@ pub struct Env {
     seed: u64,
     last_obs: Observation,
     done: bool,
-    /// Issue 11 §3: the sensor model (`[sensors] model = "mavlink"`); the policy sees its
+    /// The sensor model (`[sensors] model = "mavlink"`); the policy sees its
     /// observation, the reward and the termination rules the true state.
     sensor: Option<shearguard_guidance::sensor::SensorModel>,
     sensed_obs: Option<Observation>,
@@ -594,7 +593,7 @@ impl Env {
         self.scenario = self.mixture.sample(seed).map_err(|e| EnvError::Draw {
             scenario: self.mixture.name.clone(),
             seed,
-            source: Box::new(e),
+            cause: Box::new(e),
         })?;
         self.v_floor_mps = self
             .cfg
@@ -960,7 +959,11 @@ mod tests {
     fn privileged_vector_is_the_true_state_not_the_sensed_one() {
         use shearguard_core::wind::WindField;
         // An operational encounter observed through the MAVLink sensor model (100 ms latency).
-        let sc = shearguard_core::scenario::load("scenarios/ops/approach-ring.toml").unwrap();
+        let sc = shearguard_core::scenario::load(&format!(
+            "{}/scenarios/ops/approach-ring.toml",
+            shearguard_core::host::SOURCE_ROOT
+        ))
+        .unwrap();
         let mut env = Env::new(&sc, EnvConfig::default()).unwrap();
         env.reset(7).unwrap();
         // An independent evaluation of the same (steady, deterministic) wind field.

@@ -1,12 +1,12 @@
 //! The campaign's figures: the paper's time histories (states and actions of every controller
-//! through `paper-nominal` and `paper-severe`, the seed's Figs 5–6 and 8–9) and the intensity
-//! sweeps (minimum height and survival against the maximum downdraft, the seed's Fig. 7). A
+//! through `paper-nominal` and `paper-severe`, the paper's Figs 5–6 and 8–9) and the intensity
+//! sweeps (minimum height and survival against the maximum downdraft, the paper's Fig. 7). A
 //! controller named `optimal…` is drawn as the optimal bound (thick dashed black).
 
-use crate::eval::campaign::{self, CampaignError, Summary, SummaryRow};
+use crate::eval::campaign::{self, CampaignError, RunMetrics, Summary, SummaryRow};
 use crate::plot::{self, LegendPosition, LineStyle, PlotError, XyPanel, XySeries};
 use shearguard_core::scenario::{self, Scenario};
-use shearguard_core::sim::Snapshot;
+use shearguard_core::sim::{Outcome, Snapshot};
 use shearguard_guidance::episode::{Flight, WarningMode};
 use std::path::Path;
 
@@ -86,9 +86,9 @@ pub fn fly_paper(
 
 fn outcome_note(f: &Flight) -> String {
     let ep = &f.episode;
-    match campaign::outcome_name(ep.outcome) {
-        "running" => "survived".to_string(),
-        o => format!("{o} at {:.1} s", ep.end_time_s),
+    match ep.outcome {
+        Outcome::Running => Outcome::Running.label().to_string(),
+        o => format!("{} at {:.1} s", o.label(), ep.end_time_s),
     }
 }
 
@@ -188,41 +188,141 @@ fn w_of(rows: &[&SummaryRow]) -> Vec<f64> {
     rows.iter().filter_map(|r| r.max_downdraft_mps).collect()
 }
 
-/// The intensity sweep: minimum height (mean over the cases, and the worst case) against the
-/// maximum downdraft, per controller.
-///
-/// # Errors
-/// [`PlotError`] naming the file.
-pub fn min_height_figure(path: &Path, summary: &Summary) -> Result<(), PlotError> {
+/// One intensity of one controller in the minimum-height figure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MinHeightRow {
+    /// Maximum downdraft, m/s.
+    pub max_downdraft_mps: f64,
+    /// Runs.
+    pub runs: usize,
+    /// Runs survived.
+    pub survived: usize,
+    /// Mean minimum height of the runs that survived, m (`None`: none did).
+    pub survivors_mean_m: Option<f64>,
+    /// Lowest minimum height of the runs that survived, m.
+    pub survivors_worst_m: Option<f64>,
+}
+
+/// One controller's data in the minimum-height figure. A failed run (crashed, stalled,
+/// diverged) ended early, so its "minimum height" is the height where it ended, not a height it
+/// kept: it is left out of the statistics and drawn on its own.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MinHeightPoints {
+    /// Controller spec.
+    pub controller: String,
+    /// Per intensity, ascending.
+    pub rows: Vec<MinHeightRow>,
+    /// The failed runs: `(maximum downdraft, height where the run ended)`, m/s and m.
+    pub failed: Vec<(f64, f64)>,
+}
+
+/// The data of [`min_height_figure`]: per controller (in order of first appearance) and
+/// intensity, the survivors' mean and lowest minimum height; the failed runs apart.
+pub fn min_height_points(rows: &[RunMetrics]) -> Vec<MinHeightPoints> {
+    let ws = campaign::intensities_of(rows);
+    campaign::controllers_of(rows)
+        .into_iter()
+        .map(|c| {
+            let mine: Vec<&RunMetrics> = rows.iter().filter(|r| r.controller == c).collect();
+            let per = ws
+                .iter()
+                .filter_map(|&w| {
+                    let at: Vec<&RunMetrics> = mine
+                        .iter()
+                        .copied()
+                        .filter(|r| r.max_downdraft_mps == w)
+                        .collect();
+                    let kept: Vec<f64> = at
+                        .iter()
+                        .filter(|r| r.survived)
+                        .map(|r| r.min_height_m)
+                        .collect();
+                    (!at.is_empty()).then(|| MinHeightRow {
+                        max_downdraft_mps: w,
+                        runs: at.len(),
+                        survived: kept.len(),
+                        survivors_mean_m: (!kept.is_empty())
+                            .then(|| kept.iter().sum::<f64>() / kept.len() as f64),
+                        survivors_worst_m: kept.iter().copied().reduce(f64::min),
+                    })
+                })
+                .collect();
+            let failed = mine
+                .iter()
+                .filter(|r| !r.survived)
+                .map(|r| (r.max_downdraft_mps, r.min_height_m))
+                .collect();
+            MinHeightPoints {
+                controller: c,
+                rows: per,
+                failed,
+            }
+        })
+        .collect()
+}
+
+/// The figure's title: what is drawn, and that failed runs are apart.
+pub const MIN_HEIGHT_TITLE: &str =
+    "Min height vs max downdraft (survivors; hollow: failed runs, height at their end)";
+
+/// The series of the minimum-height figure (see [`min_height_points`]): per controller the
+/// survivors' mean (filled markers; no point where none survived), their lowest (dashed), and
+/// each failed run as a hollow marker at the height where it ended.
+pub fn min_height_series(points: &[MinHeightPoints]) -> Vec<XySeries> {
+    let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
     let mut series = Vec::new();
-    for (k, (spec, rows)) in per_controller(summary).into_iter().enumerate() {
-        let x = w_of(&rows);
+    for (k, p) in points.iter().enumerate() {
+        let x: Vec<f64> = p.rows.iter().map(|r| r.max_downdraft_mps).collect();
         series.push(XySeries {
-            label: format!("{} — mean", label_of(&spec)),
+            label: format!("{} — survivors' mean", label_of(&p.controller)),
             x: x.clone(),
-            y: rows.iter().map(|r| r.min_height_mean_m).collect(),
+            y: p.rows.iter().map(|r| nan(r.survivors_mean_m)).collect(),
             color: k,
-            style: style_of(&spec, LineStyle::Markers),
+            style: style_of(&p.controller, LineStyle::Markers),
             y_interval: None,
         });
         series.push(XySeries {
-            label: format!("{} — worst case", label_of(&spec)),
+            label: format!("{} — survivors' lowest", label_of(&p.controller)),
             x,
-            y: rows.iter().map(|r| r.min_height_worst_m).collect(),
+            y: p.rows.iter().map(|r| nan(r.survivors_worst_m)).collect(),
             color: k,
             style: LineStyle::Dashed,
             y_interval: None,
         });
+        if !p.failed.is_empty() {
+            series.push(XySeries {
+                label: format!(
+                    "{} — failed run ({} of {}; height at its end)",
+                    label_of(&p.controller),
+                    p.failed.len(),
+                    p.rows.iter().map(|r| r.runs).sum::<usize>()
+                ),
+                x: p.failed.iter().map(|f| f.0).collect(),
+                y: p.failed.iter().map(|f| f.1).collect(),
+                color: k,
+                style: LineStyle::HollowMarkers,
+                y_interval: None,
+            });
+        }
     }
+    series
+}
+
+/// The intensity sweep: minimum height against the maximum downdraft, per controller, over the
+/// runs that survived (mean and lowest); the failed runs drawn apart ([`min_height_series`]).
+///
+/// # Errors
+/// [`PlotError`] naming the file.
+pub fn min_height_figure(path: &Path, rows: &[RunMetrics]) -> Result<(), PlotError> {
     let panel = XyPanel {
         y_label: "minimum height (m)".into(),
-        series,
+        series: min_height_series(&min_height_points(rows)),
         y_range: None,
         legend: LegendPosition::LowerLeft,
     };
     plot::xy_chart(
         path,
-        "Min height vs max downdraft (mean over cases; dashed: worst case; a stall ends a run early)",
+        MIN_HEIGHT_TITLE,
         "maximum downdraft (m/s)",
         &[panel],
         None,
@@ -276,4 +376,144 @@ pub fn survival_figure(path: &Path, summary: &Summary) -> Result<(), PlotError> 
         &[panel],
         None,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run of `controller` at `w` m/s that survived (or not) with this minimum height.
+    fn run(template: &RunMetrics, controller: &str, w: f64, survived: bool, h: f64) -> RunMetrics {
+        let mut r = template.clone();
+        r.controller = controller.into();
+        r.max_downdraft_mps = w;
+        r.survived = survived;
+        r.outcome = if survived { "running" } else { "stalled" }.into();
+        r.min_height_m = h;
+        r
+    }
+
+    #[test]
+    fn failed_runs_are_left_out_of_the_min_height_statistics_and_drawn_apart() {
+        let f = |v: f64| serde_json::json!(v);
+        let mut template = serde_json::json!({
+            "case_index": 0, "controller": "", "case_id": "c", "base": "paper-severe",
+            "crossing": "right", "seed": 1, "outcome": "running", "survived": true,
+            "phase": "approach", "burst_model": "vortex-ring", "model_error": "none",
+            "sensors": "truth",
+        });
+        for k in [
+            "max_downdraft_mps",
+            "radius_m",
+            "lateral_offset_m",
+            "turbulence_w20_kt",
+            "end_time_s",
+            "min_height_m",
+            "min_airspeed_mps",
+            "max_alpha_deg",
+            "time_above_shaker_s",
+            "peak_abs_pitch_deg",
+            "peak_abs_roll_deg",
+            "peak_abs_yaw_change_deg",
+            "max_throttle_rate_per_s",
+            "max_elevator_rate_degps",
+            "max_aileron_rate_degps",
+            "max_rudder_rate_degps",
+            "mass_kg",
+        ] {
+            template[k] = f(0.0);
+        }
+        let t: &RunMetrics = &serde_json::from_value(template).unwrap();
+        // At 18 m/s every pid run stalls high up (480 m, 470 m: the height at the stall); the
+        // procedure survives both, lower. At 8 m/s both survive.
+        let rows = vec![
+            run(t, "procedure", 8.0, true, 460.0),
+            run(t, "pid", 8.0, true, 455.0),
+            run(t, "procedure", 18.0, true, 400.0),
+            run(t, "procedure", 18.0, true, 420.0),
+            run(t, "pid", 18.0, false, 480.0),
+            run(t, "pid", 18.0, false, 470.0),
+            run(t, "pid", 22.0, true, 300.0),
+            run(t, "pid", 22.0, false, 490.0),
+        ];
+        // What the figure drew before: the mean over all runs puts pid highest at 18 m/s.
+        let s = campaign::summarize(&rows);
+        let all_runs = |c: &str| {
+            s.by_intensity
+                .iter()
+                .find(|r| r.controller == c && r.max_downdraft_mps == Some(18.0))
+                .unwrap()
+                .min_height_mean_m
+        };
+        assert!(all_runs("pid") > all_runs("procedure"));
+
+        let p = min_height_points(&rows);
+        assert_eq!(p.len(), 2);
+        let (procedure, pid) = (&p[0], &p[1]);
+        assert_eq!(procedure.controller, "procedure");
+        let at = |p: &MinHeightPoints, w: f64| {
+            p.rows
+                .iter()
+                .find(|r| r.max_downdraft_mps == w)
+                .unwrap()
+                .clone()
+        };
+        assert_eq!(at(procedure, 18.0).survivors_mean_m, Some(410.0));
+        assert_eq!(at(procedure, 18.0).survivors_worst_m, Some(400.0));
+        let pid18 = at(pid, 18.0);
+        assert_eq!((pid18.runs, pid18.survived), (2, 0));
+        assert_eq!(pid18.survivors_mean_m, None, "no survivor, no statistic");
+        let pid22 = at(pid, 22.0);
+        assert_eq!(
+            pid22.survivors_mean_m,
+            Some(300.0),
+            "the stall at 490 m left out"
+        );
+        assert_eq!(
+            pid.failed,
+            vec![(18.0, 480.0), (18.0, 470.0), (22.0, 490.0)]
+        );
+
+        // The series: pid's mean has no point at 18 m/s; its failed runs are hollow markers,
+        // labelled as such, at the heights where they ended.
+        let series = min_height_series(&p);
+        let mean = series
+            .iter()
+            .find(|s| s.label == "pid — survivors' mean")
+            .unwrap();
+        let k18 = mean.x.iter().position(|&w| w == 18.0).unwrap();
+        assert!(mean.y[k18].is_nan());
+        // Highest survivors' mean at 18 m/s: the procedure's, the only one drawn.
+        let best18 = series
+            .iter()
+            .filter(|s| s.label.ends_with("survivors' mean"))
+            .filter_map(|s| {
+                let k = s.x.iter().position(|&w| w == 18.0)?;
+                s.y[k].is_finite().then(|| (s.label.clone(), s.y[k]))
+            })
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        assert_eq!(best18, ("procedure — survivors' mean".to_string(), 410.0));
+        let failed = series
+            .iter()
+            .find(|s| s.style == LineStyle::HollowMarkers)
+            .unwrap();
+        assert_eq!(failed.label, "pid — failed run (3 of 5; height at its end)");
+        assert_eq!(failed.y, vec![480.0, 470.0, 490.0]);
+        assert!(
+            series
+                .iter()
+                .filter(|s| s.label.starts_with("procedure"))
+                .all(|s| s.style != LineStyle::HollowMarkers),
+            "no failed procedure run"
+        );
+        assert!(MIN_HEIGHT_TITLE.contains("survivors") && MIN_HEIGHT_TITLE.contains("hollow"));
+        // And it draws.
+        let dir = std::env::temp_dir().join(format!("sg-minh-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let png = dir.join("min-height.png");
+        min_height_figure(&png, &rows).unwrap();
+        assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

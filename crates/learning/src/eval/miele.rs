@@ -1,6 +1,6 @@
 //! The Miele/Bulirsch abort-landing benchmark: a 2-D point-mass Boeing 727 in Miele's windshear.
 //!
-//! Source: `shared/reference/wind.md` §5.3 (Miele, Wang, Tzeng & Melvin, JOTA 55(2), 1987;
+//! Source: docs/algorithms.md#miele-guidance-benchmark (Miele, Wang, Tzeng & Melvin, JOTA 55(2), 1987;
 //! Bulirsch, Montrone & Pesch, JOTA 70, 1991; the constants as Betts and ICLOCS2
 //! `WindshearGoAround` use them). The parameters live in `scenarios/benchmarks/miele-abort-landing.toml`
 //! (its own strict format, not the 6-DOF scenario format; an embedded copy is
@@ -89,12 +89,12 @@ pub const MIELE_FILE: &str = "scenarios/benchmarks/miele-abort-landing.toml";
 #[non_exhaustive]
 pub enum MieleError {
     /// The file could not be read.
-    #[error("{path}: cannot read Miele benchmark file: {source}")]
+    #[error("{path}: cannot read Miele benchmark file: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The TOML is malformed, a key is unknown or missing, or a value has the wrong type.
     #[error("{path}: {message}")]
@@ -229,7 +229,7 @@ pub struct TerminalSection {
     pub gamma_rad: f64,
 }
 
-/// `[reference]`: the published results (wind.md §5.3), ft.
+/// `[reference]`: the published results (docs/algorithms.md#miele-guidance-benchmark), ft.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReferenceSection {
@@ -581,7 +581,7 @@ impl MieleBenchmark {
     pub fn load(path: &Path) -> Result<Self, MieleError> {
         let text = std::fs::read_to_string(path).map_err(|source| MieleError::Io {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         })?;
         Self::from_toml(&text, path)
     }

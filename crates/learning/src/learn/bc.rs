@@ -1,4 +1,4 @@
-//! Behaviour-cloning warm start (issue 12 §1): before PPO, the actor's mean is regressed onto
+//! Behaviour-cloning warm start: before PPO, the actor's mean is regressed onto
 //! the optimal bound's commands, flown through the very environment the policy trains in.
 //!
 //! The teacher is [`shearguard_guidance::control::optimal::OptimalBound`] (it knows the wind: a pitch-attitude

@@ -135,3 +135,135 @@ fn run_greedy(net: &PolicyNet, mut e: Env, seed: u64) -> Result<EpisodeSummary, 
     }
     Ok(e.summary())
 }
+
+/// Greedy episodes of a training mixture the envelope is derived over by default (with
+/// [`ENVELOPE_EPISODES`] draws of about 300 decisions each, the 0.1 % quantile is about the
+/// 80th most extreme of 80,000 observations).
+pub const ENVELOPE_EPISODES: usize = 256;
+
+/// The draw seeds of the envelope's episodes: `n` seeds from `seed`'s own stream
+/// (`0xE4E1_0000_0000 + seed·2²⁰ + k`, k = 1..=n), apart from the training's and the
+/// evaluation's (`0xE7A1_0000 + k`).
+pub fn envelope_seeds(seed: u64, n: usize) -> Vec<u64> {
+    (1..=n as u64)
+        .map(|k| {
+            0xE4E1_0000_0000u64
+                .wrapping_add(seed.wrapping_shl(20))
+                .wrapping_add(k)
+        })
+        .collect()
+}
+
+/// Why an envelope could not be derived.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EnvelopeStampError {
+    /// Flying an episode failed.
+    #[error("flying the envelope's episodes: {0}")]
+    Env(#[from] env::EnvError),
+    /// The observations give no envelope.
+    #[error("deriving the envelope: {0}")]
+    Envelope(#[from] shearguard_guidance::control::rta::EnvelopeError),
+    /// The network's layout is not one of the known ones.
+    #[error("{0}")]
+    Layout(#[from] shearguard_guidance::format::obs::UnknownLayout),
+}
+
+/// The observations the greedy policy acts on (row-major, from the warning to the episode's
+/// end, the last state after the final action left out), flying draw `seeds` of `mixture` in
+/// the environment `cfg`, on `threads` threads.
+///
+/// # Errors
+/// An environment error.
+pub fn reached_observations(
+    net: &PolicyNet,
+    mixture: &shearguard_core::scenario::TrainingMixture,
+    cfg: env::EnvConfig,
+    seeds: &[u64],
+    threads: usize,
+) -> Result<Vec<f32>, env::EnvError> {
+    let one = |seed: u64| -> Result<Vec<f32>, env::EnvError> {
+        let mut e = Env::with_mixture(mixture, cfg)?;
+        let mut obs = e.reset(seed)?;
+        let mut rows = Vec::new();
+        while !e.done() {
+            rows.extend_from_slice(&obs);
+            let a = net.forward(&obs);
+            e.step_controls(&obs::controls_of(&a));
+            obs = e.obs_vector();
+        }
+        Ok(rows)
+    };
+    let chunk = seeds.len().div_ceil(threads.max(1)).max(1);
+    let parts: Vec<Result<Vec<f32>, env::EnvError>> = std::thread::scope(|sc| {
+        let hs: Vec<_> = seeds
+            .chunks(chunk)
+            .map(|ch| {
+                let one = &one;
+                sc.spawn(move || {
+                    let mut rows = Vec::new();
+                    for &s in ch {
+                        rows.extend(one(s)?);
+                    }
+                    Ok(rows)
+                })
+            })
+            .collect();
+        hs.into_iter()
+            .map(|h| h.join().expect("envelope thread"))
+            .collect()
+    });
+    let mut rows = Vec::new();
+    for p in parts {
+        rows.extend(p?);
+    }
+    Ok(rows)
+}
+
+/// Derive the envelope of `net` from the states it reaches flying `seeds` draws of `mixture`
+/// (its training distribution) in `cfg` ([`reached_observations`],
+/// [`Envelope::derive`](shearguard_guidance::control::rta::Envelope::derive) with `rule`) and
+/// write it with its derivation into `net.metadata`.
+///
+/// # Errors
+/// [`EnvelopeStampError`].
+pub fn stamp_envelope(
+    net: &mut PolicyNet,
+    mixture: &shearguard_core::scenario::TrainingMixture,
+    cfg: env::EnvConfig,
+    seeds: &[u64],
+    rule: &shearguard_guidance::control::rta::EnvelopeRule,
+    threads: usize,
+) -> Result<shearguard_guidance::control::rta::EnvelopeDerivation, EnvelopeStampError> {
+    use shearguard_guidance::control::rta::Envelope;
+    let layout = ObsLayout::parse(&net.layout)?;
+    let rows = reached_observations(net, mixture, cfg, seeds, threads)?;
+    let source = format!(
+        "the greedy policy flying {} draws of `{}` (training draws; seeds {}..={}) in its training environment, from the warning on",
+        seeds.len(),
+        mixture.name,
+        seeds.first().copied().unwrap_or_default(),
+        seeds.last().copied().unwrap_or_default()
+    );
+    let limits = shearguard_guidance::control::rta::physical_limits_of(
+        layout,
+        Some((net.action_low, net.action_high)),
+    );
+    let (envelope, derivation) = Envelope::derive(layout, &rows, rule, &limits, &source)?;
+    envelope.stamp(&derivation, &mut net.metadata);
+    Ok(derivation)
+}
+
+/// The environment a policy file was trained in: its `train_config`'s `env` when the metadata
+/// has one that parses, else the default environment with the file's `layout`.
+pub fn training_env_of(metadata: &BTreeMap<String, String>, layout: ObsLayout) -> env::EnvConfig {
+    metadata
+        .get("train_config")
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(t).ok())
+        .and_then(|v| serde_json::from_value::<env::EnvConfig>(v["env"].clone()).ok())
+        .filter(|c| c.layout == layout)
+        .unwrap_or(env::EnvConfig {
+            layout,
+            ..Default::default()
+        })
+}

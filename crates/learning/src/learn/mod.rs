@@ -11,3 +11,5 @@ pub mod bc;
 pub mod export;
 pub mod nn;
 pub mod ppo;
+#[cfg(test)]
+mod tests;

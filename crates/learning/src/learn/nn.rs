@@ -1,7 +1,7 @@
 //! A small hand-written f32 multilayer perceptron with manual backpropagation, forward-mode
 //! directional derivatives (for the meta-gradient) and Adam — on `matrixmultiply`'s sgemm.
 //!
-//! Why by hand (see `shared/reference/crates.md` §1): for 2×64 tanh networks it is 2–3× faster
+//! Why by hand (see docs/algorithms.md#networks-and-onnx-export): for 2×64 tanh networks it is 2–3× faster
 //! than candle or burn, bit-reproducible, gives forward-mode JVPs (which neither framework
 //! has) and exports to ONNX straight from the same weight arrays. Every gradient here is
 //! checked against central finite differences in f64 arithmetic on the same network (tests).
@@ -623,7 +623,7 @@ impl Adam {
 
     /// The frozen per-parameter preconditioner of the next Adam step (t + 1) at the current
     /// state, `P_i = (1 − β1)·√(1 − β2^t)/(1 − β1^t) / (√v_i + ε√(1 − β2^t))` (the LIRPG
-    /// look-ahead's, `shared/reference/algorithms.md` §1.3): that step's sensitivity to its
+    /// look-ahead's, docs/algorithms.md#ar-ppo-meta-gradient-reward-learning): that step's sensitivity to its
     /// gradient with the second moment held constant.
     pub fn preconditioner(&self) -> Vec<f32> {
         let t = (self.t + 1) as i32;

@@ -1,6 +1,6 @@
 //! Synergistic control modes: the reconstructed (W-MSSA) commands discretised into what a pilot
 //! does — thrust {TOGA, reduce, hold} × pitch {up, hold, down} — run-length encoded into mode
-//! sequences and mined with PrefixSpan (`shared/reference/algorithms.md` §5).
+//! sequences and mined with PrefixSpan (docs/algorithms.md#control-modes-and-prefixspan).
 //!
 //! # Discretisation (documented choice; the paper's exact scheme is not published)
 //! * **Rate symbols** (§5): the forward difference `(u[i+1] − u[i])/dt` of a channel is `+`
@@ -425,7 +425,7 @@ mod tests {
 
     #[test]
     fn the_reference_example_discretises_and_encodes() {
-        // algorithms.md §5: u at 10 Hz, deadband 0.05/s → + + + 0 0 − − 0 → RLE [+, 0, −, 0].
+        // docs/algorithms.md#control-modes-and-prefixspan: u at 10 Hz, deadband 0.05/s → + + + 0 0 − − 0 → RLE [+, 0, −, 0].
         let u = [0.0, 0.1, 0.25, 0.3, 0.3, 0.3, 0.2, 0.1, 0.1];
         let s = Symbolizer::deadband(0.05).symbols(&u, 0.1);
         let text: String = s.iter().map(|x| x.as_char()).collect();

@@ -17,7 +17,7 @@
 //!     shaker stay α-based, as a vane-driven system is.
 //!   - `cm_alpha_scale`, `cm_q_scale`, `cd0_scale` multiply Cmα, Cmq, CD0.
 //!   - `thrust_scale` multiplies the maximum (static sea-level) thrust per engine; idle thrust is
-//!     kept (the spread between models is in the available thrust, `envelope.md` §6).
+//!     kept (the spread between models is in the available thrust, docs/aircraft.md#model-uncertainty-ranges).
 //! * **CG shift** `cg_shift_mac` (positive aft, fraction of the MAC): the file's moments are
 //!   about its reference CG. Moving the moment reference aft by Δh·c̄ adds the lift's arm:
 //!   Cm' = Cm + Δh·CL (the normal force taken as the lift at these α), i.e. Cm0 += Δh·CL0,
@@ -277,7 +277,7 @@ mod tests {
         );
     }
 
-    /// aircraft.md §9: V_ref30 at 64 t ≈ 146 kt (the Vref table interpolated: 142 at 60 t, 148
+    /// docs/aircraft.md#reference-speeds: V_ref30 at 64 t ≈ 146 kt (the Vref table interpolated: 142 at 60 t, 148
     /// at 65 t, giving 146.8 at 64 t); V_SR from the stall model's CLmax.
     #[test]
     fn vref_from_the_stall_model_matches_the_table() {

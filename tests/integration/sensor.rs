@@ -291,3 +291,120 @@ fn bad_config_names_the_key() {
         "noise_scale"
     );
 }
+
+/// Trim until 2 s, then a pull-up to α 13° with the thrust at idle: the crew's manoeuvre
+/// (the demo's go-around pitched to 16.7° at throttle 0.21).
+struct PullUp {
+    trim: Controls,
+    idle: f64,
+}
+
+impl Controller for PullUp {
+    fn name(&self) -> String {
+        "pull-up".into()
+    }
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        self.trim = ctx.trim;
+        self.idle = ctx.profile.throttle_min;
+    }
+    fn command(&mut self, input: &ControlInput) -> Controls {
+        if input.obs.t_s < 2.0 {
+            self.trim
+        } else {
+            // Pitch up to hold α at 13° (PD on α and pitch rate; elevator positive nose down).
+            let o = &input.obs;
+            let e = 12f64.to_radians() - o.alpha_rad;
+            Controls {
+                throttle: self.idle,
+                elevator_rad: self.trim.elevator_rad - 4.0 * e + 1.0 * o.rates_body_radps[1],
+                ..self.trim
+            }
+        }
+    }
+}
+
+/// A pull-up in still air through the sensor model (noiseless, MAVLink quantisation): the
+/// airspeed falls faster than 2 m/s² (the paper's trigger would fire below 300 m), while the
+/// compensated term — the airspeed rate less the along-path inertial acceleration from
+/// GLOBAL_POSITION_INT's cm/s velocity — stays within the quantisation (bound 0.3 m/s²); with
+/// the true state it is exactly zero.
+#[test]
+fn calm_pull_up_through_mavlink_leaves_the_compensated_term_near_zero() {
+    use shearguard::contract::detector::{DetectorConfig, Warning, WarningState};
+    for cfg in [
+        SensorConfig::mavlink(0.0, 0.0),
+        SensorConfig::mavlink(0.1, 1.0),
+        SensorConfig::default(),
+    ] {
+        // The calm approach entered at 95 m/s, so that the zoom bleeds the airspeed fast.
+        let text =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/calm.toml"))
+                .unwrap()
+                .replace("airspeed_mps = 75.0", "airspeed_mps = 95.0");
+        let dir = std::env::temp_dir().join(format!("sg-pull-up-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("calm-fast.toml");
+        std::fs::write(&path, text).unwrap();
+        let mut sc = scenario::load(path.to_str().unwrap()).unwrap();
+        sc.file.sensors = cfg;
+        let mut r = Recorder {
+            inner: Box::new(PullUp {
+                trim: Controls {
+                    throttle: 0.0,
+                    elevator_rad: 0.0,
+                    aileron_rad: 0.0,
+                    rudder_rad: 0.0,
+                },
+                idle: 0.0,
+            }),
+            seen: Vec::new(),
+        };
+        let f = episode::fly(&sc, &mut r, WarningMode::Fixed, Some(1));
+        let pitch0 = r.seen[0].pitch_rad;
+        let later = &r.seen[30..];
+        let max_pitch = later.iter().map(|o| o.pitch_rad).fold(f64::MIN, f64::max);
+        assert!(
+            max_pitch > pitch0 + 10f64.to_radians(),
+            "it pulls up: {max_pitch}"
+        );
+        let min_rate = later
+            .iter()
+            .map(|o| o.airspeed_rate_mps2)
+            .fold(f64::MAX, f64::min);
+        assert!(min_rate < -2.0, "the airspeed falls: {min_rate}");
+        let worst = later
+            .iter()
+            .map(|o| o.compensated_airspeed_rate_mps2.abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{} (noise {}): airspeed rate down to {min_rate:.2} m/s², |compensated| at most {worst:.3} m/s², pitch up to {:.1} deg",
+            cfg.model.name(),
+            cfg.noise_scale,
+            max_pitch.to_degrees()
+        );
+        if cfg.is_true_state() {
+            assert_eq!(worst, 0.0);
+        } else if cfg.noise_scale == 0.0 {
+            // Measured 0.020 m/s² (cm/s velocity differenced at 10 Hz, filtered).
+            assert!(worst < 0.1, "{worst}");
+        } else {
+            // Noise σ of the default sensor model through the differenced rates: spikes, which
+            // the energy-loss hold (1 s) is there for.
+            assert!(worst < 5.0, "{worst}");
+        }
+        // The detectors on these observations, armed and height-gated above the pull-up's
+        // height (500 m): the paper's trigger fires, the compensated one does not.
+        let high = |c: DetectorConfig| DetectorConfig {
+            armed_below_m: 2000.0,
+            energy_trigger_height_below_m: 2000.0,
+            ..c
+        };
+        let warns = |c: DetectorConfig| {
+            let mut w = WarningState::new(Warning::Detector(high(c)));
+            r.seen.iter().any(|o| w.update(o).is_some())
+        };
+        assert!(warns(DetectorConfig::paper()));
+        assert!(!warns(DetectorConfig::default()), "{}", cfg.model.name());
+        assert!(f.episode.rows.len() > 100);
+    }
+}

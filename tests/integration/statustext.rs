@@ -204,6 +204,7 @@ fn the_escape_lines_are_chunked_with_their_first_clause_whole() {
         roll_rad: 180f64.to_radians(),
         ias_mps: 999.0,
         airspeed_rate_mps2: -99.9,
+        compensated_airspeed_rate_mps2: -99.9,
         height_m: -9_999.0,
         vertical_speed_mps: -999.0,
         alpha_rad: 90f64.to_radians(),
@@ -213,6 +214,7 @@ fn the_escape_lines_are_chunked_with_their_first_clause_whole() {
     use shearguard::contract::detector::Trigger;
     for trig in [
         Some(Trigger::EnergyLoss),
+        Some(Trigger::CompensatedEnergyLoss),
         Some(Trigger::FFactorMean),
         Some(Trigger::FFactorInstant),
         Some(Trigger::FixedTime),

@@ -1,20 +1,69 @@
 //! The windshear warning: a fixed time (the paper's t = 10 s), or a detector on the instruments —
-//! the paper's energy-loss trigger (airspeed rate below a threshold while low) and the F-factor
+//! an energy-loss term (by default inertially compensated: the airspeed rate minus the
+//! along-path inertial acceleration, so that the crew's own manoeuvres cancel out; or the
+//! paper's trigger, the airspeed rate alone, for the reproduction) and the F-factor
 //! (instantaneous and 1-km mean) — with hysteresis. Pure: no I/O, no clock.
+//!
+//! Time between observations counts towards a hold or a clear only up to
+//! [`MAX_COUNTED_STEP_S`] per observation, and an observation not newer than the last is
+//! ignored: a burst of missing or out-of-order telemetry never creates or clears a warning on
+//! its own.
 
 use super::Observation;
 use serde::{Deserialize, Serialize};
 
-/// Detector thresholds. Defaults: the paper's root trigger (V̇ < −2 m/s² and h < 300 m) and the
-/// F-factor levels of docs/physics.md#thresholds (1-km mean ≥ 0.105 warning — an assumption flagged there;
+/// The most time one observation step counts towards a hold or a clear, s (a longer gap is
+/// missing data, not evidence).
+pub const MAX_COUNTED_STEP_S: f64 = 0.25;
+
+/// Which energy-loss term the detector uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EnergyLossTerm {
+    /// The airspeed rate less the along-path inertial acceleration
+    /// ([`Observation::compensated_airspeed_rate_mps2`], `−Ẇx`): what the air mass takes, zero
+    /// in any manoeuvre in a steady wind (reactive systems, TSO-C117a).
+    #[default]
+    Compensated,
+    /// The paper's trigger: the airspeed rate alone (a pull-up, rotation or go-around low down
+    /// trips it); for the paper reproduction.
+    AirspeedRate,
+}
+
+impl EnergyLossTerm {
+    /// Its name in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Compensated => "compensated",
+            Self::AirspeedRate => "airspeed-rate",
+        }
+    }
+
+    /// The term's value in `obs`, m/s².
+    pub fn of(self, obs: &Observation) -> f64 {
+        match self {
+            Self::Compensated => obs.compensated_airspeed_rate_mps2,
+            Self::AirspeedRate => obs.airspeed_rate_mps2,
+        }
+    }
+}
+
+/// Detector thresholds. Defaults: the energy-loss term compensated, with the paper's root
+/// trigger levels (below −2 m/s² and h < 300 m), and the F-factor levels of
+/// docs/physics.md#thresholds (1-km mean ≥ 0.105 warning — an assumption flagged there;
 /// instantaneous ≥ 0.15 sustained), armed below 1500 ft radio altitude.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectorConfig {
-    /// Energy-loss trigger: airspeed rate below this, m/s².
+    /// The energy-loss term: `compensated` (default) or `airspeed-rate` (the paper's).
+    pub energy_loss: EnergyLossTerm,
+    /// Energy-loss trigger: the term below this, m/s².
     pub airspeed_rate_below_mps2: f64,
     /// … while below this height, m.
     pub energy_trigger_height_below_m: f64,
+    /// … held for this long, s (0: the paper's, at once; default 1 s, the instantaneous F's
+    /// hold: the term is a difference of two noisy rates).
+    pub energy_hold_s: f64,
     /// 1-km mean F at or above this triggers.
     pub f_mean_at_least: f64,
     /// Instantaneous F at or above this, for `f_instant_hold_s`, triggers.
@@ -30,8 +79,10 @@ pub struct DetectorConfig {
 impl Default for DetectorConfig {
     fn default() -> Self {
         Self {
+            energy_loss: EnergyLossTerm::default(),
             airspeed_rate_below_mps2: -2.0,
             energy_trigger_height_below_m: 300.0,
+            energy_hold_s: 1.0,
             f_mean_at_least: crate::wind::ffactor::F_WARNING_THRESHOLD,
             f_instant_at_least: 0.15,
             f_instant_hold_s: 1.0,
@@ -41,14 +92,111 @@ impl Default for DetectorConfig {
     }
 }
 
+/// A detector threshold that cannot work: the key (as in the `[detector]` table) and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`detector.{field}`: {reason}")]
+pub struct DetectorConfigError {
+    /// The key.
+    pub field: &'static str,
+    /// Why.
+    pub reason: String,
+}
+
+impl DetectorConfig {
+    /// The paper's trigger (the airspeed rate alone, at once), otherwise the defaults.
+    pub fn paper() -> Self {
+        Self {
+            energy_loss: EnergyLossTerm::AirspeedRate,
+            energy_hold_s: 0.0,
+            ..Self::default()
+        }
+    }
+
+    /// Refuse thresholds that cannot work for observations `sample_period_s` apart: a
+    /// non-finite value, a non-negative energy-loss level, a height or F level not above
+    /// zero, a negative hold time, a clear time shorter than the sample period.
+    ///
+    /// # Errors
+    /// [`DetectorConfigError`] naming the first bad key.
+    pub fn validate(&self, sample_period_s: f64) -> Result<(), DetectorConfigError> {
+        let bad = |field, reason: String| Err(DetectorConfigError { field, reason });
+        for (field, v) in [
+            ("airspeed_rate_below_mps2", self.airspeed_rate_below_mps2),
+            (
+                "energy_trigger_height_below_m",
+                self.energy_trigger_height_below_m,
+            ),
+            ("energy_hold_s", self.energy_hold_s),
+            ("f_mean_at_least", self.f_mean_at_least),
+            ("f_instant_at_least", self.f_instant_at_least),
+            ("f_instant_hold_s", self.f_instant_hold_s),
+            ("armed_below_m", self.armed_below_m),
+            ("clear_after_s", self.clear_after_s),
+        ] {
+            if !v.is_finite() {
+                return bad(field, format!("{v} is not a finite number"));
+            }
+        }
+        if self.airspeed_rate_below_mps2 >= 0.0 {
+            return bad(
+                "airspeed_rate_below_mps2",
+                format!(
+                    "{} m/s² must be negative (a loss)",
+                    self.airspeed_rate_below_mps2
+                ),
+            );
+        }
+        for (field, v) in [
+            (
+                "energy_trigger_height_below_m",
+                self.energy_trigger_height_below_m,
+            ),
+            ("f_mean_at_least", self.f_mean_at_least),
+            ("f_instant_at_least", self.f_instant_at_least),
+            ("armed_below_m", self.armed_below_m),
+        ] {
+            if v <= 0.0 {
+                return bad(field, format!("{v} must be above 0"));
+            }
+        }
+        for (field, v) in [
+            ("energy_hold_s", self.energy_hold_s),
+            ("f_instant_hold_s", self.f_instant_hold_s),
+        ] {
+            if v < 0.0 {
+                return bad(field, format!("{v} s: a hold time cannot be negative"));
+            }
+        }
+        if !(sample_period_s.is_finite() && sample_period_s > 0.0) {
+            return bad(
+                "clear_after_s",
+                format!("the sample period {sample_period_s} s is not a positive time"),
+            );
+        }
+        if self.clear_after_s + 1e-9 < sample_period_s {
+            return bad(
+                "clear_after_s",
+                format!(
+                    "{} s is shorter than the sample period {sample_period_s} s",
+                    self.clear_after_s
+                ),
+            );
+        }
+        Ok(())
+    }
+}
+
 /// Why the warning fired.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Trigger {
     /// The fixed warning time.
     FixedTime,
-    /// Airspeed rate below threshold while low.
+    /// The paper's trigger: airspeed rate below threshold while low.
     EnergyLoss,
+    /// The compensated energy-loss term (airspeed rate less the along-path inertial
+    /// acceleration) below threshold while low.
+    CompensatedEnergyLoss,
     /// 1-km mean F.
     FFactorMean,
     /// Sustained instantaneous F.
@@ -74,8 +222,13 @@ pub struct WarningState {
     source: Warning,
     since_s: Option<f64>,
     trigger: Option<Trigger>,
-    instant_since_s: Option<f64>,
-    quiet_since_s: Option<f64>,
+    /// How long the instantaneous-F condition has held (counted time), s.
+    instant_for_s: Option<f64>,
+    /// How long the energy-loss condition has held (counted time), s.
+    energy_for_s: Option<f64>,
+    /// How long every condition has been false during a warning (counted time), s.
+    quiet_for_s: Option<f64>,
+    last_t_s: Option<f64>,
 }
 
 impl WarningState {
@@ -85,8 +238,10 @@ impl WarningState {
             source,
             since_s: None,
             trigger: None,
-            instant_since_s: None,
-            quiet_since_s: None,
+            instant_for_s: None,
+            energy_for_s: None,
+            quiet_for_s: None,
+            last_t_s: None,
         }
     }
 
@@ -100,7 +255,8 @@ impl WarningState {
         self.trigger
     }
 
-    /// Update with an observation; returns the start time of the active warning, if any.
+    /// Update with an observation; returns the start time of the active warning, if any. An
+    /// observation not newer than the last changes nothing.
     pub fn update(&mut self, obs: &Observation) -> Option<f64> {
         match self.source {
             Warning::Fixed { t_s } => {
@@ -110,22 +266,42 @@ impl WarningState {
                 }
             }
             Warning::Detector(c) => {
+                if !obs.t_s.is_finite() || self.last_t_s.is_some_and(|t| obs.t_s <= t) {
+                    return self.since_s;
+                }
+                // Time since the last observation that counts (a gap is not evidence).
+                let step_s = self
+                    .last_t_s
+                    .map_or(0.0, |t| (obs.t_s - t).min(MAX_COUNTED_STEP_S));
+                self.last_t_s = Some(obs.t_s);
                 let armed = obs.height_m < c.armed_below_m;
                 if armed && obs.f_factor >= c.f_instant_at_least {
-                    self.instant_since_s.get_or_insert(obs.t_s);
+                    self.instant_for_s = Some(self.instant_for_s.map_or(0.0, |s| s + step_s));
                 } else {
-                    self.instant_since_s = None;
+                    self.instant_for_s = None;
                 }
-                let energy = obs.airspeed_rate_mps2 < c.airspeed_rate_below_mps2
-                    && obs.height_m < c.energy_trigger_height_below_m;
+                if armed
+                    && c.energy_loss.of(obs) < c.airspeed_rate_below_mps2
+                    && obs.height_m < c.energy_trigger_height_below_m
+                {
+                    self.energy_for_s = Some(self.energy_for_s.map_or(0.0, |s| s + step_s));
+                } else {
+                    self.energy_for_s = None;
+                }
+                let energy = self
+                    .energy_for_s
+                    .is_some_and(|s| s + 1e-9 >= c.energy_hold_s);
                 let mean = obs.f_factor_1km >= c.f_mean_at_least;
                 let instant = self
-                    .instant_since_s
-                    .is_some_and(|t| obs.t_s - t + 1e-9 >= c.f_instant_hold_s);
+                    .instant_for_s
+                    .is_some_and(|s| s + 1e-9 >= c.f_instant_hold_s);
                 let fired = if !armed {
                     None
                 } else if energy {
-                    Some(Trigger::EnergyLoss)
+                    Some(match c.energy_loss {
+                        EnergyLossTerm::Compensated => Trigger::CompensatedEnergyLoss,
+                        EnergyLossTerm::AirspeedRate => Trigger::EnergyLoss,
+                    })
                 } else if mean {
                     Some(Trigger::FFactorMean)
                 } else if instant {
@@ -137,14 +313,15 @@ impl WarningState {
                     (None, Some(t)) => {
                         self.since_s = Some(obs.t_s);
                         self.trigger = Some(t);
-                        self.quiet_since_s = None;
+                        self.quiet_for_s = None;
                     }
-                    (Some(_), Some(_)) => self.quiet_since_s = None,
+                    (Some(_), Some(_)) => self.quiet_for_s = None,
                     (Some(_), None) => {
-                        let q = *self.quiet_since_s.get_or_insert(obs.t_s);
-                        if obs.t_s - q + 1e-9 >= c.clear_after_s {
+                        let q = self.quiet_for_s.map_or(0.0, |s| s + step_s);
+                        self.quiet_for_s = Some(q);
+                        if q + 1e-9 >= c.clear_after_s {
                             self.since_s = None;
-                            self.quiet_since_s = None;
+                            self.quiet_for_s = None;
                         }
                     }
                     (None, None) => {}
@@ -159,11 +336,13 @@ impl WarningState {
 mod tests {
     use super::*;
 
-    fn obs(t: f64, h: f64, vdot: f64, f: f64, f1: f64) -> Observation {
+    /// An observation: `vdot` the airspeed rate, `shear` the compensated term.
+    fn obs_c(t: f64, h: f64, vdot: f64, shear: f64, f: f64, f1: f64) -> Observation {
         Observation {
             t_s: t,
             airspeed_mps: 70.0,
             airspeed_rate_mps2: vdot,
+            compensated_airspeed_rate_mps2: shear,
             height_m: h,
             vertical_speed_mps: -3.0,
             pitch_rad: 0.05,
@@ -179,6 +358,22 @@ mod tests {
             f_factor: f,
             f_factor_1km: f1,
         }
+    }
+
+    /// An observation whose airspeed rate is all shear (the two terms equal).
+    fn obs(t: f64, h: f64, vdot: f64, f: f64, f1: f64) -> Observation {
+        obs_c(t, h, vdot, vdot, f, f1)
+    }
+
+    /// Feed `w` 10 Hz observations from `t0` (exclusive) to `t1` (inclusive) made by `o`;
+    /// the warning after the last.
+    fn feed(w: &mut WarningState, t0: f64, t1: f64, o: impl Fn(f64) -> Observation) -> Option<f64> {
+        let n = ((t1 - t0) / 0.1).round() as usize;
+        let mut out = w.since_s();
+        for k in 1..=n {
+            out = w.update(&o(t0 + 0.1 * k as f64));
+        }
+        out
     }
 
     #[test]
@@ -197,27 +392,235 @@ mod tests {
     }
 
     #[test]
-    fn detector_triggers_holds_and_clears_with_hysteresis() {
-        let mut w = WarningState::new(Warning::Detector(DetectorConfig::default()));
+    fn paper_trigger_holds_and_clears_with_hysteresis() {
+        let mut w = WarningState::new(Warning::Detector(DetectorConfig::paper()));
         // Energy loss high up: the paper's trigger needs h < 300 m.
         assert_eq!(w.update(&obs(1.0, 400.0, -3.0, 0.0, 0.0)), None);
         assert_eq!(w.update(&obs(1.1, 250.0, -3.0, 0.0, 0.0)), Some(1.1));
         assert_eq!(w.trigger(), Some(Trigger::EnergyLoss));
-        // Conditions gone: stays on for clear_after_s, then clears.
-        assert_eq!(w.update(&obs(2.0, 250.0, 0.0, 0.0, 0.0)), Some(1.1));
-        assert_eq!(w.update(&obs(6.9, 250.0, 0.0, 0.0, 0.0)), Some(1.1));
-        assert_eq!(w.update(&obs(7.0, 250.0, 0.0, 0.0, 0.0)), None);
+        // Conditions gone from 1.2 s: stays on for clear_after_s of samples, then clears.
+        let quiet = |t| obs(t, 250.0, 0.0, 0.0, 0.0);
+        assert_eq!(feed(&mut w, 1.1, 6.1, quiet), Some(1.1));
+        assert_eq!(feed(&mut w, 6.1, 6.2, quiet), None);
         // The 1-km mean F fires at 0.105, not below.
         assert_eq!(w.update(&obs(8.0, 400.0, 0.0, 0.0, 0.104)), None);
         assert_eq!(w.update(&obs(8.1, 400.0, 0.0, 0.0, 0.105)), Some(8.1));
         assert_eq!(w.trigger(), Some(Trigger::FFactorMean));
         // Not armed above 1500 ft.
-        let mut w = WarningState::new(Warning::Detector(DetectorConfig::default()));
+        let mut w = WarningState::new(Warning::Detector(DetectorConfig::paper()));
         assert_eq!(w.update(&obs(1.0, 600.0, -5.0, 0.5, 0.5)), None);
         // Instantaneous F must be sustained.
         assert_eq!(w.update(&obs(2.0, 400.0, 0.0, 0.2, 0.0)), None);
-        assert_eq!(w.update(&obs(2.5, 400.0, 0.0, 0.2, 0.0)), None);
+        assert_eq!(
+            feed(&mut w, 2.0, 2.9, |t| obs(t, 400.0, 0.0, 0.2, 0.0)),
+            None
+        );
         assert_eq!(w.update(&obs(3.0, 400.0, 0.0, 0.2, 0.0)), Some(3.0));
         assert_eq!(w.trigger(), Some(Trigger::FFactorInstant));
+    }
+
+    /// The crew's pull-up: the airspeed falls at 4 m/s² but the along-path inertial
+    /// acceleration is the same, so the compensated term is zero. The paper's trigger fires on
+    /// it, the compensated one does not; a real shear (the term at −3 m/s²) fires both.
+    #[test]
+    fn compensated_term_ignores_a_pull_up_and_fires_on_a_shear() {
+        let pull_up = |t| obs_c(t, 200.0, -4.0, 0.0, 0.0, 0.0);
+        let mut new = WarningState::new(Warning::Detector(DetectorConfig::default()));
+        let mut seed = WarningState::new(Warning::Detector(DetectorConfig::paper()));
+        assert_eq!(feed(&mut new, 0.0, 5.0, pull_up), None);
+        assert_eq!(feed(&mut seed, 0.0, 5.0, pull_up), Some(0.1));
+        // A shear held for energy_hold_s (1 s) fires; held for less it does not (a noise
+        // spike in a difference of two rates).
+        let shear = |t| obs_c(t, 200.0, -1.0, -3.0, 0.0, 0.0);
+        let mut new = WarningState::new(Warning::Detector(DetectorConfig::default()));
+        assert_eq!(feed(&mut new, 0.0, 1.0, shear), None);
+        assert_eq!(feed(&mut new, 1.0, 1.1, shear), Some(1.1));
+        assert_eq!(new.trigger(), Some(Trigger::CompensatedEnergyLoss));
+        let mut new = WarningState::new(Warning::Detector(DetectorConfig::default()));
+        assert_eq!(feed(&mut new, 0.0, 0.9, shear), None);
+        let calm = |t| obs_c(t, 200.0, 0.0, 0.0, 0.0, 0.0);
+        assert_eq!(feed(&mut new, 0.9, 1.0, calm), None);
+        assert_eq!(feed(&mut new, 1.0, 1.9, shear), None);
+        // The threshold is strict, and the height gate applies as to the paper's.
+        let mut new = WarningState::new(Warning::Detector(DetectorConfig::default()));
+        assert_eq!(
+            feed(&mut new, 0.0, 1.0, |t| obs_c(
+                t, 200.0, -5.0, -2.0, 0.0, 0.0
+            )),
+            None
+        );
+        assert_eq!(
+            feed(&mut new, 1.0, 2.0, |t| obs_c(
+                t, 310.0, -5.0, -3.0, 0.0, 0.0
+            )),
+            None
+        );
+    }
+
+    /// The demo's defect: after the clear, the go-around's pitch-up (airspeed rate −2.5 m/s²,
+    /// no shear) raises no second warning with the compensated term; only a hazard does.
+    #[test]
+    fn after_the_clear_only_the_hazard_warns_again() {
+        let mut w = WarningState::new(Warning::Detector(DetectorConfig::default()));
+        assert_eq!(
+            feed(&mut w, 0.0, 1.0, |t| obs_c(t, 250.0, -3.0, -3.0, 0.2, 0.12)),
+            Some(0.1)
+        );
+        // Quiet from 1.1 s: clear 5 s later.
+        let t_clear = 6.1;
+        let quiet = |t| obs_c(t, 250.0, 0.0, 0.0, 0.0, 0.0);
+        assert_eq!(feed(&mut w, 1.0, t_clear - 0.1, quiet), Some(0.1));
+        assert_eq!(feed(&mut w, t_clear - 0.1, t_clear, quiet), None);
+        let go_around = |t| obs_c(t, 200.0, -2.5, 0.1, -0.02, 0.01);
+        assert_eq!(feed(&mut w, t_clear, t_clear + 10.0, go_around), None);
+        let mut seed = WarningState::new(Warning::Detector(DetectorConfig::paper()));
+        assert!(feed(&mut seed, t_clear, t_clear + 10.0, go_around).is_some());
+        // The hazard again: the 1-km mean F.
+        assert_eq!(
+            w.update(&obs_c(t_clear + 10.1, 200.0, 0.0, 0.0, 0.0, 0.11)),
+            Some(t_clear + 10.1)
+        );
+    }
+
+    /// A burst of missing telemetry does not count as quiet time, nor as hold time; an
+    /// observation older than the last changes nothing.
+    #[test]
+    fn missing_or_out_of_order_samples_neither_create_nor_clear() {
+        let c = DetectorConfig::default();
+        let mut w = WarningState::new(Warning::Detector(DetectorConfig::paper()));
+        assert_eq!(w.update(&obs(1.0, 250.0, -3.0, 0.0, 0.0)), Some(1.0));
+        // One quiet sample, then nothing for 10 s, then one quiet sample: still on.
+        assert_eq!(w.update(&obs(1.1, 250.0, 0.0, 0.0, 0.0)), Some(1.0));
+        assert_eq!(w.update(&obs(11.1, 250.0, 0.0, 0.0, 0.0)), Some(1.0));
+        // A late sample from before the gap with the shear in it is ignored …
+        assert_eq!(w.update(&obs(5.0, 250.0, -3.0, 0.0, 0.0)), Some(1.0));
+        // … and the clear needs clear_after_s of samples (the gap counted as 0.25 s only).
+        let quiet = |t| obs(t, 250.0, 0.0, 0.0, 0.0);
+        assert_eq!(feed(&mut w, 11.1, 15.8, quiet), Some(1.0));
+        assert_eq!(feed(&mut w, 15.8, 15.9, quiet), None);
+        // The instantaneous-F hold: two samples 3 s apart are not 1 s of evidence.
+        let mut w = WarningState::new(Warning::Detector(c));
+        assert_eq!(w.update(&obs(1.0, 400.0, 0.0, 0.3, 0.0)), None);
+        assert_eq!(w.update(&obs(4.0, 400.0, 0.0, 0.3, 0.0)), None);
+        assert_eq!(
+            feed(&mut w, 4.0, 4.7, |t| obs(t, 400.0, 0.0, 0.3, 0.0)),
+            None
+        );
+        assert_eq!(w.update(&obs(4.8, 400.0, 0.0, 0.3, 0.0)), Some(4.8));
+        // Nor of the energy-loss hold.
+        let mut w = WarningState::new(Warning::Detector(c));
+        assert_eq!(w.update(&obs(1.0, 250.0, -3.0, 0.0, 0.0)), None);
+        assert_eq!(w.update(&obs(9.0, 250.0, -3.0, 0.0, 0.0)), None);
+        assert_eq!(
+            feed(&mut w, 9.0, 9.7, |t| obs(t, 250.0, -3.0, 0.0, 0.0)),
+            None
+        );
+        assert_eq!(w.update(&obs(9.8, 250.0, -3.0, 0.0, 0.0)), Some(9.8));
+        // An out-of-order sample never creates one.
+        let mut w = WarningState::new(Warning::Detector(c));
+        assert_eq!(w.update(&obs(2.0, 250.0, 0.0, 0.0, 0.0)), None);
+        assert_eq!(w.update(&obs(1.9, 250.0, -5.0, 0.0, 0.5)), None);
+        assert_eq!(w.update(&obs(f64::NAN, 250.0, -5.0, 0.0, 0.5)), None);
+    }
+
+    #[test]
+    fn thresholds_that_cannot_work_are_refused_naming_the_field() {
+        let d = DetectorConfig::default();
+        assert_eq!(d.validate(0.1), Ok(()));
+        assert_eq!(DetectorConfig::paper().validate(0.1), Ok(()));
+        let cases: [(DetectorConfig, &str); 9] = [
+            (
+                DetectorConfig {
+                    energy_hold_s: -0.5,
+                    ..d
+                },
+                "energy_hold_s",
+            ),
+            (
+                DetectorConfig {
+                    f_instant_hold_s: -1.0,
+                    ..d
+                },
+                "f_instant_hold_s",
+            ),
+            (
+                DetectorConfig {
+                    clear_after_s: 0.05,
+                    ..d
+                },
+                "clear_after_s",
+            ),
+            (
+                DetectorConfig {
+                    clear_after_s: -2.0,
+                    ..d
+                },
+                "clear_after_s",
+            ),
+            (
+                DetectorConfig {
+                    f_mean_at_least: f64::NAN,
+                    ..d
+                },
+                "f_mean_at_least",
+            ),
+            (
+                DetectorConfig {
+                    airspeed_rate_below_mps2: 0.5,
+                    ..d
+                },
+                "airspeed_rate_below_mps2",
+            ),
+            (
+                DetectorConfig {
+                    armed_below_m: f64::INFINITY,
+                    ..d
+                },
+                "armed_below_m",
+            ),
+            (
+                DetectorConfig {
+                    energy_trigger_height_below_m: 0.0,
+                    ..d
+                },
+                "energy_trigger_height_below_m",
+            ),
+            (
+                DetectorConfig {
+                    f_instant_at_least: -0.1,
+                    ..d
+                },
+                "f_instant_at_least",
+            ),
+        ];
+        for (c, field) in cases {
+            let e = c.validate(0.1).expect_err(field);
+            assert_eq!(e.field, field, "{c:?}");
+            assert!(
+                e.to_string().starts_with(&format!("`detector.{field}`")),
+                "{e}"
+            );
+        }
+        // The clear time at the sample period is enough; a bad period is refused.
+        assert_eq!(
+            DetectorConfig {
+                clear_after_s: 0.1,
+                ..d
+            }
+            .validate(0.1),
+            Ok(())
+        );
+        assert_eq!(d.validate(f64::NAN).unwrap_err().field, "clear_after_s");
+    }
+
+    #[test]
+    fn energy_loss_term_reads_from_toml_by_name() {
+        let c: DetectorConfig =
+            toml::from_str("energy_loss = \"airspeed-rate\"\nenergy_hold_s = 0.0").unwrap();
+        assert_eq!(c, DetectorConfig::paper());
+        assert_eq!(c.energy_loss.name(), "airspeed-rate");
+        let c: DetectorConfig = toml::from_str("").unwrap();
+        assert_eq!(c.energy_loss, EnergyLossTerm::Compensated);
+        assert!(toml::from_str::<DetectorConfig>("energy_loss = \"guess\"").is_err());
     }
 }

@@ -29,6 +29,13 @@ pub struct Observation {
     pub airspeed_mps: f64,
     /// Its rate, m/s².
     pub airspeed_rate_mps2: f64,
+    /// The airspeed rate less the inertial acceleration along the horizontal air path, m/s²:
+    /// `−Ẇx`, the airspeed the air mass takes away (negative: a loss to a growing tailwind).
+    /// Zero in any manoeuvre in a steady wind: a pull-up trades airspeed at this term's zero.
+    /// From the true wind with true-state observations, from air data and inertial data
+    /// (`Ẇx` of the F-factor) with the sensor model.
+    #[serde(default)]
+    pub compensated_airspeed_rate_mps2: f64,
     /// Height above the runway (radio altitude), m.
     pub height_m: f64,
     /// Vertical speed, m/s, positive up.
@@ -67,6 +74,7 @@ impl Observation {
             t_s: s.t_s,
             airspeed_mps: s.airspeed_mps,
             airspeed_rate_mps2: s.airspeed_rate_mps2,
+            compensated_airspeed_rate_mps2: compensated_airspeed_rate_mps2(s),
             height_m: s.height_m,
             vertical_speed_mps: s.vertical_speed_mps,
             pitch_rad: s.euler.pitch_rad,
@@ -87,6 +95,17 @@ impl Observation {
             f_factor_1km: s.f_factor_1km,
         }
     }
+}
+
+/// `−Ẇx` of a snapshot: the true wind's rate along the path projected on the horizontal air
+/// velocity, negated, m/s² (0 when the air velocity has no horizontal part).
+pub fn compensated_airspeed_rate_mps2(s: &Snapshot) -> f64 {
+    let air = s.velocity_ned_mps - s.wind_ned_mps;
+    let h = air.x.hypot(air.y);
+    if h < 1e-6 {
+        return 0.0;
+    }
+    -(s.wind_rate_ned_mps2.x * air.x + s.wind_rate_ned_mps2.y * air.y) / h
 }
 
 /// What a controller knows about the episode before it starts.

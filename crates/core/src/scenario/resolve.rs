@@ -761,52 +761,9 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
         }
         uncertainty::check_randomize(&file, r, path, &nominal_aircraft)?;
     }
-    let d = &file.detector;
-    for (k, v, ok) in [
-        (
-            "detector.airspeed_rate_below_mps2",
-            d.airspeed_rate_below_mps2,
-            d.airspeed_rate_below_mps2 < 0.0,
-        ),
-        (
-            "detector.energy_trigger_height_below_m",
-            d.energy_trigger_height_below_m,
-            d.energy_trigger_height_below_m > 0.0,
-        ),
-        (
-            "detector.f_mean_at_least",
-            d.f_mean_at_least,
-            d.f_mean_at_least > 0.0,
-        ),
-        (
-            "detector.f_instant_at_least",
-            d.f_instant_at_least,
-            d.f_instant_at_least > 0.0,
-        ),
-        (
-            "detector.f_instant_hold_s",
-            d.f_instant_hold_s,
-            d.f_instant_hold_s >= 0.0,
-        ),
-        (
-            "detector.armed_below_m",
-            d.armed_below_m,
-            d.armed_below_m > 0.0,
-        ),
-        (
-            "detector.clear_after_s",
-            d.clear_after_s,
-            d.clear_after_s >= 0.0,
-        ),
-    ] {
-        check(
-            path,
-            k,
-            v,
-            ok,
-            "is out of range (rates negative, thresholds positive, times non-negative)",
-        )?;
-    }
+    file.detector
+        .validate(1.0 / s.control_hz)
+        .map_err(|e| field_err(path, format!("detector.{}", e.field), e.reason))?;
     let rules = OutcomeRules {
         crash_height_m: file.outcome.crash_height_m,
         stall_alpha_rad: file

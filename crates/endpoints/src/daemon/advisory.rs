@@ -124,6 +124,9 @@ pub struct Instruments {
     pub ias_mps: f64,
     /// Its rate, m/s².
     pub airspeed_rate_mps2: f64,
+    /// The compensated energy-loss term (airspeed rate less the along-path inertial
+    /// acceleration), m/s².
+    pub compensated_airspeed_rate_mps2: f64,
     /// Radio height, m.
     pub height_m: f64,
     /// Vertical speed, m/s up.
@@ -239,6 +242,10 @@ pub fn cause_text(
         Some(Trigger::EnergyLoss) => format!(
             "ENERGY LOSS {:+.1} KT/S",
             units::mps_to_kt(i.airspeed_rate_mps2)
+        ),
+        Some(Trigger::CompensatedEnergyLoss) => format!(
+            "SHEAR LOSS {:+.1} KT/S",
+            units::mps_to_kt(i.compensated_airspeed_rate_mps2)
         ),
         Some(Trigger::FFactorMean) => format!("F-FACTOR 1KM {:.3}", i.f_factor_1km),
         Some(Trigger::FFactorInstant) => "F-FACTOR SUSTAINED".into(),
@@ -369,6 +376,7 @@ mod tests {
             roll_rad: 0.0,
             ias_mps: units::kt_to_mps(135.0),
             airspeed_rate_mps2: -2.5,
+            compensated_airspeed_rate_mps2: -2.4,
             height_m: units::ft_to_m(820.0),
             vertical_speed_mps: -1500.0 * units::MPS_PER_FPM,
             alpha_rad: 0.1,

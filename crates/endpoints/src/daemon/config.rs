@@ -21,6 +21,10 @@ pub const MAX_RC_CHANNEL: u8 = 16;
 pub const DEFAULT_STREAM_RATE_HZ: f64 = 10.0;
 
 /// A configuration that cannot be used.
+/// The period the detector sees observations at, s: the guidance tick (`service::PERIOD_S`,
+/// checked equal by a test there); a `detector.clear_after_s` below it is refused.
+pub const DETECTOR_SAMPLE_PERIOD_S: f64 = 0.1;
+
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ConfigError {
@@ -854,6 +858,8 @@ impl Config {
         num("detector.f_instant_hold_s", d.f_instant_hold_s, 0.0, 30.0)?;
         num("detector.armed_below_m", d.armed_below_m, 0.0, 3000.0)?;
         num("detector.clear_after_s", d.clear_after_s, 0.0, 120.0)?;
+        d.validate(DETECTOR_SAMPLE_PERIOD_S)
+            .map_err(|e| bad(&format!("detector.{}", e.field), e.reason))?;
 
         // [f_factor]
         let rf = raw.f_factor.unwrap_or_default();
@@ -1579,6 +1585,21 @@ airspeed_rate_below_mps2 = -1.5
                 "outside",
             ),
             (
+                format!("{link}[detector]\nclear_after_s = 0.05\n"),
+                "detector.clear_after_s",
+                "shorter than the sample period 0.1 s",
+            ),
+            (
+                format!("{link}[detector]\nenergy_hold_s = -1.0\n"),
+                "detector.energy_hold_s",
+                "cannot be negative",
+            ),
+            (
+                format!("{link}[detector]\nf_instant_hold_s = nan\n"),
+                "detector.f_instant_hold_s",
+                "not finite",
+            ),
+            (
                 format!("{link}[f_factor]\nwarning = 0.2\nsevere = 0.1\n"),
                 "f_factor.severe",
                 "below",
@@ -1605,6 +1626,10 @@ airspeed_rate_below_mps2 = -1.5
         for (text, key) in [
             (format!("{link}[guidance]\nmood = \"x\"\n"), "mood"),
             (format!("{link}[detector]\nthreshold = 1.0\n"), "threshold"),
+            (
+                format!("{link}[detector]\nenergy_loss = \"guess\"\n"),
+                "energy_loss",
+            ),
             (format!("{link}[command.channels]\nflaps = 5\n"), "flaps"),
             ("[link]\naddress = 5\n".to_string(), "address"),
             ("[guidance]\nmode = \"advisory\"\n".to_string(), "link"),

@@ -105,6 +105,7 @@ mod tests {
             t_s: 0.0,
             airspeed_mps: v,
             airspeed_rate_mps2: 0.0,
+            compensated_airspeed_rate_mps2: 0.0,
             height_m: h,
             vertical_speed_mps: 0.0,
             pitch_rad: 0.0,

@@ -476,6 +476,7 @@ impl Guidance {
             roll_rad: obs.roll_rad,
             ias_mps: fresh.air.airspeed_eas_mps,
             airspeed_rate_mps2: obs.airspeed_rate_mps2,
+            compensated_airspeed_rate_mps2: obs.compensated_airspeed_rate_mps2,
             height_m: obs.height_m,
             vertical_speed_mps: obs.vertical_speed_mps,
             alpha_rad: obs.alpha_rad,
@@ -835,7 +836,8 @@ mod tests {
     }
 
     /// Telemetry of a 3° approach at 75 m/s from 250 m, all samples received at `t`; from
-    /// `loss_from_s` the airspeed falls at 3 m/s² (a downburst's energy loss).
+    /// `loss_from_s` the airspeed falls at 3 m/s² while the ground speed stays at 75 m/s (a
+    /// downburst's growing tailwind takes it: the compensated energy loss).
     fn telemetry(t: f64, loss_from_s: f64, throttle: f64) -> Telemetry {
         telemetry_in(t, loss_from_s, throttle, 0)
     }
@@ -873,7 +875,7 @@ mod tests {
             received_s: t,
             airspeed_eas_mps: v * 0.99,
             airspeed_tas_mps: v,
-            groundspeed_mps: v,
+            groundspeed_mps: 75.0,
             heading_rad: 0.0,
             throttle,
             alt_amsl_m: 400.0 + h,
@@ -886,8 +888,8 @@ mod tests {
             lon_deg: 8.0,
             alt_amsl_m: 400.0 + h,
             height_m: h,
-            position_ned_m: Vector3::new(-3000.0 + v * t, 0.0, -h),
-            velocity_ned_mps: Vector3::new(v, 0.0, -vs),
+            position_ned_m: Vector3::new(-3000.0 + 75.0 * t, 0.0, -h),
+            velocity_ned_mps: Vector3::new(75.0, 0.0, -vs),
             heading_rad: Some(0.0),
         });
         tel.aoa_ssa = Some(AoaSsa {
@@ -931,6 +933,47 @@ mod tests {
             .collect()
     }
 
+    /// The crew's own deceleration: [`telemetry`]'s airspeed loss from 2 s, but the ground
+    /// speed falls with it (no wind change: a pull-up's trade of speed for height, seen in the
+    /// airspeed and the inertial velocity alike).
+    fn manoeuvre(t: f64) -> Telemetry {
+        let mut tel = telemetry_in(t, 2.0, 0.3, 0);
+        let v = tel.air_data.unwrap().airspeed_tas_mps;
+        let p = tel.global_position.as_mut().unwrap();
+        p.velocity_ned_mps.x = v;
+        p.position_ned_m.x = -3000.0 + 75.0 * t - 1.5 * (t - 2.0).max(0.0).powi(2);
+        tel.air_data.as_mut().unwrap().groundspeed_mps = v;
+        tel
+    }
+
+    /// The demo's defect at the daemon: a deceleration the inertial velocity shares raises no
+    /// warning with the default (compensated) detector, while the paper's trigger
+    /// (`energy_loss = "airspeed-rate"`) calls it an ENERGY LOSS within a second.
+    #[test]
+    fn a_manoeuvre_deceleration_warns_only_with_the_papers_trigger() {
+        let first_warning = |detector: &str| {
+            let cfg = Config::from_toml(
+                &format!(
+                    "[link]\naddress = \"udpin:0.0.0.0:14550\"\n[guidance]\nmode = \"advisory\"\n{detector}"
+                ),
+                Path::new("test.toml"),
+            )
+            .unwrap();
+            let mut g = Guidance::new(cfg);
+            (0..60).find_map(|k| {
+                let t = k as f64 * 0.1;
+                let o = g.tick(&manoeuvre(t), t + 0.02);
+                (o.state == GuidanceState::Warning).then(|| (k, texts(&o)))
+            })
+        };
+        assert_eq!(first_warning(""), None);
+        let (k, t) =
+            first_warning("[detector]\nenergy_loss = \"airspeed-rate\"\nenergy_hold_s = 0.0\n")
+                .expect("the paper's trigger fires");
+        assert!(k > 20 && k < 30, "{k}");
+        assert!(t[0].1.starts_with("WINDSHEAR ESCAPE"), "{t:?}");
+    }
+
     #[test]
     fn energy_loss_raises_escape_and_commands_full_throttle() {
         let cfg = config("command", "rc-override");
@@ -948,7 +991,8 @@ mod tests {
             .iter()
             .position(|o| o.state == GuidanceState::Warning)
             .expect("the energy-loss trigger fires");
-        assert!(k > 20 && k < 30, "fires within a second of the loss: {k}");
+        // The rate filter's lag, then the 1 s hold.
+        assert!(k > 30 && k < 40, "fires within 2 s of the loss: {k}");
         let t = texts(&out[k]);
         assert_eq!(t[0].0, MavSeverity::MAV_SEVERITY_CRITICAL);
         assert!(t[0].1.starts_with("WINDSHEAR ESCAPE"), "{t:?}");
@@ -959,7 +1003,12 @@ mod tests {
             .filter_map(statustext_of)
             .map(|(_, s, _, _)| s)
             .collect();
-        assert!(all.contains("RECOVERY PROCEDURE (FAA/BOEING)") && all.contains("ENERGY LOSS"));
+        // The shear (Ẇx = 3 m/s², F ≈ 0.3) is seen first by the instantaneous F (0.15 is
+        // crossed before the compensated term's −2 m/s², both held 1 s).
+        assert!(
+            all.contains("RECOVERY PROCEDURE (FAA/BOEING)") && all.contains("F-FACTOR SUSTAINED"),
+            "{all}"
+        );
         // The step: the lever is at 0.3, so TOGA first.
         assert!(t.iter().any(|(_, s)| s.starts_with("TOGA THRUST")), "{t:?}");
         // RC override with full throttle from the trigger on.
@@ -1148,6 +1197,7 @@ then = { thrust = "hold", pitch = "hold", roll = "wings-level" }
             t_s: t,
             airspeed_mps: 70.0,
             airspeed_rate_mps2: -2.5,
+            compensated_airspeed_rate_mps2: -2.5,
             height_m: 250.0,
             vertical_speed_mps: -4.0,
             pitch_rad: 0.05,

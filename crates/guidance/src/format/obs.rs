@@ -276,6 +276,7 @@ mod tests {
             t_s: 0.0,
             airspeed_mps: 75.0,
             airspeed_rate_mps2: -1.0,
+            compensated_airspeed_rate_mps2: 0.0,
             height_m: 500.0,
             vertical_speed_mps: -3.0,
             pitch_rad: 0.1,

@@ -19,6 +19,9 @@
 //!   along-path inertial acceleration minus the airspeed rate), and its trailing 1-km mean over
 //!   the GLOBAL_POSITION_INT track. Lags: the 0.3 s filter plus half a sample period (0.05 s at
 //!   10 Hz) of differencing, plus whatever latency the telemetry has.
+//! * The compensated energy-loss term of the detector, `−Ẇx`: the same filtered wind rate,
+//!   i.e. the airspeed rate less the inertial acceleration along the horizontal air path
+//!   (GLOBAL_POSITION_INT's velocity differenced): zero in a manoeuvre in a steady wind.
 
 use nalgebra::Vector3;
 use shearguard_core::contract::Observation;
@@ -250,6 +253,7 @@ impl Estimator {
             t_s: now_s,
             airspeed_mps: air.airspeed_tas_mps,
             airspeed_rate_mps2: self.airspeed_rate.rate(),
+            compensated_airspeed_rate_mps2: -self.wind_rate.rate(),
             height_m: f.position.height_m,
             vertical_speed_mps: -v_ground.z,
             pitch_rad: a.euler.pitch_rad,
@@ -271,6 +275,7 @@ impl Estimator {
         };
         let finite = [
             obs.airspeed_rate_mps2,
+            obs.compensated_airspeed_rate_mps2,
             obs.f_factor,
             obs.f_factor_1km,
             obs.vertical_speed_mps,
@@ -312,5 +317,126 @@ mod tests {
         assert!((r.rate() - 2.0).abs() < 1e-9);
         r.push(20.0, 0.0); // a gap resets
         assert_eq!(r.rate(), 0.0);
+    }
+
+    /// The four messages of one 10 Hz instant: air velocity `tas` along pitch `theta` (α = 0,
+    /// heading north, wings level), ground velocity `v_ground`, height `h`.
+    fn estimate_at(
+        est: &mut Estimator,
+        t: f64,
+        tas: f64,
+        theta: f64,
+        v_ground: Vector3<f64>,
+        h: f64,
+    ) -> Observation {
+        let euler = frames::Euler {
+            roll_rad: 0.0,
+            pitch_rad: theta,
+            yaw_rad: 0.0,
+        };
+        let attitude = Attitude {
+            received_s: t,
+            time_boot_s: t,
+            euler,
+            omega_body_radps: Vector3::zeros(),
+        };
+        let air = AirData {
+            received_s: t,
+            airspeed_eas_mps: tas,
+            airspeed_tas_mps: tas,
+            groundspeed_mps: v_ground.x.hypot(v_ground.y),
+            heading_rad: 0.0,
+            throttle: 0.5,
+            alt_amsl_m: h,
+            climb_rate_mps: -v_ground.z,
+        };
+        let position = GlobalPosition {
+            received_s: t,
+            time_boot_s: t,
+            lat_deg: 0.0,
+            lon_deg: 0.0,
+            alt_amsl_m: h,
+            height_m: h,
+            position_ned_m: Vector3::new(v_ground.x * t, 0.0, -h),
+            velocity_ned_mps: v_ground,
+            heading_rad: Some(0.0),
+        };
+        let aoa = AoaSsa {
+            received_s: t,
+            time_s: t,
+            alpha_rad: 0.0,
+            beta_rad: 0.0,
+        };
+        est.observe(
+            &Samples {
+                attitude: &attitude,
+                air: &air,
+                position: &position,
+                aoa: &aoa,
+            },
+            t,
+        )
+        .unwrap()
+    }
+
+    /// A steady pull-up in still air: airspeed falls at 3 m/s² while the path steepens (the
+    /// ground velocity is the air velocity), so the airspeed rate settles at −3 m/s² and the
+    /// compensated term stays at zero: the paper's trigger would fire, the compensated one
+    /// cannot.
+    #[test]
+    fn steady_pull_up_in_calm_air_gives_zero_compensated_shear() {
+        let mut est = Estimator::new(0.0);
+        let mut last = None;
+        for k in 0..60 {
+            let t = 0.1 * k as f64;
+            let tas = 75.0 - 3.0 * t;
+            let theta = (0.02 * t).min(0.25);
+            let v = air_velocity_ned_mps(
+                tas,
+                frames::Euler {
+                    roll_rad: 0.0,
+                    pitch_rad: theta,
+                    yaw_rad: 0.0,
+                },
+                0.0,
+                0.0,
+            );
+            let o = estimate_at(&mut est, t, tas, theta, v, 200.0);
+            assert!(o.compensated_airspeed_rate_mps2.abs() < 1e-9, "{o:?}");
+            assert!(o.f_factor.abs() < 1e-9, "{o:?}");
+            last = Some(o);
+        }
+        let o = last.unwrap();
+        assert!(
+            (o.airspeed_rate_mps2 + 3.0).abs() < 1e-6,
+            "{}",
+            o.airspeed_rate_mps2
+        );
+    }
+
+    /// A pure horizontal wind ramp in level flight: a tailwind growing at 1.5 m/s² with the
+    /// airspeed held (the ground speed grows with the wind). `Ẇx` settles at 1.5 m/s², so
+    /// F = Ẇx/g and the compensated term is −Ẇx.
+    #[test]
+    fn horizontal_wind_ramp_gives_f_equal_to_the_wind_rate_over_g() {
+        let mut est = Estimator::new(0.0);
+        let k_mps2 = 1.5;
+        let mut last = None;
+        for k in 0..60 {
+            let t = 0.1 * k as f64;
+            let v = Vector3::new(70.0 + k_mps2 * t, 0.0, 0.0);
+            last = Some(estimate_at(&mut est, t, 70.0, 0.0, v, 200.0));
+        }
+        let o = last.unwrap();
+        assert!(
+            (o.compensated_airspeed_rate_mps2 + k_mps2).abs() < 1e-6,
+            "{o:?}"
+        );
+        assert!(
+            (o.f_factor - k_mps2 / G0_MPS2).abs() < 1e-7,
+            "{}",
+            o.f_factor
+        );
+        assert!(o.airspeed_rate_mps2.abs() < 1e-12);
     }
 }

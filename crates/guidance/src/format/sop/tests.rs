@@ -18,6 +18,7 @@ fn obs() -> Observation {
         t_s: 12.0,
         airspeed_mps: 70.0,
         airspeed_rate_mps2: -1.5,
+        compensated_airspeed_rate_mps2: 0.0,
         height_m: 450.0,
         vertical_speed_mps: -4.0,
         pitch_rad: 10f64.to_radians(),

@@ -7,6 +7,7 @@ fn obs(pitch_deg: f64, airspeed_mps: f64) -> Observation {
         t_s: 12.0,
         airspeed_mps,
         airspeed_rate_mps2: 0.0,
+        compensated_airspeed_rate_mps2: 0.0,
         height_m: 450.0,
         vertical_speed_mps: 0.0,
         pitch_rad: pitch_deg.to_radians(),

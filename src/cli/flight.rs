@@ -417,8 +417,20 @@ pub(crate) fn scenario_cmd(c: ScenarioCommand) -> Result<ExitCode> {
                         .join(" ")
                 ));
             }
-            for (n, _) in scenario::EMBEDDED_SUITES {
-                lines.push(format!("suite {n}"));
+            let disk = scenario::suites_on_disk();
+            for (n, t) in scenario::EMBEDDED_SUITES {
+                if disk.iter().all(|(d, _)| d != n) {
+                    lines.push(format!("suite {n:20} {}", suite_description(t)));
+                }
+            }
+            for (n, p) in &disk {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("reading {}", p.display()))?;
+                lines.push(format!(
+                    "suite {n:20} {} ({})",
+                    suite_description(&text),
+                    p.display()
+                ));
             }
             print_lines(lines)?;
         }
@@ -437,6 +449,24 @@ pub(crate) fn scenario_cmd(c: ScenarioCommand) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The first sentence of a suite's `description`, on one line (empty when the text does not
+/// parse: `scenario suite` reports the error).
+fn suite_description(text: &str) -> String {
+    let d = toml::from_str::<scenario::SuiteFile>(text)
+        .map(|f| {
+            f.description
+                .split_whitespace()
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .unwrap_or_default();
+    // The first sentence: `scenario suite NAME` shows the cases.
+    match d.find(". ") {
+        Some(i) => d[..=i].to_string(),
+        None => d,
+    }
 }
 
 fn parse_vec3(s: &str, what: &str) -> Result<Vector3<f64>> {

@@ -830,3 +830,73 @@ fn simulate_names_the_outcome_the_same_on_the_terminal_and_in_json() {
         assert_eq!(v["outcome"], name, "{controller}: {v}");
     }
 }
+
+/// Suites are found by name from the project directory (`scenarios/suites/NAME.toml`), as
+/// scenarios are; `scenario list` shows every one of them; a suite whose base scenario does not
+/// exist is refused naming `base`, not expanded.
+#[test]
+fn suites_by_name_are_listed_and_a_misspelt_base_is_refused() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let listed = ok(root, &["scenario", "list"]);
+    for e in std::fs::read_dir(root.join("scenarios/suites")).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_stem().unwrap().to_str().unwrap().to_string();
+        assert!(
+            listed
+                .lines()
+                .any(|l| l.starts_with(&format!("suite {name} "))),
+            "`scenario list` does not show suite {name}:\n{listed}"
+        );
+    }
+    let cases = ok(root, &["scenario", "suite", "ops-test"]);
+    assert!(
+        cases.starts_with("# suite ops-test (scenarios/suites/ops-test.toml): 272 cases"),
+        "{cases}"
+    );
+    // From another directory, only the embedded suites are found by name, and the error says
+    // where it looked.
+    let d = temp_dir("suite-by-name");
+    let err = exits_2(&d, &["scenario", "suite", "ops-test"]);
+    assert!(
+        err.contains("scenarios/suites/ops-test.toml") && err.contains("embedded: F"),
+        "{err}"
+    );
+    ok(&d, &["scenario", "suite", "F"]);
+    // A misspelt base, in a grid suite and in a part.
+    let grid = d.join("grid.toml");
+    std::fs::write(
+        &grid,
+        "name = \"g\"\ndescription = \"x\"\nbase = \"paper-nomnal\"\n",
+    )
+    .unwrap();
+    let err = exits_2(&d, &["scenario", "suite", s(&grid)]);
+    assert!(
+        err.contains("base") && err.contains("`paper-nomnal`"),
+        "{err}"
+    );
+    let parts = d.join("parts.toml");
+    std::fs::write(
+        &parts,
+        "name = \"p\"\ndescription = \"x\"\n[[part]]\nname = \"a\"\nbase = \"paper-nominal\"\n[[part]]\nname = \"b\"\nbase = \"severee\"\n",
+    )
+    .unwrap();
+    let err = exits_2(&d, &["scenario", "suite", s(&parts)]);
+    assert!(
+        err.contains("part[1].base") && err.contains("`severee`"),
+        "{err}"
+    );
+    let err = exits_2(
+        &d,
+        &[
+            "evaluate",
+            "--suite",
+            s(&grid),
+            "--controllers",
+            "pid",
+            "--out",
+            s(&d.join("o")),
+        ],
+    );
+    assert!(err.contains("`paper-nomnal`"), "{err}");
+    assert!(!d.join("o").exists(), "nothing written for a refused suite");
+}

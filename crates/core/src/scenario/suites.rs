@@ -151,13 +151,38 @@ impl SuiteCase {
     }
 }
 
-/// Load a suite by path or embedded name.
+/// The suite files of `scenarios/suites/` under the current directory (where the suites are
+/// found by name), by name, sorted.
+pub fn suites_on_disk() -> Vec<(String, PathBuf)> {
+    let mut out: Vec<(String, PathBuf)> = std::fs::read_dir(Path::new("scenarios").join("suites"))
+        .into_iter()
+        .flatten()
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .filter_map(|p| Some((p.file_stem()?.to_str()?.to_string(), p)))
+        .collect();
+    out.sort();
+    out
+}
+
+/// Load a suite by path, by name (`scenarios/suites/NAME.toml` under the current directory,
+/// then the embedded suites), as scenarios are found ([`super::locate`]).
 ///
 /// # Errors
-/// [`ScenarioError`] naming the suite file and field.
+/// [`ScenarioError`] naming the suite file and field; a base scenario that cannot be found is
+/// an error naming `base` (or `part[i].base`).
 pub fn load_suite(name_or_path: &str) -> Result<(SuiteFile, PathBuf), ScenarioError> {
-    let p = PathBuf::from(name_or_path);
-    let (text, path) = if p.is_file() {
+    let direct = PathBuf::from(name_or_path);
+    let in_dir = Path::new("scenarios")
+        .join("suites")
+        .join(format!("{name_or_path}.toml"));
+    let on_disk = [&direct, &in_dir]
+        .into_iter()
+        .find(|p| p.is_file())
+        .cloned();
+    let p = direct;
+    let (text, path) = if let Some(p) = on_disk {
         (
             std::fs::read_to_string(&p).map_err(|cause| ScenarioError::Io {
                 path: p.clone(),
@@ -175,7 +200,7 @@ pub fn load_suite(name_or_path: &str) -> Result<(SuiteFile, PathBuf), ScenarioEr
             .find(|(n, _)| *n == stem)
             .ok_or_else(|| ScenarioError::NotFound {
                 name: name_or_path.to_string(),
-                looked: p.display().to_string(),
+                looked: format!("{}, {}", p.display(), in_dir.display()),
                 embedded: EMBEDDED_SUITES
                     .iter()
                     .map(|(n, _)| *n)
@@ -208,7 +233,7 @@ pub fn load_suite(name_or_path: &str) -> Result<(SuiteFile, PathBuf), ScenarioEr
         }
         _ => {}
     }
-    if !suite.base.is_empty() && path.is_file() {
+    if !suite.base.is_empty() {
         suite.base_location = Some(resolve_in_suite(&path, &suite.base)?);
     }
     check_grid(&path, "grid", &suite.grid)?;
@@ -235,12 +260,9 @@ pub fn load_suite(name_or_path: &str) -> Result<(SuiteFile, PathBuf), ScenarioEr
             "must be positive",
         )?;
         check_grid(&path, &f("grid"), &part.grid)?;
-        if path.is_file() {
-            part.base_location = Some(
-                resolve_in_suite(&path, &part.base)
-                    .map_err(|e| rename_field(e, "base", &f("base")))?,
-            );
-        }
+        part.base_location = Some(
+            resolve_in_suite(&path, &part.base).map_err(|e| rename_field(e, "base", &f("base")))?,
+        );
     }
     for (i, part) in suite.parts.iter().enumerate() {
         if names.contains(&part.name.as_str()) {
@@ -439,12 +461,28 @@ fn resolve_in_suite(suite_path: &Path, name: &str) -> Result<String, ScenarioErr
     if let Some(up) = dir.parent() {
         candidates.push(up.join(format!("{name}.toml")));
     }
-    for p in candidates {
-        if p.is_file() {
-            return Ok(p.display().to_string());
+    if suite_path.is_file() {
+        for p in candidates {
+            if p.is_file() {
+                return Ok(p.display().to_string());
+            }
         }
     }
-    Ok(name.to_string())
+    if super::EMBEDDED.iter().any(|(n, _)| *n == name) {
+        return Ok(name.to_string());
+    }
+    Err(field_err(
+        suite_path,
+        "base",
+        format!(
+            "`{name}`: no scenario of that name beside the suite file, in its parent or embedded ({})",
+            super::EMBEDDED
+                .iter()
+                .map(|(n, _)| *n)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    ))
 }
 
 impl SuiteFile {

@@ -2,6 +2,13 @@
 
 use super::*;
 
+/// The columns of the oldest `metrics.csv` still read (through `warning_s`): the shipped
+/// paper-protocol campaigns have them.
+pub const OLDEST_METRICS_COLUMNS: usize = 25;
+
+/// What an older file's missing text columns read as.
+pub const NOT_RECORDED: &str = "not-recorded";
+
 /// Write `metrics.csv` (header, then one line per row).
 ///
 /// # Errors
@@ -112,6 +119,9 @@ pub fn parse_metrics_csv<R: BufRead>(
     };
     let mut rows = Vec::new();
     let mut header_seen = false;
+    // Files written before a column was added have the columns of their time: a prefix of
+    // today's, at least the oldest set. The columns they lack read as not recorded.
+    let mut ncols = METRICS_COLUMNS.len();
     for (i, l) in reader.lines().enumerate() {
         let n = i + 1;
         let l = l.map_err(|source| MetricsError::Io {
@@ -119,27 +129,35 @@ pub fn parse_metrics_csv<R: BufRead>(
             source,
         })?;
         if !header_seen {
-            let want = METRICS_COLUMNS.join(",");
-            if l != want {
+            let have: Vec<&str> = l.split(',').collect();
+            if have.len() < OLDEST_METRICS_COLUMNS
+                || have.len() > METRICS_COLUMNS.len()
+                || have[..] != METRICS_COLUMNS[..have.len()]
+            {
                 return Err(err(
                     n,
-                    format!("header `{l}` is not the metrics header `{want}`"),
+                    format!(
+                        "header `{l}` is not the metrics header `{}` (or, for an older file, its first {OLDEST_METRICS_COLUMNS} or more columns)",
+                        METRICS_COLUMNS.join(",")
+                    ),
                 ));
             }
+            ncols = have.len();
             header_seen = true;
             continue;
         }
         if l.is_empty() {
             return Err(err(n, "empty line".into()));
         }
-        let f: Vec<&str> = l.split(',').collect();
-        if f.len() != METRICS_COLUMNS.len() {
-            return Err(err(
-                n,
-                format!("{} fields for {} columns", f.len(), METRICS_COLUMNS.len()),
-            ));
+        let mut f: Vec<&str> = l.split(',').collect();
+        if f.len() != ncols {
+            return Err(err(n, format!("{} fields for {ncols} columns", f.len())));
         }
+        f.resize(METRICS_COLUMNS.len(), "");
         let num = |k: usize| -> Result<f64, MetricsError> {
+            if k >= ncols {
+                return Ok(f64::NAN);
+            }
             f[k].parse::<f64>().map_err(|_| {
                 err(
                     n,
@@ -166,7 +184,9 @@ pub fn parse_metrics_csv<R: BufRead>(
             }
         };
         let text = |k: usize| -> Result<String, MetricsError> {
-            if f[k].is_empty() {
+            if k >= ncols {
+                Ok(NOT_RECORDED.to_string())
+            } else if f[k].is_empty() {
                 Err(err(n, format!("{}: empty", METRICS_COLUMNS[k])))
             } else {
                 Ok(f[k].to_string())

@@ -119,6 +119,50 @@ fn csv_round_trips_and_merge_checks() {
     assert!(e.to_string().starts_with("m.csv:2: min_height_m"), "{e}");
 }
 
+/// A file written before the later columns existed (the shipped paper-protocol campaigns
+/// have the first 25) is read: what it lacks reads as not recorded; anything else that is not
+/// today's header, or a row of another width, is refused naming the line.
+#[test]
+fn older_metrics_files_are_read_and_other_headers_refused() {
+    let rows = vec![row("a", 0, 8.0, true, 300.0), row("b", 0, 8.0, false, 0.0)];
+    let mut buf = Vec::new();
+    write_metrics_csv(&rows, &mut buf).unwrap();
+    let text = String::from_utf8(buf).unwrap();
+    let cut = |line: &str, n: usize| line.split(',').take(n).collect::<Vec<_>>().join(",");
+    let old: String = text
+        .lines()
+        .map(|l| cut(l, OLDEST_METRICS_COLUMNS) + "\n")
+        .collect();
+    let back = parse_metrics_csv(old.as_bytes(), Path::new("old.csv")).unwrap();
+    assert_eq!(back.len(), 2);
+    for (b, r) in back.iter().zip(&rows) {
+        assert_eq!(
+            (b.min_height_m, b.survived, b.warning_s),
+            (r.min_height_m, r.survived, r.warning_s)
+        );
+        assert_eq!(b.phase, NOT_RECORDED);
+        assert_eq!(b.sensors, NOT_RECORDED);
+        assert!(b.mass_kg.is_nan() && b.rta_interventions.is_none());
+    }
+    // Fewer than the oldest set, a reordered header, a short row: refused.
+    let short: String = text
+        .lines()
+        .map(|l| cut(l, OLDEST_METRICS_COLUMNS - 1) + "\n")
+        .collect();
+    let e = parse_metrics_csv(short.as_bytes(), Path::new("s.csv")).unwrap_err();
+    assert!(e.to_string().starts_with("s.csv:1: header"), "{e}");
+    let swapped = text.replacen("case_index,controller", "controller,case_index", 1);
+    assert!(parse_metrics_csv(swapped.as_bytes(), Path::new("w.csv")).is_err());
+    let mut lines: Vec<String> = old.lines().map(str::to_string).collect();
+    lines[2] = cut(&lines[2], OLDEST_METRICS_COLUMNS - 2);
+    let e = parse_metrics_csv(lines.join("\n").as_bytes(), Path::new("r.csv")).unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("r.csv:3: 23 fields for 25 columns"),
+        "{e}"
+    );
+}
+
 #[test]
 fn summary_groups_by_controller_and_intensity() {
     let rows = vec![

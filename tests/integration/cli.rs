@@ -143,7 +143,8 @@ fn scenario_list_names_every_embedded_scenario_and_suite() {
     }
     for (name, _) in scenario::EMBEDDED_SUITES {
         assert!(
-            out.lines().any(|l| l.trim() == format!("suite {name}")),
+            out.lines()
+                .any(|l| l.starts_with(&format!("suite {name} "))),
             "suite `{name}` not listed:\n{out}"
         );
     }

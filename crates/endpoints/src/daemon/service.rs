@@ -1251,18 +1251,28 @@ pub async fn run_daemon(
     Ok(stats)
 }
 
-/// SIGTERM or SIGINT.
-pub async fn termination_signal() {
+/// SIGTERM or SIGINT. The handlers are installed when this is called (inside a runtime), not
+/// when the future is first polled: a SIGTERM that comes right after READY, before the service
+/// loop runs, is then caught (and the RC override handed back) instead of killing the process.
+pub fn termination_signal() -> impl Future<Output = ()> {
     use tokio::signal::unix::{SignalKind, signal};
-    match signal(SignalKind::terminate()) {
-        Ok(mut term) => {
-            tokio::select! {
-                _ = tokio::signal::ctrl_c() => {}
-                _ = term.recv() => {}
+    let term = signal(SignalKind::terminate()).ok();
+    let int = signal(SignalKind::interrupt()).ok();
+    async move {
+        match (term, int) {
+            (Some(mut term), Some(mut int)) => {
+                tokio::select! {
+                    _ = term.recv() => {}
+                    _ = int.recv() => {}
+                }
             }
-        }
-        Err(_) => {
-            let _ = tokio::signal::ctrl_c().await;
+            (Some(mut term), None) => {
+                term.recv().await;
+            }
+            (None, Some(mut int)) => {
+                int.recv().await;
+            }
+            (None, None) => std::future::pending().await,
         }
     }
 }
@@ -1276,7 +1286,11 @@ pub fn run_blocking(cfg: Config, notifier: &Notifier) -> Result<ServiceStats, Da
         .enable_all()
         .build()
         .map_err(DaemonError::Runtime)?;
-    rt.block_on(run_daemon(cfg, notifier, termination_signal()))
+    rt.block_on(async {
+        // Installed before READY (see `termination_signal`).
+        let shutdown = termination_signal();
+        run_daemon(cfg, notifier, shutdown).await
+    })
 }
 
 /// Install the `tracing` subscriber for the daemon: `RUST_LOG`-style filter (default `info`),
@@ -1293,4 +1307,31 @@ pub fn init_logging(json: bool) {
     } else {
         builder.without_time().with_ansi(false).try_init()
     };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The handlers are in place as soon as `termination_signal` returns: a SIGTERM sent before
+    /// its future is first polled (the window between READY and the service loop) is caught and
+    /// ends the future, instead of killing the process.
+    #[test]
+    fn sigterm_before_the_first_poll_is_caught() {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        rt.block_on(async {
+            let shutdown = termination_signal();
+            let st = std::process::Command::new("kill")
+                .args(["-TERM", &std::process::id().to_string()])
+                .status()
+                .unwrap();
+            assert!(st.success());
+            tokio::time::timeout(Duration::from_secs(5), shutdown)
+                .await
+                .expect("the SIGTERM sent before the first poll ends the future");
+        });
+    }
 }

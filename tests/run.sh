@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The test command of the README: the Rust test suite, then the Python oracles (SciPy, pymavlink,
+# The test command of the README: the Rust test suite, the Python package's tests, then the Python oracles (SciPy, pymavlink,
 # MAVSDK, MAVProxy, onnxruntime, PyWavelets/scikit-learn, ArduPlane SITL) against the release
 # binary. Installs the oracles' Python packages into .venv/ itself; SHEARGUARD_ORACLES=core
 # installs and runs only the core set (no MAVSDK/MAVProxy; see tests/oracles/run.sh --help).
@@ -9,4 +9,6 @@ cd "$(dirname "$0")/.."
 bash scripts/setup-onnxruntime.sh
 cargo test --release --workspace --all-targets
 cargo build --release
+# The Python package (python/): pinned dependencies, a maturin build into .venv/, pytest.
+bash python/run-tests.sh
 bash tests/oracles/run.sh

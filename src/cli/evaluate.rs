@@ -83,10 +83,6 @@ pub(crate) fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode> {
     }
 }
 
-/// The episode seeds of `evaluate --draws` start above this (disjoint from the training
-/// evaluations' 0xE7A1_0000 + k and from any seed a trainer's ChaCha8 stream is likely to hit).
-const DRAW_SEED_BASE: u64 = 0x0EA1_0000;
-
 fn evaluate_run(a: EvaluateRunArgs) -> Result<ExitCode> {
     let suite_arg = a.suite.context("--suite is required")?;
     let out = a.out.context("--out is required")?;
@@ -95,7 +91,7 @@ fn evaluate_run(a: EvaluateRunArgs) -> Result<ExitCode> {
     let cases = match a.draws {
         Some(n) => scenario::load_training_mixture(&suite_arg)
             .with_context(|| format!("loading suite `{suite_arg}` as a training distribution"))?
-            .draw_cases((1..=n).map(|k| DRAW_SEED_BASE + k)),
+            .draw_cases((1..=n).map(|k| campaign::DRAW_SEED_BASE + k)),
         None => suite.expand(),
     };
     let spec = CampaignSpec {

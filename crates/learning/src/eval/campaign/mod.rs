@@ -28,6 +28,11 @@ pub use summary::*;
 #[cfg(test)]
 mod tests;
 
+/// The episode seeds of `evaluate --draws N` are this plus 1..=N (disjoint from the training
+/// evaluations' 0xE7A1_0000 + k and from any seed a trainer's ChaCha8 stream is likely to hit);
+/// shared by the CLI and the Python binding so both fly the same draws.
+pub const DRAW_SEED_BASE: u64 = 0x0EA1_0000;
+
 /// The 95 % two-sided normal quantile.
 pub const Z_95: f64 = 1.959_963_984_540_054;
 

@@ -1,0 +1,810 @@
+//! `shearguard._shearguard`: the Python extension module (PyO3, abi3 ≥ CPython 3.10).
+//!
+//! A thin binding over the workspace's own code — no second copy of the physics, the reward or
+//! the campaign: [`RustEnv`] is one `shearguard_learning::env::Env` (the trainer's environment),
+//! [`RustVecEnv`] is N of them stepped on a rayon pool with the GIL released, [`simulate`] is
+//! `shearguard simulate` (the trajectory CSV's text and its JSON summary) and [`evaluate`] is
+//! `shearguard evaluate` (the `metrics.csv` text). The pure-Python package (`python/shearguard/`)
+//! wraps these into Gymnasium environments and pandas DataFrames.
+//!
+//! Errors: every Rust error arrives as `shearguard.ShearguardError` (a `ValueError`) with the
+//! Rust message (file, field, argument); nothing is half-written.
+
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use rayon::prelude::*;
+use shearguard_core::scenario::{self, TrainingMixture};
+use shearguard_core::sim::Outcome;
+use shearguard_guidance::control::rta::RtaMode;
+use shearguard_guidance::episode::WarningMode;
+use shearguard_guidance::format::obs::{ACTION_FIELDS, ObsLayout};
+use shearguard_learning::env::{
+    self, Env, EnvConfig, FEATURE_NAMES, MANUAL_WEIGHTS, N_FEATURES, PRIVILEGED_FIELDS,
+};
+use shearguard_learning::eval::campaign::{self, CampaignSpec, Shard};
+
+pyo3::create_exception!(
+    shearguard,
+    ShearguardError,
+    PyValueError,
+    "An error reported by shearguard's Rust code (a bad file, field, argument or action), with \
+     the Rust message."
+);
+
+/// A Rust error with its causes, each once.
+fn message(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(c) = src {
+        let t = c.to_string();
+        if !s.contains(&t) {
+            s.push_str(": ");
+            s.push_str(&t);
+        }
+        src = c.source();
+    }
+    s
+}
+
+fn err(context: &str, e: &dyn std::error::Error) -> PyErr {
+    ShearguardError::new_err(format!("{context}: {}", message(e)))
+}
+
+fn bad(msg: String) -> PyErr {
+    ShearguardError::new_err(msg)
+}
+
+/// What an environment is built from.
+#[derive(Clone)]
+struct Settings {
+    mixture: TrainingMixture,
+    cfg: EnvConfig,
+    weights: [f64; N_FEATURES],
+}
+
+#[allow(clippy::too_many_arguments)]
+fn settings(
+    scenario: Option<&str>,
+    suite: Option<&str>,
+    protocol: &str,
+    layout: &str,
+    warning: &str,
+    warning_jitter_s: f64,
+    rta_in_loop: bool,
+    weights: Option<Vec<f64>>,
+) -> PyResult<Settings> {
+    let mixture = match (scenario, suite) {
+        (Some(_), Some(_)) => {
+            return Err(bad(
+                "scenario and suite: give one of them, not both".to_string()
+            ));
+        }
+        (None, Some(s)) => {
+            scenario::load_training_mixture(s).map_err(|e| err(&format!("suite `{s}`"), &e))?
+        }
+        (Some(s), None) => TrainingMixture::single(
+            &scenario::load(s).map_err(|e| err(&format!("scenario `{s}`"), &e))?,
+        ),
+        (None, None) => return Err(bad("scenario or suite: one of them is required".into())),
+    };
+    let layout = ObsLayout::parse(layout).map_err(|e| err("layout", &e))?;
+    let mut cfg = match protocol {
+        "paper" => EnvConfig {
+            layout,
+            ..Default::default()
+        },
+        "operational" => EnvConfig::operational(layout),
+        other => {
+            return Err(bad(format!(
+                "protocol `{other}`: expected `paper` or `operational`"
+            )));
+        }
+    };
+    cfg.detector_warning = match warning {
+        "fixed" => false,
+        "detector" => true,
+        other => {
+            return Err(bad(format!(
+                "warning `{other}`: expected `fixed` or `detector`"
+            )));
+        }
+    };
+    if !(warning_jitter_s.is_finite() && warning_jitter_s >= 0.0) {
+        return Err(bad(format!(
+            "warning_jitter_s {warning_jitter_s}: expected a finite time >= 0 s"
+        )));
+    }
+    cfg.warning_jitter_s = warning_jitter_s;
+    cfg.rta_in_loop = rta_in_loop;
+    let weights = match weights {
+        None => MANUAL_WEIGHTS,
+        Some(w) => {
+            let arr: [f64; N_FEATURES] = w.clone().try_into().map_err(|_| {
+                bad(format!(
+                    "weights: expected {N_FEATURES} values ({}), got {}",
+                    FEATURE_NAMES.join(", "),
+                    w.len()
+                ))
+            })?;
+            if let Some((j, x)) = arr
+                .iter()
+                .enumerate()
+                .find(|(_, x)| !(x.is_finite() && **x >= 0.0))
+            {
+                return Err(bad(format!(
+                    "weights[{j}] ({}) = {x}: expected a finite weight >= 0 (the sign is the feature's)",
+                    FEATURE_NAMES[j]
+                )));
+            }
+            arr
+        }
+    };
+    // Checks every part's warning time once, here, with the file's name.
+    Env::with_mixture(&mixture, cfg).map_err(|e| err("environment", &e))?;
+    Ok(Settings {
+        mixture,
+        cfg,
+        weights,
+    })
+}
+
+/// `action` as four finite physical values inside `[low, high]`, or the error naming the channel.
+fn check_action(
+    a: &[f32],
+    low: &[f32; 4],
+    high: &[f32; 4],
+    what: &str,
+) -> Result<[f32; 4], String> {
+    if a.len() != 4 {
+        return Err(format!(
+            "{what}: expected 4 values ({}), got {}",
+            ACTION_FIELDS.map(|f| f.name).join(", "),
+            a.len()
+        ));
+    }
+    let mut out = [0.0f32; 4];
+    for i in 0..4 {
+        let f = ACTION_FIELDS[i];
+        let x = a[i];
+        if x.is_nan() {
+            return Err(format!("{what}[{i}] ({}) is NaN", f.name));
+        }
+        if x < low[i] || x > high[i] {
+            return Err(format!(
+                "{what}[{i}] ({}) = {x} {} is outside the bounds [{}, {}]",
+                f.name, f.unit, low[i], high[i]
+            ));
+        }
+        out[i] = x;
+    }
+    Ok(out)
+}
+
+/// The result of one step of one environment.
+#[derive(Clone, Copy)]
+struct Stepped {
+    reward: f64,
+    terminated: bool,
+    truncated: bool,
+    features: [f64; N_FEATURES],
+    meta: Option<f64>,
+    outcome: Outcome,
+}
+
+fn step_one(e: &mut Env, weights: &[f64; N_FEATURES], a: &[f32; 4]) -> Stepped {
+    let r = e.step_controls(&shearguard_guidance::format::obs::controls_of(a));
+    Stepped {
+        reward: env::reward(weights, &r.features),
+        terminated: r.terminated,
+        truncated: r.truncated,
+        features: r.features,
+        meta: r.meta,
+        outcome: r.outcome,
+    }
+}
+
+fn fields(f: &[shearguard_guidance::format::obs::ObsField]) -> Vec<(String, String)> {
+    f.iter()
+        .map(|f| (f.name.to_string(), f.unit.to_string()))
+        .collect()
+}
+
+/// One environment: `shearguard_learning::env::Env` (the trainer's), physical actions.
+///
+/// Keyword arguments: `scenario` (name or path) or `suite` (path or name: its parts by weight),
+/// `protocol` (`paper` | `operational`), `layout` (`paper` | `instruments` | `operational`),
+/// `warning` (`fixed` | `detector`), `warning_jitter_s` (s), `rta_in_loop` (bool), `weights`
+/// (7 reward weights ≥ 0, default the paper's Table 1).
+// `unsendable`: the monitor in the loop holds a boxed `Controller` (Send, not Sync), so an
+// environment object belongs to the Python thread that made it; its steps still run with the
+// GIL released.
+#[pyclass(module = "shearguard._shearguard", unsendable)]
+struct RustEnv {
+    env: Option<Env>,
+    weights: [f64; N_FEATURES],
+    layout: ObsLayout,
+    low: [f32; 4],
+    high: [f32; 4],
+    started: bool,
+}
+
+impl RustEnv {
+    fn env_mut(&mut self) -> PyResult<&mut Env> {
+        self.env
+            .as_mut()
+            .ok_or_else(|| bad("the environment is closed".into()))
+    }
+    fn env_ref(&self) -> PyResult<&Env> {
+        self.env
+            .as_ref()
+            .ok_or_else(|| bad("the environment is closed".into()))
+    }
+}
+
+#[pymethods]
+impl RustEnv {
+    #[new]
+    #[pyo3(signature = (*, scenario=None, suite=None, protocol="paper", layout="instruments", warning="fixed", warning_jitter_s=0.0, rta_in_loop=false, weights=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        scenario: Option<&str>,
+        suite: Option<&str>,
+        protocol: &str,
+        layout: &str,
+        warning: &str,
+        warning_jitter_s: f64,
+        rta_in_loop: bool,
+        weights: Option<Vec<f64>>,
+    ) -> PyResult<Self> {
+        let s = settings(
+            scenario,
+            suite,
+            protocol,
+            layout,
+            warning,
+            warning_jitter_s,
+            rta_in_loop,
+            weights,
+        )?;
+        let e = Env::with_mixture(&s.mixture, s.cfg).map_err(|e| err("environment", &e))?;
+        let (low, high) = e.action_bounds();
+        Ok(Self {
+            env: Some(e),
+            weights: s.weights,
+            layout: s.cfg.layout,
+            low,
+            high,
+            started: false,
+        })
+    }
+
+    /// Draw the encounter `seed`, fly the approach to the take-over; the first observation
+    /// (float32, the layout's SI units).
+    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let e = self.env_mut()?;
+        let obs = py
+            .allow_threads(|| e.reset(seed))
+            .map_err(|e| err("reset", &e))?;
+        self.started = true;
+        Ok(obs.into_pyarray(py))
+    }
+
+    /// One control period (0.1 s) with physical controls `[throttle, elevator_rad, rudder_rad,
+    /// aileron_rad]`: `(obs, reward, terminated, truncated, features, meta, outcome)`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: PyReadonlyArrayDyn<'py, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<f32>>,
+        f64,
+        bool,
+        bool,
+        Vec<f64>,
+        Option<f64>,
+        &'static str,
+    )> {
+        if action.ndim() != 1 {
+            return Err(bad(format!(
+                "action: expected shape (4,), got {:?}",
+                action.shape()
+            )));
+        }
+        let a = action.as_slice().map_err(|e| bad(format!("action: {e}")))?;
+        let a = check_action(a, &self.low, &self.high, "action").map_err(bad)?;
+        let weights = self.weights;
+        let started = self.started;
+        let e = self.env_mut()?;
+        if !started {
+            return Err(bad("step before reset(): call reset() first".into()));
+        }
+        if e.done() {
+            return Err(bad(
+                "the episode is over (terminated or truncated): call reset() first".into(),
+            ));
+        }
+        let s = py.allow_threads(|| step_one(e, &weights, &a));
+        let obs = e.obs_vector().into_pyarray(py);
+        Ok((
+            obs,
+            s.reward,
+            s.terminated,
+            s.truncated,
+            s.features.to_vec(),
+            s.meta,
+            s.outcome.label(),
+        ))
+    }
+
+    /// The true state now: `(t_s, north_m, east_m, height_m, airspeed_mps, alpha_rad)`.
+    fn true_state(&self) -> PyResult<(f64, f64, f64, f64, f64, f64)> {
+        let e = self.env_ref()?;
+        let s = e.simulator().snapshot(e.wind());
+        Ok((
+            s.t_s,
+            s.position_ned_m.x,
+            s.position_ned_m.y,
+            s.height_m,
+            s.airspeed_mps,
+            s.alpha_rad,
+        ))
+    }
+
+    /// The privileged (true) state the policy does not see, in `PRIVILEGED_FIELDS` order.
+    fn privileged<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let mut v = vec![0.0f32; PRIVILEGED_FIELDS.len()];
+        self.env_ref()?.write_privileged(&mut v);
+        Ok(v.into_pyarray(py))
+    }
+
+    /// The current episode's summary as JSON (seed, outcome, min height m, min airspeed m/s,
+    /// steps, meta-objective, drawn max downdraft m/s).
+    fn summary(&self) -> PyResult<String> {
+        serde_json::to_string(&self.env_ref()?.summary()).map_err(|e| bad(format!("summary: {e}")))
+    }
+
+    /// The encounter's scenario name.
+    #[getter]
+    fn scenario_name(&self) -> PyResult<String> {
+        Ok(self.env_ref()?.scenario().name.clone())
+    }
+
+    /// Whether the episode is over.
+    #[getter]
+    fn done(&self) -> PyResult<bool> {
+        Ok(self.env_ref()?.done())
+    }
+
+    /// Whether `close()` was called.
+    #[getter]
+    fn closed(&self) -> bool {
+        self.env.is_none()
+    }
+
+    /// Observation fields `[(name, unit)]` (the policy file's `observation_layout`).
+    #[getter]
+    fn obs_fields(&self) -> Vec<(String, String)> {
+        fields(self.layout.fields())
+    }
+
+    /// The layout's name.
+    #[getter]
+    fn layout(&self) -> &'static str {
+        self.layout.name()
+    }
+
+    /// Physical action bounds (low, high), `ACTION_FIELDS` order.
+    #[getter]
+    fn action_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        (self.low.to_vec(), self.high.to_vec())
+    }
+
+    /// Free the simulator; later calls raise.
+    fn close(&mut self) {
+        self.env = None;
+    }
+}
+
+/// N environments stepped in Rust on a thread pool with the GIL released. Autoreset: next
+/// step (Gymnasium's `AutoresetMode.NEXT_STEP`): the step after an episode ends resets that
+/// environment (the action is ignored) and returns its first observation with reward 0.
+#[pyclass(module = "shearguard._shearguard", unsendable)]
+struct RustVecEnv {
+    envs: Vec<Env>,
+    /// The seed of each environment's current episode.
+    seeds: Vec<u64>,
+    needs_reset: Vec<bool>,
+    weights: [f64; N_FEATURES],
+    layout: ObsLayout,
+    low: [f32; 4],
+    high: [f32; 4],
+    pool: rayon::ThreadPool,
+    started: bool,
+    closed: bool,
+}
+
+/// The seed of the episode after one drawn with `seed`.
+fn next_seed(seed: u64) -> u64 {
+    shearguard_core::wind::mix_seed(seed.wrapping_add(0x9E37_79B9_7F4A_7C15))
+}
+
+#[pymethods]
+impl RustVecEnv {
+    #[new]
+    #[pyo3(signature = (num_envs, *, threads=0, scenario=None, suite=None, protocol="paper", layout="instruments", warning="fixed", warning_jitter_s=0.0, rta_in_loop=false, weights=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        num_envs: usize,
+        threads: usize,
+        scenario: Option<&str>,
+        suite: Option<&str>,
+        protocol: &str,
+        layout: &str,
+        warning: &str,
+        warning_jitter_s: f64,
+        rta_in_loop: bool,
+        weights: Option<Vec<f64>>,
+    ) -> PyResult<Self> {
+        if num_envs == 0 {
+            return Err(bad("num_envs: expected at least 1".into()));
+        }
+        let s = settings(
+            scenario,
+            suite,
+            protocol,
+            layout,
+            warning,
+            warning_jitter_s,
+            rta_in_loop,
+            weights,
+        )?;
+        let envs = (0..num_envs)
+            .map(|_| Env::with_mixture(&s.mixture, s.cfg))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| err("environment", &e))?;
+        let (low, high) = envs[0].action_bounds();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| bad(format!("threads: {e}")))?;
+        Ok(Self {
+            envs,
+            seeds: vec![0; num_envs],
+            needs_reset: vec![false; num_envs],
+            weights: s.weights,
+            layout: s.cfg.layout,
+            low,
+            high,
+            pool,
+            started: false,
+            closed: false,
+        })
+    }
+
+    /// Reset every environment, `seeds[i]` for environment i: observations (N, obs_len) float32.
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Vec<u64>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        if self.closed {
+            return Err(bad("the environment is closed".into()));
+        }
+        let n = self.envs.len();
+        if seeds.len() != n {
+            return Err(bad(format!(
+                "seed: expected {n} seeds (one per environment), got {}",
+                seeds.len()
+            )));
+        }
+        let l = self.layout.len();
+        let mut obs = vec![0.0f32; n * l];
+        let envs = &mut self.envs;
+        let pool = &self.pool;
+        py.allow_threads(|| {
+            pool.install(|| {
+                envs.par_iter_mut()
+                    .zip(obs.par_chunks_mut(l))
+                    .zip(seeds.par_iter())
+                    .map(|((e, o), &s)| {
+                        e.reset(s)?;
+                        e.write_obs(o);
+                        Ok(())
+                    })
+                    .collect::<Result<Vec<()>, env::EnvError>>()
+            })
+        })
+        .map_err(|e| err("reset", &e))?;
+        self.seeds = seeds;
+        self.needs_reset = vec![false; n];
+        self.started = true;
+        obs.into_pyarray(py).reshape([n, l])
+    }
+
+    /// One control period for every environment with physical actions (N, 4):
+    /// `(obs (N, L) f32, rewards (N,), terminated (N,), truncated (N,), features (N, 7),
+    /// meta (N,) NaN where no episode ended, reset (N,) bool: this step was an autoreset)`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArrayDyn<'py, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+    )> {
+        if self.closed {
+            return Err(bad("the environment is closed".into()));
+        }
+        if !self.started {
+            return Err(bad("step before reset(): call reset() first".into()));
+        }
+        let n = self.envs.len();
+        if actions.shape() != [n, 4] {
+            return Err(bad(format!(
+                "actions: expected shape ({n}, 4), got {:?}",
+                actions.shape()
+            )));
+        }
+        let flat = actions
+            .as_slice()
+            .map_err(|e| bad(format!("actions: {e}")))?;
+        // Every row is checked before any environment moves.
+        let mut acts = Vec::with_capacity(n);
+        for (i, row) in flat.chunks(4).enumerate() {
+            acts.push(
+                check_action(row, &self.low, &self.high, &format!("actions[{i}]")).map_err(bad)?,
+            );
+        }
+        let l = self.layout.len();
+        let mut obs = vec![0.0f32; n * l];
+        let weights = self.weights;
+        let envs = &mut self.envs;
+        let seeds = &mut self.seeds;
+        let needs = &mut self.needs_reset;
+        let pool = &self.pool;
+        let results: Vec<(Stepped, bool)> = py
+            .allow_threads(|| {
+                pool.install(|| {
+                    envs.par_iter_mut()
+                        .zip(obs.par_chunks_mut(l))
+                        .zip(acts.par_iter())
+                        .zip(seeds.par_iter_mut())
+                        .zip(needs.par_iter_mut())
+                        .map(|((((e, o), a), seed), need)| {
+                            if *need {
+                                *seed = next_seed(*seed);
+                                e.reset(*seed)?;
+                                e.write_obs(o);
+                                *need = false;
+                                let s = Stepped {
+                                    reward: 0.0,
+                                    terminated: false,
+                                    truncated: false,
+                                    features: [0.0; N_FEATURES],
+                                    meta: None,
+                                    outcome: Outcome::Running,
+                                };
+                                return Ok((s, true));
+                            }
+                            let s = step_one(e, &weights, a);
+                            e.write_obs(o);
+                            *need = s.terminated || s.truncated;
+                            Ok((s, false))
+                        })
+                        .collect::<Result<Vec<_>, env::EnvError>>()
+                })
+            })
+            .map_err(|e| err("autoreset", &e))?;
+        let rewards: Vec<f64> = results.iter().map(|(s, _)| s.reward).collect();
+        let term: Vec<bool> = results.iter().map(|(s, _)| s.terminated).collect();
+        let trunc: Vec<bool> = results.iter().map(|(s, _)| s.truncated).collect();
+        let feats: Vec<f64> = results.iter().flat_map(|(s, _)| s.features).collect();
+        let meta: Vec<f64> = results
+            .iter()
+            .map(|(s, _)| s.meta.unwrap_or(f64::NAN))
+            .collect();
+        let reset: Vec<bool> = results.iter().map(|(_, r)| *r).collect();
+        Ok((
+            obs.into_pyarray(py).reshape([n, l])?,
+            rewards.into_pyarray(py),
+            term.into_pyarray(py),
+            trunc.into_pyarray(py),
+            feats.into_pyarray(py).reshape([n, N_FEATURES])?,
+            meta.into_pyarray(py),
+            reset.into_pyarray(py),
+        ))
+    }
+
+    /// Number of environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// The seed of each environment's current episode (after an autoreset, the next one of its
+    /// sequence).
+    #[getter]
+    fn seeds(&self) -> Vec<u64> {
+        self.seeds.clone()
+    }
+
+    /// Threads of the pool.
+    #[getter]
+    fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    /// Observation fields `[(name, unit)]`.
+    #[getter]
+    fn obs_fields(&self) -> Vec<(String, String)> {
+        fields(self.layout.fields())
+    }
+
+    /// Physical action bounds (low, high).
+    #[getter]
+    fn action_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        (self.low.to_vec(), self.high.to_vec())
+    }
+
+    /// Free the simulators; later calls raise.
+    fn close(&mut self) {
+        self.envs.truncate(1);
+        self.closed = true;
+    }
+}
+
+fn warning_mode(w: &str) -> PyResult<WarningMode> {
+    match w {
+        "fixed" => Ok(WarningMode::Fixed),
+        "detector" => Ok(WarningMode::Detector),
+        o => Err(bad(format!(
+            "warning `{o}`: expected `fixed` or `detector`"
+        ))),
+    }
+}
+
+fn rta_mode(on: bool) -> RtaMode {
+    if on { RtaMode::On } else { RtaMode::Off }
+}
+
+/// `shearguard simulate`: `(trajectory CSV text, summary JSON)`, the CLI's `--out` file and
+/// `--json` summary.
+#[pyfunction]
+#[pyo3(signature = (scenario, controller="procedure", *, warning="fixed", rta=true, seed=None))]
+fn simulate(
+    py: Python<'_>,
+    scenario: &str,
+    controller: &str,
+    warning: &str,
+    rta: bool,
+    seed: Option<u64>,
+) -> PyResult<(String, String)> {
+    let warning = warning_mode(warning)?;
+    let sc = scenario::load(scenario).map_err(|e| err(&format!("scenario `{scenario}`"), &e))?;
+    let spec = shearguard_guidance::control::with_rta(controller, rta_mode(rta));
+    // The controller error names the spec itself.
+    let mut c =
+        shearguard_guidance::control::build_for(&spec, &sc).map_err(|e| bad(message(&e)))?;
+    let (csv, summary) = py.allow_threads(|| {
+        let flight = shearguard_guidance::episode::fly(&sc, c.as_mut(), warning, seed);
+        let ep = &flight.episode;
+        let mut csv = Vec::new();
+        shearguard_core::sim::run::write_csv(&ep.rows, &mut csv).expect("writing to memory");
+        let m = &ep.metrics;
+        let summary = serde_json::json!({
+            "scenario": sc.name,
+            "controls": spec,
+            "outcome": ep.outcome,
+            "end_time_s": ep.end_time_s,
+            "min_height_m": m.min_height_m,
+            "min_airspeed_mps": m.min_airspeed_mps,
+            "max_alpha_deg": m.max_alpha_rad.to_degrees(),
+            "peak_abs_pitch_deg": m.peak_abs_pitch_rad.to_degrees(),
+            "peak_abs_roll_deg": m.peak_abs_roll_rad.to_degrees(),
+            "peak_abs_yaw_change_deg": m.peak_abs_yaw_change_rad.to_degrees(),
+            "time_above_stick_shaker_s": m.time_above_shaker_s,
+            "rta": flight.assurance,
+            "peak_f_factor": ep.peak_f_factor,
+            "peak_f_factor_1km": ep.peak_f_factor_1km,
+            "warning_s": flight.warning_s,
+        });
+        (csv, summary)
+    });
+    let csv = String::from_utf8(csv).map_err(|e| bad(format!("trajectory CSV: {e}")))?;
+    Ok((csv, summary.to_string()))
+}
+
+/// `shearguard evaluate`: `(metrics.csv text, summary markdown without timing)`.
+#[pyfunction]
+#[pyo3(signature = (suite, controllers, *, warning="fixed", rta=true, jobs=0, shard=None, seeds_per_case=1, draws=None))]
+#[allow(clippy::too_many_arguments)]
+fn evaluate(
+    py: Python<'_>,
+    suite: &str,
+    controllers: Vec<String>,
+    warning: &str,
+    rta: bool,
+    jobs: usize,
+    shard: Option<&str>,
+    seeds_per_case: usize,
+    draws: Option<u64>,
+) -> PyResult<(String, String)> {
+    let warning = warning_mode(warning)?;
+    if seeds_per_case == 0 {
+        return Err(bad("seeds_per_case: expected at least 1".into()));
+    }
+    let shard = shard
+        .map(|s| s.parse::<Shard>())
+        .transpose()
+        .map_err(|e| bad(format!("shard: {e}")))?;
+    let (file, path) =
+        scenario::load_suite(suite).map_err(|e| err(&format!("suite `{suite}`"), &e))?;
+    let cases = match draws {
+        Some(n) => scenario::load_training_mixture(suite)
+            .map_err(|e| err(&format!("suite `{suite}` as a training distribution"), &e))?
+            .draw_cases((1..=n).map(|k| campaign::DRAW_SEED_BASE + k)),
+        None => file.expand(),
+    };
+    let spec = CampaignSpec {
+        controllers: controllers
+            .iter()
+            .map(|c| shearguard_guidance::control::with_rta(c, rta_mode(rta)))
+            .collect(),
+        cases,
+        warning,
+        jobs,
+        shard,
+        seeds_per_case,
+    };
+    campaign::check_controllers(&spec.controllers).map_err(|e| err("controllers", &e))?;
+    let result = py
+        .allow_threads(|| campaign::run(&spec, false))
+        .map_err(|e| err(&format!("suite {}", path.display()), &e))?;
+    let mut csv = Vec::new();
+    campaign::write_metrics_csv(&result.rows, &mut csv).expect("writing to memory");
+    let md = campaign::summarize(&result.rows).to_markdown();
+    let csv = String::from_utf8(csv).map_err(|e| bad(format!("metrics CSV: {e}")))?;
+    Ok((csv, md))
+}
+
+/// The reward of features `phi` under `weights`: `Σ sign_j w_j φ_j` (the trainer's).
+#[pyfunction]
+fn reward(weights: [f64; N_FEATURES], phi: [f64; N_FEATURES]) -> f64 {
+    env::reward(&weights, &phi)
+}
+
+#[pymodule]
+fn _shearguard(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("ShearguardError", m.py().get_type::<ShearguardError>())?;
+    m.add_class::<RustEnv>()?;
+    m.add_class::<RustVecEnv>()?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(reward, m)?)?;
+    m.add("FEATURE_NAMES", FEATURE_NAMES.to_vec())?;
+    m.add("MANUAL_WEIGHTS", MANUAL_WEIGHTS.to_vec())?;
+    m.add("PRIVILEGED_FIELDS", PRIVILEGED_FIELDS.to_vec())?;
+    m.add("ACTION_FIELDS", fields(&ACTION_FIELDS))?;
+    m.add(
+        "LAYOUTS",
+        ObsLayout::ALL
+            .iter()
+            .map(|l| (l.name(), fields(l.fields())))
+            .collect::<Vec<_>>(),
+    )?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // Where the repository this module was built from lies: relative scenario and suite paths
+    // that do not exist from the working directory are looked up there (python/shearguard).
+    m.add("SOURCE_ROOT", concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))?;
+    Ok(())
+}

@@ -49,6 +49,9 @@ def evaluate(
 ) -> tuple[str, str]:
     """`shearguard evaluate`: (metrics.csv text, summary markdown without timing)."""
 
+def merge_metrics(parts: list[tuple[str, str]]) -> tuple[str, str]:
+    """`shearguard evaluate merge` on `[(label, metrics.csv text)]`: (merged text, summary)."""
+
 class RustEnv:
     """One `shearguard_learning::env::Env` with physical actions."""
 

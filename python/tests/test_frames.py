@@ -65,3 +65,12 @@ def test_campaign_errors_name_the_file_the_field_or_the_argument(tmp_path):
         sg.simulate("paper-severe", "onnx:missing.onnx")
     with pytest.raises(sg.ShearguardError, match="warning `soon`"):
         sg.simulate("paper-severe", "pid", warning="soon")
+
+
+def test_evaluate_draws_are_the_cli_draws(cli, tmp_path):
+    out = tmp_path / "draws"
+    suite = "scenarios/suites/ops-train.toml"
+    cli("evaluate", "--controllers", "procedure", "--suite", suite, "--draws", "12",
+        "--warning", "detector", "--out", str(out), "--no-figures", "--no-progress")
+    text, _ = rs.evaluate(suite, ["procedure"], warning="detector", draws=12)
+    assert text == (out / "metrics.csv").read_text()

@@ -777,6 +777,25 @@ fn evaluate(
     Ok((csv, md))
 }
 
+/// `shearguard evaluate merge` on metrics CSV texts: `parts` is `[(label, csv text)]` (the label
+/// names the part in errors, as a file name would): `(merged metrics.csv text, summary markdown)`.
+#[pyfunction]
+fn merge_metrics(parts: Vec<(String, String)>) -> PyResult<(String, String)> {
+    let mut files = Vec::with_capacity(parts.len());
+    for (label, text) in &parts {
+        let path = std::path::PathBuf::from(label);
+        let rows = campaign::parse_metrics_csv(std::io::Cursor::new(text.as_bytes()), &path)
+            .map_err(|e| err("merge", &e))?;
+        files.push((path, rows));
+    }
+    let rows = campaign::merge(&files).map_err(|e| err("merge", &e))?;
+    let mut csv = Vec::new();
+    campaign::write_metrics_csv(&rows, &mut csv).expect("writing to memory");
+    let md = campaign::summarize(&rows).to_markdown();
+    let csv = String::from_utf8(csv).map_err(|e| bad(format!("metrics CSV: {e}")))?;
+    Ok((csv, md))
+}
+
 /// The reward of features `phi` under `weights`: `Σ sign_j w_j φ_j` (the trainer's).
 #[pyfunction]
 fn reward(weights: [f64; N_FEATURES], phi: [f64; N_FEATURES]) -> f64 {
@@ -791,6 +810,7 @@ fn _shearguard(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(reward, m)?)?;
+    m.add_function(wrap_pyfunction!(merge_metrics, m)?)?;
     m.add("FEATURE_NAMES", FEATURE_NAMES.to_vec())?;
     m.add("MANUAL_WEIGHTS", MANUAL_WEIGHTS.to_vec())?;
     m.add("PRIVILEGED_FIELDS", PRIVILEGED_FIELDS.to_vec())?;

@@ -206,3 +206,22 @@ def test_a_scenario_file_with_errors_names_the_file_and_field(tmp_path):
     with pytest.raises(sg.ShearguardError) as e:
         sg.ShearguardEnv("ops", suite=str(suite))
     assert str(suite) in str(e.value) and "bogus_field" in str(e.value)
+
+
+def test_ops_observations_go_through_the_sensor_model_and_paper_ones_do_not():
+    """Ops-v0's parts fly the MAVLink sensor model (latency, noise, quantisation): the observed
+    height is not the true one; Paper-v0 observes the true state."""
+    diffs = {}
+    for env_id in ("shearguard/Paper-v0", "shearguard/Ops-v0"):
+        env = gym.make(env_id)
+        obs, _ = env.reset(seed=21)
+        d = []
+        for _ in range(20):
+            obs, _, term, trunc, _ = env.step(hold(obs))
+            t, n, e, h, v, a = env.unwrapped._env.true_state()
+            d.append(abs(float(obs[1]) - h))
+            if term or trunc:
+                break
+        diffs[env_id] = max(d)
+    assert diffs["shearguard/Paper-v0"] < 1e-3, diffs
+    assert diffs["shearguard/Ops-v0"] > 1e-3, diffs

@@ -52,6 +52,24 @@ def evaluate(
 def merge_metrics(parts: list[tuple[str, str]]) -> tuple[str, str]:
     """`shearguard evaluate merge` on `[(label, metrics.csv text)]`: (merged text, summary)."""
 
+def export_policy(
+    path: str,
+    *,
+    layout: str,
+    hidden: list[tuple[list[list[float]], list[float]]],
+    output: tuple[list[list[float]], list[float]],
+    obs_mean: list[float],
+    obs_var: list[float],
+    action_low: list[float],
+    action_high: list[float],
+    output_space: str = "physical",
+    metadata: dict[str, str] | None = None,
+) -> None:
+    """Write a tanh-MLP actor (weights [n_out][n_in]) as a shearguard policy file."""
+
+def policy_actions(path: str, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+    """A policy file's physical actions (N, 4) for observations (N, L), computed in Rust."""
+
 class RustEnv:
     """One `shearguard_learning::env::Env` with physical actions."""
 

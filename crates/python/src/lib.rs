@@ -796,6 +796,137 @@ fn merge_metrics(parts: Vec<(String, String)>) -> PyResult<(String, String)> {
     Ok((csv, md))
 }
 
+/// A dense layer from `(weight rows [n_out][n_in], bias [n_out])` (torch's `Linear` order).
+fn dense(
+    what: &str,
+    (rows, bias): (Vec<Vec<f32>>, Vec<f32>),
+) -> PyResult<shearguard_guidance::format::policy::Dense> {
+    let n_out = rows.len();
+    let n_in = rows.first().map_or(0, Vec::len);
+    if n_out == 0 || n_in == 0 || rows.iter().any(|r| r.len() != n_in) {
+        return Err(bad(format!(
+            "{what}: expected a non-empty rectangular weight matrix [n_out][n_in]"
+        )));
+    }
+    Ok(shearguard_guidance::format::policy::Dense {
+        n_in,
+        n_out,
+        weight: rows.into_iter().flatten().collect(),
+        bias,
+    })
+}
+
+/// Write a tanh-MLP actor as a shearguard policy file (the layouts, bounds and metadata the
+/// daemon and campaigns read; `format::onnx`). `output_space="physical"`: the output layer
+/// gives physical actions clipped to `[action_low, action_high]` (Stable-Baselines3's Box
+/// convention), rescaled here into the file's canonical `[-1, 1]` output; `"canonical"`: the
+/// output is already canonical. Observation normalisation `(obs - mean) / sqrt(var + 1e-8)`,
+/// clipped to ±10, inside the graph (mean 0 and var 1 - 1e-8 for none).
+#[pyfunction]
+#[pyo3(signature = (path, *, layout, hidden, output, obs_mean, obs_var, action_low, action_high, output_space="physical", metadata=None))]
+#[allow(clippy::too_many_arguments)]
+fn export_policy(
+    path: &str,
+    layout: &str,
+    hidden: Vec<(Vec<Vec<f32>>, Vec<f32>)>,
+    output: (Vec<Vec<f32>>, Vec<f32>),
+    obs_mean: Vec<f32>,
+    obs_var: Vec<f32>,
+    action_low: [f32; 4],
+    action_high: [f32; 4],
+    output_space: &str,
+    metadata: Option<std::collections::BTreeMap<String, String>>,
+) -> PyResult<()> {
+    let layout = ObsLayout::parse(layout).map_err(|e| err("layout", &e))?;
+    if obs_mean.len() != layout.len() || obs_var.len() != layout.len() {
+        return Err(bad(format!(
+            "obs_mean/obs_var: expected {} values each (layout `{}`), got {} and {}",
+            layout.len(),
+            layout.name(),
+            obs_mean.len(),
+            obs_var.len()
+        )));
+    }
+    let hidden = hidden
+        .into_iter()
+        .enumerate()
+        .map(|(i, l)| dense(&format!("hidden[{i}]"), l))
+        .collect::<PyResult<Vec<_>>>()?;
+    let mut out = dense("output", output)?;
+    if out.n_out != 4 {
+        return Err(bad(format!(
+            "output: expected 4 actions, got {}",
+            out.n_out
+        )));
+    }
+    match output_space {
+        "canonical" => {}
+        "physical" => {
+            for i in 0..4 {
+                let half = (action_high[i] - action_low[i]) * 0.5;
+                let mid = (action_high[i] + action_low[i]) * 0.5;
+                if half.is_nan() || half <= 0.0 {
+                    return Err(bad(format!("action bounds [{i}]: low must be below high")));
+                }
+                for w in &mut out.weight[i * out.n_in..(i + 1) * out.n_in] {
+                    *w /= half;
+                }
+                out.bias[i] = (out.bias[i] - mid) / half;
+            }
+        }
+        o => {
+            return Err(bad(format!(
+                "output_space `{o}`: expected `physical` or `canonical`"
+            )));
+        }
+    }
+    let mut meta = metadata.unwrap_or_default();
+    meta.entry("algorithm".into())
+        .or_insert_with(|| "external".into());
+    meta.insert(
+        "action_order".into(),
+        ACTION_FIELDS.map(|f| f.name).join(","),
+    );
+    let net = shearguard_guidance::format::policy::PolicyNet {
+        layout: layout.name().to_string(),
+        obs_names: layout.fields().iter().map(|f| f.name.to_string()).collect(),
+        obs_units: layout.fields().iter().map(|f| f.unit.to_string()).collect(),
+        obs_mean,
+        obs_var,
+        hidden,
+        output: out,
+        action_low,
+        action_high,
+        metadata: meta,
+    };
+    net.validate().map_err(|e| err("policy", &e))?;
+    shearguard_guidance::format::onnx::write_onnx(&net, std::path::Path::new(path))
+        .map_err(|e| err(path, &e))
+}
+
+/// The policy file's actions in Rust (`format::onnx` read back, the graph's arithmetic) for
+/// observations (N, L): physical actions (N, 4).
+#[pyfunction]
+fn policy_actions<'py>(
+    py: Python<'py>,
+    path: &str,
+    obs: numpy::PyReadonlyArray2<'py, f32>,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let net = shearguard_guidance::format::onnx::read_onnx(std::path::Path::new(path))
+        .map_err(|e| err(path, &e))?;
+    let [n, l] = [obs.shape()[0], obs.shape()[1]];
+    if l != net.n_obs() {
+        return Err(bad(format!(
+            "obs: expected (N, {}) for layout `{}`, got (N, {l})",
+            net.n_obs(),
+            net.layout
+        )));
+    }
+    let flat = obs.as_slice().map_err(|e| bad(format!("obs: {e}")))?;
+    let acts: Vec<f32> = net.forward_batch(flat, n).into_iter().flatten().collect();
+    acts.into_pyarray(py).reshape([n, 4])
+}
+
 /// The reward of features `phi` under `weights`: `Σ sign_j w_j φ_j` (the trainer's).
 #[pyfunction]
 fn reward(weights: [f64; N_FEATURES], phi: [f64; N_FEATURES]) -> f64 {
@@ -811,6 +942,8 @@ fn _shearguard(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(reward, m)?)?;
     m.add_function(wrap_pyfunction!(merge_metrics, m)?)?;
+    m.add_function(wrap_pyfunction!(export_policy, m)?)?;
+    m.add_function(wrap_pyfunction!(policy_actions, m)?)?;
     m.add("FEATURE_NAMES", FEATURE_NAMES.to_vec())?;
     m.add("MANUAL_WEIGHTS", MANUAL_WEIGHTS.to_vec())?;
     m.add("PRIVILEGED_FIELDS", PRIVILEGED_FIELDS.to_vec())?;

@@ -1,0 +1,119 @@
+"""A Python-trained actor as a policy file: it loads, its layout is accepted, the Rust and
+ONNX Runtime actions agree with the network on recorded observations, and the CLI flies it."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+
+import shearguard as sg
+from shearguard.export import export_mlp, policy_actions
+
+
+def actor(rng, n_obs, width=64):
+    shapes = [(width, n_obs), (width, width)]
+    hidden = [(rng.normal(0, 1 / np.sqrt(s[1]), s).astype(np.float32),
+               rng.normal(0, 0.1, s[0]).astype(np.float32)) for s in shapes]
+    out = (rng.normal(0, 0.05, (4, width)).astype(np.float32),
+           np.array([0.9, -0.05, 0.0, 0.0], np.float32))
+    return hidden, out
+
+
+def reference(obs, hidden, out, mean, var, low, high):
+    """SB3's deterministic MlpPolicy action on a physical Box: tanh MLP, linear, clip."""
+    x = np.clip((obs - mean) / np.sqrt(var + 1e-8), -10, 10)
+    for w, b in hidden:
+        x = np.tanh(x @ w.T + b)
+    return np.clip(x @ out[0].T + out[1], low, high)
+
+
+def recorded_observations(env_id, n=200):
+    env = __import__("gymnasium").make(env_id)
+    obs, _ = env.reset(seed=8)
+    rows = [obs]
+    rng = np.random.default_rng(1)
+    while len(rows) < n:
+        obs, _, term, trunc, _ = env.step(env.action_space.sample())
+        rows.append(obs)
+        if term or trunc:
+            obs, _ = env.reset(seed=int(rng.integers(1000)))
+            rows.append(obs)
+    return np.asarray(rows[:n], np.float32), env.action_space
+
+
+@pytest.mark.parametrize("env_id, layout", [("shearguard/Paper-v0", "instruments"),
+                                            ("shearguard/Ops-v0", "operational")])
+def test_exported_actor_agrees_in_rust_and_onnx_runtime(tmp_path, env_id, layout):
+    obs, space = recorded_observations(env_id)
+    rng = np.random.default_rng(0)
+    hidden, out = actor(rng, obs.shape[1])
+    mean, var = obs.mean(0), obs.var(0)
+    path = tmp_path / "actor.onnx"
+    export_mlp(path, layout, hidden, out, obs_mean=mean, obs_var=var,
+               metadata={"algorithm": "test-mlp", "seed": "0", "scenarios": env_id})
+    ref = reference(obs, hidden, out, mean, var, space.low, space.high)
+    rust = policy_actions(path, obs)
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    meta = sess.get_modelmeta().custom_metadata_map
+    assert meta["algorithm"] == "test-mlp"
+    obs_layout = json.loads(meta["observation_layout"])
+    assert obs_layout["layout"] == layout
+    assert [(f["name"], f["unit"]) for f in obs_layout["fields"]] == dict(sg.LAYOUTS)[layout]
+    act = json.loads(meta["action_layout"])
+    np.testing.assert_allclose([a["low"] for a in act], space.low, rtol=1e-6)
+    np.testing.assert_allclose([a["high"] for a in act], space.high, rtol=1e-6)
+    name = sess.get_inputs()[0].name
+    onnx = np.concatenate([sess.run(None, {name: o[None, :]})[0] for o in obs])
+    np.testing.assert_allclose(rust, ref, atol=2e-5)
+    np.testing.assert_allclose(onnx, ref, atol=2e-5)
+    np.testing.assert_allclose(onnx, rust, atol=2e-5)
+    assert ((rust >= space.low) & (rust <= space.high)).all()
+
+
+def test_the_cli_flies_the_exported_policy(tmp_path, cli):
+    obs, _ = recorded_observations("shearguard/Paper-v0", 50)
+    hidden, out = actor(np.random.default_rng(3), obs.shape[1])
+    path = tmp_path / "actor.onnx"
+    export_mlp(path, "instruments", hidden, out, obs_mean=obs.mean(0), obs_var=obs.var(0),
+               metadata={"algorithm": "test-mlp", "seed": "3", "scenarios": "paper-nominal"})
+    p = cli("policy", "show", str(path))
+    assert "instruments" in p.stdout
+    df = sg.simulate("paper-severe", f"onnx-bare:{path}")
+    assert len(df) > 100
+    text = cli("simulate", "--scenario", "paper-severe", "--controller", f"onnx-bare:{path}",
+               "--out", str(tmp_path / "t.csv")).stdout
+    assert (tmp_path / "t.csv").read_text() == sg._shearguard.simulate(
+        "paper-severe", f"onnx-bare:{path}")[0]
+
+
+def test_a_campaign_flies_the_exported_policy_under_the_monitor(tmp_path, cli):
+    obs, _ = recorded_observations("shearguard/Ops-v0", 50)
+    hidden, out = actor(np.random.default_rng(4), obs.shape[1])
+    path = tmp_path / "ops.onnx"
+    export_mlp(path, "operational", hidden, out, obs_mean=obs.mean(0), obs_var=obs.var(0),
+               metadata={"algorithm": "test-mlp", "seed": "4", "scenarios": "ops-train"})
+    cli("evaluate", "--warning", "detector", "--controllers", f"onnx:{path}", "--suite", "F",
+        "--out", str(tmp_path / "camp"), "--no-figures", "--no-progress", "--jobs", "2")
+    df = sg.read_metrics(str(tmp_path / "camp" / "metrics.csv"))
+    assert len(df) > 100 and (df["controller"] == f"onnx:{path}").all()
+
+
+def test_bad_exports_name_the_argument(tmp_path):
+    rng = np.random.default_rng(0)
+    hidden, out = actor(rng, 16)
+    with pytest.raises(sg.ShearguardError, match="obs_mean/obs_var"):
+        export_mlp(tmp_path / "a.onnx", "operational", hidden, out, obs_mean=np.zeros(16),
+                   obs_var=np.ones(16))
+    with pytest.raises(sg.ShearguardError, match="output: expected 4 actions"):
+        export_mlp(tmp_path / "a.onnx", "instruments", hidden, (out[0][:3], out[1][:3]))
+    with pytest.raises(sg.ShearguardError, match="metadata has no `scenarios`"):
+        export_mlp(tmp_path / "a.onnx", "instruments", hidden, out,
+                   metadata={"algorithm": "x", "seed": "1"})
+    bad = [(hidden[0][0].copy(), hidden[0][1]), hidden[1]]
+    bad[0][0][0, 0] = np.nan
+    with pytest.raises(sg.ShearguardError, match="weight"):
+        export_mlp(tmp_path / "a.onnx", "instruments", bad, out)
+    assert not (tmp_path / "a.onnx").exists(), "nothing half-written"

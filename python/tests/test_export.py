@@ -101,6 +101,21 @@ def test_a_campaign_flies_the_exported_policy_under_the_monitor(tmp_path, cli):
     assert len(df) > 100 and (df["controller"] == f"onnx:{path}").all()
 
 
+def test_the_daemon_flies_the_exported_policy(tmp_path, cli):
+    """`shearguard demo --policy`: the daemon runs the file over loopback MAVLink (command mode,
+    under its monitor) against the simulated 737."""
+    obs, _ = recorded_observations("shearguard/Ops-v0", 50)
+    hidden, out = actor(np.random.default_rng(5), obs.shape[1])
+    path = tmp_path / "ops.onnx"
+    export_mlp(path, "operational", hidden, out, obs_mean=obs.mean(0), obs_var=obs.var(0),
+               metadata={"algorithm": "test-mlp", "seed": "5", "scenarios": "ops-train"})
+    p = cli("demo", "--policy", str(path), "--out", str(tmp_path / "demo"), "--json")
+    s = json.loads(p.stdout)
+    assert s["controller"] == f"onnx:{path}"
+    assert s["assisted"]["flown_by"] == f"daemon (onnx:{path}) over MAVLink"
+    assert s["assisted"]["end_s"] > 0 and s["assisted"]["warning_s"] is not None
+
+
 def test_bad_exports_name_the_argument(tmp_path):
     rng = np.random.default_rng(0)
     hidden, out = actor(rng, 16)

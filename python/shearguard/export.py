@@ -26,6 +26,10 @@ import numpy as np
 from . import _shearguard as _rs
 
 
+#: The divisor of raw observations in a file exported without observation statistics.
+RAW_SCALE = 1000.0
+
+
 def export_mlp(path: str, layout: str, hidden: Sequence[tuple[Any, Any]],
                output: tuple[Any, Any], *, obs_mean: Any = None, obs_var: Any = None,
                action_bounds: tuple[Any, Any] | None = None, output_space: str = "physical",
@@ -42,9 +46,20 @@ def export_mlp(path: str, layout: str, hidden: Sequence[tuple[Any, Any]],
     if layout not in fields:
         raise _rs.ShearguardError(f"layout `{layout}`: expected one of {sorted(fields)}")
     n = len(fields[layout])
-    mean = np.zeros(n, np.float32) if obs_mean is None else np.asarray(obs_mean, np.float32)
-    var = (np.full(n, 1.0 - 1e-8, np.float32) if obs_var is None
-           else np.asarray(obs_var, np.float32))
+    hidden = [(np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in hidden]
+    if (obs_mean is None) != (obs_var is None):
+        raise _rs.ShearguardError("obs_mean and obs_var: give both or neither")
+    if obs_mean is None:
+        # A network on raw observations (SB3 without VecNormalize): the file's normalisation
+        # clips at ±10, so it divides by RAW_SCALE (|obs| up to 10 * RAW_SCALE passes) and the
+        # first layer multiplies back.
+        mean = np.zeros(n, np.float32)
+        var = np.full(n, RAW_SCALE**2, np.float32)
+        if hidden:
+            w, b = hidden[0]
+            hidden[0] = (w * np.sqrt(var.astype(np.float64) + 1e-8)[None, :], b)
+    else:
+        mean, var = np.asarray(obs_mean, np.float32), np.asarray(obs_var, np.float32)
     if action_bounds is None:
         env = _rs.RustEnv(scenario="paper-nominal")
         action_bounds = env.action_bounds

@@ -73,6 +73,24 @@ def test_exported_actor_agrees_in_rust_and_onnx_runtime(tmp_path, env_id, layout
     assert ((rust >= space.low) & (rust <= space.high)).all()
 
 
+def test_a_network_on_raw_observations_exports_exactly(tmp_path):
+    """Without observation statistics (SB3 without VecNormalize): heights of hundreds of metres
+    pass the file's ±10 clip and the actions match the raw network."""
+    obs, space = recorded_observations("shearguard/Paper-v0", 100)
+    rng = np.random.default_rng(6)
+    hidden, out = actor(rng, obs.shape[1])
+    hidden[0] = (hidden[0][0] / 300.0, hidden[0][1])  # O(1) pre-activations on raw SI inputs
+    path = tmp_path / "raw.onnx"
+    export_mlp(path, "instruments", hidden, out,
+               metadata={"algorithm": "test-mlp", "seed": "6", "scenarios": "paper-nominal"})
+    x = obs.astype(np.float64)
+    for w, b in hidden:
+        x = np.tanh(x @ w.T + b)
+    ref = np.clip(x @ out[0].T + out[1], space.low, space.high)
+    assert np.abs(obs).max() > 100, "the check needs raw values beyond the ±10 clip"
+    np.testing.assert_allclose(policy_actions(path, obs), ref, atol=2e-5)
+
+
 def test_the_cli_flies_the_exported_policy(tmp_path, cli):
     obs, _ = recorded_observations("shearguard/Paper-v0", 50)
     hidden, out = actor(np.random.default_rng(3), obs.shape[1])

@@ -1,0 +1,60 @@
+"""Stable-Baselines3 PPO on ``shearguard/Ops-v0``, exported as a shearguard policy file and flown
+on ops-test beside the Rust AR-PPO policy (both under the run-time assurance monitor, the
+detector's warning), the numbers from the same campaign code as ``shearguard evaluate``.
+
+    .venv/bin/pip install -r python/requirements-sb3.txt
+    .venv/bin/python python/examples/sb3_ops.py --steps 2000000 --out out/sb3-ops.onnx
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+
+import gymnasium as gym
+import numpy as np
+
+import shearguard as sg
+from shearguard.export import export_mlp
+
+
+def train(steps: int, seed: int, n_envs: int):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    venv = make_vec_env("shearguard/Ops-v0", n_envs=n_envs, seed=seed)
+    model = PPO("MlpPolicy", venv, seed=seed, n_steps=256, batch_size=256, verbose=0,
+                policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64])))
+    model.learn(total_timesteps=steps)
+    return model
+
+
+def export_sb3(model, path: str, layout: str, seed: int, steps: int) -> None:
+    """The SB3 actor (mlp_extractor.policy_net + action_net, tanh) as a policy file."""
+    pol = model.policy
+    hidden = [(l.weight.detach().cpu().numpy(), l.bias.detach().cpu().numpy())
+              for l in pol.mlp_extractor.policy_net if hasattr(l, "weight")]
+    out = (pol.action_net.weight.detach().cpu().numpy(),
+           pol.action_net.bias.detach().cpu().numpy())
+    export_mlp(path, layout, hidden, out,
+               metadata={"algorithm": "sb3-ppo", "scenarios": "ops-train", "seed": str(seed),
+                         "total_steps": str(steps)})
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=200_000)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--envs", type=int, default=8)
+    ap.add_argument("--out", default="out/sb3-ops.onnx")
+    a = ap.parse_args()
+    pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    model = train(a.steps, a.seed, a.envs)
+    export_sb3(model, a.out, gym.make("shearguard/Ops-v0").unwrapped.layout, a.seed, a.steps)
+    df = sg.evaluate("scenarios/suites/ops-test.toml",
+                     [f"onnx:{a.out}", "onnx:policies/ar-ppo-ops.onnx"], warning="detector")
+    print(df.groupby("controller")["survived"].mean().map(lambda s: f"{100 * s:.1f} %"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The Python package's tests (part of tests/run.sh): install the pinned dependencies
-# (python/requirements.txt) into .venv/, build and install the package from this checkout with
+# (python/requirements.txt, python/requirements-sb3.txt) into .venv/, build and install the package from this checkout with
 # maturin (`pip install ./python`, an abi3 wheel), then run pytest on python/tests against the
 # release CLI (target/release/shearguard or $SHEARGUARD_BIN: `cargo build --release` first).
 # pytest's exit code 5 (no tests collected) is a failure here, not a pass.
@@ -11,9 +11,12 @@ VENV="$ROOT/.venv"
 [[ -x "$VENV/bin/python" ]] || python3 -m venv "$VENV"
 PY="$VENV/bin/python"
 STAMP="$VENV/.python-requirements.sha256"
-WANT="$(sha256sum python/requirements.txt | cut -d' ' -f1)"
+WANT="$(cat python/requirements.txt python/requirements-sb3.txt | sha256sum | cut -d' ' -f1)"
 if [[ ! -f "$STAMP" || "$(cat "$STAMP")" != "$WANT" ]]; then
-    "$PY" -m pip install --quiet --disable-pip-version-check -r python/requirements.txt
+    # requirements-sb3.txt: Stable-Baselines3 and torch (with CUDA libraries from PyPI: a
+    # multi-GB download the first time) for python/tests/test_sb3.py.
+    "$PY" -m pip install --quiet --disable-pip-version-check -r python/requirements.txt \
+        -r python/requirements-sb3.txt
     echo "$WANT" >"$STAMP"
 fi
 # The policy-file tests fly onnx:… controllers through ONNX Runtime (pinned, checksummed).

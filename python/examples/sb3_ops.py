@@ -12,10 +12,8 @@ import argparse
 import pathlib
 
 import gymnasium as gym
-import numpy as np
-
 import shearguard as sg
-from shearguard.export import export_mlp
+from shearguard.export import export_sb3
 
 
 def train(steps: int, seed: int, n_envs: int):
@@ -29,18 +27,6 @@ def train(steps: int, seed: int, n_envs: int):
     return model
 
 
-def export_sb3(model, path: str, layout: str, seed: int, steps: int) -> None:
-    """The SB3 actor (mlp_extractor.policy_net + action_net, tanh) as a policy file."""
-    pol = model.policy
-    hidden = [(l.weight.detach().cpu().numpy(), l.bias.detach().cpu().numpy())
-              for l in pol.mlp_extractor.policy_net if hasattr(l, "weight")]
-    out = (pol.action_net.weight.detach().cpu().numpy(),
-           pol.action_net.bias.detach().cpu().numpy())
-    export_mlp(path, layout, hidden, out,
-               metadata={"algorithm": "sb3-ppo", "scenarios": "ops-train", "seed": str(seed),
-                         "total_steps": str(steps)})
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=200_000)
@@ -50,7 +36,9 @@ def main() -> None:
     a = ap.parse_args()
     pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     model = train(a.steps, a.seed, a.envs)
-    export_sb3(model, a.out, gym.make("shearguard/Ops-v0").unwrapped.layout, a.seed, a.steps)
+    export_sb3(model, a.out, gym.make("shearguard/Ops-v0").unwrapped.layout,
+               metadata={"algorithm": "sb3-ppo", "scenarios": "ops-train", "seed": str(a.seed),
+                         "total_steps": str(a.steps)})
     df = sg.evaluate("scenarios/suites/ops-test.toml",
                      [f"onnx:{a.out}", "onnx:policies/ar-ppo-ops.onnx"], warning="detector")
     print(df.groupby("controller")["survived"].mean().map(lambda s: f"{100 * s:.1f} %"))

@@ -73,6 +73,26 @@ def export_mlp(path: str, layout: str, hidden: Sequence[tuple[Any, Any]],
                       metadata=dict(metadata or {}))
 
 
+def export_sb3(model: Any, path: str, layout: str, *, metadata: dict[str, str]) -> None:
+    """A Stable-Baselines3 ``PPO`` ``MlpPolicy`` actor (tanh hidden layers, no
+    ``VecNormalize``) on a shearguard environment's physical action Box as a policy file: the
+    file's action is SB3's ``predict(obs, deterministic=True)``."""
+    import torch
+
+    pol = model.policy
+    acts = [m for m in pol.mlp_extractor.policy_net if not hasattr(m, "weight")]
+    if any(not isinstance(m, torch.nn.Tanh) for m in acts):
+        raise _rs.ShearguardError(
+            f"export_sb3: the actor's activations must be Tanh (policy_kwargs "
+            f"activation_fn=torch.nn.Tanh), got {[type(m).__name__ for m in acts]}")
+    hidden = [(m.weight.detach().cpu().numpy(), m.bias.detach().cpu().numpy())
+              for m in pol.mlp_extractor.policy_net if hasattr(m, "weight")]
+    out = (pol.action_net.weight.detach().cpu().numpy(),
+           pol.action_net.bias.detach().cpu().numpy())
+    low, high = model.action_space.low, model.action_space.high
+    export_mlp(path, layout, hidden, out, action_bounds=(low, high), metadata=metadata)
+
+
 def policy_actions(path: str, obs: Any) -> np.ndarray:
     """The policy file's physical actions (N, 4) for observations (N, L), computed in Rust."""
     return _rs.policy_actions(str(path), np.ascontiguousarray(np.asarray(obs, np.float32)))

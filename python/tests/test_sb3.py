@@ -1,0 +1,66 @@
+"""Stable-Baselines3: its env checker passes, PPO trains a few thousand steps on Ops-v0, the
+exported file loads with its layout, and Rust, ONNX Runtime and SB3's deterministic actions
+agree on recorded observations."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import onnxruntime as ort
+import pytest
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import shearguard as sg
+from shearguard.export import export_sb3, policy_actions
+
+
+@pytest.mark.parametrize("env_id", ["shearguard/Paper-v0", "shearguard/Ops-v0"])
+def test_sb3_env_checker_passes(env_id):
+    # Raises on a violation; its warnings (unnormalised physical spaces) are by design.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        sb3_check_env(gym.make(env_id).unwrapped, warn=True)
+
+
+def test_ppo_trains_exports_and_agrees(tmp_path):
+    torch.set_num_threads(1)
+    env = gym.make("shearguard/Ops-v0")
+    model = PPO("MlpPolicy", env, n_steps=512, batch_size=128, n_epochs=2, seed=1, verbose=0,
+                policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64]),
+                                   activation_fn=torch.nn.Tanh))
+    model.learn(total_timesteps=2048)
+    path = tmp_path / "sb3.onnx"
+    export_sb3(model, str(path), env.unwrapped.layout,
+               metadata={"algorithm": "sb3-ppo", "scenarios": "ops-train", "seed": "1"})
+    obs = []
+    o, _ = env.reset(seed=40)
+    for _ in range(150):
+        obs.append(o)
+        a, _ = model.predict(o, deterministic=True)
+        o, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            o, _ = env.reset()
+    obs = np.asarray(obs, np.float32)
+    sb3 = np.asarray([model.predict(x, deterministic=True)[0] for x in obs])
+    rust = policy_actions(path, obs)
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    name = sess.get_inputs()[0].name
+    onnx = np.concatenate([sess.run(None, {name: x[None, :]})[0] for x in obs])
+    np.testing.assert_allclose(rust, sb3, atol=5e-5)
+    np.testing.assert_allclose(onnx, sb3, atol=5e-5)
+    # The layout is accepted where policies are flown.
+    df = sg.simulate("approach-low-severe", f"onnx:{path}", warning="detector")
+    assert len(df) > 100
+
+
+def test_export_sb3_refuses_another_activation(tmp_path):
+    env = gym.make("shearguard/Paper-v0")
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, seed=0,
+                policy_kwargs=dict(activation_fn=torch.nn.ReLU))
+    with pytest.raises(sg.ShearguardError, match="Tanh"):
+        export_sb3(model, str(tmp_path / "r.onnx"), "instruments",
+                   metadata={"algorithm": "x", "scenarios": "y", "seed": "0"})

@@ -45,3 +45,16 @@ def test_tune_recipe_runs_the_rust_trainer_per_seed(local_ray, tmp_path):
     assert sorted(df["config/seed"]) == [1, 2]
     assert (df["global_step"] == 4096).all()
     assert df["mean_meta"].notna().all()
+
+
+def test_a_case_that_fails_inside_a_task_reaches_the_caller_with_its_case_id(local_ray, tmp_path):
+    # The second case cannot resolve (a negative downdraft): the error is raised inside the Ray
+    # task flying that case's shard, and names the shard, the case and the field.
+    suite = tmp_path / "bad-case.toml"
+    suite.write_text(
+        'name = "bad-case"\ndescription = "one case that cannot resolve"\n'
+        'base = "paper-nominal"\n[grid]\nmax_downdraft_mps = [15.0, -5.0]\n'
+    )
+    with pytest.raises(sg.ShearguardError,
+                       match=r"shard \d/2: .*case `w-5`.*wind\[0\]\.max_downdraft_mps"):
+        sgray.evaluate(str(suite), ["pid"], shards=2)

@@ -9,7 +9,7 @@
 //! One-way layers, bottom first (the full map, with what each may import and how data flows for
 //! a campaign, a training run and the daemon, is `ARCHITECTURE.md`, checked by
 //! `tests/integration/layers.rs`), in five crates:
-//! - `shearguard-core` (pure): [`units`], [`frames`], [`fsutil`], [`host`] → [`wind`] → [`sim`]
+//! - `shearguard-core` (pure): [`units`], [`frames`], [`fsutil`], [`host`], [`stats`] → [`wind`] → [`sim`]
 //!   → [`approach`] → [`contract`] → [`scenario`];
 //! - `shearguard-link`: [`link`] (MAVLink, async transports);
 //! - `shearguard-guidance`: [`sensor`] → [`episode`] → [`format`] → [`onnx_runtime`] →
@@ -23,7 +23,9 @@
 //! Everything is SI inside (m, s, kg, N, rad); other units exist only at the edges and are
 //! suffixed.
 
-pub use shearguard_core::{approach, contract, frames, fsutil, host, scenario, sim, units, wind};
+pub use shearguard_core::{
+    approach, contract, frames, fsutil, host, scenario, sim, stats, units, wind,
+};
 pub use shearguard_endpoints::{daemon, vehicle};
 pub use shearguard_guidance::{control, episode, format, onnx_runtime, optimize, sensor};
 pub use shearguard_learning::{distill, env, eval, learn, plot, training};

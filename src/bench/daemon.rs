@@ -140,17 +140,6 @@ pub struct LatencyBench {
     pub git_revision: String,
 }
 
-/// `p` (0–1) quantile by linear interpolation of sorted values.
-pub fn quantile(sorted: &[f64], p: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let x = p.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
-    let (i, f) = (x.floor() as usize, x - x.floor());
-    let j = (i + 1).min(sorted.len() - 1);
-    sorted[i] + f * (sorted[j] - sorted[i])
-}
-
 fn key(seed: u64) -> SigningKey {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut k = [0u8; 32];
@@ -233,9 +222,9 @@ pub fn latency(opts: &LatencyOptions) -> Result<LatencyBench, BenchError> {
     let us = |s: f64| s * 1e6;
     Ok(LatencyBench {
         samples: lat.len(),
-        p50_us: us(quantile(&lat, 0.5)),
-        p90_us: us(quantile(&lat, 0.9)),
-        p99_us: us(quantile(&lat, 0.99)),
+        p50_us: us(crate::stats::quantile(&lat, 0.5)),
+        p90_us: us(crate::stats::quantile(&lat, 0.9)),
+        p99_us: us(crate::stats::quantile(&lat, 0.99)),
         max_us: us(lat.last().copied().unwrap_or(f64::NAN)),
         mean_us: us(lat.iter().sum::<f64>() / lat.len().max(1) as f64),
         batches_without_command: misses,

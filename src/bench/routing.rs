@@ -691,10 +691,6 @@ fn send_all(
     Ok((sent, spent))
 }
 
-fn quantile(sorted: &[f64], p: f64) -> f64 {
-    crate::bench::daemon::quantile(sorted, p)
-}
-
 /// Direct and routed statistics from the sent table and the receiver's arrivals.
 fn path_stats(
     sent: &[Sent],
@@ -736,15 +732,15 @@ fn path_stats(
         o.achieved_rate_hz = o.sent as f64 / spent_s[p].max(1e-9);
         let l = &mut lat[p];
         l.sort_by(f64::total_cmp);
-        o.p50_us = quantile(l, 0.5);
-        o.p90_us = quantile(l, 0.9);
-        o.p99_us = quantile(l, 0.99);
-        o.p999_us = quantile(l, 0.999);
+        o.p50_us = crate::stats::quantile(l, 0.5);
+        o.p90_us = crate::stats::quantile(l, 0.9);
+        o.p99_us = crate::stats::quantile(l, 0.99);
+        o.p999_us = crate::stats::quantile(l, 0.999);
         o.max_us = l.last().copied().unwrap_or(f64::NAN);
         o.mean_us = l.iter().sum::<f64>() / l.len().max(1) as f64;
         for (k, v) in lat_kind[p].iter_mut().enumerate() {
             v.sort_by(f64::total_cmp);
-            let q = quantile(v, 0.99);
+            let q = crate::stats::quantile(v, 0.99);
             if k == 0 {
                 o.addressed_p99_us = q;
             } else {
@@ -752,7 +748,7 @@ fn path_stats(
             }
         }
         late[p].sort_by(f64::total_cmp);
-        o.send_lateness_p99_us = quantile(&late[p], 0.99);
+        o.send_lateness_p99_us = crate::stats::quantile(&late[p], 0.99);
     }
     let [d, r] = out;
     (d, r)

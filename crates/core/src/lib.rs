@@ -12,5 +12,6 @@ pub mod fsutil;
 pub mod host;
 pub mod scenario;
 pub mod sim;
+pub mod stats;
 pub mod units;
 pub mod wind;

@@ -358,17 +358,6 @@ pub struct EnvelopeDerivation {
     pub git_revision: String,
 }
 
-/// The `q` quantile of sorted finite values (linear interpolation between order statistics).
-fn quantile_sorted(v: &[f64], q: f64) -> f64 {
-    let pos = q.clamp(0.0, 1.0) * (v.len() - 1) as f64;
-    let (i, f) = (pos.floor() as usize, pos.fract());
-    if i + 1 < v.len() {
-        v[i] + f * (v[i + 1] - v[i])
-    } else {
-        v[i]
-    }
-}
-
 impl Envelope {
     /// Derive the envelope from `rows` (row-major observations in `layout`, the states a policy
     /// acted on): per field the `rule`'s quantile range, widened on each side by
@@ -420,7 +409,10 @@ impl Envelope {
                 return Err(bad(format!("`{}`: no finite value", field.name)));
             }
             col.sort_by(f64::total_cmp);
-            let (a, b) = (quantile_sorted(&col, q_lo), quantile_sorted(&col, q_hi));
+            let (a, b) = (
+                shearguard_core::stats::quantile(&col, q_lo),
+                shearguard_core::stats::quantile(&col, q_hi),
+            );
             let m = (rule.margin_fraction * (b - a)).max(min_margin(field.unit));
             let lim = limits[i];
             let (lo, hi) = (

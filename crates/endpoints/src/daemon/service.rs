@@ -1313,6 +1313,13 @@ pub fn init_logging(json: bool) {
 mod tests {
     use super::*;
 
+    /// The detector's sample period that the config validates `clear_after_s` against is the
+    /// guidance tick.
+    #[test]
+    fn detector_sample_period_is_the_tick() {
+        assert_eq!(super::super::config::DETECTOR_SAMPLE_PERIOD_S, PERIOD_S);
+    }
+
     /// The handlers are in place as soon as `termination_signal` returns: a SIGTERM sent before
     /// its future is first polled (the window between READY and the service loop) is caught and
     /// ends the future, instead of killing the process.

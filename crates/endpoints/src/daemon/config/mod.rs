@@ -26,9 +26,9 @@ pub const DEFAULT_WIND_STALENESS_S: f64 = 1.5;
 pub const MAX_RC_CHANNEL: u8 = 16;
 /// Default rate at which the daemon asks for its inputs, Hz (the guidance rate).
 pub const DEFAULT_STREAM_RATE_HZ: f64 = 10.0;
-/// The period the detector sees observations at, s: the guidance tick
-/// ([`super::service::PERIOD_S`]); a `detector.clear_after_s` below it is refused.
-pub const DETECTOR_SAMPLE_PERIOD_S: f64 = super::service::PERIOD_S;
+/// The period the detector sees observations at, s: the guidance tick (`service::PERIOD_S`,
+/// checked equal by a test there); a `detector.clear_after_s` below it is refused.
+pub const DETECTOR_SAMPLE_PERIOD_S: f64 = 0.1;
 
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]

@@ -460,3 +460,70 @@ fn the_monitored_policy_keeps_maximum_thrust_in_a_low_warning() {
         "the bare policy never cut thrust: the rule was not tested"
     );
 }
+
+/// A policy file whose metadata says that thrust is the monitor's rule's (`thrust_authority =
+/// rule`) is refused bare — `onnx-bare:PATH`, `--rta off` (via `with_rta`) and the daemon's
+/// `monitored_policy` with the monitor off — with an error naming the file and the key; it flies
+/// under the monitor. A `policy` file and a file without the key fly bare; an unknown value is
+/// refused naming the key.
+#[test]
+fn a_file_whose_thrust_is_the_rules_is_refused_bare() {
+    if !runtime_or_skip("a_file_whose_thrust_is_the_rules_is_refused_bare") {
+        return;
+    }
+    use shearguard::control::{self, rta::RtaMode};
+    let dir = temp_dir("onnx-thrust-authority");
+    let sc = util::scenario("approach-low-autopilot");
+    let profile = sc.aircraft.profile.clone();
+    let write = |name: &str, value: Option<&str>| {
+        let mut p = net(ObsLayout::Instruments, &[8], &profile.name, 21);
+        if let Some(v) = value {
+            p.metadata.insert("thrust_authority".into(), v.into());
+        }
+        let path = dir.join(name);
+        write_onnx(&p, &path).unwrap();
+        path
+    };
+    let err = |r: Result<Box<dyn Controller>, control::ControllerError>| match r {
+        Ok(_) => panic!("accepted"),
+        Err(e) => e.to_string(),
+    };
+    let rule = write("rule.onnx", Some("rule"));
+    let spec = format!("onnx:{}", rule.display());
+    for e in [
+        err(control::build(&format!("onnx-bare:{}", rule.display()))),
+        err(control::build_for(
+            &control::with_rta(&spec, RtaMode::Off),
+            &sc,
+        )),
+        err(control::build_for(
+            &format!("onnx-bare:{}", rule.display()),
+            &sc,
+        )),
+        control::monitored_policy(&rule, &profile, RtaMode::Off)
+            .map(|_| ())
+            .unwrap_err()
+            .to_string(),
+    ] {
+        assert!(
+            e.contains("rule.onnx") && e.contains("thrust_authority") && e.contains("`rule`"),
+            "{e}"
+        );
+    }
+    // Monitored, it flies (the thrust rule supplies the thrust).
+    assert!(control::build_for(&spec, &sc).is_ok());
+    assert!(control::build(&format!("rta:onnx-bare:{}", rule.display())).is_ok());
+    assert!(control::monitored_policy(&rule, &profile, RtaMode::On).is_ok());
+    // A policy that commands its own thrust, and a file from before the key, fly bare.
+    for name in [("policy.onnx", Some("policy")), ("legacy.onnx", None)] {
+        let p = write(name.0, name.1);
+        assert!(control::build_for(&format!("onnx-bare:{}", p.display()), &sc).is_ok());
+        assert!(control::monitored_policy(&p, &profile, RtaMode::Off).is_ok());
+    }
+    let bogus = write("bogus.onnx", Some("autothrottle"));
+    let e = err(control::build(&format!("onnx-bare:{}", bogus.display())));
+    assert!(
+        e.contains("bogus.onnx") && e.contains("thrust_authority") && e.contains("autothrottle"),
+        "{e}"
+    );
+}

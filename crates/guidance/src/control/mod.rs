@@ -139,7 +139,44 @@ pub fn build(spec: &str) -> Result<Box<dyn Controller>, ControllerError> {
 /// # Errors
 /// [`ControllerError`] naming the spec.
 pub fn build_with(spec: &str, extra: ExtraFactory) -> Result<Box<dyn Controller>, ControllerError> {
+    build_checked(spec, extra, false)
+}
+
+/// Refuse to fly the policy file at `path` without the monitor when its metadata says that
+/// thrust is the monitor's rule's ([`rta::ThrustAuthority::Rule`]): its throttle output was never
+/// flown in the warning in training.
+///
+/// # Errors
+/// [`ControllerError::Args`] naming `spec`, the file and the metadata key.
+pub fn refuse_bare_rule_thrust(spec: &str, path: &std::path::Path) -> Result<(), ControllerError> {
+    let net = crate::format::onnx::read_onnx(path).map_err(|e| onnx_error(spec, e))?;
+    let bad = |reason: String| ControllerError::Args {
+        spec: spec.to_string(),
+        reason: format!("{}: {reason}", path.display()),
+    };
+    match rta::thrust_authority_of(&net.metadata).map_err(bad)? {
+        Some(rta::ThrustAuthority::Rule) => Err(bad(format!(
+            "metadata `{}` = `rule`: the run-time assurance monitor's thrust rule commands thrust \
+             in the warning (the policy's throttle output was overridden in training), so it is not \
+             flown without the monitor; fly it as `onnx:{}` (`--rta on`)",
+            rta::THRUST_AUTHORITY_KEY,
+            path.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// As [`build_with`]; `monitored`: `spec` is the inner controller of the run-time assurance
+/// monitor (a bare policy whose thrust is the rule's is then allowed).
+fn build_checked(
+    spec: &str,
+    extra: ExtraFactory,
+    monitored: bool,
+) -> Result<Box<dyn Controller>, ControllerError> {
     let (name, args) = spec.split_once(':').unwrap_or((spec, ""));
+    if name == BARE_ONNX && !args.is_empty() && !monitored {
+        refuse_bare_rule_thrust(spec, std::path::Path::new(args))?;
+    }
     if name == "rta" {
         return rta_for(spec, args, extra);
     }
@@ -230,7 +267,7 @@ fn rta_for(
         }
         None => inner_spec,
     };
-    let inner = build_with(inner_spec, extra)?;
+    let inner = build_checked(inner_spec, extra, true)?;
     let mut rta = Rta::new(inner, RtaMode::On).named(spec);
     if let Some(path) = inner_spec.strip_prefix(&format!("{BARE_ONNX}:")) {
         let path = std::path::Path::new(path);
@@ -279,6 +316,9 @@ pub fn monitored_policy(
     mode: rta::RtaMode,
 ) -> Result<rta::Rta, ControllerError> {
     let spec = format!("onnx:{}", path.display());
+    if mode == rta::RtaMode::Off {
+        refuse_bare_rule_thrust(&format!("{BARE_ONNX}:{}", path.display()), path)?;
+    }
     let p = onnx_policy::OnnxPolicy::load(path, None)
         .and_then(|p| p.check_profile(profile).map(|_| p))
         .map_err(|e| onnx_error(&spec, e))?;

@@ -76,6 +76,52 @@ pub fn thrust_rule_height_of(metadata: &std::collections::BTreeMap<String, Strin
     }
 }
 
+/// The metadata key saying who commands thrust while the warning is active: `policy` (the
+/// network's throttle output was flown in training and is meant to be flown, bare or monitored)
+/// or `rule` (the thrust rule overrode the throttle output in training, so the output is not a
+/// command: the file is only flown under the run-time assurance monitor, whose thrust rule
+/// supplies maximum thrust). Written by the trainer's exporter from the training environment;
+/// files exported before the key existed do not carry it (flown as before).
+pub const THRUST_AUTHORITY_KEY: &str = "thrust_authority";
+
+/// Who commands thrust in the warning, as a policy file declares it ([`THRUST_AUTHORITY_KEY`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ThrustAuthority {
+    /// The policy's throttle output.
+    Policy,
+    /// The monitor's thrust rule (maximum thrust while the warning is active).
+    Rule,
+}
+
+impl ThrustAuthority {
+    /// The metadata value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Policy => "policy",
+            Self::Rule => "rule",
+        }
+    }
+}
+
+/// The thrust authority a policy file's `metadata` declares: `Ok(None)` when the key is absent
+/// (files exported before it existed).
+///
+/// # Errors
+/// A value other than `policy` or `rule`, as a sentence naming the key.
+pub fn thrust_authority_of(
+    metadata: &std::collections::BTreeMap<String, String>,
+) -> Result<Option<ThrustAuthority>, String> {
+    match metadata.get(THRUST_AUTHORITY_KEY).map(String::as_str) {
+        None => Ok(None),
+        Some("policy") => Ok(Some(ThrustAuthority::Policy)),
+        Some("rule") => Ok(Some(ThrustAuthority::Rule)),
+        Some(other) => Err(format!(
+            "metadata `{THRUST_AUTHORITY_KEY}` is `{other}`; expected `policy` or `rule`"
+        )),
+    }
+}
+
 /// The metadata key of a policy file's training envelope: a JSON array of `[low, high]` per
 /// observation input, in the file's observation layout (SI, as the layout's units).
 pub const ENVELOPE_KEY: &str = "observation_envelope";

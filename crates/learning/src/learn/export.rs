@@ -65,6 +65,18 @@ pub fn metadata(
             .collect::<Vec<_>>()
             .join(","),
     );
+    // Who commands thrust in the warning: the thrust rule overrides the throttle output in
+    // training whenever it is on, so such a file's throttle output is not a command.
+    m.insert(
+        shearguard_guidance::control::rta::THRUST_AUTHORITY_KEY.into(),
+        if cfg.env.thrust_rule {
+            shearguard_guidance::control::rta::ThrustAuthority::Rule
+        } else {
+            shearguard_guidance::control::rta::ThrustAuthority::Policy
+        }
+        .as_str()
+        .into(),
+    );
     m.insert(
         "train_config".into(),
         serde_json::to_string(cfg).expect("config serialises"),

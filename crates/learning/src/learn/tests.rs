@@ -42,3 +42,28 @@ fn the_exported_policy_is_the_mean_action_for_both_critics() {
     }
     assert_export_is_the_mean_action(&a, &sc);
 }
+
+/// The exported metadata says who commands thrust in the warning, from the training
+/// environment: `rule` when the thrust rule overrode the throttle output in training, `policy`
+/// when the network's throttle output was flown.
+#[test]
+fn the_exported_metadata_names_the_thrust_authority() {
+    use shearguard_guidance::control::rta::{ThrustAuthority, thrust_authority_of};
+    let mut cfg = tiny(Algorithm::ArPpo);
+    for (rule, want) in [
+        (true, ThrustAuthority::Rule),
+        (false, ThrustAuthority::Policy),
+    ] {
+        cfg.env.thrust_rule = rule;
+        let m = super::export::metadata(&cfg, "paper-nominal", &[]);
+        assert_eq!(
+            thrust_authority_of(&m),
+            Ok(Some(want)),
+            "thrust rule {rule}"
+        );
+    }
+    // The operational environment flies the rule; the paper's does not.
+    cfg.env = EnvConfig::operational(cfg.env.layout);
+    let m = super::export::metadata(&cfg, "ops-train", &[]);
+    assert_eq!(m["thrust_authority"], "rule");
+}

@@ -39,8 +39,13 @@ pub(crate) struct TrainArgs {
     hidden: Option<String>,
     /// Ablation: a behaviour-cloning warm start from the optimal bound, `off`
     /// (default) or `bc[:DRAWS[:EVALUATIONS]]` (teacher draws of the training mixture, the
-    /// bound's objective evaluations per draw; default bc:128:400). The demonstrations are kept
-    /// next to the policy (`NAME.demos.json`) and reused by a run with the same settings.
+    /// bound's objective evaluations per draw; default bc:128:400); or
+    /// `dagger[:DRAWS[:EVALUATIONS[:ITERATIONS[:STUDENT_DRAWS[:REPLAN_EVALUATIONS]]]]]`: that fit,
+    /// then DAgger (Ross et al. 2011) — the student flies STUDENT_DRAWS draws (default 32), the
+    /// bound re-planned every 7.5 s from the states it reaches (REPLAN_EVALUATIONS each, default
+    /// 100) labels them, the rows are aggregated and the actor refitted, ITERATIONS times
+    /// (default 2) — before PPO fine-tunes. The demonstrations are kept next to the policy
+    /// (`NAME.demos.json`) and reused by a run with the same settings.
     #[arg(long, default_value = "off")]
     warm_start: String,
     /// The demonstrations file instead of `NAME.demos.json`: read when it was made for this run
@@ -561,14 +566,18 @@ pub(crate) fn train_report(runs: &Path, out: &Path, smooth: usize) -> Result<Exi
     Ok(ExitCode::SUCCESS)
 }
 
-/// `--warm-start off | bc[:DRAWS[:EVALUATIONS]]`.
+/// `--warm-start off | bc[:DRAWS[:EVALUATIONS]] |
+/// dagger[:DRAWS[:EVALUATIONS[:ITERATIONS[:STUDENT_DRAWS[:REPLAN_EVALUATIONS]]]]]`.
 fn parse_warm_start(spec: &str) -> Result<Option<shearguard::learn::bc::WarmStart>> {
+    const FORMS: &str = "`off`, `bc[:DRAWS[:EVALUATIONS]]` or \
+                         `dagger[:DRAWS[:EVALUATIONS[:ITERATIONS[:STUDENT_DRAWS[:REPLAN_EVALUATIONS]]]]]`";
     let mut it = spec.split(':');
-    match it.next() {
+    let dagger = match it.next() {
         Some("off") if spec == "off" => return Ok(None),
-        Some("bc") => {}
-        _ => anyhow::bail!("--warm-start `{spec}`: expected `off` or `bc[:DRAWS[:EVALUATIONS]]`"),
-    }
+        Some("bc") => false,
+        Some("dagger") => true,
+        _ => anyhow::bail!("--warm-start `{spec}`: expected {FORMS}"),
+    };
     let mut ws = shearguard::learn::bc::WarmStart::default();
     let num = |name: &str, v: Option<&str>, into: &mut usize| -> Result<()> {
         if let Some(v) = v {
@@ -584,8 +593,18 @@ fn parse_warm_start(spec: &str) -> Result<Option<shearguard::learn::bc::WarmStar
     };
     num("DRAWS", it.next(), &mut ws.draws)?;
     num("EVALUATIONS", it.next(), &mut ws.teacher_evaluations)?;
+    if dagger {
+        let mut d = shearguard::learn::dagger::Dagger::default();
+        num("ITERATIONS", it.next(), &mut d.iterations)?;
+        num("STUDENT_DRAWS", it.next(), &mut d.student_draws)?;
+        num("REPLAN_EVALUATIONS", it.next(), &mut d.evaluations)?;
+        if d.evaluations < 10 {
+            anyhow::bail!("--warm-start `{spec}`: REPLAN_EVALUATIONS must be at least 10");
+        }
+        ws.dagger = Some(d);
+    }
     if it.next().is_some() {
-        anyhow::bail!("--warm-start `{spec}`: expected `bc[:DRAWS[:EVALUATIONS]]`");
+        anyhow::bail!("--warm-start `{spec}`: expected {FORMS}");
     }
     Ok(Some(ws))
 }

@@ -166,6 +166,12 @@ pub struct WarmStartReport {
     pub demonstrations_wall_s: f64,
     /// Mean squared error of the canonical action, before and after each epoch.
     pub mse_per_epoch: Vec<f64>,
+    /// The DAgger iterations after the fit (empty without DAgger).
+    #[serde(default)]
+    pub dagger: Vec<crate::learn::dagger::DaggerIteration>,
+    /// Wall time of the DAgger iterations, s.
+    #[serde(default)]
+    pub dagger_wall_s: f64,
 }
 
 /// The demonstrations file: the data and what it was made for.
@@ -272,8 +278,47 @@ fn warm_start(
         &ws,
         cfg.seed,
     );
+    // DAgger: the student (the fitted actor) flies, the bound re-planned from its states labels
+    // them, the aggregate is fitted again.
+    let dagger_start = Instant::now();
+    let mut dagger = Vec::new();
+    let mut data = data;
+    if let Some(dg) = ws.dagger {
+        use crate::learn::dagger;
+        for it in 0..dg.iterations {
+            let before = data.len();
+            let student = dagger::Student {
+                shape: &shape,
+                params: &mlp,
+                rms: &rms,
+            };
+            let mut rep = dagger::iterate(
+                mixture,
+                cfg.env,
+                &student,
+                &dg,
+                it,
+                cfg.ppo.threads,
+                &mut data,
+            )?;
+            rms.update(&data.obs[before * data.n_obs..]);
+            let refit = bc::fit(
+                &shape,
+                &mut mlp,
+                &|x, out| rms.normalize(x, out),
+                &data,
+                &ws,
+                cfg.seed.wrapping_add(1 + it as u64),
+            );
+            rep.mse_after = refit.mse_per_epoch.last().copied().unwrap_or(f64::NAN);
+            dagger.push(rep);
+        }
+    }
+    let dagger_wall_s = dagger_start.elapsed().as_secs_f64();
     t.warm_start(&mlp, rms);
     let report = WarmStartReport {
+        dagger,
+        dagger_wall_s,
         settings: ws,
         episodes: data.episodes,
         survived: data.survived,

@@ -92,9 +92,11 @@ pub struct OptimalSolution {
     pub evaluations: usize,
 }
 
-/// A controller that flies a given schedule (used inside the optimisation and by the bound).
+/// A controller that flies a given schedule (used inside the optimisation, by the bound, and by
+/// the DAgger teacher that re-plans from a state the student reached): full thrust, wings level,
+/// the pitch loop tracking the schedule from the attitude at the first commanded instant.
 #[derive(Debug, Clone)]
-struct ScheduleFollower {
+pub struct ScheduleFollower {
     schedule: PitchSchedule,
     gains: LoopGains,
     hold: PitchHold,
@@ -103,7 +105,8 @@ struct ScheduleFollower {
 }
 
 impl ScheduleFollower {
-    fn new(schedule: PitchSchedule) -> Self {
+    /// A follower of `schedule` (reset it with the episode's context before commanding).
+    pub fn new(schedule: PitchSchedule) -> Self {
         Self {
             schedule,
             gains: LoopGains::default(),

@@ -45,6 +45,12 @@ pub struct WarmStart {
     pub minibatch: usize,
     /// PPO iterations at the start of the run in which only the critics learn.
     pub critic_warmup_iterations: u64,
+    /// DAgger after the behaviour-cloning fit ([`super::dagger`]): the student flies, the bound
+    /// re-planned from the states it reaches labels them, the rows are aggregated and the actor
+    /// refitted; `None` (the default, and what a configuration without the field means): the
+    /// behaviour-cloning fit alone.
+    #[serde(default)]
+    pub dagger: Option<super::dagger::Dagger>,
 }
 
 impl Default for WarmStart {
@@ -56,6 +62,7 @@ impl Default for WarmStart {
             learning_rate: 1e-3,
             minibatch: 256,
             critic_warmup_iterations: 10,
+            dagger: None,
         }
     }
 }

@@ -1,5 +1,6 @@
 //! Learning: the training network ([`nn`]), PPO and AR-PPO ([`ppo`]), the behaviour-cloning warm
-//! start from the optimal bound ([`bc`]), and the export of a trained agent to the policy file's
+//! start from the optimal bound ([`bc`]) and its DAgger
+//! refinement ([`dagger`]), and the export of a trained agent to the policy file's
 //! network ([`export`]).
 //!
 //! The policy file itself lives below this layer, in [`shearguard_guidance::format`] (re-exported here):
@@ -8,6 +9,7 @@
 //! - [`onnx`]: the policy file (`policies/*.onnx`): export, metadata, and parsing back.
 
 pub mod bc;
+pub mod dagger;
 pub mod export;
 pub mod nn;
 pub mod ppo;

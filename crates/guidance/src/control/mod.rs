@@ -2,11 +2,15 @@
 //! FAA/Boeing recovery procedure and a human-pilot model — and the controllers that fly a file
 //! or an optimisation: the ONNX policy ([`onnx_policy`], over [`crate::format`] and
 //! [`crate::onnx_runtime`]), the SOP follower ([`sop`], over [`crate::format::sop`]) and the
-//! optimal bound ([`optimal`], over [`crate::episode`] and [`crate::optimize`]). They all
+//! optimal bound ([`optimal`], over [`crate::episode`] and [`crate::optimize`]), and the expert
+//! escape guidance laws of the literature ([`laws`]: maximum α, gamma and simplified gamma
+//! guidance, altitude guidance, Zhao & Bryson's velocity hold; constant pitch is
+//! `toga-pitch:DEG` of [`scripted`]). They all
 //! implement the [`Controller`] contract of [`shearguard_core::contract`]. [`build`]
 //! turns a `NAME[:ARGS]` spec into a controller, so the campaign and the CLI never name concrete
 //! types: this module is the lowest that sees every controller.
 
+pub mod laws;
 pub mod onnx_policy;
 #[cfg(feature = "bound")]
 pub mod optimal;
@@ -47,7 +51,7 @@ pub type ExtraFactory<'a> =
     &'a dyn Fn(&str, &str) -> Option<Result<Box<dyn Controller>, ControllerError>>;
 
 /// The built-in controller names and their arguments.
-pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS], pid[:PITCH_DEG], procedure, pilot[:SEED], onnx:PATH (a policy file, bounded by the run-time assurance monitor with the file's training envelope), onnx-bare:PATH (the policy file without the monitor), rta:SPEC (SPEC bounded by the monitor), sop:PATH[:DELAY_S] (an SOP file, reaction delay), optimal[:EVALUATIONS] (needs the scenario)";
+pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS] (constant pitch), alpha-hold:MARGIN_DEG, gamma:GAMMA_REF_DEG:C, sgg:K_PER_S, altitude:DH_M[:K_PER_S], zhao-bryson:VS_MPS[:VMIN_RATIO] (the expert guidance laws, see control::laws), pid[:PITCH_DEG], procedure, pilot[:SEED], onnx:PATH (a policy file, bounded by the run-time assurance monitor with the file's training envelope), onnx-bare:PATH (the policy file without the monitor), rta:SPEC (SPEC bounded by the monitor), sop:PATH[:DELAY_S] (an SOP file, reaction delay), optimal[:EVALUATIONS] (needs the scenario)";
 
 /// The bare policy's name: `onnx-bare:PATH` is the policy file without the run-time assurance
 /// monitor (what `onnx:PATH` was before the monitor; `--rta off`).
@@ -154,6 +158,9 @@ pub fn build_with(spec: &str, extra: ExtraFactory) -> Result<Box<dyn Controller>
         return rta_for(spec, &format!("{BARE_ONNX}:{args}"), extra);
     }
     if let Some(c) = extra(name, args) {
+        return c;
+    }
+    if let Some(c) = laws::build(name, args, spec) {
         return c;
     }
     let bad = |reason: String| ControllerError::Args {

@@ -56,9 +56,9 @@ def alpha_engaged(r):
         v = r.get(key, "")
         if v not in ("", None):
             return v not in ("0", "false", "no")
-    v = r.get("rta_alpha_interventions", "")
+    v = r.get("rta_alpha_limited_s", "")
     if v not in ("", None):
-        return int(v) > 0
+        return float(v) > 0.0
     return None
 
 

@@ -45,12 +45,12 @@ pub struct WarmStart {
     pub minibatch: usize,
     /// PPO iterations at the start of the run in which only the critics learn.
     pub critic_warmup_iterations: u64,
-    /// DAgger after the behaviour-cloning fit ([`super::dagger`]): the student flies, the bound
+    /// DAgger after the behaviour-cloning fit (`learn/dagger.rs`): the student flies, the bound
     /// re-planned from the states it reaches labels them, the rows are aggregated and the actor
     /// refitted; `None` (the default, and what a configuration without the field means): the
     /// behaviour-cloning fit alone.
     #[serde(default)]
-    pub dagger: Option<super::dagger::Dagger>,
+    pub dagger: Option<Dagger>,
 }
 
 impl Default for WarmStart {
@@ -63,6 +63,32 @@ impl Default for WarmStart {
             minibatch: 256,
             critic_warmup_iterations: 10,
             dagger: None,
+        }
+    }
+}
+
+/// DAgger's settings (part of the warm start, so of the run's definition; see
+/// the DAgger module (`learn/dagger.rs`), which flies them; defined here so that the warm start's definition does not
+/// import the module that uses it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Dagger {
+    /// Iterations (student flights, labels, aggregation, refit) after the behaviour-cloning fit.
+    pub iterations: usize,
+    /// Student episodes per iteration.
+    pub student_draws: usize,
+    /// Re-planning interval after the take-over, s.
+    pub branch_every_s: f64,
+    /// Objective evaluations per re-plan.
+    pub evaluations: usize,
+}
+
+impl Default for Dagger {
+    fn default() -> Self {
+        Self {
+            iterations: 2,
+            student_draws: 32,
+            branch_every_s: 7.5,
+            evaluations: 100,
         }
     }
 }

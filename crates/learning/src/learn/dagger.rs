@@ -23,6 +23,7 @@
 //! Cost, stated: a re-plan re-flies the whole episode (approach included) per objective
 //! evaluation, so an iteration costs `student_draws × branches × evaluations` episodes.
 
+pub use super::bc::Dagger;
 use super::bc::{Demonstrations, canonical_of};
 use super::nn::{MlpShape, Workspace};
 use super::ppo::RunningMeanStd;
@@ -36,30 +37,6 @@ use shearguard_guidance::optimize::{self, OptimizeOptions};
 /// The student episodes' seeds are `mix_seed(STUDENT_SEED_BASE + 1000·iteration + k)`: disjoint
 /// from the training episodes', the demonstrations' and `evaluate --draws`'.
 pub const STUDENT_SEED_BASE: u64 = 0xDA66_0000;
-
-/// DAgger's settings (part of the warm start, so of the run's definition).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Dagger {
-    /// Iterations (student flights, labels, aggregation, refit) after the behaviour-cloning fit.
-    pub iterations: usize,
-    /// Student episodes per iteration.
-    pub student_draws: usize,
-    /// Re-planning interval after the take-over, s.
-    pub branch_every_s: f64,
-    /// Objective evaluations per re-plan.
-    pub evaluations: usize,
-}
-
-impl Default for Dagger {
-    fn default() -> Self {
-        Self {
-            iterations: 2,
-            student_draws: 32,
-            branch_every_s: 7.5,
-            evaluations: 100,
-        }
-    }
-}
 
 /// What one iteration did.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

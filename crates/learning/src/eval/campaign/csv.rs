@@ -256,6 +256,7 @@ pub fn parse_metrics_csv<R: BufRead>(
             },
             rta_recovery_time_s: opt(32)?,
             min_throttle_warning_low: opt(33)?,
+            rta_alpha_limited_s: opt(34)?,
         });
     }
     if !header_seen {

@@ -78,6 +78,9 @@ pub struct RunMetrics {
     /// Lowest throttle commanded while the warning was active below 1,000 ft above the runway
     /// (`None`: never there).
     pub min_throttle_warning_low: Option<f64>,
+    /// Time with the elevator limited by the monitor's α protection, s (monitored runs; `> 0`:
+    /// the α protection engaged in this escape); `None` for unmonitored runs.
+    pub rta_alpha_limited_s: Option<f64>,
 }
 
 /// The columns of `metrics.csv`, in order.
@@ -116,6 +119,7 @@ pub const METRICS_COLUMNS: &[&str] = &[
     "rta_interventions",
     "rta_recovery_time_s",
     "min_throttle_warning_low",
+    "rta_alpha_limited_s",
 ];
 
 /// Decimals of each float column (the others are integers or text).
@@ -127,7 +131,11 @@ pub(super) fn decimals(column: &str) -> usize {
         | "max_rudder_rate_degps"
         | "min_height_m" => 3,
         "radius_m" | "lateral_offset_m" | "turbulence_w20_kt" => 1,
-        "end_time_s" | "time_above_shaker_s" | "warning_s" | "rta_recovery_time_s" => 2,
+        "end_time_s"
+        | "time_above_shaker_s"
+        | "warning_s"
+        | "rta_recovery_time_s"
+        | "rta_alpha_limited_s" => 2,
         "warning_height_m" => 1,
         "mass_kg" => 0,
         "min_throttle_warning_low" => 3,
@@ -341,6 +349,9 @@ impl RunMetrics {
                     .min_by(f64::total_cmp)
                     .map(|x| q(x, "min_throttle_warning_low"))
             }),
+            rta_alpha_limited_s: flight
+                .assurance
+                .map(|a| q(a.alpha_limited_time_s, "rta_alpha_limited_s")),
         }
     }
 
@@ -391,6 +402,9 @@ impl RunMetrics {
                 .unwrap_or_default(),
             self.min_throttle_warning_low
                 .map(|x| f(x, "min_throttle_warning_low"))
+                .unwrap_or_default(),
+            self.rta_alpha_limited_s
+                .map(|t| f(t, "rta_alpha_limited_s"))
                 .unwrap_or_default(),
         ]
     }

@@ -83,6 +83,7 @@ fn row(controller: &str, case_index: usize, w: f64, survived: bool, h: f64) -> R
         rta_interventions: None,
         rta_recovery_time_s: None,
         min_throttle_warning_low: None,
+        rta_alpha_limited_s: None,
     }
 }
 

@@ -484,6 +484,15 @@ fn policy_closed_loop_over_mavlink_matches_the_in_process_flight() {
     }
 }
 
+/// An expert guidance law (Zhao & Bryson's velocity hold, the gains chosen on ops-train
+/// validation draws) as the daemon's `[guidance] controller`, under the daemon's monitor, against
+/// `rta:` the same law in-process: the daemon flies any controller spec a campaign accepts.
+/// Measured in-process: it survives paper-severe at 323.4 m minimum height.
+#[test]
+fn guidance_law_closed_loop_over_mavlink_matches_the_in_process_flight() {
+    closed_loop_matches("rta:zhao-bryson:6:0.85");
+}
+
 /// The same policy bare (`onnx-bare:` in-process, `[guidance] rta = "off"` in the daemon).
 /// Ignored because it fails, and that is a finding (policies/REPORT.md): in-process with the
 /// detector's warning the bare policy survives paper-severe with α peaking at 14.81° (0.19°

@@ -3,6 +3,7 @@
 mod bad_input;
 mod campaign;
 mod cli;
+mod compare_script;
 mod controllers;
 mod daemon;
 mod distill_core;

@@ -19,7 +19,8 @@ pub struct DaemonArgs {
     /// Override `[guidance] mode`.
     #[arg(long, value_parser = ["advisory", "command"])]
     pub mode: Option<String>,
-    /// Override `[guidance] controller`: procedure or onnx:PATH.
+    /// Override `[guidance] controller`: procedure, onnx:PATH or another controller spec (a
+    /// guidance law, ...).
     #[arg(long)]
     pub controller: Option<String>,
     /// Override `[guidance] sop`: the distilled SOP file.

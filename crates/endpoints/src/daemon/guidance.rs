@@ -23,7 +23,10 @@
 //! `procedure` (the default): the recovery procedure both commands (command mode) and gives the
 //! advisory text. `onnx:PATH` ([`Guidance::load`] loads and checks the policy, see
 //! `control::onnx_policy`): the policy's four controls are the commands (RC override), and the
-//! advisory stays the recovery procedure, labelled as such.
+//! advisory stays the recovery procedure, labelled as such. Any other controller spec a campaign
+//! accepts and that flies on the daemon's observation (an expert guidance law of
+//! `control::laws`, `toga-pitch:DEG`, `sop:PATH`, …) is built by `control::build` and flown as a
+//! policy is, under the same monitor (`guidance.rta`).
 //!
 //! # Surface positions (ONNX policies)
 //! A policy's observation layout includes the elevator, aileron and rudder positions, which no
@@ -246,6 +249,12 @@ impl Guidance {
             ControllerSpec::Procedure => None,
             ControllerSpec::Onnx(path) => Some(
                 shearguard_guidance::control::monitored_policy(path, &cfg.profile, cfg.rta)
+                    .map_err(|e| invalid("guidance.controller", e.to_string()))?,
+            ),
+            // Any other spec: built here, bounded by the monitor as `guidance.rta` says.
+            ControllerSpec::Spec(spec) => Some(
+                shearguard_guidance::control::build(spec)
+                    .map(|c| Rta::new(c, cfg.rta).named(spec))
                     .map_err(|e| invalid("guidance.controller", e.to_string()))?,
             ),
         };

@@ -9,7 +9,7 @@
 //! |---|---|
 //! | `WS_MODE` | 0 advisory, 1 command |
 //! | `WS_CMD_OUT` | 0 SET_ATTITUDE_TARGET, 1 RC_CHANNELS_OVERRIDE |
-//! | `WS_CONTROLLER` | 0 recovery procedure, 1 ONNX policy |
+//! | `WS_CONTROLLER` | 0 recovery procedure, 1 ONNX policy, 2 another controller spec (a guidance law, …) |
 //! | `WS_SYSID`, `WS_COMPID` | our ids |
 //! | `WS_TGT_SYSID`, `WS_TGT_COMPID` | the autopilot's |
 //! | `WS_STREAM_HZ` | the input stream rate asked for, Hz (0: not asked) |
@@ -55,7 +55,11 @@ impl DaemonParams {
             (
                 "WS_CONTROLLER",
                 MAV_PARAM_TYPE_INT16,
-                int(matches!(cfg.controller, ControllerSpec::Onnx(_))),
+                match cfg.controller {
+                    ControllerSpec::Procedure => 0.0,
+                    ControllerSpec::Onnx(_) => 1.0,
+                    ControllerSpec::Spec(_) => 2.0,
+                },
             ),
             ("WS_SYSID", MAV_PARAM_TYPE_INT16, f64::from(cfg.system_id)),
             (

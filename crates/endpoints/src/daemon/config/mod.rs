@@ -578,7 +578,7 @@ impl Config {
         };
         if mode == Mode::Command
             && command == CommandOutput::AttitudeTarget
-            && matches!(controller, ControllerSpec::Onnx(_))
+            && controller.commands_surfaces()
         {
             return Err(bad(
                 "command.output",
@@ -624,7 +624,7 @@ impl Config {
                     }
                     if cm == CommandMode::Fbwa
                         && mode == Mode::Command
-                        && matches!(controller, ControllerSpec::Onnx(_))
+                        && controller.commands_surfaces()
                     {
                         return Err(bad(
                             &field,
@@ -649,7 +649,7 @@ impl Config {
         };
         if c.modes.is_none()
             && mode == Mode::Command
-            && matches!(controller, ControllerSpec::Onnx(_))
+            && controller.commands_surfaces()
             && matches!(command, CommandOutput::RcOverride(_))
         {
             return Err(bad(

@@ -34,7 +34,8 @@ pub struct RawLink {
 pub struct RawGuidance {
     /// `advisory` (default) or `command`.
     pub mode: Option<String>,
-    /// Controller spec (default `procedure`): `procedure` or `onnx:PATH`.
+    /// Controller spec (default `procedure`): `procedure`, `onnx:PATH`, or any controller spec a
+    /// campaign accepts that flies onboard (a guidance law, `sop:PATH`, …; not `optimal`).
     pub controller: Option<String>,
     /// Run-time assurance around the policy (default `on`): `on` (the policy bounded by the
     /// recovery procedure, `control::rta`) or `off` (the bare policy).

@@ -186,6 +186,48 @@ airspeed_rate_below_mps2 = -1.5
 }
 
 #[test]
+fn every_onboard_controller_spec_of_a_campaign_is_accepted() {
+    let link = "[link]\naddress = \"udpin:0.0.0.0:1\"\n";
+    for (spec, expected) in [
+        ("procedure", ControllerSpec::Procedure),
+        ("rta:procedure", ControllerSpec::Procedure),
+        ("onnx:a.onnx", ControllerSpec::Onnx("a.onnx".into())),
+        ("rta:onnx:a.onnx", ControllerSpec::Onnx("a.onnx".into())),
+        ("alpha-hold:2", ControllerSpec::Spec("alpha-hold:2".into())),
+        ("rta:sgg:1", ControllerSpec::Spec("sgg:1".into())),
+        ("gamma:2:1", ControllerSpec::Spec("gamma:2:1".into())),
+        ("altitude:0", ControllerSpec::Spec("altitude:0".into())),
+        (
+            "zhao-bryson:2:0.9",
+            ControllerSpec::Spec("zhao-bryson:2:0.9".into()),
+        ),
+        (
+            "toga-pitch:10",
+            ControllerSpec::Spec("toga-pitch:10".into()),
+        ),
+        ("pid", ControllerSpec::Spec("pid".into())),
+    ] {
+        let c = parse(&format!("{link}[guidance]\ncontroller = \"{spec}\"\n"))
+            .unwrap_or_else(|e| panic!("{spec}: {e}"));
+        assert_eq!(c.controller, expected, "{spec}");
+        assert_eq!(
+            c.controller.commands_surfaces(),
+            expected != ControllerSpec::Procedure
+        );
+    }
+    // A law commands the four controls, so it needs what a policy needs in command mode.
+    let e = parse(&format!(
+        "{link}[guidance]\nmode = \"command\"\ncontroller = \"alpha-hold:2\"\n[command]\noutput = \"attitude-target\"\n"
+    ))
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("command.output") && e.contains("alpha-hold:2"),
+        "{e}"
+    );
+}
+
+#[test]
 fn bad_configs_name_the_field() {
     let link = "[link]\naddress = \"udpin:0.0.0.0:14550\"\n";
     let cases: Vec<(String, &str, &str)> = vec![
@@ -230,9 +272,39 @@ fn bad_configs_name_the_field() {
             "expected",
         ),
         (
-            format!("{link}[guidance]\ncontroller = \"pid\"\n"),
+            format!("{link}[guidance]\ncontroller = \"fly\"\n"),
             "guidance.controller",
             "expected `procedure`",
+        ),
+        (
+            format!("{link}[guidance]\ncontroller = \"optimal\"\n"),
+            "guidance.controller",
+            "needs a scenario",
+        ),
+        (
+            format!("{link}[guidance]\ncontroller = \"rta:optimal:50\"\n"),
+            "guidance.controller",
+            "needs a scenario",
+        ),
+        (
+            format!("{link}[guidance]\ncontroller = \"pilot\"\n"),
+            "guidance.controller",
+            "not flown onboard",
+        ),
+        (
+            format!("{link}[guidance]\ncontroller = \"alpha-hold:9\"\n"),
+            "guidance.controller",
+            "margin_deg",
+        ),
+        (
+            format!("{link}[guidance]\ncontroller = \"sgg\"\n"),
+            "guidance.controller",
+            "missing",
+        ),
+        (
+            format!("{link}[guidance]\ncontroller = \"onnx-bare:p.onnx\"\n"),
+            "guidance.controller",
+            "guidance.rta",
         ),
         (
             format!("{link}[guidance]\ncontroller = \"onnx:\"\n"),

@@ -207,22 +207,66 @@ pub enum ControllerSpec {
     /// An ONNX policy file (`policies/*.onnx`, see `control::onnx_policy`): it commands the
     /// four controls; the advisory text comes from the SOP, or the recovery procedure.
     Onnx(PathBuf),
+    /// Any other controller spec a campaign accepts and that flies on what the daemon has (an
+    /// expert guidance law, `toga-pitch:DEG`, `pid`, `sop:PATH`, … see `control::KNOWN`), built by
+    /// `control::build`, under the daemon's monitor (`guidance.rta`): it commands the four
+    /// controls, like a policy. `rta:SPEC` is SPEC (the daemon's monitor bounds it).
+    Spec(String),
 }
 
+/// Specs a campaign accepts that the daemon refuses, and why.
+const NOT_ONBOARD: &[(&str, &str)] = &[
+    (
+        "optimal",
+        "the optimal bound optimises against the scenario's known wind, which no aircraft has: it needs a scenario",
+    ),
+    (
+        "pilot",
+        "a model of a human pilot's response, for simulation only, not guidance",
+    ),
+    (
+        "hold",
+        "holds the approach trim (stick and throttle fixed) through the warning: a simulation baseline, not an escape",
+    ),
+];
+
 impl ControllerSpec {
-    /// Parse `procedure` or `onnx:PATH`.
+    /// Parse a controller spec: `procedure`, `onnx:PATH`, or any other spec
+    /// `control::build` accepts (checked here: the gains of a law, the file of an SOP), except
+    /// those that need a scenario (`optimal`) or make no sense onboard (`pilot`, `hold`);
+    /// `onnx-bare:PATH` is `onnx:PATH` with `guidance.rta = "off"`.
     ///
     /// # Errors
     /// What is wrong with it.
     pub fn parse(s: &str) -> Result<Self, String> {
-        match s.split_once(':') {
-            None if s == "procedure" => Ok(Self::Procedure),
-            Some(("onnx", path)) if !path.trim().is_empty() => Ok(Self::Onnx(PathBuf::from(path))),
-            Some(("onnx", _)) => Err(format!("`{s}`: empty policy path")),
-            _ => Err(format!(
-                "`{s}`: expected `procedure` (the FAA/Boeing recovery procedure) or `onnx:PATH` (a policy file)"
-            )),
+        let inner = s.strip_prefix("rta:").unwrap_or(s);
+        let (name, args) = inner.split_once(':').unwrap_or((inner, ""));
+        if let Some((_, why)) = NOT_ONBOARD.iter().find(|(n, _)| *n == name) {
+            return Err(format!("`{s}`: not flown onboard: {why}"));
         }
+        match (name, args) {
+            ("procedure", "") => Ok(Self::Procedure),
+            ("onnx", path) if !path.trim().is_empty() => Ok(Self::Onnx(PathBuf::from(path))),
+            ("onnx", _) => Err(format!("`{s}`: empty policy path")),
+            (shearguard_guidance::control::BARE_ONNX, _) => Err(format!(
+                "`{s}`: write `onnx:PATH` with `guidance.rta = \"off\"` for the bare policy"
+            )),
+            ("rta", _) => Err(format!(
+                "`{s}`: one `rta:` is enough (the daemon's monitor bounds the controller)"
+            )),
+            _ => match shearguard_guidance::control::build(inner) {
+                Ok(_) => Ok(Self::Spec(inner.to_string())),
+                Err(e) => Err(format!(
+                    "`{s}`: {e}; expected `procedure` (the FAA/Boeing recovery procedure), `onnx:PATH` (a policy file) or another controller spec of a campaign"
+                )),
+            },
+        }
+    }
+
+    /// Whether the controller commands the four controls (a policy or a law), not the
+    /// procedure's pitch schedule.
+    pub fn commands_surfaces(&self) -> bool {
+        !matches!(self, Self::Procedure)
     }
 }
 
@@ -231,6 +275,7 @@ impl fmt::Display for ControllerSpec {
         match self {
             Self::Procedure => write!(f, "procedure"),
             Self::Onnx(p) => write!(f, "onnx:{}", p.display()),
+            Self::Spec(s) => write!(f, "{s}"),
         }
     }
 }

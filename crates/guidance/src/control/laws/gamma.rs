@@ -12,10 +12,10 @@
 //!   `F` is the instantaneous F-factor of the observation (the reactive system's estimate with
 //!   the sensor model), through a first-order filter of [`F_FILTER_S`]. Gains: `γ_ref` 0..8°,
 //!   `C` 0..3; the path gain is the shared [`super::PATH_GAIN_PER_S`].
-//! - **simplified gamma guidance** `sgg:K_PER_S` is the limit of gamma guidance in a severe
-//!   shear: `γ* = 0`, a quick transition to horizontal flight, flown at the path gain `K`
-//!   (0.05..2 1/s; Miele et al. study this feedback gain: larger ones help in a severe shear,
-//!   too large ones excite the attitude). Miele et al. report its survival capability close to
+//! - **simplified gamma guidance** `sgg:K` is the limit of gamma guidance in a severe shear:
+//!   `γ* = 0`, a quick transition to horizontal flight, flown with the path loop's gains scaled
+//!   by `K` (0.2..4; `K` = 1 is the shared loop; Miele et al. study this feedback gain: larger
+//!   ones help in a severe shear, too large ones excite the attitude). Miele et al. report its survival capability close to
 //!   that of the optimal trajectory and better than constant pitch.
 
 use super::{Gain, PATH_KI_PER_S, PATH_KP, Target, parse_gains};

@@ -13,7 +13,7 @@
 //! - **maximum α / α-hold** — `alpha-hold:MARGIN_DEG` ([`alpha`]): the maximum-α guidance of the
 //!   same paper and of the CDC 1998 comparison below, α held at the stick shaker less a margin;
 //! - **gamma guidance** — `gamma:GAMMA_REF_DEG:C` and **simplified gamma guidance** —
-//!   `sgg:K_PER_S` ([`gamma`]): Miele, Wang, Melvin & Bowles, "Gamma guidance schemes for flight
+//!   `sgg:K` ([`gamma`]): Miele, Wang, Melvin & Bowles, "Gamma guidance schemes for flight
 //!   in a windshear", *J. Guidance, Control, and Dynamics* 11(4), 1988;
 //! - **altitude guidance** — `altitude:DH_M[:K_PER_S]` ([`altitude`]): the commanded altitude at
 //!   the lowest value (the warning height plus `DH_M`), which the comparison of altitude,
@@ -25,11 +25,15 @@
 //!   a downburst on takeoff and landing", Proc. 29th IEEE CDC, 1990, doi:10.1109/CDC.1990.203688).
 //!
 //! **The shared path loop.** The flight-path laws command an (inertial) path inclination γ*;
-//! the pitch reference moves at `θ̇_ref = K·(γ* − γ)`, limited to ±2.5°/s (the normal rotation
-//! rate of the recovery procedure), with γ = asin(ḣ/V) from the vertical speed and the airspeed.
-//! The attitude loop lags the pitch reference by about 0.7 s and the path lags the attitude by
-//! the path time constant (≈ 2 s at the approach trim), so the outer integrator at
-//! `K` = [`PATH_GAIN_PER_S`] = 0.3 1/s gives a path loop of about 0.4 rad/s with ζ ≈ 0.6.
+//! the pitch reference is a PI law on the path error, `θ_ref = θ_i + K_p·(γ* − γ)`,
+//! `θ̇_i = K_i·(γ* − γ)` (θ_i starts at the pitch at the warning; [`PATH_KP`] = 1 rad/rad,
+//! [`PATH_KI_PER_S`] = 0.3 1/s), rate-limited to ±2.5°/s (the normal rotation rate of the
+//! recovery procedure), with γ = asin(ḣ/V) from the vertical speed and the airspeed. The
+//! attitude loop follows the reference within about 0.7 s and the path lags the attitude by
+//! the path time constant (≈ 1.5 s at the approach trim); the proportional term damps the
+//! path (the integral alone left a 10 s oscillation of ±3 m/s in the unit tests' level-off) and
+//! the integral removes the steady error. When a limit binds the integral is recomputed from
+//! the reference in force (back-calculation), so it does not wind up.
 //!
 //! **The α limit.** Every law caps its pitch reference at the attitude that puts α at the limit
 //! on the current air path, `θ − α − τ·max(α̇, 0) + α_limit` (the pitch-limit indicator of the
@@ -54,7 +58,7 @@ use shearguard_core::contract::{ControlInput, Controller, EpisodeContext, Observ
 use shearguard_core::sim::actuators::Controls;
 
 /// The laws' specs, for [`super::KNOWN`].
-pub const LAW_SPECS: &str = "alpha-hold:MARGIN_DEG (maximum α: α at the stick shaker less MARGIN_DEG, 0..5), gamma:GAMMA_REF_DEG:C (Miele's gamma guidance: γ* = γ_ref − C·F, γ_ref 0..8 deg, C 0..3), sgg:K_PER_S (simplified gamma guidance: γ* = 0, K 0.05..2 1/s), altitude:DH_M[:K_PER_S] (altitude guidance to the warning height + DH_M, −60..150 m; K 0.02..1 1/s, default 0.2), zhao-bryson:VS_MPS[:VMIN_RATIO] (hold the vertical velocity VS_MPS, −4..8 m/s, above VMIN_RATIO × the warning airspeed, 0.7..1, default 0.85)";
+pub const LAW_SPECS: &str = "alpha-hold:MARGIN_DEG (maximum α: α at the stick shaker less MARGIN_DEG, 0..5), gamma:GAMMA_REF_DEG:C (Miele's gamma guidance: γ* = γ_ref − C·F, γ_ref 0..8 deg, C 0..3), sgg:K (simplified gamma guidance: γ* = 0, path gain K 0.2..4 rad/rad), altitude:DH_M[:K_PER_S] (altitude guidance to the warning height + DH_M, −60..150 m; K 0.02..1 1/s, default 0.2), zhao-bryson:VS_MPS[:VMIN_RATIO] (hold the vertical velocity VS_MPS, −4..8 m/s, above VMIN_RATIO × the warning airspeed, 0.7..1, default 0.85)";
 
 /// The proportional gain of the shared path loop, rad of pitch reference per rad of path error.
 pub const PATH_KP: f64 = 1.0;

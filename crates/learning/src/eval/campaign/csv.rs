@@ -256,6 +256,15 @@ pub fn parse_metrics_csv<R: BufRead>(
             },
             rta_recovery_time_s: opt(32)?,
             min_throttle_warning_low: opt(33)?,
+            height_lost_after_warning_m: opt(34)?,
+            rta_alpha_engaged: match f[35] {
+                "" => None,
+                "1" => Some(true),
+                "0" => Some(false),
+                s => return Err(err(n, format!("rta_alpha_engaged: `{s}` is not 0 or 1"))),
+            },
+            rta_alpha_time_s: opt(36)?,
+            rta_thrust_time_s: opt(37)?,
         });
     }
     if !header_seen {

@@ -78,6 +78,17 @@ pub struct RunMetrics {
     /// Lowest throttle commanded while the warning was active below 1,000 ft above the runway
     /// (`None`: never there).
     pub min_throttle_warning_low: Option<f64>,
+    // --- What the comparison of guidance laws and policies needs (scripts/compare.py) ---
+    /// Height lost after the warning: the height at the warning less the lowest height from
+    /// the warning on, m (≥ 0; `None`: no warning).
+    pub height_lost_after_warning_m: Option<f64>,
+    /// Whether the monitor's α protection limited the elevator at any time (`None`: not
+    /// monitored).
+    pub rta_alpha_engaged: Option<bool>,
+    /// Time with the elevator limited by the α protection, s (`None`: not monitored).
+    pub rta_alpha_time_s: Option<f64>,
+    /// Time with the throttle raised by the thrust rule, s (`None`: not monitored).
+    pub rta_thrust_time_s: Option<f64>,
 }
 
 /// The columns of `metrics.csv`, in order.
@@ -116,6 +127,10 @@ pub const METRICS_COLUMNS: &[&str] = &[
     "rta_interventions",
     "rta_recovery_time_s",
     "min_throttle_warning_low",
+    "height_lost_after_warning_m",
+    "rta_alpha_engaged",
+    "rta_alpha_time_s",
+    "rta_thrust_time_s",
 ];
 
 /// Decimals of each float column (the others are integers or text).
@@ -127,7 +142,13 @@ pub(super) fn decimals(column: &str) -> usize {
         | "max_rudder_rate_degps"
         | "min_height_m" => 3,
         "radius_m" | "lateral_offset_m" | "turbulence_w20_kt" => 1,
-        "end_time_s" | "time_above_shaker_s" | "warning_s" | "rta_recovery_time_s" => 2,
+        "end_time_s"
+        | "time_above_shaker_s"
+        | "warning_s"
+        | "rta_recovery_time_s"
+        | "rta_alpha_time_s"
+        | "rta_thrust_time_s" => 2,
+        "height_lost_after_warning_m" => 3,
         "warning_height_m" => 1,
         "mass_kg" => 0,
         "min_throttle_warning_low" => 3,
@@ -341,6 +362,24 @@ impl RunMetrics {
                     .min_by(f64::total_cmp)
                     .map(|x| q(x, "min_throttle_warning_low"))
             }),
+            height_lost_after_warning_m: flight.warning_s.and_then(|w| {
+                let mut after = ep.rows.iter().filter(|r| r.snapshot.t_s + 1e-6 >= w);
+                let h0 = after.next()?.snapshot.height_m;
+                let lowest = ep
+                    .rows
+                    .iter()
+                    .filter(|r| r.snapshot.t_s + 1e-6 >= w)
+                    .map(|r| r.snapshot.height_m)
+                    .fold(h0, f64::min);
+                Some(q(h0 - lowest, "height_lost_after_warning_m"))
+            }),
+            rta_alpha_engaged: flight.assurance.map(|a| a.alpha_limited_time_s > 0.0),
+            rta_alpha_time_s: flight
+                .assurance
+                .map(|a| q(a.alpha_limited_time_s, "rta_alpha_time_s")),
+            rta_thrust_time_s: flight
+                .assurance
+                .map(|a| q(a.thrust_raised_time_s, "rta_thrust_time_s")),
         }
     }
 
@@ -391,6 +430,18 @@ impl RunMetrics {
                 .unwrap_or_default(),
             self.min_throttle_warning_low
                 .map(|x| f(x, "min_throttle_warning_low"))
+                .unwrap_or_default(),
+            self.height_lost_after_warning_m
+                .map(|x| f(x, "height_lost_after_warning_m"))
+                .unwrap_or_default(),
+            self.rta_alpha_engaged
+                .map(|e| if e { "1" } else { "0" }.to_string())
+                .unwrap_or_default(),
+            self.rta_alpha_time_s
+                .map(|t| f(t, "rta_alpha_time_s"))
+                .unwrap_or_default(),
+            self.rta_thrust_time_s
+                .map(|t| f(t, "rta_thrust_time_s"))
                 .unwrap_or_default(),
         ]
     }

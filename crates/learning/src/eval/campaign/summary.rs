@@ -40,6 +40,19 @@ pub struct SummaryRow {
     pub min_airspeed_worst_mps: f64,
     /// Runs that ended crashed, stalled, diverged.
     pub failures: [usize; 3],
+    /// Mean height lost after the warning over the runs with a warning, m (`None`: none).
+    #[serde(default)]
+    pub height_lost_mean_m: Option<f64>,
+    /// The same over the runs that survived, m.
+    #[serde(default)]
+    pub height_lost_mean_survived_m: Option<f64>,
+    /// Monitored runs with a warning (escapes), and those in which the α protection limited
+    /// the elevator.
+    #[serde(default)]
+    pub alpha_engaged: Option<[usize; 2]>,
+    /// Mean time with the throttle raised by the thrust rule over the monitored runs, s.
+    #[serde(default)]
+    pub thrust_time_mean_s: Option<f64>,
 }
 
 impl SummaryRow {
@@ -65,8 +78,31 @@ impl SummaryRow {
                 .fold(f64::INFINITY, f64::min),
             failures: ["crashed", "stalled", "diverged"]
                 .map(|o| rows.iter().filter(|r| r.outcome == o).count()),
+            height_lost_mean_m: mean_of(rows.iter().filter_map(|r| r.height_lost_after_warning_m)),
+            height_lost_mean_survived_m: mean_of(
+                rows.iter()
+                    .filter(|r| r.survived)
+                    .filter_map(|r| r.height_lost_after_warning_m),
+            ),
+            alpha_engaged: {
+                // Over the escapes (monitored runs with a warning).
+                let monitored: Vec<bool> = rows
+                    .iter()
+                    .filter(|r| r.warning_s.is_some())
+                    .filter_map(|r| r.rta_alpha_engaged)
+                    .collect();
+                (!monitored.is_empty())
+                    .then(|| [monitored.len(), monitored.iter().filter(|&&e| e).count()])
+            },
+            thrust_time_mean_s: mean_of(rows.iter().filter_map(|r| r.rta_thrust_time_s)),
         }
     }
+}
+
+/// The mean of `xs` (`None` when empty).
+fn mean_of(xs: impl Iterator<Item = f64>) -> Option<f64> {
+    let (n, sum) = xs.fold((0usize, 0.0), |(n, s), x| (n + 1, s + x));
+    (n > 0).then(|| sum / n as f64)
 }
 
 /// How a campaign was run (for the summary's provenance and `campaign.json`).
@@ -397,6 +433,35 @@ impl Summary {
                 line(&mut s, r);
             }
             line(&mut s, o);
+        }
+        if self.overall.iter().any(|o| o.height_lost_mean_m.is_some()) {
+            let _ = writeln!(
+                s,
+                "\n## After the warning\n\nHeight lost = height at the warning − lowest height from the warning on; \
+                 α protection = escapes (monitored runs with a warning) in which the monitor's α protection limited the elevator; \
+                 thrust rule = mean time with the throttle raised by the monitor's thrust rule. \
+                 Paired comparisons with intervals: `python3 scripts/compare.py`.\n"
+            );
+            let _ = writeln!(
+                s,
+                "| controller | mean height lost (m) | mean height lost, survived (m) | α protection engaged | thrust rule (s) |"
+            );
+            let _ = writeln!(s, "|---|---:|---:|---:|---:|");
+            let opt = |x: Option<f64>| x.map_or_else(|| "–".to_string(), |x| format!("{x:.1}"));
+            for o in &self.overall {
+                let alpha = o.alpha_engaged.map_or_else(
+                    || "–".to_string(),
+                    |[n, k]| format!("{k} / {n} ({:.1} %)", 100.0 * k as f64 / n.max(1) as f64),
+                );
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {alpha} | {} |",
+                    o.controller,
+                    opt(o.height_lost_mean_m),
+                    opt(o.height_lost_mean_survived_m),
+                    opt(o.thrust_time_mean_s)
+                );
+            }
         }
         for t in &self.axes {
             let _ = writeln!(s, "\n## By {}\n", t.axis);

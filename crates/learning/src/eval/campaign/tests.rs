@@ -83,6 +83,10 @@ fn row(controller: &str, case_index: usize, w: f64, survived: bool, h: f64) -> R
         rta_interventions: None,
         rta_recovery_time_s: None,
         min_throttle_warning_low: None,
+        height_lost_after_warning_m: Some(12.5),
+        rta_alpha_engaged: None,
+        rta_alpha_time_s: None,
+        rta_thrust_time_s: None,
     }
 }
 
@@ -188,4 +192,65 @@ fn summary_groups_by_controller_and_intensity() {
     let md = s.to_markdown();
     assert!(md.contains("| a | 8 | 2 | 2 | 100.0 % |"), "{md}");
     assert!(md.contains("| **b** | **all** | 3 | 1 | 33.3 % |"), "{md}");
+}
+
+#[test]
+fn escape_columns_follow_the_flight_and_its_monitor() {
+    // A monitored law on the paper's nominal encounter (fixed warning at 10 s): the height lost
+    // is the warning height less the lowest height from the warning on, recomputed here from
+    // the recorded trajectory; the α-protection and thrust-rule times are the monitor's.
+    let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
+    let case = SuiteCase {
+        id: "paper-nominal".into(),
+        base: "paper-nominal".into(),
+        overrides: Default::default(),
+        location: None,
+    };
+    for spec in ["rta:alpha-hold:0", "sgg:1"] {
+        let flight = fly_one(spec, "paper-nominal", &sc, WarningMode::Fixed, None).unwrap();
+        let m = RunMetrics::from_flight(0, &case, spec, &sc, 0, &flight);
+        let w = flight.warning_s.unwrap();
+        let after: Vec<f64> = flight
+            .episode
+            .rows
+            .iter()
+            .filter(|r| r.snapshot.t_s + 1e-6 >= w)
+            .map(|r| r.snapshot.height_m)
+            .collect();
+        let lost = after[0] - after.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(lost > 1.0, "{spec}: {lost}");
+        assert!(
+            (m.height_lost_after_warning_m.unwrap() - lost).abs() < 1e-3,
+            "{spec}"
+        );
+        match flight.assurance {
+            Some(a) => {
+                // Maximum α at the shaker (margin 0) runs into the monitor's α protection
+                // (reference shaker − 2.5°); the paper's approach is below 1,000 ft.
+                assert_eq!(m.rta_alpha_engaged, Some(true), "{spec}");
+                assert!((m.rta_alpha_time_s.unwrap() - a.alpha_limited_time_s).abs() < 0.01);
+                assert!(m.rta_alpha_time_s.unwrap() > 0.0);
+                assert_eq!(
+                    m.rta_thrust_time_s,
+                    Some(0.0),
+                    "the law commands TOGA itself"
+                );
+            }
+            None => {
+                assert_eq!(m.rta_alpha_engaged, None);
+                assert_eq!(m.rta_alpha_time_s, None);
+                assert_eq!(m.rta_thrust_time_s, None);
+            }
+        }
+        // And through the CSV.
+        let dir = std::env::temp_dir().join(format!("sg-escape-cols-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("metrics.csv");
+        let mut buf = Vec::new();
+        write_metrics_csv(std::slice::from_ref(&m), &mut buf).unwrap();
+        std::fs::write(&p, buf).unwrap();
+        let back = read_metrics_csv(&p).unwrap();
+        assert_eq!(back[0], m);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -487,7 +487,8 @@ fn policy_closed_loop_over_mavlink_matches_the_in_process_flight() {
 /// An expert guidance law (Zhao & Bryson's velocity hold, the gains chosen on ops-train
 /// validation draws) as the daemon's `[guidance] controller`, under the daemon's monitor, against
 /// `rta:` the same law in-process: the daemon flies any controller spec a campaign accepts.
-/// Measured in-process: it survives paper-severe at 323.4 m minimum height.
+/// Measured: it survives paper-severe over MAVLink at 300.6 m minimum height against 323.4 m
+/// in-process (22.8 m lower, inside the 25 m tolerance), warning 12.6 s against 12.3 s.
 #[test]
 fn guidance_law_closed_loop_over_mavlink_matches_the_in_process_flight() {
     closed_loop_matches("rta:zhao-bryson:6:0.85");

@@ -5,7 +5,7 @@ mod cli;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use cli::{bench, distill, evaluate, flight, learn, link};
+use cli::{alerts, bench, distill, evaluate, flight, learn, link};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -59,6 +59,11 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The windshear detector's warnings on suites flown passively (the approach mode flies on,
+    /// no escape): the nuisance rate with its Wilson interval, the lead time from the true
+    /// 1-km F reaching 0.105, the cases with no warning before ground contact — the daemon's
+    /// default detector beside the paper's trigger. Writes OUT/SUITE/{alerts.csv,summary.md,summary.json}.
+    Alerts(alerts::AlertsArgs),
     /// Evaluation campaign: every controller through every case of a suite, in parallel over the
     /// cores; writes DIR/metrics.csv, DIR/summary.md, DIR/campaign.json and DIR/figures/
     /// (`evaluate merge` joins shard directories).
@@ -192,6 +197,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Trim(a) => flight::trim_cmd(a),
         Command::Miele { file, json } => flight::miele_cmd(file.as_deref(), json),
         Command::Evaluate { args, .. } => evaluate::evaluate_cmd(args),
+        Command::Alerts(a) => alerts::alerts_cmd(a),
         Command::Vehicle { args, .. } => link::vehicle_cmd(args),
         Command::SitlPhysics(a) => link::sitl_physics_cmd(a),
         Command::Policy { command, .. } => learn::policy_cmd(command),

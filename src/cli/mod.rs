@@ -2,6 +2,7 @@
 //! warning argument, scenario and controller loading, atomic writes and figures (over
 //! [`shearguard::fsutil`], the crate's only atomic writer), printing into a closed pipe.
 
+pub(crate) mod alerts;
 pub(crate) mod bench;
 pub(crate) mod distill;
 pub(crate) mod evaluate;

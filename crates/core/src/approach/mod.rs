@@ -207,6 +207,43 @@ pub struct ApproachPlan {
     pub target_eas_mps: f64,
     /// The configuration's reference speeds.
     pub speeds: ReferenceSpeeds,
+    /// The go-around: where the approach mode orders one, and where it levels off.
+    pub go_around: GoAroundPlan,
+}
+
+/// Default height the go-around climbs to and levels off at, m (1,500 ft above the runway).
+pub const DEFAULT_GO_AROUND_ALTITUDE_M: f64 = 457.2;
+
+/// The go-around of a plan (docs/envelope.md#the-go-around).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GoAroundPlan {
+    /// The approach mode orders a go-around when the height above the runway first falls to
+    /// this, m (`None`: only after an escape).
+    pub at_height_m: Option<f64>,
+    /// The height above the runway the go-around climbs to and levels off at, m.
+    pub altitude_m: f64,
+}
+
+impl Default for GoAroundPlan {
+    fn default() -> Self {
+        Self {
+            at_height_m: None,
+            altitude_m: DEFAULT_GO_AROUND_ALTITUDE_M,
+        }
+    }
+}
+
+/// The go-around's speeds for a landing-configuration V_ref, EAS, m/s: the command speed while
+/// flaps 15 (V_ref + 15 kt, between the flaps-15 manoeuvre speed V_ref + 20 kt and the V_ref + 5
+/// kt of the approach), the speed at which flaps 5 are selected (V_ref + 20 kt) and the flaps-5
+/// manoeuvre speed flown after the retraction (V_ref + 30 kt): the 737's flap manoeuvre-speed
+/// schedule (Boeing 737 FCTM, go-around and missed approach; flap extension and retraction).
+pub fn go_around_speeds_mps(v_ref_mps: f64) -> [f64; 3] {
+    [
+        v_ref_mps + units::kt_to_mps(15.0),
+        v_ref_mps + units::kt_to_mps(20.0),
+        v_ref_mps + units::kt_to_mps(30.0),
+    ]
 }
 
 #[cfg(test)]

@@ -117,6 +117,15 @@ pub struct ApproachFile {
     /// Speed held, EAS, m/s (default: V_app on approach, V2 + 10 kt on take-off).
     #[serde(default)]
     pub speed_eas_mps: Option<f64>,
+    /// The approach mode orders a go-around when the height above the runway first falls to
+    /// this, ft (docs/envelope.md#the-go-around); none by default (the go-around then only
+    /// follows an escape).
+    #[serde(default)]
+    pub go_around_height_ft: Option<f64>,
+    /// The go-around climbs to and levels off at this height above the runway, ft (default
+    /// 1,500 ft).
+    #[serde(default)]
+    pub go_around_altitude_ft: Option<f64>,
 }
 
 /// `[sim]`.
@@ -454,6 +463,11 @@ impl ScenarioFile {
     pub fn apply(&mut self, o: &Overrides) {
         if let Some(m) = o.approach_mode {
             self.approach.get_or_insert_with(ApproachFile::default).mode = m;
+        }
+        if let Some(h) = o.go_around_height_ft {
+            self.approach
+                .get_or_insert_with(ApproachFile::default)
+                .go_around_height_ft = Some(h);
         }
         if let Some(h) = o.warning_height_ft {
             self.encounter.warning_height_ft = Some(h);

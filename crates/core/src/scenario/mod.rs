@@ -273,6 +273,9 @@ pub struct Overrides {
     /// Height at the warning, ft (replaces `initial.height_m`).
     #[serde(default)]
     pub warning_height_ft: Option<f64>,
+    /// The height the approach mode orders a go-around at, ft (`approach.go_around_height_ft`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub go_around_height_ft: Option<f64>,
     /// Model and sensor uncertainty.
     #[serde(default, skip_serializing_if = "UncertaintyOverrides::is_empty")]
     pub uncertainty: UncertaintyOverrides,

@@ -274,12 +274,59 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             Phase::Takeoff => speeds.v_climb_mps,
         },
     };
+    let go_around = {
+        let f = |k: &str| format!("approach.{k}");
+        let at_height_m = match plan_file.go_around_height_ft {
+            Some(h) => {
+                check(
+                    path,
+                    &f("go_around_height_ft"),
+                    h,
+                    (10.0..=5000.0).contains(&h) && phase == Phase::Approach,
+                    "must be in [10, 5000] ft, on an approach (approach.phase = \"approach\")",
+                )?;
+                Some(crate::units::ft_to_m(h))
+            }
+            None => None,
+        };
+        let altitude_m = match plan_file.go_around_altitude_ft {
+            Some(h) => {
+                check(
+                    path,
+                    &f("go_around_altitude_ft"),
+                    h,
+                    (400.0..=10000.0).contains(&h),
+                    "must be in [400, 10000] ft",
+                )?;
+                crate::units::ft_to_m(h)
+            }
+            None => approach::DEFAULT_GO_AROUND_ALTITUDE_M,
+        };
+        if let Some(a) = at_height_m
+            && a >= altitude_m
+        {
+            return Err(field_err(
+                path,
+                "approach.go_around_height_ft",
+                format!(
+                    "{:.0} ft: the go-around must start below its level-off height approach.go_around_altitude_ft ({:.0} ft)",
+                    crate::units::m_to_ft(a),
+                    crate::units::m_to_ft(altitude_m)
+                ),
+            ));
+        }
+        approach::GoAroundPlan {
+            at_height_m,
+            altitude_m,
+        }
+    };
     let approach_plan = ApproachPlan {
         mode: plan_file.mode,
         phase,
         runway,
         target_eas_mps,
         speeds,
+        go_around,
     };
     if phase == Phase::Takeoff && ini.flight_path_angle_deg.is_some_and(|g| g < 0.0) {
         return Err(field_err(

@@ -27,6 +27,9 @@ pub struct GridFile {
     /// Heights at the warning, ft (case id part `hNNNft`).
     #[serde(default)]
     pub warning_height_ft: Vec<f64>,
+    /// Heights the approach mode orders a go-around at, ft (case id part `gaNNNft`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub go_around_height_ft: Vec<f64>,
     // --- Model and sensor uncertainty (scenario/uncertainty.rs) ---
     /// Landing masses, kg.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -278,6 +281,15 @@ pub fn load_suite(name_or_path: &str) -> Result<(SuiteFile, PathBuf), ScenarioEr
 }
 
 fn check_grid(path: &Path, prefix: &str, grid: &GridFile) -> Result<(), ScenarioError> {
+    for (i, &h) in grid.go_around_height_ft.iter().enumerate() {
+        check(
+            path,
+            &format!("{prefix}.go_around_height_ft[{i}]"),
+            h,
+            (10.0..=5000.0).contains(&h),
+            "must be in [10, 5000] ft",
+        )?;
+    }
     for (i, &h) in grid.warning_height_ft.iter().enumerate() {
         check(
             path,
@@ -530,70 +542,76 @@ fn expand_grid(
         }
         let mut out = Vec::new();
         for mode in axis(&g.approach_mode) {
-            for hw in axis(&g.warning_height_ft) {
-                for w in axis(&g.max_downdraft_mps) {
-                    for r in axis(&g.radius_m) {
-                        for off in axis(&g.lateral_offset_m) {
-                            for (ci, side) in axis(&g.crossing).into_iter().enumerate() {
-                                if off == Some(0.0) && ci > 0 {
-                                    continue;
-                                }
-                                for turb in axis(&g.turbulence_w20_kt) {
-                                    let seeds: Vec<Option<u64>> =
-                                        if turb.unwrap_or(0.0) > 0.0 && !seeds.is_empty() {
-                                            seeds.iter().copied().map(Some).collect()
-                                        } else {
-                                            vec![None]
-                                        };
-                                    for seed in seeds {
-                                        let mut id = Vec::new();
-                                        if let Some(m) = mode {
-                                            id.push(m.as_str().to_string());
-                                        }
-                                        if let Some(h) = hw {
-                                            id.push(format!("h{h}ft"));
-                                        }
-                                        if let Some(w) = w {
-                                            id.push(format!("w{w}"));
-                                        }
-                                        if let Some(r) = r {
-                                            id.push(format!("r{r}"));
-                                        }
-                                        if let Some(o) = off {
-                                            id.push(format!("off{o}"));
-                                        }
-                                        if off == Some(0.0) {
-                                            id.push("centre".to_string());
-                                        } else if let Some(s) = side {
-                                            id.push(format!("{s:?}").to_lowercase());
-                                        }
-                                        if let Some(t) = turb {
-                                            id.push(format!("t{t}"));
-                                        }
-                                        if let Some(s) = seed {
-                                            id.push(format!("s{s}"));
-                                        }
-                                        out.push(SuiteCase {
-                                            id: id.join("_"),
-                                            base: base.to_string(),
-                                            location: base_location.cloned(),
-                                            overrides: Overrides {
-                                                max_downdraft_mps: w,
-                                                radius_m: r,
-                                                lateral_offset_m: off,
-                                                crossing: if off == Some(0.0) {
-                                                    Some(Crossing::Centre)
-                                                } else {
-                                                    side
+            for ga in axis(&g.go_around_height_ft) {
+                for hw in axis(&g.warning_height_ft) {
+                    for w in axis(&g.max_downdraft_mps) {
+                        for r in axis(&g.radius_m) {
+                            for off in axis(&g.lateral_offset_m) {
+                                for (ci, side) in axis(&g.crossing).into_iter().enumerate() {
+                                    if off == Some(0.0) && ci > 0 {
+                                        continue;
+                                    }
+                                    for turb in axis(&g.turbulence_w20_kt) {
+                                        let seeds: Vec<Option<u64>> =
+                                            if turb.unwrap_or(0.0) > 0.0 && !seeds.is_empty() {
+                                                seeds.iter().copied().map(Some).collect()
+                                            } else {
+                                                vec![None]
+                                            };
+                                        for seed in seeds {
+                                            let mut id = Vec::new();
+                                            if let Some(m) = mode {
+                                                id.push(m.as_str().to_string());
+                                            }
+                                            if let Some(h) = ga {
+                                                id.push(format!("ga{h}ft"));
+                                            }
+                                            if let Some(h) = hw {
+                                                id.push(format!("h{h}ft"));
+                                            }
+                                            if let Some(w) = w {
+                                                id.push(format!("w{w}"));
+                                            }
+                                            if let Some(r) = r {
+                                                id.push(format!("r{r}"));
+                                            }
+                                            if let Some(o) = off {
+                                                id.push(format!("off{o}"));
+                                            }
+                                            if off == Some(0.0) {
+                                                id.push("centre".to_string());
+                                            } else if let Some(s) = side {
+                                                id.push(format!("{s:?}").to_lowercase());
+                                            }
+                                            if let Some(t) = turb {
+                                                id.push(format!("t{t}"));
+                                            }
+                                            if let Some(s) = seed {
+                                                id.push(format!("s{s}"));
+                                            }
+                                            out.push(SuiteCase {
+                                                id: id.join("_"),
+                                                base: base.to_string(),
+                                                location: base_location.cloned(),
+                                                overrides: Overrides {
+                                                    max_downdraft_mps: w,
+                                                    radius_m: r,
+                                                    lateral_offset_m: off,
+                                                    crossing: if off == Some(0.0) {
+                                                        Some(Crossing::Centre)
+                                                    } else {
+                                                        side
+                                                    },
+                                                    time_at_closest_approach_s: None,
+                                                    turbulence_w20_kt: turb,
+                                                    turbulence_seed: seed,
+                                                    approach_mode: mode,
+                                                    warning_height_ft: hw,
+                                                    go_around_height_ft: ga,
+                                                    uncertainty: UncertaintyOverrides::default(),
                                                 },
-                                                time_at_closest_approach_s: None,
-                                                turbulence_w20_kt: turb,
-                                                turbulence_seed: seed,
-                                                approach_mode: mode,
-                                                warning_height_ft: hw,
-                                                uncertainty: UncertaintyOverrides::default(),
-                                            },
-                                        });
+                                            });
+                                        }
                                     }
                                 }
                             }

@@ -340,7 +340,7 @@ fn landing() -> String {
 pub const LANDING: &str = "landing";
 
 /// The C¹ stall rounding width for a lift line and a peak, rad (must lie in (0, α_peak)).
-fn rounding_width(cl0: f64, cl_alpha: f64, cl_max: f64, alpha_peak_rad: f64) -> f64 {
+pub(crate) fn rounding_width(cl0: f64, cl_alpha: f64, cl_max: f64, alpha_peak_rad: f64) -> f64 {
     2.0 * (alpha_peak_rad - (cl_max - cl0) / cl_alpha)
 }
 

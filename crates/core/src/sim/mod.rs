@@ -12,6 +12,7 @@ pub mod actuators;
 pub mod aero;
 pub mod aircraft;
 pub mod atmosphere;
+pub mod configuration;
 pub mod eom;
 pub mod linear_modes;
 mod peaks;
@@ -256,6 +257,8 @@ pub struct Simulator {
     pub metrics: Metrics,
     peaks: peaks::AttitudePeaks,
     last_aux: Aux,
+    blend: Option<configuration::ConfigurationBlend>,
+    configuration_state: configuration::ConfigurationState,
 }
 
 impl Simulator {
@@ -288,11 +291,33 @@ impl Simulator {
             metrics: Metrics::new(),
             peaks: peaks::AttitudePeaks::new(initial_yaw_rad),
             last_aux: Aux::default(),
+            blend: None,
+            configuration_state: configuration::ConfigurationState::LANDING,
         };
         let (_, aux) = eom::derivative(&sim.ctx(), wind, 0.0, &sim.x);
         sim.last_aux = aux;
         sim.metrics.min_height_m = -sim.x[2];
         sim
+    }
+
+    /// Move the flaps and the gear (between the landing and the retracted configuration,
+    /// [`configuration`]); changes nothing for an aircraft not in its landing configuration.
+    pub fn set_configuration(&mut self, state: configuration::ConfigurationState) {
+        if state == self.configuration_state {
+            return;
+        }
+        if self.blend.is_none() {
+            self.blend = configuration::ConfigurationBlend::new(&self.aircraft);
+        }
+        if let Some(b) = &self.blend {
+            b.apply(&mut self.aircraft, state);
+            self.configuration_state = state;
+        }
+    }
+
+    /// Where the flaps and the gear are.
+    pub fn configuration_state(&self) -> configuration::ConfigurationState {
+        self.configuration_state
     }
 
     /// A simulator started from a trim solution at `position_ned_m` with heading `heading_rad`,

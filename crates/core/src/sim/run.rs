@@ -86,8 +86,22 @@ pub fn run_episode_sampled(
     sim: &mut Simulator,
     wind: &mut dyn WindField,
     cfg: &EpisodeConfig,
-    mut sampler: Option<&mut dyn Sampler>,
+    sampler: Option<&mut dyn Sampler>,
     controller: &mut dyn FnMut(&Snapshot) -> Controls,
+) -> Episode {
+    run_episode_configured(sim, wind, cfg, sampler, &mut |s| (controller(s), None))
+}
+
+/// [`run_episode_sampled`] with a controller that also moves the flaps and the gear (the
+/// go-around's retraction schedule): a configuration returned is applied before the next step.
+pub fn run_episode_configured(
+    sim: &mut Simulator,
+    wind: &mut dyn WindField,
+    cfg: &EpisodeConfig,
+    mut sampler: Option<&mut dyn Sampler>,
+    controller: &mut dyn FnMut(
+        &Snapshot,
+    ) -> (Controls, Option<super::configuration::ConfigurationState>),
 ) -> Episode {
     let dt = sim.config.dt_s;
     let per = |period: f64| ((period / dt).round() as usize).max(1);
@@ -119,7 +133,11 @@ pub fn run_episode_sampled(
         if need_control || need_record {
             let mut snap = observe(sim, &*wind);
             if need_control {
-                commands = controller(&snap);
+                let (c, configuration) = controller(&snap);
+                commands = c;
+                if let Some(state) = configuration {
+                    sim.set_configuration(state);
+                }
             }
             // A row pairs the state at t with the command issued at t (in force over the next
             // control period), as distillation needs.

@@ -29,6 +29,9 @@
 //! - PARAM_REQUEST_READ / PARAM_REQUEST_LIST / PARAM_SET: the [`ParamTable`]
 //!   ([`ParamTable::arduplane_rc`]: ArduPlane's defaults, `MAV_GCS_SYSID` = the first GCS id,
 //!   `RC_OVERRIDE_TIME` = [`DEFAULT_FRESH_S`]).
+//! - When commands stop after they have flown (the daemon released the aircraft, or its
+//!   commands went stale), a scenario with an approach mode flies the autopilot's go-around
+//!   (`episode::autopilot::go_around`), never the approach again.
 //! - SET_ATTITUDE_TARGET (ArduPlane GUIDED semantics): roll from `q` is applied when the
 //!   attitude is not ignored or the roll-rate-ignore bit is clear, pitch likewise with the
 //!   pitch-rate bit; yaw is left to the autopilot; throttle unless THROTTLE_IGNORE
@@ -426,13 +429,25 @@ impl VehicleCore {
             .direct
             .iter()
             .any(|d| d.is_some_and(|(_, at)| fresh(at)));
-        if pitch_t.is_some() || roll_t.is_some() || throttle_t.is_some() || any_direct {
+        let live = pitch_t.is_some() || roll_t.is_some() || throttle_t.is_some() || any_direct;
+        if live {
             self.commanded = true;
         }
-        if !self.commanded
-            && let Some(a) = self.approach.approach_command(s)
-        {
-            c = a;
+        if !self.commanded {
+            if let Some(a) = self.approach.approach_command(s) {
+                c = a;
+            }
+        } else if !live && self.approach.has_approach_mode() {
+            // The escape's commands have stopped (released, or no longer fresh): the
+            // autopilot flies its go-around (TOGA, go-around pitch, the retraction schedule,
+            // the level-off), not the approach again.
+            self.approach.engage_go_around(s);
+            if let Some(a) = self.approach.approach_command(s) {
+                c = a;
+            }
+        }
+        if let Some(state) = self.approach.configuration() {
+            self.sim.set_configuration(state);
         }
         let p = &self.ctx.profile;
         if let Some((pitch, _)) = pitch_t {

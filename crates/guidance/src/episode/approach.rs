@@ -44,6 +44,22 @@ impl ApproachFlier {
             Self::Pilot(p) => p.command(s),
         }
     }
+
+    /// The autopilot (or the pilot's task).
+    pub fn autopilot(&self) -> &autopilot::Autopilot {
+        match self {
+            Self::Autopilot(a) => a,
+            Self::Pilot(p) => p.task(),
+        }
+    }
+
+    /// Engage the go-around from the state `s`.
+    pub fn engage_go_around(&mut self, s: &Snapshot) {
+        match self {
+            Self::Autopilot(a) => a.engage_go_around(s),
+            Self::Pilot(p) => p.task_mut().engage_go_around(s),
+        }
+    }
 }
 
 /// The switch point: the approach mode until the warning, the escape controller from it.
@@ -52,6 +68,7 @@ pub struct Handover {
     flier: Option<ApproachFlier>,
     state: WarningState,
     first: Option<(f64, Option<Trigger>)>,
+    escape_ended_s: Option<f64>,
 }
 
 impl Handover {
@@ -65,6 +82,33 @@ impl Handover {
             flier: ApproachFlier::of(scenario, seed),
             state: WarningState::new(warning),
             first: None,
+            escape_ended_s: None,
+        }
+    }
+
+    /// When the escape ended (the detector's warning cleared) and the go-around took over, s.
+    pub fn escape_ended_s(&self) -> Option<f64> {
+        self.escape_ended_s
+    }
+
+    /// The flaps and gear the approach mode commands (the go-around's schedule), if it moves
+    /// them.
+    pub fn configuration(&self) -> Option<shearguard_core::sim::configuration::ConfigurationState> {
+        self.flier
+            .as_ref()
+            .and_then(|f| f.autopilot().configuration())
+    }
+
+    /// The approach mode's autopilot (or the pilot's task), if it has one.
+    pub fn autopilot(&self) -> Option<&autopilot::Autopilot> {
+        self.flier.as_ref().map(ApproachFlier::autopilot)
+    }
+
+    /// Engage the approach mode's go-around now (the vehicle endpoint, when the escape's
+    /// commands stop); nothing without an approach mode.
+    pub fn engage_go_around(&mut self, s: &Snapshot) {
+        if let Some(f) = self.flier.as_mut() {
+            f.engage_go_around(s);
         }
     }
 
@@ -105,20 +149,31 @@ impl Handover {
         obs: Observation,
         escape: &mut dyn Controller,
     ) -> Controls {
-        // The escape is latched: once raised, the warning stays on for the rest of the episode
-        // (the detector's own hysteresis matters to advisories, not to an escape in progress).
+        // The first warning hands over to the escape controller. With an approach mode
+        // (autopilot, pilot) the escape ends when the detector's warning clears (its
+        // hysteresis): the approach mode's go-around flies from then on, and a new warning
+        // (the hazard criteria again) hands back to the escape. Without one (`trim-held`, the
+        // paper's protocol) and with a fixed warning the escape is latched to the end.
+        let active = self.state.update(&obs);
         if self.first.is_none()
-            && let Some(t) = self.state.update(&obs)
+            && let Some(t) = active
         {
             self.first = Some((t, self.state.trigger()));
         }
         let since = self.warning_since_s();
+        if since.is_some() && active.is_none() && self.escape_ended_s.is_none() {
+            if let Some(f) = self.flier.as_mut() {
+                f.engage_go_around(s);
+                self.escape_ended_s = Some(s.t_s);
+            }
+        }
         let c = escape.command(&ControlInput {
             obs,
             warning_since_s: since,
         });
         match (&mut self.flier, since) {
             (Some(f), None) => f.command(s),
+            (Some(f), Some(_)) if active.is_none() && self.escape_ended_s.is_some() => f.command(s),
             _ => c,
         }
     }

@@ -114,6 +114,10 @@ impl AutopilotGains {
 }
 
 use shearguard_core::contract::loops::{self, PitchHold};
+use shearguard_core::sim::configuration::ConfigurationState;
+
+pub mod go_around;
+pub use go_around::{GoAround, Stage as GoAroundStage};
 
 /// The AFDS + autothrottle.
 #[derive(Debug, Clone)]
@@ -133,6 +137,8 @@ pub struct Autopilot {
     pitch_cmd_rad: f64,
     lever: f64,
     last_cross_m: Option<f64>,
+    go_around: Option<GoAround>,
+    configuration: ConfigurationState,
 }
 
 impl Autopilot {
@@ -162,6 +168,8 @@ impl Autopilot {
             pitch_cmd_rad: trim.pitch_rad,
             lever: trim.controls.throttle,
             last_cross_m: None,
+            go_around: None,
+            configuration: ConfigurationState::LANDING,
         }
     }
 
@@ -191,8 +199,28 @@ impl Autopilot {
         s.airspeed_mps * atm.sigma().sqrt()
     }
 
-    /// The commands for this control instant.
+    /// The flaps and gear the go-around commands (`None` before a go-around: the scenario's
+    /// configuration stays).
+    pub fn configuration(&self) -> Option<ConfigurationState> {
+        self.go_around.as_ref().map(|g| g.configuration)
+    }
+
+    /// The commands for this control instant (the go-around's once engaged, or once the
+    /// height falls to the plan's `go_around.at_height_m` on an approach).
     pub fn command(&mut self, s: &Snapshot) -> Controls {
+        if self.go_around.is_none()
+            && self.plan.phase == Phase::Approach
+            && self
+                .plan
+                .go_around
+                .at_height_m
+                .is_some_and(|h| s.height_m <= h)
+        {
+            self.engage_go_around(s);
+        }
+        if self.go_around.is_some() {
+            return self.go_around_command(s);
+        }
         let g = self.gains;
         let dt = self.last_t_s.map_or(0.0, |t| (s.t_s - t).max(0.0));
         self.last_t_s = Some(s.t_s);

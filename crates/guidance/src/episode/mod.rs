@@ -39,6 +39,9 @@ pub struct Flight {
     pub warning_s: Option<f64>,
     /// What raised it.
     pub trigger: Option<Trigger>,
+    /// When the escape ended (the detector's warning cleared) and the approach mode's
+    /// go-around took over, s (`None`: latched to the end).
+    pub escape_ended_s: Option<f64>,
     /// What the controller's run-time assurance monitor did (`None`: not monitored).
     pub assurance: Option<shearguard_core::contract::AssuranceCounts>,
 }
@@ -134,7 +137,7 @@ pub fn fly(
     let sensor = sensor_model(scenario, &sim.snapshot(&wind), seed).map(RefCell::new);
     let mut seen_f: Vec<f64> = Vec::new();
     let mut sampler = sensor.as_ref().map(SensorSampler);
-    let mut episode = run::run_episode_sampled(
+    let mut episode = run::run_episode_configured(
         &mut sim,
         &mut wind,
         &cfg,
@@ -151,7 +154,7 @@ pub fn fly(
             if let Some(cell) = &sensor {
                 cell.borrow_mut().commanded(&c);
             }
-            c
+            (c, handover.configuration())
         },
     );
     // The F the controller saw, per recorded row (rows are recorded at the control instants;
@@ -165,6 +168,7 @@ pub fn fly(
         controller: controller.name(),
         episode,
         warning_s: handover.warning_since_s(),
+        escape_ended_s: handover.escape_ended_s(),
         trigger: handover.trigger(),
         assurance: controller.assurance(),
     }

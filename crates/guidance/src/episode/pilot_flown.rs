@@ -65,6 +65,16 @@ impl PilotFlown {
         }
     }
 
+    /// The task flown (the autopilot whose commands the pilot follows).
+    pub fn task(&self) -> &Autopilot {
+        &self.inner
+    }
+
+    /// The task flown, to change it (engage the go-around).
+    pub fn task_mut(&mut self) -> &mut Autopilot {
+        &mut self.inner
+    }
+
     /// The over-control gain drawn for this episode.
     pub fn gain(&self) -> f64 {
         self.gain

@@ -53,7 +53,10 @@ impl RateEstimator {
                 let dt = t_s - t0;
                 let raw = (v - v0) / dt;
                 let k = dt / (RATE_FILTER_S + dt);
-                let r = self.rate.map_or(raw, |r| r + k * (raw - r));
+                // The filter starts from a zero rate: a first difference over a short or
+                // quantised interval is not a rate (it raised a 1-km-mean F warning at start-up).
+                let r = self.rate.unwrap_or(0.0);
+                let r = r + k * (raw - r);
                 self.rate = Some(r);
             }
             _ => self.rate = None,

@@ -189,7 +189,7 @@ pub type ProgressFn<'a> = &'a (dyn Fn(usize, usize) + Sync);
 /// Map `f` over `0..n` on `jobs` threads (an atomic work index; results in index order). After
 /// the first error no new item is started; the error of the lowest failing index is returned,
 /// which is deterministic (items are taken in order, so every lower item has been run).
-pub(crate) fn parallel_map<T: Send, E: Send>(
+pub fn parallel_map<T: Send, E: Send>(
     n: usize,
     jobs: usize,
     f: &(dyn Fn(usize) -> Result<T, E> + Sync),

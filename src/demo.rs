@@ -58,6 +58,10 @@ use tokio::time::Instant;
 /// The demo's scenario: a low autopilot approach into a microburst.
 pub const DEFAULT_SCENARIO: &str = "approach-low-severe";
 
+/// How long the unassisted comparison flies, s (the encounter; the assisted flight goes on
+/// through the go-around).
+pub const UNASSISTED_S: f64 = 40.0;
+
 /// The demo's policy: the operational AR-PPO policy.
 pub const DEFAULT_POLICY: &str = "policies/ar-ppo-ops.onnx";
 
@@ -656,6 +660,9 @@ pub fn run(opts: &DemoOptions, on_event: &mut dyn FnMut(&str)) -> Result<DemoRep
     // held where the scenario has none).
     let mut quiet = sc.clone();
     quiet.encounter.warning_time_s = f64::INFINITY;
+    // The comparison ends with the encounter (40 s): past it the approach flown on meets the
+    // runway (no flare is modelled), which the outcome rule would call a crash.
+    quiet.duration_s = quiet.duration_s.min(UNASSISTED_S);
     let mut hold = control::build("hold")?;
     let un = episode::fly(&quiet, hold.as_mut(), WarningMode::Fixed, None);
     let un_rows: Vec<Snapshot> = un.episode.rows.iter().map(|r| r.snapshot).collect();

@@ -203,3 +203,75 @@ pub fn campaign(
         git_revision: crate::host::GIT_REVISION.to_string(),
     })
 }
+
+/// Result of `bench detector`.
+#[derive(Debug, Clone, Serialize)]
+pub struct DetectorBench {
+    /// What was replayed.
+    pub workload: String,
+    /// Observations fed to each detector.
+    pub samples: u64,
+    /// The default detector (compensated energy-loss term): ns per observation.
+    pub default_ns_per_sample: f64,
+    /// The paper's trigger: ns per observation.
+    pub paper_ns_per_sample: f64,
+    /// Warnings raised over the run by the default (one per replayed episode, a sanity check).
+    pub default_warnings: u64,
+    /// Machine description.
+    pub machine: String,
+    /// Git revision of the build.
+    pub git_revision: String,
+}
+
+/// The detector's cost per sample: the observations of the demo's encounter
+/// (`approach-low-severe`, the autopilot flying on into the burst) replayed through
+/// `WarningState::update` for `samples` observations, one thread, each pass shifted in time.
+///
+/// # Errors
+/// A scenario error (the embedded scenario is valid).
+pub fn detector(samples: u64) -> Result<DetectorBench, scenario::ScenarioError> {
+    use crate::contract::Observation;
+    use crate::contract::detector::{DetectorConfig, Warning, WarningState};
+    let mut sc = scenario::load("approach-low-severe")?;
+    sc.encounter.warning_time_s = f64::INFINITY;
+    let mut hold = crate::control::build("hold").expect("a built-in controller");
+    let f = crate::episode::fly(&sc, hold.as_mut(), crate::episode::WarningMode::Fixed, None);
+    let obs: Vec<Observation> = f
+        .episode
+        .rows
+        .iter()
+        .map(|r| Observation::from_snapshot(&r.snapshot))
+        .collect();
+    let span = obs.last().map_or(1.0, |o| o.t_s + 1.0);
+    let run = |cfg: DetectorConfig| {
+        let t0 = Instant::now();
+        let (mut n, mut pass, mut warnings) = (0u64, 0u64, 0u64);
+        while n < samples {
+            let mut w = WarningState::new(Warning::Detector(cfg));
+            let mut warned = false;
+            for o in &obs {
+                let mut o = *o;
+                o.t_s += pass as f64 * span;
+                warned |= std::hint::black_box(w.update(&o)).is_some();
+                n += 1;
+            }
+            warnings += u64::from(warned);
+            pass += 1;
+        }
+        (t0.elapsed().as_secs_f64() * 1e9 / n as f64, warnings)
+    };
+    let (d, default_warnings) = run(sc.detector);
+    let (p, _) = run(DetectorConfig::paper());
+    Ok(DetectorBench {
+        workload: format!(
+            "approach-low-severe flown on by the autopilot ({} observations a pass, true state)",
+            obs.len()
+        ),
+        samples,
+        default_ns_per_sample: d,
+        paper_ns_per_sample: p,
+        default_warnings,
+        machine: machine(),
+        git_revision: crate::host::GIT_REVISION.into(),
+    })
+}

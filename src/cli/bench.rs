@@ -157,6 +157,18 @@ pub(crate) fn run(command: BenchCommand) -> Result<ExitCode> {
             println!("{}", serde_json::to_string_pretty(&b)?);
             Ok(ExitCode::SUCCESS)
         }
+        BenchCommand::Detector { samples, json } => {
+            let b = shearguard::bench::detector(samples.max(1))
+                .context("running the detector benchmark")?;
+            if !json {
+                eprintln!(
+                    "bench detector: default {:.1} ns/sample, paper trigger {:.1} ns/sample ({} samples)",
+                    b.default_ns_per_sample, b.paper_ns_per_sample, b.samples
+                );
+            }
+            println!("{}", serde_json::to_string_pretty(&b)?);
+            Ok(ExitCode::SUCCESS)
+        }
         BenchCommand::Sim {
             steps,
             kernel,
@@ -312,6 +324,15 @@ pub(crate) enum BenchCommand {
         /// Repetitions (the best is reported).
         #[arg(long, default_value_t = 3)]
         repeat: u32,
+        /// Print JSON only.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The windshear detector's cost per observation (the default and the paper's trigger).
+    Detector {
+        /// Observations to feed each detector.
+        #[arg(long, default_value_t = 10_000_000)]
+        samples: u64,
         /// Print JSON only.
         #[arg(long)]
         json: bool,

@@ -624,6 +624,26 @@ fn demo_writes_its_outputs_and_says_what_it_flew() {
         "{report:#}\n{stderr}"
     );
     assert_eq!(report["assisted"]["survived"], true);
+    // The escape ends with the clear and the go-around: one trigger, one clear, no alert after.
+    let adv = report["advisories"].as_array().unwrap();
+    let text = |a: &serde_json::Value| a["text"].as_str().unwrap().to_string();
+    let triggers: Vec<usize> = (0..adv.len())
+        .filter(|&k| text(&adv[k]).starts_with("WINDSHEAR ESCAPE"))
+        .collect();
+    assert_eq!(triggers.len(), 1, "{adv:#?}");
+    assert!(
+        text(&adv[triggers[0]]).contains("| WARNING F1KM "),
+        "{adv:#?}"
+    );
+    let clear = (0..adv.len())
+        .find(|&k| text(&adv[k]).starts_with("WINDSHEAR CLEAR"))
+        .expect("the escape clears");
+    assert!(
+        adv[clear + 1..]
+            .iter()
+            .all(|a| a["severity"] != "CRITICAL" && !text(a).starts_with("WINDSHEAR")),
+        "{adv:#?}"
+    );
     // The tlog holds both directions (MAVProxy's link bits: 3 = sent by the vehicle).
     let reader = shearguard::link::TlogReader::open(&out.join("demo.tlog")).unwrap();
     let (mut sent, mut got) = (0, 0);

@@ -154,6 +154,7 @@ fn autothrottle_retards_in_paper_nominal_headwind_onset_before_the_warning() {
             mode: ApproachMode::Autopilot,
             phase: Phase::Approach,
             speed_eas_mps: Some(eas0),
+            ..Default::default()
         });
         if calm {
             f.wind.clear();

@@ -322,6 +322,18 @@ impl TrailingMeanF {
         (last.cum - second.cum + head) / self.length_m
     }
 
+    /// The integral of F over the last `length_m` of track divided by `length_m`, the track
+    /// not yet flown counting as F = 0 (no evidence of a shear): [`mean`](Self::mean) once
+    /// [`is_full`](Self::is_full), less before. A detector's 1-km mean: a few metres of a
+    /// turbulent start are not a 1-km mean (the mean so far warned at start-up in gusts).
+    pub fn mean_over_length(&self) -> f64 {
+        match (self.samples.front(), self.samples.back()) {
+            (Some(a), Some(b)) if b.s - a.s < self.length_m => (b.cum - a.cum) / self.length_m,
+            (Some(_), Some(_)) => self.mean(),
+            _ => 0.0,
+        }
+    }
+
     /// Whether at least `length_m` of track has been averaged.
     pub fn is_full(&self) -> bool {
         match (self.samples.front(), self.samples.back()) {

@@ -42,6 +42,17 @@ pub mod names {
     pub const F: &str = "ws_f";
     /// 1-km mean F-factor.
     pub const F_1KM: &str = "ws_f1km";
+    /// The alert level: 0 none, 1 caution (increasing-performance shear), 2 warning.
+    pub const LEVEL: &str = "ws_level";
+}
+
+/// The caution level for increasing-performance shear (headwind or updraft): the 1-km mean F
+/// at or below minus the warning level, while armed (TSO-C117a allows an amber caution).
+pub const CAUTION_F_1KM: f64 = -shearguard_core::wind::ffactor::F_WARNING_THRESHOLD;
+
+/// The caution line, WARNING severity (≤ 50 bytes): "WINDSHEAR CAUTION: INCREASING PERF F1KM -0.12".
+pub fn caution_text(f_factor_1km: f64) -> String {
+    format!("WINDSHEAR CAUTION: INCREASING PERF F1KM {f_factor_1km:+.2}")
 }
 
 /// Splits advisory text into STATUSTEXT messages and numbers the long ones.
@@ -238,7 +249,9 @@ pub fn cause_text(
     i: &Instruments,
 ) -> String {
     use shearguard_core::contract::detector::Trigger;
-    match trigger {
+    // The level and the F estimate follow the cause: "… | WARNING F1KM +0.110".
+    let level = format!("WARNING F1KM {:+.3}", i.f_factor_1km);
+    let cause: String = match trigger {
         Some(Trigger::EnergyLoss) => format!(
             "ENERGY LOSS {:+.1} KT/S",
             units::mps_to_kt(i.airspeed_rate_mps2)
@@ -250,7 +263,8 @@ pub fn cause_text(
         Some(Trigger::FFactorMean) => format!("F-FACTOR 1KM {:.3}", i.f_factor_1km),
         Some(Trigger::FFactorInstant) => "F-FACTOR SUSTAINED".into(),
         Some(Trigger::FixedTime) | None => "WARNING".into(),
-    }
+    };
+    format!("{cause} | {level}")
 }
 
 /// A step line, CRITICAL.

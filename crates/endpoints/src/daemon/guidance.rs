@@ -185,6 +185,7 @@ pub struct Guidance {
     text: StatusTextEncoder,
     escape: Option<Escape>,
     degraded_reported: bool,
+    caution: bool,
     commanding: bool,
     rc: Option<Conventions>,
     last_named_s: Option<f64>,
@@ -289,6 +290,7 @@ impl Guidance {
             text: StatusTextEncoder::default(),
             escape: None,
             degraded_reported: false,
+            caution: false,
             commanding: false,
             last_named_s: None,
             first_tick_s: None,
@@ -692,6 +694,21 @@ impl Guidance {
             }
             advised = Some(targets);
         }
+        // The caution (increasing-performance shear), said once on entry; it clears at half
+        // the level (hysteresis) or when a warning takes over.
+        let armed = obs.height_m < self.cfg.detector.armed_below_m && verdict.is_open();
+        if self.escape.is_none() && armed && obs.f_factor_1km <= advisory::CAUTION_F_1KM {
+            if !self.caution {
+                self.caution = true;
+                let text = advisory::caution_text(obs.f_factor_1km);
+                self.say(&mut adv, MavSeverity::MAV_SEVERITY_WARNING, &text);
+            }
+        } else if self.escape.is_some()
+            || !armed
+            || obs.f_factor_1km > 0.5 * advisory::CAUTION_F_1KM
+        {
+            self.caution = false;
+        }
         // NAMED_VALUE_FLOAT at the advisory rate.
         let period = 1.0 / self.cfg.advisory_rate_hz;
         if self
@@ -700,8 +717,16 @@ impl Guidance {
         {
             self.last_named_s = Some(now_s);
             let state = if advised.is_some() { 2.0 } else { 0.0 };
+            let level = if advised.is_some() {
+                2.0
+            } else if self.caution {
+                1.0
+            } else {
+                0.0
+            };
             let mut values = vec![
                 (names::STATE, state),
+                (names::LEVEL, level),
                 (names::F, obs.f_factor),
                 (names::F_1KM, obs.f_factor_1km),
             ];

@@ -161,11 +161,13 @@ impl Handover {
             self.first = Some((t, self.state.trigger()));
         }
         let since = self.warning_since_s();
-        if since.is_some() && active.is_none() && self.escape_ended_s.is_none() {
-            if let Some(f) = self.flier.as_mut() {
-                f.engage_go_around(s);
-                self.escape_ended_s = Some(s.t_s);
-            }
+        if since.is_some()
+            && active.is_none()
+            && self.escape_ended_s.is_none()
+            && let Some(f) = self.flier.as_mut()
+        {
+            f.engage_go_around(s);
+            self.escape_ended_s = Some(s.t_s);
         }
         let c = escape.command(&ControlInput {
             obs,

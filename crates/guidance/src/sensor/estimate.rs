@@ -274,7 +274,7 @@ impl Estimator {
             aileron_rad: self.surfaces.position.aileron_rad,
             rudder_rad: self.surfaces.position.rudder_rad,
             f_factor: f_inst,
-            f_factor_1km: self.trail.mean(),
+            f_factor_1km: self.trail.mean_over_length(),
         };
         let finite = [
             obs.airspeed_rate_mps2,

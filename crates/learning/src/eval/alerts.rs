@@ -3,8 +3,9 @@
 //! Each case is flown **passively**: the scenario's approach mode (autopilot, pilot model, a
 //! go-around the scenario orders, the take-off climb) flies the whole episode with no escape,
 //! and both detectors watch the same instruments (the sensor model's observation, what the
-//! daemon would see): the daemon's default (the compensated energy-loss term) and the paper's
-//! trigger (`energy_loss = "airspeed-rate"`, [`DetectorConfig::paper`]). A warning's time
+//! daemon would see): the daemon's default thresholds (the compensated energy-loss term) and
+//! the paper's trigger (`energy_loss = "airspeed-rate"`, [`DetectorConfig::paper`]), both armed
+//! at the scenario's arming height (1,500 ft but in the paper scenarios, 700 m). A warning's time
 //! therefore does not depend on what an escape would have done after it.
 //!
 //! - **Nuisance** (a windshear-free suite): the share of cases with any warning, with its
@@ -134,6 +135,9 @@ pub fn alert_case(case: &SuiteCase) -> Result<AlertRow, CampaignError> {
             source: Box::new(source),
         }
     })?;
+    // Both at the scenario's arming height (the paper scenarios arm below 700 m: their
+    // encounter is flown above 1,500 ft), otherwise the daemon's thresholds.
+    let armed_below_m = sc.detector.armed_below_m;
     let mut quiet = sc.clone();
     quiet.encounter.warning_time_s = f64::INFINITY;
     let mut obs = Observer {
@@ -162,8 +166,22 @@ pub fn alert_case(case: &SuiteCase) -> Result<AlertRow, CampaignError> {
         .then_some(f.episode.end_time_s);
     Ok(AlertRow {
         case_id: case.id.clone(),
-        default: first_warning(sc.detector, &obs.seen, &heights),
-        paper: first_warning(DetectorConfig::paper(), &obs.seen, &heights),
+        default: first_warning(
+            DetectorConfig {
+                armed_below_m,
+                ..DetectorConfig::default()
+            },
+            &obs.seen,
+            &heights,
+        ),
+        paper: first_warning(
+            DetectorConfig {
+                armed_below_m,
+                ..DetectorConfig::paper()
+            },
+            &obs.seen,
+            &heights,
+        ),
         hazard_s,
         contact_s,
         peak_f_1km: f.episode.peak_f_factor_1km,

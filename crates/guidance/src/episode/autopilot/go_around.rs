@@ -111,6 +111,11 @@ impl Autopilot {
     /// Engage the go-around now (from the state `s`); a go-around in progress goes on.
     pub fn engage_go_around(&mut self, s: &Snapshot) {
         if self.go_around.is_none() {
+            // Bumpless from whatever flew until now (the escape's TOGA and pitch, or the
+            // approach's): the levers and the pitch command start where they are.
+            self.lever = s.actuators.throttle;
+            self.pitch_cmd_rad = s.euler.pitch_rad;
+            self.last_t_s = Some(s.t_s);
             self.go_around = Some(GoAround::new(s.t_s, self.configuration));
         }
     }

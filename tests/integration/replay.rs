@@ -91,8 +91,9 @@ fn command_config(output: &str) -> Config {
 fn short_log(tag: &str) -> (crate::util::TempDir, PathBuf, Vec<u64>) {
     let dir = temp_dir(tag);
     let p = dir.join("short.tlog");
-    // 4 s around the trigger (the 1-km mean F-factor of the downburst, about 24 s in).
-    let offsets = write_log(&p, 21.0, 25.0);
+    // 14 s up to the trigger (the 1-km mean F-factor of the downburst, about 24 s in): the
+    // detector's 1-km mean needs 1 km of track (about 13 s) of the log before it can fire.
+    let offsets = write_log(&p, 11.0, 25.0);
     (dir, p, offsets)
 }
 
@@ -102,7 +103,7 @@ fn replay_is_identical_at_max_and_ten_times() {
     let p_guided = p_manual.with_file_name("guided.tlog");
     write_log_in(
         &p_guided,
-        21.0,
+        11.0,
         25.0,
         shearguard::link::dialect::PlaneMode::PLANE_MODE_GUIDED,
     );
@@ -132,7 +133,7 @@ fn replay_is_identical_at_max_and_ten_times() {
             (a.records, a.ticks, a.autopilot_messages, a.named_values),
             (b.records, b.ticks, b.autopilot_messages, b.named_values)
         );
-        // Pacing: 4 s of log at 10x takes at least 0.4 s of wall time.
+        // Pacing: 14 s of log at 10x takes at least 1.4 s of wall time.
         assert!(b.wall_s >= 0.9 * a.duration_s / 10.0, "{b:?}");
         // The timeline has what the daemon would have done: degraded until the inputs are
         // complete, restored, the trigger, a CRITICAL advisory labelled as the procedure, and

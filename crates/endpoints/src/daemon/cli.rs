@@ -45,29 +45,9 @@ pub struct DaemonArgs {
 /// # Errors
 /// The configuration's error naming the file and field, or the service's.
 pub fn run(a: DaemonArgs) -> Result<ExitCode> {
-    use crate::daemon::config::{Config, RawConfig};
     use crate::daemon::notify::Notifier;
     use crate::daemon::service;
-    let text = std::fs::read_to_string(&a.config)
-        .with_context(|| format!("reading {}", a.config.display()))?;
-    let mut raw: RawConfig = toml::from_str(&text)
-        .map_err(|e| anyhow::anyhow!("{}: {}", a.config.display(), e.to_string().trim_end()))?;
-    if let Some(l) = a.link {
-        raw.link.address = l;
-    }
-    if let Some(t) = a.tlog {
-        raw.link.tlog = Some(t);
-    }
-    if a.mode.is_some() {
-        raw.guidance.mode = a.mode;
-    }
-    if a.controller.is_some() {
-        raw.guidance.controller = a.controller;
-    }
-    if a.sop.is_some() {
-        raw.guidance.sop = a.sop;
-    }
-    let cfg = Config::from_raw(raw, &a.config)?;
+    let cfg = read_config(&a)?;
     if a.check {
         service::check_files(&cfg)?;
         let g = crate::daemon::Guidance::load(cfg)?;
@@ -80,13 +60,87 @@ pub fn run(a: DaemonArgs) -> Result<ExitCode> {
         );
         return Ok(ExitCode::SUCCESS);
     }
-    service::init_logging(a.log_json);
+    let text = match &cfg.log.text {
+        Some(p) => Some(
+            crate::daemon::log::LogHandle::spawn("text", p, cfg.log.limits)
+                .with_context(|| format!("starting the text log {}", p.display()))?,
+        ),
+        None => None,
+    };
+    service::init_logging_to(a.log_json, text.clone());
     let notifier = Notifier::from_env();
-    let stats = service::run_blocking(cfg, &notifier)?;
+    let reread = Overrides::of(&a);
+    let reload: std::sync::Arc<
+        dyn Fn() -> Result<crate::daemon::Config, crate::daemon::ConfigError> + Send + Sync,
+    > = std::sync::Arc::new(move || reread.read());
+    let logs: Vec<_> = text.iter().cloned().collect();
+    let stats = service::run_blocking_with(cfg, &notifier, Some(reload), logs);
+    if let Some(t) = &text {
+        t.close(std::time::Duration::from_secs(2));
+    }
+    let stats = stats?;
     match stats.end {
         Some(service::ServiceEnd::LinkClosed) => {
             bail!("the link closed (its task ended); exiting for a restart")
         }
         _ => Ok(ExitCode::SUCCESS),
     }
+}
+
+/// The configuration file and the command line's overrides of it, to read it again (SIGHUP).
+#[derive(Debug, Clone)]
+struct Overrides {
+    config: PathBuf,
+    link: Option<String>,
+    tlog: Option<String>,
+    mode: Option<String>,
+    controller: Option<String>,
+    sop: Option<String>,
+}
+
+impl Overrides {
+    fn of(a: &DaemonArgs) -> Self {
+        Self {
+            config: a.config.clone(),
+            link: a.link.clone(),
+            tlog: a.tlog.clone(),
+            mode: a.mode.clone(),
+            controller: a.controller.clone(),
+            sop: a.sop.clone(),
+        }
+    }
+
+    /// Read, apply the overrides, validate.
+    fn read(&self) -> Result<crate::daemon::Config, crate::daemon::ConfigError> {
+        use crate::daemon::config::{Config, ConfigError, RawConfig};
+        let text = std::fs::read_to_string(&self.config).map_err(|cause| ConfigError::Read {
+            file: self.config.clone(),
+            cause,
+        })?;
+        let mut raw: RawConfig = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+            file: self.config.clone(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        if let Some(l) = &self.link {
+            raw.link.address.clone_from(l);
+        }
+        if let Some(t) = &self.tlog {
+            raw.link.tlog = Some(t.clone());
+        }
+        if self.mode.is_some() {
+            raw.guidance.mode.clone_from(&self.mode);
+        }
+        if self.controller.is_some() {
+            raw.guidance.controller.clone_from(&self.controller);
+        }
+        if self.sop.is_some() {
+            raw.guidance.sop.clone_from(&self.sop);
+        }
+        Config::from_raw(raw, &self.config)
+    }
+}
+
+/// Read the configuration with the command line's overrides.
+fn read_config(a: &DaemonArgs) -> Result<crate::daemon::Config> {
+    Overrides::of(a).read().map_err(|e| anyhow::anyhow!("{e}"))
 }

@@ -268,6 +268,11 @@ impl Pipeline {
         self.guidance.tick(&self.telemetry, now_s)
     }
 
+    /// Put `guidance` in place of the running one (a reload); the telemetry stays.
+    pub fn replace_guidance(&mut self, guidance: Guidance) -> Guidance {
+        std::mem::replace(&mut self.guidance, guidance)
+    }
+
     /// Shutting down: what to send last ([`Guidance::stop`]).
     pub fn stop(&mut self) -> Vec<MavMessage> {
         self.guidance.stop()
@@ -430,6 +435,10 @@ pub struct ServiceStats {
     pub link: Option<LinkStats>,
     /// The routing counters at the end (the daemon).
     pub routing: Option<shearguard_link::hub::HubStats>,
+    /// The logs' counters at the end (`tlog`, `text`), and the state changes said.
+    pub logs: std::collections::BTreeMap<&'static str, super::log::LogStats>,
+    /// SIGHUP reloads applied, refused and deferred (an escape in progress).
+    pub reloads: super::reload::ReloadCounters,
 }
 
 /// The loop's channels.
@@ -461,6 +470,8 @@ struct Loop {
     handback: Option<HandBack>,
     last_override: Option<shearguard_link::dialect::RC_CHANNELS_OVERRIDE_DATA>,
     rc_before: Option<shearguard_link::convert::RcChannels>,
+    extras: Extras,
+    pending_reload: Option<Box<super::reload::Reloaded>>,
 }
 
 impl Loop {
@@ -784,6 +795,103 @@ impl Loop {
         }
     }
 
+    /// Say `text` on STATUSTEXT at `severity`.
+    fn say(&mut self, severity: MavSeverity, text: &str) {
+        for m in self.pipeline.guidance.statustext(severity, text) {
+            if self.send(m) {
+                self.stats.advisories_sent += 1;
+            }
+        }
+    }
+
+    /// The logs' state changes, each said once (journal and STATUSTEXT); their counters.
+    fn poll_logs(&mut self) {
+        let logs = self.extras.logs.clone();
+        for l in &logs {
+            for e in l.take_events() {
+                let (severity, text) = super::log::notice(&e);
+                match &e {
+                    super::log::LogEvent::Stopped { reason, .. } => {
+                        warn!(log = l.name(), %reason, "{text} (guidance goes on)");
+                    }
+                    super::log::LogEvent::Resumed { lost, .. } => {
+                        info!(log = l.name(), lost_records = lost, "{text}");
+                    }
+                }
+                self.say(severity, &text);
+            }
+            self.stats.logs.insert(l.name(), l.stats());
+        }
+    }
+
+    /// A reloaded configuration (SIGHUP): refused with its error, deferred while an escape is
+    /// in progress, else applied.
+    fn on_reload(&mut self, r: super::reload::Reload) {
+        use super::reload;
+        let new = match r {
+            Err(e) => {
+                self.stats.reloads.refused += 1;
+                error!(error = %e.message, "configuration reload refused; the running one stays");
+                self.say(MavSeverity::MAV_SEVERITY_ERROR, &reload::refused_text(&e));
+                return;
+            }
+            Ok(n) => n,
+        };
+        if let Some(field) =
+            reload::restart_only_change(self.pipeline.guidance.config(), &new.config)
+        {
+            self.stats.reloads.refused += 1;
+            error!(
+                field,
+                "configuration reload refused: {field} changes only with a restart; the running one stays"
+            );
+            self.say(
+                MavSeverity::MAV_SEVERITY_ERROR,
+                &format!("WS RELOAD REFUSED: {field} NEEDS RESTART"),
+            );
+            return;
+        }
+        self.pending_reload = Some(new);
+        if !self.apply_pending_reload() {
+            self.stats.reloads.deferred += 1;
+            info!("configuration reload deferred until the escape ends");
+            self.say(
+                MavSeverity::MAV_SEVERITY_NOTICE,
+                "WS RELOAD DEFERRED: ESCAPE IN PROGRESS",
+            );
+        }
+    }
+
+    /// Apply a pending reload unless an escape is in progress; returns whether it did (or
+    /// there was none).
+    fn apply_pending_reload(&mut self) -> bool {
+        if self.pending_reload.is_none() {
+            return true;
+        }
+        if self.pipeline.guidance.is_commanding()
+            || self.state == GuidanceState::Warning
+            || self.handback.is_some()
+        {
+            return false;
+        }
+        let Some(new) = self.pending_reload.take() else {
+            return true;
+        };
+        let super::reload::Reloaded { config, guidance } = *new;
+        for l in &self.extras.logs {
+            l.set_limits(config.log.limits);
+        }
+        self.own_params = super::params::DaemonParams::new(&config);
+        self.pipeline.replace_guidance(guidance);
+        // The conventions read from the autopilot carry over to the new guidance.
+        self.rc_said = None;
+        self.sync_conventions();
+        self.stats.reloads.applied += 1;
+        info!(file = %config.file.display(), "configuration reloaded");
+        self.say(MavSeverity::MAV_SEVERITY_NOTICE, "WS CONFIG RELOADED");
+        true
+    }
+
     fn status_line(&self, link: &str) -> String {
         let state = match &self.state {
             GuidanceState::Nominal => "monitoring".to_string(),
@@ -811,6 +919,16 @@ fn describe(s: &LinkState) -> String {
     }
 }
 
+/// What the loop watches besides its link: the logs (their state changes said on STATUSTEXT
+/// and in the journal) and the SIGHUP reloads ([`super::reload`]).
+#[derive(Debug, Default)]
+pub struct Extras {
+    /// The logs written for the daemon.
+    pub logs: Vec<std::sync::Arc<super::log::LogHandle>>,
+    /// Reloaded configurations (or why one was refused), as SIGHUP brings them.
+    pub reload: Option<mpsc::Receiver<super::reload::Reload>>,
+}
+
 /// Run the loop until `shutdown` resolves or the input channel closes (see the module
 /// documentation). The caller has opened the link and sent READY.
 pub async fn run<I: Inbound>(
@@ -819,6 +937,19 @@ pub async fn run<I: Inbound>(
     notifier: &Notifier,
     shutdown: impl Future<Output = ()>,
 ) -> ServiceStats {
+    run_with(pipeline, io, notifier, shutdown, Extras::default()).await
+}
+
+/// [`run`] watching `extras` too.
+pub async fn run_with<I: Inbound>(
+    pipeline: Pipeline,
+    io: ServiceIo<I>,
+    notifier: &Notifier,
+    shutdown: impl Future<Output = ()>,
+    extras: Extras,
+) -> ServiceStats {
+    let mut extras = extras;
+    let mut reload_rx = extras.reload.take();
     let ServiceIo {
         mut incoming,
         outgoing,
@@ -856,6 +987,8 @@ pub async fn run<I: Inbound>(
         last_tick: None,
         last_telemetry_tick: None,
         period,
+        extras,
+        pending_reload: None,
     };
     let mut interval = tokio::time::interval(period);
     interval.set_missed_tick_behavior(MissedTickBehavior::Skip);
@@ -894,7 +1027,15 @@ pub async fn run<I: Inbound>(
                     lp.tick(Instant::now().saturating_duration_since(at));
                 }
             }
+            r = async { reload_rx.as_mut().expect("guarded").recv().await }, if reload_rx.is_some() => {
+                match r {
+                    Some(r) => lp.on_reload(r),
+                    None => reload_rx = None,
+                }
+            }
             _ = beat.tick() => {
+                lp.poll_logs();
+                lp.apply_pending_reload();
                 lp.poll_streams();
                 let hb = heartbeat(&lp.state);
                 if lp.send(hb) {
@@ -968,6 +1109,7 @@ pub async fn run<I: Inbound>(
     lp.stats.telemetry_rejected =
         lp.pipeline.telemetry.counters.non_finite + lp.pipeline.telemetry.counters.out_of_range;
     lp.stats.end = Some(end);
+    lp.poll_logs();
     lp.stats.rc_conventions_known = lp
         .params
         .as_ref()
@@ -1162,7 +1304,33 @@ pub async fn run_daemon(
     notifier: &Notifier,
     shutdown: impl Future<Output = ()>,
 ) -> Result<ServiceStats, DaemonError> {
-    let opts = link_options(&cfg)?;
+    run_daemon_with(cfg, notifier, shutdown, Extras::default()).await
+}
+
+/// [`run_daemon`] with `extras` (the text log, SIGHUP reloads); the `.tlog` (`link.tlog`) is
+/// written by a [`super::log::LogHandle`] of its own, rotated by `[log]`.
+///
+/// # Errors
+/// [`DaemonError`] when guidance or the link cannot start (before READY).
+pub async fn run_daemon_with(
+    cfg: Config,
+    notifier: &Notifier,
+    shutdown: impl Future<Output = ()>,
+    mut extras: Extras,
+) -> Result<ServiceStats, DaemonError> {
+    let mut opts = link_options(&cfg)?;
+    let tlog = match &cfg.tlog {
+        Some(p) => Some(
+            super::log::LogHandle::spawn("tlog", p, cfg.log.limits)
+                .map_err(DaemonError::Runtime)?,
+        ),
+        None => None,
+    };
+    if let Some(h) = &tlog {
+        opts.tlog = None;
+        opts.tlog_sink = Some(h.clone() as std::sync::Arc<dyn transport::TlogSink>);
+        extras.logs.insert(0, h.clone());
+    }
     let mode = cfg.mode;
     let mut links = vec![(cfg.link.clone(), opts)];
     for e in &cfg.extra_links {
@@ -1224,7 +1392,8 @@ pub async fn run_daemon(
         outgoing,
         state: Some(state),
     };
-    let mut stats = run(Pipeline::new(guidance), io, notifier, shutdown).await;
+    let logs = extras.logs.clone();
+    let mut stats = run_with(Pipeline::new(guidance), io, notifier, shutdown, extras).await;
     // The loop dropped its channels: the hub and the links send what is queued, flush the
     // .tlog and end.
     let deadline = Instant::now() + Duration::from_secs(5);
@@ -1236,6 +1405,14 @@ pub async fn run_daemon(
         &links.iter().map(|l| l.stats()).collect::<Vec<_>>(),
     ));
     stats.routing = Some(counters.snapshot());
+    if let Some(h) = &tlog
+        && !h.close(Duration::from_secs(2))
+    {
+        warn!("the .tlog's writer did not finish within 2 s");
+    }
+    for l in &logs {
+        stats.logs.insert(l.name(), l.stats());
+    }
     if let Some(l) = &stats.link {
         info!(
             frames_in = l.frames_in,
@@ -1282,6 +1459,21 @@ pub fn termination_signal() -> impl Future<Output = ()> {
 /// # Errors
 /// [`DaemonError`].
 pub fn run_blocking(cfg: Config, notifier: &Notifier) -> Result<ServiceStats, DaemonError> {
+    run_blocking_with(cfg, notifier, None, Vec::new())
+}
+
+/// [`run_blocking`] with SIGHUP reloads through `reload` (it reads and validates the file
+/// again, the command line's overrides applied; `None`: SIGHUP is ignored) and `logs` (the
+/// text log) watched.
+///
+/// # Errors
+/// [`DaemonError`].
+pub fn run_blocking_with(
+    cfg: Config,
+    notifier: &Notifier,
+    reload: Option<std::sync::Arc<dyn Fn() -> Result<Config, ConfigError> + Send + Sync>>,
+    logs: Vec<std::sync::Arc<super::log::LogHandle>>,
+) -> Result<ServiceStats, DaemonError> {
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -1289,23 +1481,61 @@ pub fn run_blocking(cfg: Config, notifier: &Notifier) -> Result<ServiceStats, Da
     rt.block_on(async {
         // Installed before READY (see `termination_signal`).
         let shutdown = termination_signal();
-        run_daemon(cfg, notifier, shutdown).await
+        let mut extras = Extras { logs, reload: None };
+        if let Some(read) = reload {
+            let (rx, task) = super::reload::on_hangup(read);
+            tokio::spawn(task);
+            extras.reload = Some(rx);
+        } else {
+            // SIGHUP's default action would kill the daemon: take it and say it is ignored.
+            let (rx, task) = super::reload::on_hangup(std::sync::Arc::new(|| {
+                Err(ConfigError::Invalid {
+                    file: "<none>".into(),
+                    field: "reload".into(),
+                    reason: "this daemon was started without a configuration file to reload".into(),
+                })
+            }));
+            tokio::spawn(task);
+            extras.reload = Some(rx);
+        }
+        run_daemon_with(cfg, notifier, shutdown, extras).await
     })
 }
 
 /// Install the `tracing` subscriber for the daemon: `RUST_LOG`-style filter (default `info`),
 /// to stderr (journald adds the time stamps, so none are printed), JSON lines when `json`.
 pub fn init_logging(json: bool) {
+    init_logging_to(json, None);
+}
+
+/// [`init_logging`], each line also to the rotated text log `text` (`[log] text`, with the
+/// time: a file has no journal to add it).
+pub fn init_logging_to(json: bool, text: Option<std::sync::Arc<super::log::LogHandle>>) {
     use tracing_subscriber::EnvFilter;
+    use tracing_subscriber::fmt::writer::MakeWriterExt;
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr)
         .with_target(false);
-    let _ = if json {
-        builder.json().without_time().try_init()
-    } else {
-        builder.without_time().with_ansi(false).try_init()
+    let _ = match (text, json) {
+        (Some(t), true) => builder
+            .with_writer(std::io::stderr.and(super::log::TextWriter(t)))
+            .json()
+            .try_init(),
+        (Some(t), false) => builder
+            .with_writer(std::io::stderr.and(super::log::TextWriter(t)))
+            .with_ansi(false)
+            .try_init(),
+        (None, true) => builder
+            .with_writer(std::io::stderr)
+            .json()
+            .without_time()
+            .try_init(),
+        (None, false) => builder
+            .with_writer(std::io::stderr)
+            .without_time()
+            .with_ansi(false)
+            .try_init(),
     };
 }
 

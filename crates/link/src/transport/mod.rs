@@ -143,6 +143,17 @@ impl Backoff {
     }
 }
 
+/// Where a link's `.tlog` records go when they are not written to a file by the link itself
+/// ([`LinkOptions::tlog_sink`]). Called on the link's task for every record: it must not block
+/// (queue the record and return).
+pub trait TlogSink: Send + Sync + std::fmt::Debug {
+    /// One record: the timestamp (µs since the Unix epoch, the link bits in its low 2 bits)
+    /// and the raw frame.
+    fn record(&self, timestamp_us: u64, frame: &[u8]);
+    /// The link asks for a flush (about once a second, and when it ends).
+    fn flush(&self) {}
+}
+
 /// Options of a link.
 #[derive(Debug, Clone)]
 pub struct LinkOptions {
@@ -154,6 +165,9 @@ pub struct LinkOptions {
     pub protocol: MavlinkVersion,
     /// Record every frame in and out here.
     pub tlog: Option<PathBuf>,
+    /// Or hand every record to this sink (a writer off the link's task, e.g. the daemon's
+    /// rotating log); used instead of `tlog` when both are set.
+    pub tlog_sink: Option<Arc<dyn TlogSink>>,
     /// Depth of the incoming queue (messages).
     pub incoming_capacity: usize,
     /// Depth of the outgoing queue (messages).
@@ -169,6 +183,7 @@ impl Default for LinkOptions {
             reconnect: Backoff::default(),
             protocol: MavlinkVersion::V2,
             tlog: None,
+            tlog_sink: None,
             incoming_capacity: 4096,
             outgoing_capacity: 1024,
             peer_timeout: UDP_PEER_TIMEOUT,
@@ -477,6 +492,7 @@ struct Core {
     protocol: MavlinkVersion,
     seqs: HashMap<(u32, u8), u8>,
     tlog: Option<TlogWriter<BufWriter<File>>>,
+    tlog_sink: Option<Arc<dyn TlogSink>>,
     incoming: mpsc::Sender<Incoming>,
     out_rx: mpsc::Receiver<(MavHeader, MavMessage)>,
     out_open: bool,
@@ -508,6 +524,9 @@ impl Core {
     }
 
     fn log(&mut self, timestamp_us: u64, frame: &[u8]) {
+        if let Some(s) = &self.tlog_sink {
+            s.record(timestamp_us, frame);
+        }
         if let Some(t) = &mut self.tlog
             && t.write_raw(timestamp_us, frame).is_err()
         {
@@ -517,6 +536,9 @@ impl Core {
     }
 
     fn flush(&mut self) {
+        if let Some(s) = &self.tlog_sink {
+            s.flush();
+        }
         if let Some(t) = &mut self.tlog
             && t.flush().is_err()
         {
@@ -643,7 +665,7 @@ impl Core {
 
     fn sent(&mut self, frame: &[u8]) {
         inc(&self.counters.frames_out);
-        if self.tlog.is_some() {
+        if self.tlog.is_some() || self.tlog_sink.is_some() {
             self.log(unix_time_us_now() | TLOG_LINK_SENT, frame);
         }
     }
@@ -789,7 +811,10 @@ pub(crate) async fn open_into(
         link: link.clone(),
         cause: source,
     };
-    let tlog = opts.tlog.as_deref().map(TlogWriter::create).transpose()?;
+    let tlog = match &opts.tlog_sink {
+        Some(_) => None,
+        None => opts.tlog.as_deref().map(TlogWriter::create).transpose()?,
+    };
     let (out_tx, out_rx) = mpsc::channel(opts.outgoing_capacity.max(1));
     let (route_tx, route_rx) = mpsc::channel(opts.outgoing_capacity.max(1));
     let (state_tx, state_rx) = watch::channel(LinkState::Connecting);
@@ -805,6 +830,7 @@ pub(crate) async fn open_into(
         protocol: opts.protocol,
         seqs: HashMap::new(),
         tlog,
+        tlog_sink: opts.tlog_sink.clone(),
         incoming: in_tx,
         out_rx,
         out_open: true,

@@ -136,6 +136,8 @@ pub struct Config {
     pub gate: GateConfig,
     /// `guidance.forced_escape`.
     pub forced_escape: bool,
+    /// `[log]`.
+    pub log: crate::daemon::log::LogConfig,
 }
 
 impl Config {
@@ -243,6 +245,10 @@ impl Config {
             .as_deref()
             .map(|t| path_of("link.tlog", t))
             .transpose()?;
+        if let Some(why) = tlog.as_deref().and_then(crate::daemon::log::path_problem) {
+            return Err(bad("link.tlog", why));
+        }
+        let log = crate::daemon::log::LogConfig::from_raw(&raw.log, path)?;
         let mut extra_links = Vec::new();
         for (i, e) in raw.link.0.iter().enumerate().skip(1) {
             let f = |k: &str| format!("link[{i}].{k}");
@@ -682,6 +688,7 @@ impl Config {
             demand_rate_radps: demand_rate_dps.to_radians(),
             gate,
             forced_escape,
+            log,
             file: path.to_path_buf(),
             link,
             system_id,

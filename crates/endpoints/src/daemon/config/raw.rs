@@ -213,6 +213,9 @@ pub struct RawConfig {
     /// `[gate]`: when the aircraft counts as airborne.
     #[serde(default)]
     pub gate: RawGate,
+    /// `[log]`: rotation and limits of the `.tlog` and the text log.
+    #[serde(default)]
+    pub log: crate::daemon::log::RawLog,
 }
 
 /// Raw `[f_factor]`.

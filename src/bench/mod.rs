@@ -2,6 +2,7 @@
 
 pub mod daemon;
 pub mod routing;
+pub mod soak;
 
 use crate::scenario;
 use crate::sim::Outcome;

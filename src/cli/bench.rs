@@ -91,6 +91,29 @@ pub(crate) fn run(command: BenchCommand) -> Result<ExitCode> {
             },
             json,
         ),
+        BenchCommand::Soak {
+            hours,
+            seed,
+            fault_every,
+            out,
+            report,
+            json,
+        } => {
+            let mut o = shearguard::bench::soak::SoakOptions::new(hours * 3600.0, &out);
+            o.seed = seed;
+            o.random_faults_every_s = (fault_every > 0.0).then_some(fault_every);
+            let r = shearguard::bench::soak::run(&o).context("soak")?;
+            if let Some(p) = &report {
+                shearguard::fsutil::write_atomic(p, serde_json::to_string_pretty(&r)?.as_bytes())
+                    .with_context(|| format!("writing {}", p.display()))?;
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                shearguard::bench::soak::print(&r)?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         BenchCommand::Flood {
             to,
             rate,
@@ -260,6 +283,30 @@ pub(crate) enum BenchCommand {
         /// broadcasts.
         #[arg(long)]
         bystander: bool,
+        /// Print JSON only.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The daemon as a long-running service: vehicle + daemon + ground station at accelerated
+    /// time (paused-clock lockstep), encounters in turn, faults injected between the daemon
+    /// and the vehicle (loss, delay, duplicates, reordering, corruption, replays, cuts,
+    /// reboots); RSS, file descriptors, log bytes, warnings, command latency, recoveries.
+    Soak {
+        /// Simulated hours.
+        #[arg(long, default_value_t = 2.0)]
+        hours: f64,
+        /// Seed of the faults and the proxy.
+        #[arg(long, default_value_t = 23)]
+        seed: u64,
+        /// About one fault every this many simulated seconds (0: none).
+        #[arg(long, default_value_t = 60.0)]
+        fault_every: f64,
+        /// Output directory (the daemon's rotated .tlog set).
+        #[arg(long, default_value = "out/soak")]
+        out: PathBuf,
+        /// Write the report as JSON here too.
+        #[arg(long)]
+        report: Option<PathBuf>,
         /// Print JSON only.
         #[arg(long)]
         json: bool,

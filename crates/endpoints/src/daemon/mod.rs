@@ -21,6 +21,7 @@ pub mod notify;
 pub mod params;
 pub mod reload;
 pub mod replay;
+pub mod sequence;
 pub mod service;
 pub mod staleness;
 pub mod streams;

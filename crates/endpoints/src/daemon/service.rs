@@ -437,6 +437,9 @@ pub struct ServiceStats {
     pub routing: Option<shearguard_link::hub::HubStats>,
     /// The logs' counters at the end (`tlog`, `text`), and the state changes said.
     pub logs: std::collections::BTreeMap<&'static str, super::log::LogStats>,
+    /// The autopilot's frames by order: duplicates, late (reordered, replayed) and lost ones,
+    /// reboots (`daemon::sequence`).
+    pub order: super::sequence::OrderCounters,
     /// SIGHUP reloads applied, refused and deferred (an escape in progress).
     pub reloads: super::reload::ReloadCounters,
 }
@@ -472,6 +475,7 @@ struct Loop {
     rc_before: Option<shearguard_link::convert::RcChannels>,
     extras: Extras,
     pending_reload: Option<Box<super::reload::Reloaded>>,
+    order: super::sequence::OrderGuard,
 }
 
 impl Loop {
@@ -603,6 +607,18 @@ impl Loop {
     /// A received message into the telemetry ([`Pipeline::ingest`]: returns whether a
     /// telemetry tick is due) and, if it is the autopilot's, its stream and hand-back watch.
     fn receive(&mut self, r: &Received, now_s: f64) -> bool {
+        if self.is_autopilot(&r.header) {
+            use super::sequence::Verdict;
+            match self.order.check(&r.header, &r.message) {
+                Verdict::Accept | Verdict::Reboot => {}
+                v => {
+                    debug!(verdict = ?v, "autopilot frame dropped (order)");
+                    self.stats.order = self.order.counters;
+                    return false;
+                }
+            }
+            self.stats.order = self.order.counters;
+        }
         let complete = self.pipeline.ingest(&r.header, &r.message, now_s);
         if self.is_autopilot(&r.header) {
             self.watch_autopilot(&r.message);
@@ -989,6 +1005,7 @@ pub async fn run_with<I: Inbound>(
         period,
         extras,
         pending_reload: None,
+        order: super::sequence::OrderGuard::new(),
     };
     let mut interval = tokio::time::interval(period);
     interval.set_missed_tick_behavior(MissedTickBehavior::Skip);

@@ -96,10 +96,18 @@ pub(crate) fn run(command: BenchCommand) -> Result<ExitCode> {
             seed,
             fault_every,
             out,
+            max_bytes,
+            max_files,
+            total_bytes,
             report,
             json,
         } => {
             let mut o = shearguard::bench::soak::SoakOptions::new(hours * 3600.0, &out);
+            o.log = shearguard::daemon::log::LogLimits {
+                max_bytes,
+                max_files,
+                total_bytes,
+            };
             o.seed = seed;
             o.random_faults_every_s = (fault_every > 0.0).then_some(fault_every);
             let r = shearguard::bench::soak::run(&o).context("soak")?;
@@ -304,6 +312,15 @@ pub(crate) enum BenchCommand {
         /// Output directory (the daemon's rotated .tlog set).
         #[arg(long, default_value = "out/soak")]
         out: PathBuf,
+        /// The daemon's `[log] max_bytes` (bytes per .tlog file).
+        #[arg(long, default_value_t = 1 << 20)]
+        max_bytes: u64,
+        /// `[log] max_files`.
+        #[arg(long, default_value_t = 8)]
+        max_files: u32,
+        /// `[log] total_bytes`.
+        #[arg(long, default_value_t = 6 << 20)]
+        total_bytes: u64,
         /// Write the report as JSON here too.
         #[arg(long)]
         report: Option<PathBuf>,

@@ -9,6 +9,7 @@ mod distill_core;
 mod distill_sop;
 mod dynamics;
 mod envelope;
+mod faults;
 mod layers;
 mod link;
 mod mavlink;

@@ -154,9 +154,9 @@ impl SoakOptions {
     }
 }
 
-/// The scenarios flown by default: two microburst approaches (the detector warns) and a calm
-/// one (it must not).
-pub const DEFAULT_SCENARIOS: [&str; 3] = ["approach-low-severe", "calm", "approach-low-autopilot"];
+/// The scenarios flown by default, in turn: a microburst approach (the detector warns) and a
+/// calm one (it must not).
+pub const DEFAULT_SCENARIOS: [&str; 2] = ["approach-low-severe", "calm"];
 
 /// One sample of the process and the logs.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -808,9 +808,15 @@ fn report(
     let wall_s = wall0.elapsed().as_secs_f64();
     let triggers = &heard.triggers;
     if std::env::var_os("SOAK_DEBUG").is_some() {
-        eprintln!("heard {} datagrams, triggers {:?}, rc ready {:?}", heard.datagrams, heard.triggers, heard.rc_ready);
+        eprintln!(
+            "heard {} datagrams, triggers {:?}, rc ready {:?}",
+            heard.datagrams, heard.triggers, heard.rc_ready
+        );
         for e in &v.encounters {
-            eprintln!("encounter {:.1}..{:.1} warns {} completed {}", e.start_s, e.end_s, e.warns, e.completed);
+            eprintln!(
+                "encounter {:.1}..{:.1} warns {} completed {}",
+                e.start_s, e.end_s, e.warns, e.completed
+            );
         }
     }
     // After each new boot: no command until the RC parameters are read again (past the

@@ -262,7 +262,11 @@ pub async fn spawn(vehicle: SocketAddr, seed: u64) -> std::io::Result<Proxy> {
                         send(&a, &b, daemon, vehicle, d, &data).await;
                     }
                     // Behind what is still delayed: keep the order.
-                    None => queue.push_back(Pending { due: now, dir: d, data }),
+                    None => queue.push_back(Pending {
+                        due: now,
+                        dir: d,
+                        data,
+                    }),
                 }
             }
         }

@@ -304,6 +304,14 @@ impl Guidance {
         self.gate_closed
     }
 
+    /// The autopilot rebooted: what was accumulated about the flight before (the warning's
+    /// state, the hazard and rate estimates) no longer describes it.
+    pub fn on_autopilot_reboot(&mut self) {
+        self.reset_warning();
+        self.estimator.reset_hazard();
+        self.estimator.reset_rates();
+    }
+
     fn reset_warning(&mut self) {
         self.warning = WarningState::new(Warning::Detector(self.cfg.detector));
     }

@@ -8,7 +8,7 @@
 //!   one.
 //! - **A reboot** moves every clock back. A sample more than [`REBOOT_BACK_S`] behind the
 //!   newest is held as a reboot candidate and dropped, until [`REBOOT_CONFIRM`] such samples in
-//!   a row (each not older than the one before) confirm it: the newest times are reset and the
+//!   a row (each not older than the one before, no current sample between them) confirm it: the newest times are reset and the
 //!   confirming sample goes through (so the stream monitor sees the clock go back and the RC
 //!   conventions are read again). One replayed old frame among current ones is only ever a
 //!   candidate, and dropped (`late`).
@@ -127,11 +127,10 @@ impl OrderGuard {
                 self.candidate = Some((t, confirmed));
                 return Verdict::RebootCandidate;
             }
-            if self.candidate.is_some() && t >= newest_any - 1e-9 {
-                // A current sample after a lone old one: that one was a replay.
-                self.counters.late += u64::from(self.candidate.map_or(0, |c| c.1));
-                self.counters.reboot_candidates -= u64::from(self.candidate.map_or(0, |c| c.1));
-                self.candidate = None;
+            if let Some((_, n)) = self.candidate.take() {
+                // A current sample after old ones: those were replays, not a reboot.
+                self.counters.late += u64::from(n);
+                self.counters.reboot_candidates -= u64::from(n);
             }
             match self.newest_boot_s.get(&id) {
                 // The same sample again (a duplicated frame, or a resend): nothing new.

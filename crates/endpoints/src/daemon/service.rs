@@ -650,6 +650,7 @@ impl Loop {
         if let Some(streams::Action::Rebooted) = self.streams.on_message(id, boot, hb, now) {
             self.stats.autopilot_reboots += 1;
             warn!("autopilot rebooted: streams and RC conventions asked again");
+            self.pipeline.guidance.on_autopilot_reboot();
             for t in self.pipeline.guidance.statustext(
                 MavSeverity::MAV_SEVERITY_WARNING,
                 "WS AUTOPILOT REBOOT: STREAMS, RC PARAMS RE-READ",

@@ -91,6 +91,37 @@ pub(crate) fn run(command: BenchCommand) -> Result<ExitCode> {
             },
             json,
         ),
+        BenchCommand::Soak {
+            hours,
+            seed,
+            fault_every,
+            out,
+            max_bytes,
+            max_files,
+            total_bytes,
+            report,
+            json,
+        } => {
+            let mut o = shearguard::bench::soak::SoakOptions::new(hours * 3600.0, &out);
+            o.log = shearguard::daemon::log::LogLimits {
+                max_bytes,
+                max_files,
+                total_bytes,
+            };
+            o.seed = seed;
+            o.random_faults_every_s = (fault_every > 0.0).then_some(fault_every);
+            let r = shearguard::bench::soak::run(&o).context("soak")?;
+            if let Some(p) = &report {
+                shearguard::fsutil::write_atomic(p, serde_json::to_string_pretty(&r)?.as_bytes())
+                    .with_context(|| format!("writing {}", p.display()))?;
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                shearguard::bench::soak::print(&r)?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         BenchCommand::Flood {
             to,
             rate,
@@ -272,6 +303,39 @@ pub(crate) enum BenchCommand {
         /// broadcasts.
         #[arg(long)]
         bystander: bool,
+        /// Print JSON only.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The daemon as a long-running service: vehicle + daemon + ground station at accelerated
+    /// time (paused-clock lockstep), encounters in turn, faults injected between the daemon
+    /// and the vehicle (loss, delay, duplicates, reordering, corruption, replays, cuts,
+    /// reboots); RSS, file descriptors, log bytes, warnings, command latency, recoveries.
+    Soak {
+        /// Simulated hours.
+        #[arg(long, default_value_t = 2.0)]
+        hours: f64,
+        /// Seed of the faults and the proxy.
+        #[arg(long, default_value_t = 23)]
+        seed: u64,
+        /// About one fault every this many simulated seconds (0: none).
+        #[arg(long, default_value_t = 60.0)]
+        fault_every: f64,
+        /// Output directory (the daemon's rotated .tlog set).
+        #[arg(long, default_value = "out/soak")]
+        out: PathBuf,
+        /// The daemon's `[log] max_bytes` (bytes per .tlog file).
+        #[arg(long, default_value_t = 1 << 20)]
+        max_bytes: u64,
+        /// `[log] max_files`.
+        #[arg(long, default_value_t = 8)]
+        max_files: u32,
+        /// `[log] total_bytes`.
+        #[arg(long, default_value_t = 6 << 20)]
+        total_bytes: u64,
+        /// Write the report as JSON here too.
+        #[arg(long)]
+        report: Option<PathBuf>,
         /// Print JSON only.
         #[arg(long)]
         json: bool,

@@ -11,6 +11,7 @@ mod distill_sop;
 mod dynamics;
 mod envelope;
 mod go_around;
+mod faults;
 mod layers;
 mod link;
 mod mavlink;

@@ -14,6 +14,11 @@ use std::path::Path;
 /// The recovery bound of every link fault and of a reboot, s (docs/daemon.md#faults).
 const RECOVERY_BOUND_S: f64 = 1.0;
 
+/// Simulated seconds for one whole encounter of approach-low-severe (its `duration_s`, 75 s
+/// since the go-around after the escape, plus the start): an encounter the soak counts must
+/// be completed.
+const ENCOUNTER_SIM_S: f64 = 80.0;
+
 /// One encounter of approach-low-severe (its warning at about 16.5 s) with `what` at `at_s` for
 /// `duration_s`, `sim_s` simulated seconds in all.
 fn fly_with(tag: &str, what: Injected, at_s: f64, duration_s: f64, sim_s: f64) -> SoakReport {
@@ -53,7 +58,13 @@ fn link(fault: Fault) -> Injected {
 
 #[test]
 fn lost_frames_are_counted_and_the_warning_still_comes() {
-    let r = fly_with("f-drop", link(Fault::Drop { p: 0.5 }), 12.0, 4.0, 45.0);
+    let r = fly_with(
+        "f-drop",
+        link(Fault::Drop { p: 0.5 }),
+        12.0,
+        4.0,
+        ENCOUNTER_SIM_S,
+    );
     assert!(r.proxy.dropped > 50, "{:?}", r.proxy);
     assert!(r.service.order.lost > 50, "{:?}", r.service.order);
     assert_eq!((r.warnings_raised, r.warnings_missed), (1, 0));
@@ -66,7 +77,7 @@ fn delayed_frames_keep_the_guidance() {
         link(Fault::Delay { delay_s: 0.3 }),
         12.0,
         4.0,
-        45.0,
+        ENCOUNTER_SIM_S,
     );
     assert!(r.proxy.delayed > 50);
     assert_eq!((r.warnings_raised, r.warnings_missed), (1, 0));
@@ -75,7 +86,13 @@ fn delayed_frames_keep_the_guidance() {
 #[test]
 fn duplicated_frames_are_dropped_and_never_warn_twice() {
     // Through the trigger and the escape.
-    let r = fly_with("f-dup", link(Fault::Duplicate { p: 0.5 }), 14.0, 10.0, 45.0);
+    let r = fly_with(
+        "f-dup",
+        link(Fault::Duplicate { p: 0.5 }),
+        14.0,
+        10.0,
+        ENCOUNTER_SIM_S,
+    );
     assert!(r.proxy.duplicated > 100);
     assert!(
         r.service.order.duplicates > 50,
@@ -92,7 +109,7 @@ fn reordered_frames_never_replace_newer_samples() {
         link(Fault::Reorder { p: 0.3 }),
         14.0,
         10.0,
-        45.0,
+        ENCOUNTER_SIM_S,
     );
     assert!(r.proxy.reordered > 50);
     assert!(r.service.order.late > 10, "{:?}", r.service.order);
@@ -106,7 +123,7 @@ fn corrupted_frames_are_counted_and_dropped() {
         link(Fault::Corrupt { p: 0.3 }),
         12.0,
         4.0,
-        45.0,
+        ENCOUNTER_SIM_S,
     );
     let l = r.service.link.expect("link counters");
     assert!(r.proxy.corrupted > 50);
@@ -136,7 +153,7 @@ fn replayed_frames_neither_warn_again_nor_look_like_a_reboot() {
 
 #[test]
 fn a_cut_link_is_recovered_and_the_warning_comes_after_it() {
-    let r = fly_with("f-cut", link(Fault::Cut), 11.0, 4.0, 45.0);
+    let r = fly_with("f-cut", link(Fault::Cut), 11.0, 4.0, ENCOUNTER_SIM_S);
     assert!(r.proxy.dropped > 100);
     assert!(r.service.degraded_ticks > 20, "degraded while cut");
     assert_eq!((r.warnings_raised, r.warnings_missed), (1, 0));
@@ -145,7 +162,13 @@ fn a_cut_link_is_recovered_and_the_warning_comes_after_it() {
 #[test]
 fn silent_telemetry_stops_commands_within_the_staleness_limit() {
     // In the escape: the daemon's commands still reach the vehicle, its telemetry does not.
-    let r = fly_with("f-silence", link(Fault::Silence), 20.0, 3.0, 45.0);
+    let r = fly_with(
+        "f-silence",
+        link(Fault::Silence),
+        20.0,
+        3.0,
+        ENCOUNTER_SIM_S,
+    );
     assert!(r.service.degraded_ticks > 15);
     assert_eq!(r.stale_commands, 0);
 }

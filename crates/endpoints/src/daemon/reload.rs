@@ -1,6 +1,6 @@
 //! Reloading the configuration on SIGHUP. The file is read, validated and everything it names
-//! loaded (the policy, the SOP, the signing keys: [`super::service::check_files`] and
-//! [`Guidance::load`]) off the loop, on tokio's blocking pool; the loop then
+//! loaded (the policy, the SOP, the signing keys: the service's `check_files` inside `read`,
+//! and [`Guidance::load`]) off the loop, on tokio's blocking pool; the loop then
 //!
 //! - **refuses** a file that does not pass, with its error (the field named) in the journal
 //!   and `WS RELOAD REFUSED: FIELD` on STATUSTEXT, and keeps the running configuration;
@@ -119,13 +119,12 @@ pub fn restart_only_change(old: &Config, new: &Config) -> Option<&'static str> {
 }
 
 /// Load a configuration for a reload: `read` gives it validated (the command line's overrides
-/// applied), then its files are checked and its guidance loaded.
+/// applied, the files it names checked), then its guidance is loaded.
 ///
 /// # Errors
 /// [`Refused`] with the error.
 pub fn load(read: &(dyn Fn() -> Result<Config, ConfigError> + Send + Sync)) -> Reload {
     let cfg = read().map_err(|e| Refused::from(&e))?;
-    super::service::check_files(&cfg).map_err(|e| Refused::from(&e))?;
     let guidance = Guidance::load(cfg.clone()).map_err(|e| Refused::from(&e))?;
     Ok(Box::new(Reloaded {
         config: cfg,

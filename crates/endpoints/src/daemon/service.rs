@@ -1501,7 +1501,15 @@ pub fn run_blocking_with(
         let shutdown = termination_signal();
         let mut extras = Extras { logs, reload: None };
         if let Some(read) = reload {
-            let (rx, task) = super::reload::on_hangup(read);
+            // The reload's file is read, validated and its files checked (`check_files`) off
+            // the loop; the reload module only loads the guidance it names.
+            let checked: std::sync::Arc<dyn Fn() -> Result<Config, ConfigError> + Send + Sync> =
+                std::sync::Arc::new(move || {
+                    let cfg = read()?;
+                    check_files(&cfg)?;
+                    Ok(cfg)
+                });
+            let (rx, task) = super::reload::on_hangup(checked);
             tokio::spawn(task);
             extras.reload = Some(rx);
         } else {

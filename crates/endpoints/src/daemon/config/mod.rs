@@ -11,6 +11,7 @@ use shearguard_link::signing::Signing;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+pub mod log;
 mod raw;
 mod values;
 pub use raw::*;
@@ -140,7 +141,7 @@ pub struct Config {
     /// `guidance.forced_escape`.
     pub forced_escape: bool,
     /// `[log]`.
-    pub log: crate::daemon::log::LogConfig,
+    pub log: self::log::LogConfig,
 }
 
 impl Config {
@@ -248,10 +249,10 @@ impl Config {
             .as_deref()
             .map(|t| path_of("link.tlog", t))
             .transpose()?;
-        if let Some(why) = tlog.as_deref().and_then(crate::daemon::log::path_problem) {
+        if let Some(why) = tlog.as_deref().and_then(self::log::path_problem) {
             return Err(bad("link.tlog", why));
         }
-        let log = crate::daemon::log::LogConfig::from_raw(&raw.log, path)?;
+        let log = self::log::LogConfig::from_raw(&raw.log, path)?;
         let mut extra_links = Vec::new();
         for (i, e) in raw.link.0.iter().enumerate().skip(1) {
             let f = |k: &str| format!("link[{i}].{k}");

@@ -216,7 +216,7 @@ pub struct RawConfig {
     pub gate: RawGate,
     /// `[log]`: rotation and limits of the `.tlog` and the text log.
     #[serde(default)]
-    pub log: crate::daemon::log::RawLog,
+    pub log: super::log::RawLog,
 }
 
 /// Raw `[f_factor]`.

@@ -3,7 +3,7 @@ use super::*;
 use shearguard_link::tlog::{TlogItem, TlogReader};
 use shearguard_link::{MavHeader, MavMessage, dialect};
 use std::io::{self, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};

@@ -11,43 +11,15 @@ and of intensity bins (the summary's bins: < 500 / 500-1000 / 1000-1500 / >= 150
 and phases where it survives fewer cases than the baseline, and the worst such deficit.
 """
 import csv
-import importlib.util
 import math
 import os
 import statistics
 import sys
 
 
-def _load_wilson():
-    # The Wilson interval of the README tables, from scripts/summary-table.py (one copy).
-    spec = importlib.util.spec_from_file_location(
-        "summary_table", os.path.join(os.path.dirname(os.path.abspath(__file__)), "summary-table.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.wilson
-
-
-wilson = _load_wilson()
-
-
-def height_band(r):
-    h = r["warning_height_m"]
-    if h == "":
-        return "no warning"
-    ft = float(h) / 0.3048
-    if ft < 500:
-        return "< 500 ft"
-    if ft < 1000:
-        return "500-1000 ft"
-    if ft < 1500:
-        return "1000-1500 ft"
-    return ">= 1500 ft"
-
-
-def intensity_bin(r):
-    lo = math.floor(float(r["max_downdraft_mps"]) / 5.0) * 5
-    return f"{lo}-{lo + 5} m/s"
-
+# One copy of the bins and the Wilson interval: scripts/compare.py's.
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from compare import height_band, intensity_bin, wilson  # noqa: E402
 
 AXES = [("height band", height_band), ("intensity", intensity_bin), ("phase", lambda r: r["phase"])]
 

@@ -187,26 +187,16 @@ pub async fn spawn(vehicle: SocketAddr, seed: u64) -> std::io::Result<Proxy> {
             let mut delay = None;
             match fault {
                 None => {}
-                Some(Fault::Drop { p }) => {
-                    if rng.random_bool(p.clamp(0.0, 1.0)) {
-                        out.clear();
-                    }
-                }
+                Some(Fault::Drop { p }) if rng.random_bool(p.clamp(0.0, 1.0)) => out.clear(),
                 Some(Fault::Cut) => out.clear(),
-                Some(Fault::Silence) => {
-                    if dir == Dir::ToDaemon {
-                        out.clear();
-                    }
-                }
+                Some(Fault::Silence) if dir == Dir::ToDaemon => out.clear(),
                 Some(Fault::Delay { delay_s }) => {
                     delay = Some(Duration::from_secs_f64(delay_s.max(0.0)));
                 }
-                Some(Fault::Duplicate { p }) => {
-                    if rng.random_bool(p.clamp(0.0, 1.0)) {
-                        let d = out[0].clone();
-                        out.push(d);
-                        lock(&st).counters.duplicated += 1;
-                    }
+                Some(Fault::Duplicate { p }) if rng.random_bool(p.clamp(0.0, 1.0)) => {
+                    let d = out[0].clone();
+                    out.push(d);
+                    lock(&st).counters.duplicated += 1;
                 }
                 Some(Fault::Reorder { p }) => {
                     if let Some(h) = held.take() {
@@ -216,28 +206,26 @@ pub async fn spawn(vehicle: SocketAddr, seed: u64) -> std::io::Result<Proxy> {
                         lock(&st).counters.reordered += 1;
                     }
                 }
-                Some(Fault::Corrupt { p }) => {
-                    if rng.random_bool(p.clamp(0.0, 1.0)) {
-                        let d = &mut out[0].1;
-                        if !d.is_empty() {
-                            let k = rng.random_range(0..d.len());
-                            d[k] ^= 1 << rng.random_range(0..8);
-                            lock(&st).counters.corrupted += 1;
-                        }
+                Some(Fault::Corrupt { p }) if rng.random_bool(p.clamp(0.0, 1.0)) => {
+                    let d = &mut out[0].1;
+                    if !d.is_empty() {
+                        let k = rng.random_range(0..d.len());
+                        d[k] ^= 1 << rng.random_range(0..8);
+                        lock(&st).counters.corrupted += 1;
                     }
                 }
-                Some(Fault::Replay { p, age_s }) => {
-                    if rng.random_bool(p.clamp(0.0, 1.0)) {
-                        let age = Duration::from_secs_f64(age_s.max(0.0));
-                        if let Some(h) = history
-                            .iter()
-                            .find(|h| h.1 == dir && now.duration_since(h.0) <= age)
-                        {
-                            out.push((h.1, h.2.clone()));
-                            lock(&st).counters.replayed += 1;
-                        }
+                Some(Fault::Replay { p, age_s }) if rng.random_bool(p.clamp(0.0, 1.0)) => {
+                    let age = Duration::from_secs_f64(age_s.max(0.0));
+                    if let Some(h) = history
+                        .iter()
+                        .find(|h| h.1 == dir && now.duration_since(h.0) <= age)
+                    {
+                        out.push((h.1, h.2.clone()));
+                        lock(&st).counters.replayed += 1;
                     }
                 }
+                // A fault whose draw (or direction) left this datagram alone.
+                Some(_) => {}
             }
             if !matches!(fault, Some(Fault::Reorder { .. }))
                 && let Some(h) = held.take()

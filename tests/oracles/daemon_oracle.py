@@ -28,7 +28,7 @@ RUN_S = 6.0
 
 def main():
     oc.require_binary()
-    with oc.udp_daemon("advisory", sysid=1, compid=1) as (proc, m):
+    with oc.udp_daemon("advisory", oc.PAPER_TRIGGER, sysid=1, compid=1) as (proc, m):
         run(m, proc)
 
 

@@ -36,6 +36,11 @@ PY = sys.executable
 SPEED = "1"
 
 
+def toml_value(v):
+    """A scenario's [detector] value as TOML: strings (`energy_loss`) quoted, numbers as floats."""
+    return f'"{v}"' if isinstance(v, str) else repr(float(v))
+
+
 def start(tmp, p1, p2=None):
     links = ["--link", f"udpin:127.0.0.1:{p1}"]
     if p2 is not None:
@@ -49,7 +54,7 @@ def start(tmp, p1, p2=None):
                            name="d.toml",
                            extra='[command]\noutput = "rc-override"\nmodes = ["MANUAL"]\n'
                                  '[detector]\n'
-                                 + "".join(f"{k} = {float(v)!r}\n" for k, v in det.items()))
+                                 + "".join(f"{k} = {toml_value(v)}\n" for k, v in det.items()))
     return veh, oc.daemon(cfg)
 
 

@@ -271,6 +271,12 @@ def terminate_all(procs, timeout: float = 5.0) -> None:
             print(f"{NAME}: cleanup: {e}", file=sys.stderr)
 
 
+# The paper's energy-loss trigger (the airspeed rate alone, at once): what the oracles that feed
+# synthetic telemetry with an airspeed loss test. The daemon's default is the inertially
+# compensated term, which needs the inertial data these feeds do not carry.
+PAPER_TRIGGER = '[detector]\nenergy_loss = "airspeed-rate"\nenergy_hold_s = 0.0\n'
+
+
 def daemon_config(directory, address: str, mode: str = "advisory", stream_rate_hz=0,
                   extra: str = "", name: str = "shearguard.toml") -> str:
     """Write a one-link daemon configuration into `directory` and return its path: `[link]`

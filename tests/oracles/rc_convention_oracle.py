@@ -64,7 +64,7 @@ def fly(rc2_reversed, stated_reversed=None):
     stated = ""
     if stated_reversed is not None:
         stated = f"[command.pwm.elevator]\nreversed = {str(stated_reversed).lower()}\n"
-    extra = f'[command]\noutput = "rc-override"\nsource = "autopilot"\nmodes = ["MANUAL"]\n{stated}'
+    extra = f'[command]\noutput = "rc-override"\nsource = "autopilot"\nmodes = ["MANUAL"]\n{stated}{oc.PAPER_TRIGGER}'
     with oc.udp_daemon("command", extra, sysid=1, compid=1) as (_, m):
         return run(m, params, names)
 

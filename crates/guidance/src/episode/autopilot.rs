@@ -289,18 +289,24 @@ impl Autopilot {
             }
             Phase::Takeoff => rwy.heading_rad,
         };
+        self.surfaces(&obs, heading_ref)
+    }
+
+    /// The lever as set and the surfaces that fly the pitch command on the heading
+    /// `heading_ref_rad`, wings level (shared by the approach modes and the go-around).
+    fn surfaces(&mut self, obs: &Observation, heading_ref_rad: f64) -> Controls {
         let p = &self.profile;
         Controls {
             throttle: self.lever,
             elevator_rad: self.hold.elevator_rad(
                 &self.loops,
-                &obs,
+                obs,
                 self.pitch_cmd_rad,
                 self.trim.elevator_rad,
                 &p.elevator,
             ),
-            aileron_rad: loops::aileron_rad(&self.loops, &obs, Some(heading_ref), &p.aileron),
-            rudder_rad: loops::rudder_rad(&self.loops, &obs, &p.rudder),
+            aileron_rad: loops::aileron_rad(&self.loops, obs, Some(heading_ref_rad), &p.aileron),
+            rudder_rad: loops::rudder_rad(&self.loops, obs, &p.rudder),
         }
     }
 }

@@ -238,17 +238,6 @@ impl Autopilot {
         self.lever = loops::ramp(lever_now, lever_target, lever_rate, dt);
         self.configuration = ga.configuration;
         self.last_t_s = Some(s.t_s);
-        Controls {
-            throttle: self.lever,
-            elevator_rad: self.hold.elevator_rad(
-                &self.loops,
-                &obs,
-                self.pitch_cmd_rad,
-                self.trim.elevator_rad,
-                &p.elevator,
-            ),
-            aileron_rad: loops::aileron_rad(&self.loops, &obs, Some(rwy_heading), &p.aileron),
-            rudder_rad: loops::rudder_rad(&self.loops, &obs, &p.rudder),
-        }
+        self.surfaces(&obs, rwy_heading)
     }
 }

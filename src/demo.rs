@@ -168,7 +168,7 @@ impl FlightSummary {
         Self {
             flown_by: flown_by.to_string(),
             outcome: outcome.label().into(),
-            survived: outcome == Outcome::Running,
+            survived: outcome.is_survival(),
             min_height_m: min(|s| s.height_m),
             min_airspeed_mps: min(|s| s.airspeed_mps),
             max_alpha_deg: rows

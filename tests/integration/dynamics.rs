@@ -29,6 +29,7 @@ fn free_config(ac: &Aircraft) -> SimConfig {
         crash_height_m: -1e9,
         stall_alpha_rad: 10.0,
         terminate_on_stall: false,
+        landing: None,
     };
     c
 }

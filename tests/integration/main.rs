@@ -12,6 +12,7 @@ mod dynamics;
 mod envelope;
 mod faults;
 mod go_around;
+mod landing;
 mod layers;
 mod link;
 mod mavlink;

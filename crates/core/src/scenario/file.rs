@@ -166,6 +166,13 @@ pub struct OutcomeFile {
     /// End the episode on a stall.
     #[serde(default = "default_true")]
     pub terminate_on_stall: bool,
+    /// Judge a ground contact on the runway by the landing rule
+    /// ([`crate::sim::LandingRule::b737_800`]): a touch-down within it is `landed`, any other
+    /// contact a crash. Default: on for an approach flown by an approach mode (`autopilot`,
+    /// `pilot`), which flares and touches down; off otherwise (the paper's rule, every ground
+    /// contact a crash). `true` needs an approach mode on an approach.
+    #[serde(default)]
+    pub landing: Option<bool>,
 }
 
 impl Default for OutcomeFile {
@@ -174,6 +181,7 @@ impl Default for OutcomeFile {
             crash_height_m: 0.0,
             stall_alpha_deg: None,
             terminate_on_stall: true,
+            landing: None,
         }
     }
 }

@@ -819,6 +819,7 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             .map(f64::to_radians)
             .unwrap_or(aircraft.profile.stall_alpha_rad),
         terminate_on_stall: file.outcome.terminate_on_stall,
+        landing: landing_rule(&file, path, &approach_plan)?,
     };
     check(
         path,
@@ -853,6 +854,33 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
         detector: file.detector,
         file,
     })
+}
+
+/// The landing rule of an approach flown by an approach mode (`[outcome] landing`, default on
+/// there and off elsewhere).
+fn landing_rule(
+    file: &ScenarioFile,
+    path: &Path,
+    plan: &ApproachPlan,
+) -> Result<Option<crate::sim::LandingRule>, ScenarioError> {
+    let can_land = plan.phase == approach::Phase::Approach && plan.mode != ApproachMode::TrimHeld;
+    match file.outcome.landing {
+        Some(true) if !can_land => Err(field_err(
+            path,
+            "outcome.landing",
+            "needs an approach flown by an approach mode (approach.phase = \"approach\", approach.mode = \"autopilot\" or \"pilot\")",
+        )),
+        Some(false) => Ok(None),
+        _ if !can_land => Ok(None),
+        _ => {
+            let r = &plan.runway;
+            Ok(Some(crate::sim::LandingRule::b737_800(
+                r.threshold_ne_m,
+                r.heading_rad,
+                r.length_m,
+            )))
+        }
+    }
 }
 
 /// The steady climb with the throttle at its maximum (take-off thrust) at `cond`'s airspeed and

@@ -37,6 +37,82 @@ pub struct OutcomeRules {
     pub stall_alpha_rad: f64,
     /// End the episode on a stall (the paper does: its P_violation terminates).
     pub terminate_on_stall: bool,
+    /// What a ground contact on the runway must satisfy to be a landing rather than a crash
+    /// (`None`, the paper's rule: every ground contact is a crash).
+    #[serde(default)]
+    pub landing: Option<LandingRule>,
+}
+
+/// A touch-down that counts as a landing ([`Outcome::Landed`]) rather than a crash: gear down,
+/// on the runway's paved surface, sink rate, pitch and bank within the aircraft's limits. Any
+/// other ground contact is a crash.
+///
+/// The limits of [`LandingRule::b737_800`] and their sources:
+/// - sink rate ≤ 3.05 m/s (10 ft/s): the limit descent velocity at the design landing weight
+///   that the landing gear is designed to absorb (14 CFR 25.473(a)(2); CS 25.473);
+/// - pitch 0…10°: nose-wheel-first below 0°; the 737-800 strikes its tail at about 10° of
+///   pitch with the main gear on the ground (Boeing 737 Flight Crew Training Manual,
+///   "Tail strike" pitch attitudes for the -800, 10–11° depending on strut extension: the
+///   lower one taken);
+/// - bank ≤ 6°: below the engine-nacelle / wing-tip ground-contact bank of the 737NG with the
+///   gear on the ground (about 8–9° with the struts compressed, same manual): an ESTIMATE
+///   with a margin;
+/// - on the runway: from the threshold to its far end, within half the runway width of the
+///   centreline (45 m: ICAO Annex 14 code letter C/D width).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LandingRule {
+    /// Runway threshold, north and east, m.
+    pub threshold_ne_m: [f64; 2],
+    /// Runway direction, rad true.
+    pub heading_rad: f64,
+    /// Runway length, m.
+    pub length_m: f64,
+    /// Half the runway width, m.
+    pub half_width_m: f64,
+    /// Largest sink rate at contact, m/s.
+    pub max_sink_mps: f64,
+    /// Pitch at contact, smallest and largest, rad.
+    pub pitch_range_rad: [f64; 2],
+    /// Largest |bank| at contact, rad.
+    pub max_abs_roll_rad: f64,
+}
+
+impl LandingRule {
+    /// The 737-800's limits (type docs) on a runway of `length_m` and 45 m width whose
+    /// threshold is at `threshold_ne_m`, direction `heading_rad`.
+    pub fn b737_800(threshold_ne_m: [f64; 2], heading_rad: f64, length_m: f64) -> Self {
+        Self {
+            threshold_ne_m,
+            heading_rad,
+            length_m,
+            half_width_m: 22.5,
+            max_sink_mps: crate::units::ft_to_m(10.0),
+            pitch_range_rad: [0.0, 10f64.to_radians()],
+            max_abs_roll_rad: 6f64.to_radians(),
+        }
+    }
+
+    /// Whether a ground contact at `position_ned_m` with sink rate `sink_mps` (positive down),
+    /// attitude `euler`, gear down or not, is a landing.
+    pub fn is_landing(
+        &self,
+        position_ned_m: &Vector3<f64>,
+        sink_mps: f64,
+        euler: &Euler,
+        gear_down: bool,
+    ) -> bool {
+        let (s, c) = self.heading_rad.sin_cos();
+        let dn = position_ned_m.x - self.threshold_ne_m[0];
+        let de = position_ned_m.y - self.threshold_ne_m[1];
+        let along = dn * c + de * s;
+        let cross = -dn * s + de * c;
+        gear_down
+            && (0.0..=self.length_m).contains(&along)
+            && cross.abs() <= self.half_width_m
+            && sink_mps <= self.max_sink_mps
+            && (self.pitch_range_rad[0]..=self.pitch_range_rad[1]).contains(&euler.pitch_rad)
+            && euler.roll_rad.abs() <= self.max_abs_roll_rad
+    }
 }
 
 /// Simulator configuration.
@@ -69,6 +145,7 @@ impl SimConfig {
                 crash_height_m: 0.0,
                 stall_alpha_rad: ac.profile.stall_alpha_rad,
                 terminate_on_stall: true,
+                landing: None,
             },
         }
     }
@@ -84,6 +161,9 @@ pub enum Outcome {
     Running,
     /// Height at or below the crash height.
     Crashed,
+    /// On the runway within the [`LandingRule`] (only where the rules have one: an approach
+    /// flown by an approach mode); an end of the episode that counts as surviving it.
+    Landed,
     /// α at or above the stall α.
     Stalled,
     /// The numerical solution became non-finite or left any physical bound (reported, never
@@ -97,13 +177,19 @@ impl Outcome {
         self != Outcome::Running
     }
 
+    /// Whether the aircraft came through intact: flying at the time limit, or landed.
+    pub fn is_survival(self) -> bool {
+        matches!(self, Outcome::Running | Outcome::Landed)
+    }
+
     /// The one user-facing name of an outcome, on the terminal, in `--json`, in `metrics.csv`
-    /// and in figure titles: `survived`, `crashed`, `stalled`, `diverged` (serde writes the
-    /// same).
+    /// and in figure titles: `survived`, `crashed`, `landed`, `stalled`, `diverged` (serde
+    /// writes the same).
     pub fn label(self) -> &'static str {
         match self {
             Outcome::Running => "survived",
             Outcome::Crashed => "crashed",
+            Outcome::Landed => "landed",
             Outcome::Stalled => "stalled",
             Outcome::Diverged => "diverged",
         }
@@ -115,6 +201,7 @@ impl Outcome {
         [
             Outcome::Running,
             Outcome::Crashed,
+            Outcome::Landed,
             Outcome::Stalled,
             Outcome::Diverged,
         ]
@@ -456,7 +543,17 @@ impl Simulator {
         m.min_height_m = m.min_height_m.min(h);
         self.peaks.update(&eom::attitude(&self.x), m);
         if h <= self.config.rules.crash_height_m {
-            self.outcome = Outcome::Crashed;
+            let sink_mps = aux.velocity_ned_mps.z;
+            let euler = frames::euler_of(&eom::attitude(&self.x));
+            let gear_down = !self.configuration_state.gear_up;
+            self.outcome = match &self.config.rules.landing {
+                Some(rule)
+                    if rule.is_landing(&eom::position(&self.x), sink_mps, &euler, gear_down) =>
+                {
+                    Outcome::Landed
+                }
+                _ => Outcome::Crashed,
+            };
         }
         self.outcome
     }
@@ -545,7 +642,47 @@ fn f_factor_from_rates(
 
 #[cfg(test)]
 mod tests {
-    use super::Outcome;
+    use super::{LandingRule, Outcome};
+    use crate::frames::Euler;
+    use nalgebra::Vector3;
+
+    /// Each limit of the landing rule on its own: inside is a landing, just outside is not.
+    #[test]
+    fn landing_rule_limits_one_by_one() {
+        // A runway heading east (90°) from (100, 200), 3000 m.
+        let r = LandingRule::b737_800([100.0, 200.0], 90f64.to_radians(), 3000.0);
+        let att = |pitch_deg: f64, roll_deg: f64| Euler {
+            roll_rad: roll_deg.to_radians(),
+            pitch_rad: pitch_deg.to_radians(),
+            yaw_rad: 90f64.to_radians(),
+        };
+        let on = Vector3::new(110.0, 700.0, 0.0); // 500 m past, 10 m left of the centreline
+        assert!(r.is_landing(&on, 1.0, &att(4.0, 2.0), true));
+        assert!(!r.is_landing(&on, 1.0, &att(4.0, 2.0), false), "gear up");
+        assert!(r.is_landing(&on, 3.04, &att(4.0, 2.0), true));
+        assert!(
+            !r.is_landing(&on, 3.06, &att(4.0, 2.0), true),
+            "sink > 10 ft/s"
+        );
+        assert!(!r.is_landing(&on, 1.0, &att(-0.5, 2.0), true), "nose first");
+        assert!(
+            !r.is_landing(&on, 1.0, &att(10.5, 2.0), true),
+            "tail strike"
+        );
+        assert!(!r.is_landing(&on, 1.0, &att(4.0, -6.5), true), "bank");
+        let short = Vector3::new(100.0, 150.0, 0.0);
+        assert!(!r.is_landing(&short, 1.0, &att(4.0, 0.0), true), "short");
+        let long = Vector3::new(100.0, 3250.0, 0.0);
+        assert!(
+            !r.is_landing(&long, 1.0, &att(4.0, 0.0), true),
+            "past the end"
+        );
+        let side = Vector3::new(77.0, 700.0, 0.0); // 23 m left
+        assert!(
+            !r.is_landing(&side, 1.0, &att(4.0, 0.0), true),
+            "off the side"
+        );
+    }
 
     /// One name per outcome: the label, Display and serde agree; `running` is still read.
     #[test]
@@ -553,6 +690,7 @@ mod tests {
         for (o, name) in [
             (Outcome::Running, "survived"),
             (Outcome::Crashed, "crashed"),
+            (Outcome::Landed, "landed"),
             (Outcome::Stalled, "stalled"),
             (Outcome::Diverged, "diverged"),
         ] {

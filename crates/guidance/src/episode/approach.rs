@@ -69,6 +69,7 @@ pub struct Handover {
     state: WarningState,
     first: Option<(f64, Option<Trigger>)>,
     escape_ended_s: Option<f64>,
+    escape_in_command: bool,
 }
 
 impl Handover {
@@ -83,7 +84,13 @@ impl Handover {
             state: WarningState::new(warning),
             first: None,
             escape_ended_s: None,
+            escape_in_command: false,
         }
+    }
+
+    /// Whether the last commands were the escape controller's (not the approach mode's).
+    pub fn escape_in_command(&self) -> bool {
+        self.escape_in_command
     }
 
     /// When the escape ended (the detector's warning cleared) and the go-around took over, s.
@@ -173,9 +180,14 @@ impl Handover {
             obs,
             warning_since_s: since,
         });
-        match (&mut self.flier, since) {
-            (Some(f), None) => f.command(s),
-            (Some(f), Some(_)) if active.is_none() && self.escape_ended_s.is_some() => f.command(s),
+        let approach_mode = match (&self.flier, since) {
+            (Some(_), None) => true,
+            (Some(_), Some(_)) => active.is_none() && self.escape_ended_s.is_some(),
+            _ => false,
+        };
+        self.escape_in_command = !approach_mode;
+        match &mut self.flier {
+            Some(f) if approach_mode => f.command(s),
             _ => c,
         }
     }

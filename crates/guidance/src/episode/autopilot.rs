@@ -12,6 +12,14 @@
 //! - **Localizer**: a heading command `ψ_c = ψ_rwy − atan(y / 1000 m) − y'·2 s/1000 m`
 //!   (|ψ_c − ψ_rwy| ≤ 30°) flown through the bank loop with the AFDS bank limit of 15°;
 //!   a yaw damper on the rudder.
+//! - **Flare** (below [`FLARE_HEIGHT_M`], latched): the vertical-speed command becomes the
+//!   exponential flare `ḣ_c = −h/τ − ḣ_td`, flown through the same path loop, with τ chosen so
+//!   that the command is continuous with the glideslope's nominal sink at the flare height
+//!   and the touch-down sink `ḣ_td` = 2 ft/s, plus the feed-forward `T_θ2 γ̇_c` of the ramp
+//!   in the path command (without it the loop lags the ramp by `γ̇_c/ω_γ`, ≈ 1.9 m/s of sink
+//!   at touch-down); the autothrottle retards to idle at
+//!   [`RETARD_HEIGHT_M`]. The episode judges the touch-down by the scenario's landing rule
+//!   (`shearguard_core::sim::LandingRule`).
 //! - **Autothrottle**: PI on the EAS error `throttle_c = throttle_trim + K_v e_V + K_vi ∫e_V`
 //!   with a thrust-lever rate limit of **0.08 per second** of the normalised lever (about
 //!   4°/s of thrust-lever angle over a 50° idle–TOGA travel; docs/envelope.md#approach-before-the-warning asks for "a few
@@ -71,7 +79,30 @@ pub struct AutopilotGains {
     pub speed_on_pitch_p: f64,
     /// Take-off: pitch per integrated EAS error, rad/m.
     pub speed_on_pitch_i: f64,
+    /// Flare: the height above the runway at which the glideslope gives way to the flare, m.
+    pub flare_height_m: f64,
+    /// Flare: the time constant of the exponential height decay, s.
+    pub flare_tau_s: f64,
+    /// Flare: the sink rate the flare aims to touch down with, m/s (positive down).
+    pub touchdown_sink_mps: f64,
+    /// Flare: the height at which the autothrottle retards to idle, m.
+    pub retard_height_m: f64,
+    /// The lift lag `T_θ2` at the trim, s (the flare's path-rate feed-forward).
+    pub lift_lag_s: f64,
 }
+
+/// Flare engagement height, m: 50 ft, where an autoland's flare mode engages (Boeing 737 FCOM,
+/// automatic flight: FLARE armed at 1,500 ft, engaged at about 50 ft radio altitude).
+pub const FLARE_HEIGHT_M: f64 = 15.24;
+/// Touch-down sink rate the flare aims at, m/s: 2 ft/s, a firm but normal touch-down (the
+/// exponential flare of Abzug & Larrabee's automatic landing and FAA AC 20-57A's autoland
+/// touch-down dispersion: typically 1–3 ft/s).
+pub const TOUCHDOWN_SINK_MPS: f64 = 0.61;
+/// The flare's path-loop gain over the approach's (module docs).
+pub const FLARE_PATH_GAIN: f64 = 2.0;
+/// Autothrottle retard height, m: 27 ft, the 737 autothrottle's RETARD during an autoland flare
+/// (Boeing 737 FCOM).
+pub const RETARD_HEIGHT_M: f64 = 8.23;
 
 impl AutopilotGains {
     /// The gains for `scenario`'s trim, from the linearised lift lag and the thrust available
@@ -109,6 +140,13 @@ impl AutopilotGains {
             lever_rate_per_s: 0.08,
             speed_on_pitch_p,
             speed_on_pitch_i: speed_on_pitch_p * omega_speed / 4.0,
+            flare_height_m: FLARE_HEIGHT_M,
+            // Continuous with the glideslope's nominal sink at the flare height.
+            flare_tau_s: FLARE_HEIGHT_M
+                / (v * sc.approach.runway.glideslope_rad.tan() - TOUCHDOWN_SINK_MPS).max(0.5),
+            touchdown_sink_mps: TOUCHDOWN_SINK_MPS,
+            retard_height_m: RETARD_HEIGHT_M,
+            lift_lag_s: t_theta2,
         }
     }
 }
@@ -139,6 +177,7 @@ pub struct Autopilot {
     last_cross_m: Option<f64>,
     go_around: Option<GoAround>,
     configuration: ConfigurationState,
+    flaring: bool,
 }
 
 impl Autopilot {
@@ -170,7 +209,13 @@ impl Autopilot {
             last_cross_m: None,
             go_around: None,
             configuration: ConfigurationState::LANDING,
+            flaring: false,
         }
+    }
+
+    /// Whether the approach has gone over from the glideslope to the flare.
+    pub fn flaring(&self) -> bool {
+        self.flaring
     }
 
     /// The thrust-lever position the autothrottle commands now.
@@ -238,9 +283,34 @@ impl Autopilot {
                     -g.max_vertical_speed_correction_mps,
                     g.max_vertical_speed_correction_mps,
                 );
-                let e_gamma = (vs_nominal + corr - s.vertical_speed_mps) / v;
-                let unclipped =
-                    self.trim_pitch_rad + g.path_p * e_gamma + g.path_i * self.path_integral;
+                // The flare: from the flare height the glideslope gives way to the exponential
+                // height decay ḣ_c = −h/τ − ḣ_td (latched), which touches down at ḣ_td.
+                self.flaring |= s.height_m <= g.flare_height_m;
+                let vs_cmd = if self.flaring {
+                    -s.height_m.max(0.0) / g.flare_tau_s - g.touchdown_sink_mps
+                } else {
+                    vs_nominal + corr
+                };
+                let e_gamma = (vs_cmd - s.vertical_speed_mps) / v;
+                // In the flare the path command is a ramp (γ̇_c = ḧ_c / V, ḧ_c = −ḣ/τ): the
+                // loop alone would lag it by γ̇_c/ω_γ (≈ 1.9 m/s of sink at touch-down);
+                // the feed-forward T_θ2·γ̇_c through the lift lag removes that lag.
+                let flare_ff = if self.flaring {
+                    g.lift_lag_s * (-s.vertical_speed_mps / g.flare_tau_s) / v
+                } else {
+                    0.0
+                };
+                // The flare's path loop is twice as fast (1 rad/s, still below the 1.4 rad/s
+                // pitch loop): 50 ft leave about 4 s.
+                let path_p = if self.flaring {
+                    FLARE_PATH_GAIN * g.path_p
+                } else {
+                    g.path_p
+                };
+                let unclipped = self.trim_pitch_rad
+                    + path_p * e_gamma
+                    + g.path_i * self.path_integral
+                    + flare_ff;
                 let [lo, hi] = g.pitch_limits_rad;
                 if (lo..=hi).contains(&unclipped) {
                     self.path_integral += e_gamma * dt;
@@ -251,12 +321,17 @@ impl Autopilot {
                     self.trim.throttle + g.speed_p * e_v + g.speed_i * self.speed_integral;
                 let at_stop = (unclipped_thr >= p.throttle_max && e_v > 0.0)
                     || (unclipped_thr <= p.throttle_min && e_v < 0.0);
-                if !at_stop {
+                let retard = self.flaring && s.height_m <= g.retard_height_m;
+                if !at_stop && !retard {
                     self.speed_integral += e_v * dt;
                 }
                 (
                     unclipped.clamp(lo, hi),
-                    unclipped_thr.clamp(p.throttle_min, p.throttle_max),
+                    if retard {
+                        p.throttle_min
+                    } else {
+                        unclipped_thr.clamp(p.throttle_min, p.throttle_max)
+                    },
                 )
             }
             Phase::Takeoff => {

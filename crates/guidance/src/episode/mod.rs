@@ -157,6 +157,14 @@ pub fn fly(
             (c, handover.configuration())
         },
     );
+    // A touch-down within the landing rule is a landing only while the approach mode flies
+    // (no warning, or after the escape): an escape that touches down has failed.
+    if episode.outcome == shearguard_core::sim::Outcome::Landed && handover.escape_in_command() {
+        episode.outcome = shearguard_core::sim::Outcome::Crashed;
+        if let Some(last) = episode.rows.last_mut() {
+            last.snapshot.outcome = episode.outcome;
+        }
+    }
     // The F the controller saw, per recorded row (rows are recorded at the control instants;
     // the final row, after the last decision, keeps the last one seen).
     if !seen_f.is_empty() {

@@ -250,7 +250,7 @@ pub struct Rollout {
 impl Rollout {
     /// Whether the episode ended without a violation.
     pub fn survived(&self) -> bool {
-        self.outcome == Outcome::Running
+        self.outcome.is_survival()
     }
 
     /// Sample times, s.

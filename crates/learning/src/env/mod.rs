@@ -398,9 +398,9 @@ pub struct EpisodeSummary {
 }
 
 impl EpisodeSummary {
-    /// Survived to the time limit.
+    /// Survived to the time limit, or landed.
     pub fn success(&self) -> bool {
-        self.outcome == Outcome::Running
+        self.outcome.is_survival()
     }
 }
 
@@ -697,6 +697,9 @@ impl Env {
                 break;
             }
         }
+        // From the takeover the agent flies the escape: a touch-down is a crash from here on
+        // (the landing rule judges only the approach mode's landings).
+        self.sim.config.rules.landing = None;
         self.observe();
         self.takeover_height_m = self.last_obs.height_m;
         self.takeover_t_s = self.last_snap.t_s;
@@ -782,9 +785,10 @@ impl Env {
     fn features(&self, outcome: Outcome) -> Features {
         let e = &self.cfg.errors;
         let o = &self.last_obs;
+        // A landing (the scenario's landing rule) ends the episode intact: not a violation.
         let violation = matches!(outcome, Outcome::Crashed | Outcome::Stalled)
             || o.alpha_rad >= e.violation_alpha_rad
-            || o.height_m <= self.sim.config.rules.crash_height_m;
+            || (o.height_m <= self.sim.config.rules.crash_height_m && outcome != Outcome::Landed);
         let flying = !outcome.is_terminal() && !violation;
         let (v_floor, h_safe) = if e.relative {
             (self.v_floor_mps, self.takeover_height_m)
@@ -889,7 +893,7 @@ impl Env {
     /// Summary of the current (usually finished) episode.
     pub fn summary(&self) -> EpisodeSummary {
         let m = &self.sim.metrics;
-        let failed = self.sim.outcome.is_terminal()
+        let failed = (self.sim.outcome.is_terminal() && !self.sim.outcome.is_survival())
             || self.last_obs.alpha_rad >= self.cfg.errors.violation_alpha_rad;
         let outcome = if self.sim.outcome.is_terminal() {
             self.sim.outcome

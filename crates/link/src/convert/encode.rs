@@ -84,6 +84,8 @@ pub fn heartbeat(s: &Snapshot, cfg: &EncoderConfig) -> HEARTBEAT_DATA {
         base_mode: plane_base_mode(cfg.mode, cfg.armed),
         system_status: match s.outcome {
             Outcome::Running => MavState::MAV_STATE_ACTIVE,
+            // On the runway, intact: MAVLink's "grounded and on standby".
+            Outcome::Landed => MavState::MAV_STATE_STANDBY,
             Outcome::Stalled => MavState::MAV_STATE_CRITICAL,
             Outcome::Crashed | Outcome::Diverged => MavState::MAV_STATE_EMERGENCY,
         },

@@ -203,7 +203,7 @@ pub fn parse_metrics_csv<R: BufRead>(
             "0" => false,
             s => return Err(err(n, format!("survived: `{s}` is not 0 or 1"))),
         };
-        if survived != (parsed == Outcome::Running) {
+        if survived != parsed.is_survival() {
             return Err(err(
                 n,
                 format!("survived = {} contradicts outcome `{outcome}`", f[11]),

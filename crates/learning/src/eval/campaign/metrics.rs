@@ -311,7 +311,7 @@ impl RunMetrics {
             turbulence_w20_kt: q(turb, "turbulence_w20_kt"),
             seed,
             outcome: outcome_name(ep.outcome).to_string(),
-            survived: ep.outcome == Outcome::Running,
+            survived: ep.outcome.is_survival(),
             end_time_s: q(ep.end_time_s, "end_time_s"),
             min_height_m: q(m.min_height_m, "min_height_m"),
             min_airspeed_mps: q(m.min_airspeed_mps, "min_airspeed_mps"),

@@ -28,6 +28,9 @@ pub struct SummaryRow {
     pub runs: usize,
     /// Runs survived.
     pub survived: usize,
+    /// Of those, runs that ended landed on the runway (the landing rule of an approach).
+    #[serde(default)]
+    pub landed: usize,
     /// Survival rate.
     pub survival_rate: f64,
     /// Its 95 % Wilson score interval.
@@ -55,6 +58,15 @@ pub struct SummaryRow {
     pub thrust_time_mean_s: Option<f64>,
 }
 
+/// The survived count of a summary table, with the landings among them in brackets.
+fn survived_cell(r: &SummaryRow) -> String {
+    if r.landed > 0 {
+        format!("{} ({} landed)", r.survived, r.landed)
+    } else {
+        r.survived.to_string()
+    }
+}
+
 impl SummaryRow {
     fn of(controller: &str, w: Option<f64>, rows: &[&RunMetrics]) -> Self {
         let runs = rows.len();
@@ -65,6 +77,7 @@ impl SummaryRow {
             max_downdraft_mps: w,
             runs,
             survived,
+            landed: rows.iter().filter(|r| r.outcome == "landed").count(),
             survival_rate: survived as f64 / runs.max(1) as f64,
             survival_ci95: wilson_interval(survived, runs, Z_95),
             min_height_mean_m: mean,
@@ -395,8 +408,9 @@ impl Summary {
         }
         let _ = writeln!(
             s,
-            "Survived = outcome `survived`: flying at the end of the episode (no crash, stall or divergence); \
-             CI = 95 % Wilson score interval. Heights are above the runway.\n"
+            "Survived = outcome `survived` (flying at the end of the episode: no crash, stall or divergence) \
+             or `landed` (a touch-down on the runway within the landing rule, docs/envelope.md#landing; \
+             their number in brackets); CI = 95 % Wilson score interval. Heights are above the runway.\n"
         );
         let _ = writeln!(
             s,
@@ -412,7 +426,7 @@ impl Summary {
                 s,
                 "| {c} | {w} | {} | {} | {:.1} % | [{:.1}, {:.1}] % | {:.1} | {:.1} | {:.1} | {} / {} / {} |",
                 r.runs,
-                r.survived,
+                survived_cell(r),
                 100.0 * r.survival_rate,
                 100.0 * r.survival_ci95[0],
                 100.0 * r.survival_ci95[1],
@@ -477,7 +491,7 @@ impl Summary {
                     "| {b} | {} | {} | {} | {:.1} % | [{:.1}, {:.1}] % | {:.1} | {:.1} | {} / {} / {} |",
                     r.controller,
                     r.runs,
-                    r.survived,
+                    survived_cell(r),
                     100.0 * r.survival_rate,
                     100.0 * r.survival_ci95[0],
                     100.0 * r.survival_ci95[1],

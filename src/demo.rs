@@ -23,7 +23,9 @@
 //! `OUT/demo.tlog` (every frame both ways at the vehicle's socket; timestamps are the
 //! simulated time after the run's start, so replay at 1× follows the flight), `OUT/assisted.csv`
 //! and `OUT/unassisted.csv` (10 Hz trajectories, the `simulate` columns), `OUT/demo.png` (height,
-//! airspeed, pitch, α and throttle of both flights), `OUT/summary.json`.
+//! airspeed, pitch, α and throttle of both flights), `OUT/summary.json`, and `OUT/daemon.toml`
+//! (the daemon's configuration as flown: `shearguard replay OUT/demo.tlog --config
+//! OUT/daemon.toml` raises the same alerts at the same times, tested).
 //!
 //! # Controllers
 //! With a policy file (`policies/ar-ppo.onnx` by default) the daemon runs `onnx:PATH`; when the
@@ -512,6 +514,23 @@ pub fn demo_daemon_toml(controller: &str, sop: Option<&Path>, sc: &Scenario) -> 
     )
 }
 
+/// The file name of the demo's daemon configuration in `OUT`.
+pub const DAEMON_TOML: &str = "daemon.toml";
+
+/// The demo daemon's configuration ([`demo_daemon_toml`]) as a file `shearguard replay
+/// --config` takes: the link is the demo's loopback socket, which a replay does not open, so a
+/// placeholder address stands in for it.
+pub fn replay_daemon_toml(controller: &str, sop: Option<&Path>, sc: &Scenario) -> String {
+    format!(
+        "# The daemon configuration `shearguard demo` flew {} with. Replay its log with\n\
+         #   shearguard replay demo.tlog --config daemon.toml\n\
+         # (the demo's link was a loopback socket; replay opens no link).\n\
+         [link]\naddress = \"udpin:127.0.0.1:14550\"\n{}",
+        sc.name,
+        demo_daemon_toml(controller, sop, sc)
+    )
+}
+
 /// A `[detector]` table with these thresholds.
 pub fn detector_toml(d: &crate::contract::detector::DetectorConfig) -> String {
     format!(
@@ -681,7 +700,22 @@ pub fn run(opts: &DemoOptions, on_event: &mut dyn FnMut(&str)) -> Result<DemoRep
         ip.episode.outcome,
         ip.warning_s,
     );
-    let mut files = vec![tlog];
+    // The daemon's configuration as flown (the loopback address aside), so that
+    // `shearguard replay OUT/demo.tlog --config OUT/daemon.toml` runs the same detector,
+    // guidance and advisory text on the recorded telemetry.
+    let daemon_cfg = opts.out.join(DAEMON_TOML);
+    // Absolute paths: the file is read from wherever the replay runs.
+    let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let replay_spec = match spec.strip_prefix("onnx:") {
+        Some(p) => format!("onnx:{}", abs(Path::new(p)).display()),
+        None => spec.clone(),
+    };
+    let replay_sop = sop.map(abs);
+    crate::fsutil::write_atomic(
+        &daemon_cfg,
+        replay_daemon_toml(&replay_spec, replay_sop.as_deref(), &sc).as_bytes(),
+    )?;
+    let mut files = vec![tlog, daemon_cfg];
     let csv = opts.out.join("assisted.csv");
     crate::fsutil::write_atomic_buffered(&csv, |w| run::write_csv(&rows_of(&flown.rows), w))?;
     files.push(csv);

@@ -379,3 +379,182 @@ fn sighup_reloads_refuses_bad_files_and_sigterm_stops_cleanly() {
     // The log directory was created; the .tlog is there.
     assert!(dir.join("logs/d.tlog").is_file());
 }
+
+/// What the daemon sent, in order, from its own `.tlog` (its frames: component 191): each
+/// STATUSTEXT (chunks joined) and the `ws_state` / `ws_level` NAMED_VALUE_FLOATs.
+#[derive(Debug, Clone, PartialEq)]
+enum Said {
+    Text(shearguard::link::dialect::MavSeverity, String),
+    Value(String, f32),
+}
+
+fn daemon_said(dir: &Path) -> Vec<Said> {
+    use shearguard::link::MavMessage;
+    let mut out = Vec::new();
+    let mut pending: std::collections::HashMap<u16, String> = Default::default();
+    for r in TlogReader::open(&dir.join("daemon.tlog"))
+        .unwrap()
+        .records()
+    {
+        let r = r.unwrap();
+        if r.frame.header.component_id != 191 {
+            continue;
+        }
+        match &r.frame.message {
+            MavMessage::STATUSTEXT(d) => {
+                let text = d.text.to_str().unwrap_or_default().to_string();
+                let short = text.len() < 50;
+                if d.id == 0 {
+                    out.push(Said::Text(d.severity, text));
+                } else {
+                    let e = pending.entry(d.id).or_default();
+                    e.push_str(&text);
+                    if short {
+                        out.push(Said::Text(d.severity, pending.remove(&d.id).unwrap()));
+                    }
+                }
+            }
+            MavMessage::NAMED_VALUE_FLOAT(d) => {
+                let n = d.name.to_str().unwrap_or_default();
+                if n == "ws_state" || n == "ws_level" {
+                    out.push(Said::Value(n.to_string(), d.value));
+                }
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+/// One encounter of `scenario` for `sim_s` simulated seconds with `what` at `at_s` for
+/// `duration_s`: the soak's report and what the daemon said.
+fn soak_with(
+    tag: &str,
+    scenario: &str,
+    sim_s: f64,
+    what: Injected,
+    at_s: f64,
+    duration_s: f64,
+) -> (SoakReport, Vec<Said>) {
+    let dir = temp_dir(tag);
+    let mut o = SoakOptions::new(sim_s, &dir);
+    o.scenarios = vec![scenario.into()];
+    o.random_faults_every_s = None;
+    o.log.max_bytes = 64 << 20;
+    o.log.total_bytes = 64 << 20;
+    o.schedule = vec![Scheduled {
+        at_s,
+        duration_s,
+        what,
+    }];
+    let r = soak::run(&o).unwrap();
+    assert_eq!(r.stale_commands, 0, "{tag}");
+    assert_eq!(r.warnings_repeated, 0, "{tag}");
+    assert_eq!(r.warnings_unexpected, 0, "{tag}");
+    (r, daemon_said(&dir))
+}
+
+fn position(said: &[Said], what: impl Fn(&str) -> bool) -> Vec<usize> {
+    (0..said.len())
+        .filter(|&k| matches!(&said[k], Said::Text(_, t) if what(t)))
+        .collect()
+}
+
+/// (a) and (c) of stale data in the warning: the telemetry silent for 3 s in the escape (the
+/// daemon's commands still reach the vehicle) neither clears the warning nor raises it again.
+/// Through the MAVLink loop and the fault proxy, from the daemon's own log: one trigger; the
+/// stale data said (ERROR, "WS GUIDANCE UNAVAILABLE: STALE …", then "WS DATA STALE: WINDSHEAR
+/// WARNING HELD"); `ws_state` 1 with `ws_level` 2 while stale; "WS GUIDANCE RESTORED" on fresh
+/// data; the clear only after it, and `ws_level` 2 from the trigger to the clear.
+#[test]
+fn silent_telemetry_in_the_warning_holds_it_and_says_the_data_are_stale() {
+    use shearguard::link::dialect::MavSeverity;
+    let (r, said) = soak_with(
+        "f-stale-hold",
+        "approach-low-severe",
+        ENCOUNTER_SIM_S,
+        link(Fault::Silence),
+        20.0,
+        3.0,
+    );
+    assert_eq!((r.warnings_raised, r.warnings_missed), (1, 0));
+    let trig = position(&said, |t| t.starts_with("WINDSHEAR ESCAPE"));
+    assert_eq!(trig.len(), 1, "{said:#?}");
+    let unavailable = position(&said, |t| t.starts_with("WS GUIDANCE UNAVAILABLE: STALE"));
+    let held = position(&said, |t| t == "WS DATA STALE: WINDSHEAR WARNING HELD");
+    let restored = position(&said, |t| t == "WS GUIDANCE RESTORED");
+    let clear = position(&said, |t| t.starts_with("WINDSHEAR CLEAR"));
+    assert_eq!((held.len(), clear.len()), (1, 1), "{said:#?}");
+    assert!(
+        unavailable.len() == 1 && restored.len() == 1,
+        "one stale period: {said:#?}"
+    );
+    let (t, u, h, re, c) = (trig[0], unavailable[0], held[0], restored[0], clear[0]);
+    assert!(t < u && u < h && h < re && re < c, "{t} {u} {h} {re} {c}");
+    assert!(matches!(
+        &said[h],
+        Said::Text(MavSeverity::MAV_SEVERITY_ERROR, _)
+    ));
+    // While stale: degraded state, the warning's level.
+    let between = &said[h..re];
+    let states: Vec<f32> = between
+        .iter()
+        .filter_map(|s| match s {
+            Said::Value(n, v) if n == "ws_state" => Some(*v),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        states.len() >= 4 && states.iter().all(|&v| v == 1.0),
+        "{between:#?}"
+    );
+    // From the trigger to the clear every level sent is the warning's.
+    assert!(
+        said[t..c].iter().all(|s| match s {
+            Said::Value(n, v) if n == "ws_level" => *v == 2.0,
+            _ => true,
+        }),
+        "{said:#?}"
+    );
+}
+
+/// (b) out-of-order and old frames in calm flight: frames reordered, then frames from 2 s back
+/// replayed, through the proxy for 20 s of the calm approach: no warning, no caution, no reboot
+/// seen, and the dropped frames said on STATUSTEXT (NOTICE, at most one per 10 s).
+#[test]
+fn reordered_and_replayed_frames_in_calm_flight_never_warn_and_are_said() {
+    use shearguard::link::dialect::MavSeverity;
+    for (tag, fault) in [
+        ("f-calm-reorder", Fault::Reorder { p: 0.3 }),
+        ("f-calm-replay", Fault::Replay { p: 0.3, age_s: 2.0 }),
+    ] {
+        // 38 s: calm's 40 s end with the harness's power cycle of the vehicle (a reboot).
+        let (r, said) = soak_with(tag, "calm", 38.0, link(fault), 10.0, 20.0);
+        // (The soak counts `calm` as a scenario that warns — its in-process reference flight
+        // reports a warning time — and an encounter cut short is not counted: the evidence
+        // here is what the daemon said.)
+        assert_eq!(r.warnings_raised, 0, "{tag}");
+        assert_eq!(r.service.autopilot_reboots, 0, "{tag}");
+        assert!(r.service.order.late > 10, "{tag}: {:?}", r.service.order);
+        assert!(
+            position(&said, |t| t.starts_with("WINDSHEAR")).is_empty(),
+            "{tag}: {said:#?}"
+        );
+        assert!(
+            said.iter()
+                .all(|s| !matches!(s, Said::Value(n, v) if n == "ws_level" && *v != 0.0)),
+            "{tag}"
+        );
+        let notices = position(&said, |t| t.starts_with("WS OLD TELEMETRY DROPPED: "));
+        assert!(
+            (1..=3).contains(&notices.len()),
+            "{tag}: 20 s of faults, one notice per 10 s at most: {said:#?}"
+        );
+        for k in notices {
+            assert!(matches!(
+                &said[k],
+                Said::Text(MavSeverity::MAV_SEVERITY_NOTICE, _)
+            ));
+        }
+    }
+}

@@ -254,3 +254,143 @@ fn bad_logs_are_refused_with_file_and_offset() {
     let stderr = exits_2(&dir, &["replay", s(&dir.join("missing.tlog"))]);
     assert!(stderr.contains("missing.tlog"), "{stderr}");
 }
+
+/// An alert as (time s, severity, text): the warning's trigger line (with its level and the
+/// 1-km F estimate), the caution, the clear.
+type Alert = (f64, String, String);
+
+fn is_alert(text: &str) -> bool {
+    text.starts_with("WINDSHEAR ")
+}
+
+/// The daemon's NAMED_VALUE_FLOATs in a demo `.tlog` as the vehicle received them: (time s
+/// since the first record, name, value) for `ws_level`, `ws_f`, `ws_f1km`, `ws_state`.
+fn received_values(tlog: &Path) -> Vec<(f64, String, f32)> {
+    let mut t0 = None;
+    let mut out = Vec::new();
+    for r in shearguard::link::TlogReader::open(tlog).unwrap().records() {
+        let r = r.unwrap();
+        let ts = r.timestamp_us & !3;
+        let t0 = *t0.get_or_insert(ts);
+        if r.link() == 3 || r.frame.header.component_id != 191 {
+            continue;
+        }
+        if let shearguard::link::MavMessage::NAMED_VALUE_FLOAT(d) = &r.frame.message {
+            let n = d.name.to_str().unwrap().to_string();
+            if ["ws_level", "ws_f", "ws_f1km", "ws_state"].contains(&n.as_str()) {
+                out.push(((ts - t0) as f64 * 1e-6, n, d.value));
+            }
+        }
+    }
+    out
+}
+
+/// Tolerance on an alert's time, live against replay: one 10 Hz tick, s.
+const ALERT_TIME_TOL_S: f64 = 0.1;
+/// Tolerance on an F estimate (`ws_f`, `ws_f1km`), live against replay (the same code on the
+/// same samples; the clocks differ by a constant offset, so rounding may differ).
+const F_TOL: f32 = 1e-3;
+
+/// The demo's `.tlog` replayed with the configuration the demo wrote (`OUT/daemon.toml`)
+/// raises the alerts the live daemon raised — the same count, order, level and text (the
+/// cause, the level and the F estimate are in it), each within one tick of the live time —
+/// and publishes the same `ws_level`, `ws_state` and F estimates. The default demo (a warning
+/// and its clear) and paper-severe (a caution first).
+#[test]
+fn a_replay_of_the_demo_tlog_raises_the_same_alerts() {
+    for scenario in [shearguard::demo::DEFAULT_SCENARIO, "paper-severe"] {
+        let dir = temp_dir(&format!("demo-replay-{scenario}"));
+        let opts = shearguard::demo::DemoOptions {
+            scenario: scenario.into(),
+            out: dir.join("out"),
+            ..Default::default()
+        };
+        let report = shearguard::demo::run(&opts, &mut |_| {}).unwrap();
+        let live: Vec<Alert> = report
+            .advisories
+            .iter()
+            .filter(|a| is_alert(&a.text))
+            .map(|a| (a.t_s, a.severity.clone(), a.text.clone()))
+            .collect();
+        // The demo's own story: a warning and its clear (and, on paper-severe, the caution
+        // before them).
+        let kinds: Vec<&str> = live
+            .iter()
+            .map(|a| a.2.split(':').next().unwrap())
+            .collect();
+        let want: &[&str] = if scenario == "paper-severe" {
+            &["WINDSHEAR CAUTION", "WINDSHEAR ESCAPE", "WINDSHEAR CLEAR"]
+        } else {
+            &["WINDSHEAR ESCAPE", "WINDSHEAR CLEAR"]
+        };
+        assert_eq!(kinds, want, "{scenario}: {live:#?}");
+        let tlog = opts.out.join("demo.tlog");
+        let cfg = Config::load(&opts.out.join(shearguard::demo::DAEMON_TOML)).unwrap();
+        let rp = replay::replay(&tlog, cfg, Speed::Max, false, |_| {}).unwrap();
+        let replayed: Vec<Alert> = rp
+            .events
+            .iter()
+            .filter(|e| e.kind == EventKind::Advisory && is_alert(&e.text))
+            .map(|e| (e.t_s, e.severity.unwrap().to_string(), e.text.clone()))
+            .collect();
+        assert_eq!(
+            live.len(),
+            replayed.len(),
+            "{scenario}: {live:#?}\n{replayed:#?}"
+        );
+        for (l, r) in live.iter().zip(&replayed) {
+            assert_eq!((&l.1, &l.2), (&r.1, &r.2), "{scenario}");
+            assert!(
+                (l.0 - r.0).abs() <= ALERT_TIME_TOL_S + 1e-9,
+                "{scenario}: live {} s, replay {} s: {}",
+                l.0,
+                r.0,
+                l.2
+            );
+        }
+        // The levels and F estimates on NAMED_VALUE_FLOAT: the live ones (from the log) are
+        // the replay's, value by value.
+        let got = received_values(&tlog);
+        // The log ends when the vehicle stops: what the replayed daemon published after the
+        // last record the vehicle received (its final tick) cannot be in it.
+        let end_s = got.last().map_or(0.0, |v| v.0);
+        let again: Vec<(f64, String, f32)> = rp
+            .values
+            .iter()
+            .filter(|v| v.t_s <= end_s + 1e-9)
+            .filter(|v| ["ws_level", "ws_f", "ws_f1km", "ws_state"].contains(&v.name.as_str()))
+            .map(|v| (v.t_s, v.name.clone(), v.value))
+            .collect();
+        assert!(got.len() > 100, "{scenario}: {}", got.len());
+        assert_eq!(
+            got.len(),
+            again.len(),
+            "{scenario}: live {:?} … {:?}\nreplay {:?} … {:?}",
+            &got[..12],
+            &got[got.len() - 12..],
+            &again[..12],
+            &again[again.len() - 12..]
+        );
+        for (l, r) in got.iter().zip(&again) {
+            assert_eq!(l.1, r.1, "{scenario} at {} s", l.0);
+            assert!((l.0 - r.0).abs() <= ALERT_TIME_TOL_S + 1e-9, "{l:?} {r:?}");
+            if l.1 == "ws_level" || l.1 == "ws_state" {
+                assert_eq!(l.2, r.2, "{scenario}: {l:?} {r:?}");
+            } else {
+                assert!((l.2 - r.2).abs() <= F_TOL, "{scenario}: {l:?} {r:?}");
+            }
+        }
+        // Both levels were published, and 2 only between the trigger and the clear.
+        let levels: Vec<f32> = got
+            .iter()
+            .filter(|v| v.1 == "ws_level")
+            .map(|v| v.2)
+            .collect();
+        assert!(levels.contains(&2.0), "{scenario}");
+        assert_eq!(
+            levels.contains(&1.0),
+            scenario == "paper-severe",
+            "{scenario}"
+        );
+    }
+}

@@ -55,6 +55,52 @@ pub fn caution_text(f_factor_1km: f64) -> String {
     format!("WINDSHEAR CAUTION: INCREASING PERF F1KM {f_factor_1km:+.2}")
 }
 
+/// The alert level (`ws_level`; docs/mavlink.md#alert-levels).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    /// Increasing-performance shear (headwind, updraft): `ws_level` 1.
+    Caution,
+    /// Windshear warning (the escape): `ws_level` 2.
+    Warning,
+}
+
+impl Level {
+    /// The `ws_level` value.
+    pub fn value(self) -> f64 {
+        match self {
+            Self::Caution => 1.0,
+            Self::Warning => 2.0,
+        }
+    }
+
+    /// Upper-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Caution => "CAUTION",
+            Self::Warning => "WARNING",
+        }
+    }
+}
+
+/// The line said (ERROR, one message of at most 50 bytes) when telemetry goes stale or invalid
+/// while an alert is in force: the alert is held, neither cleared nor raised again, until fresh
+/// data come back. `reason` is the degradation ([`super::staleness::Degradation`]'s text):
+/// "WS DATA STALE: WINDSHEAR WARNING HELD" (a missing or old sample) or "WS DATA INVALID: …".
+pub fn held_text(level: Level, reason: &str) -> String {
+    let what = if reason.starts_with("STALE") || reason.starts_with("NO ") {
+        "STALE"
+    } else {
+        "INVALID"
+    };
+    format!("WS DATA {what}: WINDSHEAR {} HELD", level.name())
+}
+
+/// The out-of-order notice (NOTICE, at most 50 bytes): `n` of the autopilot's frames came
+/// late (reordered or replayed, or an unconfirmed clock going back) and were dropped.
+pub fn old_frames_text(n: u64) -> String {
+    format!("WS OLD TELEMETRY DROPPED: {} OUT OF ORDER", n.min(99_999))
+}
+
 /// Splits advisory text into STATUSTEXT messages and numbers the long ones.
 #[derive(Debug, Clone)]
 pub struct StatusTextEncoder {

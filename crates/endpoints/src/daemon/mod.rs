@@ -19,6 +19,7 @@ pub mod handback;
 pub mod log;
 pub mod notify;
 pub mod params;
+pub mod pipeline;
 pub mod reload;
 pub mod replay;
 pub mod sequence;

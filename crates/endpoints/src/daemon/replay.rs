@@ -150,11 +150,24 @@ pub struct ReplaySummary {
     pub wall_s: f64,
 }
 
+/// A NAMED_VALUE_FLOAT the replayed daemon published.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedValue {
+    /// Log time, s since the first record.
+    pub t_s: f64,
+    /// The name (`ws_level`, `ws_f`, …).
+    pub name: String,
+    /// The value as sent.
+    pub value: f32,
+}
+
 /// A replay's result.
 #[derive(Debug, Clone)]
 pub struct Replay {
     /// The timeline.
     pub events: Vec<TimelineEvent>,
+    /// Every NAMED_VALUE_FLOAT published, in send order (the timeline only counts them).
+    pub values: Vec<NamedValue>,
     /// Counts.
     pub summary: ReplaySummary,
 }
@@ -283,6 +296,7 @@ struct Timeline {
     texts: TextAssembler,
     state: Option<GuidanceState>,
     named: u64,
+    values: Vec<NamedValue>,
 }
 
 impl Timeline {
@@ -321,8 +335,13 @@ impl Timeline {
             self.push(t_s, EventKind::Release, None, command_text(r));
         }
         for m in &out.advisories {
-            if matches!(m, MavMessage::NAMED_VALUE_FLOAT(_)) {
+            if let MavMessage::NAMED_VALUE_FLOAT(d) = m {
                 self.named += 1;
+                self.values.push(NamedValue {
+                    t_s,
+                    name: d.name.to_str().unwrap_or_default().to_string(),
+                    value: d.value,
+                });
             } else if let Some((sev, text)) = self.texts.push(m) {
                 self.push(t_s, EventKind::Advisory, Some(severity_name(sev)), text);
             }
@@ -354,6 +373,7 @@ pub fn replay(
         texts: TextAssembler::default(),
         state: None,
         named: 0,
+        values: Vec::new(),
     };
     let mut s = ReplaySummary::default();
     let wall0 = Instant::now();
@@ -432,6 +452,15 @@ pub fn replay(
             }
         }
         let h = record.frame.header;
+        // The daemon's order check first: what it would have dropped (late, replayed, an
+        // unconfirmed clock going back) is dropped here too.
+        use super::sequence::Verdict;
+        if !matches!(
+            pipeline.admit(&h, &record.frame.message),
+            Verdict::Accept | Verdict::Reboot
+        ) {
+            continue;
+        }
         let complete = pipeline.ingest(&h, &record.frame.message, now_s);
         if complete
             && tick_mode == TickMode::Telemetry
@@ -458,6 +487,7 @@ pub fn replay(
     s.wall_s = wall0.elapsed().as_secs_f64();
     Ok(Replay {
         events: tl.events,
+        values: tl.values,
         summary: s,
     })
 }

@@ -74,12 +74,11 @@
 
 use super::config::{CommandOutput, Config, ConfigError, Mode, RcSource, TickMode};
 use super::conventions::{ParamClient, ReadState};
-use super::guidance::{Guidance, GuidanceOutput, GuidanceState};
+use super::guidance::{Guidance, GuidanceState};
 use super::handback::{self, HandBack};
 use super::notify::Notifier;
 use super::streams::{self, StreamMonitor};
 use serde::Serialize;
-use shearguard_link::convert::{GeoOrigin, Telemetry, UpdateOutcome};
 use shearguard_link::dialect::{
     COMMAND_LONG_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavModeFlag, MavSeverity, MavState,
     MavType,
@@ -150,134 +149,7 @@ impl Inbound for (MavHeader, MavMessage) {
     }
 }
 
-/// The guidance inputs whose arrival completes a set (telemetry ticks).
-const INPUT_ATTITUDE: u8 = 1;
-const INPUT_AIR: u8 = 2;
-const INPUT_POSITION: u8 = 4;
-const INPUT_AOA: u8 = 8;
-const INPUT_ALL: u8 = INPUT_ATTITUDE | INPUT_AIR | INPUT_POSITION | INPUT_AOA;
-
-/// Counters of [`Pipeline::ingest`].
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
-pub struct IngestCounters {
-    /// Messages received.
-    pub messages: u64,
-    /// From the autopilot (the configured target system and component).
-    pub from_autopilot: u64,
-    /// From anyone else (not telemetry to us; ignored).
-    pub other_senders: u64,
-    /// Autopilot messages accepted into the telemetry.
-    pub accepted: u64,
-    /// Autopilot messages rejected (a non-finite or out-of-range value; nothing changed).
-    pub rejected: u64,
-}
-
-/// The loop's pure part: received messages → telemetry; ticks → guidance output.
-pub struct Pipeline {
-    guidance: Guidance,
-    telemetry: Telemetry,
-    origin_set: bool,
-    inputs_since_tick: u8,
-    last_tick_boot_s: Option<f64>,
-    /// Counters.
-    pub counters: IngestCounters,
-}
-
-impl Pipeline {
-    /// A pipeline around `guidance`.
-    pub fn new(guidance: Guidance) -> Self {
-        // The NED origin is taken from the first position report (home = where the aircraft
-        // reports its height from); until then any valid origin will do.
-        let origin = GeoOrigin::new(0.0, 0.0, 0.0).expect("a valid origin");
-        Self {
-            guidance,
-            telemetry: Telemetry::new(origin),
-            origin_set: false,
-            inputs_since_tick: 0,
-            last_tick_boot_s: None,
-            counters: IngestCounters::default(),
-        }
-    }
-
-    /// The guidance.
-    pub fn guidance(&self) -> &Guidance {
-        &self.guidance
-    }
-
-    /// The telemetry view.
-    pub fn telemetry(&self) -> &Telemetry {
-        &self.telemetry
-    }
-
-    /// Take one received message at local time `now_s`. Returns whether it completed a new set
-    /// of inputs at least 90 % of a period after the last tick's on the autopilot's clock
-    /// (ATTITUDE `time_boot_ms`, immune to the link's jitter; a clock going back, a reboot,
-    /// counts as new): a telemetry tick is due.
-    pub fn ingest(&mut self, header: &MavHeader, msg: &MavMessage, now_s: f64) -> bool {
-        self.counters.messages += 1;
-        let cfg = self.guidance.config();
-        if header.system_id != u32::from(cfg.target_system)
-            || header.component_id != cfg.target_component
-        {
-            self.counters.other_senders += 1;
-            return false;
-        }
-        self.counters.from_autopilot += 1;
-        let mut outcome = self.telemetry.update(msg, now_s);
-        if !self.origin_set
-            && outcome == UpdateOutcome::Accepted
-            && let (MavMessage::GLOBAL_POSITION_INT(_), Some(p)) =
-                (msg, self.telemetry.global_position)
-            && let Ok(o) = GeoOrigin::new(p.lat_deg, p.lon_deg, p.alt_amsl_m - p.height_m)
-        {
-            // Home below the first fix; decode the fix again about it.
-            self.origin_set = true;
-            self.telemetry.origin = o;
-            self.telemetry.counters.accepted -= 1;
-            outcome = self.telemetry.update(msg, now_s);
-        }
-        match outcome {
-            UpdateOutcome::Accepted => {
-                self.counters.accepted += 1;
-                self.inputs_since_tick |= match msg {
-                    MavMessage::ATTITUDE(_) => INPUT_ATTITUDE,
-                    MavMessage::VFR_HUD(_) => INPUT_AIR,
-                    MavMessage::GLOBAL_POSITION_INT(_) => INPUT_POSITION,
-                    MavMessage::AOA_SSA(_) => INPUT_AOA,
-                    _ => 0,
-                };
-            }
-            UpdateOutcome::Rejected(r) => {
-                self.counters.rejected += 1;
-                debug!(message = r.message, field = r.field, value = r.value, kind = ?r.kind, "telemetry rejected");
-            }
-            UpdateOutcome::Ignored => {}
-        }
-        if self.inputs_since_tick != INPUT_ALL {
-            return false;
-        }
-        let boot = self.telemetry.attitude.map(|a| a.time_boot_s);
-        !matches!((boot, self.last_tick_boot_s),
-            (Some(b), Some(l)) if b >= l && b - l < MIN_TICK_FRACTION * PERIOD_S - 1e-9)
-    }
-
-    /// One guidance tick at local time `now_s`.
-    pub fn tick(&mut self, now_s: f64) -> GuidanceOutput {
-        self.inputs_since_tick = 0;
-        self.last_tick_boot_s = self.telemetry.attitude.map(|a| a.time_boot_s);
-        self.guidance.tick(&self.telemetry, now_s)
-    }
-
-    /// Put `guidance` in place of the running one (a reload); the telemetry stays.
-    pub fn replace_guidance(&mut self, guidance: Guidance) -> Guidance {
-        std::mem::replace(&mut self.guidance, guidance)
-    }
-
-    /// Shutting down: what to send last ([`Guidance::stop`]).
-    pub fn stop(&mut self) -> Vec<MavMessage> {
-        self.guidance.stop()
-    }
-}
+pub use super::pipeline::{IngestCounters, Pipeline};
 
 /// The STATUSTEXT (severity, text) that says what the RC conventions' `state` allows
 /// (`source`: where the configuration takes them from; `own_system`: our system id, which
@@ -475,7 +347,6 @@ struct Loop {
     rc_before: Option<shearguard_link::convert::RcChannels>,
     extras: Extras,
     pending_reload: Option<Box<super::reload::Reloaded>>,
-    order: super::sequence::OrderGuard,
 }
 
 impl Loop {
@@ -609,15 +480,15 @@ impl Loop {
     fn receive(&mut self, r: &Received, now_s: f64) -> bool {
         if self.is_autopilot(&r.header) {
             use super::sequence::Verdict;
-            match self.order.check(&r.header, &r.message) {
+            let v = self.pipeline.admit(&r.header, &r.message);
+            self.stats.order = self.pipeline.order_counters();
+            match v {
                 Verdict::Accept | Verdict::Reboot => {}
                 v => {
                     debug!(verdict = ?v, "autopilot frame dropped (order)");
-                    self.stats.order = self.order.counters;
                     return false;
                 }
             }
-            self.stats.order = self.order.counters;
         }
         let complete = self.pipeline.ingest(&r.header, &r.message, now_s);
         if self.is_autopilot(&r.header) {
@@ -1006,7 +877,6 @@ pub async fn run_with<I: Inbound>(
         period,
         extras,
         pending_reload: None,
-        order: super::sequence::OrderGuard::new(),
     };
     let mut interval = tokio::time::interval(period);
     interval.set_missed_tick_behavior(MissedTickBehavior::Skip);

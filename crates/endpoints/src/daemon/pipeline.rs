@@ -1,13 +1,17 @@
 //! The daemon loop's pure part ([`Pipeline`]): received frames → the order check
 //! ([`super::sequence`]) → the telemetry; ticks → the guidance's output. No I/O: the service
-//! loop ([`super::service`]) and replay ([`super::replay`]) drive the same code.
+//! loop (`daemon::service`) and replay (`daemon::replay`) drive the same code.
 
 use super::guidance::{Guidance, GuidanceOutput};
-use super::service::{MIN_TICK_FRACTION, PERIOD_S};
 use serde::Serialize;
 use shearguard_link::convert::{GeoOrigin, Telemetry, UpdateOutcome};
 use shearguard_link::{MavHeader, MavMessage};
 use tracing::debug;
+
+/// The guidance period, s (10 Hz).
+pub const PERIOD_S: f64 = 0.1;
+/// With telemetry ticks, at least this fraction of the period separates two ticks.
+pub const MIN_TICK_FRACTION: f64 = 0.9;
 
 /// The guidance inputs whose arrival completes a set (telemetry ticks).
 const INPUT_ATTITUDE: u8 = 1;

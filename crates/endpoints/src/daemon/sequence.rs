@@ -8,7 +8,8 @@
 //!   one.
 //! - **A reboot** moves every clock back. A sample more than [`REBOOT_BACK_S`] behind the
 //!   newest is held as a reboot candidate and dropped, until [`REBOOT_CONFIRM`] such samples in
-//!   a row (each not older than the one before, no current sample between them) confirm it: the newest times are reset and the
+//!   a row (each at a later time than the one before — messages of the same instant count
+//!   once — and no current sample between them) confirm it: the newest times are reset and the
 //!   confirming sample goes through (so the stream monitor sees the clock go back and the RC
 //!   conventions are read again). One replayed old frame among current ones is only ever a
 //!   candidate, and dropped (`late`).
@@ -64,7 +65,8 @@ pub struct OrderCounters {
 pub struct OrderGuard {
     newest_boot_s: HashMap<u32, f64>,
     newest_any_s: Option<f64>,
-    candidate: Option<(f64, u32)>,
+    /// The reboot candidate: its latest time, s; the later instants seen; the frames held.
+    candidate: Option<(f64, u32, u32)>,
     last_seq: Option<u8>,
     last_msg: Option<MavMessage>,
     /// Counters.
@@ -112,9 +114,13 @@ impl OrderGuard {
         if let Some((id, t)) = boot_time_s(msg) {
             let newest_any = self.newest_any_s.unwrap_or(f64::NEG_INFINITY);
             if t < newest_any - REBOOT_BACK_S {
-                let confirmed = match self.candidate {
-                    Some((last, n)) if t >= last => n + 1,
-                    _ => 1,
+                // Only a later sample adds evidence: the messages of one instant (ATTITUDE,
+                // GLOBAL_POSITION_INT, SYSTEM_TIME … of one old datagram replayed whole) are one
+                // sample of the old clock, not three.
+                let (confirmed, frames) = match self.candidate {
+                    Some((last, n, f)) if t > last => (n + 1, f + 1),
+                    Some((last, n, f)) if t == last => (n, f + 1),
+                    _ => (1, 1),
                 };
                 if confirmed >= REBOOT_CONFIRM {
                     self.candidate = None;
@@ -124,10 +130,10 @@ impl OrderGuard {
                     self.take_seq(seq, msg);
                     return Verdict::Reboot;
                 }
-                self.candidate = Some((t, confirmed));
+                self.candidate = Some((t, confirmed, frames));
                 return Verdict::RebootCandidate;
             }
-            if let Some((_, n)) = self.candidate.take() {
+            if let Some((_, _, n)) = self.candidate.take() {
                 // A current sample after old ones: those were replays, not a reboot.
                 self.counters.late += u64::from(n);
                 self.counters.reboot_candidates -= u64::from(n);
@@ -162,5 +168,69 @@ impl OrderGuard {
         }
         self.last_seq = Some(seq);
         self.last_msg = Some(msg.clone());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shearguard_link::dialect::{ATTITUDE_DATA, GLOBAL_POSITION_INT_DATA, SYSTEM_TIME_DATA};
+
+    fn h(seq: u8) -> MavHeader {
+        MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: seq,
+        }
+    }
+
+    /// The time-stamped messages of one instant, as one datagram carries them.
+    fn instant(ms: u32) -> [MavMessage; 3] {
+        [
+            MavMessage::ATTITUDE(ATTITUDE_DATA {
+                time_boot_ms: ms,
+                ..Default::default()
+            }),
+            MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: ms,
+                ..Default::default()
+            }),
+            MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+                time_boot_ms: ms,
+                ..Default::default()
+            }),
+        ]
+    }
+
+    /// A replayed old datagram holding three time-stamped messages of one instant is not a
+    /// reboot (it was confirmed as one before: one replayed datagram cleared a warning); three
+    /// later samples of a new clock are.
+    #[test]
+    fn one_old_instant_is_not_a_reboot_three_later_ones_are() {
+        let mut g = OrderGuard::new();
+        let mut seq = 0u8;
+        let mut feed = |g: &mut OrderGuard, ms: u32| -> Vec<Verdict> {
+            instant(ms)
+                .iter()
+                .map(|m| {
+                    seq = seq.wrapping_add(1);
+                    g.check(&h(seq), m)
+                })
+                .collect()
+        };
+        for k in 0..30 {
+            feed(&mut g, 10_000 + 100 * k);
+        }
+        // 2 s old, whole: three candidates of one instant, no reboot; the current sample after
+        // them shows them to be replays.
+        let v = feed(&mut g, 10_900);
+        assert!(v.iter().all(|v| *v == Verdict::RebootCandidate), "{v:?}");
+        assert_eq!(feed(&mut g, 13_000)[0], Verdict::Accept);
+        assert_eq!(g.counters.reboots, 0);
+        assert_eq!(g.counters.late, 3);
+        // A reboot: the clock restarts and runs on.
+        let v: Vec<Verdict> = (0..3).flat_map(|k| feed(&mut g, 200 + 100 * k)).collect();
+        assert!(v.contains(&Verdict::Reboot), "{v:?}");
+        assert_eq!(g.counters.reboots, 1);
     }
 }

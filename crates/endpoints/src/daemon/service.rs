@@ -92,14 +92,11 @@ use tokio::sync::{mpsc, watch};
 use tokio::time::{Instant, MissedTickBehavior};
 use tracing::{debug, error, info, warn};
 
-/// The guidance period, s (10 Hz).
-pub const PERIOD_S: f64 = 0.1;
+pub use super::pipeline::{MIN_TICK_FRACTION, PERIOD_S};
 /// Our HEARTBEAT period, s.
 pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
 /// With telemetry ticks, the interval ticks when none has run for this many periods.
 pub const FALLBACK_PERIODS: f64 = 1.5;
-/// With telemetry ticks, at least this fraction of the period separates two ticks.
-pub const MIN_TICK_FRACTION: f64 = 0.9;
 /// MAVLink message ids the loop asks the autopilot to stream at `link.stream_rate_hz`: the
 /// guidance inputs (ATTITUDE, VFR_HUD, GLOBAL_POSITION_INT, AOA_SSA, WIND) and RC_CHANNELS
 /// (the hand-back's confirmation).

@@ -85,6 +85,14 @@ pub(crate) struct TrainArgs {
     /// Observation layout: instruments | paper | operational.
     #[arg(long, default_value = "instruments")]
     layout: String,
+    /// Observation history: the policy sees the layout's observation of the last SECONDS of
+    /// the escape stacked, newest first, one frame every `--history-stride-s` (the file records
+    /// it under `observation_history`). Default: none (the latest observation only).
+    #[arg(long, value_name = "SECONDS")]
+    history_s: Option<f64>,
+    /// The history's stride, s: a whole number of control periods (0.1 s).
+    #[arg(long, default_value_t = 0.5, requires = "history_s")]
+    history_stride_s: f64,
     /// Zero-shot scenario evaluated during training.
     #[arg(long, default_value = "paper-severe")]
     zero_shot: String,
@@ -449,6 +457,12 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
     if let Some(t) = a.thrust_rule.as_deref() {
         env.thrust_rule = t != "off";
         env.thrust_rule_all_heights = t == "on";
+    }
+    if let Some(span) = a.history_s {
+        env.history = Some(
+            shearguard::format::history::ObsHistory::from_span(span, a.history_stride_s)
+                .context("--history-s / --history-stride-s")?,
+        );
     }
     let cfg = TrainConfig {
         algorithm,

@@ -500,7 +500,7 @@ fn a_file_whose_thrust_is_the_rules_is_refused_bare() {
             &format!("onnx-bare:{}", rule.display()),
             &sc,
         )),
-        control::monitored_policy(&rule, &profile, RtaMode::Off)
+        control::monitored_policy(&rule, &profile, RtaMode::Off, 0.1)
             .map(|_| ())
             .unwrap_err()
             .to_string(),
@@ -513,12 +513,12 @@ fn a_file_whose_thrust_is_the_rules_is_refused_bare() {
     // Monitored, it flies (the thrust rule supplies the thrust).
     assert!(control::build_for(&spec, &sc).is_ok());
     assert!(control::build(&format!("rta:onnx-bare:{}", rule.display())).is_ok());
-    assert!(control::monitored_policy(&rule, &profile, RtaMode::On).is_ok());
+    assert!(control::monitored_policy(&rule, &profile, RtaMode::On, 0.1).is_ok());
     // A policy that commands its own thrust, and a file from before the key, fly bare.
     for name in [("policy.onnx", Some("policy")), ("legacy.onnx", None)] {
         let p = write(name.0, name.1);
         assert!(control::build_for(&format!("onnx-bare:{}", p.display()), &sc).is_ok());
-        assert!(control::monitored_policy(&p, &profile, RtaMode::Off).is_ok());
+        assert!(control::monitored_policy(&p, &profile, RtaMode::Off, 0.1).is_ok());
     }
     let bogus = write("bogus.onnx", Some("autothrottle"));
     let e = err(control::build(&format!("onnx-bare:{}", bogus.display())));

@@ -448,7 +448,8 @@ pub fn current_policy(
     // min/max took in every stall's last state and every exploration excursion (roll ±π,
     // 15–144 m/s on `ar-ppo-ops`) and checked almost nothing.
     let meta = export::metadata(&t.learner.cfg, name, &extra);
-    export::policy_net(&t.learner.agent, t.learner.cfg.env.layout, lo, hi, meta)
+    let env = &t.learner.cfg.env;
+    export::policy_net(&t.learner.agent, env.layout, env.history, lo, hi, meta)
 }
 
 /// Evaluate the greedy policy: `n` training draws (fixed seeds 1..=n, disjoint from the
@@ -472,6 +473,7 @@ pub fn evaluate(
     } else {
         crate::env::EnvConfig {
             layout: run_env.layout,
+            history: run_env.history,
             ..Default::default()
         }
     };

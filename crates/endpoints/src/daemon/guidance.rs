@@ -40,6 +40,7 @@
 
 use super::advisory::{self, Instruments, StatusTextEncoder, Step, StepLimits, names};
 use super::config::ConfigError;
+use super::config::DETECTOR_SAMPLE_PERIOD_S as PERIOD_S;
 use super::config::{CommandMode, CommandOutput, Config, ControllerSpec, Mode, RcSource};
 use super::conventions::{self, Conventions};
 use super::direct::{self, Target};
@@ -249,8 +250,14 @@ impl Guidance {
         let policy = match &cfg.controller {
             ControllerSpec::Procedure => None,
             ControllerSpec::Onnx(path) => Some(
-                shearguard_guidance::control::monitored_policy(path, &cfg.profile, cfg.rta)
-                    .map_err(|e| invalid("guidance.controller", e.to_string()))?,
+                // The daemon decides once per tick: a policy's history stride must be whole ticks.
+                shearguard_guidance::control::monitored_policy(
+                    path,
+                    &cfg.profile,
+                    cfg.rta,
+                    PERIOD_S,
+                )
+                .map_err(|e| invalid("guidance.controller", e.to_string()))?,
             ),
             // Any other spec: built here, bounded by the monitor as `guidance.rta` says.
             ControllerSpec::Spec(spec) => Some(
@@ -544,7 +551,7 @@ impl Guidance {
                     profile: p.clone(),
                     stick_shaker_alpha_rad: self.cfg.stick_shaker_alpha_rad,
                     stall_alpha_rad: p.stall_alpha_rad,
-                    control_period_s: 0.1,
+                    control_period_s: PERIOD_S,
                     seed: 0,
                     wind_seed: None,
                     phase: Default::default(),

@@ -88,6 +88,7 @@ pub fn build_for(
             return Some(
                 onnx_policy::OnnxPolicy::load(std::path::Path::new(args), None)
                     .and_then(|p| p.check_profile(&scenario.aircraft.profile).map(|_| p))
+                    .and_then(|p| p.check_period(scenario.control_period_s).map(|_| p))
                     .map(|p| Box::new(p) as Box<dyn Controller>)
                     .map_err(|e| onnx_error(spec, e)),
             );
@@ -305,12 +306,18 @@ pub fn policy_envelope(
         .map_err(|_| bad(format!("observation layout `{}`", net.layout)))?;
     match Envelope::from_metadata(layout, &net.metadata).map_err(|e| bad(e.to_string()))? {
         Some(e) => Ok(e),
-        None => Envelope::from_normalisation(layout, &net.obs_mean, &net.obs_var)
-            .map_err(|e| bad(e.to_string())),
+        // With history the envelope bounds the newest frame: the first `layout.len()` inputs.
+        None => Envelope::from_normalisation(
+            layout,
+            &net.obs_mean[..layout.len().min(net.obs_mean.len())],
+            &net.obs_var[..layout.len().min(net.obs_var.len())],
+        )
+        .map_err(|e| bad(e.to_string())),
     }
 }
 
-/// The policy file at `path` (its action bounds checked against `profile`) under the run-time
+/// The policy file at `path` (its action bounds checked against `profile`, its observation
+/// history's stride, if any, against the `control_period_s` it will be run at) under the run-time
 /// assurance monitor with its training envelope, in `mode` (`Off`: the bare policy's commands,
 /// bit for bit): what `onnx:PATH` builds, for callers that need the monitor's state (the daemon
 /// says its hand-overs on STATUSTEXT).
@@ -321,6 +328,7 @@ pub fn monitored_policy(
     path: &std::path::Path,
     profile: &shearguard_core::sim::aircraft::ActuatorProfile,
     mode: rta::RtaMode,
+    control_period_s: f64,
 ) -> Result<rta::Rta, ControllerError> {
     let spec = format!("onnx:{}", path.display());
     if mode == rta::RtaMode::Off {
@@ -328,6 +336,7 @@ pub fn monitored_policy(
     }
     let p = onnx_policy::OnnxPolicy::load(path, None)
         .and_then(|p| p.check_profile(profile).map(|_| p))
+        .and_then(|p| p.check_period(control_period_s).map(|_| p))
         .map_err(|e| onnx_error(&spec, e))?;
     let net = crate::format::onnx::read_onnx(path).map_err(|e| onnx_error(&spec, e))?;
     Ok(rta::Rta::new(Box::new(p), mode)

@@ -8,6 +8,7 @@
 //! the bounds of the aircraft's actuator profile) does not match is refused with an error naming
 //! the file, the field and both values.
 
+use crate::format::history::{ObsHistory, ObsStack, history_of, input_fields};
 use crate::format::obs::{ACTION_FIELDS, ObsLayout, action_bounds, controls_of};
 use crate::format::onnx::{
     ActionFieldMeta, ObservationLayoutMeta, action_layout_meta, observation_layout_meta,
@@ -18,6 +19,7 @@ use crate::onnx_runtime::PolicySession;
 use shearguard_core::contract::{ControlInput, Controller, EpisodeContext};
 use shearguard_core::sim::actuators::Controls;
 use shearguard_core::sim::aircraft::ActuatorProfile;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 fn mismatch(field: String, expected: impl ToString, found: impl ToString) -> PolicyError {
@@ -29,11 +31,38 @@ fn mismatch(field: String, expected: impl ToString, found: impl ToString) -> Pol
 }
 
 /// Check an `observation_layout` against the built-in layouts (and `expected`, if given);
-/// returns the layout.
+/// returns the layout. The fields must be the layout's own (a policy without history).
 ///
 /// # Errors
 /// [`PolicyError::Layout`] naming the first differing field.
 pub fn check_observation_layout(
+    meta: &ObservationLayoutMeta,
+    expected: Option<ObsLayout>,
+) -> Result<ObsLayout, PolicyError> {
+    let layout = layout_named(meta, expected)?;
+    check_fields(meta, layout, None)?;
+    Ok(layout)
+}
+
+/// Check a policy's observation inputs: its `observation_layout` against the built-in layouts
+/// (and `expected`, if given) and, if its metadata declares one, its `observation_history`
+/// ([`history_of`]); the fields must be every stacked input ([`input_fields`]). Returns the
+/// layout and the history.
+///
+/// # Errors
+/// [`PolicyError::Layout`] naming the key and the first differing field.
+pub fn check_observation_inputs(
+    meta: &ObservationLayoutMeta,
+    metadata: &BTreeMap<String, String>,
+    expected: Option<ObsLayout>,
+) -> Result<(ObsLayout, Option<ObsHistory>), PolicyError> {
+    let layout = layout_named(meta, expected)?;
+    let history = history_of(metadata, layout)?;
+    check_fields(meta, layout, history.as_ref())?;
+    Ok((layout, history))
+}
+
+fn layout_named(
     meta: &ObservationLayoutMeta,
     expected: Option<ObsLayout>,
 ) -> Result<ObsLayout, PolicyError> {
@@ -53,38 +82,47 @@ pub fn check_observation_layout(
             layout.name(),
         ));
     }
-    let fields = layout.fields();
-    for (i, want) in fields.iter().enumerate() {
+    Ok(layout)
+}
+
+fn check_fields(
+    meta: &ObservationLayoutMeta,
+    layout: ObsLayout,
+    history: Option<&ObsHistory>,
+) -> Result<(), PolicyError> {
+    let fields = input_fields(layout, history);
+    for (i, (name, unit)) in fields.iter().enumerate() {
         let Some(got) = meta.fields.get(i) else {
             return Err(mismatch(
                 format!("observation_layout.fields[{i}]"),
-                format!("`{}` ({})", want.name, want.unit),
+                format!("`{name}` ({unit})"),
                 "nothing (too few fields)",
             ));
         };
-        if got.name != want.name {
+        if &got.name != name {
             return Err(mismatch(
                 format!("observation_layout.fields[{i}].name"),
-                format!("`{}`", want.name),
+                format!("`{name}`"),
                 format!("`{}`", got.name),
             ));
         }
-        if got.unit != want.unit {
+        if got.unit != *unit {
             return Err(mismatch(
-                format!("observation_layout.fields[{i}].unit (`{}`)", want.name),
-                format!("`{}`", want.unit),
+                format!("observation_layout.fields[{i}].unit (`{name}`)"),
+                format!("`{unit}`"),
                 format!("`{}`", got.unit),
             ));
         }
     }
     if meta.fields.len() != fields.len() {
+        let with = history.map_or(String::new(), |h| format!(", {} frames", h.frames));
         return Err(mismatch(
             "observation_layout.fields".into(),
-            format!("{} fields ({} layout)", fields.len(), layout.name()),
+            format!("{} fields ({} layout{with})", fields.len(), layout.name()),
             format!("{} fields", meta.fields.len()),
         ));
     }
-    Ok(layout)
+    Ok(())
 }
 
 /// Check an `action_layout`'s names, units and order against [`ACTION_FIELDS`]; returns the
@@ -153,14 +191,19 @@ pub fn check_bounds(
     Ok(())
 }
 
-/// What both policy controllers share: the layout, the bounds, the episode and the buffer.
-#[derive(Debug)]
+/// What both policy controllers share: the layout and history, the bounds, the episode, the
+/// observation stack of the current escape and the buffer.
+#[derive(Debug, Clone)]
 struct Core {
     label: String,
     layout: ObsLayout,
+    history: Option<ObsHistory>,
     low: [f32; N_ACTIONS],
     high: [f32; N_ACTIONS],
     ctx: Option<EpisodeContext>,
+    stack: Option<ObsStack>,
+    /// The warning the stack belongs to (a new warning starts a new stack).
+    since_s: Option<f64>,
     obs: Vec<f32>,
 }
 
@@ -168,36 +211,58 @@ impl Core {
     fn new(
         label: String,
         layout: ObsLayout,
+        history: Option<ObsHistory>,
         low: [f32; N_ACTIONS],
         high: [f32; N_ACTIONS],
     ) -> Self {
         Self {
             label,
             layout,
+            history,
             low,
             high,
             ctx: None,
-            obs: vec![0.0; layout.len()],
+            stack: None,
+            since_s: None,
+            obs: vec![0.0; crate::format::history::input_len(layout, history.as_ref())],
         }
+    }
+
+    /// The stride against a control period (`Ok` without history).
+    fn check_period(&self, control_period_s: f64) -> Result<(), PolicyError> {
+        ObsStack::new(self.layout, self.history, control_period_s).map(drop)
     }
 
     fn reset(&mut self, ctx: &EpisodeContext) {
-        // The trait's reset cannot fail; `build_for` checks the profile before an episode, so
-        // reaching this is a caller that skipped the check (a campaign reports it per case).
+        // The trait's reset cannot fail; `build_for` checks the profile and the control period
+        // before an episode (the daemon at load), so reaching this is a caller that skipped the
+        // check (a campaign reports it per case).
         if let Err(e) = check_bounds(&self.low, &self.high, &ctx.profile) {
             panic!("{}: {e}", self.label);
         }
+        match ObsStack::new(self.layout, self.history, ctx.control_period_s) {
+            Ok(s) => self.stack = Some(s),
+            Err(e) => panic!("{}: {e}", self.label),
+        }
+        self.since_s = None;
         self.ctx = Some(ctx.clone());
     }
 
-    /// The observation vector, or the trim commands before the warning.
+    /// The observation vector (the stack of this escape's decisions), or the trim commands
+    /// before the warning. One call is one control period.
     fn observe(&mut self, i: &ControlInput) -> Result<&[f32], Controls> {
         let ctx = self.ctx.as_ref().expect("reset before command");
-        if i.warning_since_s.is_none() {
+        let stack = self.stack.as_mut().expect("reset before command");
+        let Some(since) = i.warning_since_s else {
+            self.since_s = None;
             return Err(ctx.trim);
+        };
+        if self.since_s != Some(since) {
+            stack.reset();
+            self.since_s = Some(since);
         }
-        self.layout
-            .write(&i.obs, ctx.initial_heading_rad, &mut self.obs);
+        stack.push(&i.obs, ctx.initial_heading_rad);
+        stack.write(&mut self.obs);
         Ok(&self.obs)
     }
 }
@@ -222,16 +287,23 @@ impl OnnxPolicy {
         let bytes = read_bytes(path)?;
         let in_file = |e: PolicyError| e.in_file(path);
         let meta = read_metadata(&bytes).map_err(in_file)?;
-        let layout = parse_observation_layout(&meta)
-            .and_then(|m| check_observation_layout(&m, expected_layout))
+        let (layout, history) = parse_observation_layout(&meta)
+            .and_then(|m| check_observation_inputs(&m, &meta, expected_layout))
             .map_err(in_file)?;
         let (low, high) = parse_action_layout(&meta)
             .and_then(|m| check_action_layout(&m))
             .map_err(in_file)?;
-        let session = PolicySession::from_bytes(&bytes, layout.len()).map_err(in_file)?;
+        let width = crate::format::history::input_len(layout, history.as_ref());
+        let session = PolicySession::from_bytes(&bytes, width).map_err(in_file)?;
         Ok(Self {
             path: path.to_path_buf(),
-            core: Core::new(format!("onnx:{}", path.display()), layout, low, high),
+            core: Core::new(
+                format!("onnx:{}", path.display()),
+                layout,
+                history,
+                low,
+                high,
+            ),
             session,
         })
     }
@@ -246,12 +318,28 @@ impl OnnxPolicy {
         self.core.layout
     }
 
+    /// The observation history (`None`: one frame).
+    pub fn history(&self) -> Option<ObsHistory> {
+        self.core.history
+    }
+
     /// Check the policy's action bounds against an actuator profile.
     ///
     /// # Errors
     /// [`PolicyError::File`] naming the file, the channel and both values.
     pub fn check_profile(&self, profile: &ActuatorProfile) -> Result<(), PolicyError> {
         check_bounds(&self.core.low, &self.core.high, profile).map_err(|e| e.in_file(&self.path))
+    }
+
+    /// Check the history's stride against the control period the policy will be run at (a
+    /// whole number of periods; always `Ok` without history).
+    ///
+    /// # Errors
+    /// [`PolicyError::File`] naming the file and `observation_history.stride_s`.
+    pub fn check_period(&self, control_period_s: f64) -> Result<(), PolicyError> {
+        self.core
+            .check_period(control_period_s)
+            .map_err(|e| e.in_file(&self.path))
     }
 
     /// The physical action for one observation vector.
@@ -289,33 +377,30 @@ impl Controller for OnnxPolicy {
 #[derive(Debug, Clone)]
 pub struct NetPolicy {
     net: PolicyNet,
-    layout: ObsLayout,
-    label: String,
-    ctx: Option<EpisodeContext>,
-    obs: Vec<f32>,
+    core: Core,
 }
 
 impl NetPolicy {
-    /// Wrap a network after checking its layouts (against `expected_layout` if given).
+    /// Wrap a network after checking its layouts and history (against `expected_layout` if
+    /// given).
     ///
     /// # Errors
     /// [`PolicyError::Invalid`] for a malformed network, [`PolicyError::Layout`] naming the
     /// first differing field.
     pub fn new(net: PolicyNet, expected_layout: Option<ObsLayout>) -> Result<Self, PolicyError> {
         net.validate()?;
-        let layout = check_observation_layout(&observation_layout_meta(&net), expected_layout)?;
+        let (layout, history) = check_observation_inputs(
+            &observation_layout_meta(&net),
+            &net.metadata,
+            expected_layout,
+        )?;
         check_action_layout(&action_layout_meta(&net))?;
         let label = match net.metadata.get("algorithm") {
             Some(a) if !a.is_empty() => format!("policy:{a}"),
             _ => "policy".to_string(),
         };
-        Ok(Self {
-            obs: vec![0.0; layout.len()],
-            net,
-            layout,
-            label,
-            ctx: None,
-        })
+        let core = Core::new(label, layout, history, net.action_low, net.action_high);
+        Ok(Self { net, core })
     }
 
     /// Load a policy file into Rust (the graph must be the one shearguard writes).
@@ -325,13 +410,13 @@ impl NetPolicy {
     pub fn load(path: &Path, expected_layout: Option<ObsLayout>) -> Result<Self, PolicyError> {
         let net = crate::format::onnx::read_onnx(path)?;
         let mut p = Self::new(net, expected_layout).map_err(|e| e.in_file(path))?;
-        p.label = format!("onnx:{}", path.display());
+        p.core.label = format!("onnx:{}", path.display());
         Ok(p)
     }
 
     /// The name in tables and legends.
     pub fn with_label(mut self, label: impl Into<String>) -> Self {
-        self.label = label.into();
+        self.core.label = label.into();
         self
     }
 
@@ -342,7 +427,12 @@ impl NetPolicy {
 
     /// The observation layout.
     pub fn layout(&self) -> ObsLayout {
-        self.layout
+        self.core.layout
+    }
+
+    /// The observation history (`None`: one frame).
+    pub fn history(&self) -> Option<ObsHistory> {
+        self.core.history
     }
 
     /// Check the network's action bounds against an actuator profile.
@@ -352,28 +442,30 @@ impl NetPolicy {
     pub fn check_profile(&self, profile: &ActuatorProfile) -> Result<(), PolicyError> {
         check_bounds(&self.net.action_low, &self.net.action_high, profile)
     }
+
+    /// Check the history's stride against a control period (see [`OnnxPolicy::check_period`]).
+    ///
+    /// # Errors
+    /// [`PolicyError::Layout`] naming `observation_history.stride_s`.
+    pub fn check_period(&self, control_period_s: f64) -> Result<(), PolicyError> {
+        self.core.check_period(control_period_s)
+    }
 }
 
 impl Controller for NetPolicy {
     fn name(&self) -> String {
-        self.label.clone()
+        self.core.label.clone()
     }
 
     fn reset(&mut self, ctx: &EpisodeContext) {
-        if let Err(e) = self.check_profile(&ctx.profile) {
-            panic!("{}: {e}", self.label);
-        }
-        self.ctx = Some(ctx.clone());
+        self.core.reset(ctx);
     }
 
     fn command(&mut self, i: &ControlInput) -> Controls {
-        let ctx = self.ctx.as_ref().expect("reset before command");
-        if i.warning_since_s.is_none() {
-            return ctx.trim;
+        match self.core.observe(i) {
+            Ok(obs) => controls_of(&self.net.forward(obs)),
+            Err(trim) => trim,
         }
-        self.layout
-            .write(&i.obs, ctx.initial_heading_rad, &mut self.obs);
-        controls_of(&self.net.forward(&self.obs))
     }
 }
 

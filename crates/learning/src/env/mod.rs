@@ -23,6 +23,7 @@ use shearguard_core::sim::actuators::Controls;
 use shearguard_core::sim::{Outcome, Simulator};
 use shearguard_core::wind::WindSum;
 use shearguard_core::wind::ffactor::TrailingMeanF;
+use shearguard_guidance::format::history::{ObsHistory, ObsStack};
 use shearguard_guidance::format::obs::{self, ObsLayout, action_bounds, to_physical};
 
 /// The privileged (true-state) vector's fields, in order, with their units: what
@@ -65,6 +66,14 @@ pub enum EnvError {
         seed: u64,
         /// Cause.
         cause: Box<ScenarioError>,
+    },
+    /// An observation history whose stride is not whole control periods of a drawn scenario.
+    #[error("scenario `{scenario}`: {cause}")]
+    History {
+        /// Scenario name.
+        scenario: String,
+        /// Cause.
+        cause: Box<shearguard_guidance::format::policy::PolicyError>,
     },
     /// A training checkpoint that does not fit.
     #[error("checkpoint: {0}")]
@@ -287,6 +296,10 @@ impl MetaObjective {
 pub struct EnvConfig {
     /// What the policy sees.
     pub layout: ObsLayout,
+    /// The observation history the policy sees stacked (`None`, the default: the latest
+    /// observation only), [`shearguard_guidance::format::history`].
+    #[serde(default)]
+    pub history: Option<ObsHistory>,
     /// The manual reward's error terms.
     pub errors: ErrorForms,
     /// The meta-objective (reported by every episode; used by AR-PPO).
@@ -333,6 +346,7 @@ impl Default for EnvConfig {
     fn default() -> Self {
         Self {
             layout: ObsLayout::Instruments,
+            history: None,
             errors: ErrorForms::default(),
             meta: MetaObjective::default(),
             warning_jitter_s: 0.0,
@@ -346,11 +360,17 @@ impl Default for EnvConfig {
 }
 
 impl EnvConfig {
+    /// The policy's input width: the layout's fields times the history's frames.
+    pub fn obs_len(&self) -> usize {
+        shearguard_guidance::format::history::input_len(self.layout, self.history.as_ref())
+    }
+
     /// The operational environment: `layout`, relative errors, the α margin term,
     /// the relative meta-objective, the detector's take-over and the thrust rule.
     pub fn operational(layout: ObsLayout) -> Self {
         Self {
             layout,
+            history: None,
             errors: ErrorForms::operational(),
             meta: MetaObjective::operational(),
             warning_jitter_s: 0.0,
@@ -441,6 +461,8 @@ pub struct Env {
     rta: Option<(shearguard_guidance::control::rta::Rta, GivenControls)>,
     /// The policy observation's time at the take-over, s (the monitor's warning time).
     takeover_obs_t_s: f64,
+    /// The policy's observations since the take-over, stacked as its history says.
+    stack: ObsStack,
 }
 
 /// The slot the monitor in the loop reads the agent's controls from.
@@ -529,6 +551,7 @@ impl Env {
             takeover_t_s: 0.0,
             rta: None,
             takeover_obs_t_s: 0.0,
+            stack: ObsStack::new(cfg.layout, None, 1.0).expect("no history"),
         };
         env.reset(0)?;
         Ok(env)
@@ -541,7 +564,7 @@ impl Env {
 
     /// Observation dimension.
     pub fn obs_len(&self) -> usize {
-        self.cfg.layout.len()
+        self.cfg.obs_len()
     }
 
     /// The encounter being flown.
@@ -602,6 +625,15 @@ impl Env {
             .unwrap_or(SHAKER_SPEED_OVER_VSR)
             * self.scenario.approach.speeds.v_sr_mps;
         self.seed = seed;
+        self.stack = ObsStack::new(
+            self.cfg.layout,
+            self.cfg.history,
+            self.scenario.control_period_s,
+        )
+        .map_err(|e| EnvError::History {
+            scenario: self.scenario.name.clone(),
+            cause: Box::new(e),
+        })?;
         self.wind = self.scenario.wind_field(None);
         self.sim = self.scenario.simulator(&self.wind);
         self.ctx = shearguard_guidance::episode::context(&self.scenario, seed);
@@ -701,6 +733,8 @@ impl Env {
         self.takeover_height_m = self.last_obs.height_m;
         self.takeover_t_s = self.last_snap.t_s;
         self.takeover_obs_t_s = self.policy_observation().t_s;
+        // The escape's first decision: the stack starts here (as the controllers' does).
+        self.push_frame();
         Ok(self.obs_vector())
     }
 
@@ -741,11 +775,17 @@ impl Env {
         v
     }
 
-    /// Write the current observation vector into `out`.
+    /// Write the current observation vector into `out` ([`Env::obs_len`] long: the
+    /// layout's vector of the latest observation, or with a history the stack of the escape's
+    /// decisions, newest first).
     pub fn write_obs(&self, out: &mut [f32]) {
-        self.cfg
-            .layout
-            .write(self.policy_observation(), self.ctx.initial_heading_rad, out);
+        self.stack.write(out);
+    }
+
+    /// Add the latest policy observation to the stack (once per decision).
+    fn push_frame(&mut self) {
+        let o = *self.policy_observation();
+        self.stack.push(&o, self.ctx.initial_heading_rad);
     }
 
     /// Write the true state the policy does not see (the privileged critic's input,
@@ -857,6 +897,7 @@ impl Env {
                 }
             }
             self.observe();
+            self.push_frame();
             self.agent_steps += 1;
         }
         let features = self.features(outcome);

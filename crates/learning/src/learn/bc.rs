@@ -212,7 +212,7 @@ pub fn demonstrations(
     ws: &WarmStart,
     threads: usize,
 ) -> Result<Demonstrations, EnvError> {
-    let n_obs = cfg.layout.len();
+    let n_obs = cfg.obs_len();
     let threads = threads.clamp(1, ws.draws.max(1));
     let next = std::sync::atomic::AtomicUsize::new(0);
     let mut slots: Vec<Option<Result<Option<Episode>, EnvError>>> = Vec::new();
@@ -397,7 +397,7 @@ mod tests {
         let b = demonstrations(&mixture, cfg, &ws, 2).unwrap();
         assert_eq!(a, b);
         assert_eq!(a.episodes, 2);
-        assert_eq!(a.obs.len(), a.len() * cfg.layout.len());
+        assert_eq!(a.obs.len(), a.len() * cfg.obs_len());
         // Only survived episodes give rows; the escape runs to the end of the episode.
         assert!(a.survived >= 1, "the bound survives paper-nominal");
         assert_eq!(a.len(), a.survived * 300);

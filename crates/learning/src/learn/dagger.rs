@@ -346,9 +346,9 @@ mod tests {
         let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
         let mixture = TrainingMixture::single(&sc);
         let cfg = EnvConfig::default();
-        let shape = MlpShape::new(&[cfg.layout.len(), 8, 4]);
+        let shape = MlpShape::new(&[cfg.obs_len(), 8, 4]);
         let params = shape.init_orthogonal(2f32.sqrt(), 0.01, 3);
-        let mut rms = RunningMeanStd::new(cfg.layout.len());
+        let mut rms = RunningMeanStd::new(cfg.obs_len());
         let env = Env::with_mixture(&mixture, cfg).unwrap();
         rms.update(&env.obs_vector());
         let student = Student {

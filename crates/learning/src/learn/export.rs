@@ -4,19 +4,22 @@
 use super::ppo::{Agent, TrainConfig};
 use crate::env::{self, Env, EpisodeSummary};
 use shearguard_core::scenario::Scenario;
+use shearguard_guidance::format::history::{self, ObsHistory};
 use shearguard_guidance::format::obs::{self, ACTION_FIELDS, ObsLayout};
 use shearguard_guidance::format::policy::{Dense, PolicyNet};
 use std::collections::BTreeMap;
 
 /// The deterministic policy of `agent` as the policy file's network: the frozen observation
 /// statistics, the actor MLP (without log σ), the clipped canonical action mapped to the
-/// actuator profile's physical ranges.
+/// actuator profile's physical ranges; with a `history`, every stacked input named and the
+/// history stated under its metadata key ([`shearguard_guidance::format::history`]).
 pub fn policy_net(
     agent: &Agent,
     layout: ObsLayout,
+    history: Option<ObsHistory>,
     low: [f32; 4],
     high: [f32; 4],
-    metadata: BTreeMap<String, String>,
+    mut metadata: BTreeMap<String, String>,
 ) -> PolicyNet {
     let sizes = &agent.actor_sizes;
     let mut layers = Vec::new();
@@ -32,10 +35,15 @@ pub fn policy_net(
         off += i * o + o;
     }
     let output = layers.pop().expect("an actor has an output layer");
+    if let Some(h) = &history {
+        let (k, v) = history::history_metadata(layout, h);
+        metadata.insert(k, v);
+    }
+    let fields = history::input_fields(layout, history.as_ref());
     PolicyNet {
         layout: layout.name().to_string(),
-        obs_names: layout.fields().iter().map(|f| f.name.to_string()).collect(),
-        obs_units: layout.fields().iter().map(|f| f.unit.to_string()).collect(),
+        obs_names: fields.iter().map(|f| f.0.clone()).collect(),
+        obs_units: fields.iter().map(|f| f.1.to_string()).collect(),
         obs_mean: agent.obs_rms.mean.iter().map(|&v| v as f32).collect(),
         obs_var: agent.obs_rms.var.iter().map(|&v| v as f32).collect(),
         hidden: layers,
@@ -101,6 +109,7 @@ pub fn evaluate_net(
 ) -> Result<EpisodeSummary, env::EnvError> {
     let cfg = env::EnvConfig {
         layout,
+        history: history::history_of(&net.metadata, layout).ok().flatten(),
         ..Default::default()
     };
     evaluate_net_with(net, scenario, cfg, seed, randomize)
@@ -249,7 +258,12 @@ pub fn stamp_envelope(
 ) -> Result<shearguard_guidance::control::rta::EnvelopeDerivation, EnvelopeStampError> {
     use shearguard_guidance::control::rta::Envelope;
     let layout = ObsLayout::parse(&net.layout)?;
-    let rows = reached_observations(net, mixture, cfg, seeds, threads)?;
+    let mut rows = reached_observations(net, mixture, cfg, seeds, threads)?;
+    if cfg.obs_len() != layout.len() {
+        // With history the envelope bounds the newest frame (what the monitor checks).
+        let (w, n) = (layout.len(), cfg.obs_len());
+        rows = rows.chunks_exact(n).flat_map(|r| r[..w].to_vec()).collect();
+    }
     let source = format!(
         "the greedy policy flying {} draws of `{}` (training draws; seeds {}..={}) in its training environment, from the warning on",
         seeds.len(),
@@ -276,6 +290,7 @@ pub fn training_env_of(metadata: &BTreeMap<String, String>, layout: ObsLayout) -
         .filter(|c| c.layout == layout)
         .unwrap_or(env::EnvConfig {
             layout,
+            history: history::history_of(metadata, layout).ok().flatten(),
             ..Default::default()
         })
 }

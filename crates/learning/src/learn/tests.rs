@@ -11,6 +11,7 @@ fn assert_export_is_the_mean_action(t: &Trainer, sc: &shearguard_core::scenario:
     let net = super::export::policy_net(
         &t.learner.agent,
         t.learner.cfg.env.layout,
+        t.learner.cfg.env.history,
         lo,
         hi,
         Default::default(),

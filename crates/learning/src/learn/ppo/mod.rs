@@ -403,7 +403,7 @@ impl Trainer {
         mixture: &shearguard_core::scenario::TrainingMixture,
         cfg: TrainConfig,
     ) -> Result<Self, env::EnvError> {
-        let n_obs = cfg.env.layout.len();
+        let n_obs = cfg.env.obs_len();
         let mut actor_sizes = vec![n_obs];
         actor_sizes.extend(&cfg.ppo.hidden);
         actor_sizes.push(4);
@@ -520,7 +520,7 @@ impl Trainer {
     fn rollout(&mut self) -> Batch {
         let p = &self.learner.cfg.ppo;
         let (t_n, e_n) = (p.num_steps, p.num_envs);
-        let n_obs = self.learner.cfg.env.layout.len();
+        let n_obs = self.learner.cfg.env.obs_len();
         let agent = &self.learner.agent;
         let a_shape = agent.actor_shape();
         let c_shape = agent.critic_shape();

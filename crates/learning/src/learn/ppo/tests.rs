@@ -246,7 +246,7 @@ fn privileged_critic_same_seed_same_weights_and_checkpoint_resume_is_exact() {
     };
     let mut a = Trainer::new(&sc, cfg()).unwrap();
     let mut b = Trainer::new(&sc, cfg()).unwrap();
-    let n_obs = a.learner.cfg.env.layout.len();
+    let n_obs = a.learner.cfg.env.obs_len();
     assert_eq!(
         a.learner.agent.actor_sizes[0], n_obs,
         "the actor sees the observation"

@@ -12,6 +12,7 @@ mod dynamics;
 mod envelope;
 mod faults;
 mod go_around;
+mod history;
 mod layers;
 mod link;
 mod mavlink;

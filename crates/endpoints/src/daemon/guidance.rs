@@ -49,6 +49,7 @@ use super::staleness::{self, Fresh};
 use shearguard_core::contract::detector::{Warning, WarningState};
 use shearguard_core::contract::{ControlInput, Controller, EpisodeContext, Observation};
 use shearguard_core::sim::actuators::Controls;
+use shearguard_guidance::control::monitored_policy;
 use shearguard_guidance::control::procedure::RecoveryProcedure;
 use shearguard_guidance::control::rta::Rta;
 use shearguard_guidance::format::sop::{Sop, SopStep};
@@ -249,15 +250,10 @@ impl Guidance {
         };
         let policy = match &cfg.controller {
             ControllerSpec::Procedure => None,
+            // The policy's history stride (if any) must be whole ticks.
             ControllerSpec::Onnx(path) => Some(
-                // The daemon decides once per tick: a policy's history stride must be whole ticks.
-                shearguard_guidance::control::monitored_policy(
-                    path,
-                    &cfg.profile,
-                    cfg.rta,
-                    PERIOD_S,
-                )
-                .map_err(|e| invalid("guidance.controller", e.to_string()))?,
+                monitored_policy(path, &cfg.profile, cfg.rta, PERIOD_S)
+                    .map_err(|e| invalid("guidance.controller", e.to_string()))?,
             ),
             // Any other spec: built here, bounded by the monitor as `guidance.rta` says.
             ControllerSpec::Spec(spec) => Some(

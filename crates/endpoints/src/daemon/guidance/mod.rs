@@ -40,6 +40,7 @@
 
 use super::advisory::{self, Instruments, StatusTextEncoder, Step, StepLimits, names};
 use super::config::ConfigError;
+use super::config::DETECTOR_SAMPLE_PERIOD_S as PERIOD_S;
 use super::config::{CommandMode, CommandOutput, Config, ControllerSpec, Mode, RcSource};
 use super::conventions::{self, Conventions};
 use super::direct::{self, Target};
@@ -48,6 +49,7 @@ use super::staleness::{self, Fresh};
 use shearguard_core::contract::detector::{Warning, WarningState};
 use shearguard_core::contract::{ControlInput, Controller, EpisodeContext, Observation};
 use shearguard_core::sim::actuators::Controls;
+use shearguard_guidance::control::monitored_policy;
 use shearguard_guidance::control::procedure::RecoveryProcedure;
 use shearguard_guidance::control::rta::Rta;
 use shearguard_guidance::format::sop::{Sop, SopStep};
@@ -260,8 +262,9 @@ impl Guidance {
         };
         let policy = match &cfg.controller {
             ControllerSpec::Procedure => None,
+            // The policy's history stride (if any) must be whole ticks.
             ControllerSpec::Onnx(path) => Some(
-                shearguard_guidance::control::monitored_policy(path, &cfg.profile, cfg.rta)
+                monitored_policy(path, &cfg.profile, cfg.rta, PERIOD_S)
                     .map_err(|e| invalid("guidance.controller", e.to_string()))?,
             ),
             // Any other spec: built here, bounded by the monitor as `guidance.rta` says.
@@ -632,7 +635,7 @@ impl Guidance {
                     profile: p.clone(),
                     stick_shaker_alpha_rad: self.cfg.stick_shaker_alpha_rad,
                     stall_alpha_rad: p.stall_alpha_rad,
-                    control_period_s: 0.1,
+                    control_period_s: PERIOD_S,
                     seed: 0,
                     wind_seed: None,
                     phase: Default::default(),

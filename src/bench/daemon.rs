@@ -24,6 +24,15 @@
 //! detector's trigger (about 11 s into the encounter) to the end. The daemon's own counters
 //! give the deadline misses, the tick lateness and compute time, and how many flood frames it
 //! rejected.
+//!
+//! # Log rotation
+//! With [`LatencyOptions::tlog_max_bytes`] the daemon also writes its `.tlog` (every frame in
+//! and out) under that per-file limit; [`latency_rotation`] runs the encounter twice in one
+//! invocation, the `.tlog` at the default limits (no rotation in the run) and then at a tiny
+//! limit (8 KiB, below the smallest a configuration may set, so the file rotates every second
+//! or so, its oldest files deleted), and reports both latency sets, their ratio and the
+//! rotations the writer made: rotation and deletion happen on the log's own writer thread,
+//! never on the tick's path, and this shows it.
 
 use crate::daemon::config::Config;
 use crate::daemon::notify::Notifier;
@@ -88,6 +97,9 @@ pub struct LatencyOptions {
     pub flooder: PathBuf,
     /// Seed of the keys (link and flood).
     pub seed: u64,
+    /// Write the `.tlog` with files of at most this many bytes (`None`: no `.tlog`). Set on
+    /// the validated configuration, so it may be below the configurable minimum.
+    pub tlog_max_bytes: Option<u64>,
 }
 
 /// The flooder's report (its stdout, JSON).
@@ -194,11 +206,19 @@ pub fn latency(opts: &LatencyOptions) -> Result<LatencyBench, BenchError> {
         ..scenario.detector
     };
     let toml = format!(
-        "[link]\naddress = \"udpin:127.0.0.1:{port}\"\nsigning_key_file = {:?}\n[guidance]\nmode = \"command\"\n[command]\noutput = \"rc-override\"\n{}",
+        "[link]\naddress = \"udpin:127.0.0.1:{port}\"\nsigning_key_file = {:?}\n[guidance]\nmode = \"command\"\n[command]\noutput = \"rc-override\"\nmodes = [\"MANUAL\"]\n{}",
         key_file.display().to_string(),
         crate::demo::detector_toml(&detector)
     );
-    let cfg = Config::from_toml(&toml, Path::new("<bench>"))?;
+    let mut cfg = Config::from_toml(&toml, Path::new("<bench>"))?;
+    if let Some(max_bytes) = opts.tlog_max_bytes {
+        cfg.tlog = Some(dir.join("bench.tlog"));
+        cfg.log.limits = crate::daemon::log::LogLimits {
+            max_bytes,
+            max_files: 4,
+            total_bytes: max_bytes.saturating_mul(4),
+        };
+    }
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let daemon = std::thread::spawn(move || {
         let rt = tokio::runtime::Builder::new_current_thread()
@@ -237,6 +257,63 @@ pub fn latency(opts: &LatencyOptions) -> Result<LatencyBench, BenchError> {
         outcome,
         machine: crate::host::machine(),
         git_revision: crate::host::GIT_REVISION.into(),
+    })
+}
+
+/// The smallest `.tlog` file of [`latency_rotation`]'s rotating run, bytes.
+pub const ROTATION_MAX_BYTES: u64 = 8 << 10;
+
+/// Result of [`latency_rotation`].
+#[derive(Debug, Clone, Serialize)]
+pub struct RotationBench {
+    /// The `.tlog` at the default limits (no rotation during the run).
+    pub steady: LatencyBench,
+    /// The `.tlog` rotated every [`ROTATION_MAX_BYTES`].
+    pub rotating: LatencyBench,
+    /// Rotations in the rotating run (and in the steady one).
+    pub rotations: u64,
+    /// Rotations in the steady run.
+    pub rotations_steady: u64,
+    /// Files deleted in the rotating run.
+    pub files_deleted: u64,
+    /// Rotating / steady, p50.
+    pub ratio_p50: f64,
+    /// Rotating / steady, p99.
+    pub ratio_p99: f64,
+    /// Rotating / steady, max.
+    pub ratio_max: f64,
+    /// 1-minute load average at the end.
+    pub load_average: Option<f64>,
+}
+
+/// `bench latency --rotate`: [`latency`] with the `.tlog` at the default limits, then with
+/// files of [`ROTATION_MAX_BYTES`] (see the module docs).
+///
+/// # Errors
+/// [`BenchError`].
+pub fn latency_rotation(opts: &LatencyOptions) -> Result<RotationBench, BenchError> {
+    let steady = latency(&LatencyOptions {
+        tlog_max_bytes: Some(crate::daemon::log::LogLimits::default().max_bytes),
+        ..opts.clone()
+    })?;
+    let rotating = latency(&LatencyOptions {
+        tlog_max_bytes: Some(ROTATION_MAX_BYTES),
+        ..opts.clone()
+    })?;
+    let tlog = |b: &LatencyBench| b.service.logs.get("tlog").copied().unwrap_or_default();
+    let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
+    Ok(RotationBench {
+        rotations: tlog(&rotating).rotations,
+        rotations_steady: tlog(&steady).rotations,
+        files_deleted: tlog(&rotating).files_deleted,
+        ratio_p50: ratio(rotating.p50_us, steady.p50_us),
+        ratio_p99: ratio(rotating.p99_us, steady.p99_us),
+        ratio_max: ratio(rotating.max_us, steady.max_us),
+        steady,
+        rotating,
+        load_average: std::fs::read_to_string("/proc/loadavg")
+            .ok()
+            .and_then(|l| l.split_whitespace().next()?.parse().ok()),
     })
 }
 

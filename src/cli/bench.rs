@@ -72,8 +72,9 @@ pub(crate) fn run(command: BenchCommand) -> Result<ExitCode> {
             seconds,
             flood_rate,
             seed,
+            rotate,
             json,
-        } => bench_latency_cmd(seconds, flood_rate, seed, json),
+        } => bench_latency_cmd(seconds, flood_rate, seed, rotate, json),
         BenchCommand::Routing {
             rate,
             seconds,
@@ -278,6 +279,10 @@ pub(crate) enum BenchCommand {
         /// Seed of the link and flood keys.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Fly twice, the daemon's `.tlog` at the default limits and then rotated every 8 KiB,
+        /// and report both latencies, their ratio and the rotations.
+        #[arg(long)]
+        rotate: bool,
         /// Print JSON only.
         #[arg(long)]
         json: bool,
@@ -472,13 +477,46 @@ fn bench_replay_cmd(tlog: &Path, repeat: u32, json: bool) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn bench_latency_cmd(seconds: f64, flood_rate: f64, seed: u64, json: bool) -> Result<ExitCode> {
+fn bench_latency_cmd(
+    seconds: f64,
+    flood_rate: f64,
+    seed: u64,
+    rotate: bool,
+    json: bool,
+) -> Result<ExitCode> {
     let opts = shearguard::bench::daemon::LatencyOptions {
         seconds,
         flood_rate_hz: flood_rate,
         flooder: std::env::current_exe().context("locating this binary for the flooder")?,
         seed,
+        tlog_max_bytes: None,
     };
+    if rotate {
+        let b = shearguard::bench::daemon::latency_rotation(&opts)
+            .context("running the latency benchmark with log rotation")?;
+        if !json {
+            let row = |what: &str, x: &shearguard::bench::daemon::LatencyBench| {
+                eprintln!(
+                    "bench latency {what}: {} samples, p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; {} deadline misses",
+                    x.samples, x.p50_us, x.p99_us, x.max_us, x.service.deadline_misses
+                );
+            };
+            row("tlog, default limits", &b.steady);
+            row("tlog rotated every 8 KiB", &b.rotating);
+            eprintln!(
+                "rotations {} ({} files deleted; {} in the default-limits run); rotating/default: p50 {:.2}, p99 {:.2}, max {:.2}; load average {}",
+                b.rotations,
+                b.files_deleted,
+                b.rotations_steady,
+                b.ratio_p50,
+                b.ratio_p99,
+                b.ratio_max,
+                b.load_average.map_or("?".into(), |l| format!("{l:.2}"))
+            );
+        }
+        println!("{}", serde_json::to_string_pretty(&b)?);
+        return Ok(ExitCode::SUCCESS);
+    }
     let b = shearguard::bench::daemon::latency(&opts).context("running the latency benchmark")?;
     if !json {
         eprintln!(

@@ -57,7 +57,6 @@ fn link(fault: Fault) -> Injected {
 }
 
 #[test]
-#[ignore = "open: timing-dependent — in one full-suite run under load the trigger line came twice under 50 % frame loss (passes alone); see docs/daemon.md#soak"]
 fn lost_frames_are_counted_and_the_warning_still_comes() {
     let r = fly_with(
         "f-drop",
@@ -135,20 +134,25 @@ fn corrupted_frames_are_counted_and_dropped() {
 }
 
 #[test]
-#[ignore = "open: 5 commands counted as before the RC re-read in this run (see docs/daemon.md#soak)"]
 fn replayed_frames_neither_warn_again_nor_look_like_a_reboot() {
-    // Frames from 2 s back replayed through the trigger and the escape (one encounter: the run
-    // ends before the vehicle's next power cycle).
+    // Frames from 2 s back replayed through the trigger and the escape.
     let r = fly_with(
         "f-replay",
         link(Fault::Replay { p: 0.3, age_s: 2.0 }),
         14.0,
         12.0,
-        38.0,
+        ENCOUNTER_SIM_S,
     );
     assert!(r.proxy.replayed > 50);
     assert!(r.service.order.late > 20, "{:?}", r.service.order);
-    assert_eq!(r.service.autopilot_reboots, 0, "no reboot seen");
+    // The only reboot is the power cycle after the encounter (the next one's start).
+    assert_eq!(r.encounters, 2);
+    assert_eq!(
+        (r.service.autopilot_reboots, r.service.order.reboots),
+        (1, 1),
+        "no reboot seen but the power cycle: {:?}",
+        r.service.order
+    );
     assert_eq!((r.warnings_raised, r.warnings_repeated), (1, 0));
 }
 
@@ -186,6 +190,52 @@ fn an_autopilot_reboot_rereads_the_rc_conventions_before_commanding_again() {
     assert!(r.service.param_requests_sent >= 2 * 9, "read twice");
 }
 
+/// A reload during the escape waits for its end (the controller and the thresholds never
+/// change under a running escape); a bad file meanwhile is refused naming the field, and drops
+/// the deferred one (the running configuration stays); a good one after it applies once the
+/// escape is over.
+#[test]
+fn a_reload_in_the_escape_is_deferred_to_its_end_and_a_bad_one_refused() {
+    let dir = temp_dir("f-reload");
+    let mut o = SoakOptions::new(ENCOUNTER_SIM_S, &dir);
+    o.scenarios = vec!["approach-low-severe".into()];
+    o.random_faults_every_s = None;
+    o.reloads = vec![
+        (18.0, "[advisory]\nrepeat_s = 5\n".into()),
+        (19.0, "[advisory]\nbogus_key = 1\n".into()),
+        (20.0, "[advisory]\nrepeat_s = 7\n".into()),
+    ];
+    let r = soak::run(&o).unwrap();
+    assert_eq!((r.warnings_raised, r.warnings_repeated), (1, 0));
+    let (first, last) = r.command_span_s.expect("the escape was commanded");
+    assert!(
+        first < 18.0 && last > 20.0,
+        "commanding through the reloads: {first}..{last}"
+    );
+    let lines: Vec<(f64, &str)> = r
+        .reload_lines
+        .iter()
+        .map(|(t, l)| (*t, l.as_str()))
+        .collect();
+    assert_eq!(lines.len(), 4, "{lines:?}");
+    let said = |k: usize, what: &str, at: f64| {
+        assert!(lines[k].1.starts_with(what), "{lines:?}");
+        assert!((lines[k].0 - at).abs() < 0.5, "{lines:?}");
+    };
+    said(0, "WS RELOAD DEFERRED: ESCAPE IN PROGRESS", 18.0);
+    said(1, "WS RELOAD REFUSED: BOGUS_KEY", 19.0);
+    said(2, "WS RELOAD DEFERRED: ESCAPE IN PROGRESS", 20.0);
+    assert!(lines[3].1.starts_with("WS CONFIG RELOADED"), "{lines:?}");
+    // Applied only after the escape's last command, within the once-a-second check.
+    assert!(
+        lines[3].0 > last && lines[3].0 < last + 2.5,
+        "applied at {} s, the escape's last command at {last} s",
+        lines[3].0
+    );
+    let n = r.service.reloads;
+    assert_eq!((n.deferred, n.refused, n.applied), (2, 1, 1), "{n:?}");
+}
+
 /// Every kept file of a `.tlog` set: whole records only, and `replay` takes it.
 fn check_tlog_set(dir: &Path) -> (u64, u64) {
     let mut files = 0;
@@ -216,66 +266,97 @@ fn check_tlog_set(dir: &Path) -> (u64, u64) {
     (files, records)
 }
 
+/// The short soak runs as its own process (`shearguard bench soak`): its RSS and file
+/// descriptors are then the soak's alone, not those of the tests running beside it in this
+/// binary's threads.
 #[test]
-#[ignore = "open: a repeated trigger line around a power cycle of the harness (see docs/daemon.md#soak)"]
 fn a_short_soak_with_random_faults_keeps_memory_fds_and_disk_bounded() {
     let dir = temp_dir("soak");
-    let mut o = SoakOptions::new(600.0, &dir);
-    o.seed = 7;
-    o.random_faults_every_s = Some(30.0);
-    o.log = shearguard::daemon::log::LogLimits {
-        max_bytes: 256 << 10,
-        max_files: 6,
-        total_bytes: 1 << 20,
-    };
-    let r = soak::run(&o).unwrap();
-    assert!(r.speedup >= 20.0, "accelerated time: {r:#?}");
-    assert!(r.faults.len() >= 10, "{}", r.faults.len());
-    assert_eq!(r.stale_commands, 0);
-    // Open: across the power cycles between encounters of a run with random faults, a command
-    // has been seen reaching the vehicle after the new boot and before the ground station heard
-    // the RC re-read (1 in this run; the dedicated reboot test above sees none). Reported by
-    // `bench soak` as `commands_before_rc_read`; bounded here until it is explained.
+    let (max_bytes, max_files, total_bytes) = (256u64 << 10, 6u64, 1u64 << 20);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_shearguard"))
+        .args([
+            "bench",
+            "soak",
+            "--hours",
+            &(600.0 / 3600.0).to_string(),
+            "--seed",
+            "7",
+            "--fault-every",
+            "30",
+            "--out",
+            crate::util::s(&dir),
+            "--max-bytes",
+            &max_bytes.to_string(),
+            "--max-files",
+            &max_files.to_string(),
+            "--total-bytes",
+            &total_bytes.to_string(),
+            "--json",
+        ])
+        .output()
+        .unwrap();
     assert!(
-        r.commands_before_rc_read <= 2,
+        out.status.success(),
         "{}",
-        r.commands_before_rc_read
+        String::from_utf8_lossy(&out.stderr)
     );
-    assert_eq!(r.warnings_repeated, 0);
-    assert_eq!(r.warnings_unexpected, 0);
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let u = |k: &str| r[k].as_u64().unwrap_or_else(|| panic!("{k}: {r:#}"));
+    assert!(
+        r["speedup"].as_f64().unwrap() >= 20.0,
+        "accelerated time: {r:#}"
+    );
+    let faults = r["faults"].as_array().unwrap();
+    assert!(faults.len() >= 10, "{}", faults.len());
+    assert_eq!(u("stale_commands"), 0);
+    // After every new boot (the power cycles between encounters, the injected reboots): no
+    // command before the RC parameters are read again.
+    assert_eq!(u("commands_before_rc_read"), 0, "{r:#}");
+    assert_eq!(u("warnings_repeated"), 0);
+    assert_eq!(u("warnings_unexpected"), 0);
     assert_eq!(
-        r.warnings_missed - r.warnings_missed_with_fault,
+        u("warnings_missed") - u("warnings_missed_with_fault"),
         0,
         "no warning missed in a fault-free encounter"
     );
-    assert!(r.expected_warnings >= 5 && r.warnings_raised >= 4, "{r:#?}");
-    for f in &r.faults {
-        assert!(f.recovery_s.is_some_and(|s| s <= RECOVERY_BOUND_S), "{f:?}");
+    assert!(
+        u("expected_warnings") >= 5 && u("warnings_raised") >= 4,
+        "{r:#}"
+    );
+    for f in faults {
+        let rec = f["recovery_s"].as_f64();
+        assert!(rec.is_some_and(|s| s <= RECOVERY_BOUND_S), "{f}");
     }
     // Bounded disk: the set never above its total (plus one record being written), old files
     // deleted; flat fds and memory.
-    let t = r.tlog.expect("tlog counters");
-    assert!(t.files_deleted > 0 && t.rotations > 5, "{t:?}");
+    let t = &r["tlog"];
     assert!(
-        r.log_bytes_max <= o.log.total_bytes + 300,
+        t["files_deleted"].as_u64().unwrap() > 0 && t["rotations"].as_u64().unwrap() > 5,
+        "{t}"
+    );
+    assert!(
+        u("log_bytes_max") <= total_bytes + 300,
         "{}",
-        r.log_bytes_max
+        u("log_bytes_max")
     );
-    assert_eq!(t.dropped_queue + t.dropped_down, 0);
+    assert_eq!(
+        t["dropped_queue"].as_u64().unwrap() + t["dropped_down"].as_u64().unwrap(),
+        0
+    );
     assert!(
-        r.fds_end <= r.fds_first + 1,
+        u("fds_end") <= u("fds_first") + 1,
         "{} → {}",
-        r.fds_first,
-        r.fds_end
+        u("fds_first"),
+        u("fds_end")
     );
     assert!(
-        r.rss_end_kib <= r.rss_settled_kib + 4096,
+        u("rss_end_kib") <= u("rss_settled_kib") + 4096,
         "RSS {} → {} KiB",
-        r.rss_settled_kib,
-        r.rss_end_kib
+        u("rss_settled_kib"),
+        u("rss_end_kib")
     );
     let (files, records) = check_tlog_set(&dir);
-    assert!((4..=6).contains(&files), "{files}");
+    assert!((4..=max_files).contains(&files), "{files}");
     assert!(records > 10_000);
 }
 

@@ -132,6 +132,9 @@ pub struct SoakOptions {
     pub log: LogLimits,
     /// Extra daemon TOML (appended).
     pub extra_toml: String,
+    /// Reloads: at a simulated time, the daemon's configuration with this TOML appended is
+    /// read, loaded and handed to the loop as a SIGHUP would (`daemon::reload`).
+    pub reloads: Vec<(f64, String)>,
 }
 
 impl SoakOptions {
@@ -150,6 +153,7 @@ impl SoakOptions {
                 total_bytes: 6 << 20,
             },
             extra_toml: String::new(),
+            reloads: Vec::new(),
         }
     }
 }
@@ -289,6 +293,11 @@ pub struct SoakReport {
     pub tlog: Option<LogStats>,
     /// The daemon's statistics.
     pub service: ServiceStats,
+    /// The reload lines the ground station heard (`WS RELOAD …`, `WS CONFIG RELOADED`), on
+    /// the vehicle's clock, s.
+    pub reload_lines: Vec<(f64, String)>,
+    /// The first and the last RC override (not a release) the vehicle received, s.
+    pub command_span_s: Option<(f64, f64)>,
     /// Machine load when it ran (1-minute load average), and the machine.
     pub load_average: Option<f64>,
     /// Machine description.
@@ -392,7 +401,9 @@ pub const REBOOT_GRACE_S: f64 = 0.2;
 struct GcsHeard {
     datagrams: u64,
     triggers: Vec<f64>,
+    trigger_ids: Vec<u16>,
     rc_ready: Vec<f64>,
+    reload_lines: Vec<(f64, String)>,
 }
 
 struct Encounter {
@@ -488,14 +499,22 @@ async fn soak(opts: &SoakOptions) -> Result<SoakReport, SoakError> {
     let staleness_s = cfg.staleness_s;
     let notifier = Notifier::disabled();
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let (reload_tx, reload_rx) = tokio::sync::mpsc::channel(4);
+    let extras = service::Extras {
+        reload: (!opts.reloads.is_empty()).then_some(reload_rx),
+        ..service::Extras::default()
+    };
     let daemon = service::run_daemon_with(
         cfg,
         &notifier,
         async {
             let _ = stop_rx.await;
         },
-        service::Extras::default(),
+        extras,
     );
+    let mut reloads = opts.reloads.clone();
+    reloads.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut reloads = reloads.into_iter().peekable();
     let mut schedule = opts.schedule.clone();
     if let Some(every) = opts.random_faults_every_s {
         schedule.extend(random_schedule(opts.sim_s, every, opts.seed));
@@ -531,9 +550,20 @@ async fn soak(opts: &SoakOptions) -> Result<SoakReport, SoakError> {
                 if let MavMessage::STATUSTEXT(d) = &msg {
                     let t = d.text.to_str().unwrap_or("");
                     if t.starts_with("WINDSHEAR ESCAPE") {
+                        // One warning episode per STATUSTEXT id (the daemon numbers each
+                        // multi-chunk line): a chunk heard again is not a second warning.
+                        if d.id != 0 && heard.trigger_ids.contains(&d.id) {
+                            continue;
+                        }
+                        heard.trigger_ids.push(d.id);
+                        if heard.trigger_ids.len() > 64 {
+                            heard.trigger_ids.remove(0);
+                        }
                         heard.triggers.push(now_s);
                     } else if t.starts_with("WS COMMANDS READY: RC PARAMS READ") {
                         heard.rc_ready.push(now_s);
+                    } else if t.starts_with("WS RELOAD") || t.starts_with("WS CONFIG RELOADED") {
+                        heard.reload_lines.push((now_s, t.to_string()));
                     }
                 }
             }
@@ -700,6 +730,15 @@ async fn soak(opts: &SoakOptions) -> Result<SoakReport, SoakError> {
                         if !next.is_some_and(|f| matches!(f, Fault::Cut | Fault::Silence)) {
                             silent_since = None;
                         }
+                    }
+                    // Reloads due: read and loaded as on SIGHUP (here on the loop's thread).
+                    while reloads.peek().is_some_and(|r| r.0 <= now_s) {
+                        let (_, extra) = reloads.next().expect("peeked");
+                        let text = format!("{toml}{extra}");
+                        let r = crate::daemon::reload::load(&move || {
+                            Config::from_toml(&text, Path::new("<soak reload>"))
+                        });
+                        let _ = reload_tx.send(r).await;
                     }
                     // The encounter.
                     if core.finished() {
@@ -897,6 +936,12 @@ fn report(
         warnings_repeated: repeated,
         warnings_unexpected: unexpected,
         commands: v.command_times.len() as u64,
+        command_span_s: v
+            .command_times
+            .first()
+            .zip(v.command_times.last())
+            .map(|(a, b)| (*a, *b)),
+        reload_lines: heard.reload_lines.clone(),
         stale_commands: v.stale_commands,
         commands_before_rc_read: before_rc,
         latency: Percentiles::of(&mut v.latencies),

@@ -8,7 +8,10 @@
 //!   ids, signing, the `.tlog` and text-log paths, the mode, the command output and its RC
 //!   source, the tick mode), naming the field;
 //! - **defers** it while an escape is in progress (commanding, a warning, a hand-back being
-//!   confirmed): a configuration never changes under a running escape;
+//!   confirmed): a configuration never changes under a running escape (not the controller,
+//!   not a threshold); it applies at the first once-a-second check after the escape ends. A
+//!   file refused meanwhile drops the deferred one too (what is applied is never older than
+//!   the last file read);
 //! - else **applies** it: the new guidance (controller, SOP, detector and F-factor thresholds,
 //!   advisory rates, gate, staleness limits) in place of the old, the RC conventions already
 //!   read carried over, the new `[log]` limits, `WS CONFIG RELOADED` on STATUSTEXT.

@@ -416,6 +416,9 @@ pub struct ServiceStats {
     pub stream_rerequests: u64,
     /// Autopilot reboots detected (HEARTBEAT back after a gap, `time_boot_ms` going back).
     pub autopilot_reboots: u64,
+    /// Commands not sent while a reboot was suspected and not yet confirmed
+    /// (`daemon::sequence`).
+    pub commands_held_reboot_suspected: u64,
     /// RC override hand-backs confirmed by RC_CHANNELS.
     pub handbacks_confirmed: u64,
     /// Hand-backs repeated to their bound without a confirmation.
@@ -607,10 +610,12 @@ impl Loop {
     /// A received message into the telemetry ([`Pipeline::ingest`]: returns whether a
     /// telemetry tick is due) and, if it is the autopilot's, its stream and hand-back watch.
     fn receive(&mut self, r: &Received, now_s: f64) -> bool {
+        let mut rebooted = false;
         if self.is_autopilot(&r.header) {
             use super::sequence::Verdict;
-            match self.order.check(&r.header, &r.message) {
-                Verdict::Accept | Verdict::Reboot => {}
+            match self.order.check(&r.header, &r.message, now_s) {
+                Verdict::Accept => {}
+                Verdict::Reboot => rebooted = true,
                 v => {
                     debug!(verdict = ?v, "autopilot frame dropped (order)");
                     self.stats.order = self.order.counters;
@@ -620,10 +625,35 @@ impl Loop {
             self.stats.order = self.order.counters;
         }
         let complete = self.pipeline.ingest(&r.header, &r.message, now_s);
+        if rebooted {
+            // The order check confirmed it (the old clock stopped, a new one goes on): the
+            // stream monitor takes the new clock without seeing the reboot a second time.
+            let boot = super::sequence::boot_time_s(&r.message).map(|b| b.1);
+            self.streams.clock_restarted(boot);
+            self.on_autopilot_reboot();
+        }
         if self.is_autopilot(&r.header) {
             self.watch_autopilot(&r.message);
         }
         complete
+    }
+
+    /// The autopilot rebooted: the warning state and estimates reset, the streams asked
+    /// again, the RC conventions read again before any command.
+    fn on_autopilot_reboot(&mut self) {
+        self.stats.autopilot_reboots += 1;
+        warn!("autopilot rebooted: streams and RC conventions asked again");
+        self.pipeline.guidance.on_autopilot_reboot();
+        for t in self.pipeline.guidance.statustext(
+            MavSeverity::MAV_SEVERITY_WARNING,
+            "WS AUTOPILOT REBOOT: STREAMS, RC PARAMS RE-READ",
+        ) {
+            if self.send(t) {
+                self.stats.advisories_sent += 1;
+            }
+        }
+        self.request_streams();
+        self.restart_params();
     }
 
     /// An autopilot message: stream rates, reboots, the hand-back's confirmation.
@@ -648,19 +678,7 @@ impl Loop {
         };
         let hb = matches!(m, MavMessage::HEARTBEAT(_));
         if let Some(streams::Action::Rebooted) = self.streams.on_message(id, boot, hb, now) {
-            self.stats.autopilot_reboots += 1;
-            warn!("autopilot rebooted: streams and RC conventions asked again");
-            self.pipeline.guidance.on_autopilot_reboot();
-            for t in self.pipeline.guidance.statustext(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                "WS AUTOPILOT REBOOT: STREAMS, RC PARAMS RE-READ",
-            ) {
-                if self.send(t) {
-                    self.stats.advisories_sent += 1;
-                }
-            }
-            self.request_streams();
-            self.restart_params();
+            self.on_autopilot_reboot();
         }
     }
 
@@ -772,7 +790,11 @@ impl Loop {
         let now_s = self.now_s();
         let out = self.pipeline.tick(now_s);
         self.stats.ticks += 1;
-        if let Some(c) = out.command {
+        if out.command.is_some() && self.order.reboot_suspected() {
+            // A new clock arrives, the old one has stopped: not confirmed yet, but nothing is
+            // commanded on what was known before it.
+            self.stats.commands_held_reboot_suspected += 1;
+        } else if let Some(c) = out.command {
             self.on_command_sent(&c);
             if self.send(c) {
                 self.stats.commands_sent += 1;
@@ -849,6 +871,11 @@ impl Loop {
             Err(e) => {
                 self.stats.reloads.refused += 1;
                 error!(error = %e.message, "configuration reload refused; the running one stays");
+                // The file no longer passes: a reload still waiting for an escape's end is
+                // older than it, and is not applied either.
+                if self.pending_reload.take().is_some() {
+                    warn!("the deferred reload is dropped: the file read since was refused");
+                }
                 self.say(MavSeverity::MAV_SEVERITY_ERROR, &reload::refused_text(&e));
                 return;
             }

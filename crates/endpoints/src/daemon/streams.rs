@@ -115,6 +115,15 @@ impl StreamMonitor {
         None
     }
 
+    /// A reboot seen elsewhere (the order check of `sequence`, which confirms one only once
+    /// the old clock has stopped): the clock starts again at `time_boot_s` (where the
+    /// confirming message carries one), and the back-off restarts.
+    pub fn clock_restarted(&mut self, time_boot_s: Option<f64>) {
+        self.last_boot_s = time_boot_s.filter(|b| b.is_finite());
+        self.reboots += 1;
+        self.backoff_s = BACKOFF_START_S;
+    }
+
     /// The measured rate of stream `id` over the window ending at `now_s`, Hz.
     pub fn rate_hz(&self, id: u32, now_s: f64) -> f64 {
         self.arrivals.get(&id).map_or(0.0, |q| {

@@ -456,7 +456,7 @@ pub fn replay(
         // unconfirmed clock going back) is dropped here too.
         use super::sequence::Verdict;
         if !matches!(
-            pipeline.admit(&h, &record.frame.message),
+            pipeline.admit(&h, &record.frame.message, now_s),
             Verdict::Accept | Verdict::Reboot
         ) {
             continue;

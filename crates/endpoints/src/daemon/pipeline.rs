@@ -74,7 +74,12 @@ impl Pipeline {
     ///
     /// [`Verdict::Accept`]: super::sequence::Verdict::Accept
     /// [`Verdict::Reboot`]: super::sequence::Verdict::Reboot
-    pub fn admit(&mut self, header: &MavHeader, msg: &MavMessage) -> super::sequence::Verdict {
+    pub fn admit(
+        &mut self,
+        header: &MavHeader,
+        msg: &MavMessage,
+        recv_s: f64,
+    ) -> super::sequence::Verdict {
         let cfg = self.guidance.config();
         if header.system_id != u32::from(cfg.target_system)
             || header.component_id != cfg.target_component
@@ -82,11 +87,17 @@ impl Pipeline {
             return super::sequence::Verdict::Accept;
         }
         let late_before = self.order.counters.late;
-        let v = self.order.check(header, msg);
+        let v = self.order.check(header, msg, recv_s);
         for _ in late_before..self.order.counters.late {
             self.guidance.old_frame_dropped();
         }
         v
+    }
+
+    /// Whether the order check sees a new autopilot clock it has not confirmed yet (no command
+    /// goes out meanwhile).
+    pub fn reboot_suspected(&self) -> bool {
+        self.order.reboot_suspected()
     }
 
     /// The counters of the order check ([`Self::admit`]).

@@ -2,7 +2,9 @@
 //! (autopilot + autothrottle, pilot), encounters down to 200 ft, take-off in flaps 5, and the
 //! bad input of the new keys.
 
-use crate::util::{assert_within, exits_2, files_in, scenario, scenario_with, temp_dir};
+use crate::util::{
+    assert_within, calm_ils_text, exits_2, files_in, scenario, scenario_with, temp_dir,
+};
 use shearguard::approach::{
     self, ApproachMode, GLIDESLOPE_DOT_RAD, LOCALIZER_DOT_RAD, Phase, reference_speeds,
 };
@@ -46,27 +48,7 @@ fn calm_approach(mode: &str, dh_m: f64, dy_m: f64, dv_mps: f64) -> String {
     let tas = (v_app - dv_mps) / atmosphere::isa(h).sigma().sqrt();
     // On the default runway: the glidepath is at 430 m at 291 − 430 / tan 3° past the threshold.
     let north = approach::DEFAULT_TCH_M / 3f64.to_radians().tan() - 430.0 / 3f64.to_radians().tan();
-    format!(
-        r#"name = "calm-ils"
-description = "test"
-duration_s = 80.0
-[initial]
-height_m = {h}
-north_m = {north}
-east_m = {dy_m}
-airspeed_mps = {tas}
-flight_path_angle_deg = -3.0
-configuration = "landing"
-[approach]
-mode = "{mode}"
-[encounter]
-time_at_closest_approach_s = 0.0
-crossing = "centre"
-window_start_s = 0.0
-window_end_s = 0.0
-warning_time_s = 1000.0
-"#
-    )
+    calm_ils_text(mode, h, north, dy_m, tas, 80.0)
 }
 
 fn deviations(sc: &Scenario, rows: &[Snapshot], after_s: f64) -> (f64, f64, f64) {

@@ -4,6 +4,7 @@
 //! References: the autoland's exponential flare (engaged at 50 ft, aimed at 2 ft/s) and the
 //! touch-down zone of a precision runway (ICAO Annex 14: the first 900 m past the threshold).
 
+use crate::util::calm_ils_text;
 use shearguard::approach::{self, reference_speeds};
 use shearguard::control;
 use shearguard::episode::{self, WarningMode};
@@ -31,27 +32,7 @@ fn calm_final_from(h: f64, mode: &str, extra: &str) -> String {
     let v_app = reference_speeds(&ac).v_app_mps;
     let tas = v_app / atmosphere::isa(h).sigma().sqrt();
     let north = approach::DEFAULT_TCH_M / 3f64.to_radians().tan() - h / 3f64.to_radians().tan();
-    format!(
-        r#"name = "calm-final"
-description = "test"
-duration_s = 150.0
-[initial]
-height_m = {h}
-north_m = {north}
-east_m = 0.0
-airspeed_mps = {tas}
-flight_path_angle_deg = -3.0
-configuration = "landing"
-[approach]
-mode = "{mode}"
-[encounter]
-time_at_closest_approach_s = 0.0
-crossing = "centre"
-window_start_s = 0.0
-window_end_s = 0.0
-warning_time_s = 1000.0
-{extra}"#
-    )
+    calm_ils_text(mode, h, north, 0.0, tas, 150.0) + extra
 }
 
 fn fly(sc: &Scenario, seed: Option<u64>) -> (Outcome, Vec<Snapshot>) {

@@ -130,3 +130,37 @@ pub fn simulate_calm<'a>(rest: &[&'a str]) -> Vec<&'a str> {
     args.extend_from_slice(rest);
     args
 }
+
+/// A calm ILS approach scenario (TOML text) on the default runway: the aircraft `height_m`
+/// above it at `north_m`, `east_m` right of the centreline, at true airspeed `tas_mps` on a −3°
+/// path, flown by the approach mode `mode` for `duration_s` with no warning.
+pub fn calm_ils_text(
+    mode: &str,
+    height_m: f64,
+    north_m: f64,
+    east_m: f64,
+    tas_mps: f64,
+    duration_s: f64,
+) -> String {
+    format!(
+        r#"name = "calm-ils"
+description = "test"
+duration_s = {duration_s}
+[initial]
+height_m = {height_m}
+north_m = {north_m}
+east_m = {east_m}
+airspeed_mps = {tas_mps}
+flight_path_angle_deg = -3.0
+configuration = "landing"
+[approach]
+mode = "{mode}"
+[encounter]
+time_at_closest_approach_s = 0.0
+crossing = "centre"
+window_start_s = 0.0
+window_end_s = 0.0
+warning_time_s = 1000.0
+"#
+    )
+}

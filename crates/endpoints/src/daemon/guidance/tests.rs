@@ -218,16 +218,7 @@ fn energy_loss_raises_escape_and_commands_full_throttle() {
         assert_eq!(d.chan5_raw, u16::MAX);
     }
     // NAMED_VALUE_FLOAT: the advised pitch and throttle.
-    let nv: Vec<_> = out[k..]
-        .iter()
-        .flat_map(|o| o.advisories.iter())
-        .filter_map(|m| match m {
-            MavMessage::NAMED_VALUE_FLOAT(d) => {
-                Some((d.name.to_str().unwrap().to_string(), d.value))
-            }
-            _ => None,
-        })
-        .collect();
+    let nv: Vec<(String, f32)> = out[k..].iter().flat_map(named).collect();
     assert!(nv.contains(&("ws_thr".to_string(), 1.0)), "{nv:?}");
     assert!(nv.contains(&("ws_state".to_string(), 2.0)));
     assert!(nv.iter().any(|(n, v)| n == "ws_pitch" && *v > 2.0));
@@ -363,16 +354,7 @@ fn sop_steps_are_the_advisory_and_its_targets_published() {
         all.contains("| SOP R1 |") && !all.contains(advisory::PROCEDURE_LABEL),
         "{all}"
     );
-    let nv: Vec<(String, f32)> = out[k..]
-        .iter()
-        .flat_map(|o| o.advisories.iter())
-        .filter_map(|m| match m {
-            MavMessage::NAMED_VALUE_FLOAT(d) => {
-                Some((d.name.to_str().unwrap().to_string(), d.value))
-            }
-            _ => None,
-        })
-        .collect();
+    let nv: Vec<(String, f32)> = out[k..].iter().flat_map(named).collect();
     assert!(nv.contains(&("ws_pitch".into(), 15.0)), "{nv:?}");
     assert!(nv.contains(&("ws_thr".into(), 1.0)), "{nv:?}");
     // Rule 2 (pitch held) once the aircraft is above 10 deg: a new step, rate 0.

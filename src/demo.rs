@@ -519,8 +519,9 @@ pub const DAEMON_TOML: &str = "daemon.toml";
 
 /// The demo daemon's configuration ([`demo_daemon_toml`]) as a file `shearguard replay
 /// --config` takes. The demo's link was an ephemeral loopback socket that a replay never
-/// opens; the `[link] address` the configuration requires is written as the daemon's usual
-/// `udpin:127.0.0.1:14550`, so the same file also starts a live daemon.
+/// opens; the `[link] address` the configuration requires is written as MAVLink's usual
+/// ground-station port on loopback (`udpin:127.0.0.1:14550`), so the same file also starts a
+/// live daemon listening there.
 pub fn replay_daemon_toml(controller: &str, sop: Option<&Path>, sc: &Scenario) -> String {
     format!(
         "# The daemon configuration `shearguard demo` flew {} with. Replay its log with\n\

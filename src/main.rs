@@ -64,6 +64,11 @@ enum Command {
     /// 1-km F reaching 0.105, the cases with no warning before ground contact — the daemon's
     /// default detector beside the paper's trigger. Writes OUT/SUITE/{alerts.csv,summary.md,summary.json}.
     Alerts(alerts::AlertsArgs),
+    /// Choose the detector's settings by the stated search (docs/algorithms.md): every
+    /// combination of a grid of `[detector]` values, scored on passive flights of a
+    /// windshear-free training suite and hazard training draws. Writes OUT/{tune.csv,
+    /// chosen.toml, summary.md}.
+    AlertsTune(alerts::TuneArgs),
     /// Evaluation campaign: every controller through every case of a suite, in parallel over the
     /// cores; writes DIR/metrics.csv, DIR/summary.md, DIR/campaign.json and DIR/figures/
     /// (`evaluate merge` joins shard directories).
@@ -198,6 +203,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Miele { file, json } => flight::miele_cmd(file.as_deref(), json),
         Command::Evaluate { args, .. } => evaluate::evaluate_cmd(args),
         Command::Alerts(a) => alerts::alerts_cmd(a),
+        Command::AlertsTune(a) => alerts::tune_cmd(a),
         Command::Vehicle { args, .. } => link::vehicle_cmd(args),
         Command::SitlPhysics(a) => link::sitl_physics_cmd(a),
         Command::Policy { command, .. } => learn::policy_cmd(command),

@@ -49,9 +49,12 @@ impl EnergyLossTerm {
 }
 
 /// Detector thresholds. Defaults: the energy-loss term compensated, with the paper's root
-/// trigger levels (below −2 m/s² and h < 300 m), and the F-factor levels of
-/// docs/physics.md#thresholds (1-km mean ≥ 0.105 warning — an assumption flagged there;
-/// instantaneous ≥ 0.15 sustained), armed below 1500 ft radio altitude.
+/// trigger levels (below −2 m/s² and h < 300 m, held 2 s), the 1-km mean F ≥ 0.105 of
+/// docs/physics.md#thresholds (an assumption flagged there), the instantaneous F ≥ 0.2 held
+/// 2 s, the smoothed F (low-passed, τ = 10 s) ≥ 0.1 held 1 s, armed below 1500 ft radio
+/// altitude. The energy hold and the two F terms were chosen by `shearguard alerts-tune` on
+/// training flights only (policies/ops/detector/summary.md); the paper's trigger is
+/// [`DetectorConfig::paper`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectorConfig {
@@ -61,8 +64,8 @@ pub struct DetectorConfig {
     pub airspeed_rate_below_mps2: f64,
     /// … while below this height, m.
     pub energy_trigger_height_below_m: f64,
-    /// … held for this long, s (0: the paper's, at once; default 1 s, the instantaneous F's
-    /// hold: the term is a difference of two noisy rates).
+    /// … held for this long, s (0: the paper's, at once; default 2 s: the term is a
+    /// difference of two noisy rates).
     pub energy_hold_s: f64,
     /// 1-km mean F at or above this triggers.
     pub f_mean_at_least: f64,
@@ -70,6 +73,19 @@ pub struct DetectorConfig {
     pub f_instant_at_least: f64,
     /// How long the instantaneous condition must hold, s.
     pub f_instant_hold_s: f64,
+    /// Time constant of a first-order low-pass filter on the instantaneous F before its
+    /// threshold, s (0: none). Turbulence puts most of its wind-rate variance at high
+    /// frequency; a shear that endangers the aircraft lasts many seconds.
+    pub f_instant_filter_s: f64,
+    /// The same filter on the energy-loss term, s (0: none).
+    pub energy_filter_s: f64,
+    /// A second, smoothed F term: the instantaneous F low-passed with this time constant, s
+    /// (a long average that sees a weaker but lasting shear)…
+    pub f_smoothed_filter_s: f64,
+    /// … at or above this (0: the term is off) …
+    pub f_smoothed_at_least: f64,
+    /// … for this long, s.
+    pub f_smoothed_hold_s: f64,
     /// Armed only below this height, m (1500 ft).
     pub armed_below_m: f64,
     /// Once triggered, clear only after every condition has been false for this long, s.
@@ -82,10 +98,15 @@ impl Default for DetectorConfig {
             energy_loss: EnergyLossTerm::default(),
             airspeed_rate_below_mps2: -2.0,
             energy_trigger_height_below_m: 300.0,
-            energy_hold_s: 1.0,
+            energy_hold_s: 2.0,
             f_mean_at_least: crate::wind::ffactor::F_WARNING_THRESHOLD,
-            f_instant_at_least: 0.15,
-            f_instant_hold_s: 1.0,
+            f_instant_at_least: 0.2,
+            f_instant_hold_s: 2.0,
+            f_instant_filter_s: 0.0,
+            energy_filter_s: 0.0,
+            f_smoothed_filter_s: 10.0,
+            f_smoothed_at_least: 0.1,
+            f_smoothed_hold_s: 1.0,
             armed_below_m: crate::units::ft_to_m(1500.0),
             clear_after_s: 5.0,
         }
@@ -103,11 +124,17 @@ pub struct DetectorConfigError {
 }
 
 impl DetectorConfig {
-    /// The paper's trigger (the airspeed rate alone, at once), otherwise the defaults.
+    /// The paper's trigger (the airspeed rate alone, at once) beside the F-factor terms as
+    /// they were before the search (instantaneous F ≥ 0.15 unfiltered for 1 s), otherwise the
+    /// defaults.
     pub fn paper() -> Self {
         Self {
             energy_loss: EnergyLossTerm::AirspeedRate,
             energy_hold_s: 0.0,
+            f_instant_at_least: 0.15,
+            f_instant_filter_s: 0.0,
+            f_instant_hold_s: 1.0,
+            f_smoothed_at_least: 0.0,
             ..Self::default()
         }
     }
@@ -130,6 +157,11 @@ impl DetectorConfig {
             ("f_mean_at_least", self.f_mean_at_least),
             ("f_instant_at_least", self.f_instant_at_least),
             ("f_instant_hold_s", self.f_instant_hold_s),
+            ("f_instant_filter_s", self.f_instant_filter_s),
+            ("energy_filter_s", self.energy_filter_s),
+            ("f_smoothed_filter_s", self.f_smoothed_filter_s),
+            ("f_smoothed_at_least", self.f_smoothed_at_least),
+            ("f_smoothed_hold_s", self.f_smoothed_hold_s),
             ("armed_below_m", self.armed_below_m),
             ("clear_after_s", self.clear_after_s),
         ] {
@@ -162,10 +194,29 @@ impl DetectorConfig {
         for (field, v) in [
             ("energy_hold_s", self.energy_hold_s),
             ("f_instant_hold_s", self.f_instant_hold_s),
+            ("f_smoothed_hold_s", self.f_smoothed_hold_s),
         ] {
             if v < 0.0 {
                 return bad(field, format!("{v} s: a hold time cannot be negative"));
             }
+        }
+        for (field, v) in [
+            ("f_instant_filter_s", self.f_instant_filter_s),
+            ("energy_filter_s", self.energy_filter_s),
+            ("f_smoothed_filter_s", self.f_smoothed_filter_s),
+        ] {
+            if v < 0.0 {
+                return bad(field, format!("{v} s: a time constant cannot be negative"));
+            }
+        }
+        if self.f_smoothed_at_least < 0.0 {
+            return bad(
+                "f_smoothed_at_least",
+                format!(
+                    "{} must be above 0 (or 0: the term off)",
+                    self.f_smoothed_at_least
+                ),
+            );
         }
         if !(sample_period_s.is_finite() && sample_period_s > 0.0) {
             return bad(
@@ -201,6 +252,8 @@ pub enum Trigger {
     FFactorMean,
     /// Sustained instantaneous F.
     FFactorInstant,
+    /// Sustained smoothed F (the long low-pass).
+    FFactorSmoothed,
 }
 
 /// The warning source of an episode.
@@ -224,11 +277,39 @@ pub struct WarningState {
     trigger: Option<Trigger>,
     /// How long the instantaneous-F condition has held (counted time), s.
     instant_for_s: Option<f64>,
+    /// How long the smoothed-F condition has held (counted time), s.
+    smoothed_for_s: Option<f64>,
     /// How long the energy-loss condition has held (counted time), s.
     energy_for_s: Option<f64>,
     /// How long every condition has been false during a warning (counted time), s.
     quiet_for_s: Option<f64>,
     last_t_s: Option<f64>,
+    /// The filtered instantaneous F and energy-loss term.
+    f_filtered: LowPass,
+    f_smoothed: LowPass,
+    energy_filtered: LowPass,
+}
+
+/// A first-order low-pass filter fed at irregular times (the exact discretisation of
+/// `τ ẏ = x − y` for a held input); `τ = 0` passes the input through. It starts from zero,
+/// as the rate estimates do: one sample taken in a gust is not a shear that has lasted.
+#[derive(Debug, Clone, Copy, Default)]
+struct LowPass {
+    y: Option<f64>,
+}
+
+impl LowPass {
+    /// Feed `x` after `dt_s` of counted time with time constant `tau_s`; the output.
+    fn push(&mut self, x: f64, dt_s: f64, tau_s: f64) -> f64 {
+        let y = if tau_s > 0.0 {
+            let y = self.y.unwrap_or(0.0);
+            y + (x - y) * (1.0 - (-dt_s / tau_s).exp())
+        } else {
+            x
+        };
+        self.y = Some(y);
+        y
+    }
 }
 
 impl WarningState {
@@ -239,9 +320,13 @@ impl WarningState {
             since_s: None,
             trigger: None,
             instant_for_s: None,
+            smoothed_for_s: None,
             energy_for_s: None,
             quiet_for_s: None,
             last_t_s: None,
+            f_filtered: LowPass::default(),
+            f_smoothed: LowPass::default(),
+            energy_filtered: LowPass::default(),
         }
     }
 
@@ -275,13 +360,27 @@ impl WarningState {
                     .map_or(0.0, |t| (obs.t_s - t).min(MAX_COUNTED_STEP_S));
                 self.last_t_s = Some(obs.t_s);
                 let armed = obs.height_m < c.armed_below_m;
-                if armed && obs.f_factor >= c.f_instant_at_least {
+                let f_instant = self
+                    .f_filtered
+                    .push(obs.f_factor, step_s, c.f_instant_filter_s);
+                let energy_term =
+                    self.energy_filtered
+                        .push(c.energy_loss.of(obs), step_s, c.energy_filter_s);
+                let f_smoothed = self
+                    .f_smoothed
+                    .push(obs.f_factor, step_s, c.f_smoothed_filter_s);
+                if armed && c.f_smoothed_at_least > 0.0 && f_smoothed >= c.f_smoothed_at_least {
+                    self.smoothed_for_s = Some(self.smoothed_for_s.map_or(0.0, |s| s + step_s));
+                } else {
+                    self.smoothed_for_s = None;
+                }
+                if armed && f_instant >= c.f_instant_at_least {
                     self.instant_for_s = Some(self.instant_for_s.map_or(0.0, |s| s + step_s));
                 } else {
                     self.instant_for_s = None;
                 }
                 if armed
-                    && c.energy_loss.of(obs) < c.airspeed_rate_below_mps2
+                    && energy_term < c.airspeed_rate_below_mps2
                     && obs.height_m < c.energy_trigger_height_below_m
                 {
                     self.energy_for_s = Some(self.energy_for_s.map_or(0.0, |s| s + step_s));
@@ -295,6 +394,9 @@ impl WarningState {
                 let instant = self
                     .instant_for_s
                     .is_some_and(|s| s + 1e-9 >= c.f_instant_hold_s);
+                let smoothed = self
+                    .smoothed_for_s
+                    .is_some_and(|s| s + 1e-9 >= c.f_smoothed_hold_s);
                 let fired = if !armed {
                     None
                 } else if energy {
@@ -306,6 +408,8 @@ impl WarningState {
                     Some(Trigger::FFactorMean)
                 } else if instant {
                     Some(Trigger::FFactorInstant)
+                } else if smoothed {
+                    Some(Trigger::FFactorSmoothed)
                 } else {
                     None
                 };
@@ -357,6 +461,18 @@ mod tests {
             rudder_rad: 0.0,
             f_factor: f,
             f_factor_1km: f1,
+        }
+    }
+
+    /// The defaults with 1-s holds and the instantaneous F at 0.15, no smoothed term (the
+    /// mechanism tests: holds, gaps, the height gate).
+    fn held_1s() -> DetectorConfig {
+        DetectorConfig {
+            energy_hold_s: 1.0,
+            f_instant_at_least: 0.15,
+            f_instant_hold_s: 1.0,
+            f_smoothed_at_least: 0.0,
+            ..DetectorConfig::default()
         }
     }
 
@@ -425,24 +541,24 @@ mod tests {
     #[test]
     fn compensated_term_ignores_a_pull_up_and_fires_on_a_shear() {
         let pull_up = |t| obs_c(t, 200.0, -4.0, 0.0, 0.0, 0.0);
-        let mut new = WarningState::new(Warning::Detector(DetectorConfig::default()));
+        let mut new = WarningState::new(Warning::Detector(held_1s()));
         let mut seed = WarningState::new(Warning::Detector(DetectorConfig::paper()));
         assert_eq!(feed(&mut new, 0.0, 5.0, pull_up), None);
         assert_eq!(feed(&mut seed, 0.0, 5.0, pull_up), Some(0.1));
         // A shear held for energy_hold_s (1 s) fires; held for less it does not (a noise
         // spike in a difference of two rates).
         let shear = |t| obs_c(t, 200.0, -1.0, -3.0, 0.0, 0.0);
-        let mut new = WarningState::new(Warning::Detector(DetectorConfig::default()));
+        let mut new = WarningState::new(Warning::Detector(held_1s()));
         assert_eq!(feed(&mut new, 0.0, 1.0, shear), None);
         assert_eq!(feed(&mut new, 1.0, 1.1, shear), Some(1.1));
         assert_eq!(new.trigger(), Some(Trigger::CompensatedEnergyLoss));
-        let mut new = WarningState::new(Warning::Detector(DetectorConfig::default()));
+        let mut new = WarningState::new(Warning::Detector(held_1s()));
         assert_eq!(feed(&mut new, 0.0, 0.9, shear), None);
         let calm = |t| obs_c(t, 200.0, 0.0, 0.0, 0.0, 0.0);
         assert_eq!(feed(&mut new, 0.9, 1.0, calm), None);
         assert_eq!(feed(&mut new, 1.0, 1.9, shear), None);
         // The threshold is strict, and the height gate applies as to the paper's.
-        let mut new = WarningState::new(Warning::Detector(DetectorConfig::default()));
+        let mut new = WarningState::new(Warning::Detector(held_1s()));
         assert_eq!(
             feed(&mut new, 0.0, 1.0, |t| obs_c(
                 t, 200.0, -5.0, -2.0, 0.0, 0.0
@@ -486,7 +602,7 @@ mod tests {
     /// observation older than the last changes nothing.
     #[test]
     fn missing_or_out_of_order_samples_neither_create_nor_clear() {
-        let c = DetectorConfig::default();
+        let c = held_1s();
         let mut w = WarningState::new(Warning::Detector(DetectorConfig::paper()));
         assert_eq!(w.update(&obs(1.0, 250.0, -3.0, 0.0, 0.0)), Some(1.0));
         // One quiet sample, then nothing for 10 s, then one quiet sample: still on.
@@ -616,11 +732,103 @@ mod tests {
     #[test]
     fn energy_loss_term_reads_from_toml_by_name() {
         let c: DetectorConfig =
-            toml::from_str("energy_loss = \"airspeed-rate\"\nenergy_hold_s = 0.0").unwrap();
+            toml::from_str("energy_loss = \"airspeed-rate\"\nenergy_hold_s = 0.0\nf_instant_at_least = 0.15\nf_instant_hold_s = 1.0\nf_smoothed_at_least = 0.0").unwrap();
         assert_eq!(c, DetectorConfig::paper());
         assert_eq!(c.energy_loss.name(), "airspeed-rate");
         let c: DetectorConfig = toml::from_str("").unwrap();
         assert_eq!(c.energy_loss, EnergyLossTerm::Compensated);
         assert!(toml::from_str::<DetectorConfig>("energy_loss = \"guess\"").is_err());
+    }
+
+    /// The filtered instantaneous F against the closed form of a first-order lag: a step to
+    /// F = 0.2 with τ = 10 s crosses 0.09 at τ·ln(0.2/0.11) = 5.98 s, then holds 1 s.
+    #[test]
+    fn the_instantaneous_f_filter_is_a_first_order_lag() {
+        let c = DetectorConfig {
+            f_instant_at_least: 0.09,
+            f_instant_filter_s: 10.0,
+            f_instant_hold_s: 1.0,
+            ..DetectorConfig::default()
+        };
+        let mut w = WarningState::new(Warning::Detector(c));
+        assert_eq!(w.update(&obs(0.0, 200.0, 0.0, 0.0, 0.0)), None);
+        let cross = 10.0 * (0.2f64 / 0.11).ln();
+        let fired = (1..=200)
+            .map(|k| 0.1 * f64::from(k))
+            .find(|&t| w.update(&obs(t, 200.0, 0.0, 0.2, 0.0)).is_some())
+            .unwrap();
+        assert!(
+            (fired - (cross + 1.0)).abs() <= 0.1 + 1e-9,
+            "fired at {fired} s, closed form {} s",
+            cross + 1.0
+        );
+        assert_eq!(w.trigger(), Some(Trigger::FFactorInstant));
+        // Unfiltered (τ = 0) the same step fires after the hold alone.
+        let mut raw = WarningState::new(Warning::Detector(DetectorConfig {
+            f_instant_filter_s: 0.0,
+            ..c
+        }));
+        raw.update(&obs(0.0, 200.0, 0.0, 0.0, 0.0));
+        let fired_raw = (1..=200)
+            .map(|k| 0.1 * f64::from(k))
+            .find(|&t| raw.update(&obs(t, 200.0, 0.0, 0.2, 0.0)).is_some())
+            .unwrap();
+        assert!((fired_raw - 1.1).abs() < 1e-9, "{fired_raw}");
+    }
+
+    /// Gusts: F alternating ±0.3 every 0.5 s (mean 0) trips the unfiltered level with a short
+    /// hold, never the filtered one.
+    #[test]
+    fn the_filter_ignores_a_zero_mean_gust_train() {
+        let gust = |t: f64| {
+            if (t / 0.5).floor() as i64 % 2 == 0 {
+                0.3
+            } else {
+                -0.3
+            }
+        };
+        let base = DetectorConfig {
+            f_instant_at_least: 0.09,
+            f_instant_hold_s: 0.3,
+            ..DetectorConfig::default()
+        };
+        for (tau, fires) in [(0.0, true), (10.0, false)] {
+            let mut w = WarningState::new(Warning::Detector(DetectorConfig {
+                f_instant_filter_s: tau,
+                ..base
+            }));
+            let got = feed(&mut w, 0.0, 60.0, |t| obs(t, 200.0, 0.0, gust(t), 0.0)).is_some()
+                || w.trigger().is_some();
+            assert_eq!(got, fires, "tau {tau}");
+        }
+    }
+
+    /// The smoothed term: a step to F = 0.15 (below the instantaneous level 0.2) crosses 0.1
+    /// through the τ = 10 s lag at τ·ln(0.15/0.05) = 10.99 s, then holds 1 s; off at 0.
+    #[test]
+    fn the_smoothed_term_sees_a_weaker_lasting_shear() {
+        let c = DetectorConfig::default();
+        assert_eq!((c.f_smoothed_filter_s, c.f_smoothed_at_least), (10.0, 0.1));
+        let first = |c: DetectorConfig| {
+            let mut w = WarningState::new(Warning::Detector(c));
+            w.update(&obs(0.0, 200.0, 0.0, 0.0, 0.0));
+            let t = (1..=300)
+                .map(|k| 0.1 * f64::from(k))
+                .find(|&t| w.update(&obs(t, 200.0, 0.0, 0.15, 0.0)).is_some());
+            (t, w.trigger())
+        };
+        let (t, trigger) = first(c);
+        let closed = 10.0 * 3f64.ln() + 1.0;
+        assert!(
+            (t.unwrap() - closed).abs() <= 0.1 + 1e-9,
+            "{t:?} vs {closed}"
+        );
+        assert_eq!(trigger, Some(Trigger::FFactorSmoothed));
+        let off = DetectorConfig {
+            f_smoothed_at_least: 0.0,
+            ..c
+        };
+        assert_eq!(first(off), (None, None));
+        assert_eq!(DetectorConfig::paper().f_smoothed_at_least, 0.0);
     }
 }

@@ -308,6 +308,7 @@ pub fn cause_text(
         ),
         Some(Trigger::FFactorMean) => format!("F-FACTOR 1KM {:.3}", i.f_factor_1km),
         Some(Trigger::FFactorInstant) => "F-FACTOR SUSTAINED".into(),
+        Some(Trigger::FFactorSmoothed) => "F-FACTOR LASTING".into(),
         Some(Trigger::FixedTime) | None => "WARNING".into(),
     };
     format!("{cause} | {level}")

@@ -17,6 +17,8 @@
 //!   Cases with no warning before ground contact are listed (the approach flown on meets the
 //!   ground in the burst, or the episode ends).
 
+pub mod tune;
+
 use super::campaign::{CampaignError, Z_95, parallel_map, run_seed, wilson_interval};
 use serde::Serialize;
 use shearguard_core::contract::detector::{DetectorConfig, Trigger, Warning, WarningState};
@@ -124,11 +126,33 @@ fn first_warning(
     None
 }
 
-/// Fly one case passively and watch it with both detectors.
+/// One case flown passively: what the detectors see, and the truth to judge them by.
+#[derive(Debug, Clone)]
+pub struct PassiveFlight {
+    /// The case id.
+    pub case_id: String,
+    /// The sensor model's observations, in order.
+    pub seen: Vec<Observation>,
+    /// (time, true height above the runway), s and m, per simulation row.
+    pub heights: Vec<(f64, f64)>,
+    /// The scenario's arming height, m (both detectors are armed there).
+    pub armed_below_m: f64,
+    /// The true 1-km mean F first at 0.105, s.
+    pub hazard_s: Option<f64>,
+    /// Ground contact (or the terminal event), s.
+    pub contact_s: Option<f64>,
+    /// Peak true 1-km mean F.
+    pub peak_f_1km: f64,
+    /// When the episode ended, s.
+    pub end_s: f64,
+}
+
+/// Fly one case passively (the approach mode flies on, nothing escapes) and record what the
+/// detectors would see.
 ///
 /// # Errors
 /// [`CampaignError::Scenario`] when the case does not load.
-pub fn alert_case(case: &SuiteCase) -> Result<AlertRow, CampaignError> {
+pub fn fly_passive(case: &SuiteCase) -> Result<PassiveFlight, CampaignError> {
     let sc = scenario::load_with(case.scenario_ref(), &case.overrides).map_err(|source| {
         CampaignError::Scenario {
             case_id: case.id.clone(),
@@ -151,42 +175,74 @@ pub fn alert_case(case: &SuiteCase) -> Result<AlertRow, CampaignError> {
         Some(run_seed(case, 0)),
     );
     let rows = &f.episode.rows;
-    let heights: Vec<(f64, f64)> = rows
-        .iter()
-        .map(|r| (r.snapshot.t_s, r.snapshot.height_m))
-        .collect();
-    let hazard_s = rows
-        .iter()
-        .find(|r| r.f_factor_1km >= F_WARNING_THRESHOLD)
-        .map(|r| r.snapshot.t_s);
-    let contact_s = f
-        .episode
-        .outcome
-        .is_terminal()
-        .then_some(f.episode.end_time_s);
-    Ok(AlertRow {
+    Ok(PassiveFlight {
         case_id: case.id.clone(),
+        seen: obs.seen,
+        heights: rows
+            .iter()
+            .map(|r| (r.snapshot.t_s, r.snapshot.height_m))
+            .collect(),
+        armed_below_m,
+        hazard_s: rows
+            .iter()
+            .find(|r| r.f_factor_1km >= F_WARNING_THRESHOLD)
+            .map(|r| r.snapshot.t_s),
+        contact_s: f
+            .episode
+            .outcome
+            .is_terminal()
+            .then_some(f.episode.end_time_s),
+        peak_f_1km: f.episode.peak_f_factor_1km,
+        end_s: f.episode.end_time_s,
+    })
+}
+
+/// The warnings on `flight` of the detector `default` (in the `default` columns) and the
+/// paper's trigger, both armed at the flight's arming height.
+pub fn alert_row(flight: &PassiveFlight, default: DetectorConfig) -> AlertRow {
+    let armed_below_m = flight.armed_below_m;
+    AlertRow {
+        case_id: flight.case_id.clone(),
         default: first_warning(
             DetectorConfig {
                 armed_below_m,
-                ..DetectorConfig::default()
+                ..default
             },
-            &obs.seen,
-            &heights,
+            &flight.seen,
+            &flight.heights,
         ),
         paper: first_warning(
             DetectorConfig {
                 armed_below_m,
                 ..DetectorConfig::paper()
             },
-            &obs.seen,
-            &heights,
+            &flight.seen,
+            &flight.heights,
         ),
-        hazard_s,
-        contact_s,
-        peak_f_1km: f.episode.peak_f_factor_1km,
-        end_s: f.episode.end_time_s,
-    })
+        hazard_s: flight.hazard_s,
+        contact_s: flight.contact_s,
+        peak_f_1km: flight.peak_f_1km,
+        end_s: flight.end_s,
+    }
+}
+
+/// Fly one case passively and watch it with both detectors (the daemon's default thresholds).
+///
+/// # Errors
+/// [`CampaignError::Scenario`] when the case does not load.
+pub fn alert_case(case: &SuiteCase) -> Result<AlertRow, CampaignError> {
+    Ok(alert_row(&fly_passive(case)?, DetectorConfig::default()))
+}
+
+/// [`fly_passive`] over `cases` on `jobs` threads (0: all), in case order.
+///
+/// # Errors
+/// The first case that fails to load.
+pub fn fly_passive_cases(
+    cases: &[SuiteCase],
+    jobs: usize,
+) -> Result<Vec<PassiveFlight>, CampaignError> {
+    parallel_map(cases.len(), jobs, &|i| fly_passive(&cases[i]), &|| {})
 }
 
 /// [`alert_case`] over `cases` on `jobs` threads (0: all), in case order.

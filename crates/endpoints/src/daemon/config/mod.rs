@@ -389,6 +389,26 @@ impl Config {
             1.0,
         )?;
         num("detector.f_instant_hold_s", d.f_instant_hold_s, 0.0, 30.0)?;
+        num(
+            "detector.f_instant_filter_s",
+            d.f_instant_filter_s,
+            0.0,
+            30.0,
+        )?;
+        num("detector.energy_filter_s", d.energy_filter_s, 0.0, 30.0)?;
+        num(
+            "detector.f_smoothed_filter_s",
+            d.f_smoothed_filter_s,
+            0.0,
+            60.0,
+        )?;
+        num(
+            "detector.f_smoothed_at_least",
+            d.f_smoothed_at_least,
+            0.0,
+            1.0,
+        )?;
+        num("detector.f_smoothed_hold_s", d.f_smoothed_hold_s, 0.0, 30.0)?;
         num("detector.armed_below_m", d.armed_below_m, 0.0, 3000.0)?;
         num("detector.clear_after_s", d.clear_after_s, 0.0, 120.0)?;
         d.validate(DETECTOR_SAMPLE_PERIOD_S)

@@ -5,10 +5,12 @@
 # one line per oracle (set, then its docstring's first line: what it checks against what);
 # `--list` prints only that. Shared code: tests/oracles/oracle_common.py.
 #
-# Usage: tests/oracles/run.sh [--list] [all|core]     (default: $SHEARGUARD_ORACLES, else all)
+# Usage: tests/oracles/run.sh [--list] [all|core] [NAME...]  (default: $SHEARGUARD_ORACLES, else all)
 #   all   install requirements-core.txt + requirements-interop.txt, run every oracle (CI)
 #   core  install and run only the core set; the oracles marked `ORACLE_SET = "interop: ..."`
 #         (MAVSDK, MAVProxy and its heavy dependencies) are skipped, each named with why
+#   NAME  run only these oracles (alert_forwarding, alert_forwarding_oracle or its .py name)
+# Each oracle sees the set as $SHEARGUARD_ORACLE_SET (all or core).
 # Needs python3 (3.11+) with venv/pip and access to PyPI; installs into .venv/, again only when
 # the pins change (a stamp file per requirements file). Runs every oracle even after a failure;
 # exits with the first failing oracle's status (1 a check failed, 2 a setup error).
@@ -18,13 +20,15 @@ ORACLES="$ROOT/tests/oracles"
 cd "$ROOT"
 
 list_only=0
+only=()
 set_name="${SHEARGUARD_ORACLES:-all}"
 for arg in "$@"; do
     case "$arg" in
         --list) list_only=1 ;;
         all|core) set_name="$arg" ;;
-        -h|--help) sed -n '2,14p' "$ORACLES/run.sh" | sed 's/^# \{0,1\}//'; exit 0 ;;
-        *) echo "tests/oracles/run.sh: unknown argument '$arg' (want --list, all or core)" >&2; exit 2 ;;
+        -h|--help) sed -n '2,16p' "$ORACLES/run.sh" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -*) echo "tests/oracles/run.sh: unknown option '$arg' (want --list, all, core or oracle names)" >&2; exit 2 ;;
+        *) arg="${arg%.py}"; only+=("${arg%_oracle}_oracle") ;;
     esac
 done
 if [[ "$set_name" != all && "$set_name" != core ]]; then
@@ -36,6 +40,23 @@ fi
 # Python 3.11+ stdlib only, so python3 serves before .venv exists.
 plan_out="$(python3 "$ORACLES/oracle_common.py" plan "$ORACLES")"
 mapfile -t PLAN <<<"$plan_out"
+if [[ ${#only[@]} -gt 0 ]]; then
+    chosen=()
+    for want in "${only[@]}"; do
+        found=0
+        for entry in "${PLAN[@]}"; do
+            if [[ "$(basename "${entry%%$'\t'*}" .py)" == "$want" ]]; then
+                chosen+=("$entry")
+                found=1
+            fi
+        done
+        if [[ $found -eq 0 ]]; then
+            echo "tests/oracles/run.sh: no oracle '$want' in $ORACLES (see --list)" >&2
+            exit 2
+        fi
+    done
+    PLAN=("${chosen[@]}")
+fi
 if [[ -z "$plan_out" || ${#PLAN[@]} -eq 0 ]]; then
     echo "tests/oracles/run.sh: FAIL: no oracles found in $ORACLES" >&2
     exit 2
@@ -92,7 +113,7 @@ for entry in "${PLAN[@]}"; do
     echo "== $name.py"
     t0=$EPOCHREALTIME
     rc=0
-    SHEARGUARD_BIN="$BIN" "$PY" "$script" || rc=$?
+    SHEARGUARD_BIN="$BIN" SHEARGUARD_ORACLE_SET="$set_name" "$PY" "$script" || rc=$?
     dt=$(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.1f", b - a }')
     if [[ $rc -eq 0 ]]; then
         passed+=("$name ${dt} s")

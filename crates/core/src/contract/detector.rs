@@ -49,12 +49,12 @@ impl EnergyLossTerm {
 }
 
 /// Detector thresholds. Defaults: the energy-loss term compensated, with the paper's root
-/// trigger levels (below −2 m/s² and h < 300 m, held 2 s), the 1-km mean F ≥ 0.105 of
-/// docs/physics.md#thresholds (an assumption flagged there), the instantaneous F ≥ 0.2 held
-/// 2 s, the smoothed F (low-passed, τ = 10 s) ≥ 0.1 held 1 s, armed below 1500 ft radio
-/// altitude. The energy hold and the two F terms were chosen by `shearguard alerts-tune` on
-/// training flights only (policies/ops/detector/summary.md); the paper's trigger is
-/// [`DetectorConfig::paper`].
+/// trigger levels (below −2 m/s² and h < 300 m, held 1 s), the 1-km mean F ≥ 0.105 of
+/// docs/physics.md#thresholds (an assumption flagged there), the instantaneous F ≥ 0.15 held
+/// 1 s, no smoothed-F term, armed below 1500 ft radio altitude. The quiet setting that
+/// `shearguard alerts-tune` picks on training flights (no nuisance warning in severe
+/// turbulence, at the price of later warnings: policies/ops/detector/) is
+/// [`DetectorConfig::quiet`]; the paper's trigger is [`DetectorConfig::paper`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectorConfig {
@@ -98,14 +98,14 @@ impl Default for DetectorConfig {
             energy_loss: EnergyLossTerm::default(),
             airspeed_rate_below_mps2: -2.0,
             energy_trigger_height_below_m: 300.0,
-            energy_hold_s: 2.0,
+            energy_hold_s: 1.0,
             f_mean_at_least: crate::wind::ffactor::F_WARNING_THRESHOLD,
-            f_instant_at_least: 0.2,
-            f_instant_hold_s: 2.0,
+            f_instant_at_least: 0.15,
+            f_instant_hold_s: 1.0,
             f_instant_filter_s: 0.0,
             energy_filter_s: 0.0,
             f_smoothed_filter_s: 10.0,
-            f_smoothed_at_least: 0.1,
+            f_smoothed_at_least: 0.0,
             f_smoothed_hold_s: 1.0,
             armed_below_m: crate::units::ft_to_m(1500.0),
             clear_after_s: 5.0,
@@ -124,8 +124,25 @@ pub struct DetectorConfigError {
 }
 
 impl DetectorConfig {
-    /// The paper's trigger (the airspeed rate alone, at once) beside the F-factor terms as
-    /// they were before the search (instantaneous F ≥ 0.15 unfiltered for 1 s), otherwise the
+    /// The quiet setting the detector search picks on training flights
+    /// (policies/ops/detector/chosen.toml): energy hold 2 s, instantaneous F ≥ 0.2 held 2 s,
+    /// smoothed F (τ = 10 s) ≥ 0.1 held 1 s, otherwise the defaults. Silent in every
+    /// windshear-free training manoeuvre, severe turbulence included, but later than the
+    /// defaults in a strong low burst (docs/algorithms.md#choosing-the-detectors-settings).
+    pub fn quiet() -> Self {
+        Self {
+            energy_hold_s: 2.0,
+            f_instant_at_least: 0.2,
+            f_instant_hold_s: 2.0,
+            f_smoothed_filter_s: 10.0,
+            f_smoothed_at_least: 0.1,
+            f_smoothed_hold_s: 1.0,
+            ..Self::default()
+        }
+    }
+
+    /// The paper's trigger (the airspeed rate alone, at once) beside the default F-factor
+    /// terms (instantaneous F ≥ 0.15 unfiltered for 1 s, no smoothed term), otherwise the
     /// defaults.
     pub fn paper() -> Self {
         Self {
@@ -807,8 +824,9 @@ mod tests {
     /// through the τ = 10 s lag at τ·ln(0.15/0.05) = 10.99 s, then holds 1 s; off at 0.
     #[test]
     fn the_smoothed_term_sees_a_weaker_lasting_shear() {
-        let c = DetectorConfig::default();
+        let c = DetectorConfig::quiet();
         assert_eq!((c.f_smoothed_filter_s, c.f_smoothed_at_least), (10.0, 0.1));
+        assert_eq!(DetectorConfig::default().f_smoothed_at_least, 0.0);
         let first = |c: DetectorConfig| {
             let mut w = WarningState::new(Warning::Detector(c));
             w.update(&obs(0.0, 200.0, 0.0, 0.0, 0.0));

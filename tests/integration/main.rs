@@ -14,6 +14,7 @@ mod faults;
 mod go_around;
 mod history;
 mod landing;
+mod lateral;
 mod layers;
 mod link;
 mod mavlink;

@@ -209,6 +209,39 @@ pub struct ApproachPlan {
     pub speeds: ReferenceSpeeds,
     /// The go-around: where the approach mode orders one, and where it levels off.
     pub go_around: GoAroundPlan,
+    /// A heading-select turn the approach mode flies (`None`: none).
+    #[serde(default)]
+    pub turn: Option<TurnPlan>,
+}
+
+/// The default bank limit of a heading-select turn, rad (30°: the largest setting of the 737
+/// AFDS's bank-angle selector, Boeing 737 FCOM, automatic flight: HDG SEL).
+pub const DEFAULT_TURN_BANK_LIMIT_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
+
+/// When a heading-select turn starts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TurnStart {
+    /// At this episode time, s.
+    AtTime(f64),
+    /// When the height above the runway first climbs through this, m (after having been
+    /// below it: the take-off's or the go-around's climb).
+    ClimbingThrough(f64),
+}
+
+/// A heading-select turn (docs/envelope.md#heading-select-turns): from its start the approach
+/// mode's lateral mode becomes HDG SEL on `heading_rad`, within `bank_limit_rad`, and holds it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TurnPlan {
+    /// The heading selected, rad (the runway heading plus the scenario's change, wrapped).
+    pub heading_rad: f64,
+    /// The heading change relative to the runway heading, rad (positive right): its sign is
+    /// the direction of the turn.
+    pub change_rad: f64,
+    /// When the turn starts.
+    pub start: TurnStart,
+    /// The bank limit, rad.
+    pub bank_limit_rad: f64,
 }
 
 /// Default height the go-around climbs to and levels off at, m (1,500 ft above the runway).

@@ -121,7 +121,18 @@ pub fn aileron_rad(
         (g.heading_p * crate::frames::wrap_pi(h - obs.yaw_rad))
             .clamp(-g.max_bank_rad, g.max_bank_rad)
     });
-    limits.clip(-(g.roll_p * (obs.roll_rad - bank_ref) + g.roll_d * obs.rates_body_radps[0]))
+    aileron_for_bank_rad(g, obs, bank_ref, limits)
+}
+
+/// Aileron command, rad, that holds the bank angle `bank_ref_rad` (the roll loop of
+/// [`aileron_rad`], for a caller that forms its own bank command).
+pub fn aileron_for_bank_rad(
+    g: &LoopGains,
+    obs: &Observation,
+    bank_ref_rad: f64,
+    limits: &SurfaceLimits,
+) -> f64 {
+    limits.clip(-(g.roll_p * (obs.roll_rad - bank_ref_rad) + g.roll_d * obs.rates_body_radps[0]))
 }
 
 /// Rudder command, rad: yaw damper.

@@ -126,6 +126,20 @@ pub struct ApproachFile {
     /// 1,500 ft).
     #[serde(default)]
     pub go_around_altitude_ft: Option<f64>,
+    /// A heading-select turn: the heading change relative to the runway heading, deg, positive
+    /// right, the sign giving the direction of the turn (docs/envelope.md#heading-select-turns);
+    /// none by default. Needs `turn_at_s` or `turn_at_height_ft`.
+    #[serde(default)]
+    pub turn_heading_deg: Option<f64>,
+    /// The turn starts at this episode time, s.
+    #[serde(default)]
+    pub turn_at_s: Option<f64>,
+    /// The turn starts when the height above the runway first climbs through this, ft.
+    #[serde(default)]
+    pub turn_at_height_ft: Option<f64>,
+    /// The turn's bank limit, deg (default 30).
+    #[serde(default)]
+    pub turn_bank_limit_deg: Option<f64>,
 }
 
 /// `[sim]`.

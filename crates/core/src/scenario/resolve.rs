@@ -320,6 +320,7 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             altitude_m,
         }
     };
+    let turn = resolve_turn(path, &plan_file, runway.heading_rad)?;
     let approach_plan = ApproachPlan {
         mode: plan_file.mode,
         phase,
@@ -327,6 +328,7 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
         target_eas_mps,
         speeds,
         go_around,
+        turn,
     };
     if phase == Phase::Takeoff && ini.flight_path_angle_deg.is_some_and(|g| g < 0.0) {
         return Err(field_err(
@@ -979,4 +981,96 @@ fn check_approach_start(
         ));
     }
     Ok(())
+}
+
+/// The `[approach]` turn keys: `turn_heading_deg` in [−180, 180] deg, not within 1° of 0 (the
+/// sign is the direction), exactly one of `turn_at_s` (≥ 0 s) and `turn_at_height_ft`
+/// ([20, 5000] ft), `turn_bank_limit_deg` in [5, 35] deg; no timing or bank key without a turn.
+fn resolve_turn(
+    path: &Path,
+    plan_file: &ApproachFile,
+    runway_heading_rad: f64,
+) -> Result<Option<approach::TurnPlan>, ScenarioError> {
+    let Some(change_deg) = plan_file.turn_heading_deg else {
+        for (key, set) in [
+            ("turn_at_s", plan_file.turn_at_s.is_some()),
+            ("turn_at_height_ft", plan_file.turn_at_height_ft.is_some()),
+            (
+                "turn_bank_limit_deg",
+                plan_file.turn_bank_limit_deg.is_some(),
+            ),
+        ] {
+            if set {
+                return Err(field_err(
+                    path,
+                    format!("approach.{key}"),
+                    "is set without approach.turn_heading_deg (the heading change the turn flies)",
+                ));
+            }
+        }
+        return Ok(None);
+    };
+    check(
+        path,
+        "approach.turn_heading_deg",
+        change_deg,
+        (-180.0..=180.0).contains(&change_deg) && change_deg.abs() >= 1.0,
+        "must be in [-180, 180] deg (relative to the runway heading, positive right) and at least 1 deg from 0",
+    )?;
+    let start = match (plan_file.turn_at_s, plan_file.turn_at_height_ft) {
+        (Some(t), None) => {
+            check(
+                path,
+                "approach.turn_at_s",
+                t,
+                t >= 0.0,
+                "must be a time of the episode, >= 0 s",
+            )?;
+            approach::TurnStart::AtTime(t)
+        }
+        (None, Some(h)) => {
+            check(
+                path,
+                "approach.turn_at_height_ft",
+                h,
+                (20.0..=5000.0).contains(&h),
+                "must be in [20, 5000] ft",
+            )?;
+            approach::TurnStart::ClimbingThrough(crate::units::ft_to_m(h))
+        }
+        (Some(_), Some(_)) => {
+            return Err(field_err(
+                path,
+                "approach.turn_at_height_ft",
+                "and approach.turn_at_s are both set: the turn starts at one of them",
+            ));
+        }
+        (None, None) => {
+            return Err(field_err(
+                path,
+                "approach.turn_at_s",
+                "(or approach.turn_at_height_ft) is needed: when the turn of approach.turn_heading_deg starts",
+            ));
+        }
+    };
+    let bank_limit_rad = match plan_file.turn_bank_limit_deg {
+        Some(b) => {
+            check(
+                path,
+                "approach.turn_bank_limit_deg",
+                b,
+                (5.0..=35.0).contains(&b),
+                "must be in [5, 35] deg",
+            )?;
+            b.to_radians()
+        }
+        None => approach::DEFAULT_TURN_BANK_LIMIT_RAD,
+    };
+    let change_rad = change_deg.to_radians();
+    Ok(Some(approach::TurnPlan {
+        heading_rad: crate::frames::wrap_pi(runway_heading_rad + change_rad),
+        change_rad,
+        start,
+        bank_limit_rad,
+    }))
 }

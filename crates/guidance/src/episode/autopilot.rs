@@ -9,9 +9,12 @@
 //!   limited to −10°…+20° and moves at most 1.5°/s (≈ ±0.2 g at 75 m/s, a normal AFDS rate
 //!   and load-factor limit); a pitch-attitude loop with the escape controllers' gains
 //!   (`contract::loops`, the same code as the controllers': P 2.0, D 1.5, I 0.3) turns it into elevator.
-//! - **Localizer**: a heading command `ψ_c = ψ_rwy − atan(y / 1000 m) − y'·2 s/1000 m`
-//!   (|ψ_c − ψ_rwy| ≤ 30°) flown through the bank loop with the AFDS bank limit of 15°;
-//!   a yaw damper on the rudder.
+//! - **Lateral** ([`lateral`]): the localizer as a ground-track law with the measured drift
+//!   angle added, its gain scheduled with height (tighter below 500 ft) and a small bounded
+//!   integral, through the bank loop with the AFDS approach bank limit of 15°; the runway
+//!   heading on the take-off and the go-around; heading select for a scenario's turn (30° bank
+//!   by default) with the pitch feed-forward of the turn's load factor; a yaw damper (with the
+//!   steady turn's rate washed out) on the rudder.
 //! - **Flare** (below [`FLARE_HEIGHT_M`], latched): the vertical-speed command becomes the
 //!   exponential flare `ḣ_c = −h/τ − ḣ_td`, flown through the same path loop, with τ chosen so
 //!   that the command is continuous with the glideslope's nominal sink at the flare height
@@ -61,11 +64,7 @@ pub struct AutopilotGains {
     pub pitch_limits_rad: [f64; 2],
     /// Pitch command rate limit, rad/s.
     pub pitch_rate_radps: f64,
-    /// Localizer: lateral distance scale of the intercept, m.
-    pub localizer_distance_m: f64,
-    /// Localizer: lead on the lateral rate, s.
-    pub localizer_lead_s: f64,
-    /// Heading command limit around the runway heading, rad.
+    /// Localizer: track command limit around the runway heading, rad.
     pub max_intercept_rad: f64,
     /// Bank limit, rad.
     pub max_bank_rad: f64,
@@ -131,8 +130,6 @@ impl AutopilotGains {
             max_vertical_speed_correction_mps: 5.0,
             pitch_limits_rad: [(-10f64).to_radians(), 20f64.to_radians()],
             pitch_rate_radps: 1.5f64.to_radians(),
-            localizer_distance_m: 1000.0,
-            localizer_lead_s: 2.0,
             max_intercept_rad: 30f64.to_radians(),
             max_bank_rad: 15f64.to_radians(),
             speed_p,
@@ -155,6 +152,7 @@ use shearguard_core::contract::loops::{self, PitchHold};
 use shearguard_core::sim::configuration::ConfigurationState;
 
 pub mod go_around;
+pub mod lateral;
 pub use go_around::{GoAround, Stage as GoAroundStage};
 
 /// The AFDS + autothrottle.
@@ -174,7 +172,7 @@ pub struct Autopilot {
     speed_integral: f64,
     pitch_cmd_rad: f64,
     lever: f64,
-    last_cross_m: Option<f64>,
+    lateral: lateral::Lateral,
     go_around: Option<GoAround>,
     configuration: ConfigurationState,
     flaring: bool,
@@ -206,7 +204,7 @@ impl Autopilot {
             speed_integral: 0.0,
             pitch_cmd_rad: trim.pitch_rad,
             lever: trim.controls.throttle,
-            last_cross_m: None,
+            lateral: lateral::Lateral::new(scenario),
             go_around: None,
             configuration: ConfigurationState::LANDING,
             flaring: false,
@@ -270,7 +268,7 @@ impl Autopilot {
         let dt = self.last_t_s.map_or(0.0, |t| (s.t_s - t).max(0.0));
         self.last_t_s = Some(s.t_s);
         let obs = Observation::from_snapshot(s);
-        let rwy = &self.plan.runway;
+        let rwy = self.plan.runway;
         let e_v = self.plan.target_eas_mps - self.eas_mps(s);
         let v = s.airspeed_mps.max(1.0);
         let (pitch_target, lever_target) = match self.plan.phase {
@@ -348,40 +346,6 @@ impl Autopilot {
         };
         self.pitch_cmd_rad = loops::ramp(self.pitch_cmd_rad, pitch_target, g.pitch_rate_radps, dt);
         self.lever = loops::ramp(self.lever, lever_target, g.lever_rate_per_s, dt);
-        // Localizer (approach) or runway heading (take-off).
-        let heading_ref = match self.plan.phase {
-            Phase::Approach => {
-                let y = rwy.cross_m(&s.position_ned_m);
-                let y_rate = match self.last_cross_m {
-                    Some(y0) if dt > 0.0 => (y - y0) / dt,
-                    _ => 0.0,
-                };
-                self.last_cross_m = Some(y);
-                let intercept = ((y + g.localizer_lead_s * y_rate) / g.localizer_distance_m)
-                    .atan()
-                    .clamp(-g.max_intercept_rad, g.max_intercept_rad);
-                rwy.heading_rad - intercept
-            }
-            Phase::Takeoff => rwy.heading_rad,
-        };
-        self.surfaces(&obs, heading_ref)
-    }
-
-    /// The lever as set and the surfaces that fly the pitch command on the heading
-    /// `heading_ref_rad`, wings level (shared by the approach modes and the go-around).
-    fn surfaces(&mut self, obs: &Observation, heading_ref_rad: f64) -> Controls {
-        let p = &self.profile;
-        Controls {
-            throttle: self.lever,
-            elevator_rad: self.hold.elevator_rad(
-                &self.loops,
-                obs,
-                self.pitch_cmd_rad,
-                self.trim.elevator_rad,
-                &p.elevator,
-            ),
-            aileron_rad: loops::aileron_rad(&self.loops, obs, Some(heading_ref_rad), &p.aileron),
-            rudder_rad: loops::rudder_rad(&self.loops, obs, &p.rudder),
-        }
+        self.surfaces(s, &obs)
     }
 }

@@ -20,7 +20,8 @@
 //!    command in force, and it integrates only while the pitch command is not rate-limited: no
 //!    wind-up behind the AFDS's 1.5°/s); the autothrottle then holds the command speed (the approach's PI and
 //!    lever rate, bumpless from the lever in force).
-//! 6. **Lateral**: wings level on the runway heading (a straight-ahead missed approach).
+//! 6. **Lateral**: wings level on the runway heading (a straight-ahead missed approach), or the
+//!    scenario's heading-select turn (`super::lateral`).
 
 use super::Autopilot;
 use shearguard_core::approach::go_around_speeds_mps;
@@ -130,7 +131,6 @@ impl Autopilot {
         let g = self.gains;
         let v_ref = self.plan.speeds.v_ref_mps;
         let altitude_m = self.plan.go_around.altitude_m;
-        let rwy_heading = self.plan.runway.heading_rad;
         let eas = self.eas_mps(s);
         let obs = Observation::from_snapshot(s);
         let (lever_now, pitch_now) = (self.lever, self.pitch_cmd_rad);
@@ -238,6 +238,6 @@ impl Autopilot {
         self.lever = loops::ramp(lever_now, lever_target, lever_rate, dt);
         self.configuration = ga.configuration;
         self.last_t_s = Some(s.t_s);
-        self.surfaces(&obs, rwy_heading)
+        self.surfaces(s, &obs)
     }
 }

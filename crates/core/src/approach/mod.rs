@@ -85,7 +85,8 @@ pub struct Runway {
 }
 
 impl Runway {
-    fn track(&self) -> Vector3<f64> {
+    /// The unit vector along the runway (the landing or departure direction), NED.
+    pub fn track(&self) -> Vector3<f64> {
         Vector3::new(self.heading_rad.cos(), self.heading_rad.sin(), 0.0)
     }
 
@@ -209,6 +210,58 @@ pub struct ApproachPlan {
     pub speeds: ReferenceSpeeds,
     /// The go-around: where the approach mode orders one, and where it levels off.
     pub go_around: GoAroundPlan,
+    /// A take-off from the runway (`initial.start = "runway"`); `None`: airborne.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub takeoff_run: Option<TakeoffRun>,
+}
+
+/// A take-off from the runway: where the rolling start is, the speeds and the acceleration
+/// height (docs/envelope.md#the-take-off-from-the-runway).
+///
+/// The speeds (EAS, m/s; ESTIMATES where marked):
+/// - V_R = V2 − 6 kt (the 737-800's published take-off speeds at MTOW, flaps 5, put V_R about
+///   6 kt below V2; an ESTIMATE for this model, whose V2 is 1.13 V_SR);
+/// - the initial climb at V2 + 15 kt (Boeing 737 FCTM, take-off: the flight director's V2 + 15
+///   to V2 + 25 kt with all engines);
+/// - the flap manoeuvre speeds of the Boeing 737NG flap manoeuvre speed schedule (FCTM /
+///   QRH: flaps 5 at V_REF40 + 30 kt, flaps 1 at V_REF40 + 50 kt, up at V_REF40 + 70 kt), with
+///   the landing configuration's V_ref (flaps 30; this model has no flaps 40, whose V_ref is a
+///   few knots lower: an ESTIMATE on the safe side). Each retraction is selected at or above
+///   the manoeuvre speed of the flap in use (FCTM: "retract on schedule").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TakeoffRun {
+    /// The rolling start's distance from the start of the runway, m.
+    pub start_along_m: f64,
+    /// The rolling start's airspeed, EAS, m/s.
+    pub start_eas_mps: f64,
+    /// Rotation speed V_R, EAS, m/s.
+    pub v_r_mps: f64,
+    /// The initial climb speed V2 + 15 kt, EAS, m/s.
+    pub initial_climb_eas_mps: f64,
+    /// The acceleration height above the runway, m.
+    pub acceleration_height_m: f64,
+    /// Manoeuvre speeds flaps 5, 1 and up, EAS, m/s.
+    pub manoeuvre_speeds_mps: [f64; 3],
+}
+
+/// Default acceleration height above the runway, m (1,000 ft).
+pub const DEFAULT_ACCELERATION_HEIGHT_M: f64 = 304.8;
+
+impl TakeoffRun {
+    /// The speeds for a take-off with the take-off configuration's `v2_mps` and the landing
+    /// configuration's `v_ref_mps` (type docs).
+    pub fn speeds(v2_mps: f64, v_ref_landing_mps: f64) -> (f64, f64, [f64; 3]) {
+        let kt = units::kt_to_mps;
+        (
+            v2_mps - kt(6.0),
+            v2_mps + kt(15.0),
+            [
+                v_ref_landing_mps + kt(30.0),
+                v_ref_landing_mps + kt(50.0),
+                v_ref_landing_mps + kt(70.0),
+            ],
+        )
+    }
 }
 
 /// Default height the go-around climbs to and levels off at, m (1,500 ft above the runway).

@@ -55,6 +55,28 @@ pub struct InitialFile {
     /// Aircraft configuration: `landing` (flaps 30, gear down: the aircraft file's base) or a
     /// `[configurations.NAME]` of the aircraft file (`takeoff`: flaps 5, gear up).
     pub configuration: String,
+    /// `airborne` (default: trimmed in the air) or `runway`: a take-off from the runway, a
+    /// rolling start on the centreline on the gear (`approach.phase = "takeoff"`,
+    /// `configuration = "takeoff"`; docs/envelope.md#the-take-off-from-the-runway).
+    #[serde(default)]
+    pub start: Start,
+    /// Runway start: the distance from the start of the runway, m (default 1,000 m).
+    #[serde(default)]
+    pub runway_start_along_m: Option<f64>,
+    /// Runway start: the rolling start's airspeed, KEAS (default V_R − 10 kt).
+    #[serde(default)]
+    pub runway_start_speed_kt: Option<f64>,
+}
+
+/// How an episode starts.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Start {
+    /// Trimmed in the air.
+    #[default]
+    Airborne,
+    /// Rolling on the runway for a take-off.
+    Runway,
 }
 
 fn default_glideslope_deg() -> f64 {
@@ -126,6 +148,11 @@ pub struct ApproachFile {
     /// 1,500 ft).
     #[serde(default)]
     pub go_around_altitude_ft: Option<f64>,
+    /// A take-off from the runway: the acceleration height above the runway, ft, where the
+    /// nose comes down to accelerate, climb thrust is set and the flaps retract on the speed
+    /// schedule (default 1,000 ft).
+    #[serde(default)]
+    pub acceleration_height_ft: Option<f64>,
 }
 
 /// `[sim]`.

@@ -386,9 +386,55 @@ impl Scenario {
         WindSum::new(comps)
     }
 
-    /// A simulator at the scenario's trimmed initial condition.
+    /// A simulator at the scenario's trimmed initial condition, or, for a take-off from the
+    /// runway, rolling on its gear at the start of the run (take-off thrust set, flaps 5, gear
+    /// down; [`Simulator::on_runway`]).
     pub fn simulator(&self, wind: &dyn WindField) -> Simulator {
         let p = Vector3::from(self.initial.position_ned_m);
+        if let Some(run) = &self.approach.takeoff_run {
+            use crate::sim::{
+                actuators::{ActuatorState, Controls},
+                configuration, gear,
+            };
+            let rwy = &self.approach.runway;
+            let trim = &self.initial.trim;
+            let commands = Controls {
+                throttle: self.aircraft.profile.throttle_max,
+                elevator_rad: trim.controls.elevator_rad,
+                aileron_rad: 0.0,
+                rudder_rad: 0.0,
+            };
+            let sigma = crate::sim::atmosphere::isa(self.sim.field_elevation_m).sigma();
+            let tas = run.start_eas_mps / sigma.sqrt();
+            let track = rwy.track();
+            // The airspeed along the runway is the start speed: the ground speed adds the
+            // tailwind.
+            let w = wind.wind_ned_mps(&p, 0.0);
+            let ground_speed = tas + w.x * track.x + w.y * track.y;
+            let blend = configuration::ConfigurationBlend::takeoff(&self.aircraft)
+                .map(|b| (b, configuration::ConfigurationState::TAKEOFF_RUN));
+            return Simulator::on_runway(
+                self.aircraft.clone(),
+                self.sim,
+                gear::GroundRun {
+                    gear: gear::GearModel::b737_800(self.sim.gravity_mps2),
+                    runway: gear::RunwaySurface {
+                        threshold_ne_m: rwy.threshold_ne_m,
+                        heading_rad: rwy.heading_rad,
+                        length_m: rwy.length_m,
+                        half_width_m: 22.5,
+                    },
+                },
+                [p.x, p.y],
+                rwy.heading_rad,
+                ground_speed,
+                ActuatorState::steady(&self.aircraft.profile, &commands),
+                commands,
+                trim.stabilizer_units,
+                blend,
+                wind,
+            );
+        }
         Simulator::from_trim(
             self.aircraft.clone(),
             self.sim,
@@ -442,3 +488,6 @@ impl Scenario {
         Some(o)
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -167,6 +167,7 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
     let loaded = load_aircraft(&file, path)?;
     let names = loaded.configuration_names().join(", ");
     let nominal_aircraft = loaded
+        .clone()
         .with_configuration(&file.initial.configuration)
         .ok_or_else(|| {
             field_err(
@@ -320,13 +321,14 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             altitude_m,
         }
     };
-    let approach_plan = ApproachPlan {
+    let mut approach_plan = ApproachPlan {
         mode: plan_file.mode,
         phase,
         runway,
         target_eas_mps,
         speeds,
         go_around,
+        takeoff_run: None,
     };
     if phase == Phase::Takeoff && ini.flight_path_angle_deg.is_some_and(|g| g < 0.0) {
         return Err(field_err(
@@ -335,6 +337,9 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             "must not be negative on take-off (approach.phase = \"takeoff\")",
         ));
     }
+    let runway_start = file.initial.start == super::file::Start::Runway;
+    let takeoff_run = takeoff_run(&file, path, &loaded, &aircraft, &approach_plan, has_plan)?;
+    approach_plan.takeoff_run = takeoff_run;
     let warning_height_m = match (ini.height_m, file.encounter.warning_height_ft) {
         (Some(_), Some(_)) => {
             return Err(field_err(
@@ -343,6 +348,7 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
                 "give either initial.height_m or encounter.warning_height_ft, not both",
             ));
         }
+        (None, None) if runway_start => None,
         (None, None) => {
             return Err(field_err(
                 path,
@@ -385,7 +391,16 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             })
         })
     };
-    let mut h0 = ini.height_m.or(warning_height_m).unwrap_or(0.0);
+    // A runway start keeps the airborne climb trim at the screen height as the autopilot's
+    // reference (its gains and trim); the aircraft itself starts on its gear.
+    let mut h0 = ini
+        .height_m
+        .or(warning_height_m)
+        .unwrap_or(if runway_start {
+            approach::TAKEOFF_SCREEN_HEIGHT_M
+        } else {
+            0.0
+        });
     let mut trim = None;
     for _pass in 0..if warning_height_m.is_some() { 3 } else { 1 } {
         check(
@@ -509,7 +524,13 @@ pub fn resolve(file: ScenarioFile, path: &Path) -> Result<Scenario, ScenarioErro
             (p.x, p.y + ini.east_m)
         }
     };
-    let p0 = Vector3::new(north0, east0, -h0);
+    let p0 = match &approach_plan.takeoff_run {
+        Some(run) => {
+            let p = runway.point_ned_m(run.start_along_m);
+            Vector3::new(p.x, p.y, -crate::sim::gear::CG_HEIGHT_STATIC_M)
+        }
+        None => Vector3::new(north0, east0, -h0),
+    };
     if has_plan && phase == Phase::Approach {
         check_approach_start(path, &runway, &p0, gamma, approach_plan.mode)?;
     }
@@ -979,4 +1000,132 @@ fn check_approach_start(
         ));
     }
     Ok(())
+}
+
+/// The take-off run of a runway start (`initial.start = "runway"`), its keys checked; `None`
+/// for an airborne start, whose file must not give them.
+fn takeoff_run(
+    file: &ScenarioFile,
+    path: &Path,
+    loaded: &Aircraft,
+    aircraft: &Aircraft,
+    plan: &ApproachPlan,
+    has_plan: bool,
+) -> Result<Option<approach::TakeoffRun>, ScenarioError> {
+    use super::file::Start;
+    let ini = &file.initial;
+    let accel_ft = file
+        .approach
+        .as_ref()
+        .and_then(|a| a.acceleration_height_ft);
+    if ini.start == Start::Airborne {
+        for (k, v) in [
+            ("initial.runway_start_along_m", ini.runway_start_along_m),
+            ("initial.runway_start_speed_kt", ini.runway_start_speed_kt),
+            ("approach.acceleration_height_ft", accel_ft),
+        ] {
+            if v.is_some() {
+                return Err(field_err(
+                    path,
+                    k,
+                    "only with a take-off from the runway (initial.start = \"runway\")",
+                ));
+            }
+        }
+        return Ok(None);
+    }
+    if plan.phase != Phase::Takeoff || !has_plan {
+        return Err(field_err(
+            path,
+            "initial.start",
+            "`runway` needs a take-off (approach.phase = \"takeoff\") and a [runway]",
+        ));
+    }
+    if aircraft.configuration != crate::sim::configuration::RETRACTED
+        || aircraft
+            .clone()
+            .with_configuration(crate::sim::configuration::CLEAN)
+            .is_none()
+    {
+        return Err(field_err(
+            path,
+            "initial.configuration",
+            "a take-off from the runway starts in `takeoff` (flaps 5) and needs the aircraft file's `configurations.clean` (flaps up)",
+        ));
+    }
+    for (k, given) in [
+        ("initial.height_m", ini.height_m.is_some()),
+        ("initial.airspeed_mps", ini.airspeed_mps.is_some()),
+        ("initial.north_m", ini.north_m.is_some()),
+        (
+            "initial.flight_path_angle_deg",
+            ini.flight_path_angle_deg.is_some(),
+        ),
+        (
+            "encounter.warning_height_ft",
+            file.encounter.warning_height_ft.is_some(),
+        ),
+    ] {
+        if given {
+            return Err(field_err(
+                path,
+                k,
+                "not with initial.start = \"runway\" (the start is on the runway: initial.runway_start_along_m, initial.runway_start_speed_kt)",
+            ));
+        }
+    }
+    if loaded.configuration != crate::sim::aircraft::LANDING {
+        return Err(field_err(
+            path,
+            "aircraft",
+            "the aircraft file's base must be the landing configuration (its V_ref sets the flap manoeuvre speeds)",
+        ));
+    }
+    let v_ref_landing = approach::reference_speeds(loaded).v_ref_mps;
+    let (v_r, v_climb, manoeuvre) = approach::TakeoffRun::speeds(plan.speeds.v2_mps, v_ref_landing);
+    let length = plan.runway.length_m;
+    let along = ini.runway_start_along_m.unwrap_or(1000.0);
+    check(
+        path,
+        "initial.runway_start_along_m",
+        along,
+        along >= 0.0 && along <= length - 1000.0,
+        &format!(
+            "must be in [0, {:.0}] m (at least 1,000 m of the {length:.0} m runway ahead)",
+            length - 1000.0
+        ),
+    )?;
+    let kt = crate::units::kt_to_mps;
+    let v_r_kt = crate::units::mps_to_kt(v_r);
+    let speed_kt = ini
+        .runway_start_speed_kt
+        .unwrap_or(crate::units::mps_to_kt(v_r - kt(10.0)));
+    check(
+        path,
+        "initial.runway_start_speed_kt",
+        speed_kt,
+        speed_kt >= 30.0 && speed_kt <= v_r_kt - 2.0,
+        &format!(
+            "must be in [30, {:.0}] kt (V_R {v_r_kt:.0} kt less 2 kt)",
+            v_r_kt - 2.0
+        ),
+    )?;
+    let accel = accel_ft.unwrap_or(crate::units::m_to_ft(
+        approach::DEFAULT_ACCELERATION_HEIGHT_M,
+    ));
+    check(
+        path,
+        "approach.acceleration_height_ft",
+        accel,
+        (400.0..=3000.0).contains(&accel),
+        "must be in [400, 3000] ft",
+    )?;
+    Ok(Some(approach::TakeoffRun {
+        start_along_m: along,
+        start_eas_mps: kt(speed_kt),
+        v_r_mps: v_r,
+        initial_climb_eas_mps: v_climb,
+        acceleration_height_m: crate::units::ft_to_m(accel),
+        manoeuvre_speeds_mps: manoeuvre,
+    }))
 }

@@ -124,6 +124,8 @@ pub struct DerivContext<'a> {
     pub form: EomForm,
     /// Force switches.
     pub forces: ForceSwitches,
+    /// The landing gear on the runway (a take-off run; `None` in the air).
+    pub gear: Option<&'a super::gear::GearModel>,
 }
 
 /// Intermediate quantities of one derivative evaluation (for recording and checks).
@@ -149,6 +151,8 @@ pub struct Aux {
     pub force_body_n: Vector3<f64>,
     /// Total moment about the CG, body, N m.
     pub moment_body_nm: Vector3<f64>,
+    /// The gear's share of the force and moment (zero without a gear on the runway).
+    pub gear: super::gear::GearForces,
 }
 
 /// The unit attitude quaternion of a state (normalised; RK4 stages are slightly off unit).
@@ -264,6 +268,12 @@ pub fn derivative(
         aux.thrust_n = t;
         force.x += t;
         moment.y += t * ac.thrust_line_below_cg_m;
+    }
+    if let Some(gear) = ctx.gear {
+        let g = gear.forces(&p_ned, &v_ned, &w, &ned_from_body);
+        force += g.force_body_n;
+        moment += g.moment_body_nm;
+        aux.gear = g;
     }
     aux.force_body_n = force;
     aux.moment_body_nm = moment;

@@ -113,6 +113,7 @@ fn f_lin(
         gravity_mps2: crate::units::G0_MPS2,
         form: EomForm::Inertial,
         forces: ForceSwitches::default(),
+        gear: None,
     };
     let (dx, _) = eom::derivative(&ctx, &Calm, 0.0, &state);
     let (phi, theta) = (x[6], x[7]);

@@ -14,6 +14,7 @@ pub mod aircraft;
 pub mod atmosphere;
 pub mod configuration;
 pub mod eom;
+pub mod gear;
 pub mod linear_modes;
 mod peaks;
 pub mod perturbation;
@@ -346,6 +347,8 @@ pub struct Simulator {
     last_aux: Aux,
     blend: Option<configuration::ConfigurationBlend>,
     configuration_state: configuration::ConfigurationState,
+    ground_run: Option<gear::GroundRun>,
+    lifted_off_s: Option<f64>,
 }
 
 impl Simulator {
@@ -380,6 +383,8 @@ impl Simulator {
             last_aux: Aux::default(),
             blend: None,
             configuration_state: configuration::ConfigurationState::LANDING,
+            ground_run: None,
+            lifted_off_s: None,
         };
         let (_, aux) = eom::derivative(&sim.ctx(), wind, 0.0, &sim.x);
         sim.last_aux = aux;
@@ -405,6 +410,106 @@ impl Simulator {
     /// Where the flaps and the gear are.
     pub fn configuration_state(&self) -> configuration::ConfigurationState {
         self.configuration_state
+    }
+
+    /// Whether the aircraft is on its take-off run (the gear on the runway, [`gear`]).
+    pub fn is_on_runway(&self) -> bool {
+        self.ground_run.is_some()
+    }
+
+    /// When a take-off run ended with every wheel [`gear::LIFTOFF_CLEARANCE_M`] above the
+    /// runway, s (`None` before, or without a take-off run).
+    pub fn lifted_off_s(&self) -> Option<f64> {
+        self.lifted_off_s
+    }
+
+    /// A simulator at rest on its gear on the runway, rolling along `heading_rad` at
+    /// `ground_speed_mps` with the CG above `position_ne_m` (a take-off run, [`gear`]), the
+    /// flaps and gear at `configuration` through `blend`. The height and pitch are the
+    /// struts' equilibrium under the weight, the lift and the moments at that speed (a few
+    /// Newton steps on the vertical and the pitch acceleration), so the run starts without a
+    /// bounce.
+    #[allow(clippy::too_many_arguments)]
+    pub fn on_runway(
+        aircraft: Aircraft,
+        config: SimConfig,
+        run: gear::GroundRun,
+        position_ne_m: [f64; 2],
+        heading_rad: f64,
+        ground_speed_mps: f64,
+        actuators: ActuatorState,
+        commands: Controls,
+        stabilizer_units: f64,
+        blend: Option<(
+            configuration::ConfigurationBlend,
+            configuration::ConfigurationState,
+        )>,
+        wind: &dyn WindField,
+    ) -> Self {
+        let state = |h: f64, pitch: f64| -> StateArray {
+            let p = Vector3::new(position_ne_m[0], position_ne_m[1], -h);
+            let q = frames::ned_from_body(Euler {
+                roll_rad: 0.0,
+                pitch_rad: pitch,
+                yaw_rad: heading_rad,
+            });
+            let v_ned = Vector3::new(heading_rad.cos(), heading_rad.sin(), 0.0) * ground_speed_mps;
+            let v = match config.form {
+                EomForm::Inertial => q.inverse() * v_ned,
+                EomForm::AirRelative => q.inverse() * (v_ned - wind.wind_ned_mps(&p, 0.0)),
+            };
+            let v_air = q.inverse() * (v_ned - wind.wind_ned_mps(&p, 0.0));
+            let alpha = v_air.z.atan2(v_air.x.max(1e-6));
+            eom::pack(&p, &v, &q, &Vector3::zeros(), alpha)
+        };
+        let mut sim = Self::new(
+            aircraft,
+            config,
+            state(gear::CG_HEIGHT_STATIC_M, 0.0),
+            actuators,
+            commands,
+            stabilizer_units,
+            wind,
+        );
+        if let Some((b, c)) = blend {
+            b.apply(&mut sim.aircraft, c);
+            sim.blend = Some(b);
+            sim.configuration_state = c;
+        }
+        sim.ground_run = Some(run);
+        // Newton on (vertical acceleration, pitch acceleration) over (height, pitch).
+        let residual = |sim: &Self, h: f64, pitch: f64| -> [f64; 2] {
+            let x = state(h, pitch);
+            let (dx, _) = eom::derivative(&sim.ctx(), wind, 0.0, &x);
+            // The body-z acceleration and q̇; at pitch ~0 body z is the vertical.
+            [dx[5], dx[11]]
+        };
+        let (mut h, mut pitch) = (gear::CG_HEIGHT_STATIC_M, 0.0);
+        for _ in 0..20 {
+            let r0 = residual(&sim, h, pitch);
+            if r0[0].abs() < 1e-9 && r0[1].abs() < 1e-12 {
+                break;
+            }
+            let (dh, dp) = (1e-4, 1e-5);
+            let rh = residual(&sim, h + dh, pitch);
+            let rp = residual(&sim, h, pitch + dp);
+            let j = nalgebra::Matrix2::new(
+                (rh[0] - r0[0]) / dh,
+                (rp[0] - r0[0]) / dp,
+                (rh[1] - r0[1]) / dh,
+                (rp[1] - r0[1]) / dp,
+            );
+            let Some(inv) = j.try_inverse() else { break };
+            let step = inv * nalgebra::Vector2::new(r0[0], r0[1]);
+            h -= step[0].clamp(-0.2, 0.2);
+            pitch -= step[1].clamp(-0.02, 0.02);
+        }
+        sim.x = state(h, pitch);
+        let (_, aux) = eom::derivative(&sim.ctx(), wind, 0.0, &sim.x);
+        sim.last_aux = aux;
+        sim.metrics.min_height_m = h;
+        sim.peaks = peaks::AttitudePeaks::new(heading_rad);
+        sim
     }
 
     /// A simulator started from a trim solution at `position_ned_m` with heading `heading_rad`,
@@ -453,6 +558,7 @@ impl Simulator {
             gravity_mps2: self.config.gravity_mps2,
             form: self.config.form,
             forces: self.config.forces,
+            gear: self.ground_run.as_ref().map(|r| &r.gear),
         }
     }
 
@@ -542,6 +648,20 @@ impl Simulator {
         let h = -self.x[2];
         m.min_height_m = m.min_height_m.min(h);
         self.peaks.update(&eom::attitude(&self.x), m);
+        if let Some(run) = &self.ground_run {
+            // The take-off run: the gear carries the aircraft; a wheel off the paved surface is
+            // a runway excursion; once every wheel is clear the gear is off for good.
+            let r = eom::attitude(&self.x).to_rotation_matrix().into_inner();
+            let wheels = run.wheels(&eom::position(&self.x), &r);
+            if wheels.off_runway {
+                self.outcome = Outcome::Crashed;
+                return self.outcome;
+            }
+            if wheels.lowest_m > gear::LIFTOFF_CLEARANCE_M {
+                self.ground_run = None;
+                self.lifted_off_s = Some(self.t_s);
+            }
+        }
         if h <= self.config.rules.crash_height_m {
             let sink_mps = aux.velocity_ned_mps.z;
             let euler = frames::euler_of(&eom::attitude(&self.x));

@@ -162,6 +162,7 @@ fn evaluate(ac: &Aircraft, mass: &MassProperties, cond: &TrimCondition, z: &Vect
         gravity_mps2: crate::units::G0_MPS2,
         form: EomForm::Inertial,
         forces: ForceSwitches::default(),
+        gear: None,
     };
     let x = state_for(cond, alpha);
     let (dx, aux) = eom::derivative(&ctx, &Calm, 0.0, &x);

@@ -156,6 +156,7 @@ use shearguard_core::sim::configuration::ConfigurationState;
 
 pub mod go_around;
 pub use go_around::{GoAround, Stage as GoAroundStage};
+pub mod takeoff;
 
 /// The AFDS + autothrottle.
 #[derive(Debug, Clone)]
@@ -178,6 +179,7 @@ pub struct Autopilot {
     go_around: Option<GoAround>,
     configuration: ConfigurationState,
     flaring: bool,
+    takeoff: Option<takeoff::Takeoff>,
 }
 
 impl Autopilot {
@@ -208,8 +210,12 @@ impl Autopilot {
             lever: trim.controls.throttle,
             last_cross_m: None,
             go_around: None,
-            configuration: ConfigurationState::LANDING,
+            configuration: match scenario.approach.takeoff_run {
+                Some(_) => ConfigurationState::TAKEOFF_RUN,
+                None => ConfigurationState::LANDING,
+            },
             flaring: false,
+            takeoff: scenario.approach.takeoff_run.map(takeoff::Takeoff::new),
         }
     }
 
@@ -244,10 +250,13 @@ impl Autopilot {
         s.airspeed_mps * atm.sigma().sqrt()
     }
 
-    /// The flaps and gear the go-around commands (`None` before a go-around: the scenario's
-    /// configuration stays).
+    /// The flaps and gear the go-around, or a take-off from the runway, commands (`None`
+    /// otherwise: the scenario's configuration stays).
     pub fn configuration(&self) -> Option<ConfigurationState> {
-        self.go_around.as_ref().map(|g| g.configuration)
+        self.go_around
+            .as_ref()
+            .map(|g| g.configuration)
+            .or(self.takeoff.as_ref().map(|t| t.configuration))
     }
 
     /// The commands for this control instant (the go-around's once engaged, or once the
@@ -265,6 +274,9 @@ impl Autopilot {
         }
         if self.go_around.is_some() {
             return self.go_around_command(s);
+        }
+        if self.takeoff.is_some() {
+            return self.takeoff_command(s);
         }
         let g = self.gains;
         let dt = self.last_t_s.map_or(0.0, |t| (s.t_s - t).max(0.0));

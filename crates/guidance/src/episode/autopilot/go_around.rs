@@ -160,7 +160,8 @@ impl Autopilot {
             ga.accelerate = true;
         }
         if ga.accelerate && eas >= v_flaps5_select {
-            ga.flap_target = 1.0;
+            // Flaps 5, or those already retracted further (a take-off's flaps 1 or up).
+            ga.flap_target = ga.flap_target.max(1.0);
         }
         ga.configuration.flap_fraction = loops::ramp(
             ga.configuration.flap_fraction,

@@ -1041,6 +1041,13 @@ fn takeoff_run(
             "`runway` needs a take-off (approach.phase = \"takeoff\") and a [runway]",
         ));
     }
+    if plan.mode != ApproachMode::Autopilot {
+        return Err(field_err(
+            path,
+            "approach.mode",
+            "a take-off from the runway is flown by the `autopilot` (the pilot model and `trim-held` fly no take-off run)",
+        ));
+    }
     if aircraft.configuration != crate::sim::configuration::RETRACTED
         || aircraft
             .clone()

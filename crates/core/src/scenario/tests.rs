@@ -97,6 +97,10 @@ fn bad_runway_start_keys_are_refused_naming_the_key() {
             "initial.configuration",
         ),
         (
+            base.replace("mode = \"autopilot\"", "mode = \"pilot\""),
+            "approach.mode",
+        ),
+        (
             base.replace("start = \"runway\"", "start = \"runway\"\nheight_m = 10.0"),
             "initial.height_m",
         ),

@@ -1,5 +1,6 @@
 //! The flight simulator: aircraft data, atmosphere, air data, aerodynamics, actuators and
-//! engines, 6-DOF equations of motion with wind, RK4, trim, linear modes, outcomes and metrics.
+//! engines, 6-DOF equations of motion with wind, RK4, the landing gear on the runway for a
+//! take-off run ([`gear`]), trim, linear modes, outcomes and metrics.
 //!
 //! The wiring of one physics step (all explicit, see [`Simulator::step`]):
 //! 1. actuators and engine move towards the commands (discrete, exact for rate limits and the

@@ -474,15 +474,15 @@ fn scenario_field_errors_name_file_and_field() {
             "-40",
         ),
         (
-            "clean-configuration",
+            "flaps40-configuration",
             set(
                 &text,
                 "[initial]",
                 "configuration",
-                "configuration = \"clean\"",
+                "configuration = \"flaps40\"",
             ),
             "initial.configuration",
-            "clean",
+            "flaps40",
         ),
         (
             "control-rate-not-dividing",

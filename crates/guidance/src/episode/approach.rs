@@ -161,6 +161,16 @@ impl Handover {
         // hysteresis): the approach mode's go-around flies from then on, and a new warning
         // (the hazard criteria again) hands back to the escape. Without one (`trim-held`, the
         // paper's protocol) and with a fixed warning the escape is latched to the end.
+        // A take-off from the runway arms the warning at rotation (TSO-C117a: take-off
+        // warnings from rotation): nothing is taken, nor commanded, on the roll before it.
+        let rolling = self
+            .flier
+            .as_ref()
+            .and_then(|f| f.autopilot().takeoff())
+            .is_some_and(|t| t.stage == autopilot::takeoff::Stage::Roll);
+        if rolling && let Some(f) = self.flier.as_mut() {
+            return f.command(s);
+        }
         let active = self.state.update(&obs);
         if self.first.is_none()
             && let Some(t) = active

@@ -5,6 +5,7 @@
 use super::{INITIAL_PITCH_RAD, Stage};
 use crate::episode::autopilot::Autopilot;
 use shearguard_core::scenario::{self, Overrides, Scenario};
+use shearguard_core::sim::actuators::Controls;
 use shearguard_core::sim::configuration::{
     ConfigurationState, FLAPS_1_FRACTION, FLAPS_UP_FRACTION,
 };
@@ -236,5 +237,39 @@ fn takeoff_survives_turbulence_and_the_light_mass() {
             "W20 {w20} kt, {mass} kg"
         );
         assert!(last.s.height_m > ft_to_m(1200.0), "{}", last.s.height_m);
+    }
+}
+
+/// A take-off from the runway arms the warning at rotation: the base file's fixed warning at
+/// 2 s (on the roll) is taken only when the rotation starts, and nothing but the take-off
+/// commands the aircraft before it.
+#[test]
+fn a_warning_is_not_taken_on_the_roll() {
+    let sc = scenario::load(BASE).unwrap();
+    let (_, _, ap) = fly(&sc, None);
+    let t_rot = ap.takeoff().unwrap().rotation_s.unwrap();
+    assert!(sc.encounter.warning_time_s < t_rot - 0.5);
+    let mut c = Toga;
+    let f = crate::episode::fly(&sc, &mut c, crate::episode::WarningMode::Fixed, None);
+    let w = f.warning_s.expect("warns");
+    assert!(w >= t_rot - 1e-9, "warning at {w} s, rotation at {t_rot} s");
+    assert!(w < t_rot + 0.2, "warning at {w} s, rotation at {t_rot} s");
+}
+
+/// An escape stand-in: take-off thrust, surfaces neutral.
+struct Toga;
+
+impl shearguard_core::contract::Controller for Toga {
+    fn name(&self) -> String {
+        "toga".into()
+    }
+    fn reset(&mut self, _: &shearguard_core::contract::EpisodeContext) {}
+    fn command(&mut self, _: &shearguard_core::contract::ControlInput) -> Controls {
+        Controls {
+            throttle: 1.0,
+            elevator_rad: 0.0,
+            aileron_rad: 0.0,
+            rudder_rad: 0.0,
+        }
     }
 }

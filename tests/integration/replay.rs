@@ -291,9 +291,43 @@ const ALERT_TIME_TOL_S: f64 = 0.1;
 /// same samples; the clocks differ by a constant offset, so rounding may differ).
 const F_TOL: f32 = 1e-3;
 
+/// Two alert texts the same but for their numbers, each within 2 % (at least 0.002, the F
+/// estimate's last digit) of the other: the replay may raise an alert a tick from the live
+/// one, whose instrument readings (IAS, height, vertical speed, F) then differ by that tick.
+fn same_text_within_a_tick(live: &str, replay: &str) {
+    let split = |t: &str| -> (String, Vec<f64>) {
+        let mut shape = String::new();
+        let mut nums = Vec::new();
+        let mut cur = String::new();
+        for c in t.chars().chain(std::iter::once(' ')) {
+            if c.is_ascii_digit() || (c == '.' && !cur.is_empty()) {
+                cur.push(c);
+            } else {
+                if !cur.is_empty() {
+                    nums.push(cur.parse::<f64>().unwrap());
+                    shape.push('#');
+                    cur.clear();
+                }
+                shape.push(c);
+            }
+        }
+        (shape, nums)
+    };
+    let (ls, ln) = split(live);
+    let (rs, rn) = split(replay);
+    assert_eq!(ls, rs, "live {live:?}, replay {replay:?}");
+    for (a, b) in ln.iter().zip(&rn) {
+        assert!(
+            (a - b).abs() <= (0.02 * a.abs()).max(0.002) + 1e-9,
+            "live {live:?}, replay {replay:?}: {a} against {b}"
+        );
+    }
+}
+
 /// The demo's `.tlog` replayed with the configuration the demo wrote (`OUT/daemon.toml`)
 /// raises the alerts the live daemon raised — the same count, order, level and text (the
-/// cause, the level and the F estimate are in it), each within one tick of the live time —
+/// cause, the level and the F estimate are in it; the readings in it within a tick's
+/// change), each within one tick of the live time —
 /// and publishes the same `ws_level`, `ws_state` and F estimates. The default demo (a warning
 /// and its clear) and paper-severe (a caution first).
 #[test]
@@ -339,7 +373,8 @@ fn a_replay_of_the_demo_tlog_raises_the_same_alerts() {
             "{scenario}: {live:#?}\n{replayed:#?}"
         );
         for (l, r) in live.iter().zip(&replayed) {
-            assert_eq!((&l.1, &l.2), (&r.1, &r.2), "{scenario}");
+            assert_eq!(&l.1, &r.1, "{scenario}");
+            same_text_within_a_tick(&l.2, &r.2);
             assert!(
                 (l.0 - r.0).abs() <= ALERT_TIME_TOL_S + 1e-9,
                 "{scenario}: live {} s, replay {} s: {}",

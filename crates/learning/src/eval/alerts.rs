@@ -5,8 +5,9 @@
 //! and both detectors watch the same instruments (the sensor model's observation, what the
 //! daemon would see): the daemon's default thresholds (the compensated energy-loss term) and
 //! the paper's trigger (`energy_loss = "airspeed-rate"`, [`DetectorConfig::paper`]), both armed
-//! at the scenario's arming height (1,500 ft but in the paper scenarios, 700 m). A warning's time
-//! therefore does not depend on what an escape would have done after it.
+//! at the scenario's arming height (1,500 ft but in the paper scenarios, 700 m); on a take-off
+//! from the runway from lift-off (the daemon's airborne gate). A warning's time therefore does
+//! not depend on what an escape would have done after it.
 //!
 //! - **Nuisance** (a windshear-free suite): the share of cases with any warning, with its
 //!   Wilson 95 % interval.
@@ -25,6 +26,7 @@ use shearguard_core::contract::detector::{DetectorConfig, Trigger, Warning, Warn
 use shearguard_core::contract::{ControlInput, Controller, EpisodeContext, Observation};
 use shearguard_core::scenario::{self, SuiteCase};
 use shearguard_core::sim::actuators::Controls;
+use shearguard_core::sim::gear;
 use shearguard_core::wind::ffactor::F_WARNING_THRESHOLD;
 use shearguard_guidance::episode::{self, WarningMode};
 
@@ -175,9 +177,20 @@ pub fn fly_passive(case: &SuiteCase) -> Result<PassiveFlight, CampaignError> {
         Some(run_seed(case, 0)),
     );
     let rows = &f.episode.rows;
+    // A take-off from the runway: the detectors watch from lift-off, as the daemon's airborne
+    // gate does (nothing raised on the ground, nothing accumulated there counts).
+    let mut seen = obs.seen;
+    if sc.approach.takeoff_run.is_some() {
+        let airborne_m = gear::CG_HEIGHT_STATIC_M + gear::LIFTOFF_CLEARANCE_M;
+        let lift_off_s = rows
+            .iter()
+            .find(|r| r.snapshot.height_m > airborne_m)
+            .map_or(f64::INFINITY, |r| r.snapshot.t_s);
+        seen.retain(|o| o.t_s >= lift_off_s);
+    }
     Ok(PassiveFlight {
         case_id: case.id.clone(),
-        seen: obs.seen,
+        seen,
         heights: rows
             .iter()
             .map(|r| (r.snapshot.t_s, r.snapshot.height_m))

@@ -6,6 +6,7 @@ mod cli;
 mod compare_script;
 mod controllers;
 mod daemon;
+mod detector_search;
 mod distill_core;
 mod distill_sop;
 mod dynamics;

@@ -1,0 +1,104 @@
+//! The detector search (`shearguard alerts-tune`, `eval::alerts::tune`): its pick is the
+//! library's quiet setting, the pick is quiet where the defaults warn on training flights, and a
+//! bad grid is refused naming its key.
+
+use crate::util::{run_in, temp_dir};
+use shearguard::contract::detector::{DetectorConfig, Trigger};
+use shearguard::eval::alerts;
+use shearguard::scenario;
+use std::path::Path;
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The committed pick (`policies/ops/detector/chosen.toml`) is `DetectorConfig::quiet()`: the
+/// constant cannot drift from the search that chose it.
+#[test]
+fn the_committed_pick_is_the_quiet_setting() {
+    #[derive(serde::Deserialize)]
+    struct File {
+        detector: DetectorConfig,
+    }
+    let text = std::fs::read_to_string(root().join("policies/ops/detector/chosen.toml")).unwrap();
+    let f: File = toml::from_str(&text).unwrap();
+    assert_eq!(f.detector, DetectorConfig::quiet());
+    assert_ne!(DetectorConfig::quiet(), DetectorConfig::default());
+}
+
+/// On the training suite's severe-turbulence level-offs (W20 45 kt, the nuisance-train seeds,
+/// flown passively) the defaults warn on the sustained instantaneous F, the quiet setting never.
+#[test]
+fn the_quiet_setting_is_silent_where_the_defaults_warn_in_severe_turbulence() {
+    let (suite, _) = scenario::load_suite(
+        root()
+            .join("scenarios/suites/nuisance-train.toml")
+            .to_str()
+            .unwrap(),
+    )
+    .unwrap();
+    let cases: Vec<_> = suite
+        .expand()
+        .into_iter()
+        .filter(|c| c.id.starts_with("ga-level_") && c.id.contains("_t45_"))
+        .collect();
+    assert_eq!(
+        cases.len(),
+        8,
+        "{:?}",
+        cases.iter().map(|c| &c.id).collect::<Vec<_>>()
+    );
+    let flights = alerts::fly_passive_cases(&cases, 0).unwrap();
+    let default: Vec<_> = flights
+        .iter()
+        .filter_map(|f| alerts::alert_row(f, DetectorConfig::default()).default)
+        .collect();
+    assert!(!default.is_empty(), "the defaults warn on some");
+    assert!(
+        default.iter().any(|a| a.trigger == Trigger::FFactorInstant),
+        "{default:?}"
+    );
+    for f in &flights {
+        assert_eq!(
+            alerts::alert_row(f, DetectorConfig::quiet()).default,
+            None,
+            "{}",
+            f.case_id
+        );
+    }
+}
+
+/// A grid key that is not a detector key, or a value the detector refuses, is an error naming
+/// it, and nothing is written.
+#[test]
+fn a_bad_grid_is_refused_naming_the_key() {
+    let dir = temp_dir("tune-bad");
+    for (grid, key) in [
+        ("f_instant_filter = [1.0]\n", "f_instant_filter"),
+        (
+            "f_smoothed_filter_s = [-1.0]\n",
+            "detector.f_smoothed_filter_s",
+        ),
+        ("energy_hold_s = []\n", "energy_hold_s"),
+    ] {
+        let g = dir.join("grid.toml");
+        std::fs::write(&g, grid).unwrap();
+        let out = dir.join("out");
+        let o = run_in(
+            root(),
+            &[
+                "alerts-tune",
+                "--grid",
+                g.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--draws",
+                "1",
+            ],
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{grid}");
+        assert!(err.contains(key), "{grid}: {err}");
+        assert!(!out.exists(), "{grid}: wrote {}", out.display());
+    }
+}

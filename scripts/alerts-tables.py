@@ -9,23 +9,15 @@ paper trigger, `shearguard alerts`) and policies/ops/campaigns/alerts-quiet/SUIT
 Standard library only.
 """
 import csv
-import math
 import os
 import re
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from compare import wilson  # noqa: E402  (the Wilson interval, one copy: scripts/compare.py)
+
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "policies", "ops", "campaigns")
 SUITES = ["nuisance", "ops-test", "F-sensed", "F"]
-
-
-def wilson(k, n, z=1.959964):
-    if n == 0:
-        return (0.0, 0.0)
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return (max(0.0, c - h), min(1.0, c + h))
 
 
 def rate(k, n):

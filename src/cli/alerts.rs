@@ -194,7 +194,7 @@ pub(crate) fn tune_cmd(a: TuneArgs) -> Result<ExitCode> {
     let mut md = format!(
         "# Detector settings: the search\n\n`{}` × {} candidates on `{}` ({} windshear-free \
          flights) and {} draws of `{}` ({} hazardous). Rule: fewest nuisance warnings with the \
-         margin (the instantaneous-F level and hold × {:.1}), then as set, then fewest hazard misses, then \
+         margin (the two F terms' levels and holds × {:.1}), then as set, then fewest hazard misses, then \
          earliest median lead.\n\n\
          | candidate | nuisance warned | hazard missed | median lead |\n|---|---|---|---|\n{}\n",
         a.grid.display(),

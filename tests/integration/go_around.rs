@@ -135,3 +135,121 @@ fn a_go_around_above_its_level_off_is_refused() {
     let e = scenario::load(p.to_str().unwrap()).unwrap_err().to_string();
     assert!(e.contains("approach.go_around_height_ft"), "{e}");
 }
+
+/// A go-around flown passively by `mode` from `ga_ft` (the start `start_ft` above the
+/// runway) with the episode seed `seed`: the scenario, the rows and the outcome.
+fn go_around_by(
+    mode: shearguard::approach::ApproachMode,
+    base: &str,
+    ga_ft: Option<f64>,
+    start_ft: Option<f64>,
+    w20_kt: f64,
+    seed: u64,
+) -> (scenario::Scenario, Vec<Snapshot>, shearguard::sim::Outcome) {
+    let overrides = Overrides {
+        approach_mode: Some(mode),
+        go_around_height_ft: ga_ft,
+        warning_height_ft: start_ft,
+        turbulence_w20_kt: Some(w20_kt),
+        ..Default::default()
+    };
+    let mut sc = scenario::load_with(base, &overrides).unwrap();
+    sc.encounter.warning_time_s = f64::INFINITY;
+    let mut hold = control::build("hold").unwrap();
+    let f = episode::fly(&sc, hold.as_mut(), WarningMode::Fixed, Some(seed));
+    let rows = f.episode.rows.iter().map(|r| r.snapshot).collect();
+    (sc, rows, f.episode.outcome)
+}
+
+/// The lowest height after the go-around starts (at `h_ga`), m, and the index it starts at.
+fn lowest_after(rows: &[Snapshot], h_ga: f64) -> (usize, f64) {
+    let k = rows
+        .iter()
+        .position(|s| s.height_m <= h_ga)
+        .expect("reaches the go-around height");
+    let lowest = rows[k..]
+        .iter()
+        .map(|s| s.height_m)
+        .fold(f64::MAX, f64::min);
+    (k, lowest)
+}
+
+/// The pilot model flies the go-around like the autopilot: from 1,000 ft (level-off 1,500 ft,
+/// the suite's ga-mid base) and from 1,500 ft (level-off 3,000 ft, ga-high), in calm air and in
+/// Dryden W20 30 kt (seeds 4201–4202, not the frozen suite's). Asserted: no ground contact and
+/// no stall; the height lost after the go-around starts at most 3 m more than the autopilot
+/// loses on the same seed (the descent is arrested by the same TOGA and pitch; the pilot's
+/// 0.3 s of perception delay at 4 m/s of sink is about 1 m); climbing away, 50 m above the
+/// go-around height within 30 s of it and at most 3 s after the autopilot; and level at the stated altitude: over the last 20 s within 100 ft
+/// of it (the pilot's imprecision and the turbulence) and on average within 1 m/s of level.
+/// Without the stick adaptation to the dynamic pressure, the delayed, over-controlling pilot's
+/// pitch loop diverges at the go-around speed into a pitch oscillation that ends on the
+/// ground or in a stall (the frozen suite's ga-high and ga-mid pilot cases).
+#[test]
+fn the_pilot_models_go_around_climbs_away_and_levels_off() {
+    use shearguard::approach::ApproachMode;
+    let cases = [
+        (
+            "scenarios/nuisance/go-around.toml",
+            Some(1000.0),
+            Some(1200.0),
+            1500.0,
+        ),
+        ("scenarios/nuisance/go-around-high.toml", None, None, 3000.0),
+    ];
+    for (base, ga_ft, start_ft, level_ft) in cases {
+        for (w20, seed) in [(0.0, 4201), (30.0, 4201), (30.0, 4202)] {
+            let what = format!("{base} W20 {w20} kt seed {seed}");
+            let (_, ap_rows, _) =
+                go_around_by(ApproachMode::Autopilot, base, ga_ft, start_ft, w20, seed);
+            let (sc, rows, outcome) =
+                go_around_by(ApproachMode::Pilot, base, ga_ft, start_ft, w20, seed);
+            assert_eq!(outcome, shearguard::sim::Outcome::Running, "{what}");
+            let h_ga = sc
+                .approach
+                .go_around
+                .at_height_m
+                .expect("a go-around height");
+            assert!((h_ga - ft_to_m(ga_ft.unwrap_or(1500.0))).abs() < 1e-6);
+            let (ap_k, ap_lowest) = lowest_after(&ap_rows, h_ga);
+            let (k, lowest) = lowest_after(&rows, h_ga);
+            let (loss, ap_loss) = (h_ga - lowest, h_ga - ap_lowest);
+            assert!(
+                loss < ap_loss + 3.0,
+                "{what}: lost {loss} m, the autopilot {ap_loss} m"
+            );
+            // Climbing away: 50 m (164 ft) above the go-around height.
+            let above = |r: &[Snapshot], k: usize| {
+                r[k..]
+                    .iter()
+                    .find(|s| s.height_m >= h_ga + 50.0)
+                    .map(|s| s.t_s - r[k].t_s)
+            };
+            let t_up = above(&rows, k).unwrap_or_else(|| panic!("{what}: never 50 m above"));
+            let ap_up = above(&ap_rows, ap_k).expect("the autopilot climbs away");
+            assert!(
+                t_up < 30.0 && t_up < ap_up + 3.0,
+                "{what}: 50 m up after {t_up} s, the autopilot {ap_up} s"
+            );
+            let end = rows.last().unwrap().t_s;
+            let last: Vec<&Snapshot> = rows.iter().filter(|s| s.t_s >= end - 20.0).collect();
+            let level_m = ft_to_m(level_ft);
+            let worst = last
+                .iter()
+                .map(|s| (s.height_m - level_m).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < ft_to_m(100.0),
+                "{what}: {worst} m off {level_ft} ft"
+            );
+            let mean_vs =
+                last.iter().map(|s| s.vertical_speed_mps).sum::<f64>() / last.len() as f64;
+            assert!(mean_vs.abs() < 1.0, "{what}: {mean_vs} m/s at the end");
+            eprintln!(
+                "{what}: lost {loss:.1} m (autopilot {ap_loss:.1} m), 50 m up after {t_up:.1} s \
+                 (autopilot {ap_up:.1} s), \
+                 level within {worst:.1} m, mean vs {mean_vs:.2} m/s"
+            );
+        }
+    }
+}

@@ -167,6 +167,7 @@ pub struct Autopilot {
     field_elevation_m: f64,
     trim: Controls,
     trim_pitch_rad: f64,
+    trim_eas_mps: f64,
     hold: PitchHold,
     last_t_s: Option<f64>,
     path_integral: f64,
@@ -200,6 +201,7 @@ impl Autopilot {
             field_elevation_m: scenario.sim.field_elevation_m,
             trim: trim.controls,
             trim_pitch_rad: trim.pitch_rad,
+            trim_eas_mps: trim.eas_mps,
             hold: PitchHold::default(),
             last_t_s: None,
             path_integral: 0.0,
@@ -235,6 +237,12 @@ impl Autopilot {
     /// The trim commands the loops work around.
     pub fn trim_controls(&self) -> Controls {
         self.trim
+    }
+
+    /// The equivalent airspeed of the scenario's trim, m/s (the condition the attitude loop's
+    /// gains were chosen at).
+    pub fn trim_eas_mps(&self) -> f64 {
+        self.trim_eas_mps
     }
 
     /// The actuator profile.

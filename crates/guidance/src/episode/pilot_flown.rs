@@ -4,6 +4,17 @@
 //! stick and thrust levers moved only at decision instants U(0.25, 0.5) s apart and held in
 //! between, and the stick's deviation from trim applied with an over-control gain U(1.0, 1.3).
 //! No reaction delay: the pilot is flying already. Seeded by the episode seed.
+//!
+//! **Stick gain adapted to the dynamic pressure.** The stick's deviation from trim is also
+//! scaled by `(V_e,trim / V_e)²` (the perceived EAS; within [`MIN_STICK_ADAPTATION`]…1): the
+//! elevator's pitching moment grows with q̄, and a human operator adapts their gain to the
+//! controlled element's so that the loop's crossover stays where it was (McRuer & Jex 1967,
+//! the crossover model's adjustment rule; on the 737 the elevator feel computer's
+//! airspeed-scheduled stick forces give the same). Without it the attitude loop, whose
+//! gains were chosen at the approach trim, carried the go-around's 1.5 times higher q̄
+//! (at V_ref + 30 kt) times the over-control behind the delays and diverged into a pitch
+//! oscillation (elevator stop to stop) that ended on the ground or in a stall. Slower than the trim the
+//! gain stays the trim's. The delays, the staircase and the over-control are unchanged.
 
 use super::autopilot::Autopilot;
 use rand::{Rng, SeedableRng};
@@ -11,6 +22,10 @@ use rand_chacha::ChaCha8Rng;
 use shearguard_core::sim::Snapshot;
 use shearguard_core::sim::actuators::Controls;
 use std::collections::VecDeque;
+
+/// The least stick-gain adaptation, a bound (at 1.41 times the trim's EAS), far beyond the go-around's
+/// V_ref + 30 kt (about 1.25 times V_app).
+pub const MIN_STICK_ADAPTATION: f64 = 0.5;
 
 /// The pilot model's ranges that the approach uses (the values of `control::pilot::PilotParams`,
 /// a layer above; an integration test checks they agree).
@@ -80,6 +95,17 @@ impl PilotFlown {
         self.gain
     }
 
+    /// The pilot's stick-gain adaptation to the dynamic pressure perceived, `(V_e,trim /
+    /// V_e)²` within [`MIN_STICK_ADAPTATION`]…1 (module docs): the elevator's pitching moment
+    /// grows with q̄, and a pilot keeps the loop's crossover where it was by moving the stick
+    /// less; slower than the trim the gain stays the trim's.
+    pub fn stick_adaptation(&self, perceived: &Snapshot) -> f64 {
+        let eas = self.inner.eas_mps(perceived).max(1.0);
+        (self.inner.trim_eas_mps() / eas)
+            .powi(2)
+            .clamp(MIN_STICK_ADAPTATION, 1.0)
+    }
+
     /// The commands for this control instant.
     pub fn command(&mut self, s: &Snapshot) -> Controls {
         self.history.push_back(*s);
@@ -101,12 +127,13 @@ impl PilotFlown {
                 .rng
                 .random_range(p.decision_interval_s[0]..=p.decision_interval_s[1]);
         let base = self.inner.trim_controls();
+        let k_q = self.stick_adaptation(&perceived);
         let prof = self.inner.profile();
         let c = Controls {
             throttle: target.throttle,
-            elevator_rad: prof
-                .elevator
-                .clip(base.elevator_rad + self.gain * (target.elevator_rad - base.elevator_rad)),
+            elevator_rad: prof.elevator.clip(
+                base.elevator_rad + self.gain * k_q * (target.elevator_rad - base.elevator_rad),
+            ),
             aileron_rad: prof.aileron.clip(self.gain * target.aileron_rad),
             rudder_rad: prof.rudder.clip(target.rudder_rad),
         };

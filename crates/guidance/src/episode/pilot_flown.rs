@@ -10,7 +10,8 @@
 //! elevator's pitching moment grows with q̄, and a human operator adapts their gain to the
 //! controlled element's so that the loop's crossover stays where it was (McRuer & Jex 1967,
 //! the crossover model's adjustment rule; on the 737 the elevator feel computer's
-//! airspeed-scheduled stick forces give the same). Without it the attitude loop, whose
+//! airspeed-scheduled column forces give the same: 737 FCOM D6-27370, Flight Controls,
+//! "Elevator Feel System"). Without it the attitude loop, whose
 //! gains were chosen at the approach trim, carried the go-around's 1.5 times higher q̄
 //! (at V_ref + 30 kt) times the over-control behind the delays and diverged into a pitch
 //! oscillation (elevator stop to stop) that ended on the ground or in a stall. Slower than the trim the

@@ -132,7 +132,7 @@ pub(crate) fn tune_cmd(a: TuneArgs) -> Result<ExitCode> {
     );
     let default = candidates
         .iter()
-        .position(|(_, c)| *c == shearguard::contract::detector::DetectorConfig::default());
+        .position(|(_, c)| *c == shearguard::contract::detector::DetectorConfig::fixed_levels());
     let scores: Vec<tune::Score> = candidates
         .into_iter()
         .map(|(values, cfg)| tune::score(values, cfg, &nuisance, &hazard))

@@ -1,6 +1,6 @@
 //! The detector search (`shearguard alerts-tune`, `eval::alerts::tune`): its pick is the
-//! library's quiet setting, the pick is quiet where the defaults warn on training flights, and a
-//! bad grid is refused naming its key.
+//! library's defaults, the defaults are quiet where the fixed levels before the search warn on
+//! training flights, and a bad grid is refused naming its key.
 
 use crate::util::{run_in, temp_dir};
 use shearguard::contract::detector::{DetectorConfig, Trigger};
@@ -12,24 +12,31 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The committed pick (`policies/ops/detector/chosen.toml`) is `DetectorConfig::quiet()`: the
-/// constant cannot drift from the search that chose it.
+/// The committed pick (`policies/ops/detector/chosen.toml`) is `DetectorConfig::default()`:
+/// the defaults cannot drift from the search that chose them; `fixed-levels.toml` is
+/// `DetectorConfig::fixed_levels()`.
 #[test]
-fn the_committed_pick_is_the_quiet_setting() {
+fn the_committed_pick_is_the_default() {
     #[derive(serde::Deserialize)]
     struct File {
         detector: DetectorConfig,
     }
-    let text = std::fs::read_to_string(root().join("policies/ops/detector/chosen.toml")).unwrap();
-    let f: File = toml::from_str(&text).unwrap();
-    assert_eq!(f.detector, DetectorConfig::quiet());
-    assert_ne!(DetectorConfig::quiet(), DetectorConfig::default());
+    let read = |name: &str| {
+        let text = std::fs::read_to_string(root().join("policies/ops/detector").join(name))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        toml::from_str::<File>(&text).unwrap().detector
+    };
+    assert_eq!(read("chosen.toml"), DetectorConfig::default());
+    // The comparison file of the alert tables is the fixed levels before the search.
+    assert_eq!(read("fixed-levels.toml"), DetectorConfig::fixed_levels());
+    assert_ne!(DetectorConfig::fixed_levels(), DetectorConfig::default());
 }
 
 /// On the training suite's severe-turbulence level-offs (W20 45 kt, the nuisance-train seeds,
-/// flown passively) the defaults warn on the sustained instantaneous F, the quiet setting never.
+/// flown passively) the fixed levels warn on the sustained instantaneous F, the defaults (the
+/// gust-adaptive level) never.
 #[test]
-fn the_quiet_setting_is_silent_where_the_defaults_warn_in_severe_turbulence() {
+fn the_defaults_are_silent_where_the_fixed_levels_warn_in_severe_turbulence() {
     let (suite, _) = scenario::load_suite(
         root()
             .join("scenarios/suites/nuisance-train.toml")
@@ -51,16 +58,16 @@ fn the_quiet_setting_is_silent_where_the_defaults_warn_in_severe_turbulence() {
     let flights = alerts::fly_passive_cases(&cases, 0).unwrap();
     let default: Vec<_> = flights
         .iter()
-        .filter_map(|f| alerts::alert_row(f, DetectorConfig::default()).default)
+        .filter_map(|f| alerts::alert_row(f, DetectorConfig::fixed_levels()).default)
         .collect();
-    assert!(!default.is_empty(), "the defaults warn on some");
+    assert!(!default.is_empty(), "the fixed levels warn on some");
     assert!(
         default.iter().any(|a| a.trigger == Trigger::FFactorInstant),
         "{default:?}"
     );
     for f in &flights {
         assert_eq!(
-            alerts::alert_row(f, DetectorConfig::quiet()).default,
+            alerts::alert_row(f, DetectorConfig::default()).default,
             None,
             "{}",
             f.case_id

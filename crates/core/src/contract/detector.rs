@@ -48,13 +48,15 @@ impl EnergyLossTerm {
     }
 }
 
-/// Detector thresholds. Defaults: the energy-loss term compensated, with the paper's root
-/// trigger levels (below −2 m/s² and h < 300 m, held 1 s), the 1-km mean F ≥ 0.105 of
-/// docs/physics.md#thresholds (an assumption flagged there), the instantaneous F ≥ 0.15 held
-/// 1 s, no smoothed-F term, armed below 1500 ft radio altitude. The quiet setting that
-/// `shearguard alerts-tune` picks on training flights (no nuisance warning in severe
-/// turbulence, at the price of later warnings: policies/ops/detector/) is
-/// [`DetectorConfig::quiet`]; the paper's trigger is [`DetectorConfig::paper`].
+/// Detector thresholds. Defaults: the pick of the stated search on training flights
+/// (`shearguard alerts-tune`, policies/ops/detector/chosen.toml,
+/// docs/algorithms.md#choosing-the-detectors-settings): the energy-loss term compensated,
+/// with the paper's root trigger levels (below −2 m/s² and h < 300 m) held 2 s; the 1-km mean
+/// F ≥ 0.105 of docs/physics.md#thresholds (an assumption flagged there); the instantaneous F
+/// at a gust-adaptive level 0.08 + 0.75 σ (σ over τ = 120 s) held 2 s; the smoothed F
+/// (τ = 10 s) ≥ 0.1 held 1 s; armed below 1500 ft radio altitude. The fixed levels before
+/// the search are [`DetectorConfig::fixed_levels`]; the paper's trigger is
+/// [`DetectorConfig::paper`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectorConfig {
@@ -86,6 +88,16 @@ pub struct DetectorConfig {
     pub f_smoothed_at_least: f64,
     /// … for this long, s.
     pub f_smoothed_hold_s: f64,
+    /// Gust-adaptive level of the instantaneous term (0: off): its level is
+    /// `f_instant_at_least + f_noise_gain · σ`, with σ the running RMS of the F fluctuation
+    /// about the smoothed F (a constant-false-alarm-rate threshold, as a radar's CFAR
+    /// detector scales its threshold by the local noise estimate). σ comes from the
+    /// fluctuation's *negative* part only (twice its mean square): turbulence is zero-mean,
+    /// but a shear's rise is a positive fluctuation and would otherwise raise the level
+    /// against itself.
+    pub f_noise_gain: f64,
+    /// Time constant of σ's running mean square, s.
+    pub f_noise_filter_s: f64,
     /// Armed only below this height, m (1500 ft).
     pub armed_below_m: f64,
     /// Once triggered, clear only after every condition has been false for this long, s.
@@ -98,15 +110,17 @@ impl Default for DetectorConfig {
             energy_loss: EnergyLossTerm::default(),
             airspeed_rate_below_mps2: -2.0,
             energy_trigger_height_below_m: 300.0,
-            energy_hold_s: 1.0,
+            energy_hold_s: 2.0,
             f_mean_at_least: crate::wind::ffactor::F_WARNING_THRESHOLD,
-            f_instant_at_least: 0.15,
-            f_instant_hold_s: 1.0,
+            f_instant_at_least: 0.08,
+            f_instant_hold_s: 2.0,
             f_instant_filter_s: 0.0,
             energy_filter_s: 0.0,
             f_smoothed_filter_s: 10.0,
-            f_smoothed_at_least: 0.0,
+            f_smoothed_at_least: 0.1,
             f_smoothed_hold_s: 1.0,
+            f_noise_gain: 0.75,
+            f_noise_filter_s: 120.0,
             armed_below_m: crate::units::ft_to_m(1500.0),
             clear_after_s: 5.0,
         }
@@ -124,35 +138,30 @@ pub struct DetectorConfigError {
 }
 
 impl DetectorConfig {
-    /// The quiet setting the detector search picks on training flights
-    /// (policies/ops/detector/chosen.toml): energy hold 2 s, instantaneous F ≥ 0.2 held 2 s,
-    /// smoothed F (τ = 10 s) ≥ 0.1 held 1 s, otherwise the defaults. Silent in every
-    /// windshear-free training manoeuvre, severe turbulence included, but later than the
-    /// defaults in a strong low burst (docs/algorithms.md#choosing-the-detectors-settings).
-    pub fn quiet() -> Self {
+    /// The fixed levels the daemon used before the search: energy hold 1 s, instantaneous F
+    /// ≥ 0.15 unfiltered held 1 s, no gust-adaptive part, no smoothed term, otherwise the
+    /// defaults. Earlier in a strong burst in calm air, but it warns in severe turbulence
+    /// (docs/algorithms.md#choosing-the-detectors-settings).
+    pub fn fixed_levels() -> Self {
         Self {
-            energy_hold_s: 2.0,
-            f_instant_at_least: 0.2,
-            f_instant_hold_s: 2.0,
-            f_smoothed_filter_s: 10.0,
-            f_smoothed_at_least: 0.1,
-            f_smoothed_hold_s: 1.0,
+            energy_hold_s: 1.0,
+            f_instant_at_least: 0.15,
+            f_instant_filter_s: 0.0,
+            f_instant_hold_s: 1.0,
+            f_noise_gain: 0.0,
+            f_smoothed_at_least: 0.0,
             ..Self::default()
         }
     }
 
-    /// The paper's trigger (the airspeed rate alone, at once) beside the default F-factor
-    /// terms (instantaneous F ≥ 0.15 unfiltered for 1 s, no smoothed term), otherwise the
-    /// defaults.
+    /// The paper's trigger (the airspeed rate alone, at once) beside the fixed F-factor
+    /// levels ([`DetectorConfig::fixed_levels`]: instantaneous F ≥ 0.15 unfiltered for 1 s,
+    /// no smoothed term), otherwise the defaults.
     pub fn paper() -> Self {
         Self {
             energy_loss: EnergyLossTerm::AirspeedRate,
             energy_hold_s: 0.0,
-            f_instant_at_least: 0.15,
-            f_instant_filter_s: 0.0,
-            f_instant_hold_s: 1.0,
-            f_smoothed_at_least: 0.0,
-            ..Self::default()
+            ..Self::fixed_levels()
         }
     }
 
@@ -179,6 +188,8 @@ impl DetectorConfig {
             ("f_smoothed_filter_s", self.f_smoothed_filter_s),
             ("f_smoothed_at_least", self.f_smoothed_at_least),
             ("f_smoothed_hold_s", self.f_smoothed_hold_s),
+            ("f_noise_gain", self.f_noise_gain),
+            ("f_noise_filter_s", self.f_noise_filter_s),
             ("armed_below_m", self.armed_below_m),
             ("clear_after_s", self.clear_after_s),
         ] {
@@ -232,6 +243,21 @@ impl DetectorConfig {
                 format!(
                     "{} must be above 0 (or 0: the term off)",
                     self.f_smoothed_at_least
+                ),
+            );
+        }
+        if self.f_noise_gain < 0.0 {
+            return bad(
+                "f_noise_gain",
+                format!("{} must not be negative (0: off)", self.f_noise_gain),
+            );
+        }
+        if self.f_noise_gain > 0.0 && self.f_noise_filter_s <= 0.0 {
+            return bad(
+                "f_noise_filter_s",
+                format!(
+                    "{} s: the gust-adaptive level needs a time constant above 0",
+                    self.f_noise_filter_s
                 ),
             );
         }
@@ -305,6 +331,8 @@ pub struct WarningState {
     f_filtered: LowPass,
     f_smoothed: LowPass,
     energy_filtered: LowPass,
+    /// Twice the running mean square of the negative F fluctuation about `f_smoothed`.
+    f_noise_ms: LowPass,
 }
 
 /// A first-order low-pass filter fed at irregular times (the exact discretisation of
@@ -344,12 +372,29 @@ impl WarningState {
             f_filtered: LowPass::default(),
             f_smoothed: LowPass::default(),
             energy_filtered: LowPass::default(),
+            f_noise_ms: LowPass::default(),
         }
     }
 
     /// Time the current warning started, s.
     pub fn since_s(&self) -> Option<f64> {
         self.since_s
+    }
+
+    /// The instantaneous term's current level: `f_instant_at_least`, plus the gust-adaptive
+    /// part when `f_noise_gain` is on (the fixed warning: `None`).
+    pub fn f_instant_level(&self) -> Option<f64> {
+        match self.source {
+            Warning::Fixed { .. } => None,
+            Warning::Detector(c) => {
+                Some(c.f_instant_at_least + c.f_noise_gain * self.f_noise_rms())
+            }
+        }
+    }
+
+    /// σ of the F fluctuation (0 before any sample).
+    fn f_noise_rms(&self) -> f64 {
+        self.f_noise_ms.y.unwrap_or(0.0).max(0.0).sqrt()
     }
 
     /// What fired the current (or last) warning.
@@ -386,12 +431,20 @@ impl WarningState {
                 let f_smoothed = self
                     .f_smoothed
                     .push(obs.f_factor, step_s, c.f_smoothed_filter_s);
+                let f_level = if c.f_noise_gain > 0.0 {
+                    let below = (obs.f_factor - f_smoothed).min(0.0);
+                    self.f_noise_ms
+                        .push(2.0 * below * below, step_s, c.f_noise_filter_s);
+                    c.f_instant_at_least + c.f_noise_gain * self.f_noise_rms()
+                } else {
+                    c.f_instant_at_least
+                };
                 if armed && c.f_smoothed_at_least > 0.0 && f_smoothed >= c.f_smoothed_at_least {
                     self.smoothed_for_s = Some(self.smoothed_for_s.map_or(0.0, |s| s + step_s));
                 } else {
                     self.smoothed_for_s = None;
                 }
-                if armed && f_instant >= c.f_instant_at_least {
+                if armed && f_instant >= f_level {
                     self.instant_for_s = Some(self.instant_for_s.map_or(0.0, |s| s + step_s));
                 } else {
                     self.instant_for_s = None;
@@ -481,16 +534,10 @@ mod tests {
         }
     }
 
-    /// The defaults with 1-s holds and the instantaneous F at 0.15, no smoothed term (the
+    /// The fixed levels: 1-s holds and the instantaneous F at 0.15, no smoothed term (the
     /// mechanism tests: holds, gaps, the height gate).
     fn held_1s() -> DetectorConfig {
-        DetectorConfig {
-            energy_hold_s: 1.0,
-            f_instant_at_least: 0.15,
-            f_instant_hold_s: 1.0,
-            f_smoothed_at_least: 0.0,
-            ..DetectorConfig::default()
-        }
+        DetectorConfig::fixed_levels()
     }
 
     /// An observation whose airspeed rate is all shear (the two terms equal).
@@ -749,7 +796,7 @@ mod tests {
     #[test]
     fn energy_loss_term_reads_from_toml_by_name() {
         let c: DetectorConfig =
-            toml::from_str("energy_loss = \"airspeed-rate\"\nenergy_hold_s = 0.0\nf_instant_at_least = 0.15\nf_instant_hold_s = 1.0\nf_smoothed_at_least = 0.0").unwrap();
+            toml::from_str("energy_loss = \"airspeed-rate\"\nenergy_hold_s = 0.0\nf_instant_at_least = 0.15\nf_instant_hold_s = 1.0\nf_smoothed_at_least = 0.0\nf_noise_gain = 0.0").unwrap();
         assert_eq!(c, DetectorConfig::paper());
         assert_eq!(c.energy_loss.name(), "airspeed-rate");
         let c: DetectorConfig = toml::from_str("").unwrap();
@@ -820,13 +867,18 @@ mod tests {
         }
     }
 
-    /// The smoothed term: a step to F = 0.15 (below the instantaneous level 0.2) crosses 0.1
+    /// The smoothed term (the defaults' τ and level): a step to F = 0.15 (below an
+    /// instantaneous level of 0.2) crosses 0.1
     /// through the τ = 10 s lag at τ·ln(0.15/0.05) = 10.99 s, then holds 1 s; off at 0.
     #[test]
     fn the_smoothed_term_sees_a_weaker_lasting_shear() {
-        let c = DetectorConfig::quiet();
+        let c = DetectorConfig {
+            f_instant_at_least: 0.2,
+            f_noise_gain: 0.0,
+            ..DetectorConfig::default()
+        };
         assert_eq!((c.f_smoothed_filter_s, c.f_smoothed_at_least), (10.0, 0.1));
-        assert_eq!(DetectorConfig::default().f_smoothed_at_least, 0.0);
+        assert_eq!(DetectorConfig::fixed_levels().f_smoothed_at_least, 0.0);
         let first = |c: DetectorConfig| {
             let mut w = WarningState::new(Warning::Detector(c));
             w.update(&obs(0.0, 200.0, 0.0, 0.0, 0.0));
@@ -848,5 +900,99 @@ mod tests {
         };
         assert_eq!(first(off), (None, None));
         assert_eq!(DetectorConfig::paper().f_smoothed_at_least, 0.0);
+    }
+
+    /// The gust-adaptive level: in a zero-mean gust train (F ±0.25, 0.5 s each way) σ of the
+    /// negative fluctuation converges to about 0.25 (the smoothed F ~ 0, twice the mean square of
+    /// the negative half), so the level 0.15 + 2σ = 0.65 is never reached, while the fixed
+    /// level 0.15 held 0.3 s is. A shear's rise (F ramping to 0.25 in 5 s in calm air) is a
+    /// positive fluctuation: it leaves σ at 0 and fires exactly when the fixed level does.
+    #[test]
+    fn the_gust_adaptive_level_rises_in_gusts_and_not_in_a_rising_shear() {
+        let fixed = DetectorConfig {
+            f_instant_hold_s: 0.3,
+            ..DetectorConfig::fixed_levels()
+        };
+        let adaptive = DetectorConfig {
+            f_noise_gain: 2.0,
+            f_noise_filter_s: 10.0,
+            ..fixed
+        };
+        let gust = |t: f64| {
+            if (t / 0.5).floor() as i64 % 2 == 0 {
+                0.25
+            } else {
+                -0.25
+            }
+        };
+        // σ starts at 0 (the level at its most sensitive): 60 s of gusts above the armed
+        // height, then 60 s armed.
+        let gusty = |w: &mut WarningState| {
+            feed(w, 0.0, 60.0, |t| obs(t, 600.0, 0.0, gust(t), 0.0));
+            feed(w, 60.0, 120.0, |t| obs(t, 200.0, 0.0, gust(t), 0.0))
+        };
+        let mut w = WarningState::new(Warning::Detector(fixed));
+        assert!(gusty(&mut w).is_some() || w.trigger().is_some());
+        let mut w = WarningState::new(Warning::Detector(adaptive));
+        assert_eq!(gusty(&mut w), None);
+        assert_eq!(w.trigger(), None);
+        let level = w.f_instant_level().unwrap();
+        assert!((level - (0.15 + 2.0 * 0.25)).abs() < 0.05, "level {level}");
+        // The rising shear: the same first warning time with and without the adaptive level.
+        let ramp = |t: f64| (0.05 * t).min(0.25);
+        let first = |c: DetectorConfig| {
+            let mut w = WarningState::new(Warning::Detector(c));
+            w.update(&obs(0.0, 200.0, 0.0, 0.0, 0.0));
+            (1..=200)
+                .map(|k| 0.1 * f64::from(k))
+                .find(|&t| w.update(&obs(t, 200.0, 0.0, ramp(t), 0.0)).is_some())
+        };
+        assert_eq!(first(adaptive), first(fixed));
+        assert!(
+            (first(fixed).unwrap() - 3.3).abs() < 1e-9,
+            "{:?}",
+            first(fixed)
+        );
+        assert_eq!(
+            WarningState::new(Warning::Fixed { t_s: 1.0 }).f_instant_level(),
+            None
+        );
+    }
+
+    #[test]
+    fn a_bad_gust_adaptive_level_is_refused_naming_its_key() {
+        let d = DetectorConfig::fixed_levels();
+        let e = DetectorConfig {
+            f_noise_gain: -1.0,
+            ..d
+        }
+        .validate(0.1)
+        .unwrap_err();
+        assert_eq!(e.field, "f_noise_gain");
+        let e = DetectorConfig {
+            f_noise_gain: 1.0,
+            f_noise_filter_s: 0.0,
+            ..d
+        }
+        .validate(0.1)
+        .unwrap_err();
+        assert_eq!(e.field, "f_noise_filter_s");
+        assert!(
+            DetectorConfig {
+                f_noise_gain: f64::NAN,
+                ..d
+            }
+            .validate(0.1)
+            .is_err()
+        );
+        // Off (gain 0), the time constant is not used and may be 0.
+        assert_eq!(
+            DetectorConfig {
+                f_noise_filter_s: 0.0,
+                ..d
+            }
+            .validate(0.1),
+            Ok(())
+        );
     }
 }

@@ -409,6 +409,8 @@ impl Config {
             1.0,
         )?;
         num("detector.f_smoothed_hold_s", d.f_smoothed_hold_s, 0.0, 30.0)?;
+        num("detector.f_noise_gain", d.f_noise_gain, 0.0, 10.0)?;
+        num("detector.f_noise_filter_s", d.f_noise_filter_s, 0.0, 300.0)?;
         num("detector.armed_below_m", d.armed_below_m, 0.0, 3000.0)?;
         num("detector.clear_after_s", d.clear_after_s, 0.0, 120.0)?;
         d.validate(DETECTOR_SAMPLE_PERIOD_S)

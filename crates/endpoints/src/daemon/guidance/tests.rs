@@ -189,8 +189,12 @@ fn energy_loss_raises_escape_and_commands_full_throttle() {
         .iter()
         .position(|o| o.state == GuidanceState::Warning)
         .expect("the energy-loss trigger fires");
-    // The rate filter's lag, then the 1 s hold.
-    assert!(k > 30 && k < 40, "fires within 2 s of the loss: {k}");
+    // The rate filter's lag, then the default 2 s hold (`energy_hold_s`).
+    assert_eq!(
+        shearguard_core::contract::detector::DetectorConfig::default().energy_hold_s,
+        2.0
+    );
+    assert!(k > 40 && k < 50, "fires within 3 s of the loss: {k}");
     let t = texts(&out[k]);
     assert_eq!(t[0].0, MavSeverity::MAV_SEVERITY_CRITICAL);
     assert!(t[0].1.starts_with("WINDSHEAR ESCAPE"), "{t:?}");

@@ -30,6 +30,7 @@ pub fn with_margin(cfg: DetectorConfig) -> DetectorConfig {
         f_instant_hold_s: cfg.f_instant_hold_s * k,
         f_smoothed_at_least: cfg.f_smoothed_at_least * k,
         f_smoothed_hold_s: cfg.f_smoothed_hold_s * k,
+        f_noise_gain: cfg.f_noise_gain * k,
         ..cfg
     }
 }
@@ -248,8 +249,16 @@ mod tests {
     #[test]
     fn the_margin_lowers_levels_and_holds() {
         let m = with_margin(DetectorConfig::default());
-        assert!((m.f_instant_at_least - 0.12).abs() < 1e-12);
-        assert!((m.f_instant_hold_s - 0.8).abs() < 1e-12);
+        // The defaults: 0.08 + 0.75 σ held 2 s, the smoothed F 0.1 held 1 s.
+        assert!((m.f_instant_at_least - 0.064).abs() < 1e-12);
+        assert!((m.f_noise_gain - 0.6).abs() < 1e-12);
+        assert!((m.f_instant_hold_s - 1.6).abs() < 1e-12);
+        assert!((m.f_smoothed_at_least - 0.08).abs() < 1e-12);
+        assert!((m.f_smoothed_hold_s - 0.8).abs() < 1e-12);
+        assert_eq!(
+            m.f_noise_filter_s,
+            DetectorConfig::default().f_noise_filter_s
+        );
         assert_eq!(m.f_mean_at_least, DetectorConfig::default().f_mean_at_least);
         assert_eq!(m.energy_hold_s, DetectorConfig::default().energy_hold_s);
         assert_eq!(m.f_instant_filter_s, 0.0);

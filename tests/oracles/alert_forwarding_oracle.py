@@ -59,7 +59,7 @@ import tomllib
 from collections import Counter
 
 import oracle_common as oc
-from oracle_common import M, mavutil
+from oracle_common import mavutil
 
 SITL_SYSID = 2
 DAEMON = (SITL_SYSID, 191)
@@ -90,56 +90,13 @@ def log(msg):
     print(f"[{now():6.1f} s] {msg}", flush=True)
 
 
-class Link:
-    """A pymavlink connection read by its own thread: every message with its receive time;
-    with `beat`, a GCS HEARTBEAT every second once `beat` is set."""
+class Link(oc.Listener):
+    """A pymavlink connection read by its own thread (`oc.Listener`): every message with its
+    receive time; a GCS HEARTBEAT every second once `beat` is set; `of` counts the daemon's
+    (DAEMON) messages unless told another source."""
 
     def __init__(self, name, conn):
-        self.name = name
-        self.conn = conn
-        self.msgs = []  # (t, msg)
-        self.beat = threading.Event()
-        self.first_beat = None
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self):
-        last = -1e9
-        while not self.stop.is_set():
-            try:
-                m = self.conn.recv_match(blocking=True, timeout=0.05)
-            except Exception:  # noqa: BLE001  (a closed socket at the end)
-                if self.stop.is_set():
-                    return
-                time.sleep(0.05)
-                continue
-            t = now()
-            if m is not None and m.get_type() != "BAD_DATA":
-                self.msgs.append((t, m))
-            if self.beat.is_set() and t - last >= 1.0:
-                last = t
-                if self.first_beat is None:
-                    self.first_beat = t
-                try:
-                    self.conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                 M.MAV_STATE_ACTIVE)
-                except OSError:
-                    pass
-
-    def of(self, kinds, src=DAEMON, since=None, until=None):
-        return [(t, m) for t, m in list(self.msgs)
-                if m.get_type() in kinds
-                and (src is None or (m.get_srcSystem(), m.get_srcComponent()) == src)
-                and (since is None or t >= since) and (until is None or t <= until)]
-
-    def close(self):
-        self.stop.set()
-        self.thread.join(2)
-        try:
-            self.conn.close()
-        except Exception:  # noqa: BLE001
-            pass
+        super().__init__(name, conn, clock=now, heartbeat=oc.HEARTBEAT_ON_DEMAND, src=DAEMON)
 
 
 def text_of(m):

@@ -96,73 +96,17 @@ def check(name, ok, text):
     REP.check(ok, text, name=name)
 
 
-class Link:
-    """A pymavlink connection read by its own thread: every message is kept with its local
-    receive time; sends go through one lock (the reader thread sends heartbeats too)."""
+class Link(oc.Listener):
+    """A pymavlink connection read by its own thread (`oc.Listener`): every message is kept with
+    its local receive time, a GCS HEARTBEAT each second throughout; sends go through one lock;
+    `of` and `latest` read the autopilot's (1, 1) messages unless told another source."""
 
     def __init__(self, name, conn):
-        self.name = name
-        self.conn = conn
-        self.msgs = []  # (t, msg)
-        self.lock = threading.Lock()
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self):
-        last_beat = 0.0
-        while not self.stop.is_set():
-            try:
-                m = self.conn.recv_match(blocking=True, timeout=0.05)
-            except Exception:  # a closed socket at the end
-                if self.stop.is_set():
-                    return
-                time.sleep(0.05)
-                continue
-            t = now()
-            if m is not None and m.get_type() != "BAD_DATA":
-                self.msgs.append((t, m))
-            if t - last_beat >= 1.0:
-                last_beat = t
-                self.send(lambda mav: mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID,
-                                                         0, 0, M.MAV_STATE_ACTIVE))
-
-    def send(self, fn):
-        with self.lock:
-            try:
-                fn(self.conn.mav)
-            except OSError:
-                pass
+        super().__init__(name, conn, clock=now, heartbeat=oc.HEARTBEAT_ALWAYS, src=(1, 1))
 
     def command(self, cmd, *params):
         p = list(params) + [0.0] * (7 - len(params))
         self.send(lambda mav: mav.command_long_send(1, 1, cmd, 0, *p))
-
-    def of(self, kind, src=(1, 1), since=None, until=None):
-        out = []
-        for t, m in list(self.msgs):
-            if m.get_type() != kind or (since is not None and t < since) \
-                    or (until is not None and t > until):
-                continue
-            if src is not None and (m.get_srcSystem(), m.get_srcComponent()) != src:
-                continue
-            out.append((t, m))
-        return out
-
-    def latest(self, kind, src=(1, 1)):
-        for t, m in reversed(list(self.msgs)):
-            if m.get_type() == kind and (src is None or
-                                         (m.get_srcSystem(), m.get_srcComponent()) == src):
-                return t, m
-        return None, None
-
-    def close(self):
-        self.stop.set()
-        self.thread.join(2)
-        try:
-            self.conn.close()
-        except Exception:
-            pass
 
 
 class Daemon:

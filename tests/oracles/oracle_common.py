@@ -11,7 +11,9 @@ on sys.path when Python runs it) and takes from it:
 - loopback ports: `free_port()`, `port_free()`;
 - pymavlink: `mavutil` and `M` (imported lazily, MAVLink 2 chosen first), `connect()`,
   `gcs_heartbeat()`, `wait_heartbeat()`, `recv()`, `collect()`, `read_tlog()`,
-  `send_approach()` (a fake autopilot's 10 Hz telemetry); MAVSDK: `mavsdk_gcs()`;
+  `send_approach()` (a fake autopilot's 10 Hz telemetry), `Listener` (a connection read by its
+  own thread, every message kept with its receive time, GCS heartbeats by a policy); MAVSDK:
+  `mavsdk_gcs()`;
 - ArduPlane SITL: `require_sitl()` (SKIP when absent), `pick_sitl_instance()`, its modes;
 - temporary directories: `tempdir()` (removed) and `workdir()` (kept for the logs);
 - reporting: `fail()`, `setup_error()`, `skip()`, `ok()`, `Report` and `main()`.
@@ -33,6 +35,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -442,6 +445,99 @@ def send_approach(m, t: float, t_boot_ms: int, loss_at_s: float = 2.0, custom_mo
     m.mav.aoa_ssa_send(t_boot_ms * 1000, 5.0, 0.0)
     m.mav.wind_send(0.0, 0.0, 0.0)
     m.mav.attitude_send(t_boot_ms, roll, 0.035, 0.0, 0.0, 0.0, yawspeed)
+
+
+# `Listener`'s heartbeat policies.
+HEARTBEAT_ALWAYS = "always"        # a GCS HEARTBEAT each second of the clock, from 1 s on
+HEARTBEAT_ON_DEMAND = "on-demand"  # none until `beat` is set; then at once and each second
+_OWN_SRC = object()                # `Listener.of` / `latest`: the listener's own default source
+
+
+class Listener:
+    """A pymavlink connection read by its own thread: every message but BAD_DATA is kept in
+    `msgs` as (clock(), msg), `clock` being the oracle's own clock (seconds since it started).
+    Sends go through one lock (`send`; the reader thread sends the heartbeats too).
+
+    `heartbeat` is the policy for this end's ground-station HEARTBEAT (type GCS, state active),
+    checked whenever the reader wakes (at least every 0.05 s):
+    - HEARTBEAT_ALWAYS: one each second of the clock from the start (the first once the clock
+      reads 1 s);
+    - HEARTBEAT_ON_DEMAND: silent until `beat` (an Event) is set, then one at once and each
+      second; `first_beat` is the clock time of the first.
+    `src` is the default source filter of `of` and `latest` (see `from_`; None: anyone)."""
+
+    def __init__(self, name, conn, clock, heartbeat, src=None):
+        if heartbeat not in (HEARTBEAT_ALWAYS, HEARTBEAT_ON_DEMAND):
+            raise ValueError(f"Listener heartbeat policy {heartbeat!r}: want "
+                             f"{HEARTBEAT_ALWAYS!r} or {HEARTBEAT_ON_DEMAND!r}")
+        self.name = name
+        self.conn = conn
+        self.clock = clock
+        self.heartbeat = heartbeat
+        self.src = src
+        self.msgs = []  # (t, msg)
+        self.lock = threading.Lock()
+        self.beat = threading.Event()
+        if heartbeat == HEARTBEAT_ALWAYS:
+            self.beat.set()
+        self.first_beat = None
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        last = 0.0 if self.heartbeat == HEARTBEAT_ALWAYS else -1e9
+        M = __getattr__("M")
+        while not self.stop.is_set():
+            try:
+                m = self.conn.recv_match(blocking=True, timeout=0.05)
+            except Exception:  # noqa: BLE001  (a closed socket at the end)
+                if self.stop.is_set():
+                    return
+                time.sleep(0.05)
+                continue
+            t = self.clock()
+            if m is not None and m.get_type() != "BAD_DATA":
+                self.msgs.append((t, m))
+            if self.beat.is_set() and t - last >= 1.0:
+                last = t
+                if self.first_beat is None:
+                    self.first_beat = t
+                self.send(lambda mav: mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID,
+                                                         0, 0, M.MAV_STATE_ACTIVE))
+
+    def send(self, fn):
+        """`fn(conn.mav)` under the send lock; an OSError (the peer gone) is passed over."""
+        with self.lock:
+            try:
+                fn(self.conn.mav)
+            except OSError:
+                pass
+
+    def of(self, kinds, src=_OWN_SRC, since=None, until=None):
+        """(t, msg) of the type(s) `kinds` (a name or several) from `src` (default: the
+        listener's own), received in [since, until]."""
+        kinds = (kinds,) if isinstance(kinds, str) else tuple(kinds)
+        src = self.src if src is _OWN_SRC else src
+        return [(t, m) for t, m in list(self.msgs)
+                if m.get_type() in kinds and from_(m, src)
+                and (since is None or t >= since) and (until is None or t <= until)]
+
+    def latest(self, kind, src=_OWN_SRC):
+        """The last (t, msg) of type `kind` from `src`, or (None, None)."""
+        src = self.src if src is _OWN_SRC else src
+        for t, m in reversed(list(self.msgs)):
+            if m.get_type() == kind and from_(m, src):
+                return t, m
+        return None, None
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(2)
+        try:
+            self.conn.close()
+        except Exception:  # noqa: BLE001
+            pass
 
 
 def mavsdk_gcs(url: str):

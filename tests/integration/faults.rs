@@ -19,7 +19,7 @@ const RECOVERY_BOUND_S: f64 = 1.0;
 /// be completed.
 const ENCOUNTER_SIM_S: f64 = 80.0;
 
-/// One encounter of approach-low-severe (its warning at about 16.5 s) with `what` at `at_s` for
+/// One encounter of approach-low-severe (its warning at about 15 s) with `what` at `at_s` for
 /// `duration_s`, `sim_s` simulated seconds in all.
 fn fly_with(tag: &str, what: Injected, at_s: f64, duration_s: f64, sim_s: f64) -> SoakReport {
     let dir = temp_dir(tag);

@@ -274,10 +274,11 @@ def terminate_all(procs, timeout: float = 5.0) -> None:
             print(f"{NAME}: cleanup: {e}", file=sys.stderr)
 
 
-# The paper's energy-loss trigger (the airspeed rate alone, at once): what the oracles that feed
-# synthetic telemetry with an airspeed loss test. The daemon's default is the inertially
+# The paper's energy-loss trigger (the airspeed rate alone, at once) beside the fixed F levels
+# (`DetectorConfig::paper()`): what the oracles that feed synthetic telemetry with an airspeed
+# loss test. The daemon's default is the inertially
 # compensated term, which needs the inertial data these feeds do not carry.
-PAPER_TRIGGER = '[detector]\nenergy_loss = "airspeed-rate"\nenergy_hold_s = 0.0\nf_instant_filter_s = 0.0\nf_instant_at_least = 0.15\nf_instant_hold_s = 1.0\nf_smoothed_at_least = 0.0\n'
+PAPER_TRIGGER = '[detector]\nenergy_loss = "airspeed-rate"\nenergy_hold_s = 0.0\nf_instant_filter_s = 0.0\nf_instant_at_least = 0.15\nf_instant_hold_s = 1.0\nf_smoothed_at_least = 0.0\nf_noise_gain = 0.0\n'
 
 
 def daemon_config(directory, address: str, mode: str = "advisory", stream_rate_hz=0,

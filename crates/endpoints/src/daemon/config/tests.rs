@@ -458,6 +458,16 @@ fn bad_configs_name_the_field() {
             "not finite",
         ),
         (
+            format!("{link}[detector]\nf_noise_gain = -0.5\n"),
+            "detector.f_noise_gain",
+            "outside",
+        ),
+        (
+            format!("{link}[detector]\nf_noise_filter_s = 0.0\n"),
+            "detector.f_noise_filter_s",
+            "needs a time constant above 0",
+        ),
+        (
             format!("{link}[f_factor]\nwarning = 0.2\nsevere = 0.1\n"),
             "f_factor.severe",
             "below",

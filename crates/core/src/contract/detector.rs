@@ -344,8 +344,14 @@ struct LowPass {
 }
 
 impl LowPass {
-    /// Feed `x` after `dt_s` of counted time with time constant `tau_s`; the output.
+    /// Feed `x` after `dt_s` of counted time with time constant `tau_s`; the output. A
+    /// non-finite `x` is a missing value: the state stays as it was (one bad estimate must not
+    /// poison a long filter, and with it a term, for the rest of the flight), and the output is
+    /// `x` itself, so that no threshold is met on it.
     fn push(&mut self, x: f64, dt_s: f64, tau_s: f64) -> f64 {
+        if !x.is_finite() {
+            return x;
+        }
         let y = if tau_s > 0.0 {
             let y = self.y.unwrap_or(0.0);
             y + (x - y) * (1.0 - (-dt_s / tau_s).exp())
@@ -994,5 +1000,36 @@ mod tests {
             .validate(0.1),
             Ok(())
         );
+    }
+
+    /// A non-finite F or energy-loss estimate meets no threshold and leaves the filters (the
+    /// smoothed F, the gust-adaptive σ) as they were: the defaults still warn on the ramp after
+    /// it, at the same sample as without it.
+    #[test]
+    fn a_non_finite_estimate_neither_warns_nor_disables_a_term() {
+        let ramp = |t: f64| (0.02 * t).min(0.2);
+        let first = |bad_at: Option<f64>| {
+            let mut w = WarningState::new(Warning::Detector(DetectorConfig::default()));
+            (0..=400).map(|k| 0.1 * f64::from(k)).find_map(|t| {
+                let f = if bad_at.is_some_and(|b| (t - b).abs() < 1e-9) {
+                    f64::NAN
+                } else {
+                    ramp(t)
+                };
+                let vdot = if f.is_nan() { f64::NAN } else { 0.0 };
+                w.update(&obs(t, 200.0, vdot, f, 0.0)).map(|_| t)
+            })
+        };
+        let clean = first(None).expect("the ramp warns");
+        // A NaN at 1 s (inside the smoothed F's and σ's memory) changes nothing.
+        assert_eq!(first(Some(1.0)), Some(clean));
+        let mut w = WarningState::new(Warning::Detector(DetectorConfig::default()));
+        for k in 0..100 {
+            assert_eq!(
+                w.update(&obs(0.1 * f64::from(k), 200.0, f64::NAN, f64::NAN, 0.0)),
+                None
+            );
+        }
+        assert_eq!(w.f_instant_level(), Some(0.08));
     }
 }

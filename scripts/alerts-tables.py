@@ -18,7 +18,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from compare import wilson  # noqa: E402  (the Wilson interval, one copy: scripts/compare.py)
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "policies", "ops", "campaigns")
-SUITES = ["nuisance", "ops-test", "F-sensed", "F"]
+SUITES = ["nuisance", "nuisance-seeds", "ops-test", "F-sensed", "F"]
 
 
 def rate(k, n):

@@ -392,15 +392,15 @@ impl WarningState {
     pub fn f_instant_level(&self) -> Option<f64> {
         match self.source {
             Warning::Fixed { .. } => None,
-            Warning::Detector(c) => {
-                Some(c.f_instant_at_least + c.f_noise_gain * self.f_noise_rms())
-            }
+            Warning::Detector(c) => Some(self.level_of(&c)),
         }
     }
 
-    /// σ of the F fluctuation (0 before any sample).
-    fn f_noise_rms(&self) -> f64 {
-        self.f_noise_ms.y.unwrap_or(0.0).max(0.0).sqrt()
+    /// The instantaneous term's level under `c`: `f_instant_at_least + f_noise_gain · σ`, σ
+    /// the RMS of the F fluctuation (0 before any sample, and with the gain off).
+    fn level_of(&self, c: &DetectorConfig) -> f64 {
+        let sigma = self.f_noise_ms.y.unwrap_or(0.0).max(0.0).sqrt();
+        c.f_instant_at_least + c.f_noise_gain * sigma
     }
 
     /// What fired the current (or last) warning.
@@ -437,14 +437,12 @@ impl WarningState {
                 let f_smoothed = self
                     .f_smoothed
                     .push(obs.f_factor, step_s, c.f_smoothed_filter_s);
-                let f_level = if c.f_noise_gain > 0.0 {
+                if c.f_noise_gain > 0.0 {
                     let below = (obs.f_factor - f_smoothed).min(0.0);
                     self.f_noise_ms
                         .push(2.0 * below * below, step_s, c.f_noise_filter_s);
-                    c.f_instant_at_least + c.f_noise_gain * self.f_noise_rms()
-                } else {
-                    c.f_instant_at_least
-                };
+                }
+                let f_level = self.level_of(&c);
                 if armed && c.f_smoothed_at_least > 0.0 && f_smoothed >= c.f_smoothed_at_least {
                     self.smoothed_for_s = Some(self.smoothed_for_s.map_or(0.0, |s| s + step_s));
                 } else {

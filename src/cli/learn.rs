@@ -35,7 +35,8 @@ pub(crate) struct TrainArgs {
     /// loops (TOGA, a pitch reference in PITCH_CENTRE ± 10° flown by the shared pitch hold at
     /// 2.5°/s, a rudder over the yaw damper, a bank reference), so that the untrained network
     /// flies `toga-pitch:PITCH_CENTRE`. Needs `--thrust-rule off` (the policy commands TOGA
-    /// itself) and no `--warm-start` (the bound's labels are surface commands).
+    /// itself). A `--warm-start` then plans the bound in that class (pitch references in the
+    /// policy's range, through the same loops) and labels with its references.
     #[arg(long, default_value = "surfaces")]
     action_space: String,
     /// The manual reward's weights over the paper's Table 1, `NAME=W,...` (terms: alive, e_V,
@@ -499,13 +500,6 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
             "--action-space {}: needs --thrust-rule off (a guidance policy commands TOGA itself; \
              the rule would be a second thrust authority)",
             a.action_space
-        );
-        anyhow::ensure!(
-            a.warm_start == "off",
-            "--action-space {} with --warm-start {}: the bound's labels are surface commands, \
-             not references",
-            a.action_space,
-            a.warm_start
         );
     }
     let cfg = TrainConfig {

@@ -51,9 +51,6 @@ pub enum TrainError {
         /// What is wrong.
         reason: String,
     },
-    /// Settings that cannot be trained together.
-    #[error("training settings: {0}")]
-    Settings(String),
 }
 
 /// One periodic evaluation of the greedy policy.
@@ -581,16 +578,6 @@ pub fn run_mixture(
         (Trainer::with_mixture(mixture, cfg)?, Vec::new(), 0.0, false)
     };
     let warm = match t.learner.cfg.warm_start {
-        Some(_)
-            if t.learner.cfg.env.action_space
-                != shearguard_guidance::format::obs::ActionSpace::Surfaces =>
-        {
-            return Err(TrainError::Settings(
-                "a warm start from the bound fits surface commands; a guidance-space agent's \
-                 outputs are references"
-                    .into(),
-            ));
-        }
         Some(ws) if !resumed => Some(warm_start(&mut t, mixture, ws, files)?),
         _ => None,
     };
@@ -1171,6 +1158,31 @@ mod tests {
         let e = run_mixture(&mixture, cfg(1), &files, &mut quiet).unwrap_err();
         assert!(e.to_string().contains("not a demonstrations file"), "{e}");
         assert_eq!(std::fs::read(&files.demonstrations).unwrap(), b"{\"x\": 1}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A guidance-space run takes a warm start: the teacher plans in the policy's class, the
+    /// rows are its references, and the regression fits them.
+    #[test]
+    fn a_guidance_space_run_warm_starts_from_the_teacher_in_its_class() {
+        let dir = std::env::temp_dir().join(format!("sg-gdemos-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
+        let mixture = TrainingMixture::single(&sc);
+        let mut files = RunFiles::for_policy(&dir.join("p.onnx"), "paper-nominal");
+        files.resume = false;
+        files.eval_episodes = 1;
+        files.envelope_episodes = 2;
+        let mut c = cfg(2);
+        c.env.action_space =
+            shearguard_guidance::format::obs::ActionSpace::parse("guidance:6").unwrap();
+        let mut quiet = |_: &Trainer, _: &IterationLog, _: Option<&EvalPoint>| {};
+        let r = run_mixture(&mixture, c, &files, &mut quiet).unwrap();
+        let w = r.warm_start.expect("a warm start");
+        assert_eq!(w.episodes, 2);
+        assert!(w.survived >= 1 && w.rows > 0, "{w:?}");
+        let (first, last) = (w.mse_per_epoch[0], *w.mse_per_epoch.last().unwrap());
+        assert!(last < first, "the fit reduces the error: {first} -> {last}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -12,19 +12,25 @@
 //! [`WarmStart::critic_warmup_iterations`] iterations (so the untrained critic's advantages do
 //! not undo the warm start).
 //!
-//! Limitation stated: the teacher plans with the sensor model as `episode::fly` seeds it, the
+//! In the guidance action space the teacher plans in the policy's own class instead
+//! ([`super::teacher`]): a pitch-reference schedule within the policy's pitch range, flown
+//! through the environment's guidance loops with TOGA and planned in the training environment
+//! itself from the take-over; the labels are its references.
+//!
+//! Limitation stated (surface space): the teacher plans with the sensor model as `episode::fly` seeds it, the
 //! environment with its own episode seed, so a detector that fires at a slightly different
 //! instant shifts the schedule by that much; the demonstrations remain the teacher's commands on
 //! the states actually flown.
 
 use super::nn::{Adam, MlpShape, Workspace, clip_global_norm};
+use super::teacher::Teacher;
 use crate::env::{Env, EnvConfig, EnvError};
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 use shearguard_core::contract::{ControlInput, Controller};
 use shearguard_core::scenario::TrainingMixture;
-use shearguard_core::sim::actuators::Controls;
 use shearguard_guidance::control::optimal::{OptimalBound, OptimalOptions};
+use shearguard_guidance::format::obs::ActionSpace;
 
 /// The demonstrations' episode seeds are `mix_seed(DEMO_SEED_BASE + k)`.
 pub const DEMO_SEED_BASE: u64 = 0xBC00_0000;
@@ -122,24 +128,7 @@ impl Demonstrations {
     }
 }
 
-/// Physical controls → the canonical action (the inverse of `format::obs::to_physical` over
-/// `controls_of`'s channel order: throttle, elevator, rudder, aileron), clipped to [−1, 1].
-pub fn canonical_of(c: &Controls, low: &[f32; 4], high: &[f32; 4]) -> [f32; 4] {
-    let phys = [
-        c.throttle as f32,
-        c.elevator_rad as f32,
-        c.rudder_rad as f32,
-        c.aileron_rad as f32,
-    ];
-    std::array::from_fn(|i| {
-        let span = high[i] - low[i];
-        if span > 0.0 {
-            (2.0 * (phys[i] - low[i]) / span - 1.0).clamp(-1.0, 1.0)
-        } else {
-            0.0
-        }
-    })
-}
+pub use super::teacher::canonical_of;
 
 /// One draw's outcome: its episode (`None`: it ended before the take-over) or the error.
 type Flown = (usize, Result<Option<Episode>, EnvError>);
@@ -157,10 +146,14 @@ fn demonstrate(
     ws: &WarmStart,
     k: usize,
 ) -> Result<Option<Episode>, EnvError> {
+    let seed = shearguard_core::wind::mix_seed(DEMO_SEED_BASE + k as u64);
     let mut env = Env::with_mixture(mixture, cfg)?;
-    env.reset(shearguard_core::wind::mix_seed(DEMO_SEED_BASE + k as u64))?;
+    env.reset(seed)?;
     if env.done() {
         return Ok(None);
+    }
+    if let ActionSpace::Guidance { .. } = cfg.action_space {
+        return demonstrate_guidance(mixture, cfg, ws, seed, env).map(Some);
     }
     let mut ctx = env.context().clone();
     ctx.detector_warning = cfg.detector_warning;
@@ -198,6 +191,45 @@ fn demonstrate(
     ep.survived = s.success();
     ep.height_loss_m = takeover_height_m - s.min_height_m;
     Ok(Some(ep))
+}
+
+/// A guidance-space demonstration: the teacher plans from the take-over in the environment
+/// itself, in the policy's own class ([`super::teacher`]: a pitch-reference schedule in the
+/// policy's range through the guidance loops, TOGA), then flies its plan; the rows are the
+/// states flown and the plan's references there.
+fn demonstrate_guidance(
+    mixture: &TrainingMixture,
+    cfg: EnvConfig,
+    ws: &WarmStart,
+    seed: u64,
+    mut env: Env,
+) -> Result<Episode, EnvError> {
+    let teacher = Teacher::new(mixture, cfg)?;
+    let since = env.policy_observation().t_s;
+    let takeover_height_m = env.takeover_height_m();
+    let remaining_s = env.scenario().duration_s - since;
+    let mut ep = Episode {
+        obs: Vec::new(),
+        actions: Vec::new(),
+        survived: false,
+        height_loss_m: 0.0,
+    };
+    // The CMA-ES is seeded by the draw's own seed.
+    let plan = teacher.plan(seed, &[], remaining_s, ws.teacher_evaluations, seed);
+    let Some((schedule, _)) = plan else {
+        return Ok(ep);
+    };
+    let mut follower = teacher.follower(schedule, &env, since);
+    let mut row = vec![0.0f32; env.obs_len()];
+    while !env.done() {
+        env.write_obs(&mut row);
+        ep.obs.extend_from_slice(&row);
+        ep.actions.extend_from_slice(&follower.step(&mut env));
+    }
+    let s = env.summary();
+    ep.survived = s.success();
+    ep.height_loss_m = takeover_height_m - s.min_height_m;
+    Ok(ep)
 }
 
 /// Fly the optimal bound on `ws.draws` draws of `mixture` in the environment `cfg`, on
@@ -354,6 +386,7 @@ pub fn fit(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use shearguard_core::sim::actuators::Controls;
     use shearguard_guidance::format::obs;
 
     #[test]

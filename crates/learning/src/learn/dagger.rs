@@ -17,22 +17,23 @@
 //! minimum true height after the branch; a crash or stall scores that minus 1000 m minus 50 m
 //! per second short of the end, as the bound's). The label of each state the student flew
 //! between two branch points is the re-planned follower's command on the student's observation
-//! there, mapped to the canonical action. Branches whose re-plan does not survive are not
+//! there, mapped to the canonical action — in the guidance action space, the re-planned
+//! schedule's pitch reference there (the teacher plans in the student's own class:
+//! [`super::teacher`]). Branches whose re-plan does not survive are not
 //! labelled (a failed plan is not one to imitate), as in the behaviour-cloning warm start.
 //!
 //! Cost, stated: a re-plan re-flies the whole episode (approach included) per objective
 //! evaluation, so an iteration costs `student_draws × branches × evaluations` episodes.
 
 pub use super::bc::Dagger;
-use super::bc::{Demonstrations, canonical_of};
+use super::bc::Demonstrations;
 use super::nn::{MlpShape, Workspace};
 use super::ppo::RunningMeanStd;
+use super::teacher::Teacher;
 use crate::env::{Env, EnvConfig, EnvError};
 use serde::{Deserialize, Serialize};
-use shearguard_core::contract::{ControlInput, Controller, Observation};
+use shearguard_core::contract::Observation;
 use shearguard_core::scenario::TrainingMixture;
-use shearguard_guidance::control::optimal::{PitchSchedule, ScheduleFollower};
-use shearguard_guidance::optimize::{self, OptimizeOptions};
 
 /// The student episodes' seeds are `mix_seed(STUDENT_SEED_BASE + 1000·iteration + k)`: disjoint
 /// from the training episodes', the demonstrations' and `evaluate --draws`'.
@@ -125,103 +126,37 @@ fn fly_student(
     Ok(Some(f))
 }
 
-/// The teacher's score of `schedule` flown from the state after `prefix` (the student's actions)
-/// in the episode `seed`.
-fn branch_score(
-    mixture: &TrainingMixture,
-    cfg: EnvConfig,
-    seed: u64,
-    prefix: &[[f32; 4]],
-    schedule: &PitchSchedule,
-) -> f64 {
-    let Ok(mut env) = Env::with_mixture(mixture, cfg) else {
-        return f64::NEG_INFINITY;
-    };
-    if env.reset(seed).is_err() {
-        return f64::NEG_INFINITY;
-    }
-    for a in prefix {
-        env.step(a);
-    }
-    let since = env.policy_observation().t_s;
-    let mut follower = ScheduleFollower::new(schedule.clone());
-    follower.reset(env.context());
-    let mut min_h = env.simulator().height_m();
-    let (mut t, end) = (env.simulator().t_s, env.scenario().duration_s);
-    while !env.done() {
-        let c = follower.command(&ControlInput {
-            obs: *env.policy_observation(),
-            warning_since_s: Some(since),
-        });
-        env.step_controls(&c);
-        min_h = min_h.min(env.simulator().height_m());
-        t = env.simulator().t_s;
-    }
-    if env.summary().success() {
-        min_h
-    } else {
-        min_h - 1000.0 - 50.0 * (end - t).max(0.0)
-    }
-}
-
 /// What a re-plan needs besides the flight.
 struct Replan<'a> {
-    mixture: &'a TrainingMixture,
-    cfg: EnvConfig,
     dagger: &'a Dagger,
-    teacher: shearguard_guidance::control::optimal::OptimalOptions,
-    low: [f32; 4],
-    high: [f32; 4],
+    teacher: Teacher<'a>,
 }
 
 /// Re-plan from agent step `j` of `flight`; label the student's states `j..j_end` when the
 /// plan survives.
 fn relabel(p: &Replan, flight: &Flight, j: usize, j_end: usize) -> Option<Vec<[f32; 4]>> {
-    let (mixture, cfg, d) = (p.mixture, p.cfg, p.dagger);
-    let knot_spacing_s = p.teacher.knot_spacing_s;
-    let prefix = &flight.actions[..j];
     let since = flight.observations[j].t_s;
-    let remaining_s = (flight.observations.last()?.t_s - since).max(knot_spacing_s) + 1.0;
-    let n = (remaining_s / knot_spacing_s).ceil() as usize;
-    let [lo, hi] = p.teacher.pitch_bounds_rad;
-    let make = |x: &[f64]| PitchSchedule {
-        knot_spacing_s,
-        knots_rad: x.to_vec(),
-    };
-    let o = OptimizeOptions {
-        budget: d.evaluations,
-        seed: shearguard_core::wind::mix_seed(flight.seed ^ (j as u64)),
-        sigma0: 0.3,
-        threads: 1,
-        ..Default::default()
-    };
-    let r = optimize::maximize(
-        |x| branch_score(mixture, cfg, flight.seed, prefix, &make(x)),
-        &vec![10f64.to_radians().clamp(lo, hi); n],
-        &vec![lo; n],
-        &vec![hi; n],
-        &o,
-    )
-    .ok()?;
+    let remaining_s =
+        (flight.observations.last()?.t_s - since).max(p.teacher.knot_spacing_s()) + 1.0;
+    let (schedule, value) = p.teacher.plan(
+        flight.seed,
+        &flight.actions[..j],
+        remaining_s,
+        p.dagger.evaluations,
+        shearguard_core::wind::mix_seed(flight.seed ^ (j as u64)),
+    )?;
     // A surviving plan scores its minimum height (≥ 0); a failed one ≤ −500 m.
-    if r.value < -250.0 {
+    if value < -250.0 {
         return None;
     }
-    let mut follower = ScheduleFollower::new(make(&r.x));
     // The follower needs this draw's trim and limits (the context of the episode).
-    let mut env = Env::with_mixture(mixture, cfg).ok()?;
+    let mut env = p.teacher.env().ok()?;
     env.reset(flight.seed).ok()?;
-    follower.reset(env.context());
+    let mut follower = p.teacher.follower(schedule, &env, since);
     Some(
         flight.observations[j..j_end]
             .iter()
-            .map(|obs| {
-                let c = follower.command(&ControlInput {
-                    obs: *obs,
-                    warning_since_s: Some(since),
-                });
-                canonical_of(&c, &p.low, &p.high)
-            })
+            .map(|obs| follower.label(obs))
             .collect(),
     )
 }
@@ -242,16 +177,11 @@ pub fn iterate(
     data: &mut Demonstrations,
 ) -> Result<DaggerIteration, EnvError> {
     let probe = Env::with_mixture(mixture, cfg)?;
-    let (low, high) = probe.action_bounds();
     let period_s = probe.scenario().control_period_s;
     drop(probe);
     let replan = Replan {
-        mixture,
-        cfg,
         dagger: d,
-        teacher: shearguard_guidance::control::optimal::OptimalOptions::default(),
-        low,
-        high,
+        teacher: Teacher::new(mixture, cfg)?,
     };
     let every = ((d.branch_every_s / period_s).round() as usize).max(1);
     let seeds: Vec<u64> = (0..d.student_draws)
@@ -370,14 +300,9 @@ mod tests {
             evaluations: 30,
             ..Dagger::default()
         };
-        let (low, high) = replay.action_bounds();
         let p = Replan {
-            mixture: &mixture,
-            cfg,
             dagger: &d,
-            teacher: shearguard_guidance::control::optimal::OptimalOptions::default(),
-            low,
-            high,
+            teacher: Teacher::new(&mixture, cfg).unwrap(),
         };
         let l = relabel(&p, &f, 0, 10).expect("the bound survives paper-nominal from the warning");
         assert_eq!(l.len(), 10);

@@ -65,6 +65,11 @@ pub(crate) struct TrainArgs {
     /// (`NAME.demos.json`) and reused by a run with the same settings.
     #[arg(long, default_value = "off")]
     warm_start: String,
+    /// The warm start's teacher charged for true α above the stick shaker less D degrees
+    /// (10 m of its score per degree-second; 0 < D ≤ 10): plans that leave a student who cannot
+    /// see the wind ahead that much room. Needs `--warm-start bc|dagger`.
+    #[arg(long)]
+    teacher_alpha_margin_deg: Option<f64>,
     /// The demonstrations file instead of `NAME.demos.json`: read when it was made for this run
     /// (mixture, environment, `bc:DRAWS:EVALUATIONS`), written when absent; a file made for
     /// another run is refused, never overwritten.
@@ -509,7 +514,22 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
         meta: MetaConfig::default(),
         seed: a.seed,
         total_steps: a.steps,
-        warm_start: parse_warm_start(&a.warm_start)?,
+        warm_start: match (parse_warm_start(&a.warm_start)?, a.teacher_alpha_margin_deg) {
+            (ws, None) => ws,
+            (None, Some(_)) => {
+                anyhow::bail!("--teacher-alpha-margin-deg needs --warm-start bc or dagger")
+            }
+            (Some(ws), Some(d)) => {
+                anyhow::ensure!(
+                    d.is_finite() && d > 0.0 && d <= 10.0,
+                    "--teacher-alpha-margin-deg {d}: expected a margin in (0, 10] degrees"
+                );
+                Some(shearguard::learn::bc::WarmStart {
+                    teacher_alpha_margin_deg: Some(d),
+                    ..ws
+                })
+            }
+        },
         curriculum: (a.curriculum == "intensity").then(shearguard::learn::ppo::Curriculum::default),
         reward_weights: a
             .reward_weights

@@ -182,6 +182,9 @@ struct DemonstrationsFile {
     env: crate::env::EnvConfig,
     draws: usize,
     teacher_evaluations: usize,
+    /// The teacher's α margin (absent in files made before it existed: none).
+    #[serde(default)]
+    teacher_alpha_margin_deg: Option<f64>,
     data: crate::learn::bc::Demonstrations,
 }
 
@@ -237,6 +240,12 @@ fn warm_start(
                     f.draws, f.teacher_evaluations, ws.draws, ws.teacher_evaluations
                 ));
             }
+            if f.teacher_alpha_margin_deg != ws.teacher_alpha_margin_deg {
+                differ.push(format!(
+                    "the teacher's α margin {:?}° (this run: {:?}°)",
+                    f.teacher_alpha_margin_deg, ws.teacher_alpha_margin_deg
+                ));
+            }
             if !differ.is_empty() {
                 return Err(bad(format!(
                     "made for another run ({}); remove it or pass another --demonstrations",
@@ -257,6 +266,7 @@ fn warm_start(
                 env: cfg.env,
                 draws: ws.draws,
                 teacher_evaluations: ws.teacher_evaluations,
+                teacher_alpha_margin_deg: ws.teacher_alpha_margin_deg,
                 data,
             };
             let json = serde_json::to_vec(&file).map_err(|e| bad(e.to_string()))?;
@@ -297,6 +307,7 @@ fn warm_start(
                 cfg.env,
                 &student,
                 &dg,
+                ws.teacher_alpha_margin_deg,
                 it,
                 cfg.ppo.threads,
                 &mut data,

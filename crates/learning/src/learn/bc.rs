@@ -15,7 +15,8 @@
 //! In the guidance action space the teacher plans in the policy's own class instead
 //! ([`super::teacher`]): a pitch-reference schedule within the policy's pitch range, flown
 //! through the environment's guidance loops with TOGA and planned in the training environment
-//! itself from the take-over; the labels are its references.
+//! itself from the take-over; the labels are its references. A teacher with an α margin
+//! (`teacher_alpha_margin_deg`) is planned so in either space.
 //!
 //! Limitation stated (surface space): the teacher plans with the sensor model as `episode::fly` seeds it, the
 //! environment with its own episode seed, so a detector that fires at a slightly different
@@ -57,6 +58,12 @@ pub struct WarmStart {
     /// behaviour-cloning fit alone.
     #[serde(default)]
     pub dagger: Option<Dagger>,
+    /// The teacher's α margin ([`super::teacher::TeacherAlpha`]), degrees below the stick
+    /// shaker: its plans are charged for the true α above `shaker − margin`, so that they leave
+    /// a student that cannot see the wind ahead that much room; `None` (the default, and what a
+    /// configuration without the field means): the bound's own stall rule alone.
+    #[serde(default)]
+    pub teacher_alpha_margin_deg: Option<f64>,
 }
 
 impl Default for WarmStart {
@@ -69,6 +76,7 @@ impl Default for WarmStart {
             minibatch: 256,
             critic_warmup_iterations: 10,
             dagger: None,
+            teacher_alpha_margin_deg: None,
         }
     }
 }
@@ -152,8 +160,10 @@ fn demonstrate(
     if env.done() {
         return Ok(None);
     }
-    if let ActionSpace::Guidance { .. } = cfg.action_space {
-        return demonstrate_guidance(mixture, cfg, ws, seed, env).map(Some);
+    if matches!(cfg.action_space, ActionSpace::Guidance { .. })
+        || ws.teacher_alpha_margin_deg.is_some()
+    {
+        return demonstrate_planned(mixture, cfg, ws, seed, env).map(Some);
     }
     let mut ctx = env.context().clone();
     ctx.detector_warning = cfg.detector_warning;
@@ -193,18 +203,19 @@ fn demonstrate(
     Ok(Some(ep))
 }
 
-/// A guidance-space demonstration: the teacher plans from the take-over in the environment
-/// itself, in the policy's own class ([`super::teacher`]: a pitch-reference schedule in the
-/// policy's range through the guidance loops, TOGA), then flies its plan; the rows are the
-/// states flown and the plan's references there.
-fn demonstrate_guidance(
+/// A demonstration planned in the environment itself ([`super::teacher`]), from the take-over:
+/// in the guidance space (in the policy's own class: a pitch-reference schedule in the policy's
+/// range through the guidance loops, TOGA; the rows' labels are the plan's references), and in
+/// the surface space when the teacher has an α margin. The teacher then flies its plan; the rows
+/// are the states flown and its labels there.
+fn demonstrate_planned(
     mixture: &TrainingMixture,
     cfg: EnvConfig,
     ws: &WarmStart,
     seed: u64,
     mut env: Env,
 ) -> Result<Episode, EnvError> {
-    let teacher = Teacher::new(mixture, cfg)?;
+    let teacher = Teacher::new(mixture, cfg)?.with_alpha_margin_deg(ws.teacher_alpha_margin_deg);
     let since = env.policy_observation().t_s;
     let takeover_height_m = env.takeover_height_m();
     let remaining_s = env.scenario().duration_s - since;

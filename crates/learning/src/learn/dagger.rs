@@ -167,11 +167,13 @@ fn relabel(p: &Replan, flight: &Flight, j: usize, j_end: usize) -> Option<Vec<[f
 ///
 /// # Errors
 /// An environment error (a draw that does not resolve).
+#[allow(clippy::too_many_arguments)] // the run's pieces, each used once
 pub fn iterate(
     mixture: &TrainingMixture,
     cfg: EnvConfig,
     student: &Student,
     d: &Dagger,
+    alpha_margin_deg: Option<f64>,
     it: usize,
     threads: usize,
     data: &mut Demonstrations,
@@ -181,7 +183,7 @@ pub fn iterate(
     drop(probe);
     let replan = Replan {
         dagger: d,
-        teacher: Teacher::new(mixture, cfg)?,
+        teacher: Teacher::new(mixture, cfg)?.with_alpha_margin_deg(alpha_margin_deg),
     };
     let every = ((d.branch_every_s / period_s).round() as usize).max(1);
     let seeds: Vec<u64> = (0..d.student_draws)

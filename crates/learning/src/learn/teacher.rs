@@ -16,7 +16,12 @@
 //!   have output; what the student lacks is the teacher's knowledge of the wind ahead.
 //!
 //! The plan's objective is the bound's: the minimum true height after the branch, and a crash
-//! or stall scores that minus 1000 m minus 50 m per second short of the end.
+//! or stall scores that minus 1000 m minus 50 m per second short of the end. With an α margin
+//! ([`TeacherAlpha`]) the plan is also charged [`ALPHA_CHARGE_M_PER_DEG_S`] per degree-second of
+//! true α above the stick shaker less the margin: the bound flies at the stall rule's edge
+//! because it knows the gust ahead, and a student that does not know it cannot follow it there
+//! (a privileged teacher made imitable, in the spirit of Chen et al. 2019's note that the
+//! privileged agent should be one the student can follow).
 
 use crate::env::{Env, EnvConfig, EnvError};
 use shearguard_core::contract::{ControlInput, Controller, Observation};
@@ -54,6 +59,18 @@ pub fn canonical_of_physical(phys: &[f32; 4], low: &[f32; 4], high: &[f32; 4]) -
     })
 }
 
+/// The charge of an α-margin teacher's plan per degree-second of true α above the stick shaker
+/// less the margin, m (so 2° over for 5 s costs a plan 100 m of its score): stated, not
+/// searched.
+pub const ALPHA_CHARGE_M_PER_DEG_S: f64 = 10.0;
+
+/// The teacher's α margin below the stick shaker, rad (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TeacherAlpha {
+    /// The margin, rad.
+    pub margin_rad: f64,
+}
+
 /// The teacher's control class in one environment configuration of one training mixture.
 #[derive(Debug, Clone, Copy)]
 pub struct Teacher<'a> {
@@ -64,6 +81,7 @@ pub struct Teacher<'a> {
     high: [f32; 4],
     knot_spacing_s: f64,
     knot_bounds_rad: [f64; 2],
+    alpha: Option<TeacherAlpha>,
 }
 
 impl<'a> Teacher<'a> {
@@ -89,7 +107,17 @@ impl<'a> Teacher<'a> {
             high,
             knot_spacing_s: bound.knot_spacing_s,
             knot_bounds_rad,
+            alpha: None,
         })
+    }
+
+    /// The same class with an α margin of `margin_deg` below the stick shaker (`None`: the
+    /// bound's stall rule alone).
+    pub fn with_alpha_margin_deg(mut self, margin_deg: Option<f64>) -> Self {
+        self.alpha = margin_deg.map(|d| TeacherAlpha {
+            margin_rad: d.to_radians(),
+        });
+        self
     }
 
     /// A fresh environment of the teacher's configuration (reset it before use).
@@ -184,15 +212,25 @@ impl<'a> Teacher<'a> {
         let mut follower = self.follower(schedule.clone(), &env, since);
         let mut min_h = env.simulator().height_m();
         let (mut t, end) = (env.simulator().t_s, env.scenario().duration_s);
+        let alpha_limit_rad = self
+            .alpha
+            .map(|a| env.context().stick_shaker_alpha_rad - a.margin_rad);
+        let mut over_deg_s = 0.0;
         while !env.done() {
             follower.step(&mut env);
             min_h = min_h.min(env.simulator().height_m());
-            t = env.simulator().t_s;
+            let t_next = env.simulator().t_s;
+            if let Some(limit) = alpha_limit_rad {
+                over_deg_s +=
+                    (env.observation().alpha_rad - limit).max(0.0).to_degrees() * (t_next - t);
+            }
+            t = t_next;
         }
+        let charge = ALPHA_CHARGE_M_PER_DEG_S * over_deg_s;
         if env.summary().success() {
-            min_h
+            min_h - charge
         } else {
-            min_h - 1000.0 - 50.0 * (end - t).max(0.0)
+            min_h - charge - 1000.0 - 50.0 * (end - t).max(0.0)
         }
     }
 }
@@ -364,5 +402,54 @@ mod tests {
             assert_eq!(label, canonical_of(&c, &low, &high));
             assert!((label[0] - 1.0).abs() < 1e-6);
         }
+    }
+
+    /// Degree-seconds of true α above the shaker less `margin_deg` in the flight of `schedule`.
+    fn alpha_over_deg_s(
+        mixture: &TrainingMixture,
+        cfg: EnvConfig,
+        seed: u64,
+        schedule: PitchSchedule,
+        margin_deg: f64,
+    ) -> f64 {
+        let mut env = Env::with_mixture(mixture, cfg).unwrap();
+        env.reset(seed).unwrap();
+        let teacher = Teacher::new(mixture, cfg).unwrap();
+        let since = env.policy_observation().t_s;
+        let limit = env.context().stick_shaker_alpha_rad - margin_deg.to_radians();
+        let mut f = teacher.follower(schedule, &env, since);
+        let mut over = 0.0;
+        while !env.done() {
+            f.step(&mut env);
+            over += (env.observation().alpha_rad - limit).max(0.0).to_degrees()
+                * env.scenario().control_period_s;
+        }
+        over
+    }
+
+    /// An α-margin teacher plans flights that spend less time near the shaker than the
+    /// bound's class does on the same draw and budget, in the strong paper-severe burst.
+    #[test]
+    fn an_alpha_margin_teacher_leaves_room_below_the_shaker() {
+        let sc = shearguard_core::scenario::load("paper-severe").unwrap();
+        let mixture = TrainingMixture::single(&sc);
+        let cfg = EnvConfig {
+            action_space: ActionSpace::parse("guidance:8").unwrap(),
+            ..EnvConfig::default()
+        };
+        let mut env = Env::with_mixture(&mixture, cfg).unwrap();
+        env.reset(3).unwrap();
+        let remaining_s = env.scenario().duration_s - env.policy_observation().t_s;
+        let plain = Teacher::new(&mixture, cfg).unwrap();
+        let careful = plain.with_alpha_margin_deg(Some(3.0));
+        let (a, _) = plain.plan(3, &[], remaining_s, 80, 1).unwrap();
+        let (b, _) = careful.plan(3, &[], remaining_s, 80, 1).unwrap();
+        let over_a = alpha_over_deg_s(&mixture, cfg, 3, a, 3.0);
+        let over_b = alpha_over_deg_s(&mixture, cfg, 3, b, 3.0);
+        assert!(
+            over_a > 0.5,
+            "the bound's class flies near the shaker: {over_a}"
+        );
+        assert!(over_b < 0.5 * over_a, "{over_b} vs {over_a}");
     }
 }

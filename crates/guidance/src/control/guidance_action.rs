@@ -8,7 +8,11 @@
 //!   procedure's rotation rate ([`PITCH_RATE_LIMIT_RADPS`], 2.5°/s) from the attitude at the
 //!   warning, and the shared pitch hold ([`PitchHold`]) flies it about the trim elevator;
 //! - bank: the roll loop holds the output ([`loops::aileron_for_bank_rad`]);
-//! - rudder: the yaw damper plus the output, within the rudder's limits.
+//! - rudder: the yaw damper plus the output, within the rudder's limits;
+//! - with the shaker cap (`guidance:DEG:shaker`), the pitch reference is also capped, after the
+//!   ramp, by the recovery procedure's pitch-limit indicator ([`PitchLimit`]: the attitude that
+//!   puts α at the stick shaker on the current air path, with a 1 s lead on a rising α), as the
+//!   procedure's is: the policy chooses the attitude, but never beyond the shaker.
 //!
 //! With a constant pitch output θ* this is exactly `toga-pitch:θ*` ([`super::scripted`]): the
 //! same ramp, the same pitch hold, wings level, the same yaw damper (tested in
@@ -17,6 +21,8 @@
 //! [`ActionSpace::Guidance`]: crate::format::obs::ActionSpace::Guidance
 
 use super::laws::PITCH_RATE_LIMIT_RADPS;
+use super::procedure::{PitchLimit, ProcedureParams};
+use crate::format::obs::ActionSpace;
 use shearguard_core::contract::loops::{self, LoopGains, PitchHold};
 use shearguard_core::contract::{EpisodeContext, Observation};
 use shearguard_core::sim::actuators::Controls;
@@ -29,6 +35,8 @@ pub struct GuidanceLoops {
     hold: PitchHold,
     pitch_ref_rad: Option<f64>,
     last_t_s: Option<f64>,
+    /// The shaker cap's indicator (`None`: no cap).
+    shaker_cap: Option<PitchLimit>,
 }
 
 impl GuidanceLoops {
@@ -37,9 +45,27 @@ impl GuidanceLoops {
         Self::default()
     }
 
-    /// Forget the escape (a new warning starts from the attitude then).
+    /// The loops of the guidance space `space` (with its shaker cap if it has one; the surface
+    /// space has none of these loops, and gets the uncapped ones).
+    pub fn for_space(space: ActionSpace) -> Self {
+        let capped = matches!(
+            space,
+            ActionSpace::Guidance {
+                shaker_cap: true,
+                ..
+            }
+        );
+        Self {
+            shaker_cap: capped.then(PitchLimit::default),
+            ..Self::default()
+        }
+    }
+
+    /// Forget the escape (a new warning starts from the attitude then); the cap is kept.
     pub fn reset(&mut self) {
+        let capped = self.shaker_cap.is_some();
         *self = Self::default();
+        self.shaker_cap = capped.then(PitchLimit::default);
     }
 
     /// The pitch reference in force after the last call, rad (`None` before the first).
@@ -65,7 +91,17 @@ impl GuidanceLoops {
         let wanted = f64::from(action[1]);
         let last = *self.pitch_ref_rad.get_or_insert(o.pitch_rad);
         let step = PITCH_RATE_LIMIT_RADPS * dt;
-        let pitch_ref = wanted.clamp(last - step, last + step);
+        let mut pitch_ref = wanted.clamp(last - step, last + step);
+        if let Some(limit) = self.shaker_cap.as_mut() {
+            // The procedure's own parameters: the shaker itself, 1 s lead, 0.3 s filter.
+            let cap = limit.cap_rad(
+                &ProcedureParams::default(),
+                o,
+                dt,
+                ctx.stick_shaker_alpha_rad,
+            );
+            pitch_ref = pitch_ref.min(cap);
+        }
         self.pitch_ref_rad = Some(pitch_ref);
         let p = &ctx.profile;
         Controls {

@@ -240,7 +240,7 @@ impl Core {
             low,
             high,
             ctx: None,
-            loops: GuidanceLoops::new(),
+            loops: GuidanceLoops::for_space(space),
             stack: None,
             since_s: None,
             obs: vec![0.0; crate::format::history::input_len(layout, history.as_ref())],

@@ -57,6 +57,40 @@ impl Default for ProcedureParams {
     }
 }
 
+/// The procedure's pitch-limit indicator: the attitude that puts α at the (intermittent) stick
+/// shaker, less [`ProcedureParams::shaker_margin_rad`], on the current air path, led by the
+/// rising α (its rate first-order filtered over [`ProcedureParams::alpha_rate_filter_s`], the
+/// lead [`ProcedureParams::alpha_rate_lead_s`]). Shared by the procedure and the guidance
+/// space's shaker cap ([`super::guidance_action`]).
+#[derive(Debug, Clone, Default)]
+pub struct PitchLimit {
+    last_alpha_rad: Option<f64>,
+    alpha_rate_radps: f64,
+}
+
+impl PitchLimit {
+    /// The cap after observing `o`, `dt` after the previous observation (0 at the first), with
+    /// the stick shaker at `shaker_alpha_rad`, rad.
+    pub fn cap_rad(
+        &mut self,
+        p: &ProcedureParams,
+        o: &shearguard_core::contract::Observation,
+        dt: f64,
+        shaker_alpha_rad: f64,
+    ) -> f64 {
+        // α rate, first-order filtered.
+        if let Some(a0) = self.last_alpha_rad
+            && dt > 0.0
+        {
+            let k = dt / (p.alpha_rate_filter_s + dt);
+            self.alpha_rate_radps += k * ((o.alpha_rad - a0) / dt - self.alpha_rate_radps);
+        }
+        self.last_alpha_rad = Some(o.alpha_rad);
+        let lead = p.alpha_rate_lead_s * self.alpha_rate_radps.max(0.0);
+        o.pitch_rad - o.alpha_rad - lead + shaker_alpha_rad - p.shaker_margin_rad
+    }
+}
+
 /// The recovery procedure.
 #[derive(Debug, Clone, Default)]
 pub struct RecoveryProcedure {
@@ -66,8 +100,7 @@ pub struct RecoveryProcedure {
     ctx: Option<EpisodeContext>,
     schedule_rad: Option<f64>,
     last_t_s: Option<f64>,
-    last_alpha_rad: Option<f64>,
-    alpha_rate_radps: f64,
+    limit: PitchLimit,
     rotated: bool,
     warning_height_m: Option<f64>,
 }
@@ -89,8 +122,7 @@ impl Controller for RecoveryProcedure {
         self.ctx = Some(ctx.clone());
         self.schedule_rad = None;
         self.last_t_s = None;
-        self.last_alpha_rad = None;
-        self.alpha_rate_radps = 0.0;
+        self.limit = PitchLimit::default();
         self.rotated = false;
         self.warning_height_m = None;
     }
@@ -119,20 +151,7 @@ impl Controller for RecoveryProcedure {
         } else if sinking {
             sched = (sched + p.increment_rate_radps * dt).min(p.max_pitch_rad);
         }
-        // α rate, first-order filtered.
-        if let Some(a0) = self.last_alpha_rad
-            && dt > 0.0
-        {
-            let k = dt / (p.alpha_rate_filter_s + dt);
-            self.alpha_rate_radps += k * ((o.alpha_rad - a0) / dt - self.alpha_rate_radps);
-        }
-        self.last_alpha_rad = Some(o.alpha_rad);
-        // Pitch limit: the attitude that puts α at the (intermittent) stick shaker on the current
-        // air path, led by the rising α.
-        let lead = p.alpha_rate_lead_s * self.alpha_rate_radps.max(0.0);
-        let cap =
-            o.pitch_rad - o.alpha_rad - lead + ctx.stick_shaker_alpha_rad - p.shaker_margin_rad;
-        sched = sched.min(cap);
+        sched = sched.min(self.limit.cap_rad(p, o, dt, ctx.stick_shaker_alpha_rad));
         self.schedule_rad = Some(sched);
         Controls {
             throttle: ctx.profile.throttle_max,

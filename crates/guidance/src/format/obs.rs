@@ -123,13 +123,20 @@ pub enum ActionSpace {
     Guidance {
         /// The centre of the pitch reference's range, rad.
         pitch_centre_rad: f64,
+        /// The loops cap the pitch reference by the recovery procedure's pitch-limit indicator
+        /// (the attitude that puts α at the stick shaker on the current air path, with a 1 s
+        /// lead on a rising α: [`crate::control::procedure::PitchLimit`]), as the procedure does,
+        /// so that the policy cannot command beyond the shaker (metadata `guidance-shaker`);
+        /// `false` (files and runs before it): no cap.
+        #[serde(default)]
+        shaker_cap: bool,
     },
 }
 
 /// An action-space spec that cannot be read.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "action space `{0}`: expected `surfaces` or `guidance:PITCH_CENTRE_DEG` (centre 0..15 deg)"
+    "action space `{0}`: expected `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker]` (centre 0..15 deg)"
 )]
 pub struct BadActionSpace(pub String);
 
@@ -138,7 +145,12 @@ impl ActionSpace {
     pub fn name(self) -> &'static str {
         match self {
             Self::Surfaces => "surfaces",
-            Self::Guidance { .. } => "guidance",
+            Self::Guidance {
+                shaker_cap: false, ..
+            } => "guidance",
+            Self::Guidance {
+                shaker_cap: true, ..
+            } => "guidance-shaker",
         }
     }
 
@@ -150,8 +162,9 @@ impl ActionSpace {
         }
     }
 
-    /// Parse `surfaces` or `guidance:PITCH_CENTRE_DEG` (centre 0..15°, the constant-pitch
-    /// law's range of interest).
+    /// Parse `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker]` (centre 0..15°, the
+    /// constant-pitch law's range of interest; `:shaker`: the pitch reference capped at the
+    /// procedure's pitch-limit indicator).
     ///
     /// # Errors
     /// [`BadActionSpace`] naming the spec.
@@ -159,13 +172,19 @@ impl ActionSpace {
         let bad = || BadActionSpace(spec.to_string());
         match spec.split_once(':') {
             None if spec == "surfaces" => Ok(Self::Surfaces),
-            Some(("guidance", deg)) => {
+            Some(("guidance", rest)) => {
+                let (deg, shaker_cap) = match rest.split_once(':') {
+                    None => (rest, false),
+                    Some((deg, "shaker")) => (deg, true),
+                    Some(_) => return Err(bad()),
+                };
                 let d: f64 = deg.parse().map_err(|_| bad())?;
                 if !(0.0..=15.0).contains(&d) {
                     return Err(bad());
                 }
                 Ok(Self::Guidance {
                     pitch_centre_rad: d.to_radians(),
+                    shaker_cap,
                 })
             }
             _ => Err(bad()),
@@ -176,7 +195,9 @@ impl ActionSpace {
     pub fn bounds(self, profile: &ActuatorProfile) -> ([f32; 4], [f32; 4]) {
         match self {
             Self::Surfaces => action_bounds(profile),
-            Self::Guidance { pitch_centre_rad } => {
+            Self::Guidance {
+                pitch_centre_rad, ..
+            } => {
                 let rudder = GUIDANCE_MAX_RUDDER_RAD.min(profile.rudder.max_rad);
                 (
                     [
@@ -209,11 +230,13 @@ impl ActionSpace {
     ) -> Result<Self, String> {
         match metadata.get(ACTION_SPACE_KEY).map(String::as_str) {
             None | Some("surfaces") => Ok(Self::Surfaces),
-            Some("guidance") => Ok(Self::Guidance {
+            Some(name @ ("guidance" | "guidance-shaker")) => Ok(Self::Guidance {
                 pitch_centre_rad: 0.5 * (f64::from(pitch_low) + f64::from(pitch_high)),
+                shaker_cap: name == "guidance-shaker",
             }),
             Some(other) => Err(format!(
-                "metadata `{ACTION_SPACE_KEY}` is `{other}`; expected `surfaces` or `guidance`"
+                "metadata `{ACTION_SPACE_KEY}` is `{other}`; expected `surfaces`, `guidance` or \
+                 `guidance-shaker`"
             )),
         }
     }

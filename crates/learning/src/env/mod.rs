@@ -563,7 +563,7 @@ impl Env {
             rta: None,
             takeover_obs_t_s: 0.0,
             stack: ObsStack::new(cfg.layout, None, 1.0).expect("no history"),
-            loops: GuidanceLoops::new(),
+            loops: GuidanceLoops::for_space(cfg.action_space),
         };
         env.reset(0)?;
         Ok(env)
@@ -1157,6 +1157,44 @@ mod tests {
         let r = down.loops.pitch_reference_rad().unwrap().to_degrees();
         assert!((r + 2.0).abs() < 1e-5, "{r}");
         assert!(down.observation().pitch_rad < 0.0);
+    }
+
+    /// The shaker cap (`guidance:DEG:shaker`): the procedure's initial 15° held through the
+    /// paper-severe burst stalls the uncapped loops, while the capped ones lower the nose when
+    /// α nears the stick shaker — as the recovery procedure does with the same indicator — and
+    /// the aircraft survives; the cap survives the loops' reset at a new episode. (It is an
+    /// indicator, not a protection: held at 25°, the airspeed bleeds until the cap comes too
+    /// late for the pitch loop, capped or not.)
+    #[test]
+    fn the_shaker_cap_keeps_full_nose_up_at_the_shaker() {
+        let severe = shearguard_core::scenario::load("paper-severe").unwrap();
+        let fly = |spec: &str| {
+            let cfg = EnvConfig {
+                action_space: ActionSpace::parse(spec).unwrap(),
+                ..EnvConfig::default()
+            };
+            let mut env = Env::new(&severe, cfg).unwrap();
+            env.reset(1).unwrap();
+            env.reset(2).unwrap();
+            let shaker = env.context().stick_shaker_alpha_rad;
+            let mut max_alpha = f64::MIN;
+            while !env.done() {
+                env.step(&[0.0, 0.0, 0.0, 0.0]);
+                max_alpha = max_alpha.max(env.observation().alpha_rad);
+            }
+            (env.summary(), (max_alpha - shaker).to_degrees())
+        };
+        let (free, free_over) = fly("guidance:15");
+        let (capped, capped_over) = fly("guidance:15:shaker");
+        assert!(
+            !free.success() && free_over > 2.0,
+            "uncapped: {free_over:.2}° over the shaker"
+        );
+        assert!(capped.success(), "{capped:?}");
+        assert!(
+            capped_over < 1.0,
+            "capped: {capped_over:.2}° over the shaker"
+        );
     }
 
     #[test]

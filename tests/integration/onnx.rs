@@ -553,7 +553,7 @@ fn a_guidance_file_flies_in_onnx_runtime_as_in_rust_and_refuses_a_wrong_range() 
     let mut ort = OnnxPolicy::load(&path, None).unwrap();
     // The centre read back from the f32 bounds.
     assert!(
-        matches!(ort.action_space(), ActionSpace::Guidance { pitch_centre_rad: c } if (c - 6f64.to_radians()).abs() < 1e-7)
+        matches!(ort.action_space(), ActionSpace::Guidance { pitch_centre_rad: c, shaker_cap: false } if (c - 6f64.to_radians()).abs() < 1e-7)
     );
     let mut rust = NetPolicy::load(&path, None).unwrap();
     let sc = shearguard::scenario::load("paper-nominal").unwrap();

@@ -368,10 +368,14 @@ impl PolicyNet {
             )));
         }
         // A guidance policy's throttle is TOGA alone (low = high): the one fixed channel.
-        let guidance = self
-            .metadata
-            .get(crate::format::obs::ACTION_SPACE_KEY)
-            .is_some_and(|v| v == "guidance");
+        let guidance = matches!(
+            crate::format::obs::ActionSpace::of_metadata(
+                &self.metadata,
+                self.action_low[1],
+                self.action_high[1]
+            ),
+            Ok(crate::format::obs::ActionSpace::Guidance { .. })
+        );
         for i in 0..N_ACTIONS {
             let (lo, hi) = (self.action_low[i], self.action_high[i]);
             let fixed_ok = guidance && i == 0 && lo == hi;

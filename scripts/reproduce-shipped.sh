@@ -34,10 +34,11 @@ train ar-ppo-detector --algo ar-ppo --scenario paper-nominal --seed 1 --steps 20
 train ar-ppo-ops --algo ar-ppo --suite scenarios/suites/ops-train.toml --env operational \
     --layout operational --critic privileged --seed 1 --steps 2000000 \
     --zero-shot scenarios/ops/approach-ring.toml
-# The daemon's default: the guidance-space policy (policies/ops/LEARNING-20.md), one thread.
-train guidance-ops --algo mr-ppo --suite scenarios/suites/ops-train.toml --env operational \
+# The daemon's default: the guidance-space policy with the shaker cap, trained on ops-train plus
+# the paper's trim-held encounters (policies/ops/LEARNING-20.md, run l22-gpapsh-mr-s1), one thread.
+train guidance-ops --algo mr-ppo --suite scenarios/suites/ops-train-paper.toml --env operational \
     --layout operational --critic privileged --seed 1 --steps 2000000 \
-    --zero-shot scenarios/ops/approach-ring.toml --thrust-rule off --action-space guidance:6 \
+    --zero-shot scenarios/ops/approach-ring.toml --thrust-rule off --action-space guidance:6:shaker \
     --speed-floor 1.0 --threads 1
 echo "== comparing the networks with the shipped files"
 .venv/bin/python - "$O" <<'PY'

@@ -2,7 +2,8 @@
 
 * ``gymnasium.make("shearguard/Paper-v0")`` / ``"shearguard/Ops-v0"``: the trainer's own
   environment (Rust) as Gymnasium environments; ``gymnasium.make_vec(...,
-  vectorization_mode="vector_entry_point")`` steps N of them in Rust.
+  vectorization_mode="vector_entry_point")`` steps N of them in Rust; ``action_space=
+  "guidance:DEG"`` makes the actions references for the expert laws' loops (``shearguard.envs``).
 * ``simulate(...)`` → the trajectory DataFrame; ``evaluate(...)`` → the campaign metrics.
 * Errors from Rust arrive as :class:`ShearguardError` (a ``ValueError``) with Rust's message.
 
@@ -16,6 +17,7 @@ import gymnasium as _gym
 from ._shearguard import (
     ACTION_FIELDS,
     FEATURE_NAMES,
+    GUIDANCE_ACTION_FIELDS,
     LAYOUTS,
     MANUAL_WEIGHTS,
     PRIVILEGED_FIELDS,
@@ -30,6 +32,7 @@ from .vector import ShearguardVectorEnv
 __all__ = [
     "ACTION_FIELDS",
     "FEATURE_NAMES",
+    "GUIDANCE_ACTION_FIELDS",
     "LAYOUTS",
     "MANUAL_WEIGHTS",
     "PRIVILEGED_FIELDS",

@@ -1,5 +1,7 @@
 """Typed stubs of the Rust extension module (crates/python). Units: SI (m, m/s, rad, rad/s,
-s, normalised lever) unless a name says otherwise."""
+s, normalised lever) unless a name says otherwise. Environment options: `action_space`
+(`surfaces` | `guidance:PITCH_CENTRE_DEG`, as `shearguard train --action-space`) and
+`thrust_rule` (`on` | `low` | `off`; default the protocol's, off with a guidance space)."""
 
 from typing import Final
 
@@ -15,8 +17,12 @@ FEATURE_NAMES: Final[list[str]]
 MANUAL_WEIGHTS: Final[list[float]]
 #: The privileged (true-state) vector's fields, unit-suffixed.
 PRIVILEGED_FIELDS: Final[list[str]]
-#: The four actions `(name, unit)`: throttle (1), elevator_rad, rudder_rad, aileron_rad.
+#: The four actions `(name, unit)` of the surfaces space: throttle (1), elevator_rad,
+#: rudder_rad, aileron_rad.
 ACTION_FIELDS: Final[list[tuple[str, str]]]
+#: The four actions `(name, unit)` of a guidance space (`action_space="guidance:DEG"`): throttle
+#: (1, TOGA alone), pitch_reference_rad, rudder_over_yaw_damper_rad, bank_reference_rad.
+GUIDANCE_ACTION_FIELDS: Final[list[tuple[str, str]]]
 #: Every observation layout: `(name, [(field, unit), ...])` (the policy file's metadata).
 LAYOUTS: Final[list[tuple[str, list[tuple[str, str]]]]]
 
@@ -60,12 +66,21 @@ def export_policy(
     output: tuple[list[list[float]], list[float]],
     obs_mean: list[float],
     obs_var: list[float],
-    action_low: list[float],
-    action_high: list[float],
+    action_low: list[float] | None = None,
+    action_high: list[float] | None = None,
     output_space: str = "physical",
     metadata: dict[str, str] | None = None,
+    action_space: str | None = None,
+    profile: str = "paper",
 ) -> None:
-    """Write a tanh-MLP actor (weights [n_out][n_in]) as a shearguard policy file."""
+    """Write a tanh-MLP actor (weights [n_out][n_in]) as a shearguard policy file; the action
+    space is `action_space` (`surfaces` | `guidance:DEG`) or the one the bounds are (refused if
+    none); bounds default to the space's under the 737 profile `profile`."""
+
+def policy_action_space(
+    path: str,
+) -> tuple[str, list[tuple[str, str]], list[float], list[float]]:
+    """A policy file's action space as Rust reads it: `(name, fields, low, high)`."""
 
 def policy_actions(path: str, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
     """A policy file's physical actions (N, 4) for observations (N, L), computed in Rust."""
@@ -84,13 +99,16 @@ class RustEnv:
         warning_jitter_s: float = 0.0,
         rta_in_loop: bool = False,
         weights: list[float] | None = None,
+        action_space: str = "surfaces",
+        thrust_rule: str | None = None,
     ) -> None: ...
     def reset(self, seed: int) -> npt.NDArray[np.float32]:
         """Draw encounter `seed`; the first observation (layout order, SI)."""
     def step(
         self, action: npt.NDArray[np.float32]
     ) -> tuple[npt.NDArray[np.float32], float, bool, bool, list[float], float | None, str]:
-        """`(obs, reward, terminated, truncated, features, meta, outcome)` after 0.1 s."""
+        """`(obs, reward, terminated, truncated, features, meta, outcome)` after 0.1 s; the
+        action is physical in `action_fields` (`Env::step_physical`)."""
     def true_state(self) -> tuple[float, float, float, float, float, float]:
         """`(t_s, north_m, east_m, height_m, airspeed_mps, alpha_rad)`, true."""
     def privileged(self) -> npt.NDArray[np.float32]: ...
@@ -109,6 +127,11 @@ class RustEnv:
     def layout(self) -> str: ...
     @property
     def action_bounds(self) -> tuple[list[float], list[float]]: ...
+    @property
+    def action_space(self) -> str:
+        """`surfaces` or `guidance`."""
+    @property
+    def action_fields(self) -> list[tuple[str, str]]: ...
 
 class RustVecEnv:
     """N environments stepped on a rayon pool with the GIL released (NEXT_STEP autoreset)."""
@@ -126,6 +149,8 @@ class RustVecEnv:
         warning_jitter_s: float = 0.0,
         rta_in_loop: bool = False,
         weights: list[float] | None = None,
+        action_space: str = "surfaces",
+        thrust_rule: str | None = None,
     ) -> None: ...
     def reset(self, seeds: list[int]) -> npt.NDArray[np.float32]: ...
     def step(
@@ -152,3 +177,8 @@ class RustVecEnv:
     def obs_fields(self) -> list[tuple[str, str]]: ...
     @property
     def action_bounds(self) -> tuple[list[float], list[float]]: ...
+    @property
+    def action_space(self) -> str:
+        """`surfaces` or `guidance`."""
+    @property
+    def action_fields(self) -> list[tuple[str, str]]: ...

@@ -1,12 +1,28 @@
 """Gymnasium environments over the trainer's own environment (``shearguard_learning::env::Env``).
 
-No physics, reward or termination rule lives here: every step is the Rust ``Env::step_controls``
+No physics, reward or termination rule lives here: every step is the Rust ``Env::step_physical``
 the trainer calls, and the reward is the trainer's ``Σ sign_j w_j φ_j`` on its features.
 
 Units: observations are SI in the policy-file layout's order and units (``format::obs``:
-m, m/s, m/s², rad, rad/s, normalised lever), actions are **physical**
-``[throttle (1), elevator_rad, rudder_rad, aileron_rad]`` inside the aircraft profile's bounds
-(the ``Box``), one decision per control period (0.1 s).
+m, m/s, m/s², rad, rad/s, normalised lever). Actions are **physical**, one decision per control
+period (0.1 s), inside the ``Box`` (the Rust ``Env::action_bounds``); what they are depends on
+the ``action_space`` option (the trainer's ``--action-space``):
+
+* ``"surfaces"`` (default): ``[throttle (1), elevator_rad, rudder_rad, aileron_rad]``, flown as
+  they are, inside the aircraft profile's bounds (737: throttle 0.1–1, elevator ±15°, rudder and
+  aileron ±20°; elevator positive trailing edge down, so a pull-up is negative).
+* ``"guidance:DEG"`` (DEG in 0..15): references for the expert laws' own loops,
+  ``[throttle (1), pitch_reference_rad, rudder_over_yaw_damper_rad, bank_reference_rad]``: the
+  throttle's range is the profile's maximum alone (TOGA, ``[1, 1]``), the pitch-attitude
+  reference DEG ± 10° (moved towards at 2.5°/s from the attitude at the take-over, flown by the
+  laws' pitch hold), a rudder added to the yaw damper ±5°, a bank reference ±15° (the roll
+  loop). A constant pitch reference θ* flies the ``toga-pitch:θ*`` law. The thrust rule is off
+  (``thrust_rule`` defaults to ``"off"`` and refuses ``"on"``/``"low"``), as ``shearguard train
+  --action-space guidance:DEG`` requires ``--thrust-rule off``; the policy file exported from
+  such an environment says ``action_space = guidance`` and is flown through the same loops.
+
+``action_fields`` names the channels of the environment's space; the policy file's
+``action_layout`` is the same list.
 """
 
 from __future__ import annotations
@@ -31,6 +47,8 @@ OPTIONS = (
     "warning_jitter_s",
     "rta_in_loop",
     "weights",
+    "action_space",
+    "thrust_rule",
     "seed",
     "render_mode",
 )
@@ -46,6 +64,8 @@ _PRESETS: dict[str, dict[str, Any]] = {
         warning="fixed",
         warning_jitter_s=0.0,
         rta_in_loop=False,
+        action_space="surfaces",
+        thrust_rule=None,
     ),
     # The operational environment: ops-train's parts (sensor model per part), the detector's
     # take-over, the relative error forms and the thrust rule; the monitor in the loop optional.
@@ -57,6 +77,8 @@ _PRESETS: dict[str, dict[str, Any]] = {
         warning="detector",
         warning_jitter_s=0.0,
         rta_in_loop=False,
+        action_space="surfaces",
+        thrust_rule=None,
     ),
 }
 
@@ -95,9 +117,16 @@ def _settings(preset: str, kwargs: dict[str, Any]) -> dict[str, Any]:
     if "suite" in kwargs and kwargs["suite"] is not None and "scenario" not in kwargs:
         s["scenario"] = None
     for k in ("scenario", "suite", "protocol", "layout", "warning", "warning_jitter_s",
-              "rta_in_loop", "weights"):
+              "rta_in_loop", "weights", "action_space", "thrust_rule"):
         if k in kwargs:
             s[k] = kwargs[k]
+    if not isinstance(s["action_space"], str):
+        raise _rs.ShearguardError(
+            f"action_space {s['action_space']!r}: expected `surfaces` or "
+            "`guidance:PITCH_CENTRE_DEG` (a string, as `shearguard train --action-space`)")
+    if s["thrust_rule"] is not None and not isinstance(s["thrust_rule"], str):
+        raise _rs.ShearguardError(
+            f"thrust_rule {s['thrust_rule']!r}: expected None, `on`, `low` or `off`")
     s["scenario"] = resolve_path(s["scenario"])
     s["suite"] = resolve_path(s["suite"])
     return s
@@ -127,8 +156,11 @@ class ShearguardEnv(gym.Env):
         self.render_mode = render_mode
         #: Observation fields ``[(name, unit)]``: the policy file's ``observation_layout``.
         self.observation_fields: list[tuple[str, str]] = self._env.obs_fields
-        #: Action fields ``[(name, unit)]``: the policy file's ``action_layout``.
-        self.action_fields: list[tuple[str, str]] = list(_rs.ACTION_FIELDS)
+        #: Action fields ``[(name, unit)]`` of the action space: the policy file's
+        #: ``action_layout`` (``ACTION_FIELDS`` or ``GUIDANCE_ACTION_FIELDS``).
+        self.action_fields: list[tuple[str, str]] = self._env.action_fields
+        #: ``surfaces`` or ``guidance`` (the policy file's ``action_space``).
+        self.action_space_name: str = self._env.action_space
         self.layout: str = self._env.layout
         self.observation_space = _observation_space(self.observation_fields)
         self.action_space = _action_space(self._env.action_bounds)

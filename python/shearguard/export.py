@@ -13,8 +13,16 @@ hidden layers, a linear output, the action clipped to the bounds. A Stable-Basel
     export_mlp("out/sb3.onnx", env.unwrapped.layout, hidden, out,
                metadata={"algorithm": "sb3-ppo", "scenarios": "ops-train", "seed": "1"})
 
-(with ``VecNormalize``, pass its ``obs_rms.mean`` / ``obs_rms.var``). That SB3 path is not yet
-exercised by a test here (no torch in the pinned set); ``export_mlp`` itself is.
+(with ``VecNormalize``, pass its ``obs_rms.mean`` / ``obs_rms.var``); ``export_sb3`` does this
+for a PPO model (``python/tests/test_sb3.py``).
+
+The action space: the file's four outputs are those of the environment the network was trained
+in (``action_space`` of ``shearguard.envs``). ``export_mlp(..., action_space=None)`` takes the
+space the ``action_bounds`` are (the surfaces' when none are given) and refuses bounds that are
+no known space's; ``action_space="guidance:DEG"`` names it. A guidance file carries the Rust
+trainer's metadata (``action_space = guidance``, ``action_order`` = its channels,
+``thrust_authority = policy``), so ``shearguard evaluate --controllers onnx:FILE``, ``simulate``
+and the daemon fly its references through the guidance loops.
 """
 
 from __future__ import annotations
@@ -33,14 +41,17 @@ RAW_SCALE = 1000.0
 def export_mlp(path: str, layout: str, hidden: Sequence[tuple[Any, Any]],
                output: tuple[Any, Any], *, obs_mean: Any = None, obs_var: Any = None,
                action_bounds: tuple[Any, Any] | None = None, output_space: str = "physical",
-               metadata: dict[str, str] | None = None) -> None:
+               metadata: dict[str, str] | None = None, action_space: str | None = None,
+               profile: str = "paper") -> None:
     """Write the tanh MLP ``hidden`` → ``output`` as a policy file at ``path``.
 
     ``layout``: the observation layout it was trained on (``paper`` | ``instruments`` |
-    ``operational``); ``action_bounds``: physical ``(low, high)`` (default: the 737 profile's,
-    as the environments' action space); ``output_space``: ``physical`` (SB3 on the environments'
-    physical Box) or ``canonical`` ([-1, 1]); ``metadata``: provenance, at least
-    ``algorithm``, ``scenarios`` and ``seed`` (the policy file requires them).
+    ``operational``); ``action_bounds``: physical ``(low, high)`` (default: the action space's
+    under the 737 profile ``profile``, as the environments' ``Box``); ``action_space``:
+    ``surfaces`` | ``guidance:DEG`` (default: the space ``action_bounds`` are; bounds of no known
+    space are refused); ``output_space``: ``physical`` (SB3 on the environments' physical Box)
+    or ``canonical`` ([-1, 1]); ``metadata``: provenance, at least ``algorithm``, ``scenarios``
+    and ``seed`` (the policy file requires them).
     """
     fields = dict(_rs.LAYOUTS)
     if layout not in fields:
@@ -61,23 +72,40 @@ def export_mlp(path: str, layout: str, hidden: Sequence[tuple[Any, Any]],
     else:
         mean, var = np.asarray(obs_mean, np.float32), np.asarray(obs_var, np.float32)
     if action_bounds is None:
-        env = _rs.RustEnv(scenario="paper-nominal")
-        action_bounds = env.action_bounds
-        env.close()
-    low, high = (np.asarray(b, np.float32).tolist() for b in action_bounds)
+        low = high = None  # the action space's own, from Rust
+    else:
+        low, high = (np.asarray(b, np.float32).reshape(-1).tolist() for b in action_bounds)
+        if len(low) != 4 or len(high) != 4:
+            raise _rs.ShearguardError(
+                f"action_bounds: expected (low, high) of 4 values each, got {len(low)} and "
+                f"{len(high)}")
     as_layer = lambda wb: (np.asarray(wb[0], np.float32).tolist(),
                            np.asarray(wb[1], np.float32).tolist())
     _rs.export_policy(str(path), layout=layout, hidden=[as_layer(l) for l in hidden],
                       output=as_layer(output), obs_mean=mean.tolist(), obs_var=var.tolist(),
                       action_low=low, action_high=high, output_space=output_space,
-                      metadata=dict(metadata or {}))
+                      metadata=dict(metadata or {}), action_space=action_space,
+                      profile=profile)
 
 
-def export_sb3(model: Any, path: str, layout: str, *, metadata: dict[str, str]) -> None:
+def export_sb3(model: Any, path: str, layout: str, *, metadata: dict[str, str],
+               action_space: str | None = None, profile: str = "paper") -> None:
     """A Stable-Baselines3 ``PPO`` ``MlpPolicy`` actor (tanh hidden layers, no
     ``VecNormalize``) on a shearguard environment's physical action Box as a policy file: the
-    file's action is SB3's ``predict(obs, deterministic=True)``."""
+    file's action is SB3's ``predict(obs, deterministic=True)``.
+
+    The file's action space is the one the model's ``Box`` is (the surfaces', or a guidance
+    space's: a model trained with ``action_space="guidance:DEG"`` exports as a guidance policy);
+    a ``Box`` that is no known space's is refused. ``action_space`` names it instead
+    (``surfaces`` | ``guidance:DEG``), checked against the ``Box``."""
     import torch
+    from gymnasium import spaces
+
+    box = model.action_space
+    if not isinstance(box, spaces.Box) or box.shape != (4,):
+        raise _rs.ShearguardError(
+            f"export_sb3: the model's action space must be a shearguard environment's Box of "
+            f"shape (4,), got {box!r}")
 
     pol = model.policy
     acts = [m for m in pol.mlp_extractor.policy_net if not hasattr(m, "weight")]
@@ -89,10 +117,18 @@ def export_sb3(model: Any, path: str, layout: str, *, metadata: dict[str, str]) 
               for m in pol.mlp_extractor.policy_net if hasattr(m, "weight")]
     out = (pol.action_net.weight.detach().cpu().numpy(),
            pol.action_net.bias.detach().cpu().numpy())
-    low, high = model.action_space.low, model.action_space.high
-    export_mlp(path, layout, hidden, out, action_bounds=(low, high), metadata=metadata)
+    export_mlp(path, layout, hidden, out, action_bounds=(box.low, box.high), metadata=metadata,
+               action_space=action_space, profile=profile)
+
+
+def policy_action_space(path: str) -> tuple[str, list[tuple[str, str]], list[float],
+                                            list[float]]:
+    """A policy file's action space as Rust reads it: ``(name, [(field, unit)], low, high)``
+    (``name``: ``surfaces`` | ``guidance``)."""
+    return _rs.policy_action_space(str(path))
 
 
 def policy_actions(path: str, obs: Any) -> np.ndarray:
-    """The policy file's physical actions (N, 4) for observations (N, L), computed in Rust."""
+    """The policy file's physical actions (N, 4) for observations (N, L), computed in Rust (in
+    its action space's fields: the surfaces, or a guidance file's references)."""
     return _rs.policy_actions(str(path), np.ascontiguousarray(np.asarray(obs, np.float32)))

@@ -5,6 +5,10 @@ rewards, flags and features come back as NumPy arrays that own the Rust buffers 
 Autoreset: ``AutoresetMode.NEXT_STEP`` (Gymnasium 1.x's default): the step after an episode
 ends resets that environment with the next seed of its sequence, ignores its action and returns
 its first observation with reward 0 and both flags false.
+
+Options, spaces and units are the single environment's (``shearguard.envs``), ``action_space``
+included: ``"guidance:DEG"`` steps every environment's references through the guidance loops
+(``Env::step_physical``), with the thrust rule off.
 """
 
 from __future__ import annotations
@@ -40,7 +44,8 @@ class ShearguardVectorEnv(VectorEnv):
         self._env = _rs.RustVecEnv(int(num_envs), threads=int(threads), **settings)
         self.num_envs = int(num_envs)
         self.observation_fields = self._env.obs_fields
-        self.action_fields = list(_rs.ACTION_FIELDS)
+        self.action_fields = self._env.action_fields
+        self.action_space_name = self._env.action_space
         self.single_observation_space = _observation_space(self.observation_fields)
         self.single_action_space = _action_space(self._env.action_bounds)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)

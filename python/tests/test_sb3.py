@@ -1,6 +1,7 @@
 """Stable-Baselines3: its env checker passes, PPO trains a few thousand steps on Ops-v0, the
 exported file loads with its layout, and Rust, ONNX Runtime and SB3's deterministic actions
-agree on recorded observations."""
+agree on recorded observations; a model trained in the guidance space exports as a guidance
+policy, and a Box of no known space is refused."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import shearguard as sg
-from shearguard.export import export_sb3, policy_actions
+from shearguard.export import export_sb3, policy_action_space, policy_actions
 
 
 @pytest.mark.parametrize("env_id", ["shearguard/Paper-v0", "shearguard/Ops-v0"])
@@ -64,3 +65,44 @@ def test_export_sb3_refuses_another_activation(tmp_path):
     with pytest.raises(sg.ShearguardError, match="Tanh"):
         export_sb3(model, str(tmp_path / "r.onnx"), "instruments",
                    metadata={"algorithm": "x", "scenarios": "y", "seed": "0"})
+
+
+def test_ppo_in_a_guidance_environment_exports_a_guidance_policy(tmp_path):
+    """A model trained with `action_space="guidance:6"` exports as a guidance file (its Box is
+    that space's); Rust and SB3 agree on its references and the file flies."""
+    torch.set_num_threads(1)
+    env = gym.make("shearguard/Paper-v0", action_space="guidance:6")
+    model = PPO("MlpPolicy", env, n_steps=256, batch_size=128, n_epochs=1, seed=2, verbose=0,
+                policy_kwargs=dict(net_arch=dict(pi=[32, 32], vf=[32, 32]),
+                                   activation_fn=torch.nn.Tanh))
+    model.learn(total_timesteps=256)
+    path = tmp_path / "guid.onnx"
+    export_sb3(model, str(path), env.unwrapped.layout,
+               metadata={"algorithm": "sb3-ppo", "scenarios": "paper-nominal", "seed": "2"})
+    name, fields, lo, hi = policy_action_space(path)
+    assert name == "guidance" and fields == sg.GUIDANCE_ACTION_FIELDS
+    np.testing.assert_array_equal(lo, env.action_space.low)
+    obs = []
+    o, _ = env.reset(seed=41)
+    for _ in range(60):
+        obs.append(o)
+        o, _, term, trunc, _ = env.step(model.predict(o, deterministic=True)[0])
+        if term or trunc:
+            o, _ = env.reset()
+    obs = np.asarray(obs, np.float32)
+    sb3 = np.asarray([model.predict(x, deterministic=True)[0] for x in obs])
+    np.testing.assert_allclose(policy_actions(path, obs), sb3, atol=5e-5)
+    assert (sb3[:, 0] == 1.0).all(), "TOGA: the Box's one throttle"
+    df = sg.simulate("paper-severe", f"onnx:{path}")
+    assert len(df) > 100
+
+
+def test_export_sb3_refuses_a_box_of_no_known_action_space(tmp_path):
+    # A model trained on rescaled actions ([-1, 1]): its outputs are not a shearguard space's.
+    env = gym.wrappers.RescaleAction(gym.make("shearguard/Paper-v0"), -1.0, 1.0)
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, seed=0,
+                policy_kwargs=dict(activation_fn=torch.nn.Tanh))
+    with pytest.raises(sg.ShearguardError, match="not a known action space"):
+        export_sb3(model, str(tmp_path / "r.onnx"), "instruments",
+                   metadata={"algorithm": "x", "scenarios": "y", "seed": "0"})
+    assert not (tmp_path / "r.onnx").exists()

@@ -484,8 +484,7 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
         env.errors.speed_floor_over_vsr = Some(f);
     }
     if let Some(t) = a.thrust_rule.as_deref() {
-        env.thrust_rule = t != "off";
-        env.thrust_rule_all_heights = t == "on";
+        env.set_thrust_rule(t).context("--thrust-rule")?;
     }
     if let Some(span) = a.history_s {
         env.history = Some(
@@ -494,12 +493,9 @@ pub(crate) fn train(a: TrainArgs) -> Result<ExitCode> {
         );
     }
     if env.action_space != shearguard::format::obs::ActionSpace::Surfaces {
-        anyhow::ensure!(
-            !env.thrust_rule,
-            "--action-space {}: needs --thrust-rule off (a guidance policy commands TOGA itself; \
-             the rule would be a second thrust authority)",
-            a.action_space
-        );
+        env.check_action_space().with_context(|| {
+            format!("--action-space {} (add --thrust-rule off)", a.action_space)
+        })?;
         anyhow::ensure!(
             a.warm_start == "off",
             "--action-space {} with --warm-start {}: the bound's labels are surface commands, \

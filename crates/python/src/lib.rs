@@ -20,7 +20,9 @@ use shearguard_core::scenario::{self, TrainingMixture};
 use shearguard_core::sim::Outcome;
 use shearguard_guidance::control::rta::RtaMode;
 use shearguard_guidance::episode::WarningMode;
-use shearguard_guidance::format::obs::{ACTION_FIELDS, ObsLayout};
+use shearguard_guidance::format::obs::{
+    ACTION_FIELDS, ACTION_SPACE_KEY, ActionSpace, GUIDANCE_ACTION_FIELDS, ObsLayout,
+};
 use shearguard_learning::env::{
     self, Env, EnvConfig, FEATURE_NAMES, MANUAL_WEIGHTS, N_FEATURES, PRIVILEGED_FIELDS,
 };
@@ -75,6 +77,8 @@ fn settings(
     warning_jitter_s: f64,
     rta_in_loop: bool,
     weights: Option<Vec<f64>>,
+    action_space: &str,
+    thrust_rule: Option<&str>,
 ) -> PyResult<Settings> {
     let mixture = match (scenario, suite) {
         (Some(_), Some(_)) => {
@@ -119,6 +123,25 @@ fn settings(
     }
     cfg.warning_jitter_s = warning_jitter_s;
     cfg.rta_in_loop = rta_in_loop;
+    cfg.action_space = ActionSpace::parse(action_space).map_err(|e| err("action_space", &e))?;
+    match thrust_rule {
+        Some(t) => cfg.set_thrust_rule(t).map_err(|e| err("thrust_rule", &e))?,
+        // The protocol's rule, except that a guidance space flies without one: the CLI's
+        // `train --action-space guidance:DEG --thrust-rule off`.
+        None if cfg.action_space != ActionSpace::Surfaces => cfg
+            .set_thrust_rule("off")
+            .expect("a known thrust-rule name"),
+        None => {}
+    }
+    cfg.check_action_space().map_err(|e| {
+        err(
+            &format!(
+                "action_space `{action_space}` with thrust_rule `{}`",
+                thrust_rule.unwrap_or("on")
+            ),
+            &e,
+        )
+    })?;
     let weights = match weights {
         None => MANUAL_WEIGHTS,
         Some(w) => {
@@ -151,23 +174,26 @@ fn settings(
     })
 }
 
-/// `action` as four finite physical values inside `[low, high]`, or the error naming the channel.
+/// `action` as four finite physical values of `space` inside `[low, high]`, or the error naming
+/// the channel.
 fn check_action(
     a: &[f32],
+    space: ActionSpace,
     low: &[f32; 4],
     high: &[f32; 4],
     what: &str,
 ) -> Result<[f32; 4], String> {
+    let names = space.fields();
     if a.len() != 4 {
         return Err(format!(
             "{what}: expected 4 values ({}), got {}",
-            ACTION_FIELDS.map(|f| f.name).join(", "),
+            names.map(|f| f.name).join(", "),
             a.len()
         ));
     }
     let mut out = [0.0f32; 4];
     for i in 0..4 {
-        let f = ACTION_FIELDS[i];
+        let f = names[i];
         let x = a[i];
         if x.is_nan() {
             return Err(format!("{what}[{i}] ({}) is NaN", f.name));
@@ -194,8 +220,10 @@ struct Stepped {
     outcome: Outcome,
 }
 
+/// One step with the physical action `a` of the environment's action space (`Env::step_physical`:
+/// the surfaces as they are, a guidance action through the guidance loops).
 fn step_one(e: &mut Env, weights: &[f64; N_FEATURES], a: &[f32; 4]) -> Stepped {
-    let r = e.step_controls(&shearguard_guidance::format::obs::controls_of(a));
+    let r = e.step_physical(a);
     Stepped {
         reward: env::reward(weights, &r.features),
         terminated: r.terminated,
@@ -217,7 +245,9 @@ fn fields(f: &[shearguard_guidance::format::obs::ObsField]) -> Vec<(String, Stri
 /// Keyword arguments: `scenario` (name or path) or `suite` (path or name: its parts by weight),
 /// `protocol` (`paper` | `operational`), `layout` (`paper` | `instruments` | `operational`),
 /// `warning` (`fixed` | `detector`), `warning_jitter_s` (s), `rta_in_loop` (bool), `weights`
-/// (7 reward weights ≥ 0, default the paper's Table 1).
+/// (7 reward weights ≥ 0, default the paper's Table 1), `action_space` (`surfaces` |
+/// `guidance:PITCH_CENTRE_DEG`, as `train --action-space`), `thrust_rule` (`on` | `low` | `off`;
+/// default the protocol's, off with a guidance space, which refuses `on` and `low`).
 // `unsendable`: the monitor in the loop holds a boxed `Controller` (Send, not Sync), so an
 // environment object belongs to the Python thread that made it; its steps still run with the
 // GIL released.
@@ -226,6 +256,7 @@ struct RustEnv {
     env: Option<Env>,
     weights: [f64; N_FEATURES],
     layout: ObsLayout,
+    space: ActionSpace,
     low: [f32; 4],
     high: [f32; 4],
     started: bool,
@@ -247,7 +278,7 @@ impl RustEnv {
 #[pymethods]
 impl RustEnv {
     #[new]
-    #[pyo3(signature = (*, scenario=None, suite=None, protocol="paper", layout="instruments", warning="fixed", warning_jitter_s=0.0, rta_in_loop=false, weights=None))]
+    #[pyo3(signature = (*, scenario=None, suite=None, protocol="paper", layout="instruments", warning="fixed", warning_jitter_s=0.0, rta_in_loop=false, weights=None, action_space="surfaces", thrust_rule=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         scenario: Option<&str>,
@@ -258,6 +289,8 @@ impl RustEnv {
         warning_jitter_s: f64,
         rta_in_loop: bool,
         weights: Option<Vec<f64>>,
+        action_space: &str,
+        thrust_rule: Option<&str>,
     ) -> PyResult<Self> {
         let s = settings(
             scenario,
@@ -268,6 +301,8 @@ impl RustEnv {
             warning_jitter_s,
             rta_in_loop,
             weights,
+            action_space,
+            thrust_rule,
         )?;
         let e = Env::with_mixture(&s.mixture, s.cfg).map_err(|e| err("environment", &e))?;
         let (low, high) = e.action_bounds();
@@ -275,6 +310,7 @@ impl RustEnv {
             env: Some(e),
             weights: s.weights,
             layout: s.cfg.layout,
+            space: s.cfg.action_space,
             low,
             high,
             started: false,
@@ -292,8 +328,10 @@ impl RustEnv {
         Ok(obs.into_pyarray(py))
     }
 
-    /// One control period (0.1 s) with physical controls `[throttle, elevator_rad, rudder_rad,
-    /// aileron_rad]`: `(obs, reward, terminated, truncated, features, meta, outcome)`.
+    /// One control period (0.1 s) with a physical action of the environment's action space
+    /// (`action_fields`: the surfaces `[throttle, elevator_rad, rudder_rad, aileron_rad]`, or the
+    /// guidance references `[throttle, pitch_reference_rad, rudder_over_yaw_damper_rad,
+    /// bank_reference_rad]`): `(obs, reward, terminated, truncated, features, meta, outcome)`.
     #[allow(clippy::type_complexity)]
     fn step<'py>(
         &mut self,
@@ -315,7 +353,7 @@ impl RustEnv {
             )));
         }
         let a = action.as_slice().map_err(|e| bad(format!("action: {e}")))?;
-        let a = check_action(a, &self.low, &self.high, "action").map_err(bad)?;
+        let a = check_action(a, self.space, &self.low, &self.high, "action").map_err(bad)?;
         let weights = self.weights;
         let started = self.started;
         let e = self.env_mut()?;
@@ -397,10 +435,22 @@ impl RustEnv {
         self.layout.name()
     }
 
-    /// Physical action bounds (low, high), `ACTION_FIELDS` order.
+    /// Physical action bounds (low, high), `action_fields` order.
     #[getter]
     fn action_bounds(&self) -> (Vec<f32>, Vec<f32>) {
         (self.low.to_vec(), self.high.to_vec())
+    }
+
+    /// The action space's name (`surfaces` | `guidance`: the policy file's `action_space`).
+    #[getter]
+    fn action_space(&self) -> &'static str {
+        self.space.name()
+    }
+
+    /// Action fields `[(name, unit)]` of the action space (the policy file's `action_layout`).
+    #[getter]
+    fn action_fields(&self) -> Vec<(String, String)> {
+        fields(self.space.fields())
     }
 
     /// Free the simulator; later calls raise.
@@ -420,6 +470,7 @@ struct RustVecEnv {
     needs_reset: Vec<bool>,
     weights: [f64; N_FEATURES],
     layout: ObsLayout,
+    space: ActionSpace,
     low: [f32; 4],
     high: [f32; 4],
     pool: rayon::ThreadPool,
@@ -435,7 +486,7 @@ fn next_seed(seed: u64) -> u64 {
 #[pymethods]
 impl RustVecEnv {
     #[new]
-    #[pyo3(signature = (num_envs, *, threads=0, scenario=None, suite=None, protocol="paper", layout="instruments", warning="fixed", warning_jitter_s=0.0, rta_in_loop=false, weights=None))]
+    #[pyo3(signature = (num_envs, *, threads=0, scenario=None, suite=None, protocol="paper", layout="instruments", warning="fixed", warning_jitter_s=0.0, rta_in_loop=false, weights=None, action_space="surfaces", thrust_rule=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         num_envs: usize,
@@ -448,6 +499,8 @@ impl RustVecEnv {
         warning_jitter_s: f64,
         rta_in_loop: bool,
         weights: Option<Vec<f64>>,
+        action_space: &str,
+        thrust_rule: Option<&str>,
     ) -> PyResult<Self> {
         if num_envs == 0 {
             return Err(bad("num_envs: expected at least 1".into()));
@@ -461,6 +514,8 @@ impl RustVecEnv {
             warning_jitter_s,
             rta_in_loop,
             weights,
+            action_space,
+            thrust_rule,
         )?;
         let envs = (0..num_envs)
             .map(|_| Env::with_mixture(&s.mixture, s.cfg))
@@ -477,6 +532,7 @@ impl RustVecEnv {
             needs_reset: vec![false; num_envs],
             weights: s.weights,
             layout: s.cfg.layout,
+            space: s.cfg.action_space,
             low,
             high,
             pool,
@@ -562,7 +618,14 @@ impl RustVecEnv {
         let mut acts = Vec::with_capacity(n);
         for (i, row) in flat.chunks(4).enumerate() {
             acts.push(
-                check_action(row, &self.low, &self.high, &format!("actions[{i}]")).map_err(bad)?,
+                check_action(
+                    row,
+                    self.space,
+                    &self.low,
+                    &self.high,
+                    &format!("actions[{i}]"),
+                )
+                .map_err(bad)?,
             );
         }
         let l = self.layout.len();
@@ -654,6 +717,18 @@ impl RustVecEnv {
     #[getter]
     fn action_bounds(&self) -> (Vec<f32>, Vec<f32>) {
         (self.low.to_vec(), self.high.to_vec())
+    }
+
+    /// The action space's name (`surfaces` | `guidance`).
+    #[getter]
+    fn action_space(&self) -> &'static str {
+        self.space.name()
+    }
+
+    /// Action fields `[(name, unit)]` of the action space.
+    #[getter]
+    fn action_fields(&self) -> Vec<(String, String)> {
+        fields(self.space.fields())
     }
 
     /// Free the simulators; later calls raise.
@@ -816,14 +891,56 @@ fn dense(
     })
 }
 
+/// The action space of an exported policy: `spec` (`surfaces` | `guidance:DEG`) with the bounds
+/// `given` checked against it, or (no `spec`) the space the bounds `given` are (the surfaces' when
+/// none are given), under the 737's actuator profile `profile`. Returns the space and its bounds.
+fn export_space(
+    spec: Option<&str>,
+    given: Option<([f32; 4], [f32; 4])>,
+    profile: &str,
+) -> PyResult<(ActionSpace, [f32; 4], [f32; 4])> {
+    let ac = shearguard_core::sim::aircraft::Aircraft::b737_800(profile)
+        .map_err(|e| err("profile", &e))?;
+    let p = &ac.profile;
+    let space = match (spec, given) {
+        (Some(spec), _) => ActionSpace::parse(spec).map_err(|e| err("action_space", &e))?,
+        (None, None) => ActionSpace::Surfaces,
+        (None, Some((lo, hi))) => ActionSpace::of_bounds(&lo, &hi, p).ok_or_else(|| {
+            let (slo, shi) = ActionSpace::Surfaces.bounds(p);
+            bad(format!(
+                "action bounds low {lo:?} high {hi:?}: not a known action space under actuator \
+                 profile `{profile}` (the surfaces' low {slo:?} high {shi:?}, or a guidance \
+                 space's: throttle [{max}, {max}], pitch reference CENTRE ± 10° with CENTRE \
+                 0..15°, rudder over the yaw damper ± 5°, bank ± 15°); pass action_space to \
+                 name it",
+                max = p.throttle_max
+            ))
+        })?,
+    };
+    let (low, high) = given.unwrap_or_else(|| space.bounds(p));
+    shearguard_guidance::control::onnx_policy::check_bounds(space, &low, &high, p).map_err(
+        |e| {
+            err(
+                &format!("action bounds of action_space `{}`", space.name()),
+                &e,
+            )
+        },
+    )?;
+    Ok((space, low, high))
+}
+
 /// Write a tanh-MLP actor as a shearguard policy file (the layouts, bounds and metadata the
 /// daemon and campaigns read; `format::onnx`). `output_space="physical"`: the output layer
 /// gives physical actions clipped to `[action_low, action_high]` (Stable-Baselines3's Box
-/// convention), rescaled here into the file's canonical `[-1, 1]` output; `"canonical"`: the
-/// output is already canonical. Observation normalisation `(obs - mean) / sqrt(var + 1e-8)`,
-/// clipped to ±10, inside the graph (mean 0 and var 1 - 1e-8 for none).
+/// convention), rescaled here into the file's canonical `[-1, 1]` output (a channel fixed at
+/// one value, a guidance policy's TOGA throttle, gets a zero row: its output is the value);
+/// `"canonical"`: the output is already canonical. Observation normalisation
+/// `(obs - mean) / sqrt(var + 1e-8)`, clipped to ±10, inside the graph (mean 0 and var 1 - 1e-8
+/// for none). The action space: `action_space` (`surfaces` | `guidance:DEG`) or the one the
+/// bounds are (`export_space`); a guidance file gets the trainer's metadata
+/// (`action_space = guidance`, its `action_order`, `thrust_authority = policy`).
 #[pyfunction]
-#[pyo3(signature = (path, *, layout, hidden, output, obs_mean, obs_var, action_low, action_high, output_space="physical", metadata=None))]
+#[pyo3(signature = (path, *, layout, hidden, output, obs_mean, obs_var, action_low=None, action_high=None, output_space="physical", metadata=None, action_space=None, profile="paper"))]
 #[allow(clippy::too_many_arguments)]
 fn export_policy(
     path: &str,
@@ -832,10 +949,12 @@ fn export_policy(
     output: (Vec<Vec<f32>>, Vec<f32>),
     obs_mean: Vec<f32>,
     obs_var: Vec<f32>,
-    action_low: [f32; 4],
-    action_high: [f32; 4],
+    action_low: Option<[f32; 4]>,
+    action_high: Option<[f32; 4]>,
     output_space: &str,
     metadata: Option<std::collections::BTreeMap<String, String>>,
+    action_space: Option<&str>,
+    profile: &str,
 ) -> PyResult<()> {
     let layout = ObsLayout::parse(layout).map_err(|e| err("layout", &e))?;
     if obs_mean.len() != layout.len() || obs_var.len() != layout.len() {
@@ -847,6 +966,16 @@ fn export_policy(
             obs_var.len()
         )));
     }
+    let given = match (action_low, action_high) {
+        (Some(l), Some(h)) => Some((l, h)),
+        (None, None) => None,
+        _ => {
+            return Err(bad(
+                "action_low and action_high: give both or neither".into()
+            ));
+        }
+    };
+    let (space, action_low, action_high) = export_space(action_space, given, profile)?;
     let hidden = hidden
         .into_iter()
         .enumerate()
@@ -865,10 +994,18 @@ fn export_policy(
             for i in 0..4 {
                 let half = (action_high[i] - action_low[i]) * 0.5;
                 let mid = (action_high[i] + action_low[i]) * 0.5;
-                if half.is_nan() || half <= 0.0 {
+                let row = &mut out.weight[i * out.n_in..(i + 1) * out.n_in];
+                if half == 0.0 {
+                    // One value (checked by `export_space`): the file's output is its mid-point
+                    // whatever the network gives, as the Box clip makes it in training.
+                    row.fill(0.0);
+                    out.bias[i] = 0.0;
+                    continue;
+                }
+                if half.is_nan() || half < 0.0 {
                     return Err(bad(format!("action bounds [{i}]: low must be below high")));
                 }
-                for w in &mut out.weight[i * out.n_in..(i + 1) * out.n_in] {
+                for w in row {
                     *w /= half;
                 }
                 out.bias[i] = (out.bias[i] - mid) / half;
@@ -883,10 +1020,34 @@ fn export_policy(
     let mut meta = metadata.unwrap_or_default();
     meta.entry("algorithm".into())
         .or_insert_with(|| "external".into());
+    if let Some(v) = meta.get(ACTION_SPACE_KEY)
+        && v != space.name()
+    {
+        return Err(bad(format!(
+            "metadata `{ACTION_SPACE_KEY}` = `{v}`: the action bounds are the `{}` space's",
+            space.name()
+        )));
+    }
     meta.insert(
         "action_order".into(),
-        ACTION_FIELDS.map(|f| f.name).join(","),
+        space.fields().map(|f| f.name).join(","),
     );
+    if space != ActionSpace::Surfaces {
+        use shearguard_guidance::control::rta::{THRUST_AUTHORITY_KEY, ThrustAuthority};
+        // As the trainer's exporter writes a guidance file: its TOGA output is flown (trained
+        // with the thrust rule off), so the file flies bare too.
+        let policy = ThrustAuthority::Policy.as_str();
+        if let Some(v) = meta.get(THRUST_AUTHORITY_KEY)
+            && v != policy
+        {
+            return Err(bad(format!(
+                "metadata `{THRUST_AUTHORITY_KEY}` = `{v}`: a guidance policy commands TOGA \
+                 itself (`{policy}`)"
+            )));
+        }
+        meta.insert(THRUST_AUTHORITY_KEY.into(), policy.into());
+        meta.insert(ACTION_SPACE_KEY.into(), space.name().into());
+    }
     let net = shearguard_guidance::format::policy::PolicyNet {
         layout: layout.name().to_string(),
         obs_names: layout.fields().iter().map(|f| f.name.to_string()).collect(),
@@ -902,6 +1063,26 @@ fn export_policy(
     net.validate().map_err(|e| err("policy", &e))?;
     shearguard_guidance::format::onnx::write_onnx(&net, std::path::Path::new(path))
         .map_err(|e| err(path, &e))
+}
+
+/// A policy file's action space and fields: `(name, [(field, unit)], low, high)`, as the
+/// controllers that fly it read them.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn policy_action_space(
+    path: &str,
+) -> PyResult<(String, Vec<(String, String)>, Vec<f32>, Vec<f32>)> {
+    let net = shearguard_guidance::format::onnx::read_onnx(std::path::Path::new(path))
+        .map_err(|e| err(path, &e))?;
+    let space = net
+        .action_space()
+        .map_err(|e| bad(format!("{path}: {e}")))?;
+    Ok((
+        space.name().to_string(),
+        fields(space.fields()),
+        net.action_low.to_vec(),
+        net.action_high.to_vec(),
+    ))
 }
 
 /// The policy file's actions in Rust (`format::onnx` read back, the graph's arithmetic) for
@@ -944,10 +1125,12 @@ fn _shearguard(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(merge_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(export_policy, m)?)?;
     m.add_function(wrap_pyfunction!(policy_actions, m)?)?;
+    m.add_function(wrap_pyfunction!(policy_action_space, m)?)?;
     m.add("FEATURE_NAMES", FEATURE_NAMES.to_vec())?;
     m.add("MANUAL_WEIGHTS", MANUAL_WEIGHTS.to_vec())?;
     m.add("PRIVILEGED_FIELDS", PRIVILEGED_FIELDS.to_vec())?;
     m.add("ACTION_FIELDS", fields(&ACTION_FIELDS))?;
+    m.add("GUIDANCE_ACTION_FIELDS", fields(&GUIDANCE_ACTION_FIELDS))?;
     m.add(
         "LAYOUTS",
         ObsLayout::ALL

@@ -196,6 +196,31 @@ impl ActionSpace {
         }
     }
 
+    /// The action space whose bounds under `profile` are `(low, high)`: the surfaces', or a
+    /// guidance space's ([`ActionSpace::bounds`]) with its pitch centre the middle of the pitch
+    /// channel (inside [`ActionSpace::parse`]'s 0..15°). Each bound agrees to 1e-6 relative (f32
+    /// rounding), the tolerance the policy controller checks a file's bounds with. `None`:
+    /// neither (bounds of another layout or another aircraft).
+    pub fn of_bounds(low: &[f32; 4], high: &[f32; 4], profile: &ActuatorProfile) -> Option<Self> {
+        let close = |a: f32, b: f32| (a - b).abs() <= 1e-6 * b.abs().max(1.0);
+        let fits = |space: Self| {
+            let (lo, hi) = space.bounds(profile);
+            (0..4).all(|i| close(low[i], lo[i]) && close(high[i], hi[i]))
+        };
+        let centre_rad = 0.5 * (f64::from(low[1]) + f64::from(high[1]));
+        let centre_deg = centre_rad.to_degrees();
+        let guidance = Self::Guidance {
+            pitch_centre_rad: centre_rad,
+        };
+        if fits(Self::Surfaces) {
+            Some(Self::Surfaces)
+        } else if (-1e-4..=15.0 + 1e-4).contains(&centre_deg) && fits(guidance) {
+            Some(guidance)
+        } else {
+            None
+        }
+    }
+
     /// The space a policy file's metadata declares ([`ACTION_SPACE_KEY`]; absent: surfaces),
     /// with the guidance pitch centre read from the file's bounds (`pitch_low`, `pitch_high`:
     /// channel 1 of its `action_layout`).
@@ -403,6 +428,56 @@ mod tests {
         assert!(mid[1].abs() < 1e-7, "elevator mid {}", mid[1]);
         assert!((hi[1] - 15f32.to_radians()).abs() < 1e-6);
         assert!((hi[2] - 20f32.to_radians()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn bounds_name_their_action_space_and_nothing_else() {
+        let ac = Aircraft::b737_800("paper").unwrap();
+        let p = &ac.profile;
+        let (lo, hi) = action_bounds(p);
+        assert_eq!(
+            ActionSpace::of_bounds(&lo, &hi, p),
+            Some(ActionSpace::Surfaces)
+        );
+        for deg in [0.0, 6.0, 8.5, 15.0] {
+            let space = ActionSpace::parse(&format!("guidance:{deg}")).unwrap();
+            let (lo, hi) = space.bounds(p);
+            // By hand: TOGA alone, centre ± 10°, the rudder ± 5°, the bank ± 15°.
+            assert_eq!((lo[0], hi[0]), (1.0, 1.0));
+            assert!((lo[1] - (deg - 10.0f32).to_radians()).abs() < 1e-6);
+            assert!((hi[1] - (deg + 10.0f32).to_radians()).abs() < 1e-6);
+            assert!((hi[2] - 5f32.to_radians()).abs() < 1e-7 && lo[2] == -hi[2]);
+            assert!((hi[3] - 15f32.to_radians()).abs() < 1e-7 && lo[3] == -hi[3]);
+            match ActionSpace::of_bounds(&lo, &hi, p) {
+                Some(ActionSpace::Guidance { pitch_centre_rad }) => {
+                    assert!((pitch_centre_rad.to_degrees() - deg).abs() < 1e-5, "{deg}");
+                }
+                other => panic!("guidance:{deg}: {other:?}"),
+            }
+        }
+        let (glo, ghi) = ActionSpace::parse("guidance:6").unwrap().bounds(p);
+        let broken: [(usize, bool, f32); 5] = [
+            (0, true, 0.9),                 // throttle below TOGA
+            (1, true, glo[1] + 0.01),       // a pitch range narrower than ± 10°
+            (2, false, 0.2),                // more rudder than 5°
+            (3, false, 0.5),                // more bank than 15°
+            (1, false, 40f32.to_radians()), // centre outside 0..15°
+        ];
+        for (i, is_low, v) in broken {
+            let (mut l, mut h) = (glo, ghi);
+            if is_low {
+                l[i] = v
+            } else {
+                h[i] = v
+            }
+            assert_eq!(ActionSpace::of_bounds(&l, &h, p), None, "channel {i} = {v}");
+        }
+        // A centre of 20° (± 10°) is outside the parse range.
+        let far = ActionSpace::Guidance {
+            pitch_centre_rad: 20f64.to_radians(),
+        };
+        let (l, h) = far.bounds(p);
+        assert_eq!(ActionSpace::of_bounds(&l, &h, p), None);
     }
 
     #[test]

@@ -16,7 +16,6 @@
 //! `action_layout` (JSON `[{"name", "unit", "low", "high"}…]`), `algorithm`, `scenarios`,
 //! `seed`, `git_revision`, `shearguard_version`, and the rest of [`PolicyNet::metadata`].
 
-use super::obs::ActionSpace;
 use super::policy::{
     Dense, N_ACTIONS, OBS_CLIP, OBS_VAR_EPS, PolicyError, PolicyNet, RESERVED_METADATA,
 };
@@ -103,7 +102,7 @@ pub fn observation_layout_meta(net: &PolicyNet) -> ObservationLayoutMeta {
 /// The `action_layout` metadata of `net`.
 pub fn action_layout_meta(net: &PolicyNet) -> Vec<ActionFieldMeta> {
     // An unreadable `action_space` is reported by the check that reads this layout back.
-    ActionSpace::of_metadata(&net.metadata, net.action_low[1], net.action_high[1])
+    net.action_space()
         .unwrap_or_default()
         .fields()
         .iter()
@@ -864,8 +863,7 @@ pub fn from_onnx_bytes(bytes: &[u8]) -> Result<PolicyNet, PolicyError> {
             )));
         }
     }
-    let space = ActionSpace::of_metadata(&net.metadata, action_low[1], action_high[1])
-        .map_err(format_err)?;
+    let space = net.action_space().map_err(format_err)?;
     for (i, (f, want)) in act_layout.iter().zip(space.fields()).enumerate() {
         if f.name != want.name || f.unit != want.unit {
             return Err(PolicyError::Layout {
@@ -1103,8 +1101,7 @@ pub fn write_actions_csv(
     net: &PolicyNet,
     actions: &[[f32; N_ACTIONS]],
 ) -> std::io::Result<()> {
-    let space = ActionSpace::of_metadata(&net.metadata, net.action_low[1], net.action_high[1])
-        .unwrap_or_default();
+    let space = net.action_space().unwrap_or_default();
     let header: Vec<&str> = space.fields().iter().map(|f| f.name).collect();
     writeln!(w, "{}", header.join(","))?;
     for a in actions {

@@ -229,6 +229,21 @@ impl PolicyNet {
         std::array::from_fn(|i| (self.action_high[i] + self.action_low[i]) * 0.5)
     }
 
+    /// The action space the file's metadata declares
+    /// ([`ActionSpace::of_metadata`](crate::format::obs::ActionSpace::of_metadata): absent is the
+    /// surfaces; a guidance policy's pitch centre is the middle of its pitch channel's bounds,
+    /// channel 1).
+    ///
+    /// # Errors
+    /// An unknown `action_space` value, as a sentence naming the key and the value.
+    pub fn action_space(&self) -> Result<crate::format::obs::ActionSpace, String> {
+        crate::format::obs::ActionSpace::of_metadata(
+            &self.metadata,
+            self.action_low[1],
+            self.action_high[1],
+        )
+    }
+
     /// The widest layer (scratch size for [`PolicyNet::forward`]).
     fn width(&self) -> usize {
         self.hidden
@@ -597,6 +612,36 @@ mod tests {
             let e = n.validate().unwrap_err().to_string();
             assert!(e.contains(needle), "`{e}` should name {needle}");
         }
+    }
+
+    #[test]
+    fn the_action_space_is_the_metadata_s_with_the_pitch_channel_s_centre() {
+        use crate::format::obs::{ACTION_SPACE_KEY, ActionSpace};
+        let mut n = PolicyNet::random(&spec(), 2);
+        assert_eq!(
+            n.action_space(),
+            Ok(ActionSpace::Surfaces),
+            "absent: the surfaces"
+        );
+        n.metadata
+            .insert(ACTION_SPACE_KEY.into(), "surfaces".into());
+        assert_eq!(n.action_space(), Ok(ActionSpace::Surfaces));
+        // spec()'s pitch channel is [-0.4, 0.3] rad: centre -0.05 rad.
+        n.metadata
+            .insert(ACTION_SPACE_KEY.into(), "guidance".into());
+        match n.action_space() {
+            Ok(ActionSpace::Guidance { pitch_centre_rad }) => {
+                assert!((pitch_centre_rad + 0.05).abs() < 1e-7, "{pitch_centre_rad}");
+            }
+            other => panic!("{other:?}"),
+        }
+        n.metadata
+            .insert(ACTION_SPACE_KEY.into(), "joystick".into());
+        let e = n.action_space().unwrap_err();
+        assert!(
+            e.contains(ACTION_SPACE_KEY) && e.contains("`joystick`"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -93,6 +93,23 @@ pub enum EnvError {
     },
 }
 
+/// Environment settings that contradict each other or cannot be read.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SettingsError {
+    /// A thrust-rule name other than `on`, `low` or `off`.
+    #[error("thrust rule `{0}`: expected `on`, `low` or `off`")]
+    ThrustRule(String),
+    /// A guidance action space with the thrust rule on.
+    #[error(
+        "action space `{action_space}` needs the thrust rule off (a guidance policy commands TOGA \
+         itself; the rule would be a second thrust authority)"
+    )]
+    GuidanceWithThrustRule {
+        /// The action space (its name).
+        action_space: &'static str,
+    },
+}
+
 /// Number of reward features.
 pub const N_FEATURES: usize = 7;
 
@@ -371,6 +388,40 @@ impl EnvConfig {
     /// The policy's input width: the layout's fields times the history's frames.
     pub fn obs_len(&self) -> usize {
         shearguard_guidance::format::history::input_len(self.layout, self.history.as_ref())
+    }
+
+    /// Set the thrust rule by its name on the command line (`train --thrust-rule`) and in the
+    /// Python environments (`thrust_rule`): `on` (every height while the warning is active),
+    /// `low` (below 1,000 ft above the runway only), `off`.
+    ///
+    /// # Errors
+    /// [`SettingsError::ThrustRule`] naming the value; the settings are then unchanged.
+    pub fn set_thrust_rule(&mut self, name: &str) -> Result<(), SettingsError> {
+        let (on, all) = match name {
+            "on" => (true, true),
+            "low" => (true, false),
+            "off" => (false, false),
+            other => return Err(SettingsError::ThrustRule(other.to_string())),
+        };
+        self.thrust_rule = on;
+        self.thrust_rule_all_heights = all;
+        Ok(())
+    }
+
+    /// What the action space needs of the other settings: a guidance space commands TOGA itself
+    /// (its throttle range is the maximum alone), so the thrust rule must be off.
+    ///
+    /// # Errors
+    /// [`SettingsError::GuidanceWithThrustRule`].
+    pub fn check_action_space(&self) -> Result<(), SettingsError> {
+        match self.action_space {
+            ActionSpace::Guidance { .. } if self.thrust_rule => {
+                Err(SettingsError::GuidanceWithThrustRule {
+                    action_space: self.action_space.name(),
+                })
+            }
+            _ => Ok(()),
+        }
     }
 
     /// The operational environment: `layout`, relative errors, the α margin term,
@@ -1157,6 +1208,30 @@ mod tests {
         let r = down.loops.pitch_reference_rad().unwrap().to_degrees();
         assert!((r + 2.0).abs() < 1e-5, "{r}");
         assert!(down.observation().pitch_rad < 0.0);
+    }
+
+    #[test]
+    fn thrust_rule_names_and_the_guidance_space_s_requirement() {
+        let mut c = EnvConfig::operational(ObsLayout::Operational);
+        assert!(c.thrust_rule && c.thrust_rule_all_heights);
+        c.set_thrust_rule("low").unwrap();
+        assert!(c.thrust_rule && !c.thrust_rule_all_heights);
+        assert_eq!(
+            c.set_thrust_rule("sometimes"),
+            Err(SettingsError::ThrustRule("sometimes".into()))
+        );
+        assert!(c.thrust_rule && !c.thrust_rule_all_heights, "unchanged");
+        assert_eq!(c.check_action_space(), Ok(()), "the surfaces take any rule");
+        c.action_space = ActionSpace::parse("guidance:6").unwrap();
+        let e = c.check_action_space().unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`guidance` needs the thrust rule off"),
+            "{e}"
+        );
+        c.set_thrust_rule("off").unwrap();
+        assert!(!c.thrust_rule && !c.thrust_rule_all_heights);
+        assert_eq!(c.check_action_space(), Ok(()));
     }
 
     #[test]

@@ -118,12 +118,7 @@ pub fn evaluate_net(
     let cfg = env::EnvConfig {
         layout,
         history: history::history_of(&net.metadata, layout).ok().flatten(),
-        action_space: obs::ActionSpace::of_metadata(
-            &net.metadata,
-            net.action_low[1],
-            net.action_high[1],
-        )
-        .unwrap_or_default(),
+        action_space: net.action_space().unwrap_or_default(),
         ..Default::default()
     };
     evaluate_net_with(net, scenario, cfg, seed, randomize)

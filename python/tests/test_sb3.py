@@ -67,6 +67,7 @@ def test_export_sb3_refuses_another_activation(tmp_path):
                    metadata={"algorithm": "x", "scenarios": "y", "seed": "0"})
 
 
+@pytest.mark.filterwarnings("ignore:.*maximum and minimum values are equal")  # TOGA alone
 def test_ppo_in_a_guidance_environment_exports_a_guidance_policy(tmp_path):
     """A model trained with `action_space="guidance:6"` exports as a guidance file (its Box is
     that space's); Rust and SB3 agree on its references and the file flies."""
@@ -99,7 +100,8 @@ def test_ppo_in_a_guidance_environment_exports_a_guidance_policy(tmp_path):
 
 def test_export_sb3_refuses_a_box_of_no_known_action_space(tmp_path):
     # A model trained on rescaled actions ([-1, 1]): its outputs are not a shearguard space's.
-    env = gym.wrappers.RescaleAction(gym.make("shearguard/Paper-v0"), -1.0, 1.0)
+    one = np.ones(4, np.float32)
+    env = gym.wrappers.RescaleAction(gym.make("shearguard/Paper-v0"), -one, one)
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, seed=0,
                 policy_kwargs=dict(activation_fn=torch.nn.Tanh))
     with pytest.raises(sg.ShearguardError, match="not a known action space"):

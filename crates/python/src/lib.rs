@@ -125,7 +125,15 @@ fn settings(
     cfg.rta_in_loop = rta_in_loop;
     cfg.action_space = ActionSpace::parse(action_space).map_err(|e| err("action_space", &e))?;
     match thrust_rule {
-        Some(t) => cfg.set_thrust_rule(t).map_err(|e| err("thrust_rule", &e))?,
+        Some(t) => {
+            cfg.set_thrust_rule(t).map_err(|e| err("thrust_rule", &e))?;
+            cfg.check_action_space().map_err(|e| {
+                err(
+                    &format!("action_space `{action_space}` with thrust_rule `{t}`"),
+                    &e,
+                )
+            })?;
+        }
         // The protocol's rule, except that a guidance space flies without one: the CLI's
         // `train --action-space guidance:DEG --thrust-rule off`.
         None if cfg.action_space != ActionSpace::Surfaces => cfg
@@ -133,15 +141,6 @@ fn settings(
             .expect("a known thrust-rule name"),
         None => {}
     }
-    cfg.check_action_space().map_err(|e| {
-        err(
-            &format!(
-                "action_space `{action_space}` with thrust_rule `{}`",
-                thrust_rule.unwrap_or("on")
-            ),
-            &e,
-        )
-    })?;
     let weights = match weights {
         None => MANUAL_WEIGHTS,
         Some(w) => {

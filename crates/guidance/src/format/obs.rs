@@ -439,7 +439,7 @@ mod tests {
             ActionSpace::of_bounds(&lo, &hi, p),
             Some(ActionSpace::Surfaces)
         );
-        for deg in [0.0, 6.0, 8.5, 15.0] {
+        for deg in [0.0f32, 6.0, 8.5, 15.0] {
             let space = ActionSpace::parse(&format!("guidance:{deg}")).unwrap();
             let (lo, hi) = space.bounds(p);
             // By hand: TOGA alone, centre ± 10°, the rudder ± 5°, the bank ± 15°.
@@ -450,7 +450,10 @@ mod tests {
             assert!((hi[3] - 15f32.to_radians()).abs() < 1e-7 && lo[3] == -hi[3]);
             match ActionSpace::of_bounds(&lo, &hi, p) {
                 Some(ActionSpace::Guidance { pitch_centre_rad }) => {
-                    assert!((pitch_centre_rad.to_degrees() - deg).abs() < 1e-5, "{deg}");
+                    assert!(
+                        (pitch_centre_rad.to_degrees() - f64::from(deg)).abs() < 1e-5,
+                        "{deg}"
+                    );
                 }
                 other => panic!("guidance:{deg}: {other:?}"),
             }

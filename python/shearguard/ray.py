@@ -93,7 +93,9 @@ def tune_trainer(binary: str, *, seeds: Sequence[int], algos: Sequence[str] = ("
                  steps: int = 200_000, switches: dict | None = None,
                  cwd: str | None = None, metric: str = "mean_meta"):
     """A Ray Tune grid over the Rust trainer's seeds and algorithms (and fixed CLI switches,
-    e.g. ``{"scenario": "paper-nominal", "activation": "libm-tanh"}``): one trial per
+    e.g. ``{"scenario": "paper-nominal", "activation": "libm-tanh"}``, or
+    ``{"env": "operational", "action-space": "guidance:6", "thrust-rule": "off"}`` for the
+    guidance action space, which needs the thrust rule off): one trial per
     (seed, algo), each one ``shearguard train`` process. Returns the ``ResultGrid``
     (``.get_dataframe()``: the last curve row of every trial, ``policy`` its ONNX file).
 

@@ -753,6 +753,41 @@ fn sitl_physics_options_out_of_range_are_refused() {
     assert!(files_in(&dir).is_empty());
 }
 
+/// `train --action-space`: a malformed space is refused naming it, and a guidance space with the
+/// thrust rule on (the operational environment's default, or `--thrust-rule on|low`) is refused
+/// naming both options; nothing is written.
+#[test]
+fn train_action_space_needs_a_known_space_and_the_thrust_rule_off() {
+    let dir = temp_dir("train-action-space-bad");
+    let suite = format!("{ROOT}/scenarios/suites/ops-train.toml");
+    let base = [
+        "train", "--algo", "mr-ppo", "--steps", "10", "--out", "p.onnx", "--suite", &suite,
+    ];
+    for (extra, want) in [
+        (
+            vec!["--action-space", "guidance:20"],
+            "--action-space guidance:20",
+        ),
+        (
+            vec!["--action-space", "stick"],
+            "expected `surfaces` or `guidance:",
+        ),
+        (
+            vec!["--env", "operational", "--action-space", "guidance:6"],
+            "needs the thrust rule off",
+        ),
+        (
+            vec!["--action-space", "guidance:6", "--thrust-rule", "low"],
+            "--thrust-rule off",
+        ),
+    ] {
+        let args: Vec<&str> = base.iter().copied().chain(extra.iter().copied()).collect();
+        let e = exits_2(&dir, &args);
+        assert!(e.contains(want), "{extra:?}: {e}");
+    }
+    assert!(files_in(&dir).is_empty());
+}
+
 /// Negative numbers on the command line: taken whole where a negative is valid (`--t -5` as
 /// `--t=-5`), refused naming the option and the rule where it is not (`--spacing-m -20`: not
 /// "unexpected argument '-2'"), and a point below the ground (NED: D > 0) refused naming `--at`.

@@ -911,7 +911,7 @@ fn export_space(
                  profile `{profile}` (the surfaces' low {slo:?} high {shi:?}, or a guidance \
                  space's: throttle [{max}, {max}], pitch reference CENTRE ± 10° with CENTRE \
                  0..15°, rudder over the yaw damper ± 5°, bank ± 15°); pass action_space to \
-                 name it",
+                 name the space, profile for another actuator profile",
                 max = p.throttle_max
             ))
         })?,

@@ -129,7 +129,7 @@ def test_the_vector_environment_steps_guidance_as_single_environments():
                                  "guidance:-1", "surface", "", "GUIDANCE:6", "guidance:6:1"])
 def test_bad_action_space_values_are_refused_naming_the_option(bad):
     with pytest.raises(sg.ShearguardError, match=r"action_space.*expected `surfaces` or "
-                                                 r"`guidance:PITCH_CENTRE_DEG`"):
+                                                 r"`guidance:PITCH_CENTRE_DEG\[:shaker\]`"):
         gym.make("shearguard/Paper-v0", action_space=bad)
     with pytest.raises(sg.ShearguardError, match="action_space"):
         gym.make_vec("shearguard/Ops-v0", num_envs=2, vectorization_mode="vector_entry_point",
@@ -265,3 +265,13 @@ def test_export_refuses_bounds_of_no_known_action_space(tmp_path):
     export_mlp(tmp_path / "b.onnx", "instruments", hidden, out, action_space="guidance:6",
                metadata={"algorithm": "x", "seed": "0", "scenarios": "y"})
     assert policy_action_space(tmp_path / "b.onnx")[0] == "guidance"
+
+
+def test_the_shaker_cap_is_a_guidance_space_of_its_own():
+    # Same bounds as the uncapped space; the name the policy file will carry says the cap.
+    capped = gym.make("shearguard/Ops-v0", action_space="guidance:6:shaker")
+    free = gym.make("shearguard/Ops-v0", action_space="guidance:6")
+    assert capped.unwrapped.action_space_name == "guidance-shaker"
+    assert free.unwrapped.action_space_name == "guidance"
+    assert np.array_equal(capped.action_space.low, free.action_space.low)
+    assert np.array_equal(capped.action_space.high, free.action_space.high)

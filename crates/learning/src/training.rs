@@ -1133,16 +1133,22 @@ mod tests {
         }
     }
 
-    #[test]
-    fn demonstrations_are_reused_when_they_fit_and_never_overwritten_when_they_do_not() {
-        let dir = std::env::temp_dir().join(format!("sg-demos-{}", std::process::id()));
+    /// A scratch directory `TAG-PID`, the paper-nominal mixture and run files for a fresh,
+    /// tiny run there (one evaluation episode, two envelope episodes).
+    fn tiny_run(tag: &str) -> (std::path::PathBuf, TrainingMixture, RunFiles) {
+        let dir = std::env::temp_dir().join(format!("{tag}-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
-        let mixture = TrainingMixture::single(&sc);
         let mut files = RunFiles::for_policy(&dir.join("p.onnx"), "paper-nominal");
         files.resume = false;
         files.eval_episodes = 1;
         files.envelope_episodes = 2;
+        (dir, TrainingMixture::single(&sc), files)
+    }
+
+    #[test]
+    fn demonstrations_are_reused_when_they_fit_and_never_overwritten_when_they_do_not() {
+        let (dir, mixture, files) = tiny_run("sg-demos");
         let mut quiet = |_: &Trainer, _: &IterationLog, _: Option<&EvalPoint>| {};
         // Flown and written.
         let a = run_mixture(&mixture, cfg(1), &files, &mut quiet).unwrap();
@@ -1176,14 +1182,7 @@ mod tests {
     /// rows are its references, and the regression fits them.
     #[test]
     fn a_guidance_space_run_warm_starts_from_the_teacher_in_its_class() {
-        let dir = std::env::temp_dir().join(format!("sg-gdemos-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
-        let mixture = TrainingMixture::single(&sc);
-        let mut files = RunFiles::for_policy(&dir.join("p.onnx"), "paper-nominal");
-        files.resume = false;
-        files.eval_episodes = 1;
-        files.envelope_episodes = 2;
+        let (dir, mixture, files) = tiny_run("sg-gdemos");
         let mut c = cfg(2);
         c.env.action_space =
             shearguard_guidance::format::obs::ActionSpace::parse("guidance:6").unwrap();

@@ -440,7 +440,8 @@ impl RustEnv {
         (self.low.to_vec(), self.high.to_vec())
     }
 
-    /// The action space's name (`surfaces` | `guidance`: the policy file's `action_space`).
+    /// The action space's name (`surfaces` | `guidance` | `guidance-shaker`: the policy file's
+    /// `action_space`).
     #[getter]
     fn action_space(&self) -> &'static str {
         self.space.name()
@@ -718,7 +719,7 @@ impl RustVecEnv {
         (self.low.to_vec(), self.high.to_vec())
     }
 
-    /// The action space's name (`surfaces` | `guidance`).
+    /// The action space's name (`surfaces` | `guidance` | `guidance-shaker`).
     #[getter]
     fn action_space(&self) -> &'static str {
         self.space.name()

@@ -13,9 +13,13 @@
 //!   pitch-attitude hold of [`super::loops`] — the same loop and rotation ramp as
 //!   `toga-pitch:DEG`, so an SOP "TOGA, pitch 15°" flies exactly as `toga-pitch:15`; wings level
 //!   and the yaw damper, as the other escape controllers.
+//! * An SOP with `pitch_limit = "stick-shaker"` caps every rule's pitch reference by the
+//!   recovery procedure's pitch-limit indicator ([`PitchLimit`]), as the procedure and a
+//!   `guidance-shaker` policy are capped: never beyond the stick shaker.
 
+use super::procedure::{PitchLimit, ProcedureParams};
 use crate::format::sop::{
-    PILOT_PITCH_RATE_DEGPS, PITCH_TARGET_RANGE_DEG, PitchDirection, Sop, Thrust,
+    self, PILOT_PITCH_RATE_DEGPS, PITCH_TARGET_RANGE_DEG, PitchDirection, Sop, Thrust,
 };
 use shearguard_core::contract::loops::{self, LoopGains, PitchHold};
 use shearguard_core::contract::{ControlInput, Controller, EpisodeContext};
@@ -58,6 +62,8 @@ pub struct SopFollower {
     active: Option<(usize, f64)>,
     lever: Option<f64>,
     last_t_s: Option<f64>,
+    /// The SOP's pitch limit's indicator (fed every step after the warning).
+    limit: PitchLimit,
 }
 
 impl SopFollower {
@@ -77,6 +83,7 @@ impl SopFollower {
             active: None,
             lever: None,
             last_t_s: None,
+            limit: PitchLimit::default(),
         }
     }
 
@@ -108,6 +115,7 @@ impl Controller for SopFollower {
         self.active = None;
         self.lever = None;
         self.last_t_s = None;
+        self.limit = PitchLimit::default();
     }
 
     fn command(&mut self, i: &ControlInput) -> Controls {
@@ -151,6 +159,16 @@ impl Controller for SopFollower {
                 (None, _) => reference,
             };
         }
+        if let Some(sop::PitchLimit::StickShaker) = self.sop.pitch_limit {
+            // The procedure's own indicator: the shaker itself, 1 s lead, 0.3 s filter.
+            let cap = self.limit.cap_rad(
+                &ProcedureParams::default(),
+                o,
+                dt,
+                ctx.stick_shaker_alpha_rad,
+            );
+            reference = reference.min(cap);
+        }
         self.lever = Some(lever);
         self.reference_rad = Some(reference);
         Controls {
@@ -192,4 +210,54 @@ pub fn from_args(args: &str) -> Result<SopFollower, String> {
         ..Default::default()
     };
     Ok(SopFollower::with_params(Arc::new(sop), params))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::format::sop::{Action, Conditions, FORMAT, Roll, Rule, Trigger};
+    use shearguard_core::sim::Outcome;
+
+    fn toga_pitch_15(limit: Option<sop::PitchLimit>) -> Sop {
+        Sop {
+            format: FORMAT.into(),
+            title: "TOGA, pitch 15".into(),
+            pitch_limit: limit,
+            trigger: Trigger {
+                warning: true,
+                source: None,
+                accuracy: None,
+                when: Conditions::default(),
+            },
+            rules: vec![Rule {
+                id: 1,
+                when: Conditions::default(),
+                then: Action {
+                    thrust: Thrust::Toga,
+                    thrust_lever_pct: None,
+                    pitch_target_deg: Some(15.0),
+                    pitch: None,
+                    roll: Roll::WingsLevel,
+                },
+                stats: None,
+            }],
+            provenance: None,
+        }
+    }
+
+    /// "TOGA, pitch 15°" held through the paper-severe burst stalls as written, and survives
+    /// with the stick-shaker limit — the procedure's own indicator, as the recovery procedure
+    /// and a capped guidance policy fly it.
+    #[test]
+    fn the_stick_shaker_limit_lowers_the_nose_where_the_written_target_stalls() {
+        let sc = shearguard_core::scenario::load("paper-severe").unwrap();
+        let fly = |limit| {
+            let mut f = SopFollower::new(Arc::new(toga_pitch_15(limit)));
+            crate::episode::fly(&sc, &mut f, crate::episode::WarningMode::Fixed, None).episode
+        };
+        let written = fly(None);
+        let limited = fly(Some(sop::PitchLimit::StickShaker));
+        assert_eq!(written.outcome, Outcome::Stalled, "{:?}", written.outcome);
+        assert_eq!(limited.outcome, Outcome::Running, "{:?}", limited.outcome);
+    }
 }

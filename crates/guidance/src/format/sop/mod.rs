@@ -367,6 +367,16 @@ pub struct Provenance {
     pub closed_loop: Vec<ClosedLoopRow>,
 }
 
+/// A limit on every rule's pitch attitude.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PitchLimit {
+    /// Never beyond the stick shaker, as the FAA/Boeing recovery procedure says: the pitch
+    /// target is capped by the procedure's pitch-limit indicator (the attitude that puts α at
+    /// the shaker on the current air path, with a 1 s lead on a rising α).
+    StickShaker,
+}
+
 /// A standard operating procedure.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -375,6 +385,11 @@ pub struct Sop {
     pub format: String,
     /// Title (ASCII, ≤ 45 characters).
     pub title: String,
+    /// A limit over every rule's pitch (`pitch_limit = "stick-shaker"`; absent: none, the rules'
+    /// targets flown as written). Distilled from a teacher whose loops had the limit (a
+    /// `guidance-shaker` policy), so that the SOP is flown as its teacher was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pitch_limit: Option<PitchLimit>,
     /// When it starts.
     pub trigger: Trigger,
     /// The rules, in order.
@@ -650,6 +665,9 @@ impl Sop {
             }
             out.extend(wrap_words(&format!("R{} THEN {}", r.id, r.then.text())));
         }
+        if let Some(PitchLimit::StickShaker) = self.pitch_limit {
+            out.push("ALL RULES: NEVER BEYOND STICK SHAKER".into());
+        }
         out
     }
 
@@ -663,6 +681,9 @@ impl Sop {
         );
         let _ = writeln!(s, "format = {}", tstr(&self.format));
         let _ = writeln!(s, "title = {}", tstr(&self.title));
+        if let Some(PitchLimit::StickShaker) = self.pitch_limit {
+            let _ = writeln!(s, "pitch_limit = \"stick-shaker\"");
+        }
         let _ = writeln!(s, "\n[trigger]");
         let _ = writeln!(s, "warning = {}", self.trigger.warning);
         if let Some(src) = &self.trigger.source {
@@ -845,6 +866,13 @@ impl Sop {
              re-check as the instruments change. Move the attitude at the normal rate \
              ({PILOT_PITCH_RATE_DEGPS}°/s); no configuration change.\n"
         );
+        if let Some(PitchLimit::StickShaker) = self.pitch_limit {
+            let _ = writeln!(
+                s,
+                "**In every rule, never beyond the stick shaker**: lower the nose as the \
+                 shaker nears, whatever the rule's target.\n"
+            );
+        }
         let _ = writeln!(s, "| rule | if | then | share of the data |");
         let _ = writeln!(s, "|---|---|---|---|");
         for r in &self.rules {

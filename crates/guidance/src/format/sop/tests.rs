@@ -49,6 +49,7 @@ fn two_rules() -> Sop {
     Sop {
         format: FORMAT.into(),
         title: "Test SOP".into(),
+        pitch_limit: None,
         trigger: Trigger {
             warning: true,
             source: Some("test".into()),
@@ -277,4 +278,32 @@ fn instruments_convert_both_ways() {
     assert_eq!(Instrument::PitchDeg.round(12.74), 12.5);
     assert_eq!(num_text(-0.0001), "0");
     assert_eq!(num_text(12.5), "12.5");
+}
+
+/// The pitch limit round-trips through the file (both writers), is said on the advisory and in
+/// the pilots' text, and an unknown limit is refused naming the field.
+#[test]
+fn the_pitch_limit_round_trips_and_is_said() {
+    let mut s = two_rules();
+    s.pitch_limit = Some(PitchLimit::StickShaker);
+    let text = s.to_toml_string();
+    assert!(text.contains("pitch_limit = \"stick-shaker\""), "{text}");
+    assert_eq!(Sop::from_toml_str(&text).unwrap(), s);
+    assert_eq!(
+        Sop::from_toml_str(&toml::to_string(&s).unwrap()).unwrap(),
+        s
+    );
+    assert!(
+        s.advisory_lines()
+            .iter()
+            .any(|l| l == "ALL RULES: NEVER BEYOND STICK SHAKER")
+    );
+    assert!(
+        s.render_markdown()
+            .contains("never beyond the stick shaker")
+    );
+    assert!(!two_rules().to_toml_string().contains("pitch_limit"));
+    let bad = text.replace("\"stick-shaker\"", "\"shaker\"");
+    let e = Sop::from_toml_str(&bad).unwrap_err().to_string();
+    assert!(e.contains("pitch_limit"), "{e}");
 }

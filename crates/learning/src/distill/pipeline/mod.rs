@@ -45,7 +45,8 @@ use shearguard_guidance::control::sop::SopFollower;
 use shearguard_guidance::episode::{self, WarningMode};
 use shearguard_guidance::format::sop::{
     Action, ClosedLoopRow, Conditions, FORMAT, Instrument, Interval, OpenLoop,
-    PITCH_TARGET_RANGE_DEG, Provenance, Roll, Rule, RuleStats, Sop, Thrust, Trigger, round_to,
+    PITCH_TARGET_RANGE_DEG, PitchLimit, Provenance, Roll, Rule, RuleStats, Sop, Thrust, Trigger,
+    round_to,
 };
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -145,6 +146,7 @@ fn make_sop(rules: Vec<Rule>, trigger: &Conditions, trigger_acc: f64, title: &st
     Sop {
         format: FORMAT.into(),
         title: title.into(),
+        pitch_limit: None,
         trigger: Trigger {
             warning: true,
             source: Some(format!(
@@ -157,6 +159,29 @@ fn make_sop(rules: Vec<Rule>, trigger: &Conditions, trigger_acc: f64, title: &st
         rules,
         provenance: None,
     }
+}
+
+/// The SOP's pitch limit: the stick shaker when the teacher is a policy file whose loops cap its
+/// pitch there (a `guidance-shaker` file), so that the SOP is flown as its teacher was; none
+/// otherwise.
+///
+/// # Errors
+/// The policy file's metadata cannot be read.
+fn teacher_pitch_limit(t: &Teacher) -> Result<Option<PitchLimit>, PipelineError> {
+    use shearguard_guidance::format::obs::ActionSpace;
+    let Some(file) = t.file.as_ref().filter(|_| t.spec.starts_with("onnx")) else {
+        return Ok(None);
+    };
+    let meta = shearguard_guidance::format::onnx::read_metadata_file(file)
+        .map_err(|e| PipelineError::Config(format!("teacher {}: {e}", file.display())))?;
+    Ok(matches!(
+        ActionSpace::of_metadata(&meta, 0.0, 0.0),
+        Ok(ActionSpace::Guidance {
+            shaker_cap: true,
+            ..
+        })
+    )
+    .then_some(PitchLimit::StickShaker))
 }
 
 /// The teacher's name for titles (file stem of a policy, or the spec).
@@ -218,6 +243,7 @@ pub fn distill(cfg: &DistillConfig) -> Result<DistillOutcome, PipelineError> {
     let t0 = Instant::now();
     let (trigger_tree, trigger_acc, trigger_when, _) = trigger_of(&batch0)?;
     tm.cart_s += t0.elapsed().as_secs_f64();
+    let pitch_limit = teacher_pitch_limit(&cfg.teacher)?;
     let title = format!("Windshear escape ({})", teacher_label(&cfg.teacher));
     let title: String = title.chars().take(45).collect();
     // 5. Closed-loop iterations.
@@ -228,7 +254,8 @@ pub fn distill(cfg: &DistillConfig) -> Result<DistillOutcome, PipelineError> {
         let t0 = Instant::now();
         let (rules_tree, mode_tree, rules) = fit(&agg, cfg, throttle_max)?;
         let (rules, paths): (Vec<Rule>, RulePaths) = rules.into_iter().unzip();
-        let sop = make_sop(rules, &trigger_when, trigger_acc, &title);
+        let mut sop = make_sop(rules, &trigger_when, trigger_acc, &title);
+        sop.pitch_limit = pitch_limit;
         sop.validate("<distilled>")?;
         tm.cart_s += t0.elapsed().as_secs_f64();
         let t0 = Instant::now();

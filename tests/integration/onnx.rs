@@ -539,8 +539,7 @@ fn a_guidance_file_flies_in_onnx_runtime_as_in_rust_and_refuses_a_wrong_range() 
     let space = ActionSpace::parse("guidance:6").unwrap();
     let (lo, hi) = space.bounds(&Aircraft::b737_800("paper").unwrap().profile);
     let mut n = random_for_layout(ObsLayout::Operational, &[16], lo, hi, 9);
-    n.metadata
-        .insert(ACTION_SPACE_KEY.into(), space.name().into());
+    n.metadata.insert(ACTION_SPACE_KEY.into(), space.name());
     let dir = temp_dir("guidance-file");
     let path = dir.join("g.onnx");
     write_onnx(&n, &path).unwrap();
@@ -553,7 +552,7 @@ fn a_guidance_file_flies_in_onnx_runtime_as_in_rust_and_refuses_a_wrong_range() 
     let mut ort = OnnxPolicy::load(&path, None).unwrap();
     // The centre read back from the f32 bounds.
     assert!(
-        matches!(ort.action_space(), ActionSpace::Guidance { pitch_centre_rad: c, shaker_cap: false } if (c - 6f64.to_radians()).abs() < 1e-7)
+        matches!(ort.action_space(), ActionSpace::Guidance { pitch_centre_rad: c, shaker_cap: false, .. } if (c - 6f64.to_radians()).abs() < 1e-7)
     );
     let mut rust = NetPolicy::load(&path, None).unwrap();
     let sc = shearguard::scenario::load("paper-nominal").unwrap();

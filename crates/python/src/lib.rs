@@ -440,10 +440,10 @@ impl RustEnv {
         (self.low.to_vec(), self.high.to_vec())
     }
 
-    /// The action space's name (`surfaces` | `guidance` | `guidance-shaker`: the policy file's
-    /// `action_space`).
+    /// The action space's name (`surfaces` | `guidance` | `guidance-shaker` |
+    /// `guidance-shaker-M`: the policy file's `action_space`).
     #[getter]
-    fn action_space(&self) -> &'static str {
+    fn action_space(&self) -> String {
         self.space.name()
     }
 
@@ -719,9 +719,9 @@ impl RustVecEnv {
         (self.low.to_vec(), self.high.to_vec())
     }
 
-    /// The action space's name (`surfaces` | `guidance` | `guidance-shaker`).
+    /// The action space's name (`surfaces` | `guidance` | `guidance-shaker` | `guidance-shaker-M`).
     #[getter]
-    fn action_space(&self) -> &'static str {
+    fn action_space(&self) -> String {
         self.space.name()
     }
 
@@ -1021,7 +1021,7 @@ fn export_policy(
     meta.entry("algorithm".into())
         .or_insert_with(|| "external".into());
     if let Some(v) = meta.get(ACTION_SPACE_KEY)
-        && v != space.name()
+        && *v != space.name()
     {
         return Err(bad(format!(
             "metadata `{ACTION_SPACE_KEY}` = `{v}`: the action bounds are the `{}` space's",
@@ -1046,7 +1046,7 @@ fn export_policy(
             )));
         }
         meta.insert(THRUST_AUTHORITY_KEY.into(), policy.into());
-        meta.insert(ACTION_SPACE_KEY.into(), space.name().into());
+        meta.insert(ACTION_SPACE_KEY.into(), space.name());
     }
     let net = shearguard_guidance::format::policy::PolicyNet {
         layout: layout.name().to_string(),

@@ -12,7 +12,8 @@
 //! - with the shaker cap (`guidance:DEG:shaker`), the pitch reference is also capped, after the
 //!   ramp, by the recovery procedure's pitch-limit indicator ([`PitchLimit`]: the attitude that
 //!   puts α at the stick shaker on the current air path, with a 1 s lead on a rising α), as the
-//!   procedure's is: the policy chooses the attitude, but never beyond the shaker.
+//!   procedure's is: the policy chooses the attitude, but never beyond the shaker. With a
+//!   margin (`guidance:DEG:shaker-M`) the same indicator aims M° below the shaker.
 //!
 //! With a constant pitch output θ* this is exactly `toga-pitch:θ*` ([`super::scripted`]): the
 //! same ramp, the same pitch hold, wings level, the same yaw damper (tested in
@@ -35,8 +36,8 @@ pub struct GuidanceLoops {
     hold: PitchHold,
     pitch_ref_rad: Option<f64>,
     last_t_s: Option<f64>,
-    /// The shaker cap's indicator (`None`: no cap).
-    shaker_cap: Option<PitchLimit>,
+    /// The shaker cap's indicator and its margin below the shaker, rad (`None`: no cap).
+    shaker_cap: Option<(PitchLimit, f64)>,
 }
 
 impl GuidanceLoops {
@@ -48,24 +49,19 @@ impl GuidanceLoops {
     /// The loops of the guidance space `space` (with its shaker cap if it has one; the surface
     /// space has none of these loops, and gets the uncapped ones).
     pub fn for_space(space: ActionSpace) -> Self {
-        let capped = matches!(
-            space,
-            ActionSpace::Guidance {
-                shaker_cap: true,
-                ..
-            }
-        );
         Self {
-            shaker_cap: capped.then(PitchLimit::default),
+            shaker_cap: space
+                .shaker_cap_margin_rad()
+                .map(|m| (PitchLimit::default(), m)),
             ..Self::default()
         }
     }
 
     /// Forget the escape (a new warning starts from the attitude then); the cap is kept.
     pub fn reset(&mut self) {
-        let capped = self.shaker_cap.is_some();
+        let margin = self.shaker_cap.as_ref().map(|(_, m)| *m);
         *self = Self::default();
-        self.shaker_cap = capped.then(PitchLimit::default);
+        self.shaker_cap = margin.map(|m| (PitchLimit::default(), m));
     }
 
     /// The pitch reference in force after the last call, rad (`None` before the first).
@@ -92,14 +88,14 @@ impl GuidanceLoops {
         let last = *self.pitch_ref_rad.get_or_insert(o.pitch_rad);
         let step = PITCH_RATE_LIMIT_RADPS * dt;
         let mut pitch_ref = wanted.clamp(last - step, last + step);
-        if let Some(limit) = self.shaker_cap.as_mut() {
-            // The procedure's own parameters: the shaker itself, 1 s lead, 0.3 s filter.
-            let cap = limit.cap_rad(
-                &ProcedureParams::default(),
-                o,
-                dt,
-                ctx.stick_shaker_alpha_rad,
-            );
+        if let Some((limit, margin_rad)) = self.shaker_cap.as_mut() {
+            // The procedure's own parameters (1 s lead, 0.3 s filter), aimed at the shaker less
+            // the space's margin (0: the shaker itself, as the procedure).
+            let p = ProcedureParams {
+                shaker_margin_rad: *margin_rad,
+                ..ProcedureParams::default()
+            };
+            let cap = limit.cap_rad(&p, o, dt, ctx.stick_shaker_alpha_rad);
             pitch_ref = pitch_ref.min(cap);
         }
         self.pitch_ref_rad = Some(pitch_ref);

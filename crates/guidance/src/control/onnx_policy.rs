@@ -647,7 +647,7 @@ mod tests {
         assert_eq!(a[1].name, "pitch_reference_rad");
         let (s, _, _) = check_action_layout(&a, &n.metadata).unwrap();
         assert!(
-            matches!(s, ActionSpace::Guidance { pitch_centre_rad, shaker_cap: false } if (pitch_centre_rad - 6f64.to_radians()).abs() < 1e-7)
+            matches!(s, ActionSpace::Guidance { pitch_centre_rad, shaker_cap: false, .. } if (pitch_centre_rad - 6f64.to_radians()).abs() < 1e-7)
         );
         assert!(check_bounds(s, &n.action_low, &n.action_high, &profile()).is_ok());
         // A wider pitch range than ± 10° is another action space.
@@ -739,8 +739,7 @@ mod tests {
                 .profile;
             let (lo, hi) = space.bounds(&profile);
             let mut n = random_for_layout(ObsLayout::Instruments, &[8], lo, hi, 5);
-            n.metadata
-                .insert(ACTION_SPACE_KEY.into(), space.name().into());
+            n.metadata.insert(ACTION_SPACE_KEY.into(), space.name());
             n.output.weight.iter_mut().for_each(|w| *w = 0.0);
             n.output.bias.iter_mut().for_each(|b| *b = 0.0);
             n.output.bias[1] = canonical;

@@ -130,27 +130,72 @@ pub enum ActionSpace {
         /// `false` (files and runs before it): no cap.
         #[serde(default)]
         shaker_cap: bool,
+        /// With the cap: how far below the shaker it aims, rad (0: at the shaker, the
+        /// procedure's indicator; `guidance:DEG:shaker-M`, metadata `guidance-shaker-M`, M in
+        /// degrees, 0 < M ≤ [`MAX_SHAKER_CAP_MARGIN_DEG`]). A margin of the run-time assurance
+        /// monitor's own (2.5°, `control::rta`) or more keeps the policy's α below the α
+        /// protection's engagement, so that the monitor is a net and not the pilot. Files and
+        /// runs before it: 0.
+        #[serde(default)]
+        shaker_margin_rad: f64,
     },
+}
+
+/// The largest margin below the stick shaker a guidance space's pitch cap may aim at, deg (the
+/// 737's shaker is 12.5°: a cap at 7.5° α or above).
+pub const MAX_SHAKER_CAP_MARGIN_DEG: f64 = 5.0;
+
+/// `shaker` (margin 0) or `shaker-M` (0 < M ≤ [`MAX_SHAKER_CAP_MARGIN_DEG`], deg): the cap's
+/// margin below the shaker, rad.
+fn parse_cap(cap: &str) -> Option<f64> {
+    if cap == "shaker" {
+        return Some(0.0);
+    }
+    let m: f64 = cap.strip_prefix("shaker-")?.parse().ok()?;
+    (m > 0.0 && m <= MAX_SHAKER_CAP_MARGIN_DEG).then(|| m.to_radians())
+}
+
+/// An angle in degrees as a spec writes it: to 1e-6°, without trailing zeros (2.5, 3).
+fn round_deg(rad: f64) -> f64 {
+    (rad.to_degrees() * 1e6).round() / 1e6
 }
 
 /// An action-space spec that cannot be read.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "action space `{0}`: expected `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker]` (centre 0..15 deg)"
+    "action space `{0}`: expected `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker[-MARGIN_DEG]]` (centre 0..15 deg, margin 0..5 deg)"
 )]
 pub struct BadActionSpace(pub String);
 
 impl ActionSpace {
-    /// The metadata value's name.
-    pub fn name(self) -> &'static str {
+    /// The metadata value's name: `surfaces`, `guidance`, `guidance-shaker` or
+    /// `guidance-shaker-M` (the cap's margin M below the shaker, deg, as the spec writes it).
+    pub fn name(self) -> String {
         match self {
-            Self::Surfaces => "surfaces",
+            Self::Surfaces => "surfaces".into(),
             Self::Guidance {
                 shaker_cap: false, ..
-            } => "guidance",
+            } => "guidance".into(),
             Self::Guidance {
-                shaker_cap: true, ..
-            } => "guidance-shaker",
+                shaker_cap: true,
+                shaker_margin_rad: 0.0,
+                ..
+            } => "guidance-shaker".into(),
+            Self::Guidance {
+                shaker_margin_rad, ..
+            } => format!("guidance-shaker-{}", round_deg(shaker_margin_rad)),
+        }
+    }
+
+    /// The pitch cap's margin below the shaker, rad (`None`: no cap).
+    pub fn shaker_cap_margin_rad(self) -> Option<f64> {
+        match self {
+            Self::Guidance {
+                shaker_cap: true,
+                shaker_margin_rad,
+                ..
+            } => Some(shaker_margin_rad),
+            _ => None,
         }
     }
 
@@ -162,9 +207,9 @@ impl ActionSpace {
         }
     }
 
-    /// Parse `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker]` (centre 0..15°, the
-    /// constant-pitch law's range of interest; `:shaker`: the pitch reference capped at the
-    /// procedure's pitch-limit indicator).
+    /// Parse `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker[-MARGIN_DEG]]` (centre 0..15°,
+    /// the constant-pitch law's range of interest; `:shaker`: the pitch reference capped at the
+    /// procedure's pitch-limit indicator; `:shaker-M`: capped M° below the shaker, 0 < M ≤ 5).
     ///
     /// # Errors
     /// [`BadActionSpace`] naming the spec.
@@ -173,18 +218,22 @@ impl ActionSpace {
         match spec.split_once(':') {
             None if spec == "surfaces" => Ok(Self::Surfaces),
             Some(("guidance", rest)) => {
-                let (deg, shaker_cap) = match rest.split_once(':') {
-                    None => (rest, false),
-                    Some((deg, "shaker")) => (deg, true),
-                    Some(_) => return Err(bad()),
+                let (deg, cap) = match rest.split_once(':') {
+                    None => (rest, None),
+                    Some((deg, cap)) => (deg, Some(cap)),
                 };
                 let d: f64 = deg.parse().map_err(|_| bad())?;
                 if !(0.0..=15.0).contains(&d) {
                     return Err(bad());
                 }
+                let margin_rad = match cap {
+                    None => None,
+                    Some(cap) => Some(parse_cap(cap).ok_or_else(bad)?),
+                };
                 Ok(Self::Guidance {
                     pitch_centre_rad: d.to_radians(),
-                    shaker_cap,
+                    shaker_cap: margin_rad.is_some(),
+                    shaker_margin_rad: margin_rad.unwrap_or(0.0),
                 })
             }
             _ => Err(bad()),
@@ -236,6 +285,7 @@ impl ActionSpace {
         let guidance = Self::Guidance {
             pitch_centre_rad: centre_rad,
             shaker_cap: false,
+            shaker_margin_rad: 0.0,
         };
         if fits(Self::Surfaces) {
             Some(Self::Surfaces)
@@ -257,16 +307,23 @@ impl ActionSpace {
         pitch_low: f32,
         pitch_high: f32,
     ) -> Result<Self, String> {
+        let pitch_centre_rad = 0.5 * (f64::from(pitch_low) + f64::from(pitch_high));
+        let cap = |margin_rad: Option<f64>| Self::Guidance {
+            pitch_centre_rad,
+            shaker_cap: margin_rad.is_some(),
+            shaker_margin_rad: margin_rad.unwrap_or(0.0),
+        };
         match metadata.get(ACTION_SPACE_KEY).map(String::as_str) {
             None | Some("surfaces") => Ok(Self::Surfaces),
-            Some(name @ ("guidance" | "guidance-shaker")) => Ok(Self::Guidance {
-                pitch_centre_rad: 0.5 * (f64::from(pitch_low) + f64::from(pitch_high)),
-                shaker_cap: name == "guidance-shaker",
-            }),
-            Some(other) => Err(format!(
-                "metadata `{ACTION_SPACE_KEY}` is `{other}`; expected `surfaces`, `guidance` or \
-                 `guidance-shaker`"
-            )),
+            Some("guidance") => Ok(cap(None)),
+            Some(other) => match other.strip_prefix("guidance-").and_then(parse_cap) {
+                Some(margin_rad) => Ok(cap(Some(margin_rad))),
+                None => Err(format!(
+                    "metadata `{ACTION_SPACE_KEY}` is `{other}`; expected `surfaces`, `guidance`, \
+                     `guidance-shaker` or `guidance-shaker-MARGIN_DEG` (0 < margin <= \
+                     {MAX_SHAKER_CAP_MARGIN_DEG})"
+                )),
+            },
         }
     }
 }
@@ -428,6 +485,60 @@ mod tests {
     use super::*;
     use shearguard_core::sim::aircraft::Aircraft;
 
+    /// Action-space specs, their metadata names and the metadata read back: the cap and its
+    /// margin survive the round trip; bad margins are refused naming the spec or the key.
+    #[test]
+    fn action_space_specs_and_names_round_trip() {
+        use std::collections::BTreeMap;
+        let cases = [
+            ("surfaces", "surfaces", None),
+            ("guidance:6", "guidance", None),
+            ("guidance:6:shaker", "guidance-shaker", Some(0.0)),
+            ("guidance:6:shaker-2.5", "guidance-shaker-2.5", Some(2.5)),
+            ("guidance:6:shaker-3", "guidance-shaker-3", Some(3.0)),
+            ("guidance:6:shaker-5", "guidance-shaker-5", Some(5.0)),
+        ];
+        let (lo, hi) = (-4f32.to_radians(), 16f32.to_radians());
+        for (spec, name, margin_deg) in cases {
+            let space = ActionSpace::parse(spec).unwrap();
+            assert_eq!(space.name(), name, "{spec}");
+            let margin = space.shaker_cap_margin_rad().map(f64::to_degrees);
+            assert_eq!(
+                margin.map(|m| (m * 1e9).round() / 1e9),
+                margin_deg,
+                "{spec}"
+            );
+            let meta = BTreeMap::from([(ACTION_SPACE_KEY.to_string(), name.to_string())]);
+            let back = ActionSpace::of_metadata(&meta, lo, hi).unwrap();
+            assert_eq!(back.name(), name, "{spec}");
+            assert_eq!(
+                back.shaker_cap_margin_rad(),
+                space.shaker_cap_margin_rad(),
+                "{spec}"
+            );
+        }
+        for bad in [
+            "guidance:6:shaker-0",
+            "guidance:6:shaker-5.5",
+            "guidance:6:shaker--1",
+            "guidance:6:shaker-x",
+            "guidance:6:shakers",
+            "guidance:6:shaker-nan",
+        ] {
+            let e = ActionSpace::parse(bad).unwrap_err();
+            assert!(e.to_string().contains(bad), "{e}");
+        }
+        let meta = BTreeMap::from([(
+            ACTION_SPACE_KEY.to_string(),
+            "guidance-shaker-9".to_string(),
+        )]);
+        let e = ActionSpace::of_metadata(&meta, lo, hi).unwrap_err();
+        assert!(
+            e.contains(ACTION_SPACE_KEY) && e.contains("guidance-shaker-9"),
+            "{e}"
+        );
+    }
+
     #[test]
     fn layouts_parse_and_have_unique_names() {
         for l in ObsLayout::ALL {
@@ -508,6 +619,7 @@ mod tests {
         let far = ActionSpace::Guidance {
             pitch_centre_rad: 20f64.to_radians(),
             shaker_cap: false,
+            shaker_margin_rad: 0.0,
         };
         let (l, h) = far.bounds(p);
         assert_eq!(ActionSpace::of_bounds(&l, &h, p), None);

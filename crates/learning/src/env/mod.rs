@@ -106,7 +106,7 @@ pub enum SettingsError {
     )]
     GuidanceWithThrustRule {
         /// The action space (its name).
-        action_space: &'static str,
+        action_space: String,
     },
 }
 
@@ -1245,6 +1245,16 @@ mod tests {
         assert!(
             capped_over < 1.0,
             "capped: {capped_over:.2}° over the shaker"
+        );
+        // With a margin the same indicator aims lower, and the peak α comes down with it
+        // (measured: 0.61° over the shaker at the shaker, 1.04° under it 3° below); the peak
+        // is above the aim point by the pitch loop's lag behind a gust-driven α rise, which the
+        // cap on the reference cannot remove. The aircraft still survives.
+        let (margin, margin_over) = fly("guidance:15:shaker-3");
+        assert!(margin.success(), "{margin:?}");
+        assert!(
+            margin_over < capped_over - 1.2 && margin_over > -3.0,
+            "capped 3° below: {margin_over:.2}° over the shaker (at the shaker: {capped_over:.2}°)"
         );
     }
 

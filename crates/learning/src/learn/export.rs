@@ -88,10 +88,7 @@ pub fn metadata(
         .into(),
     );
     if cfg.env.action_space != obs::ActionSpace::Surfaces {
-        m.insert(
-            obs::ACTION_SPACE_KEY.into(),
-            cfg.env.action_space.name().into(),
-        );
+        m.insert(obs::ACTION_SPACE_KEY.into(), cfg.env.action_space.name());
     }
     m.insert(
         "train_config".into(),

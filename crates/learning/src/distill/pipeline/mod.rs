@@ -174,14 +174,10 @@ fn teacher_pitch_limit(t: &Teacher) -> Result<Option<PitchLimit>, PipelineError>
     };
     let meta = shearguard_guidance::format::onnx::read_metadata_file(file)
         .map_err(|e| PipelineError::Config(format!("teacher {}: {e}", file.display())))?;
-    Ok(matches!(
-        ActionSpace::of_metadata(&meta, 0.0, 0.0),
-        Ok(ActionSpace::Guidance {
-            shaker_cap: true,
-            ..
-        })
-    )
-    .then_some(PitchLimit::StickShaker))
+    Ok(ActionSpace::of_metadata(&meta, 0.0, 0.0)
+        .ok()
+        .and_then(ActionSpace::shaker_cap_margin_rad)
+        .map(|_| PitchLimit::StickShaker))
 }
 
 /// The teacher's name for titles (file stem of a policy, or the spec).

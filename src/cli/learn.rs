@@ -38,7 +38,8 @@ pub(crate) struct TrainArgs {
     /// itself). A `--warm-start` then plans the bound in that class (pitch references in the
     /// policy's range, through the same loops) and labels with its references.
     /// `guidance:PITCH_CENTRE_DEG:shaker` caps the pitch reference by the recovery procedure's
-    /// pitch-limit indicator at the stick shaker; `…:shaker-M` aims it M° below (0 < M ≤ 5).
+    /// pitch-limit indicator at the stick shaker; `…:shaker-M` aims it M° below (0 < M ≤ 5),
+    /// `…:shaker-M@LO-HI` with the margin faded in from LO to HI m of radio height.
     #[arg(long, default_value = "surfaces")]
     action_space: String,
     /// The manual reward's weights over the paper's Table 1, `NAME=W,...` (terms: alive, e_V,

@@ -13,7 +13,9 @@
 //!   ramp, by the recovery procedure's pitch-limit indicator ([`PitchLimit`]: the attitude that
 //!   puts α at the stick shaker on the current air path, with a 1 s lead on a rising α), as the
 //!   procedure's is: the policy chooses the attitude, but never beyond the shaker. With a
-//!   margin (`guidance:DEG:shaker-M`) the same indicator aims M° below the shaker.
+//!   margin (`guidance:DEG:shaker-M`) the same indicator aims M° below the shaker, with a
+//!   height schedule (`…:shaker-M@LO-HI`) M° above HI m of radio height, none below LO
+//!   ([`CapMargin`]).
 //!
 //! With a constant pitch output θ* this is exactly `toga-pitch:θ*` ([`super::scripted`]): the
 //! same ramp, the same pitch hold, wings level, the same yaw damper (tested in
@@ -23,7 +25,7 @@
 
 use super::laws::PITCH_RATE_LIMIT_RADPS;
 use super::procedure::{PitchLimit, ProcedureParams};
-use crate::format::obs::ActionSpace;
+use crate::format::obs::{ActionSpace, CapMargin};
 use shearguard_core::contract::loops::{self, LoopGains, PitchHold};
 use shearguard_core::contract::{EpisodeContext, Observation};
 use shearguard_core::sim::actuators::Controls;
@@ -36,8 +38,8 @@ pub struct GuidanceLoops {
     hold: PitchHold,
     pitch_ref_rad: Option<f64>,
     last_t_s: Option<f64>,
-    /// The shaker cap's indicator and its margin below the shaker, rad (`None`: no cap).
-    shaker_cap: Option<(PitchLimit, f64)>,
+    /// The shaker cap's indicator and its margin below the shaker (`None`: no cap).
+    shaker_cap: Option<(PitchLimit, CapMargin)>,
 }
 
 impl GuidanceLoops {
@@ -51,7 +53,7 @@ impl GuidanceLoops {
     pub fn for_space(space: ActionSpace) -> Self {
         Self {
             shaker_cap: space
-                .shaker_cap_margin_rad()
+                .shaker_cap_margin()
                 .map(|m| (PitchLimit::default(), m)),
             ..Self::default()
         }
@@ -88,11 +90,11 @@ impl GuidanceLoops {
         let last = *self.pitch_ref_rad.get_or_insert(o.pitch_rad);
         let step = PITCH_RATE_LIMIT_RADPS * dt;
         let mut pitch_ref = wanted.clamp(last - step, last + step);
-        if let Some((limit, margin_rad)) = self.shaker_cap.as_mut() {
+        if let Some((limit, margin)) = self.shaker_cap.as_mut() {
             // The procedure's own parameters (1 s lead, 0.3 s filter), aimed at the shaker less
-            // the space's margin (0: the shaker itself, as the procedure).
+            // the space's margin at this height (0: the shaker itself, as the procedure).
             let p = ProcedureParams {
-                shaker_margin_rad: *margin_rad,
+                shaker_margin_rad: margin.at_height_rad(o.height_m),
                 ..ProcedureParams::default()
             };
             let cap = limit.cap_rad(&p, o, dt, ctx.stick_shaker_alpha_rad);

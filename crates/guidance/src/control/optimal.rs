@@ -148,6 +148,18 @@ impl Controller for ScheduleFollower {
     }
 }
 
+/// The bound's score of a flight, m: its minimum height, less 1000 m and 50 m per second
+/// short of the end if it did not survive (`short_s`: the episode's duration less the time it
+/// ended). Every planner of the bound's class scores with it (here, and the teacher's in
+/// `learn::teacher`).
+pub fn violation_score_m(min_height_m: f64, survived: bool, short_s: f64) -> f64 {
+    if survived {
+        min_height_m
+    } else {
+        min_height_m - 1000.0 - 50.0 * short_s.max(0.0)
+    }
+}
+
 /// Fly a schedule and score it.
 fn score(
     scenario: &Scenario,
@@ -157,11 +169,11 @@ fn score(
 ) -> f64 {
     let mut c = ScheduleFollower::new(schedule.clone());
     let f = episode::fly(scenario, &mut c, warning, wind_seed);
-    let m = f.episode.metrics.min_height_m;
-    match f.episode.outcome {
-        Outcome::Running => m,
-        _ => m - 1000.0 - 50.0 * (scenario.duration_s - f.episode.end_time_s).max(0.0),
-    }
+    violation_score_m(
+        f.episode.metrics.min_height_m,
+        f.episode.outcome == Outcome::Running,
+        scenario.duration_s - f.episode.end_time_s,
+    )
 }
 
 /// Optimise the schedule for `scenario` with the turbulence seed `wind_seed`.

@@ -130,29 +130,89 @@ pub enum ActionSpace {
         /// `false` (files and runs before it): no cap.
         #[serde(default)]
         shaker_cap: bool,
-        /// With the cap: how far below the shaker it aims, rad (0: at the shaker, the
-        /// procedure's indicator; `guidance:DEG:shaker-M`, metadata `guidance-shaker-M`, M in
-        /// degrees, 0 < M ≤ [`MAX_SHAKER_CAP_MARGIN_DEG`]). A margin of the run-time assurance
-        /// monitor's own (2.5°, `control::rta`) or more keeps the policy's α below the α
-        /// protection's engagement, so that the monitor is a net and not the pilot. Files and
-        /// runs before it: 0.
+        /// With the cap: how far below the shaker it aims ([`CapMargin`]; zero: at the shaker,
+        /// the procedure's indicator; `guidance:DEG:shaker-M[@LO-HI]`, metadata
+        /// `guidance-shaker-M[@LO-HI]`). Files and runs before it: zero.
         #[serde(default)]
-        shaker_margin_rad: f64,
+        shaker_margin: CapMargin,
     },
 }
+
+/// How far below the stick shaker a guidance space's pitch cap aims: `margin_rad`, or with a
+/// height schedule (`fade_m = [LO, HI]`, radio height, m) none at or below LO, all of it at or
+/// above HI and linear between — near the ground the whole α down to the shaker is worth its
+/// height (the procedure's "follow the shaker"), high up the margin trades height, which there
+/// is to spare, for the room below the stall that a gust-driven α rise needs. A margin of the
+/// run-time assurance monitor's own (2.5°, `control::rta`) or more keeps the policy's α, but
+/// for the pitch loop's lag behind a gust, below the α protection's engagement.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct CapMargin {
+    /// The margin, rad (0 < M ≤ [`MAX_SHAKER_CAP_MARGIN_DEG`] in a spec).
+    pub margin_rad: f64,
+    /// The height schedule `[LO, HI]`, m (`None`: the margin at every height).
+    #[serde(default)]
+    pub fade_m: Option<[f64; 2]>,
+}
+
+impl CapMargin {
+    /// The margin at radio height `height_m`, rad.
+    pub fn at_height_rad(self, height_m: f64) -> f64 {
+        match self.fade_m {
+            None => self.margin_rad,
+            Some([lo, hi]) => self.margin_rad * ((height_m - lo) / (hi - lo)).clamp(0.0, 1.0),
+        }
+    }
+
+    /// The spec's and the metadata's suffix after `shaker` (`""`, `-M`, `-M@LO-HI`).
+    fn suffix(self) -> String {
+        if self.margin_rad == 0.0 {
+            return String::new();
+        }
+        let m = round_deg(self.margin_rad);
+        match self.fade_m {
+            None => format!("-{m}"),
+            Some([lo, hi]) => format!("-{m}@{lo}-{hi}"),
+        }
+    }
+}
+
+/// The largest radio height a cap margin's schedule may name, m.
+pub const MAX_CAP_FADE_HEIGHT_M: f64 = 3000.0;
 
 /// The largest margin below the stick shaker a guidance space's pitch cap may aim at, deg (the
 /// 737's shaker is 12.5°: a cap at 7.5° α or above).
 pub const MAX_SHAKER_CAP_MARGIN_DEG: f64 = 5.0;
 
-/// `shaker` (margin 0) or `shaker-M` (0 < M ≤ [`MAX_SHAKER_CAP_MARGIN_DEG`], deg): the cap's
-/// margin below the shaker, rad.
-fn parse_cap(cap: &str) -> Option<f64> {
+/// `shaker` (margin 0), `shaker-M` (0 < M ≤ [`MAX_SHAKER_CAP_MARGIN_DEG`], deg) or
+/// `shaker-M@LO-HI` (0 ≤ LO < HI ≤ [`MAX_CAP_FADE_HEIGHT_M`], m): the cap's margin.
+fn parse_cap(cap: &str) -> Option<CapMargin> {
     if cap == "shaker" {
-        return Some(0.0);
+        return Some(CapMargin::default());
     }
-    let m: f64 = cap.strip_prefix("shaker-")?.parse().ok()?;
-    (m > 0.0 && m <= MAX_SHAKER_CAP_MARGIN_DEG).then(|| m.to_radians())
+    let rest = cap.strip_prefix("shaker-")?;
+    let (m, fade) = match rest.split_once('@') {
+        None => (rest, None),
+        Some((m, fade)) => (m, Some(fade)),
+    };
+    let m: f64 = m.parse().ok()?;
+    if !(m > 0.0 && m <= MAX_SHAKER_CAP_MARGIN_DEG) {
+        return None;
+    }
+    let fade_m = match fade {
+        None => None,
+        Some(f) => {
+            let (lo, hi) = f.split_once('-')?;
+            let (lo, hi): (f64, f64) = (lo.parse().ok()?, hi.parse().ok()?);
+            if !(lo >= 0.0 && lo < hi && hi <= MAX_CAP_FADE_HEIGHT_M) {
+                return None;
+            }
+            Some([lo, hi])
+        }
+    };
+    Some(CapMargin {
+        margin_rad: m.to_radians(),
+        fade_m,
+    })
 }
 
 /// An angle in degrees as a spec writes it: to 1e-6°, without trailing zeros (2.5, 3).
@@ -163,7 +223,7 @@ fn round_deg(rad: f64) -> f64 {
 /// An action-space spec that cannot be read.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "action space `{0}`: expected `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker[-MARGIN_DEG]]` (centre 0..15 deg, margin 0..5 deg)"
+    "action space `{0}`: expected `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker[-MARGIN_DEG[@LO_M-HI_M]]]` (centre 0..15 deg, margin 0..5 deg, 0 <= LO < HI <= 3000 m)"
 )]
 pub struct BadActionSpace(pub String);
 
@@ -176,25 +236,20 @@ impl ActionSpace {
             Self::Guidance {
                 shaker_cap: false, ..
             } => "guidance".into(),
-            Self::Guidance {
-                shaker_cap: true,
-                shaker_margin_rad: 0.0,
-                ..
-            } => "guidance-shaker".into(),
-            Self::Guidance {
-                shaker_margin_rad, ..
-            } => format!("guidance-shaker-{}", round_deg(shaker_margin_rad)),
+            Self::Guidance { shaker_margin, .. } => {
+                format!("guidance-shaker{}", shaker_margin.suffix())
+            }
         }
     }
 
-    /// The pitch cap's margin below the shaker, rad (`None`: no cap).
-    pub fn shaker_cap_margin_rad(self) -> Option<f64> {
+    /// The pitch cap's margin below the shaker (`None`: no cap).
+    pub fn shaker_cap_margin(self) -> Option<CapMargin> {
         match self {
             Self::Guidance {
                 shaker_cap: true,
-                shaker_margin_rad,
+                shaker_margin,
                 ..
-            } => Some(shaker_margin_rad),
+            } => Some(shaker_margin),
             _ => None,
         }
     }
@@ -209,7 +264,8 @@ impl ActionSpace {
 
     /// Parse `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker[-MARGIN_DEG]]` (centre 0..15°,
     /// the constant-pitch law's range of interest; `:shaker`: the pitch reference capped at the
-    /// procedure's pitch-limit indicator; `:shaker-M`: capped M° below the shaker, 0 < M ≤ 5).
+    /// procedure's pitch-limit indicator; `:shaker-M`: capped M° below the shaker, 0 < M ≤ 5;
+    /// `:shaker-M@LO-HI`: the margin faded in from LO to HI m of radio height, [`CapMargin`]).
     ///
     /// # Errors
     /// [`BadActionSpace`] naming the spec.
@@ -226,14 +282,14 @@ impl ActionSpace {
                 if !(0.0..=15.0).contains(&d) {
                     return Err(bad());
                 }
-                let margin_rad = match cap {
+                let margin = match cap {
                     None => None,
                     Some(cap) => Some(parse_cap(cap).ok_or_else(bad)?),
                 };
                 Ok(Self::Guidance {
                     pitch_centre_rad: d.to_radians(),
-                    shaker_cap: margin_rad.is_some(),
-                    shaker_margin_rad: margin_rad.unwrap_or(0.0),
+                    shaker_cap: margin.is_some(),
+                    shaker_margin: margin.unwrap_or_default(),
                 })
             }
             _ => Err(bad()),
@@ -285,7 +341,7 @@ impl ActionSpace {
         let guidance = Self::Guidance {
             pitch_centre_rad: centre_rad,
             shaker_cap: false,
-            shaker_margin_rad: 0.0,
+            shaker_margin: CapMargin::default(),
         };
         if fits(Self::Surfaces) {
             Some(Self::Surfaces)
@@ -308,20 +364,20 @@ impl ActionSpace {
         pitch_high: f32,
     ) -> Result<Self, String> {
         let pitch_centre_rad = 0.5 * (f64::from(pitch_low) + f64::from(pitch_high));
-        let cap = |margin_rad: Option<f64>| Self::Guidance {
+        let cap = |margin: Option<CapMargin>| Self::Guidance {
             pitch_centre_rad,
-            shaker_cap: margin_rad.is_some(),
-            shaker_margin_rad: margin_rad.unwrap_or(0.0),
+            shaker_cap: margin.is_some(),
+            shaker_margin: margin.unwrap_or_default(),
         };
         match metadata.get(ACTION_SPACE_KEY).map(String::as_str) {
             None | Some("surfaces") => Ok(Self::Surfaces),
             Some("guidance") => Ok(cap(None)),
             Some(other) => match other.strip_prefix("guidance-").and_then(parse_cap) {
-                Some(margin_rad) => Ok(cap(Some(margin_rad))),
+                Some(margin) => Ok(cap(Some(margin))),
                 None => Err(format!(
                     "metadata `{ACTION_SPACE_KEY}` is `{other}`; expected `surfaces`, `guidance`, \
-                     `guidance-shaker` or `guidance-shaker-MARGIN_DEG` (0 < margin <= \
-                     {MAX_SHAKER_CAP_MARGIN_DEG})"
+                     `guidance-shaker` or `guidance-shaker-MARGIN_DEG[@LO_M-HI_M]` (0 < margin \
+                     <= {MAX_SHAKER_CAP_MARGIN_DEG}, 0 <= LO < HI <= {MAX_CAP_FADE_HEIGHT_M})"
                 )),
             },
         }
@@ -497,12 +553,22 @@ mod tests {
             ("guidance:6:shaker-2.5", "guidance-shaker-2.5", Some(2.5)),
             ("guidance:6:shaker-3", "guidance-shaker-3", Some(3.0)),
             ("guidance:6:shaker-5", "guidance-shaker-5", Some(5.0)),
+            (
+                "guidance:6:shaker-4@150-300",
+                "guidance-shaker-4@150-300",
+                Some(4.0),
+            ),
+            (
+                "guidance:6:shaker-4@0-1000",
+                "guidance-shaker-4@0-1000",
+                Some(4.0),
+            ),
         ];
         let (lo, hi) = (-4f32.to_radians(), 16f32.to_radians());
         for (spec, name, margin_deg) in cases {
             let space = ActionSpace::parse(spec).unwrap();
             assert_eq!(space.name(), name, "{spec}");
-            let margin = space.shaker_cap_margin_rad().map(f64::to_degrees);
+            let margin = space.shaker_cap_margin().map(|c| c.margin_rad.to_degrees());
             assert_eq!(
                 margin.map(|m| (m * 1e9).round() / 1e9),
                 margin_deg,
@@ -512,8 +578,8 @@ mod tests {
             let back = ActionSpace::of_metadata(&meta, lo, hi).unwrap();
             assert_eq!(back.name(), name, "{spec}");
             assert_eq!(
-                back.shaker_cap_margin_rad(),
-                space.shaker_cap_margin_rad(),
+                back.shaker_cap_margin(),
+                space.shaker_cap_margin(),
                 "{spec}"
             );
         }
@@ -524,6 +590,11 @@ mod tests {
             "guidance:6:shaker-x",
             "guidance:6:shakers",
             "guidance:6:shaker-nan",
+            "guidance:6:shaker-4@300-150",
+            "guidance:6:shaker-4@-10-100",
+            "guidance:6:shaker-4@100-5000",
+            "guidance:6:shaker-4@100",
+            "guidance:6:shaker@100-300",
         ] {
             let e = ActionSpace::parse(bad).unwrap_err();
             assert!(e.to_string().contains(bad), "{e}");
@@ -619,7 +690,7 @@ mod tests {
         let far = ActionSpace::Guidance {
             pitch_centre_rad: 20f64.to_radians(),
             shaker_cap: false,
-            shaker_margin_rad: 0.0,
+            shaker_margin: CapMargin::default(),
         };
         let (l, h) = far.bounds(p);
         assert_eq!(ActionSpace::of_bounds(&l, &h, p), None);

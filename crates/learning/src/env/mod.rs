@@ -1256,6 +1256,13 @@ mod tests {
             margin_over < capped_over - 1.2 && margin_over > -3.0,
             "capped 3° below: {margin_over:.2}° over the shaker (at the shaker: {capped_over:.2}°)"
         );
+        // The height schedule is wired to the radio height: faded in above the whole flight
+        // (2,000–3,000 m) it is the cap at the shaker, full from 100 m it is the flat margin on
+        // this encounter, which never comes below 100 m — the same flights to the bit.
+        let (high, high_over) = fly("guidance:15:shaker-3@2000-3000");
+        assert_eq!((high, high_over), (capped, capped_over));
+        let (low, low_over) = fly("guidance:15:shaker-3@0-100");
+        assert_eq!((low, low_over), (margin, margin_over));
     }
 
     #[test]

@@ -27,7 +27,9 @@ use crate::env::{Env, EnvConfig, EnvError};
 use shearguard_core::contract::{ControlInput, Controller, Observation};
 use shearguard_core::scenario::TrainingMixture;
 use shearguard_core::sim::actuators::Controls;
-use shearguard_guidance::control::optimal::{OptimalOptions, PitchSchedule, ScheduleFollower};
+use shearguard_guidance::control::optimal::{
+    self, OptimalOptions, PitchSchedule, ScheduleFollower,
+};
 use shearguard_guidance::format::obs::ActionSpace;
 use shearguard_guidance::optimize::{self, OptimizeOptions};
 
@@ -227,11 +229,8 @@ impl<'a> Teacher<'a> {
             t = t_next;
         }
         let charge = ALPHA_CHARGE_M_PER_DEG_S * over_deg_s;
-        if env.summary().success() {
-            min_h - charge
-        } else {
-            min_h - charge - 1000.0 - 50.0 * (end - t).max(0.0)
-        }
+        // The charge comes off the height first (the order the planner has always summed in).
+        optimal::violation_score_m(min_h - charge, env.summary().success(), end - t)
     }
 }
 

@@ -176,7 +176,7 @@ fn teacher_pitch_limit(t: &Teacher) -> Result<Option<PitchLimit>, PipelineError>
         .map_err(|e| PipelineError::Config(format!("teacher {}: {e}", file.display())))?;
     Ok(ActionSpace::of_metadata(&meta, 0.0, 0.0)
         .ok()
-        .and_then(ActionSpace::shaker_cap_margin_rad)
+        .and_then(ActionSpace::shaker_cap_margin)
         .map(|_| PitchLimit::StickShaker))
 }
 

@@ -72,10 +72,13 @@ def export_policy(
     metadata: dict[str, str] | None = None,
     action_space: str | None = None,
     profile: str = "paper",
+    thrust_authority: str | None = None,
 ) -> None:
     """Write a tanh-MLP actor (weights [n_out][n_in]) as a shearguard policy file; the action
-    space is `action_space` (`surfaces` | `guidance:DEG`) or the one the bounds are (refused if
-    none); bounds default to the space's under the 737 profile `profile`."""
+    space is `action_space` (`surfaces` | `guidance:DEG[:shaker[-M[@LO-HI]]]`) or the one the
+    bounds are (refused if none); bounds default to the space's under the 737 profile `profile`;
+    `thrust_authority` (`rule` | `policy`; a guidance file is `policy`) says who commands
+    thrust."""
 
 def policy_action_space(
     path: str,
@@ -129,7 +132,10 @@ class RustEnv:
     def action_bounds(self) -> tuple[list[float], list[float]]: ...
     @property
     def action_space(self) -> str:
-        """`surfaces` or `guidance`."""
+        """`surfaces`, `guidance`, `guidance-shaker` or `guidance-shaker-M[@LO-HI]`."""
+    @property
+    def thrust_authority(self) -> str:
+        """`rule` (the thrust rule overrides the throttle output) or `policy`."""
     @property
     def action_fields(self) -> list[tuple[str, str]]: ...
 
@@ -179,6 +185,9 @@ class RustVecEnv:
     def action_bounds(self) -> tuple[list[float], list[float]]: ...
     @property
     def action_space(self) -> str:
-        """`surfaces` or `guidance`."""
+        """`surfaces`, `guidance`, `guidance-shaker` or `guidance-shaker-M[@LO-HI]`."""
+    @property
+    def thrust_authority(self) -> str:
+        """`rule` (the thrust rule overrides the throttle output) or `policy`."""
     @property
     def action_fields(self) -> list[tuple[str, str]]: ...

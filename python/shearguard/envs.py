@@ -161,6 +161,9 @@ class ShearguardEnv(gym.Env):
         self.action_fields: list[tuple[str, str]] = self._env.action_fields
         #: ``surfaces`` or ``guidance`` (the policy file's ``action_space``).
         self.action_space_name: str = self._env.action_space
+        #: Who commands thrust in the warning: ``rule`` (the thrust rule overrides the throttle
+        #: output) or ``policy`` — what an exported file must declare (``export_sb3`` reads it).
+        self.thrust_authority: str = self._env.thrust_authority
         self.layout: str = self._env.layout
         self.observation_space = _observation_space(self.observation_fields)
         self.action_space = _action_space(self._env.action_bounds)

@@ -23,6 +23,12 @@ no known space's; ``action_space="guidance:DEG"`` names it. A guidance file carr
 trainer's metadata (``action_space = guidance``, ``action_order`` = its channels,
 ``thrust_authority = policy``), so ``shearguard evaluate --controllers onnx:FILE``, ``simulate``
 and the daemon fly its references through the guidance loops.
+
+Who commands thrust: ``thrust_authority="rule"`` (trained with the thrust rule on: the rule
+overrode the throttle output, so the output is not a command and the file refuses to fly bare,
+``--rta off``) or ``"policy"`` (the output was flown), as the environment's
+``thrust_authority`` says; ``export_sb3`` reads it from the model's environment. A surface file
+exported without it declares nothing (as files before the key).
 """
 
 from __future__ import annotations
@@ -42,7 +48,7 @@ def export_mlp(path: str, layout: str, hidden: Sequence[tuple[Any, Any]],
                output: tuple[Any, Any], *, obs_mean: Any = None, obs_var: Any = None,
                action_bounds: tuple[Any, Any] | None = None, output_space: str = "physical",
                metadata: dict[str, str] | None = None, action_space: str | None = None,
-               profile: str = "paper") -> None:
+               profile: str = "paper", thrust_authority: str | None = None) -> None:
     """Write the tanh MLP ``hidden`` → ``output`` as a policy file at ``path``.
 
     ``layout``: the observation layout it was trained on (``paper`` | ``instruments`` |
@@ -51,7 +57,8 @@ def export_mlp(path: str, layout: str, hidden: Sequence[tuple[Any, Any]],
     ``surfaces`` | ``guidance:DEG`` (default: the space ``action_bounds`` are; bounds of no known
     space are refused); ``output_space``: ``physical`` (SB3 on the environments' physical Box)
     or ``canonical`` ([-1, 1]); ``metadata``: provenance, at least ``algorithm``, ``scenarios``
-    and ``seed`` (the policy file requires them).
+    and ``seed`` (the policy file requires them); ``thrust_authority``: ``rule`` | ``policy``
+    (the training environment's ``thrust_authority``; a guidance file is ``policy``).
     """
     fields = dict(_rs.LAYOUTS)
     if layout not in fields:
@@ -85,11 +92,12 @@ def export_mlp(path: str, layout: str, hidden: Sequence[tuple[Any, Any]],
                       output=as_layer(output), obs_mean=mean.tolist(), obs_var=var.tolist(),
                       action_low=low, action_high=high, output_space=output_space,
                       metadata=dict(metadata or {}), action_space=action_space,
-                      profile=profile)
+                      profile=profile, thrust_authority=thrust_authority)
 
 
 def export_sb3(model: Any, path: str, layout: str, *, metadata: dict[str, str],
-               action_space: str | None = None, profile: str = "paper") -> None:
+               action_space: str | None = None, profile: str = "paper",
+               thrust_authority: str | None = None) -> None:
     """A Stable-Baselines3 ``PPO`` ``MlpPolicy`` actor (tanh hidden layers, no
     ``VecNormalize``) on a shearguard environment's physical action Box as a policy file: the
     file's action is SB3's ``predict(obs, deterministic=True)``.
@@ -97,7 +105,10 @@ def export_sb3(model: Any, path: str, layout: str, *, metadata: dict[str, str],
     The file's action space is the one the model's ``Box`` is (the surfaces', or a guidance
     space's: a model trained with ``action_space="guidance:DEG"`` exports as a guidance policy);
     a ``Box`` that is no known space's is refused. ``action_space`` names it instead
-    (``surfaces`` | ``guidance:DEG``), checked against the ``Box``."""
+    (``surfaces`` | ``guidance:DEG``), checked against the ``Box``. ``thrust_authority``
+    (``rule`` | ``policy``) defaults to the model's environment's (``model.get_env()``, a
+    shearguard environment's ``thrust_authority``), so a model trained with the thrust rule on
+    exports as a file whose thrust is the rule's."""
     import torch
     from gymnasium import spaces
 
@@ -117,8 +128,13 @@ def export_sb3(model: Any, path: str, layout: str, *, metadata: dict[str, str],
               for m in pol.mlp_extractor.policy_net if hasattr(m, "weight")]
     out = (pol.action_net.weight.detach().cpu().numpy(),
            pol.action_net.bias.detach().cpu().numpy())
+    if thrust_authority is None and model.get_env() is not None:
+        try:
+            thrust_authority = model.get_env().get_attr("thrust_authority")[0]
+        except AttributeError:
+            thrust_authority = None  # not a shearguard environment: the file declares nothing
     export_mlp(path, layout, hidden, out, action_bounds=(box.low, box.high), metadata=metadata,
-               action_space=action_space, profile=profile)
+               action_space=action_space, profile=profile, thrust_authority=thrust_authority)
 
 
 def policy_action_space(path: str) -> tuple[str, list[tuple[str, str]], list[float],

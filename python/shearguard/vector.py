@@ -46,6 +46,7 @@ class ShearguardVectorEnv(VectorEnv):
         self.observation_fields = self._env.obs_fields
         self.action_fields = self._env.action_fields
         self.action_space_name = self._env.action_space
+        self.thrust_authority = self._env.thrust_authority
         self.single_observation_space = _observation_space(self.observation_fields)
         self.single_action_space = _action_space(self._env.action_bounds)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)

@@ -26,8 +26,8 @@ def cli():
     if not b.is_file():
         pytest.fail(f"no release binary at {b}: run `cargo build --release` first")
 
-    def run(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([str(b), *args], cwd=ROOT, check=True, capture_output=True,
+    def run(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+        return subprocess.run([str(b), *args], cwd=ROOT, check=check, capture_output=True,
                               text=True)
 
     return run

@@ -4,6 +4,7 @@ ONNX Runtime actions agree with the network on recorded observations, and the CL
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import onnxruntime as ort
@@ -150,3 +151,38 @@ def test_bad_exports_name_the_argument(tmp_path):
     with pytest.raises(sg.ShearguardError, match="weight"):
         export_mlp(tmp_path / "a.onnx", "instruments", bad, out)
     assert not (tmp_path / "a.onnx").exists(), "nothing half-written"
+
+
+def test_the_file_says_who_commands_thrust(tmp_path, cli):
+    """A surface actor trained with the thrust rule on exports as `thrust_authority = rule`
+    (the environment says so), and such a file is refused bare (`--rta off`) naming the key;
+    `policy` flies bare; a value that is neither, or one the metadata contradicts, is refused
+    and nothing is written."""
+    on = sg.ShearguardEnv("ops")
+    off = sg.ShearguardEnv("paper")
+    assert (on.thrust_authority, off.thrust_authority) == ("rule", "policy")
+    assert sg.ShearguardEnv("paper", thrust_rule="on").thrust_authority == "rule"
+    assert sg.ShearguardVectorEnv(2, "ops").thrust_authority == "rule"
+    obs, _ = recorded_observations("shearguard/Ops-v0", 50)
+    hidden, out = actor(np.random.default_rng(6), obs.shape[1])
+    meta = {"algorithm": "test-mlp", "seed": "6", "scenarios": "ops-train"}
+    paths = {}
+    for who in ("rule", "policy"):
+        paths[who] = tmp_path / f"{who}.onnx"
+        export_mlp(paths[who], "operational", hidden, out, obs_mean=obs.mean(0),
+                   obs_var=obs.var(0), metadata=meta, thrust_authority=who)
+        shown = cli("policy", "show", str(paths[who])).stdout
+        assert re.search(rf"thrust_authority\s+{who}\b", shown), shown
+    p = cli("simulate", "--scenario", "approach-low-severe", "--warning", "detector",
+            "--controller", f"onnx-bare:{paths['rule']}", check=False)
+    assert p.returncode != 0 and "thrust_authority" in p.stderr, p.stderr
+    cli("simulate", "--scenario", "approach-low-severe", "--warning", "detector",
+        "--controller", f"onnx-bare:{paths['policy']}")
+    for kwargs, msg in [(dict(thrust_authority="sometimes"), "sometimes"),
+                        (dict(thrust_authority="rule",
+                              metadata={**meta, "thrust_authority": "policy"}), "disagree")]:
+        kw = {"metadata": meta, **kwargs}
+        with pytest.raises(sg.ShearguardError, match=msg):
+            export_mlp(tmp_path / "bad.onnx", "operational", hidden, out, obs_mean=obs.mean(0),
+                       obs_var=obs.var(0), **kw)
+        assert not (tmp_path / "bad.onnx").exists()

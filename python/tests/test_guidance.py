@@ -126,10 +126,12 @@ def test_the_vector_environment_steps_guidance_as_single_environments():
 
 
 @pytest.mark.parametrize("bad", ["guidance", "guidance:", "guidance:abc", "guidance:16",
-                                 "guidance:-1", "surface", "", "GUIDANCE:6", "guidance:6:1"])
+                                 "guidance:-1", "surface", "", "GUIDANCE:6", "guidance:6:1",
+                                 "guidance:6:shaker-0", "guidance:6:shaker-6",
+                                 "guidance:6:shaker-4@300-100"])
 def test_bad_action_space_values_are_refused_naming_the_option(bad):
     with pytest.raises(sg.ShearguardError, match=r"action_space.*expected `surfaces` or "
-                                                 r"`guidance:PITCH_CENTRE_DEG\[:shaker\]`"):
+                                                 r"`guidance:PITCH_CENTRE_DEG\[:shaker"):
         gym.make("shearguard/Paper-v0", action_space=bad)
     with pytest.raises(sg.ShearguardError, match="action_space"):
         gym.make_vec("shearguard/Ops-v0", num_envs=2, vectorization_mode="vector_entry_point",
@@ -275,3 +277,19 @@ def test_the_shaker_cap_is_a_guidance_space_of_its_own():
     assert free.unwrapped.action_space_name == "guidance"
     assert np.array_equal(capped.action_space.low, free.action_space.low)
     assert np.array_equal(capped.action_space.high, free.action_space.high)
+
+
+def test_a_cap_margin_and_its_height_schedule_are_named_and_exported(tmp_path):
+    """`guidance:DEG:shaker-M@LO-HI`: the environment and the exported file carry the margin and
+    its schedule in the space's name, which Rust reads back."""
+    spec, name = "guidance:6:shaker-4@150-450", "guidance-shaker-4@150-450"
+    env = gym.make("shearguard/Ops-v0", action_space=spec)
+    assert env.unwrapped.action_space_name == name
+    rng = np.random.default_rng(2)
+    n = len(env.unwrapped.observation_fields)
+    hidden = [(rng.normal(0, 0.1, (8, n)).astype(np.float32), np.zeros(8, np.float32))]
+    out = (rng.normal(0, 0.1, (4, 8)).astype(np.float32), np.zeros(4, np.float32))
+    path = tmp_path / "m.onnx"
+    export_mlp(path, env.unwrapped.layout, hidden, out, action_space=spec,
+               metadata={"algorithm": "x", "seed": "0", "scenarios": "ops-train"})
+    assert policy_action_space(path)[0] == name

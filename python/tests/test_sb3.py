@@ -1,7 +1,8 @@
 """Stable-Baselines3: its env checker passes, PPO trains a few thousand steps on Ops-v0, the
 exported file loads with its layout, and Rust, ONNX Runtime and SB3's deterministic actions
 agree on recorded observations; a model trained in the guidance space exports as a guidance
-policy, and a Box of no known space is refused."""
+policy, and a Box of no known space is refused; the file says who commands thrust, as the
+model's environment does."""
 
 from __future__ import annotations
 
@@ -53,6 +54,9 @@ def test_ppo_trains_exports_and_agrees(tmp_path):
     onnx = np.concatenate([sess.run(None, {name: x[None, :]})[0] for x in obs])
     np.testing.assert_allclose(rust, sb3, atol=5e-5)
     np.testing.assert_allclose(onnx, sb3, atol=5e-5)
+    # Trained with the thrust rule on (Ops-v0's default): the file says the rule commands thrust.
+    assert env.unwrapped.thrust_authority == "rule"
+    assert sess.get_modelmeta().custom_metadata_map["thrust_authority"] == "rule"
     # The layout is accepted where policies are flown.
     df = sg.simulate("approach-low-severe", f"onnx:{path}", warning="detector")
     assert len(df) > 100

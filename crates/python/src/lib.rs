@@ -18,7 +18,9 @@ use pyo3::prelude::*;
 use rayon::prelude::*;
 use shearguard_core::scenario::{self, TrainingMixture};
 use shearguard_core::sim::Outcome;
-use shearguard_guidance::control::rta::RtaMode;
+use shearguard_guidance::control::rta::{
+    RtaMode, THRUST_AUTHORITY_KEY, ThrustAuthority, thrust_authority_of,
+};
 use shearguard_guidance::episode::WarningMode;
 use shearguard_guidance::format::obs::{
     ACTION_FIELDS, ACTION_SPACE_KEY, ActionSpace, GUIDANCE_ACTION_FIELDS, ObsLayout,
@@ -57,6 +59,16 @@ fn err(context: &str, e: &dyn std::error::Error) -> PyErr {
 
 fn bad(msg: String) -> PyErr {
     ShearguardError::new_err(msg)
+}
+
+/// Who commands thrust in environments of `cfg`: the thrust rule, whenever it is on, overrides
+/// the throttle output in training (the trainer's exporter writes the same).
+fn thrust_authority(cfg: &EnvConfig) -> ThrustAuthority {
+    if cfg.thrust_rule {
+        ThrustAuthority::Rule
+    } else {
+        ThrustAuthority::Policy
+    }
 }
 
 /// What an environment is built from.
@@ -256,6 +268,7 @@ struct RustEnv {
     weights: [f64; N_FEATURES],
     layout: ObsLayout,
     space: ActionSpace,
+    thrust: ThrustAuthority,
     low: [f32; 4],
     high: [f32; 4],
     started: bool,
@@ -310,6 +323,7 @@ impl RustEnv {
             weights: s.weights,
             layout: s.cfg.layout,
             space: s.cfg.action_space,
+            thrust: thrust_authority(&s.cfg),
             low,
             high,
             started: false,
@@ -447,6 +461,13 @@ impl RustEnv {
         self.space.name()
     }
 
+    /// Who commands thrust in the warning (`rule`: the thrust rule overrides the throttle
+    /// output; `policy`: the output is flown) — the policy file's `thrust_authority`.
+    #[getter]
+    fn thrust_authority(&self) -> &'static str {
+        self.thrust.as_str()
+    }
+
     /// Action fields `[(name, unit)]` of the action space (the policy file's `action_layout`).
     #[getter]
     fn action_fields(&self) -> Vec<(String, String)> {
@@ -471,6 +492,7 @@ struct RustVecEnv {
     weights: [f64; N_FEATURES],
     layout: ObsLayout,
     space: ActionSpace,
+    thrust: ThrustAuthority,
     low: [f32; 4],
     high: [f32; 4],
     pool: rayon::ThreadPool,
@@ -533,6 +555,7 @@ impl RustVecEnv {
             weights: s.weights,
             layout: s.cfg.layout,
             space: s.cfg.action_space,
+            thrust: thrust_authority(&s.cfg),
             low,
             high,
             pool,
@@ -723,6 +746,13 @@ impl RustVecEnv {
     #[getter]
     fn action_space(&self) -> String {
         self.space.name()
+    }
+
+    /// Who commands thrust in the warning (`rule` | `policy`): the policy file's
+    /// `thrust_authority`.
+    #[getter]
+    fn thrust_authority(&self) -> &'static str {
+        self.thrust.as_str()
     }
 
     /// Action fields `[(name, unit)]` of the action space.
@@ -940,7 +970,7 @@ fn export_space(
 /// bounds are (`export_space`); a guidance file gets the trainer's metadata
 /// (`action_space = guidance`, its `action_order`, `thrust_authority = policy`).
 #[pyfunction]
-#[pyo3(signature = (path, *, layout, hidden, output, obs_mean, obs_var, action_low=None, action_high=None, output_space="physical", metadata=None, action_space=None, profile="paper"))]
+#[pyo3(signature = (path, *, layout, hidden, output, obs_mean, obs_var, action_low=None, action_high=None, output_space="physical", metadata=None, action_space=None, profile="paper", thrust_authority=None))]
 #[allow(clippy::too_many_arguments)]
 fn export_policy(
     path: &str,
@@ -955,6 +985,7 @@ fn export_policy(
     metadata: Option<std::collections::BTreeMap<String, String>>,
     action_space: Option<&str>,
     profile: &str,
+    thrust_authority: Option<&str>,
 ) -> PyResult<()> {
     let layout = ObsLayout::parse(layout).map_err(|e| err("layout", &e))?;
     if obs_mean.len() != layout.len() || obs_var.len() != layout.len() {
@@ -1032,20 +1063,46 @@ fn export_policy(
         "action_order".into(),
         space.fields().map(|f| f.name).join(","),
     );
-    if space != ActionSpace::Surfaces {
-        use shearguard_guidance::control::rta::{THRUST_AUTHORITY_KEY, ThrustAuthority};
-        // As the trainer's exporter writes a guidance file: its TOGA output is flown (trained
-        // with the thrust rule off), so the file flies bare too.
-        let policy = ThrustAuthority::Policy.as_str();
-        if let Some(v) = meta.get(THRUST_AUTHORITY_KEY)
-            && v != policy
-        {
+    // Who commands thrust: the argument, or the metadata's value (both: they must agree); a
+    // guidance file's TOGA output is flown (trained with the thrust rule off), so it is
+    // `policy` when neither says, and `rule` is refused for it.
+    let given = match (thrust_authority, meta.get(THRUST_AUTHORITY_KEY)) {
+        (Some(a), Some(m)) if a != m => {
             return Err(bad(format!(
-                "metadata `{THRUST_AUTHORITY_KEY}` = `{v}`: a guidance policy commands TOGA \
-                 itself (`{policy}`)"
+                "thrust_authority `{a}` and metadata `{THRUST_AUTHORITY_KEY}` = `{m}` disagree"
             )));
         }
-        meta.insert(THRUST_AUTHORITY_KEY.into(), policy.into());
+        (Some(a), _) => Some(a.to_string()),
+        (None, m) => m.cloned(),
+    };
+    let given = given
+        .map(|v| {
+            let m = std::collections::BTreeMap::from([(THRUST_AUTHORITY_KEY.to_string(), v)]);
+            thrust_authority_of(&m)
+                .map_err(|e| bad(format!("thrust_authority: {e}")))
+                .map(|a| a.expect("the key is set"))
+        })
+        .transpose()?;
+    let authority = match (space, given) {
+        (ActionSpace::Surfaces, a) => a,
+        (_, None | Some(ThrustAuthority::Policy)) => Some(ThrustAuthority::Policy),
+        (_, Some(ThrustAuthority::Rule)) => {
+            return Err(bad(format!(
+                "metadata `{THRUST_AUTHORITY_KEY}` = `rule`: a guidance policy commands TOGA \
+                 itself (`{}`)",
+                ThrustAuthority::Policy.as_str()
+            )));
+        }
+    };
+    match authority {
+        Some(a) => {
+            meta.insert(THRUST_AUTHORITY_KEY.into(), a.as_str().into());
+        }
+        None => {
+            meta.remove(THRUST_AUTHORITY_KEY);
+        }
+    }
+    if space != ActionSpace::Surfaces {
         meta.insert(ACTION_SPACE_KEY.into(), space.name());
     }
     let net = shearguard_guidance::format::policy::PolicyNet {

@@ -1,0 +1,108 @@
+#!/usr/bin/env python3
+"""Height lost after the warning against the optimal bound's, from one campaign's metrics.csv.
+
+Usage: bound-ratio.py METRICS.csv [--bound CONTROLLER] [--markdown]
+
+Per controller, over the cases that it and the bound (default `optimal`) both survive and in
+which both were warned: the mean height lost after the warning (`height_lost_after_warning_m`:
+the height at the warning less the lowest height from the warning on), the bound's mean over
+the same cases, and their ratio (the issue's "no more than 1.2 x the bound's height") with a
+95 % paired bootstrap interval (2,000 resamples of the cases, seed 1). Also each controller's
+survival count. Runs are paired by case_id.
+"""
+import csv
+import random
+import sys
+
+
+def lost(r):
+    v = r.get("height_lost_after_warning_m", "")
+    return float(v) if v not in ("", None) else None
+
+
+def ratio_table(rows, bound="optimal", resamples=2000, seed=1):
+    by, order = {}, []
+    for r in rows:
+        c = r["controller"]
+        if c not in by:
+            by[c] = {}
+            order.append(c)
+        by[c][r["case_id"]] = r
+    if bound not in by:
+        raise SystemExit(f"bound-ratio: `{bound}` is not in the campaign ({', '.join(order)})")
+    out = []
+    for c in order:
+        rs = by[c]
+        survived = sum(int(r["survived"]) for r in rs.values())
+        if c == bound:
+            out.append((c, survived, len(rs), None))
+            continue
+        pairs = []
+        for cid, r in rs.items():
+            q = by[bound].get(cid)
+            if q is None or r["survived"] != "1" or q["survived"] != "1":
+                continue
+            a, b = lost(r), lost(q)
+            if a is None or b is None:
+                continue
+            pairs.append((a, b))
+        if not pairs or sum(b for _, b in pairs) <= 0:
+            out.append((c, survived, len(rs), (len(pairs), None, None, None, None)))
+            continue
+        mean_c = sum(a for a, _ in pairs) / len(pairs)
+        mean_b = sum(b for _, b in pairs) / len(pairs)
+        rng = random.Random(seed)
+        boot = []
+        for _ in range(resamples):
+            s = [pairs[rng.randrange(len(pairs))] for _ in pairs]
+            den = sum(b for _, b in s)
+            if den > 0:
+                boot.append(sum(a for a, _ in s) / den)
+        boot.sort()
+        lo, hi = boot[int(0.025 * len(boot))], boot[int(0.975 * len(boot)) - 1]
+        out.append((c, survived, len(rs), (len(pairs), mean_c, mean_b, mean_c / mean_b, (lo, hi))))
+    return out
+
+
+def main(argv):
+    files, bound, markdown = [], "optimal", False
+    i = 1
+    while i < len(argv):
+        if argv[i] == "--bound":
+            bound = argv[i + 1]
+            i += 2
+            continue
+        if argv[i] == "--markdown":
+            markdown = True
+        else:
+            files.append(argv[i])
+        i += 1
+    if len(files) != 1:
+        sys.exit(__doc__)
+    with open(files[0], newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    head = ["controller", "survived", "n (both survive, warned)", "height lost (m)",
+            f"{bound}'s (m)", "ratio [95 % CI]"]
+    lines = [head]
+    for c, k, n, r in ratio_table(rows, bound):
+        if r is None:
+            lines.append([c, f"{k}/{n}", "—", "—", "—", "—"])
+        elif r[1] is None:
+            lines.append([c, f"{k}/{n}", str(r[0]), "–", "–", "–"])
+        else:
+            m, mb, q, (lo, hi) = r[1], r[2], r[3], r[4]
+            lines.append([c, f"{k}/{n}", str(r[0]), f"{m:.1f}", f"{mb:.1f}",
+                          f"{q:.2f} [{lo:.2f}, {hi:.2f}]"])
+    if markdown:
+        print("| " + " | ".join(head) + " |")
+        print("|" + "---|" * len(head))
+        for line in lines[1:]:
+            print("| " + " | ".join(line) + " |")
+    else:
+        w = [max(len(x[i]) for x in lines) for i in range(len(head))]
+        for line in lines:
+            print("  ".join(x.ljust(w[i]) for i, x in enumerate(line)))
+
+
+if __name__ == "__main__":
+    main(sys.argv)

@@ -69,17 +69,25 @@ pub struct DetectorConfig {
     /// … held for this long, s (0: the paper's, at once; default 2 s: the term is a
     /// difference of two noisy rates).
     pub energy_hold_s: f64,
-    /// 1-km mean F at or above this (plus `f_mean_noise_gain · σ`), for `f_mean_hold_s`,
-    /// triggers.
+    /// 1-km mean F at or above this (plus `f_mean_noise_gain · max(0, σ −
+    /// f_mean_noise_deadband)`), for `f_mean_hold_s`, triggers.
     pub f_mean_at_least: f64,
     /// How long the 1-km mean condition must hold, s (0: at once, the published alert).
     pub f_mean_hold_s: f64,
     /// Gust-adaptive part of the 1-km mean term's level (0: off, the fixed published level):
-    /// its level is `f_mean_at_least + f_mean_noise_gain · σ`, the same σ as the
-    /// instantaneous term's (`f_noise_gain`, over `f_noise_filter_s`). The *sensed* 1-km mean
-    /// includes the turbulence's along-track wind rate, whose 1-km average in severe
-    /// turbulence reaches the published level without any shear (docs/algorithms.md).
+    /// its level is `f_mean_at_least + f_mean_noise_gain · max(0, σ − f_mean_noise_deadband)`,
+    /// the same σ as the instantaneous term's (`f_noise_gain`, over `f_noise_filter_s`). The
+    /// *sensed* 1-km mean includes the turbulence's along-track wind rate, whose 1-km average
+    /// in severe turbulence reaches the published level without any shear
+    /// (docs/algorithms.md).
     pub f_mean_noise_gain: f64,
+    /// A dead band on σ for the 1-km mean term's gust-adaptive part, in σ's units (F): σ up
+    /// to this leaves the level at `f_mean_at_least`, above it the level rises by
+    /// `f_mean_noise_gain · (σ − f_mean_noise_deadband)`. σ is not zero in calm air (sensor
+    /// noise, and the burst's own fluctuation below its smoothed F), so without a dead band
+    /// the gain raises the level against a marginal calm-air hazard too. 0 (the default): no
+    /// dead band, the level as before the key existed.
+    pub f_mean_noise_deadband: f64,
     /// Instantaneous F at or above this, for `f_instant_hold_s`, triggers.
     pub f_instant_at_least: f64,
     /// How long the instantaneous condition must hold, s.
@@ -123,6 +131,7 @@ impl Default for DetectorConfig {
             f_mean_at_least: crate::wind::ffactor::F_WARNING_THRESHOLD,
             f_mean_hold_s: 0.0,
             f_mean_noise_gain: 0.0,
+            f_mean_noise_deadband: 0.0,
             f_instant_at_least: 0.08,
             f_instant_hold_s: 2.0,
             f_instant_filter_s: 0.0,
@@ -194,6 +203,7 @@ impl DetectorConfig {
             ("f_mean_at_least", self.f_mean_at_least),
             ("f_mean_hold_s", self.f_mean_hold_s),
             ("f_mean_noise_gain", self.f_mean_noise_gain),
+            ("f_mean_noise_deadband", self.f_mean_noise_deadband),
             ("f_instant_at_least", self.f_instant_at_least),
             ("f_instant_hold_s", self.f_instant_hold_s),
             ("f_instant_filter_s", self.f_instant_filter_s),
@@ -270,6 +280,15 @@ impl DetectorConfig {
             return bad(
                 "f_mean_noise_gain",
                 format!("{} must not be negative (0: off)", self.f_mean_noise_gain),
+            );
+        }
+        if self.f_mean_noise_deadband < 0.0 {
+            return bad(
+                "f_mean_noise_deadband",
+                format!(
+                    "{} must not be negative (0: no dead band)",
+                    self.f_mean_noise_deadband
+                ),
             );
         }
         if (self.f_noise_gain > 0.0 || self.f_mean_noise_gain > 0.0) && self.f_noise_filter_s <= 0.0
@@ -440,9 +459,21 @@ impl WarningState {
         c.f_instant_at_least + c.f_noise_gain * self.sigma()
     }
 
-    /// The 1-km mean term's level under `c`: `f_mean_at_least + f_mean_noise_gain · σ`.
+    /// The 1-km mean term's level under `c`: `f_mean_at_least + f_mean_noise_gain · max(0,
+    /// σ − f_mean_noise_deadband)`. With the dead band 0 this is `f_mean_at_least +
+    /// f_mean_noise_gain · σ` bit for bit (σ ≥ 0, and `σ − 0.0` is σ).
     fn mean_level_of(&self, c: &DetectorConfig) -> f64 {
-        c.f_mean_at_least + c.f_mean_noise_gain * self.sigma()
+        c.f_mean_at_least + c.f_mean_noise_gain * (self.sigma() - c.f_mean_noise_deadband).max(0.0)
+    }
+
+    /// σ, the running RMS of the negative F fluctuation about the smoothed F that both
+    /// gust-adaptive levels scale with (0 before any sample, and with both gains off; the
+    /// fixed warning: `None`). For diagnostics: what the dead band and the gains act on.
+    pub fn f_noise_sigma(&self) -> Option<f64> {
+        match self.source {
+            Warning::Fixed { .. } => None,
+            Warning::Detector(_) => Some(self.sigma()),
+        }
     }
 
     /// What fired the current (or last) warning.
@@ -1142,6 +1173,82 @@ mod tests {
         );
     }
 
+    /// The dead band against a hand computation. A gust train of ±a (0.5 s each way) with the
+    /// smoothed F's τ = 10 s and σ's τ = 10 s brings σ near a; with the 1-km mean's gain 0.5:
+    /// a dead band above σ leaves the level at the floor 0.105 exactly, one below it raises
+    /// the level by 0.5 · (σ − dead band), and dead band 0 is the level without the key, bit
+    /// for bit (`f_mean_at_least + f_mean_noise_gain · σ` from the same σ), with the same
+    /// warnings on the same stream.
+    #[test]
+    fn the_1km_mean_dead_band_holds_the_floor_below_it_and_adds_the_excess_above() {
+        let base = DetectorConfig {
+            f_instant_at_least: 0.9,
+            f_mean_noise_gain: 0.5,
+            f_noise_filter_s: 10.0,
+            ..DetectorConfig::fixed_levels()
+        };
+        let with_band = |db: f64| DetectorConfig {
+            f_mean_noise_deadband: db,
+            ..base
+        };
+        // σ after the train (band 0).
+        let mut w = WarningState::new(Warning::Detector(base));
+        assert_eq!(gust_train(&mut w, 0.0), None);
+        let sigma = w.f_noise_sigma().unwrap();
+        assert!((sigma - 0.25).abs() < 0.03, "σ {sigma}");
+        assert_eq!(w.f_mean_level(), Some(0.105 + 0.5 * sigma));
+        for (db, level) in [
+            // Below the band: the floor, exactly.
+            (sigma + 0.01, 0.105),
+            (1.0, 0.105),
+            // Above it: the floor plus the gain times the excess.
+            (0.1, 0.105 + 0.5 * (sigma - 0.1)),
+            (0.2, 0.105 + 0.5 * (sigma - 0.2)),
+        ] {
+            let mut w = WarningState::new(Warning::Detector(with_band(db)));
+            assert_eq!(gust_train(&mut w, 0.0), None);
+            // The band does not move σ itself.
+            assert_eq!(w.f_noise_sigma(), Some(sigma), "band {db}");
+            let got = w.f_mean_level().unwrap();
+            assert!((got - level).abs() < 1e-12, "band {db}: {got} vs {level}");
+        }
+        // A 1-km F of 0.15 in the same gusts: over a band above σ the floor warns at the first
+        // armed sample (60.1 s), as the fixed level does; over a band of 0.1 the level
+        // 0.105 + 0.5 · (σ − 0.1) ≈ 0.18 is not reached.
+        let mut w = WarningState::new(Warning::Detector(with_band(0.3)));
+        assert_eq!(
+            gust_train(&mut w, 0.15).map(|t| (t * 10.0).round()),
+            Some(601.0)
+        );
+        assert_eq!(w.trigger(), Some(Trigger::FFactorMean));
+        let mut w = WarningState::new(Warning::Detector(with_band(0.1)));
+        assert_eq!(gust_train(&mut w, 0.15), None);
+        // Band 0 is the level without the key: every sample of a stream that crosses it.
+        let f1 = |t: f64| 0.1 + 0.15 * (0.05 * t).sin();
+        let gust = |t: f64| 0.2 * (2.7 * t).sin() + 0.1 * (7.3 * t).cos();
+        let mut a = WarningState::new(Warning::Detector(base));
+        let mut b = WarningState::new(Warning::Detector(with_band(0.0)));
+        let mut warned = 0;
+        for k in 1..=3000 {
+            let t = 0.1 * f64::from(k);
+            let o = obs(t, 200.0, 0.0, gust(t), f1(t));
+            let (wa, wb) = (a.update(&o), b.update(&o));
+            assert_eq!(wa, wb, "t {t}");
+            warned += usize::from(wa.is_some());
+            let s = a.f_noise_sigma().unwrap();
+            assert_eq!(a.f_mean_level(), Some(0.105 + 0.5 * s), "t {t}");
+            assert_eq!(b.f_mean_level(), a.f_mean_level(), "t {t}");
+        }
+        assert!(
+            warned > 0,
+            "the stream must warn for the comparison to mean anything"
+        );
+        assert_eq!(
+            WarningState::new(Warning::Fixed { t_s: 1.0 }).f_noise_sigma(),
+            None
+        );
+    }
+
     #[test]
     fn a_bad_1km_mean_hold_or_gain_is_refused_naming_its_key() {
         let d = DetectorConfig::default();
@@ -1174,6 +1281,20 @@ mod tests {
                 },
                 "f_mean_noise_gain",
             ),
+            (
+                DetectorConfig {
+                    f_mean_noise_deadband: -0.01,
+                    ..d
+                },
+                "f_mean_noise_deadband",
+            ),
+            (
+                DetectorConfig {
+                    f_mean_noise_deadband: f64::NAN,
+                    ..d
+                },
+                "f_mean_noise_deadband",
+            ),
             // The mean term's gain alone needs σ's time constant too.
             (
                 DetectorConfig {
@@ -1189,14 +1310,30 @@ mod tests {
             assert_eq!(e.field, field, "{c:?}");
         }
         // Read from a [detector] table by name; the defaults are the published alert.
-        let c: DetectorConfig =
-            toml::from_str("f_mean_at_least = 0.12\nf_mean_hold_s = 1.5\nf_mean_noise_gain = 0.3")
-                .unwrap();
+        let c: DetectorConfig = toml::from_str(
+            "f_mean_at_least = 0.12\nf_mean_hold_s = 1.5\nf_mean_noise_gain = 0.3\nf_mean_noise_deadband = 0.04",
+        )
+        .unwrap();
         assert_eq!(
-            (c.f_mean_at_least, c.f_mean_hold_s, c.f_mean_noise_gain),
-            (0.12, 1.5, 0.3)
+            (
+                c.f_mean_at_least,
+                c.f_mean_hold_s,
+                c.f_mean_noise_gain,
+                c.f_mean_noise_deadband
+            ),
+            (0.12, 1.5, 0.3, 0.04)
         );
-        assert_eq!((d.f_mean_hold_s, d.f_mean_noise_gain), (0.0, 0.0));
+        assert_eq!(
+            (
+                d.f_mean_hold_s,
+                d.f_mean_noise_gain,
+                d.f_mean_noise_deadband
+            ),
+            (0.0, 0.0, 0.0)
+        );
+        // A dead band of 0 stated is the table without the key.
+        let zero: DetectorConfig = toml::from_str("f_mean_noise_deadband = 0.0").unwrap();
+        assert_eq!(zero, d);
         assert_eq!(d.f_mean_at_least, 0.105);
     }
 

@@ -385,6 +385,12 @@ impl Config {
         num("detector.f_mean_hold_s", d.f_mean_hold_s, 0.0, 30.0)?;
         num("detector.f_mean_noise_gain", d.f_mean_noise_gain, 0.0, 10.0)?;
         num(
+            "detector.f_mean_noise_deadband",
+            d.f_mean_noise_deadband,
+            0.0,
+            1.0,
+        )?;
+        num(
             "detector.f_instant_at_least",
             d.f_instant_at_least,
             0.01,

@@ -28,6 +28,14 @@ fn example_config_parses() {
     assert!(c.tlog.is_some());
     let d = DetectorConfig::default();
     assert!((c.detector.armed_below_m - d.armed_below_m).abs() < 1e-9);
+    // The 1-km mean's dead band is read by name (the example states the default, 0).
+    assert!(EXAMPLE.contains("\nf_mean_noise_deadband = 0.0\n"));
+    let banded = parse(&EXAMPLE.replace(
+        "\nf_mean_noise_deadband = 0.0\n",
+        "\nf_mean_noise_deadband = 0.03\n",
+    ))
+    .unwrap();
+    assert_eq!(banded.detector.f_mean_noise_deadband, 0.03);
     assert_eq!(
         DetectorConfig {
             armed_below_m: d.armed_below_m,
@@ -480,6 +488,16 @@ fn bad_configs_name_the_field() {
         (
             format!("{link}[detector]\nf_mean_noise_gain = nan\n"),
             "detector.f_mean_noise_gain",
+            "not finite",
+        ),
+        (
+            format!("{link}[detector]\nf_mean_noise_deadband = -0.01\n"),
+            "detector.f_mean_noise_deadband",
+            "outside",
+        ),
+        (
+            format!("{link}[detector]\nf_mean_noise_deadband = nan\n"),
+            "detector.f_mean_noise_deadband",
             "not finite",
         ),
         (

@@ -19,7 +19,8 @@ use shearguard_core::contract::detector::DetectorConfig;
 
 /// The nuisance margin: the three F terms' levels, gust-adaptive gains and holds
 /// × (1 − MARGIN) — the instantaneous, the smoothed and the 1-km mean F (the terms the search
-/// chooses; the energy-loss level is the paper's, not searched). Until the fifth grid
+/// chooses; the energy-loss level is the paper's, not searched), and the 1-km mean's σ dead
+/// band × (1 + MARGIN) (the wider band is the more sensitive setting). Until the fifth grid
 /// (`policies/ops/detector/grid-5.toml`) the 1-km mean was not searched and the margin left it
 /// at its level; `tune.csv` of the earlier grids was scored so.
 pub const MARGIN: f64 = 0.2;
@@ -36,6 +37,9 @@ pub fn with_margin(cfg: DetectorConfig) -> DetectorConfig {
         f_mean_at_least: cfg.f_mean_at_least * k,
         f_mean_hold_s: cfg.f_mean_hold_s * k,
         f_mean_noise_gain: cfg.f_mean_noise_gain * k,
+        // The dead band the other way: a wider band leaves more σ unanswered (the level
+        // nearer its floor), the more sensitive setting.
+        f_mean_noise_deadband: cfg.f_mean_noise_deadband * (1.0 + MARGIN),
         ..cfg
     }
 }
@@ -303,10 +307,15 @@ mod tests {
         let g = with_margin(DetectorConfig {
             f_mean_hold_s: 2.5,
             f_mean_noise_gain: 0.5,
+            f_mean_noise_deadband: 0.05,
             ..DetectorConfig::default()
         });
         assert!((g.f_mean_hold_s - 2.0).abs() < 1e-12);
         assert!((g.f_mean_noise_gain - 0.4).abs() < 1e-12);
+        // The dead band widened by the margin (a wider band is the more sensitive setting);
+        // 0 stays 0.
+        assert!((g.f_mean_noise_deadband - 0.06).abs() < 1e-12);
+        assert_eq!(m.f_mean_noise_deadband, 0.0);
         assert_eq!(m.energy_hold_s, DetectorConfig::default().energy_hold_s);
         assert_eq!(
             m.airspeed_rate_below_mps2,

@@ -174,3 +174,52 @@ fn the_sixth_pick_is_silent_where_the_defaults_1km_mean_warns_on_training_gusts(
         assert_eq!(alerts::alert_row(&f, pick).default, None, "{}", f.case_id);
     }
 }
+
+/// The 1-km mean's σ dead band (`f_mean_noise_deadband`) on recorded training flights (the
+/// W20 45 kt level-offs of seed 93004, where the defaults' 1-km mean warns): the sixth pick
+/// with the band stated as 0 is the pick without the key, with the same warnings (none); with
+/// a band wider than any σ of the flight the 1-km mean's level is its floor 0.105 again and
+/// the term warns, as the defaults' does.
+#[test]
+fn the_1km_mean_dead_band_at_0_changes_nothing_and_wide_open_is_the_floor() {
+    #[derive(serde::Deserialize)]
+    struct File {
+        detector: DetectorConfig,
+    }
+    let text =
+        std::fs::read_to_string(root().join("policies/ops/detector/search-6/chosen.toml")).unwrap();
+    let pick = toml::from_str::<File>(&text).unwrap().detector;
+    assert!(!text.contains("f_mean_noise_deadband"));
+    let stated = toml::from_str::<File>(&format!("{text}f_mean_noise_deadband = 0.0\n"))
+        .unwrap()
+        .detector;
+    assert_eq!(stated, pick);
+    let wide = DetectorConfig {
+        f_mean_noise_deadband: 1.0,
+        ..pick
+    };
+    wide.validate(0.1).unwrap();
+    let (suite, _) = scenario::load_suite("nuisance-train-seeds").unwrap();
+    let cases: Vec<_> = suite
+        .expand()
+        .into_iter()
+        .filter(|c| c.id.starts_with("ga-level_") && c.id.ends_with("_t45_s93004"))
+        .collect();
+    assert_eq!(cases.len(), 2);
+    for f in alerts::fly_passive_cases(&cases, 0).unwrap() {
+        assert_eq!(
+            alerts::alert_row(&f, stated),
+            alerts::alert_row(&f, pick),
+            "{}",
+            f.case_id
+        );
+        assert_eq!(alerts::alert_row(&f, pick).default, None, "{}", f.case_id);
+        let w = alerts::alert_row(&f, wide).default;
+        assert_eq!(
+            w.map(|a| a.trigger),
+            Some(Trigger::FFactorMean),
+            "{}",
+            f.case_id
+        );
+    }
+}

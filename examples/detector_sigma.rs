@@ -2,7 +2,7 @@
 //! gust-adaptive levels scale with — is on training flights: at the samples where the sensed
 //! 1-km mean F reaches its published level (0.105) while armed, on windshear-free flights and
 //! on hazardous draws. The data behind the 1-km mean's σ dead band
-//! (`f_mean_noise_deadband`, docs/algorithms.md#the-seventh-grid-a-dead-band-on-σ).
+//! (`f_mean_noise_deadband`, docs/algorithms.md#the-seventh-grid-a-dead-band-on-the-1-km-means-sigma).
 //!
 //! ```sh
 //! cargo run --release --example detector_sigma -- \
@@ -14,7 +14,8 @@
 //! peak true 1-km F, the hazard onset (true 1-km F first at 0.105), σ at the onset, and over
 //! the armed samples whose *sensed* 1-km F is at or above 0.105: their count, σ at the first,
 //! the least σ among them and the sensed 1-km F's peak. Training suites only: the detector's
-//! settings are never chosen on the frozen test suites.
+//! settings are never chosen on the frozen test suites. `--level L` counts the samples at or
+//! above L instead of 0.105 (e.g. 0.084, the search margin's floor).
 
 use anyhow::{Context, Result, bail};
 use shearguard::contract::detector::{DetectorConfig, Warning, WarningState};
@@ -24,8 +25,9 @@ use shearguard::scenario::{self, SuiteCase};
 use shearguard::wind::ffactor::F_WARNING_THRESHOLD;
 use std::path::PathBuf;
 
-/// σ on one flight under `cfg` (its σ time constant; both gains are what it states).
-fn row(kind: &str, case: &SuiteCase, f: &PassiveFlight, cfg: DetectorConfig) -> String {
+/// σ on one flight under `cfg` (its σ time constant; both gains are what it states), at the
+/// armed samples whose sensed 1-km F is at or above `level`.
+fn row(kind: &str, case: &SuiteCase, f: &PassiveFlight, cfg: DetectorConfig, level: f64) -> String {
     let cfg = DetectorConfig {
         armed_below_m: f.armed_below_m,
         ..cfg
@@ -45,7 +47,7 @@ fn row(kind: &str, case: &SuiteCase, f: &PassiveFlight, cfg: DetectorConfig) -> 
             } else {
                 peak.max(o.f_factor_1km)
             };
-            if o.f_factor_1km >= F_WARNING_THRESHOLD {
+            if o.f_factor_1km >= level {
                 over += 1;
                 first.get_or_insert(s);
                 least = least.min(s);
@@ -71,6 +73,7 @@ fn row(kind: &str, case: &SuiteCase, f: &PassiveFlight, cfg: DetectorConfig) -> 
 fn main() -> Result<()> {
     let (mut nuisance, mut hazard, mut draws, mut detector, mut out) =
         (Vec::new(), None, 300u64, None, None);
+    let mut level = F_WARNING_THRESHOLD;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut v = || args.next().with_context(|| format!("{a} needs a value"));
@@ -80,6 +83,7 @@ fn main() -> Result<()> {
             "--draws" => draws = v()?.parse().context("--draws")?,
             "--detector" => detector = Some(PathBuf::from(v()?)),
             "--out" => out = Some(PathBuf::from(v()?)),
+            "--level" => level = v()?.parse().context("--level")?,
             _ => bail!("unknown argument {a}"),
         }
     }
@@ -123,7 +127,7 @@ fn main() -> Result<()> {
     for (kind, cases) in &sets {
         let flights = alerts::fly_passive_cases(cases, 0).context("flying")?;
         for (c, f) in cases.iter().zip(&flights) {
-            csv += &row(kind, c, f, cfg);
+            csv += &row(kind, c, f, cfg, level);
         }
         eprintln!("{kind}: {} flights", flights.len());
     }

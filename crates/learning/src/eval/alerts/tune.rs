@@ -9,8 +9,8 @@
 //! gust-adaptive gains and holds lowered by [`MARGIN`]: a setting that is silent only at
 //! the edge of the training flights is not trusted on manoeuvres it has not seen); then the
 //! fewest nuisance warnings as set; among those, the fewest *hazard misses* (a hazardous draw — true 1-km F reaching 0.105 — with no warning
-//! by [`MAX_LATER_S`] after the hazard onset or after the paper's trigger, whichever is later;
-//! a warning after ground contact counts as none); then the earliest median lead; then the
+//! by [`MAX_LATER_S`] after the paper's trigger, or after the hazard onset where the paper's
+//! trigger is silent before ground contact; a warning after ground contact counts as none); then the earliest median lead; then the
 //! grid's order (the first listed values win a tie).
 
 use super::{AlertRow, MAX_LATER_S, PassiveFlight, alert_row, default_warning};

@@ -8,10 +8,16 @@ paired height lost after the warning (this controller minus the reference, over 
 survive, with a 95 % t interval; negative = loses less height); and, where the campaign has the
 column, the share of monitored escapes in which the monitor's alpha protection engaged.
 
-Height lost after the warning = warning height - minimum height after the warning: the column
-`height_lost_m` where the campaign writes it, else warning_height_m - min_height_m (the same
-whenever the minimum comes after the warning, as on every approach; a case without a warning is
-left out of the paired heights). Runs are paired by case_id.
+Height lost after the warning = warning height - minimum height after the warning: the
+campaign's column `height_lost_after_warning_m` (`eval::campaign::metrics`), else, for campaigns
+written before it, warning_height_m - min_height_m (the same only when the episode's minimum
+comes after the warning: on a take-off the minimum is the runway before lift-off, so that
+fallback counts the whole warning height for every controller and dilutes a paired difference;
+a case without a warning is left out of the paired heights). Until 2026-12-25 the script read a
+column name the campaigns never wrote and always took the fallback: its tables before then
+(`ablation.txt` files of val20-val23) are diluted on ops-train by its take-off draws (e.g. the
+law against the procedure on val23-ops-train: +16.7 m then, +22.0 m by the column; on the
+paper's trim-held draws they agree within 0.1 m). Runs are paired by case_id.
 """
 import csv
 import importlib.util
@@ -42,7 +48,7 @@ def t975(df):
 
 
 def height_lost(r):
-    v = r.get("height_lost_m", "")
+    v = r.get("height_lost_after_warning_m", "")
     if v not in ("", None):
         return float(v)
     if r["warning_height_m"] == "":

@@ -15,7 +15,7 @@ comes after the warning: on a take-off the minimum is the runway before lift-off
 fallback counts the whole warning height for every controller and dilutes a paired difference;
 a case without a warning is left out of the paired heights). Until 2026-12-25 the script read a
 column name the campaigns never wrote and always took the fallback: its tables before then
-(`ablation.txt` files of val20-val23) are diluted on ops-train by its take-off draws (e.g. the
+(`ablation.txt` files of val20-val22) are diluted on ops-train by its take-off draws (e.g. the
 law against the procedure on val23-ops-train: +16.7 m then, +22.0 m by the column; on the
 paper's trim-held draws they agree within 0.1 m). Runs are paired by case_id.
 """

@@ -229,7 +229,8 @@ pub struct BadActionSpace(pub String);
 
 impl ActionSpace {
     /// The metadata value's name: `surfaces`, `guidance`, `guidance-shaker` or
-    /// `guidance-shaker-M` (the cap's margin M below the shaker, deg, as the spec writes it).
+    /// `guidance-shaker-M[@LO-HI]` (the cap's margin M below the shaker, deg, and its height
+    /// schedule, m, as the spec writes them).
     pub fn name(self) -> String {
         match self {
             Self::Surfaces => "surfaces".into(),
@@ -262,8 +263,8 @@ impl ActionSpace {
         }
     }
 
-    /// Parse `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker[-MARGIN_DEG]]` (centre 0..15°,
-    /// the constant-pitch law's range of interest; `:shaker`: the pitch reference capped at the
+    /// Parse `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker[-MARGIN_DEG[@LO-HI]]]` (centre
+    /// 0..15°, the constant-pitch law's range of interest; `:shaker`: the pitch reference capped at the
     /// procedure's pitch-limit indicator; `:shaker-M`: capped M° below the shaker, 0 < M ≤ 5;
     /// `:shaker-M@LO-HI`: the margin faded in from LO to HI m of radio height, [`CapMargin`]).
     ///

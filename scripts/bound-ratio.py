@@ -11,8 +11,21 @@ the same cases, and their ratio (the issue's "no more than 1.2 x the bound's hei
 survival count. Runs are paired by case_id.
 """
 import csv
+import importlib.util
+import os
 import random
 import sys
+
+
+def _load(name, file):
+    spec = importlib.util.spec_from_file_location(
+        name, os.path.join(os.path.dirname(os.path.abspath(__file__)), file))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+_ablation = _load("learn_ablation", "learn-ablation.py")
 
 
 def lost(r):
@@ -21,13 +34,7 @@ def lost(r):
 
 
 def ratio_table(rows, bound="optimal", resamples=2000, seed=1):
-    by, order = {}, []
-    for r in rows:
-        c = r["controller"]
-        if c not in by:
-            by[c] = {}
-            order.append(c)
-        by[c][r["case_id"]] = r
+    by, order = _ablation.group(rows)
     if bound not in by:
         raise SystemExit(f"bound-ratio: `{bound}` is not in the campaign ({', '.join(order)})")
     out = []
@@ -37,15 +44,7 @@ def ratio_table(rows, bound="optimal", resamples=2000, seed=1):
         if c == bound:
             out.append((c, survived, len(rs), None))
             continue
-        pairs = []
-        for cid, r in rs.items():
-            q = by[bound].get(cid)
-            if q is None or r["survived"] != "1" or q["survived"] != "1":
-                continue
-            a, b = lost(r), lost(q)
-            if a is None or b is None:
-                continue
-            pairs.append((a, b))
+        pairs = _ablation.paired(by, c, bound, lost)
         if not pairs or sum(b for _, b in pairs) <= 0:
             out.append((c, survived, len(rs), (len(pairs), None, None, None, None)))
             continue

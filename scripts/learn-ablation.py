@@ -68,6 +68,32 @@ def alpha_engaged(r):
     return None
 
 
+def group(rows):
+    """Runs by controller, then by case_id, and the controllers in their first-seen order."""
+    by, order = {}, []
+    for r in rows:
+        c = r["controller"]
+        if c not in by:
+            by[c] = {}
+            order.append(c)
+        by[c][r["case_id"]] = r
+    return by, order
+
+
+def paired(by, c, ref, value):
+    """(value of c's run, value of ref's run) over the cases both survive where both values
+    are known (`value(row)` not None), paired by case_id."""
+    out = []
+    for cid, r in by[c].items():
+        q = by[ref].get(cid)
+        if q is None or r["survived"] != "1" or q["survived"] != "1":
+            continue
+        a, b = value(r), value(q)
+        if a is not None and b is not None:
+            out.append((a, b))
+    return out
+
+
 def main(argv):
     files, refs, markdown = [], [], False
     i = 1
@@ -87,14 +113,7 @@ def main(argv):
     for f in files:
         with open(f, newline="") as fh:
             rows.extend(csv.DictReader(fh))
-    by = {}
-    order = []
-    for r in rows:
-        c = r["controller"]
-        if c not in by:
-            by[c] = {}
-            order.append(c)
-        by[c][r["case_id"]] = r
+    by, order = group(rows)
     for ref in refs:
         if ref not in by:
             sys.exit(f"learn-ablation: reference `{ref}` is not in the campaign ({', '.join(order)})")
@@ -112,15 +131,7 @@ def main(argv):
             if ref == c:
                 line.append("—")
                 continue
-            d = []
-            for cid, r in rs.items():
-                q = by[ref].get(cid)
-                if q is None or r["survived"] != "1" or q["survived"] != "1":
-                    continue
-                a, b = height_lost(r), height_lost(q)
-                if a is None or b is None:
-                    continue
-                d.append(a - b)
+            d = [a - b for a, b in paired(by, c, ref, height_lost)]
             if len(d) >= 2:
                 m = statistics.fmean(d)
                 h = t975(len(d) - 1) * statistics.stdev(d) / math.sqrt(len(d))

@@ -1,33 +1,28 @@
 //! `scripts/compare.py` and `scripts/bound-ratio.py` against their hand-computed fixtures
 //! (`tests/compare/`, `tests/bound/`).
 
-#[test]
-fn compare_script_matches_its_hand_computed_fixture() {
+/// Run a fixture script (a path under the repository) with python3; it fails the test by its
+/// exit status.
+fn run_fixture(script: &str) {
     let root = env!("CARGO_MANIFEST_DIR");
     let out = std::process::Command::new("python3")
-        .arg(format!("{root}/tests/compare/test_compare.py"))
+        .arg(format!("{root}/{script}"))
         .output()
         .expect("python3 runs");
     assert!(
         out.status.success(),
-        "{}\n{}",
+        "{script}\n{}\n{}",
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
 }
 
-/// `scripts/bound-ratio.py` against its hand-computed fixture (`tests/bound/`).
+#[test]
+fn compare_script_matches_its_hand_computed_fixture() {
+    run_fixture("tests/compare/test_compare.py");
+}
+
 #[test]
 fn bound_ratio_script_matches_its_hand_computed_fixture() {
-    let root = env!("CARGO_MANIFEST_DIR");
-    let out = std::process::Command::new("python3")
-        .arg(format!("{root}/tests/bound/test_bound_ratio.py"))
-        .output()
-        .expect("python3 runs");
-    assert!(
-        out.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_fixture("tests/bound/test_bound_ratio.py");
 }

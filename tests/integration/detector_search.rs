@@ -138,24 +138,26 @@ fn training_turbulence_seeds_are_disjoint_from_the_check_suites() {
     }
 }
 
-/// The sixth search's pick (`policies/ops/detector/search-6/chosen.toml`) is a valid
-/// `[detector]` table with a gust-adaptive 1-km mean, and on the training gusts where the
-/// defaults' 1-km mean warns (W20 45 kt, seed 93004, the level-off) it is silent.
-#[test]
-fn the_sixth_pick_is_silent_where_the_defaults_1km_mean_warns_on_training_gusts() {
+/// The sixth search's pick as written (`policies/ops/detector/search-6/chosen.toml`): the
+/// file's text and its `[detector]` table.
+fn sixth_pick() -> (String, DetectorConfig) {
+    let text =
+        std::fs::read_to_string(root().join("policies/ops/detector/search-6/chosen.toml")).unwrap();
+    (text.clone(), detector_of(&text))
+}
+
+/// The `[detector]` table of a chosen.toml text.
+fn detector_of(text: &str) -> DetectorConfig {
     #[derive(serde::Deserialize)]
     struct File {
         detector: DetectorConfig,
     }
-    let text =
-        std::fs::read_to_string(root().join("policies/ops/detector/search-6/chosen.toml")).unwrap();
-    let pick = toml::from_str::<File>(&text).unwrap().detector;
-    pick.validate(0.1).unwrap();
-    assert!(pick.f_mean_noise_gain > 0.0);
-    assert_eq!(
-        pick.f_mean_at_least,
-        DetectorConfig::default().f_mean_at_least
-    );
+    toml::from_str::<File>(text).unwrap().detector
+}
+
+/// The training gusts where the defaults' 1-km mean warns: the two W20 45 kt level-offs of
+/// `nuisance-train-seeds`, seed 93004, flown passively.
+fn level_offs_in_45_kt() -> Vec<alerts::PassiveFlight> {
     let (suite, _) = scenario::load_suite("nuisance-train-seeds").unwrap();
     let cases: Vec<_> = suite
         .expand()
@@ -163,7 +165,22 @@ fn the_sixth_pick_is_silent_where_the_defaults_1km_mean_warns_on_training_gusts(
         .filter(|c| c.id.starts_with("ga-level_") && c.id.ends_with("_t45_s93004"))
         .collect();
     assert_eq!(cases.len(), 2);
-    for f in alerts::fly_passive_cases(&cases, 0).unwrap() {
+    alerts::fly_passive_cases(&cases, 0).unwrap()
+}
+
+/// The sixth search's pick (`policies/ops/detector/search-6/chosen.toml`) is a valid
+/// `[detector]` table with a gust-adaptive 1-km mean, and on the training gusts where the
+/// defaults' 1-km mean warns (W20 45 kt, seed 93004, the level-off) it is silent.
+#[test]
+fn the_sixth_pick_is_silent_where_the_defaults_1km_mean_warns_on_training_gusts() {
+    let (_, pick) = sixth_pick();
+    pick.validate(0.1).unwrap();
+    assert!(pick.f_mean_noise_gain > 0.0);
+    assert_eq!(
+        pick.f_mean_at_least,
+        DetectorConfig::default().f_mean_at_least
+    );
+    for f in level_offs_in_45_kt() {
         let d = alerts::alert_row(&f, DetectorConfig::default()).default;
         assert_eq!(
             d.map(|a| a.trigger),
@@ -182,31 +199,16 @@ fn the_sixth_pick_is_silent_where_the_defaults_1km_mean_warns_on_training_gusts(
 /// the term warns, as the defaults' does.
 #[test]
 fn the_1km_mean_dead_band_at_0_changes_nothing_and_wide_open_is_the_floor() {
-    #[derive(serde::Deserialize)]
-    struct File {
-        detector: DetectorConfig,
-    }
-    let text =
-        std::fs::read_to_string(root().join("policies/ops/detector/search-6/chosen.toml")).unwrap();
-    let pick = toml::from_str::<File>(&text).unwrap().detector;
+    let (text, pick) = sixth_pick();
     assert!(!text.contains("f_mean_noise_deadband"));
-    let stated = toml::from_str::<File>(&format!("{text}f_mean_noise_deadband = 0.0\n"))
-        .unwrap()
-        .detector;
+    let stated = detector_of(&format!("{text}f_mean_noise_deadband = 0.0\n"));
     assert_eq!(stated, pick);
     let wide = DetectorConfig {
         f_mean_noise_deadband: 1.0,
         ..pick
     };
     wide.validate(0.1).unwrap();
-    let (suite, _) = scenario::load_suite("nuisance-train-seeds").unwrap();
-    let cases: Vec<_> = suite
-        .expand()
-        .into_iter()
-        .filter(|c| c.id.starts_with("ga-level_") && c.id.ends_with("_t45_s93004"))
-        .collect();
-    assert_eq!(cases.len(), 2);
-    for f in alerts::fly_passive_cases(&cases, 0).unwrap() {
+    for f in level_offs_in_45_kt() {
         assert_eq!(
             alerts::alert_row(&f, stated),
             alerts::alert_row(&f, pick),

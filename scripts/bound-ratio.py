@@ -92,15 +92,7 @@ def main(argv):
             m, mb, q, (lo, hi) = r[1], r[2], r[3], r[4]
             lines.append([c, f"{k}/{n}", str(r[0]), f"{m:.1f}", f"{mb:.1f}",
                           f"{q:.2f} [{lo:.2f}, {hi:.2f}]"])
-    if markdown:
-        print("| " + " | ".join(head) + " |")
-        print("|" + "---|" * len(head))
-        for line in lines[1:]:
-            print("| " + " | ".join(line) + " |")
-    else:
-        w = [max(len(x[i]) for x in lines) for i in range(len(head))]
-        for line in lines:
-            print("  ".join(x.ljust(w[i]) for i, x in enumerate(line)))
+    _ablation.print_table(lines, markdown)
 
 
 if __name__ == "__main__":

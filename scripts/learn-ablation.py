@@ -142,6 +142,11 @@ def main(argv):
         eng = [e for e in eng if e is not None]
         line.append(f"{100 * sum(eng) / len(eng):.1f} % ({sum(eng)}/{len(eng)})" if eng else "–")
         out.append(line)
+    print_table(out, markdown)
+
+
+def print_table(out, markdown):
+    """Print rows `out` (the first the header) as a Markdown table or as aligned columns."""
     if markdown:
         print("| " + " | ".join(out[0]) + " |")
         print("|" + "---|" * len(out[0]))

@@ -18,9 +18,7 @@ use pyo3::prelude::*;
 use rayon::prelude::*;
 use shearguard_core::scenario::{self, TrainingMixture};
 use shearguard_core::sim::Outcome;
-use shearguard_guidance::control::rta::{
-    RtaMode, THRUST_AUTHORITY_KEY, ThrustAuthority, thrust_authority_of,
-};
+use shearguard_guidance::control::rta::{RtaMode, THRUST_AUTHORITY_KEY, ThrustAuthority};
 use shearguard_guidance::episode::WarningMode;
 use shearguard_guidance::format::obs::{
     ACTION_FIELDS, ACTION_SPACE_KEY, ActionSpace, GUIDANCE_ACTION_FIELDS, ObsLayout,
@@ -742,7 +740,8 @@ impl RustVecEnv {
         (self.low.to_vec(), self.high.to_vec())
     }
 
-    /// The action space's name (`surfaces` | `guidance` | `guidance-shaker` | `guidance-shaker-M`).
+    /// The action space's name (`surfaces` | `guidance` | `guidance-shaker` |
+    /// `guidance-shaker-M`).
     #[getter]
     fn action_space(&self) -> String {
         self.space.name()
@@ -1077,10 +1076,12 @@ fn export_policy(
     };
     let given = given
         .map(|v| {
-            let m = std::collections::BTreeMap::from([(THRUST_AUTHORITY_KEY.to_string(), v)]);
-            thrust_authority_of(&m)
-                .map_err(|e| bad(format!("thrust_authority: {e}")))
-                .map(|a| a.expect("the key is set"))
+            ThrustAuthority::parse(&v).ok_or_else(|| {
+                bad(format!(
+                    "thrust_authority: metadata `{THRUST_AUTHORITY_KEY}` is `{v}`; expected \
+                     `policy` or `rule`"
+                ))
+            })
         })
         .transpose()?;
     let authority = match (space, given) {
@@ -1094,13 +1095,8 @@ fn export_policy(
             )));
         }
     };
-    match authority {
-        Some(a) => {
-            meta.insert(THRUST_AUTHORITY_KEY.into(), a.as_str().into());
-        }
-        None => {
-            meta.remove(THRUST_AUTHORITY_KEY);
-        }
+    if let Some(a) = authority {
+        meta.insert(THRUST_AUTHORITY_KEY.into(), a.as_str().into());
     }
     if space != ActionSpace::Surfaces {
         meta.insert(ACTION_SPACE_KEY.into(), space.name());

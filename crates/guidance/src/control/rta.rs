@@ -102,6 +102,13 @@ impl ThrustAuthority {
             Self::Rule => "rule",
         }
     }
+
+    /// The authority a metadata value names (`policy` or `rule`), if any.
+    pub fn parse(value: &str) -> Option<Self> {
+        [Self::Policy, Self::Rule]
+            .into_iter()
+            .find(|a| a.as_str() == value)
+    }
 }
 
 /// The thrust authority a policy file's `metadata` declares: `Ok(None)` when the key is absent
@@ -112,13 +119,11 @@ impl ThrustAuthority {
 pub fn thrust_authority_of(
     metadata: &std::collections::BTreeMap<String, String>,
 ) -> Result<Option<ThrustAuthority>, String> {
-    match metadata.get(THRUST_AUTHORITY_KEY).map(String::as_str) {
+    match metadata.get(THRUST_AUTHORITY_KEY) {
         None => Ok(None),
-        Some("policy") => Ok(Some(ThrustAuthority::Policy)),
-        Some("rule") => Ok(Some(ThrustAuthority::Rule)),
-        Some(other) => Err(format!(
-            "metadata `{THRUST_AUTHORITY_KEY}` is `{other}`; expected `policy` or `rule`"
-        )),
+        Some(v) => ThrustAuthority::parse(v).map(Some).ok_or_else(|| {
+            format!("metadata `{THRUST_AUTHORITY_KEY}` is `{v}`; expected `policy` or `rule`")
+        }),
     }
 }
 

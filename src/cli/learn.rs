@@ -197,6 +197,21 @@ pub(crate) enum PolicyCommand {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Set the run-time assurance monitor's recovery function of a policy file (metadata
+    /// `rta_recovery`: what flies when the policy leaves its envelope; default the procedure)
+    /// and write the file atomically; the network and the other metadata are unchanged.
+    Recovery {
+        /// The policy file.
+        #[arg(long)]
+        policy: PathBuf,
+        /// The recovery function: procedure, toga-pitch:DEG[:RATE_DEGPS] or one of the expert
+        /// laws (alpha-hold, gamma, sgg, altitude, zhao-bryson) with its gains.
+        #[arg(long)]
+        recovery: String,
+        /// The policy file to write (may be `--policy` itself).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Write a seeded random policy (random normaliser and weights) with the real layouts, for
     /// tests of the file format.
     Random {
@@ -267,6 +282,30 @@ pub(crate) fn policy_cmd(c: PolicyCommand) -> Result<ExitCode> {
             seed,
             out,
         } => policy_envelope(&policy, from.as_deref(), episodes, seed, &out)?,
+        PolicyCommand::Recovery {
+            policy,
+            recovery,
+            out,
+        } => {
+            use shearguard::control::rta::RECOVERY_KEY;
+            let mut net = onnx::read_onnx(&policy)
+                .with_context(|| format!("reading {}", policy.display()))?;
+            let before = net
+                .metadata
+                .insert(RECOVERY_KEY.to_string(), recovery.clone());
+            shearguard::control::rta::recovery_of(&net.metadata)
+                .map_err(anyhow::Error::msg)
+                .with_context(|| format!("--recovery {recovery}"))?;
+            // The gains too: build it as the monitor will.
+            shearguard::control::build(&recovery)
+                .with_context(|| format!("--recovery {recovery}"))?;
+            onnx::write_onnx(&net, &out).with_context(|| format!("writing {}", out.display()))?;
+            print_lines(vec![format!(
+                "{}: recovery function `{recovery}` (was `{}`)",
+                out.display(),
+                before.as_deref().unwrap_or("procedure")
+            )])?;
+        }
         PolicyCommand::Random {
             layout,
             hidden,

@@ -528,6 +528,62 @@ fn a_file_whose_thrust_is_the_rules_is_refused_bare() {
     );
 }
 
+/// A policy file's declared recovery function (`rta_recovery`) is the monitor's, for campaigns
+/// (`onnx:PATH`) and the daemon (`monitored_policy`) alike; a controller that may not recover
+/// (a policy, a monitored spec, the random pilot) or bad gains are refused naming the file and
+/// the key; without the key the recovery is the procedure.
+#[test]
+fn a_file_declares_its_recovery_function() {
+    if !runtime_or_skip("a_file_declares_its_recovery_function") {
+        return;
+    }
+    use shearguard::control::{self, rta::RtaMode};
+    let dir = temp_dir("onnx-recovery");
+    let sc = util::scenario("approach-low-autopilot");
+    let profile = sc.aircraft.profile.clone();
+    let write = |name: &str, value: Option<&str>| {
+        let mut p = net(ObsLayout::Instruments, &[8], &profile.name, 22);
+        if let Some(v) = value {
+            p.metadata.insert("rta_recovery".into(), v.into());
+        }
+        let path = dir.join(name);
+        write_onnx(&p, &path).unwrap();
+        path
+    };
+    let toga = write("toga.onnx", Some("toga-pitch:6"));
+    let m = control::monitored_policy(&toga, &profile, RtaMode::On, 0.1).unwrap();
+    let alone = control::build("toga-pitch:6").unwrap();
+    assert_eq!(m.recovery_name(), alone.name());
+    assert!(control::build_for(&format!("onnx:{}", toga.display()), &sc).is_ok());
+    let legacy = write("legacy.onnx", None);
+    let m = control::monitored_policy(&legacy, &profile, RtaMode::On, 0.1).unwrap();
+    assert_eq!(m.recovery_name(), "procedure");
+    for (name, value) in [
+        ("policy.onnx", "onnx:x.onnx"),
+        ("monitored.onnx", "rta:procedure"),
+        ("pilot.onnx", "pilot:3"),
+        ("gains.onnx", "toga-pitch:40"),
+        ("law-gains.onnx", "alpha-hold:9"),
+    ] {
+        let p = write(name, Some(value));
+        for e in [
+            control::build(&format!("onnx:{}", p.display()))
+                .map(|_| ())
+                .unwrap_err()
+                .to_string(),
+            control::monitored_policy(&p, &profile, RtaMode::On, 0.1)
+                .map(|_| ())
+                .unwrap_err()
+                .to_string(),
+        ] {
+            assert!(
+                e.contains(name) && e.contains("rta_recovery") && e.contains(value),
+                "{value}: {e}"
+            );
+        }
+    }
+}
+
 #[test]
 fn a_guidance_file_flies_in_onnx_runtime_as_in_rust_and_refuses_a_wrong_range() {
     if !runtime_or_skip(

@@ -281,11 +281,46 @@ fn rta_for(
     if let Some(path) = inner_spec.strip_prefix(&format!("{BARE_ONNX}:")) {
         let path = std::path::Path::new(path);
         let net = crate::format::onnx::read_onnx(path).map_err(|e| onnx_error(spec, e))?;
-        rta = rta
-            .with_envelope(policy_envelope(spec, path)?)
-            .with_thrust_rule_height(rta::thrust_rule_height_of(&net.metadata));
+        rta = with_declared_recovery(
+            rta.with_envelope(policy_envelope(spec, path)?)
+                .with_thrust_rule_height(rta::thrust_rule_height_of(&net.metadata)),
+            spec,
+            path,
+            &net.metadata,
+        )?;
     }
     Ok(Box::new(rta))
+}
+
+/// `rta` with the recovery function the policy file at `path` declares
+/// ([`rta::RECOVERY_KEY`]; unchanged, the procedure, when the key is absent).
+///
+/// # Errors
+/// [`ControllerError::Args`] naming `spec`, the file and the key: a controller that may not
+/// recover ([`rta::RECOVERY_SPECS`]) or whose gains are bad.
+fn with_declared_recovery(
+    rta: rta::Rta,
+    spec: &str,
+    path: &std::path::Path,
+    metadata: &std::collections::BTreeMap<String, String>,
+) -> Result<rta::Rta, ControllerError> {
+    let bad = |reason: String| ControllerError::Args {
+        spec: spec.to_string(),
+        reason: format!("{}: {reason}", path.display()),
+    };
+    let Some(recovery) = rta::recovery_of(metadata).map_err(bad)? else {
+        return Ok(rta);
+    };
+    let c = build_checked(recovery, &|_, _| None, true).map_err(|e| {
+        bad(format!(
+            "metadata `{}` = `{recovery}`: {e}",
+            rta::RECOVERY_KEY
+        ))
+    })?;
+    // The constant-pitch script has no α limit of its own; the procedure and the laws cap
+    // their pitch reference at the shaker.
+    let limits_alpha = !recovery.starts_with("toga-pitch");
+    Ok(rta.with_recovery(c, limits_alpha))
 }
 
 /// The training envelope of the policy file at `path`: the one it declares
@@ -340,10 +375,11 @@ pub fn monitored_policy(
         .and_then(|p| p.check_period(control_period_s).map(|_| p))
         .map_err(|e| onnx_error(&spec, e))?;
     let net = crate::format::onnx::read_onnx(path).map_err(|e| onnx_error(&spec, e))?;
-    Ok(rta::Rta::new(Box::new(p), mode)
+    let rta = rta::Rta::new(Box::new(p), mode)
         .named(&spec)
         .with_envelope(policy_envelope(&spec, path)?)
-        .with_thrust_rule_height(rta::thrust_rule_height_of(&net.metadata)))
+        .with_thrust_rule_height(rta::thrust_rule_height_of(&net.metadata));
+    with_declared_recovery(rta, &spec, path, &net.metadata)
 }
 
 /// A policy file that cannot be used as the controller `spec`.

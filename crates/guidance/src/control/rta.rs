@@ -1,8 +1,10 @@
 //! Run-time assurance (the Simplex pattern of ASTM F3269): a monitor that bounds a complex
 //! function — any [`Controller`], in practice a learned policy — with a simple recovery function,
-//! the FAA/Boeing recovery procedure ([`RecoveryProcedure`]), which runs alongside at every step so
-//! that its state (pitch schedule, α-rate filter, pitch-loop integrator) is warm when it takes
-//! over. Pure: no I/O.
+//! by default the FAA/Boeing recovery procedure ([`RecoveryProcedure`]); a policy file may name
+//! another fixed law as its recovery function in its metadata ([`RECOVERY_KEY`], one of
+//! [`RECOVERY_SPECS`]), which belongs to its assurance case as its envelope does. The recovery
+//! function runs alongside at every step so that its state (pitch schedule, α-rate filter,
+//! pitch-loop integrator) is warm when it takes over. Pure: no I/O.
 //!
 //! From the windshear warning on, at every control step, in this order:
 //!
@@ -12,8 +14,9 @@
 //!    inside the envelope shrunk by `return_margin_fraction` of each range's width on every
 //!    side, continuously for `return_dwell_s`: a hysteresis in value and in time, so that an
 //!    input at the edge does not chatter.
-//! 2. **α protection** (an α limiter on the elevator of the policy; under the recovery
-//!    function, whose own pitch limit aims at the shaker, only the stall warning). The α over the next second is predicted as
+//! 2. **α protection** (an α limiter on the elevator of the policy; under a recovery
+//!    function whose own pitch limit aims at the shaker — the procedure, the laws — only the
+//!    stall warning; under the constant-pitch script, which has none, as for the policy). The α over the next second is predicted as
 //!    `α̂ = α + T·max(α̇_f, 0)`, `T = horizon_s` = 1 s, `α̇_f` the α rate through a first-order
 //!    filter of τ = 0.1 s (`alpha_rate_filter_s`; the 0.3 s of the procedure's pitch-limit
 //!    indicator engages too late against a full nose-up elevator: measured 13.8° instead of
@@ -124,6 +127,43 @@ pub fn thrust_authority_of(
         Some(v) => ThrustAuthority::parse(v).map(Some).ok_or_else(|| {
             format!("metadata `{THRUST_AUTHORITY_KEY}` is `{v}`; expected `policy` or `rule`")
         }),
+    }
+}
+
+/// The metadata key naming the monitor's recovery function for a policy file: a controller spec
+/// of [`RECOVERY_SPECS`] (`procedure`, the default when the key is absent, or one of the expert
+/// laws, e.g. `toga-pitch:6`). The recovery function belongs to the policy's assurance case as
+/// its envelope does: it is what flies when the policy leaves the states it was trained on.
+pub const RECOVERY_KEY: &str = "rta_recovery";
+
+/// The controllers a recovery function may be: fixed, simple laws without learned parts or
+/// randomness (the Simplex pattern's "simple, verified" side).
+pub const RECOVERY_SPECS: &str = "procedure, toga-pitch:DEG[:RATE_DEGPS], alpha-hold:MARGIN_DEG, gamma:GAMMA_REF_DEG:C, sgg:K, altitude:DH_M[:K_PER_S], zhao-bryson:VS_MPS[:VMIN_RATIO]";
+
+/// The recovery spec a policy file's `metadata` declares ([`RECOVERY_KEY`]): `Ok(None)` when
+/// absent (the procedure).
+///
+/// # Errors
+/// A spec whose controller is not one of [`RECOVERY_SPECS`], as a sentence naming the key.
+pub fn recovery_of(
+    metadata: &std::collections::BTreeMap<String, String>,
+) -> Result<Option<&str>, String> {
+    match metadata.get(RECOVERY_KEY) {
+        None => Ok(None),
+        Some(v) => {
+            let name = v.split(':').next().unwrap_or("");
+            let allowed = RECOVERY_SPECS
+                .split(", ")
+                .map(|s| s.split(':').next().unwrap_or(""))
+                .any(|n| n == name);
+            if allowed {
+                Ok(Some(v.as_str()))
+            } else {
+                Err(format!(
+                    "metadata `{RECOVERY_KEY}` is `{v}`; expected one of {RECOVERY_SPECS}"
+                ))
+            }
+        }
     }
 }
 
@@ -659,10 +699,14 @@ pub struct RtaStep {
     pub thrust_raised: bool,
 }
 
-/// A controller bounded by the recovery procedure.
+/// A controller bounded by a recovery function (the procedure unless
+/// [`with_recovery`](Rta::with_recovery)).
 pub struct Rta {
     inner: Box<dyn Controller>,
-    recovery: RecoveryProcedure,
+    recovery: Box<dyn Controller>,
+    /// The recovery function limits its own α at the stick shaker (the procedure's pitch-limit
+    /// indicator, the laws' α cap): under it the α limiter acts only on a stall warning.
+    recovery_limits_alpha: bool,
     envelope: Option<Envelope>,
     /// Settings.
     pub params: RtaParams,
@@ -696,6 +740,7 @@ impl std::fmt::Debug for Rta {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Rta")
             .field("inner", &self.inner.name())
+            .field("recovery", &self.recovery.name())
             .field("mode", &self.mode)
             .field("envelope", &self.envelope)
             .field("stats", &self.stats)
@@ -709,7 +754,8 @@ impl Rta {
     pub fn new(inner: Box<dyn Controller>, mode: RtaMode) -> Self {
         Self {
             inner,
-            recovery: RecoveryProcedure::default(),
+            recovery: Box::new(RecoveryProcedure::default()),
+            recovery_limits_alpha: true,
             params: RtaParams::default(),
             envelope: None,
             mode,
@@ -739,6 +785,20 @@ impl Rta {
     pub fn with_thrust_rule_height(mut self, height_m: f64) -> Self {
         self.params.thrust_rule_height_m = height_m;
         self
+    }
+
+    /// Hand over to `recovery` (named `spec`) instead of the procedure. `limits_alpha`: it
+    /// limits its own α at the stick shaker (the laws do; the constant-pitch script does not,
+    /// and under it the α limiter then acts as for the policy).
+    pub fn with_recovery(mut self, recovery: Box<dyn Controller>, limits_alpha: bool) -> Self {
+        self.recovery = recovery;
+        self.recovery_limits_alpha = limits_alpha;
+        self
+    }
+
+    /// The recovery function's name.
+    pub fn recovery_name(&self) -> String {
+        self.recovery.name()
     }
 
     /// Check the observation against `envelope`.
@@ -785,7 +845,8 @@ impl Rta {
         let reference = shaker - p.alpha_margin_rad;
         let predicted = self.predicted_alpha_rad().unwrap_or(o.alpha_rad);
         let warn = o.alpha_rad >= shaker;
-        let trigger = warn || (!self.under_recovery && predicted >= reference);
+        let own_limit = self.under_recovery && self.recovery_limits_alpha;
+        let trigger = warn || (!own_limit && predicted >= reference);
         let h = &mut self.alpha_hold;
         if trigger && !h.engaged {
             h.engaged = true;
@@ -1142,6 +1203,89 @@ mod tests {
             }
         }
         assert!(low_rows > 0, "the idle-thrust flight goes below 1,000 ft");
+    }
+
+    #[test]
+    fn a_declared_recovery_function_flies_after_the_handover() {
+        // Hold the trim while inside; out of the envelope (height below 400 m) the recovery
+        // function, here TOGA + 6° pitch, must be in command, bit for bit as flown alone (α far
+        // below the limiter's reference, so it does not act).
+        let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
+        let layout = ObsLayout::Instruments;
+        let ctx = crate::episode::context(&sc, 0);
+        let base = base_obs(&sc);
+        let mut x = vec![0.0f32; layout.len()];
+        layout.write(&base, ctx.initial_heading_rad, &mut x);
+        let hi = layout
+            .fields()
+            .iter()
+            .position(|f| f.name == "height_m")
+            .unwrap();
+        let mut low: Vec<f64> = x.iter().map(|v| f64::from(*v) - 10.0).collect();
+        let high: Vec<f64> = x.iter().map(|v| f64::from(*v) + 10.0).collect();
+        low[hi] = 400.0;
+        let env = Envelope::new(layout, low, high, "test").unwrap();
+        let script = || Script::parse("toga-pitch:6").unwrap();
+        let mut rta = Rta::new(Box::new(ScriptedController::new(Script::Hold)), RtaMode::On)
+            .with_envelope(env)
+            .with_recovery(Box::new(ScriptedController::new(script())), false);
+        let mut alone = ScriptedController::new(script());
+        assert_eq!(rta.recovery_name(), alone.name());
+        rta.reset(&ctx);
+        alone.reset(&ctx);
+        for k in 0..30 {
+            let mut o = base;
+            o.t_s = 10.0 + 0.1 * f64::from(k);
+            o.height_m = if k < 5 { 500.0 } else { 390.0 };
+            let i = ControlInput {
+                obs: o,
+                warning_since_s: Some(10.0),
+            };
+            let got = rta.command(&i);
+            let want = alone.command(&i);
+            if k >= 5 {
+                assert!(rta.last_step().under_recovery, "step {k}");
+                assert!(!rta.last_step().alpha_limited, "step {k}");
+                assert_eq!(got, want, "step {k}");
+            } else {
+                assert!(!rta.last_step().under_recovery, "step {k}");
+            }
+        }
+        assert_eq!(rta.stats().handovers, 1);
+        // The script has no α limit of its own: under it the limiter engages at the
+        // reference (shaker − margin), not only at the shaker.
+        let mut o = base;
+        o.t_s = 13.1;
+        o.height_m = 390.0;
+        o.alpha_rad = ctx.stick_shaker_alpha_rad - ALPHA_MARGIN_DEG.to_radians() + 0.01;
+        rta.command(&ControlInput {
+            obs: o,
+            warning_since_s: Some(10.0),
+        });
+        assert!(rta.last_step().alpha_engaged);
+    }
+
+    #[test]
+    fn only_fixed_laws_may_recover() {
+        let md =
+            |v: &str| std::collections::BTreeMap::from([(RECOVERY_KEY.to_string(), v.to_string())]);
+        assert_eq!(recovery_of(&Default::default()), Ok(None));
+        assert_eq!(recovery_of(&md("toga-pitch:6")), Ok(Some("toga-pitch:6")));
+        assert_eq!(recovery_of(&md("procedure")), Ok(Some("procedure")));
+        for bad in [
+            "onnx:x.onnx",
+            "onnx-bare:x.onnx",
+            "rta:procedure",
+            "pilot",
+            "sop:x",
+            "",
+        ] {
+            let e = recovery_of(&md(bad)).unwrap_err();
+            assert!(
+                e.contains(RECOVERY_KEY) && e.contains("expected"),
+                "{bad}: {e}"
+            );
+        }
     }
 
     #[test]

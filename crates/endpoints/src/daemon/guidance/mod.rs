@@ -105,9 +105,10 @@ pub const RTA_TEXT_MIN_GAP_S: f64 = 5.0;
 /// The run-time assurance monitor's notices, each one STATUSTEXT of at most 50 bytes (one
 /// message, `id` 0: whole on a MAVLink 1 link and a one-line HUD).
 pub mod rta_notice {
-    /// Control passed to the procedure: `what` (an input's name) left the training envelope.
+    /// Control passed to the recovery function (the procedure unless the policy file names
+    /// another, `rta_recovery`): `what` (an input's name) left the training envelope.
     pub fn handed_over(what: &str) -> String {
-        format!("RTA: PROCEDURE: {what} OUT OF ENVELOPE")
+        format!("RTA: RECOVERY: {what} OUT OF ENVELOPE")
     }
     /// Back to the policy.
     pub const HANDED_BACK: &str = "RTA: POLICY BACK IN COMMAND (IN ENVELOPE)";

@@ -40,6 +40,9 @@ train guidance-ops --algo mr-ppo --suite scenarios/suites/ops-train-paper.toml -
     --layout operational --critic privileged --seed 1 --steps 2000000 \
     --zero-shot scenarios/ops/approach-ring.toml --thrust-rule off --action-space guidance:6:shaker \
     --speed-floor 1.0 --threads 1
+# Its run-time assurance recovery function: TOGA + 6° pitch, chosen over the procedure on ops-train
+# validation draws (policies/ops/campaigns/val24-recovery-ops-train, policies/ops/LEARNING-20.md).
+"$B" policy recovery --policy "$O/guidance-ops.onnx" --recovery toga-pitch:6 --out "$O/guidance-ops.onnx"
 echo "== comparing the networks with the shipped files"
 .venv/bin/python - "$O" <<'PY'
 import sys, onnx

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Height lost after the warning against the optimal bound's, from one campaign's metrics.csv.
 
-Usage: bound-ratio.py METRICS.csv [--bound CONTROLLER] [--markdown]
+Usage: bound-ratio.py METRICS.csv [MORE.csv ...] [--bound CONTROLLER] [--markdown]
 
 Per controller, over the cases that it and the bound (default `optimal`) both survive and in
 which both were warned: the mean height lost after the warning (`height_lost_after_warning_m`:
@@ -9,6 +9,11 @@ the height at the warning less the lowest height from the warning on), the bound
 the same cases, and their ratio (the issue's "no more than 1.2 x the bound's height") with a
 95 % paired bootstrap interval (2,000 resamples of the cases, seed 1). Also each controller's
 survival count. Runs are paired by case_id.
+
+Several files of the same suite (the same case_ids; refused otherwise, naming the file) are
+read in order, a controller's rows in a later file replacing its rows in the earlier ones: the
+bound, which costs minutes per case, is flown once and a changed controller flown again in a
+campaign of its own.
 """
 import csv
 import importlib.util
@@ -63,6 +68,24 @@ def ratio_table(rows, bound="optimal", resamples=2000, seed=1):
     return out
 
 
+def merge(tables):
+    """Rows of several campaigns, `tables` a list of (name, rows): a controller in a later one
+    replaces its rows in the earlier ones; every campaign must cover the same case_ids."""
+    cases, out = None, {}
+    for name, rows in tables:
+        ids = {r["case_id"] for r in rows}
+        if cases is None:
+            cases = ids
+        elif ids != cases:
+            raise SystemExit(f"bound-ratio: {name} has other cases than the first file "
+                             f"({len(ids ^ cases)} differ): not the same suite")
+        per = {}
+        for r in rows:
+            per.setdefault(r["controller"], []).append(r)
+        out.update(per)
+    return [r for rs in out.values() for r in rs]
+
+
 def main(argv):
     files, bound, markdown = [], "optimal", False
     i = 1
@@ -76,10 +99,13 @@ def main(argv):
         else:
             files.append(argv[i])
         i += 1
-    if len(files) != 1:
+    if not files:
         sys.exit(__doc__)
-    with open(files[0], newline="") as fh:
-        rows = list(csv.DictReader(fh))
+    tables = []
+    for f in files:
+        with open(f, newline="") as fh:
+            tables.append((f, list(csv.DictReader(fh))))
+    rows = merge(tables)
     head = ["controller", "survived", "n (both survive, warned)", "height lost (m)",
             f"{bound}'s (m)", "ratio [95 % CI]"]
     lines = [head]

@@ -43,4 +43,19 @@ except SystemExit as e:
     assert "oracle" in str(e)
 else:
     raise AssertionError("an unknown bound was accepted")
+# A second campaign of the same cases replaces the policy's rows (the policy flown again, now
+# losing 11, 22, 33 m: ratio 1.1) and keeps the bound's; other cases are refused.
+again = [{"controller": "policy", "case_id": cid, "survived": ps,
+          "height_lost_after_warning_m": str(float(pl) * 11 / 12) if pl else ""}
+         for cid, _, _, pl, ps in cases]
+merged = mod.merge([("first", rows), ("again", again)])
+assert sum(r["controller"] == "policy" for r in merged) == len(cases)
+table = {c: (k, n, r) for c, k, n, r in mod.ratio_table(merged)}
+assert abs(table["policy"][2][3] - 1.1) < 1e-12, table["policy"]
+try:
+    mod.merge([("first", rows), ("other.csv", again[:2])])
+except SystemExit as e:
+    assert "other.csv" in str(e)
+else:
+    raise AssertionError("a campaign of other cases was merged")
 print("ok")

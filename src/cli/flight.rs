@@ -27,7 +27,15 @@ pub(crate) struct SimulateArgs {
     /// A control table CSV (`t_s,throttle,elevator_deg,rudder_deg,aileron_deg`, zero-order hold).
     #[arg(long)]
     controls: Option<PathBuf>,
-    /// Seed for the turbulence (default: the scenario's).
+    /// Fly one case of this suite (name or path) instead of `--scenario`: the run of a campaign
+    /// again, with its trajectory (needs `--case`).
+    #[arg(long, requires = "case", conflicts_with = "scenario")]
+    suite: Option<String>,
+    /// The case of `--suite`, as `metrics.csv` names it: a grid case, or `draw<SEED>_<PART>` of
+    /// `evaluate --draws`; flown with the campaign's seed unless `--seed`.
+    #[arg(long, requires = "suite")]
+    case: Option<String>,
+    /// Seed for the turbulence (default: the scenario's; with `--case`, the campaign's).
     #[arg(long)]
     seed: Option<u64>,
     /// Write the trajectory CSV here.
@@ -120,7 +128,17 @@ pub(crate) struct TrimArgs {
 }
 
 pub(crate) fn simulate(mut a: SimulateArgs) -> Result<ExitCode> {
-    let sc = load_scenario(&a.scenario)?;
+    let sc = match (&a.suite, &a.case) {
+        (Some(suite), Some(id)) => {
+            let (case, sc) = shearguard::eval::campaign::find_case(suite, id)
+                .with_context(|| format!("--suite {suite} --case {id}"))?;
+            a.seed = a
+                .seed
+                .or(Some(shearguard::eval::campaign::run_seed(&case, 0)));
+            sc
+        }
+        _ => load_scenario(&a.scenario)?,
+    };
     a.controller = a.rta.apply(&a.controller);
     let mut controller: Box<dyn Controller> = match &a.controls {
         Some(p) => Box::new(ScriptedController::new(Script::Table(
@@ -209,7 +227,7 @@ pub(crate) fn simulate(mut a: SimulateArgs) -> Result<ExitCode> {
         );
         if let Some(r) = &flight.assurance {
             println!(
-                "assurance     {} interventions, {:.1} s under the procedure, {:.1} s α-limited, {:.1} s thrust raised",
+                "assurance     {} interventions, {:.1} s under the recovery function, {:.1} s α-limited, {:.1} s thrust raised",
                 r.interventions, r.recovery_time_s, r.alpha_limited_time_s, r.thrust_raised_time_s
             );
         }

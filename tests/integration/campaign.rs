@@ -375,3 +375,54 @@ fn library_campaign_orders_rows_and_respects_actuator_rates() {
     let e = campaign::run(&bad, false).unwrap_err();
     assert!(e.to_string().contains("nope"), "{e}");
 }
+
+/// `simulate --suite S --case ID` flies a campaign's run again: for every grid case of the tiny
+/// suite and for a draw of it (`evaluate --draws`), the outcome and the minimum height are the
+/// campaign's (metrics.csv), to its printed precision; an unknown case exits 2 naming it.
+#[test]
+fn simulate_case_repeats_the_campaigns_run() {
+    let d = tiny("simulate-case");
+    let grid = evaluate(&d, "grid", &["--no-figures"]);
+    let draws = evaluate(&d, "draws", &["--no-figures", "--draws", "2"]);
+    let mut flown = 0;
+    for dir in [grid, draws] {
+        for r in campaign::read_metrics_csv(&dir.join("metrics.csv")).unwrap() {
+            let out = ok(
+                &d,
+                &[
+                    "simulate",
+                    "--suite",
+                    "tiny.toml",
+                    "--case",
+                    &r.case_id,
+                    "--controller",
+                    &r.controller,
+                    "--json",
+                ],
+            );
+            let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+            assert_eq!(
+                v["outcome"].as_str().unwrap(),
+                r.outcome,
+                "{} {}",
+                r.case_id,
+                r.controller
+            );
+            let h = v["min_height_m"].as_f64().unwrap();
+            assert!(
+                (h - r.min_height_m).abs() < 1e-3,
+                "{} {}: {h} vs {}",
+                r.case_id,
+                r.controller,
+                r.min_height_m
+            );
+            flown += 1;
+        }
+    }
+    assert_eq!(flown, 4 * 2 + 2 * 2);
+    let e = exits_2(
+        &d,
+        &["simulate", "--suite", "tiny.toml", "--case", "no-such-case"],
+    );
+    assert!(e.contains("no-such-case") && e.contains("tiny.toml"), "{e}");
+}

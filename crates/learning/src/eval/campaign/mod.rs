@@ -156,6 +156,24 @@ pub enum CampaignError {
         /// The cause.
         source: Box<ControllerError>,
     },
+    /// No case of that id in the suite.
+    #[error(
+        "suite `{suite}` has no case `{case_id}` (its grid cases are listed by `scenario suite`; a draw of `evaluate --draws` is `draw<SEED>_<PART>`, as its metrics.csv names it)"
+    )]
+    UnknownCase {
+        /// The suite as given.
+        suite: String,
+        /// The id asked for.
+        case_id: String,
+    },
+    /// The suite cannot be read.
+    #[error("suite `{suite}`")]
+    Suite {
+        /// The suite as given.
+        suite: String,
+        /// The cause (names the file and field).
+        source: Box<ScenarioError>,
+    },
     /// A run panicked.
     #[error("controller `{spec}` on case `{case_id}` panicked: {message}")]
     Panicked {
@@ -258,6 +276,49 @@ pub(crate) fn fly_one(
         case_id: case_id.to_string(),
         message: panic_message(p.as_ref()),
     })
+}
+
+/// The case `case_id` of the suite `suite` (a name or path) as a campaign flies it: one of its
+/// grid cases, or a draw `draw<SEED>_<PART>` of it read as a training distribution (the ids that
+/// `evaluate --draws` writes), with the scenario it resolves to. Fly it with the campaign's seed,
+/// [`run_seed`]`(&case, 0)`, to repeat that campaign's run.
+///
+/// # Errors
+/// [`CampaignError::Suite`] (the suite cannot be read), [`CampaignError::UnknownCase`],
+/// [`CampaignError::Scenario`] (the case's scenario cannot be resolved).
+pub fn find_case(suite: &str, case_id: &str) -> Result<(SuiteCase, Scenario), CampaignError> {
+    let suite_err = |e: ScenarioError| CampaignError::Suite {
+        suite: suite.to_string(),
+        source: Box::new(e),
+    };
+    let draw_seed = case_id
+        .strip_prefix("draw")
+        .and_then(|r| r.split_once('_'))
+        .and_then(|(seed, _)| seed.parse::<u64>().ok());
+    let case = match draw_seed {
+        Some(seed) => scenario::load_training_mixture(suite)
+            .map_err(suite_err)?
+            .draw_cases([seed])
+            .into_iter()
+            .find(|c| c.id == case_id),
+        None => scenario::load_suite(suite)
+            .map_err(suite_err)?
+            .0
+            .expand()
+            .into_iter()
+            .find(|c| c.id == case_id),
+    }
+    .ok_or_else(|| CampaignError::UnknownCase {
+        suite: suite.to_string(),
+        case_id: case_id.to_string(),
+    })?;
+    let sc = scenario::load_with(case.scenario_ref(), &case.overrides).map_err(|source| {
+        CampaignError::Scenario {
+            case_id: case.id.clone(),
+            source: Box::new(source),
+        }
+    })?;
+    Ok((case, sc))
 }
 
 /// Check the controller list: non-empty, no duplicates.

@@ -16,6 +16,9 @@
 //!   margin (`guidance:DEG:shaker-M`) the same indicator aims M° below the shaker, with a
 //!   height schedule (`…:shaker-M@LO-HI`) M° above HI m of radio height, none below LO
 //!   ([`CapMargin`]).
+//! - with a speed protection (`…:speed-R[@LO-HI]`, [`SpeedFloor`]) the pitch reference is capped
+//!   below the attitude in proportion to the airspeed's deficit under R × the airspeed at the
+//!   warning (1 s ahead on a falling airspeed), faded in with radio height.
 //!
 //! With a constant pitch output θ* this is exactly `toga-pitch:θ*` ([`super::scripted`]): the
 //! same ramp, the same pitch hold, wings level, the same yaw damper (tested in
@@ -25,7 +28,7 @@
 
 use super::laws::PITCH_RATE_LIMIT_RADPS;
 use super::procedure::{PitchLimit, ProcedureParams};
-use crate::format::obs::{ActionSpace, CapMargin};
+use crate::format::obs::{ActionSpace, CapMargin, SpeedFloor};
 use shearguard_core::contract::loops::{self, LoopGains, PitchHold};
 use shearguard_core::contract::{EpisodeContext, Observation};
 use shearguard_core::sim::actuators::Controls;
@@ -40,6 +43,9 @@ pub struct GuidanceLoops {
     last_t_s: Option<f64>,
     /// The shaker cap's indicator and its margin below the shaker (`None`: no cap).
     shaker_cap: Option<(PitchLimit, CapMargin)>,
+    /// The speed protection (`None`: none) and the airspeed at the warning.
+    speed_floor: Option<SpeedFloor>,
+    warning_airspeed_mps: Option<f64>,
 }
 
 impl GuidanceLoops {
@@ -55,15 +61,18 @@ impl GuidanceLoops {
             shaker_cap: space
                 .shaker_cap_margin()
                 .map(|m| (PitchLimit::default(), m)),
+            speed_floor: space.speed_floor(),
             ..Self::default()
         }
     }
 
-    /// Forget the escape (a new warning starts from the attitude then); the cap is kept.
+    /// Forget the escape (a new warning starts from the attitude then); the caps are kept.
     pub fn reset(&mut self) {
         let margin = self.shaker_cap.as_ref().map(|(_, m)| *m);
+        let speed = self.speed_floor;
         *self = Self::default();
         self.shaker_cap = margin.map(|m| (PitchLimit::default(), m));
+        self.speed_floor = speed;
     }
 
     /// The pitch reference in force after the last call, rad (`None` before the first).
@@ -98,6 +107,10 @@ impl GuidanceLoops {
                 ..ProcedureParams::default()
             };
             let cap = limit.cap_rad(&p, o, dt, ctx.stick_shaker_alpha_rad);
+            pitch_ref = pitch_ref.min(cap);
+        }
+        let v_warn = *self.warning_airspeed_mps.get_or_insert(o.airspeed_mps);
+        if let Some(cap) = self.speed_floor.and_then(|f| f.cap_rad(o, v_warn)) {
             pitch_ref = pitch_ref.min(cap);
         }
         self.pitch_ref_rad = Some(pitch_ref);

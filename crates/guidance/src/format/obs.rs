@@ -135,7 +135,106 @@ pub enum ActionSpace {
         /// `guidance-shaker-M[@LO-HI]`). Files and runs before it: zero.
         #[serde(default)]
         shaker_margin: CapMargin,
+        /// Speed protection of the pitch reference ([`SpeedFloor`]; `…:speed-R[@LO-HI]`,
+        /// metadata suffix `:speed-R[@LO-HI]`). Files and runs before it: none.
+        #[serde(default)]
+        speed_floor: SpeedFloor,
     },
+}
+
+/// A speed protection in a guidance space's loops: the pitch reference is capped at
+/// `θ + K·w(h)·(V̂ − R·V_w)` ([`SPEED_FLOOR_GAIN_RAD_PER_MPS`] = K, 0.5° per m/s), V̂ the airspeed
+/// 1 s ahead on a falling airspeed (`V + min(V̇, 0)·1 s`), V_w the airspeed at the warning and
+/// R the floor's ratio (`ratio`, 0.7–1; 0: no protection): below the floor the reference comes
+/// down below the attitude in proportion to the deficit, so the nose comes down and the airspeed
+/// is kept. `w(h)` is the height schedule (`fade_m = [LO, HI]`: none at or below LO m of radio
+/// height, all of it at or above HI): near the ground the airspeed is worth trading for height
+/// (the procedure's "follow the shaker"), high up it is the margin against a gust-driven α rise.
+/// It acts with or without the shaker cap, and the lower of the caps binds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct SpeedFloor {
+    /// The floor over the airspeed at the warning (0: none).
+    pub ratio: f64,
+    /// The height schedule `[LO, HI]`, m (`None`: at every height).
+    #[serde(default)]
+    pub fade_m: Option<[f64; 2]>,
+}
+
+/// The speed protection's gain, rad of pitch reference per m/s of airspeed below the floor.
+pub const SPEED_FLOOR_GAIN_RAD_PER_MPS: f64 = 0.5 * std::f64::consts::PI / 180.0;
+/// The speed protection's lead on a falling airspeed, s.
+pub const SPEED_FLOOR_LEAD_S: f64 = 1.0;
+/// The speed floor's ratios to the airspeed at the warning.
+pub const SPEED_FLOOR_RATIO_RANGE: [f64; 2] = [0.7, 1.0];
+
+impl SpeedFloor {
+    /// The schedule's weight at radio height `height_m` (0..1).
+    pub fn weight(self, height_m: f64) -> f64 {
+        match self.fade_m {
+            None => 1.0,
+            Some([lo, hi]) => ((height_m - lo) / (hi - lo)).clamp(0.0, 1.0),
+        }
+    }
+
+    /// The pitch cap, rad, at observation `o` with `warning_airspeed_mps` the airspeed at the
+    /// warning (`None`: no protection, or none at this height).
+    pub fn cap_rad(
+        self,
+        o: &shearguard_core::contract::Observation,
+        warning_airspeed_mps: f64,
+    ) -> Option<f64> {
+        let w = self.weight(o.height_m);
+        if self.ratio <= 0.0 || w <= 0.0 {
+            return None;
+        }
+        let predicted = o.airspeed_mps + SPEED_FLOOR_LEAD_S * o.airspeed_rate_mps2.min(0.0);
+        Some(
+            o.pitch_rad
+                + SPEED_FLOOR_GAIN_RAD_PER_MPS
+                    * w
+                    * (predicted - self.ratio * warning_airspeed_mps),
+        )
+    }
+
+    /// The spec's and the metadata's suffix (`""`, `:speed-R`, `:speed-R@LO-HI`).
+    fn suffix(self) -> String {
+        if self.ratio <= 0.0 {
+            return String::new();
+        }
+        let r = (self.ratio * 1e6).round() / 1e6;
+        match self.fade_m {
+            None => format!(":speed-{r}"),
+            Some([lo, hi]) => format!(":speed-{r}@{lo}-{hi}"),
+        }
+    }
+}
+
+/// `speed-R` or `speed-R@LO-HI` (R in [`SPEED_FLOOR_RATIO_RANGE`], 0 ≤ LO < HI ≤
+/// [`MAX_CAP_FADE_HEIGHT_M`] m).
+fn parse_speed(s: &str) -> Option<SpeedFloor> {
+    let rest = s.strip_prefix("speed-")?;
+    let (r, fade) = match rest.split_once('@') {
+        None => (rest, None),
+        Some((r, f)) => (r, Some(f)),
+    };
+    let r: f64 = r.parse().ok()?;
+    if !(r >= SPEED_FLOOR_RATIO_RANGE[0] && r <= SPEED_FLOOR_RATIO_RANGE[1]) {
+        return None;
+    }
+    Some(SpeedFloor {
+        ratio: r,
+        fade_m: match fade {
+            None => None,
+            Some(f) => Some(parse_fade(f)?),
+        },
+    })
+}
+
+/// `LO-HI`: 0 ≤ LO < HI ≤ [`MAX_CAP_FADE_HEIGHT_M`], m.
+fn parse_fade(f: &str) -> Option<[f64; 2]> {
+    let (lo, hi) = f.split_once('-')?;
+    let (lo, hi): (f64, f64) = (lo.parse().ok()?, hi.parse().ok()?);
+    (lo >= 0.0 && lo < hi && hi <= MAX_CAP_FADE_HEIGHT_M).then_some([lo, hi])
 }
 
 /// How far below the stick shaker a guidance space's pitch cap aims: `margin_rad`, or with a
@@ -200,14 +299,7 @@ fn parse_cap(cap: &str) -> Option<CapMargin> {
     }
     let fade_m = match fade {
         None => None,
-        Some(f) => {
-            let (lo, hi) = f.split_once('-')?;
-            let (lo, hi): (f64, f64) = (lo.parse().ok()?, hi.parse().ok()?);
-            if !(lo >= 0.0 && lo < hi && hi <= MAX_CAP_FADE_HEIGHT_M) {
-                return None;
-            }
-            Some([lo, hi])
-        }
+        Some(f) => Some(parse_fade(f)?),
     };
     Some(CapMargin {
         margin_rad: m.to_radians(),
@@ -223,7 +315,7 @@ fn round_deg(rad: f64) -> f64 {
 /// An action-space spec that cannot be read.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "action space `{0}`: expected `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker[-MARGIN_DEG[@LO_M-HI_M]]]` (centre 0..15 deg, margin 0..5 deg, 0 <= LO < HI <= 3000 m)"
+    "action space `{0}`: expected `surfaces` or `guidance:PITCH_CENTRE_DEG[:shaker[-MARGIN_DEG[@LO_M-HI_M]]][:speed-RATIO[@LO_M-HI_M]]` (centre 0..15 deg, margin 0..5 deg, ratio 0.7..1 of the warning airspeed, 0 <= LO < HI <= 3000 m)"
 )]
 pub struct BadActionSpace(pub String);
 
@@ -235,11 +327,29 @@ impl ActionSpace {
         match self {
             Self::Surfaces => "surfaces".into(),
             Self::Guidance {
-                shaker_cap: false, ..
-            } => "guidance".into(),
-            Self::Guidance { shaker_margin, .. } => {
-                format!("guidance-shaker{}", shaker_margin.suffix())
+                shaker_cap: false,
+                speed_floor,
+                ..
+            } => format!("guidance{}", speed_floor.suffix()),
+            Self::Guidance {
+                shaker_margin,
+                speed_floor,
+                ..
+            } => {
+                format!(
+                    "guidance-shaker{}{}",
+                    shaker_margin.suffix(),
+                    speed_floor.suffix()
+                )
             }
+        }
+    }
+
+    /// The speed protection (`None`: none, or the surface space).
+    pub fn speed_floor(self) -> Option<SpeedFloor> {
+        match self {
+            Self::Guidance { speed_floor, .. } if speed_floor.ratio > 0.0 => Some(speed_floor),
+            _ => None,
         }
     }
 
@@ -275,6 +385,13 @@ impl ActionSpace {
         match spec.split_once(':') {
             None if spec == "surfaces" => Ok(Self::Surfaces),
             Some(("guidance", rest)) => {
+                let (rest, speed_floor) = match rest.split_once(":speed-") {
+                    None => (rest, SpeedFloor::default()),
+                    Some((head, speed)) => (
+                        head,
+                        parse_speed(&format!("speed-{speed}")).ok_or_else(bad)?,
+                    ),
+                };
                 let (deg, cap) = match rest.split_once(':') {
                     None => (rest, None),
                     Some((deg, cap)) => (deg, Some(cap)),
@@ -291,6 +408,7 @@ impl ActionSpace {
                     pitch_centre_rad: d.to_radians(),
                     shaker_cap: margin.is_some(),
                     shaker_margin: margin.unwrap_or_default(),
+                    speed_floor,
                 })
             }
             _ => Err(bad()),
@@ -337,12 +455,13 @@ impl ActionSpace {
         };
         let centre_rad = 0.5 * (f64::from(low[1]) + f64::from(high[1]));
         let centre_deg = centre_rad.to_degrees();
-        // Bounds cannot tell the shaker cap (the same bounds): the uncapped space; a capped
-        // policy is exported by naming its space.
+        // Bounds cannot tell the shaker cap or the speed protection (the same bounds): the
+        // uncapped space; a capped policy is exported by naming its space.
         let guidance = Self::Guidance {
             pitch_centre_rad: centre_rad,
             shaker_cap: false,
             shaker_margin: CapMargin::default(),
+            speed_floor: SpeedFloor::default(),
         };
         if fits(Self::Surfaces) {
             Some(Self::Surfaces)
@@ -365,22 +484,36 @@ impl ActionSpace {
         pitch_high: f32,
     ) -> Result<Self, String> {
         let pitch_centre_rad = 0.5 * (f64::from(pitch_low) + f64::from(pitch_high));
+        let value = metadata.get(ACTION_SPACE_KEY).map(String::as_str);
+        let bad = |other: &str| {
+            format!(
+                "metadata `{ACTION_SPACE_KEY}` is `{other}`; expected `surfaces`, `guidance`, \
+                 `guidance-shaker` or `guidance-shaker-MARGIN_DEG[@LO_M-HI_M]`, either with \
+                 `:speed-RATIO[@LO_M-HI_M]` (0 < margin <= {MAX_SHAKER_CAP_MARGIN_DEG}, ratio \
+                 0.7..1, 0 <= LO < HI <= {MAX_CAP_FADE_HEIGHT_M})"
+            )
+        };
+        let (head, speed_floor) = match value.and_then(|v| v.split_once(":speed-")) {
+            None => (value, SpeedFloor::default()),
+            Some((head, speed)) => (
+                Some(head),
+                parse_speed(&format!("speed-{speed}")).ok_or_else(|| bad(value.unwrap_or("")))?,
+            ),
+        };
         let cap = |margin: Option<CapMargin>| Self::Guidance {
             pitch_centre_rad,
             shaker_cap: margin.is_some(),
             shaker_margin: margin.unwrap_or_default(),
+            speed_floor,
         };
-        match metadata.get(ACTION_SPACE_KEY).map(String::as_str) {
-            None | Some("surfaces") => Ok(Self::Surfaces),
+        match head {
+            None | Some("surfaces") if speed_floor.ratio == 0.0 => Ok(Self::Surfaces),
             Some("guidance") => Ok(cap(None)),
             Some(other) => match other.strip_prefix("guidance-").and_then(parse_cap) {
                 Some(margin) => Ok(cap(Some(margin))),
-                None => Err(format!(
-                    "metadata `{ACTION_SPACE_KEY}` is `{other}`; expected `surfaces`, `guidance`, \
-                     `guidance-shaker` or `guidance-shaker-MARGIN_DEG[@LO_M-HI_M]` (0 < margin \
-                     <= {MAX_SHAKER_CAP_MARGIN_DEG}, 0 <= LO < HI <= {MAX_CAP_FADE_HEIGHT_M})"
-                )),
+                None => Err(bad(value.unwrap_or(other))),
             },
+            None => Err(bad(value.unwrap_or(""))),
         }
     }
 }
@@ -609,6 +742,105 @@ mod tests {
             e.contains(ACTION_SPACE_KEY) && e.contains("guidance-shaker-9"),
             "{e}"
         );
+        // The speed protection: with or without the cap, faded or not; round trip through the
+        // metadata; bad ratios and schedules refused.
+        for (spec, name, ratio) in [
+            ("guidance:6:speed-0.85", "guidance:speed-0.85", 0.85),
+            (
+                "guidance:6:shaker:speed-0.9@150-450",
+                "guidance-shaker:speed-0.9@150-450",
+                0.9,
+            ),
+            (
+                "guidance:6:shaker-4@150-450:speed-1",
+                "guidance-shaker-4@150-450:speed-1",
+                1.0,
+            ),
+        ] {
+            let space = ActionSpace::parse(spec).unwrap();
+            assert_eq!(space.name(), name, "{spec}");
+            assert_eq!(space.speed_floor().map(|f| f.ratio), Some(ratio), "{spec}");
+            let meta = BTreeMap::from([(ACTION_SPACE_KEY.to_string(), name.to_string())]);
+            let back = ActionSpace::of_metadata(&meta, lo, hi).unwrap();
+            assert_eq!(back.name(), name, "{spec}");
+            assert_eq!(back.speed_floor(), space.speed_floor(), "{spec}");
+            assert_eq!(
+                back.shaker_cap_margin(),
+                space.shaker_cap_margin(),
+                "{spec}"
+            );
+        }
+        assert_eq!(
+            ActionSpace::parse("guidance:6:shaker")
+                .unwrap()
+                .speed_floor(),
+            None
+        );
+        for bad in [
+            "guidance:6:speed-0.5",
+            "guidance:6:speed-1.2",
+            "guidance:6:speed-x",
+            "guidance:6:shaker:speed-0.9@450-150",
+            "guidance:6:shaker:speed-",
+            "surfaces:speed-0.9",
+        ] {
+            let e = ActionSpace::parse(bad).unwrap_err();
+            assert!(e.to_string().contains(bad), "{e}");
+        }
+        for bad in [
+            "surfaces:speed-0.9",
+            "guidance:speed-2",
+            "guidance-shaker:speed-0.9@1-",
+        ] {
+            let meta = BTreeMap::from([(ACTION_SPACE_KEY.to_string(), bad.to_string())]);
+            let e = ActionSpace::of_metadata(&meta, lo, hi).unwrap_err();
+            assert!(e.contains(ACTION_SPACE_KEY) && e.contains(bad), "{e}");
+        }
+    }
+
+    /// The speed protection's cap by hand: 0.5° of pitch below the attitude per m/s of the
+    /// predicted airspeed under the floor, none above it, faded with height.
+    #[test]
+    fn the_speed_floor_caps_below_the_attitude_in_proportion_to_the_deficit() {
+        let f = SpeedFloor {
+            ratio: 0.85,
+            fade_m: Some([150.0, 450.0]),
+        };
+        let mut o = Observation {
+            t_s: 0.0,
+            airspeed_mps: 60.0,
+            airspeed_rate_mps2: -2.0,
+            compensated_airspeed_rate_mps2: 0.0,
+            height_m: 500.0,
+            vertical_speed_mps: 0.0,
+            pitch_rad: 0.3,
+            roll_rad: 0.0,
+            yaw_rad: 0.0,
+            alpha_rad: 0.1,
+            beta_rad: 0.0,
+            rates_body_radps: [0.0; 3],
+            throttle: 1.0,
+            elevator_rad: 0.0,
+            rudder_rad: 0.0,
+            aileron_rad: 0.0,
+            f_factor: 0.0,
+            f_factor_1km: 0.0,
+        };
+        // Floor 0.85 × 80 = 68 m/s; predicted 60 − 2 = 58: 10 m/s under → 5° below the attitude.
+        let cap = f.cap_rad(&o, 80.0).unwrap();
+        assert!((cap - (0.3 - 5f64.to_radians())).abs() < 1e-12, "{cap}");
+        // Half-way up the schedule: half of it.
+        o.height_m = 300.0;
+        let cap = f.cap_rad(&o, 80.0).unwrap();
+        assert!((cap - (0.3 - 2.5f64.to_radians())).abs() < 1e-12, "{cap}");
+        // At or below LO: none; a rising airspeed gets no lead.
+        o.height_m = 150.0;
+        assert_eq!(f.cap_rad(&o, 80.0), None);
+        o.height_m = 500.0;
+        o.airspeed_rate_mps2 = 3.0;
+        let cap = f.cap_rad(&o, 80.0).unwrap();
+        assert!((cap - (0.3 - 4f64.to_radians())).abs() < 1e-12, "{cap}");
+        assert_eq!(SpeedFloor::default().cap_rad(&o, 80.0), None);
     }
 
     #[test]
@@ -692,6 +924,7 @@ mod tests {
             pitch_centre_rad: 20f64.to_radians(),
             shaker_cap: false,
             shaker_margin: CapMargin::default(),
+            speed_floor: SpeedFloor::default(),
         };
         let (l, h) = far.bounds(p);
         assert_eq!(ActionSpace::of_bounds(&l, &h, p), None);

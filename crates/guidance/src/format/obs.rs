@@ -218,7 +218,7 @@ fn parse_speed(s: &str) -> Option<SpeedFloor> {
         Some((r, f)) => (r, Some(f)),
     };
     let r: f64 = r.parse().ok()?;
-    if !(r >= SPEED_FLOOR_RATIO_RANGE[0] && r <= SPEED_FLOOR_RATIO_RANGE[1]) {
+    if !(SPEED_FLOOR_RATIO_RANGE[0]..=SPEED_FLOOR_RATIO_RANGE[1]).contains(&r) {
         return None;
     }
     Some(SpeedFloor {

@@ -1,0 +1,104 @@
+#!/usr/bin/env python3
+"""The adoption rule of policies/ops/LEARNING-20.md on two validation campaigns.
+
+Usage: adoption-rule.py OPS_TRAIN_METRICS.csv PAPER_TRAIN_METRICS.csv [--default SPEC_PATH]
+       [--law SPEC] [--procedure SPEC]
+
+Every policy file flown as `onnx:F` and `onnx-bare:F` in both campaigns is a candidate; files
+that differ only in the seed (`-mr-s1`/`-mr-s2`, `l22-s1-`/`l22-s2-`) are one family, scored by
+its mean. A family passes when, on both sets, it survives bare at least as often as the
+procedure and as the current default (`--default`, default policies/guidance-ops.onnx),
+monitored at least as often as the default, engages the α protection in no more runs, and loses
+no more height after the warning than the law (`--law`, default rta:toga-pitch:6; mean paired
+difference over the cases both survive). Among those that pass, the most bare survival summed
+over both sets is adopted. Prints one row a family.
+"""
+import csv
+import collections
+import statistics as st
+import sys
+
+
+def load(path):
+    by = collections.defaultdict(dict)
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            by[r["controller"]][r["case_id"]] = r
+    return by
+
+
+def survival(by, c):
+    return 100 * sum(int(r["survived"]) for r in by[c].values()) / len(by[c])
+
+
+def alpha_protection(by, c):
+    return 100 * sum(r.get("rta_alpha_engaged") in ("1", "true") for r in by[c].values()) / len(by[c])
+
+
+def height_vs(by, c, law):
+    d = []
+    for k, r in by[c].items():
+        l = by[law][k]
+        a, b = r["height_lost_after_warning_m"], l["height_lost_after_warning_m"]
+        if r["survived"] == "1" and l["survived"] == "1" and a and b:
+            d.append(float(a) - float(b))
+    return st.mean(d) if d else float("nan")
+
+
+def family(path):
+    for a, b in (("-mr-s1", "-mr-sN"), ("-mr-s2", "-mr-sN"), ("l22-s1-", "l22-sN-"), ("l22-s2-", "l22-sN-")):
+        path = path.replace(a, b)
+    return path
+
+
+def main(argv):
+    opts = {"--default": "policies/guidance-ops.onnx", "--law": "rta:toga-pitch:6", "--procedure": "procedure"}
+    files = []
+    i = 1
+    while i < len(argv):
+        if argv[i] in opts:
+            opts[argv[i]] = argv[i + 1]
+            i += 2
+        else:
+            files.append(argv[i])
+            i += 1
+    if len(files) != 2:
+        sys.exit(__doc__)
+    sets = {name: load(f) for name, f in zip(("ops-train", "paper-train"), files)}
+    law, proc, default = opts["--law"], opts["--procedure"], opts["--default"]
+    fams = collections.defaultdict(list)
+    for c in sets["ops-train"]:
+        if c.startswith("onnx:") and all(c in s and "onnx-bare:" + c[5:] in s for s in sets.values()):
+            fams[family(c[5:])].append(c[5:])
+    score = {}
+    for key, members in fams.items():
+        score[key] = {
+            name: tuple(st.mean(f(by, m) for m in members) for f in (
+                lambda by, m: survival(by, "onnx:" + m),
+                lambda by, m: survival(by, "onnx-bare:" + m),
+                lambda by, m: alpha_protection(by, "onnx:" + m),
+                lambda by, m: height_vs(by, "onnx:" + m, law)))
+            for name, by in sets.items()}
+    if default not in score:
+        sys.exit(f"adoption-rule: the default `{default}` is not in both campaigns")
+    base = score[default]
+    procs = {name: survival(by, proc) for name, by in sets.items()}
+    print(f"law {law}: " + ", ".join(f"{n} {survival(by, law):.2f} %" for n, by in sets.items())
+          + f"; {proc}: " + ", ".join(f"{n} {v:.2f} %" for n, v in procs.items()))
+    print("family | seeds | ops-train mon / bare, α prot., height vs law | paper-train mon / bare, α prot., height vs law | passes | bare sum")
+    best = None
+    for key, m in score.items():
+        ok = key != default and all(
+            m[n][1] >= procs[n] - 1e-9 and m[n][1] >= base[n][1] - 1e-9 and m[n][0] >= base[n][0] - 1e-9
+            and m[n][2] <= base[n][2] + 1e-9 and m[n][3] <= 0 for n in sets)
+        bare = sum(m[n][1] for n in sets)
+        o, p = m["ops-train"], m["paper-train"]
+        print(f"{key} | {len(fams[key])} | {o[0]:.2f} / {o[1]:.2f} %, {o[2]:.1f} %, {o[3]:+.1f} m | "
+              f"{p[0]:.2f} / {p[1]:.2f} %, {p[2]:.1f} %, {p[3]:+.1f} m | {'yes' if ok else ('(default)' if key == default else 'no')} | {bare:.2f}")
+        if ok and (best is None or bare > best[1]):
+            best = (key, bare)
+    print(f"adopted: {best[0] if best else 'none (the default stays)'}")
+
+
+if __name__ == "__main__":
+    main(sys.argv)

@@ -21,7 +21,7 @@ FIELDS = ["controller", "case_id", "survived", "height_lost_after_warning_m", "r
 runs = {
     "rta:toga-pitch:6": [(1, 30, 0)] * 4,
     "procedure": [(1, 20, 0)] * 3 + [(0, 50, 0)],
-    "onnx:d.onnx": [(1, 20, 1)] * 3 + [(0, 5, 1)],
+    "onnx:d.onnx": [(1, 20, 1)] * 3 + [(0, 5, 0)],
     "onnx-bare:d.onnx": [(1, 20, 0)] * 3 + [(0, 5, 0)],
     "onnx:x-mr-s1.onnx": [(1, 25, 0)] * 4,
     "onnx-bare:x-mr-s1.onnx": [(1, 25, 0)] * 4,

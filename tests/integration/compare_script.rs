@@ -26,3 +26,8 @@ fn compare_script_matches_its_hand_computed_fixture() {
 fn bound_ratio_script_matches_its_hand_computed_fixture() {
     run_fixture("tests/bound/test_bound_ratio.py");
 }
+
+#[test]
+fn adoption_rule_script_matches_its_hand_made_fixture() {
+    run_fixture("tests/bound/test_adoption_rule.py");
+}

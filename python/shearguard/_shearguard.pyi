@@ -75,7 +75,7 @@ def export_policy(
     thrust_authority: str | None = None,
 ) -> None:
     """Write a tanh-MLP actor (weights [n_out][n_in]) as a shearguard policy file; the action
-    space is `action_space` (`surfaces` | `guidance:DEG[:shaker[-M[@LO-HI]]]`) or the one the
+    space is `action_space` (`surfaces` | `guidance:DEG[:shaker[-M[@LO-HI]]][:speed-R[@LO-HI]]`) or the one the
     bounds are (refused if none); bounds default to the space's under the 737 profile `profile`;
     `thrust_authority` (`rule` | `policy`; a guidance file is `policy`) says who commands
     thrust."""
@@ -132,7 +132,7 @@ class RustEnv:
     def action_bounds(self) -> tuple[list[float], list[float]]: ...
     @property
     def action_space(self) -> str:
-        """`surfaces`, `guidance`, `guidance-shaker` or `guidance-shaker-M[@LO-HI]`."""
+        """`surfaces`, `guidance`, `guidance-shaker` or `guidance-shaker-M[@LO-HI]`, either with `:speed-R[@LO-HI]`."""
     @property
     def thrust_authority(self) -> str:
         """`rule` (the thrust rule overrides the throttle output) or `policy`."""
@@ -185,7 +185,7 @@ class RustVecEnv:
     def action_bounds(self) -> tuple[list[float], list[float]]: ...
     @property
     def action_space(self) -> str:
-        """`surfaces`, `guidance`, `guidance-shaker` or `guidance-shaker-M[@LO-HI]`."""
+        """`surfaces`, `guidance`, `guidance-shaker` or `guidance-shaker-M[@LO-HI]`, either with `:speed-R[@LO-HI]`."""
     @property
     def thrust_authority(self) -> str:
         """`rule` (the thrust rule overrides the throttle output) or `policy`."""

@@ -453,7 +453,8 @@ impl RustEnv {
     }
 
     /// The action space's name (`surfaces` | `guidance` | `guidance-shaker` |
-    /// `guidance-shaker-M`: the policy file's `action_space`).
+    /// `guidance-shaker-M[@LO-HI]`, either with `:speed-R[@LO-HI]`: the policy file's
+    /// `action_space`).
     #[getter]
     fn action_space(&self) -> String {
         self.space.name()
@@ -741,7 +742,7 @@ impl RustVecEnv {
     }
 
     /// The action space's name (`surfaces` | `guidance` | `guidance-shaker` |
-    /// `guidance-shaker-M`).
+    /// `guidance-shaker-M[@LO-HI]`, either with `:speed-R[@LO-HI]`).
     #[getter]
     fn action_space(&self) -> String {
         self.space.name()

@@ -1205,11 +1205,9 @@ mod tests {
         assert!(low_rows > 0, "the idle-thrust flight goes below 1,000 ft");
     }
 
-    #[test]
-    fn a_declared_recovery_function_flies_after_the_handover() {
-        // Hold the trim while inside; out of the envelope (height below 400 m) the recovery
-        // function, here TOGA + 6° pitch, must be in command, bit for bit as flown alone (α far
-        // below the limiter's reference, so it does not act).
+    /// paper-nominal's context and base observation, the observation in the instruments layout,
+    /// and an envelope of ±10 around it with the height range `[low, high]` (NaN: ±10).
+    fn height_envelope(height_m: [f64; 2]) -> (EpisodeContext, Observation, Vec<f32>, Envelope) {
         let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
         let layout = ObsLayout::Instruments;
         let ctx = crate::episode::context(&sc, 0);
@@ -1222,9 +1220,23 @@ mod tests {
             .position(|f| f.name == "height_m")
             .unwrap();
         let mut low: Vec<f64> = x.iter().map(|v| f64::from(*v) - 10.0).collect();
-        let high: Vec<f64> = x.iter().map(|v| f64::from(*v) + 10.0).collect();
-        low[hi] = 400.0;
+        let mut high: Vec<f64> = x.iter().map(|v| f64::from(*v) + 10.0).collect();
+        if !height_m[0].is_nan() {
+            low[hi] = height_m[0];
+        }
+        if !height_m[1].is_nan() {
+            high[hi] = height_m[1];
+        }
         let env = Envelope::new(layout, low, high, "test").unwrap();
+        (ctx, base, x, env)
+    }
+
+    #[test]
+    fn a_declared_recovery_function_flies_after_the_handover() {
+        // Hold the trim while inside; out of the envelope (height below 400 m) the recovery
+        // function, here TOGA + 6° pitch, must be in command, bit for bit as flown alone (α far
+        // below the limiter's reference, so it does not act).
+        let (ctx, base, _, env) = height_envelope([400.0, f64::NAN]);
         let script = || Script::parse("toga-pitch:6").unwrap();
         let mut rta = Rta::new(Box::new(ScriptedController::new(Script::Hold)), RtaMode::On)
             .with_envelope(env)
@@ -1290,23 +1302,8 @@ mod tests {
 
     #[test]
     fn out_of_envelope_hands_over_and_back_with_hysteresis() {
-        let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
-        let layout = ObsLayout::Instruments;
-        let ctx = crate::episode::context(&sc, 0);
-        let base = base_obs(&sc);
-        let mut x = vec![0.0f32; layout.len()];
-        layout.write(&base, ctx.initial_heading_rad, &mut x);
-        let hi = layout
-            .fields()
-            .iter()
-            .position(|f| f.name == "height_m")
-            .unwrap();
         // Ranges ±10 around the base observation; height 400–600 m.
-        let mut low: Vec<f64> = x.iter().map(|v| f64::from(*v) - 10.0).collect();
-        let mut high: Vec<f64> = x.iter().map(|v| f64::from(*v) + 10.0).collect();
-        low[hi] = 400.0;
-        high[hi] = 600.0;
-        let env = Envelope::new(layout, low, high, "test").unwrap();
+        let (ctx, base, x, env) = height_envelope([400.0, 600.0]);
         let mut rta = Rta::new(Box::new(ScriptedController::new(Script::Hold)), RtaMode::On)
             .with_envelope(env);
         rta.reset(&ctx);

@@ -773,6 +773,39 @@ mod tests {
             }
         }
 
+        /// The speed protection (`…:speed-R`) against the same network without it: a network
+        /// that asks for 16° of pitch through paper-severe (warned 500 m up) trades 26 m/s of
+        /// airspeed away; with the floor at 0.9 × the warning airspeed at every height it keeps
+        /// 5 m/s more and pays for it in height (the floor cannot be held in this burst: the
+        /// protection pitches down for as long as the airspeed is under it, which is why the
+        /// shipped space fades it out towards the ground). With a schedule above the flight
+        /// (LO at 1,000 m) it does nothing: the flight is the unprotected one, bit for bit.
+        #[test]
+        fn the_speed_floor_keeps_the_airspeed_the_network_would_trade() {
+            let sc = scenario::load("paper-severe").unwrap();
+            let fly_with = |space: &str| {
+                let mut n = constant_net(6.0, 1.0);
+                n.metadata.insert(ACTION_SPACE_KEY.into(), space.into());
+                let mut p = NetPolicy::new(n, None).unwrap();
+                let f = fly(&sc, &mut p, WarningMode::Fixed, None);
+                let w = f.warning_s.expect("the paper's fixed warning");
+                let v_min = f
+                    .episode
+                    .rows
+                    .iter()
+                    .filter(|r| r.snapshot.t_s >= w)
+                    .map(|r| r.snapshot.airspeed_mps)
+                    .fold(f64::INFINITY, f64::min);
+                (v_min, f.episode.metrics.min_height_m, f.episode.rows.len())
+            };
+            let (bare_v, bare_h, bare_n) = fly_with("guidance");
+            let (floor_v, floor_h, _) = fly_with("guidance:speed-0.9");
+            assert!(floor_v > bare_v + 5.0, "{floor_v} vs {bare_v} m/s");
+            assert!(floor_h < bare_h - 100.0, "{floor_h} vs {bare_h} m");
+            let (above_v, above_h, above_n) = fly_with("guidance:speed-0.9@1000-2000");
+            assert_eq!((above_v, above_h, above_n), (bare_v, bare_h, bare_n));
+        }
+
         #[test]
         fn the_throttle_is_toga_and_a_bank_output_banks() {
             let sc = scenario::load("paper-nominal").unwrap();

@@ -150,7 +150,10 @@ pub enum ActionSpace {
 /// is kept. `w(h)` is the height schedule (`fade_m = [LO, HI]`: none at or below LO m of radio
 /// height, all of it at or above HI): near the ground the airspeed is worth trading for height
 /// (the procedure's "follow the shaker"), high up it is the margin against a gust-driven α rise.
-/// It acts with or without the shaker cap, and the lower of the caps binds.
+/// It acts with or without the shaker cap, and the lower of the caps binds. In a burst that it
+/// cannot hold the floor against it pitches down for as long as the airspeed stays under it,
+/// trading height; with a schedule, its weight falls to zero as the height falls to LO, so it
+/// never trades the last LO m: there the shaker cap alone limits the pitch, as in the procedure.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct SpeedFloor {
     /// The floor over the airspeed at the warning (0: none).

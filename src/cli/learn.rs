@@ -40,9 +40,9 @@ pub(crate) struct TrainArgs {
     /// `guidance:PITCH_CENTRE_DEG:shaker` caps the pitch reference by the recovery procedure's
     /// pitch-limit indicator at the stick shaker; `…:shaker-M` aims it M° below (0 < M ≤ 5),
     /// `…:shaker-M@LO-HI` with the margin faded in from LO to HI m of radio height.
-    /// `…:speed-R[@LO-HI]` (after the cap, or alone) adds a speed protection: the pitch
-    /// reference capped below the attitude, 0.5° per m/s of the airspeed under R × the airspeed
-    /// at the warning (R 0.7..1), faded in the same way.
+    /// `…:speed-R[@LO-HI]` (after the cap, or alone) adds a speed protection: while the airspeed
+    /// is under R × the airspeed at the warning (R 0.7..1), the pitch reference is capped at the
+    /// attitude less 0.5° per m/s of the deficit, its authority faded in the same way.
     #[arg(long, default_value = "surfaces")]
     action_space: String,
     /// The manual reward's weights over the paper's Table 1, `NAME=W,...` (terms: alive, e_V,

@@ -142,12 +142,14 @@ pub enum ActionSpace {
     },
 }
 
-/// A speed protection in a guidance space's loops: the pitch reference is capped at
-/// `θ + K·w(h)·(V̂ − R·V_w)` ([`SPEED_FLOOR_GAIN_RAD_PER_MPS`] = K, 0.5° per m/s), V̂ the airspeed
-/// 1 s ahead on a falling airspeed (`V + min(V̇, 0)·1 s`), V_w the airspeed at the warning and
-/// R the floor's ratio (`ratio`, 0.7–1; 0: no protection): below the floor the reference comes
-/// down below the attitude in proportion to the deficit, so the nose comes down and the airspeed
-/// is kept. `w(h)` is the height schedule (`fade_m = [LO, HI]`: none at or below LO m of radio
+/// A speed protection in a guidance space's loops: while the airspeed is under the floor the
+/// pitch reference is capped at `θ + (1 − w(h))·H − K·w(h)·(R·V_w − V̂)`
+/// ([`SPEED_FLOOR_GAIN_RAD_PER_MPS`] = K, 0.5° per m/s; [`SPEED_FLOOR_FADE_HEADROOM_RAD`] = H,
+/// 10°), V̂ the airspeed 1 s ahead on a falling airspeed (`V + min(V̇, 0)·1 s`), V_w the airspeed
+/// at the warning and R the floor's ratio (`ratio`, 0.7–1; 0: no protection); at or above the
+/// floor there is no cap. At full weight, under the floor, the reference stops at the attitude
+/// (a pitch-up stops) and comes down below it in proportion to the deficit, so the nose comes
+/// down and the airspeed is kept. `w(h)` is the height schedule (`fade_m = [LO, HI]`: none at or below LO m of radio
 /// height, all of it at or above HI): near the ground the airspeed is worth trading for height
 /// (the procedure's "follow the shaker"), high up it is the margin against a gust-driven α rise.
 /// It acts with or without the shaker cap, and the lower of the caps binds. In a burst that it
@@ -165,6 +167,10 @@ pub struct SpeedFloor {
 
 /// The speed protection's gain, rad of pitch reference per m/s of airspeed below the floor.
 pub const SPEED_FLOOR_GAIN_RAD_PER_MPS: f64 = 0.5 * std::f64::consts::PI / 180.0;
+/// Where the speed protection's cap sits above the attitude at zero schedule weight, rad (10°:
+/// more than the pitch reference, rate-limited to 2.5°/s, leads the attitude by), so that its
+/// authority fades in with the weight instead of holding the attitude near LO.
+pub const SPEED_FLOOR_FADE_HEADROOM_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
 /// The speed protection's lead on a falling airspeed, s.
 pub const SPEED_FLOOR_LEAD_S: f64 = 1.0;
 /// The speed floor's ratios to the airspeed at the warning.
@@ -191,12 +197,14 @@ impl SpeedFloor {
             return None;
         }
         let predicted = o.airspeed_mps + SPEED_FLOOR_LEAD_S * o.airspeed_rate_mps2.min(0.0);
-        Some(
-            o.pitch_rad
-                + SPEED_FLOOR_GAIN_RAD_PER_MPS
-                    * w
-                    * (predicted - self.ratio * warning_airspeed_mps),
-        )
+        let deficit = self.ratio * warning_airspeed_mps - predicted;
+        // Above the floor: no cap at all (the shaker cap alone limits the pitch). Under it, the
+        // authority fades with the weight: at zero weight the cap is the headroom above the
+        // attitude, more than the rate-limited reference leads it by, so it never binds.
+        (deficit > 0.0).then(|| {
+            o.pitch_rad + (1.0 - w) * SPEED_FLOOR_FADE_HEADROOM_RAD
+                - SPEED_FLOOR_GAIN_RAD_PER_MPS * w * deficit
+        })
     }
 
     /// The spec's and the metadata's suffix (`""`, `:speed-R`, `:speed-R@LO-HI`).
@@ -832,10 +840,13 @@ mod tests {
         // Floor 0.85 × 80 = 68 m/s; predicted 60 − 2 = 58: 10 m/s under → 5° below the attitude.
         let cap = f.cap_rad(&o, 80.0).unwrap();
         assert!((cap - (0.3 - 5f64.to_radians())).abs() < 1e-12, "{cap}");
-        // Half-way up the schedule: half of it.
+        // Half-way up the schedule: half of the headroom H = 10° above, half the gain.
         o.height_m = 300.0;
         let cap = f.cap_rad(&o, 80.0).unwrap();
-        assert!((cap - (0.3 - 2.5f64.to_radians())).abs() < 1e-12, "{cap}");
+        assert!(
+            (cap - (0.3 + 5f64.to_radians() - 2.5f64.to_radians())).abs() < 1e-12,
+            "{cap}"
+        );
         // At or below LO: none; a rising airspeed gets no lead.
         o.height_m = 150.0;
         assert_eq!(f.cap_rad(&o, 80.0), None);
@@ -843,6 +854,13 @@ mod tests {
         o.airspeed_rate_mps2 = 3.0;
         let cap = f.cap_rad(&o, 80.0).unwrap();
         assert!((cap - (0.3 - 4f64.to_radians())).abs() < 1e-12, "{cap}");
+        // At or above the floor (predicted 68, 75 m/s): no cap at all, at every height.
+        for (v, h) in [(68.0, 500.0), (75.0, 500.0), (75.0, 160.0)] {
+            o.airspeed_mps = v;
+            o.height_m = h;
+            o.airspeed_rate_mps2 = 0.0;
+            assert_eq!(f.cap_rad(&o, 80.0), None, "{v} m/s at {h} m");
+        }
         assert_eq!(SpeedFloor::default().cap_rad(&o, 80.0), None);
     }
 

@@ -201,10 +201,10 @@ impl SpeedFloor {
         // Above the floor: no cap at all (the shaker cap alone limits the pitch). Under it, the
         // authority fades with the weight: at zero weight the cap is the headroom above the
         // attitude, more than the rate-limited reference leads it by, so it never binds.
-        (deficit > 0.0).then(|| {
+        (deficit > 0.0).then_some(
             o.pitch_rad + (1.0 - w) * SPEED_FLOOR_FADE_HEADROOM_RAD
-                - SPEED_FLOOR_GAIN_RAD_PER_MPS * w * deficit
-        })
+                - SPEED_FLOOR_GAIN_RAD_PER_MPS * w * deficit,
+        )
     }
 
     /// The spec's and the metadata's suffix (`""`, `:speed-R`, `:speed-R@LO-HI`).

@@ -15,6 +15,7 @@ over both sets is adopted. Prints one row a family.
 """
 import csv
 import collections
+import re
 import statistics as st
 import sys
 
@@ -23,7 +24,10 @@ def load(path):
     by = collections.defaultdict(dict)
     with open(path, newline="") as fh:
         for r in csv.DictReader(fh):
-            by[r["controller"]][r["case_id"]] = r
+            key = (r["case_id"], r.get("seed", ""))
+            if key in by[r["controller"]]:
+                sys.exit(f"adoption-rule: {path}: `{r['controller']}` flies `{key[0]}` twice with seed {key[1]}")
+            by[r["controller"]][key] = r
     return by
 
 
@@ -46,9 +50,9 @@ def height_vs(by, c, law):
 
 
 def family(path):
-    for a, b in (("-mr-s1", "-mr-sN"), ("-mr-s2", "-mr-sN"), ("l22-s1-", "l22-sN-"), ("l22-s2-", "l22-sN-")):
-        path = path.replace(a, b)
-    return path
+    """The file's family: its seed (`-mr-sK/`, `-mr-sK.`, `-sK-` after the run name) as `N`."""
+    path = re.sub(r"-mr-s\d+(?=[/.])", "-mr-sN", path)
+    return re.sub(r"(l\d+)-s\d+-", r"\1-sN-", path)
 
 
 def main(argv):
@@ -79,6 +83,7 @@ def main(argv):
                 lambda by, m: alpha_protection(by, "onnx:" + m),
                 lambda by, m: height_vs(by, "onnx:" + m, law)))
             for name, by in sets.items()}
+    default = family(default)
     if default not in score:
         sys.exit(f"adoption-rule: the default `{default}` is not in both campaigns")
     base = score[default]

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Height lost after the warning against the optimal bound's, from one campaign's metrics.csv.
+"""Height lost after the warning against the optimal bound's, from campaigns' metrics.csv.
 
 Usage: bound-ratio.py METRICS.csv [MORE.csv ...] [--bound CONTROLLER] [--markdown]
 
@@ -68,17 +68,23 @@ def ratio_table(rows, bound="optimal", resamples=2000, seed=1):
     return out
 
 
+# The columns that describe a case in metrics.csv, beside its id.
+CASE_FIELDS = ("base", "seed", "sensors", "phase", "max_downdraft_mps", "radius_m")
+
+
 def merge(tables):
     """Rows of several campaigns, `tables` a list of (name, rows): a controller in a later one
     replaces its rows in the earlier ones; every campaign must cover the same case_ids."""
     cases, out = None, {}
     for name, rows in tables:
-        ids = {r["case_id"] for r in rows}
+        # A case is its id and what the campaign says it was (F and F-sensed share the ids).
+        ids = {(r["case_id"],) + tuple(r.get(k, "") for k in CASE_FIELDS) for r in rows}
         if cases is None:
             cases = ids
         elif ids != cases:
             raise SystemExit(f"bound-ratio: {name} has other cases than the first file "
-                             f"({len(ids ^ cases)} differ): not the same suite")
+                             f"({len(ids ^ cases)} differ in {', '.join(('case_id',) + CASE_FIELDS)}): "
+                             "not the same suite")
         per = {}
         for r in rows:
             per.setdefault(r["controller"], []).append(r)

@@ -135,6 +135,16 @@ pub(crate) fn simulate(mut a: SimulateArgs) -> Result<ExitCode> {
             a.seed = a
                 .seed
                 .or(Some(shearguard::eval::campaign::run_seed(&case, 0)));
+            // What a campaign row also depends on, said where it is not the campaign's own:
+            // its warning mode (a detector campaign needs `--warning detector` here too) and,
+            // for `--seeds-per-case` > 1, the row's `seed`.
+            eprintln!(
+                "{suite} case {id}: seed {} (metrics.csv `seed`; --seed for another run of the case), warning {} (--warning as the campaign's)",
+                a.seed.unwrap_or_default(),
+                a.warning
+                    .to_possible_value()
+                    .map_or(String::new(), |v| v.get_name().to_string())
+            );
             sc
         }
         _ => load_scenario(&a.scenario)?,

@@ -52,6 +52,14 @@ merged = mod.merge([("first", rows), ("again", again)])
 assert sum(r["controller"] == "policy" for r in merged) == len(cases)
 table = {c: (k, n, r) for c, k, n, r in mod.ratio_table(merged)}
 assert abs(table["policy"][2][3] - 1.1) < 1e-12, table["policy"]
+# The same ids with other sensors (F against F-sensed) are other cases.
+sensed = [dict(r, sensors="model") for r in again]
+try:
+    mod.merge([("first", rows), ("sensed.csv", sensed)])
+except SystemExit as e:
+    assert "sensed.csv" in str(e) and "sensors" in str(e)
+else:
+    raise AssertionError("a campaign of other sensors was merged")
 try:
     mod.merge([("first", rows), ("other.csv", again[:2])])
 except SystemExit as e:

@@ -317,10 +317,7 @@ fn with_declared_recovery(
             rta::RECOVERY_KEY
         ))
     })?;
-    // The constant-pitch script has no α limit of its own; the procedure and the laws cap
-    // their pitch reference at the shaker.
-    let limits_alpha = !recovery.starts_with("toga-pitch");
-    Ok(rta.with_recovery(c, limits_alpha))
+    Ok(rta.with_recovery(c, rta::recovery_limits_alpha(recovery)))
 }
 
 /// The training envelope of the policy file at `path`: the one it declares

@@ -140,31 +140,60 @@ pub const RECOVERY_KEY: &str = "rta_recovery";
 /// randomness (the Simplex pattern's "simple, verified" side).
 pub const RECOVERY_SPECS: &str = "procedure, toga-pitch:DEG[:RATE_DEGPS], alpha-hold:MARGIN_DEG, gamma:GAMMA_REF_DEG:C, sgg:K, altitude:DH_M[:K_PER_S], zhao-bryson:VS_MPS[:VMIN_RATIO]";
 
+/// Each recovery function of [`RECOVERY_SPECS`]: its name, whether it limits its own α at the
+/// stick shaker (the procedure's pitch-limit indicator, the laws' α cap; the constant-pitch
+/// script has none), and the least value of its first gain as a recovery function (a recovery
+/// climbs or holds: pitch ≥ 0°, commanded altitude ≥ the warning height, vertical speed ≥ 0;
+/// `None`: the law's own range).
+const RECOVERY_FUNCTIONS: [(&str, bool, Option<f64>); 7] = [
+    ("procedure", true, None),
+    ("toga-pitch", false, Some(0.0)),
+    ("alpha-hold", true, None),
+    ("gamma", true, None),
+    ("sgg", true, None),
+    ("altitude", true, Some(0.0)),
+    ("zhao-bryson", true, Some(0.0)),
+];
+
+/// Whether the recovery function `spec` (one [`recovery_of`] accepted) limits its own α at the
+/// stick shaker; under one that does not, the α limiter acts as for the policy.
+pub fn recovery_limits_alpha(spec: &str) -> bool {
+    let name = spec.split(':').next().unwrap_or("");
+    RECOVERY_FUNCTIONS
+        .iter()
+        .find(|(n, ..)| *n == name)
+        .is_none_or(|(_, limits, _)| *limits)
+}
+
 /// The recovery spec a policy file's `metadata` declares ([`RECOVERY_KEY`]): `Ok(None)` when
 /// absent (the procedure).
 ///
 /// # Errors
-/// A spec whose controller is not one of [`RECOVERY_SPECS`], as a sentence naming the key.
+/// A spec whose controller is not one of [`RECOVERY_SPECS`], or whose first gain would have the
+/// recovery descend (a negative pitch, altitude offset or vertical speed), as a sentence naming
+/// the key.
 pub fn recovery_of(
     metadata: &std::collections::BTreeMap<String, String>,
 ) -> Result<Option<&str>, String> {
-    match metadata.get(RECOVERY_KEY) {
-        None => Ok(None),
-        Some(v) => {
-            let name = v.split(':').next().unwrap_or("");
-            let allowed = RECOVERY_SPECS
-                .split(", ")
-                .map(|s| s.split(':').next().unwrap_or(""))
-                .any(|n| n == name);
-            if allowed {
-                Ok(Some(v.as_str()))
-            } else {
-                Err(format!(
-                    "metadata `{RECOVERY_KEY}` is `{v}`; expected one of {RECOVERY_SPECS}"
-                ))
-            }
-        }
+    let Some(v) = metadata.get(RECOVERY_KEY) else {
+        return Ok(None);
+    };
+    let mut parts = v.split(':');
+    let name = parts.next().unwrap_or("");
+    let Some((_, _, least)) = RECOVERY_FUNCTIONS.iter().find(|(n, ..)| *n == name) else {
+        return Err(format!(
+            "metadata `{RECOVERY_KEY}` is `{v}`; expected one of {RECOVERY_SPECS}"
+        ));
+    };
+    if let (Some(least), Some(first)) = (least, parts.next())
+        && first.trim().parse::<f64>().is_ok_and(|g| g < *least)
+    {
+        return Err(format!(
+            "metadata `{RECOVERY_KEY}` is `{v}`: a recovery function climbs or holds, so its \
+             first gain is at least {least}"
+        ));
     }
+    Ok(Some(v.as_str()))
 }
 
 /// The metadata key of a policy file's training envelope: a JSON array of `[low, high]` per
@@ -658,7 +687,8 @@ pub struct RtaStats {
     pub thrust_interventions: u32,
     /// Time under the recovery function (all controls), s.
     pub recovery_time_s: f64,
-    /// Time with the elevator limited by the α protection (policy in command), s.
+    /// Time with the elevator limited by the α protection (the policy in command, or a recovery
+    /// function without an α limit of its own), s.
     pub alpha_limited_time_s: f64,
     /// Time with the throttle raised by the thrust rule, s.
     pub thrust_raised_time_s: f64,
@@ -1298,6 +1328,24 @@ mod tests {
                 "{bad}: {e}"
             );
         }
+        // A recovery that descends is refused; climbing or holding is not.
+        for bad in ["toga-pitch:-2", "altitude:-30", "zhao-bryson:-1:0.85"] {
+            let e = recovery_of(&md(bad)).unwrap_err();
+            assert!(
+                e.contains(RECOVERY_KEY) && e.contains("at least 0"),
+                "{bad}: {e}"
+            );
+        }
+        for good in [
+            "toga-pitch:0",
+            "altitude:0:0.4",
+            "zhao-bryson:2",
+            "gamma:6:2",
+        ] {
+            assert_eq!(recovery_of(&md(good)), Ok(Some(good)));
+        }
+        assert!(!recovery_limits_alpha("toga-pitch:6"));
+        assert!(recovery_limits_alpha("procedure") && recovery_limits_alpha("alpha-hold:0"));
     }
 
     #[test]

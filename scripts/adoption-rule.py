@@ -2,7 +2,7 @@
 """The adoption rule of policies/ops/LEARNING-20.md on two validation campaigns.
 
 Usage: adoption-rule.py OPS_TRAIN_METRICS.csv PAPER_TRAIN_METRICS.csv [--default SPEC_PATH]
-       [--law SPEC] [--procedure SPEC]
+       [--law SPEC] [--procedure SPEC] [--min-seeds N]
 
 Every policy file flown as `onnx:F` and `onnx-bare:F` in both campaigns is a candidate; files
 that differ only in the seed (`-mr-s1`/`-mr-s2`, `l22-s1-`/`l22-s2-`) are one family, scored by
@@ -10,8 +10,9 @@ its mean. A family passes when, on both sets, it survives bare at least as often
 procedure and as the current default (`--default`, default policies/guidance-ops.onnx),
 monitored at least as often as the default, engages the α protection in no more runs, and loses
 no more height after the warning than the law (`--law`, default rta:toga-pitch:6; mean paired
-difference over the cases both survive). Among those that pass, the most bare survival summed
-over both sets is adopted. Prints one row a family.
+difference over the cases both survive). Among those that pass and were flown with at least
+`--min-seeds` seeds (default 2: the rule is on two-seed means), the most bare survival summed
+over both sets is adopted, ties by the most monitored survival summed. Prints one row a family.
 """
 import csv
 import collections
@@ -56,7 +57,8 @@ def family(path):
 
 
 def main(argv):
-    opts = {"--default": "policies/guidance-ops.onnx", "--law": "rta:toga-pitch:6", "--procedure": "procedure"}
+    opts = {"--default": "policies/guidance-ops.onnx", "--law": "rta:toga-pitch:6", "--procedure": "procedure",
+            "--min-seeds": "2"}
     files = []
     i = 1
     while i < len(argv):
@@ -97,11 +99,15 @@ def main(argv):
             m[n][1] >= procs[n] - 1e-9 and m[n][1] >= base[n][1] - 1e-9 and m[n][0] >= base[n][0] - 1e-9
             and m[n][2] <= base[n][2] + 1e-9 and m[n][3] <= 0 for n in sets)
         bare = sum(m[n][1] for n in sets)
+        mon = sum(m[n][0] for n in sets)
         o, p = m["ops-train"], m["paper-train"]
-        print(f"{key} | {len(fams[key])} | {o[0]:.2f} / {o[1]:.2f} %, {o[2]:.1f} %, {o[3]:+.1f} m | "
-              f"{p[0]:.2f} / {p[1]:.2f} %, {p[2]:.1f} %, {p[3]:+.1f} m | {'yes' if ok else ('(default)' if key == default else 'no')} | {bare:.2f}")
-        if ok and (best is None or bare > best[1]):
-            best = (key, bare)
+        seeds = len(fams[key])
+        verdict = "(default)" if key == default else ("no" if not ok else (
+            "yes" if seeds >= int(opts["--min-seeds"]) else f"yes, but {seeds} seed(s)"))
+        print(f"{key} | {seeds} | {o[0]:.2f} / {o[1]:.2f} %, {o[2]:.1f} %, {o[3]:+.1f} m | "
+              f"{p[0]:.2f} / {p[1]:.2f} %, {p[2]:.1f} %, {p[3]:+.1f} m | {verdict} | {bare:.2f}")
+        if verdict == "yes" and (best is None or (bare, mon) > best[1]):
+            best = (key, (bare, mon))
     print(f"adopted: {best[0] if best else 'none (the default stays)'}")
 
 

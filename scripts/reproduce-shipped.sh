@@ -36,11 +36,11 @@ train ar-ppo-ops --algo ar-ppo --suite scenarios/suites/ops-train.toml --env ope
     --zero-shot scenarios/ops/approach-ring.toml
 # The daemon's default: the guidance-space policy with the shaker cap and the speed protection
 # above 150-450 m, trained on ops-train plus the paper's trim-held encounters
-# (policies/ops/LEARNING-20.md, run l24-gpapsh-sp85f-mr-s1), one thread.
+# (policies/ops/LEARNING-20.md, run l25-gpapsh-sp90f-mr-s1), one thread.
 train guidance-ops --algo mr-ppo --suite scenarios/suites/ops-train-paper.toml --env operational \
     --layout operational --critic privileged --seed 1 --steps 2000000 \
     --zero-shot scenarios/ops/approach-ring.toml --thrust-rule off \
-    --action-space guidance:6:shaker:speed-0.85@150-450 --speed-floor 1.0 --threads 1
+    --action-space guidance:6:shaker:speed-0.9@150-450 --speed-floor 1.0 --threads 1
 # Its run-time assurance recovery function: TOGA + 6° pitch, chosen over the procedure on ops-train
 # validation draws (policies/ops/campaigns/val24-recovery-ops-train, policies/ops/LEARNING-20.md).
 "$B" policy recovery --policy "$O/guidance-ops.onnx" --recovery toga-pitch:6 --out "$O/guidance-ops.onnx"

@@ -29,6 +29,8 @@ runs = {
     "onnx-bare:x-mr-s2.onnx": [(1, 27, 0)] * 4,
     "onnx:deep.onnx": [(1, 40, 0)] * 4,        # more height than the law: fails
     "onnx-bare:deep.onnx": [(1, 40, 0)] * 4,
+    "onnx:solo.onnx": [(1, 20, 0)] * 4,        # passes, one seed: not adopted
+    "onnx-bare:solo.onnx": [(1, 20, 0)] * 4,
     "onnx:busy.onnx": [(1, 10, 1)] * 4,        # α protection in every run (default: 3 of 4)
     "onnx-bare:busy.onnx": [(1, 10, 0)] * 4,
 }
@@ -57,6 +59,7 @@ assert rows["x-mr-sN.onnx"][4] == "yes", text
 assert rows["deep.onnx"][4] == "no", text
 assert rows["busy.onnx"][4] == "no", text
 assert rows["d.onnx"][4] == "(default)", text
+assert rows["solo.onnx"][4] == "yes, but 1 seed(s)", text
 # x: height vs the law (25 - 30 and 27 - 30 over four cases) = -4.0 m on both sets.
 assert "-4.0 m" in rows["x-mr-sN.onnx"][2], rows["x-mr-sN.onnx"]
 assert text.strip().endswith("adopted: x-mr-sN.onnx"), text

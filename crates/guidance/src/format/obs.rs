@@ -179,10 +179,7 @@ pub const SPEED_FLOOR_RATIO_RANGE: [f64; 2] = [0.7, 1.0];
 impl SpeedFloor {
     /// The schedule's weight at radio height `height_m` (0..1).
     pub fn weight(self, height_m: f64) -> f64 {
-        match self.fade_m {
-            None => 1.0,
-            Some([lo, hi]) => ((height_m - lo) / (hi - lo)).clamp(0.0, 1.0),
-        }
+        fade_weight(self.fade_m, height_m)
     }
 
     /// The pitch cap, rad, at observation `o` with `warning_airspeed_mps` the airspeed at the
@@ -220,10 +217,18 @@ impl SpeedFloor {
     }
 }
 
-/// `speed-R` or `speed-R@LO-HI` (R in [`SPEED_FLOOR_RATIO_RANGE`], 0 ≤ LO < HI ≤
-/// [`MAX_CAP_FADE_HEIGHT_M`] m).
-fn parse_speed(s: &str) -> Option<SpeedFloor> {
-    let rest = s.strip_prefix("speed-")?;
+/// A height schedule's weight at radio height `height_m`: 1 without one, else 0 at or below LO,
+/// 1 at or above HI and linear between (the cap margin's and the speed floor's).
+fn fade_weight(fade_m: Option<[f64; 2]>, height_m: f64) -> f64 {
+    match fade_m {
+        None => 1.0,
+        Some([lo, hi]) => ((height_m - lo) / (hi - lo)).clamp(0.0, 1.0),
+    }
+}
+
+/// The text after `speed-` of a speed protection: `R` or `R@LO-HI` (R in
+/// [`SPEED_FLOOR_RATIO_RANGE`], 0 ≤ LO < HI ≤ [`MAX_CAP_FADE_HEIGHT_M`] m).
+fn parse_speed(rest: &str) -> Option<SpeedFloor> {
     let (r, fade) = match rest.split_once('@') {
         None => (rest, None),
         Some((r, f)) => (r, Some(f)),
@@ -267,10 +272,7 @@ pub struct CapMargin {
 impl CapMargin {
     /// The margin at radio height `height_m`, rad.
     pub fn at_height_rad(self, height_m: f64) -> f64 {
-        match self.fade_m {
-            None => self.margin_rad,
-            Some([lo, hi]) => self.margin_rad * ((height_m - lo) / (hi - lo)).clamp(0.0, 1.0),
-        }
+        self.margin_rad * fade_weight(self.fade_m, height_m)
     }
 
     /// The spec's and the metadata's suffix after `shaker` (`""`, `-M`, `-M@LO-HI`).
@@ -398,10 +400,7 @@ impl ActionSpace {
             Some(("guidance", rest)) => {
                 let (rest, speed_floor) = match rest.split_once(":speed-") {
                     None => (rest, SpeedFloor::default()),
-                    Some((head, speed)) => (
-                        head,
-                        parse_speed(&format!("speed-{speed}")).ok_or_else(bad)?,
-                    ),
+                    Some((head, speed)) => (head, parse_speed(speed).ok_or_else(bad)?),
                 };
                 let (deg, cap) = match rest.split_once(':') {
                     None => (rest, None),
@@ -508,7 +507,7 @@ impl ActionSpace {
             None => (value, SpeedFloor::default()),
             Some((head, speed)) => (
                 Some(head),
-                parse_speed(&format!("speed-{speed}")).ok_or_else(|| bad(value.unwrap_or("")))?,
+                parse_speed(speed).ok_or_else(|| bad(value.unwrap_or("")))?,
             ),
         };
         let cap = |margin: Option<CapMargin>| Self::Guidance {

@@ -136,3 +136,90 @@ impl GuidanceLoops {
         }
     }
 }
+
+/// The name of the constant-reference law flown through a guidance space's loops.
+pub const GUIDED_NAME: &str = "guided";
+
+/// `guided:DEG[:shaker[-M[@LO-HI]]][:speed-R[@LO-HI]]`: the loops of the guidance space
+/// `guidance:DEG…` with the constant references a policy of that space would output if it had
+/// learned nothing — TOGA, the pitch attitude DEG (the space's centre), wings level, no rudder
+/// over the yaw damper. Without a cap or a speed protection it is `toga-pitch:DEG` (the same
+/// ramp, hold and yaw damper); with them it is the constant-pitch law of Miele et al. under the
+/// procedure's pitch-limit indicator and the speed protection.
+///
+/// It is the baseline that separates what a guidance policy learned from what its loops do
+/// (the network against its own loops at the centre), and a recovery function that keeps the
+/// policy's protections after a hand-over.
+#[derive(Debug, Clone)]
+pub struct GuidedPitch {
+    spec: String,
+    pitch_rad: f64,
+    loops: GuidanceLoops,
+    ctx: Option<EpisodeContext>,
+    since_s: Option<f64>,
+}
+
+impl GuidedPitch {
+    /// Parse the arguments of `guided:ARGS` (those of `guidance:ARGS`, [`ActionSpace::parse`]).
+    ///
+    /// # Errors
+    /// A sentence naming the arguments and the expected form.
+    pub fn parse(args: &str) -> Result<Self, String> {
+        let space = ActionSpace::parse(&format!("guidance:{args}")).map_err(|_| {
+            format!(
+                "`{args}`: expected DEG[:shaker[-MARGIN_DEG[@LO_M-HI_M]]][:speed-RATIO[@LO_M-HI_M]] \
+                 (DEG 0..15, margin 0..5 deg, ratio 0.7..1, 0 <= LO < HI <= 3000 m), as a guidance \
+                 action space"
+            )
+        })?;
+        let ActionSpace::Guidance {
+            pitch_centre_rad, ..
+        } = space
+        else {
+            unreachable!("a guidance: spec parses to a guidance space")
+        };
+        Ok(Self {
+            spec: format!("{GUIDED_NAME}:{args}"),
+            pitch_rad: pitch_centre_rad,
+            loops: GuidanceLoops::for_space(space),
+            ctx: None,
+            since_s: None,
+        })
+    }
+
+    /// Whether the loops cap the pitch at the stick shaker (the law limits its own α).
+    pub fn limits_alpha(&self) -> bool {
+        self.loops.shaker_cap.is_some()
+    }
+}
+
+impl shearguard_core::contract::Controller for GuidedPitch {
+    fn name(&self) -> String {
+        self.spec.clone()
+    }
+
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        self.ctx = Some(ctx.clone());
+        self.loops.reset();
+        self.since_s = None;
+    }
+
+    fn command(&mut self, i: &shearguard_core::contract::ControlInput) -> Controls {
+        let ctx = self.ctx.as_ref().expect("reset before command");
+        let Some(since) = i.warning_since_s else {
+            self.since_s = None;
+            return ctx.trim;
+        };
+        if self.since_s != Some(since) {
+            self.loops.reset();
+            self.since_s = Some(since);
+        }
+        let action = [
+            ctx.profile.throttle_max as f32,
+            self.pitch_rad as f32,
+            0.0,
+            0.0,
+        ];
+        self.loops.controls(&i.obs, &action, ctx, since)
+    }
+}

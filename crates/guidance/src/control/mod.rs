@@ -52,7 +52,7 @@ pub type ExtraFactory<'a> =
     &'a dyn Fn(&str, &str) -> Option<Result<Box<dyn Controller>, ControllerError>>;
 
 /// The built-in controller names and their arguments.
-pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS] (constant pitch), alpha-hold:MARGIN_DEG, gamma:GAMMA_REF_DEG:C, sgg:K, altitude:DH_M[:K_PER_S], zhao-bryson:VS_MPS[:VMIN_RATIO] (the expert guidance laws, see control::laws), pid[:PITCH_DEG], procedure, pilot[:SEED], onnx:PATH (a policy file, bounded by the run-time assurance monitor with the file's training envelope), onnx-bare:PATH (the policy file without the monitor), rta:SPEC (SPEC bounded by the monitor), sop:PATH[:DELAY_S] (an SOP file, reaction delay), optimal[:EVALUATIONS] (needs the scenario)";
+pub const KNOWN: &str = "hold, toga-pitch:DEG[:RATE_DEGPS] (constant pitch), alpha-hold:MARGIN_DEG, gamma:GAMMA_REF_DEG:C, sgg:K, altitude:DH_M[:K_PER_S], zhao-bryson:VS_MPS[:VMIN_RATIO] (the expert guidance laws, see control::laws), guided:DEG[:shaker[-M[@LO-HI]]][:speed-R[@LO-HI]] (constant pitch through a guidance space's loops: its pitch cap and speed protection), pid[:PITCH_DEG], procedure, pilot[:SEED], onnx:PATH (a policy file, bounded by the run-time assurance monitor with the file's training envelope), onnx-bare:PATH (the policy file without the monitor), rta:SPEC (SPEC bounded by the monitor), sop:PATH[:DELAY_S] (an SOP file, reaction delay), optimal[:EVALUATIONS] (needs the scenario)";
 
 /// The bare policy's name: `onnx-bare:PATH` is the policy file without the run-time assurance
 /// monitor (what `onnx:PATH` was before the monitor; `--rta off`).
@@ -245,6 +245,9 @@ fn build_checked(
             Ok(Box::new(p))
         }
         "sop" => Ok(Box::new(sop::from_args(args).map_err(bad)?)),
+        guidance_action::GUIDED_NAME => Ok(Box::new(
+            guidance_action::GuidedPitch::parse(args).map_err(bad)?,
+        )),
         _ => Err(ControllerError::Unknown {
             name: spec.to_string(),
             known: KNOWN.to_string(),

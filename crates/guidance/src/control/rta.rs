@@ -138,14 +138,14 @@ pub const RECOVERY_KEY: &str = "rta_recovery";
 
 /// The controllers a recovery function may be: fixed, simple laws without learned parts or
 /// randomness (the Simplex pattern's "simple, verified" side).
-pub const RECOVERY_SPECS: &str = "procedure, toga-pitch:DEG[:RATE_DEGPS], alpha-hold:MARGIN_DEG, gamma:GAMMA_REF_DEG:C, sgg:K, altitude:DH_M[:K_PER_S], zhao-bryson:VS_MPS[:VMIN_RATIO]";
+pub const RECOVERY_SPECS: &str = "procedure, toga-pitch:DEG[:RATE_DEGPS], alpha-hold:MARGIN_DEG, gamma:GAMMA_REF_DEG:C, sgg:K, altitude:DH_M[:K_PER_S], zhao-bryson:VS_MPS[:VMIN_RATIO], guided:DEG[:shaker…][:speed-R…]";
 
 /// Each recovery function of [`RECOVERY_SPECS`]: its name, whether it limits its own α at the
 /// stick shaker (the procedure's pitch-limit indicator, the laws' α cap; the constant-pitch
 /// script has none), and the least value of its first gain as a recovery function (a recovery
 /// climbs or holds: pitch ≥ 0°, commanded altitude ≥ the warning height, vertical speed ≥ 0;
 /// `None`: the law's own range).
-const RECOVERY_FUNCTIONS: [(&str, bool, Option<f64>); 7] = [
+const RECOVERY_FUNCTIONS: [(&str, bool, Option<f64>); 8] = [
     ("procedure", true, None),
     ("toga-pitch", false, Some(0.0)),
     ("alpha-hold", true, None),
@@ -153,12 +153,17 @@ const RECOVERY_FUNCTIONS: [(&str, bool, Option<f64>); 7] = [
     ("sgg", true, None),
     ("altitude", true, Some(0.0)),
     ("zhao-bryson", true, Some(0.0)),
+    // `guided` limits its α only with the shaker cap: see `recovery_limits_alpha`.
+    ("guided", false, Some(0.0)),
 ];
 
 /// Whether the recovery function `spec` (one [`recovery_of`] accepted) limits its own α at the
 /// stick shaker; under one that does not, the α limiter acts as for the policy.
 pub fn recovery_limits_alpha(spec: &str) -> bool {
     let name = spec.split(':').next().unwrap_or("");
+    if name == super::guidance_action::GUIDED_NAME {
+        return spec.split(':').any(|p| p.starts_with("shaker"));
+    }
     RECOVERY_FUNCTIONS
         .iter()
         .find(|(n, ..)| *n == name)
@@ -1341,10 +1346,14 @@ mod tests {
             "altitude:0:0.4",
             "zhao-bryson:2",
             "gamma:6:2",
+            "guided:6:shaker:speed-0.9@150-450",
         ] {
             assert_eq!(recovery_of(&md(good)), Ok(Some(good)));
         }
         assert!(!recovery_limits_alpha("toga-pitch:6"));
+        // The guidance loops limit their α only under the shaker cap.
+        assert!(recovery_limits_alpha("guided:6:shaker-2@150-450:speed-0.9"));
+        assert!(!recovery_limits_alpha("guided:6:speed-0.9"));
         assert!(recovery_limits_alpha("procedure") && recovery_limits_alpha("alpha-hold:0"));
     }
 

@@ -234,6 +234,7 @@ fn laws_hold_the_trim_before_the_warning_and_command_toga_wings_level_from_it() 
         "sgg:1",
         "altitude:0",
         "zhao-bryson:0",
+        "guided:6:shaker:speed-0.9@150-450",
     ] {
         let mut c = build(spec).unwrap();
         assert_eq!(c.name(), spec);
@@ -295,4 +296,92 @@ fn bad_gains_name_the_spec_and_the_gain() {
     // Under the monitor, the same errors.
     let e = err("rta:alpha-hold:9");
     assert!(e.contains("margin_deg"), "{e}");
+}
+
+#[test]
+fn guided_without_protections_is_the_constant_pitch_law() {
+    // `guided:DEG` is the guidance loops at a constant reference; the independent reference is
+    // `toga-pitch:DEG` (scripted.rs: its own ramp and hold). The reference passes through f32
+    // as a network's output does, so the two agree to rounding, not bit for bit.
+    for (deg, w) in [(8.0, 12.0), (15.0, 6.0)] {
+        let a = fly_in(&format!("guided:{deg}"), [0.0, 0.0, w], 40.0);
+        let b = fly_in(&format!("toga-pitch:{deg}"), [0.0, 0.0, w], 40.0);
+        assert_eq!(a.rows.len(), b.rows.len());
+        for (x, y) in a.rows.iter().zip(&b.rows) {
+            assert!(
+                (x.snapshot.height_m - y.snapshot.height_m).abs() < 0.05
+                    && (x.snapshot.euler.pitch_rad - y.snapshot.euler.pitch_rad).abs() < 1e-4,
+                "{deg} deg at {} s: {} against {} m",
+                x.snapshot.t_s,
+                x.snapshot.height_m,
+                y.snapshot.height_m
+            );
+        }
+    }
+}
+
+/// Fly `spec` through paper-severe (the paper's burst, warned at the fixed 10 s, 500 m up):
+/// the peak α and the least airspeed after the warning.
+fn through_paper_severe(spec: &str) -> (f64, f64) {
+    let sc = shearguard_core::scenario::load("paper-severe").unwrap();
+    let mut c = build(spec).unwrap();
+    let f = crate::episode::fly(&sc, c.as_mut(), crate::episode::WarningMode::Fixed, None);
+    let w = f.warning_s.expect("the paper's fixed warning");
+    let after = || f.episode.rows.iter().filter(|r| r.snapshot.t_s >= w);
+    (
+        after()
+            .map(|r| r.snapshot.alpha_rad)
+            .fold(f64::MIN, f64::max),
+        after()
+            .map(|r| r.snapshot.airspeed_mps)
+            .fold(f64::MAX, f64::min),
+    )
+}
+
+#[test]
+fn guided_with_the_shaker_cap_keeps_alpha_at_the_shaker_where_constant_pitch_stalls() {
+    // 15° of pitch through the paper's severe burst: the constant-pitch law flies α through the
+    // shaker; the same reference under the pitch-limit indicator stays within the cap's
+    // measured lag (0.6° over the shaker on paper-severe, docs/guidance-laws.md).
+    let shaker = shaker_rad();
+    let (bare, _) = through_paper_severe("toga-pitch:15");
+    let (capped, _) = through_paper_severe("guided:15:shaker");
+    assert!(
+        bare > shaker + 1.0_f64.to_radians(),
+        "{}",
+        bare.to_degrees()
+    );
+    assert!(
+        capped < shaker + 0.7_f64.to_radians(),
+        "{} deg against the shaker's {}",
+        capped.to_degrees(),
+        shaker.to_degrees()
+    );
+}
+
+#[test]
+fn guided_with_the_speed_protection_gives_up_pitch_for_airspeed() {
+    // The same burst at 15°: constant pitch trades the airspeed away; the speed protection
+    // (floor 0.9 × the warning airspeed, full authority at every height) keeps more of it.
+    let (_, bare) = through_paper_severe("toga-pitch:15");
+    let (_, floor) = through_paper_severe("guided:15:speed-0.9");
+    assert!(floor > bare + 3.0, "{floor} against {bare} m/s");
+}
+
+#[test]
+fn a_guided_spec_out_of_its_ranges_is_refused_naming_it() {
+    for spec in [
+        "guided",
+        "guided:16",
+        "guided:abc",
+        "guided:6:shaker-9",
+        "guided:6:speed-0.5",
+        "guided:6:speed-0.9@500-100",
+    ] {
+        let e = build(spec).err().expect(spec).to_string();
+        assert!(
+            e.contains(spec) && e.contains("expected DEG"),
+            "{spec}: {e}"
+        );
+    }
 }

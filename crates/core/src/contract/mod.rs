@@ -164,6 +164,13 @@ pub trait Controller: Send {
     fn assurance(&self) -> Option<AssuranceCounts> {
         None
     }
+    /// The pitch attitude the controller is flying toward after its last command, rad (`None`:
+    /// it commands the surfaces without one, or it has not been asked since the warning). An
+    /// autopilot that flies attitudes itself (ArduPlane's FBWA, SET_ATTITUDE_TARGET) is given
+    /// this, so that it flies the controller's escape and not another one.
+    fn pitch_reference_rad(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// The height below which the warning's thrust rule applies (1,000 ft above the

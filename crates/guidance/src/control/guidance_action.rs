@@ -198,6 +198,10 @@ impl shearguard_core::contract::Controller for GuidedPitch {
         self.spec.clone()
     }
 
+    fn pitch_reference_rad(&self) -> Option<f64> {
+        self.since_s.and(self.loops.pitch_reference_rad())
+    }
+
     fn reset(&mut self, ctx: &EpisodeContext) {
         self.ctx = Some(ctx.clone());
         self.loops.reset();

@@ -281,6 +281,15 @@ impl Core {
         }
     }
 
+    /// A guidance space's pitch reference in this escape (`None`: the surface space, which
+    /// commands the elevator without one, or no escape).
+    fn pitch_reference_rad(&self) -> Option<f64> {
+        match self.space {
+            ActionSpace::Surfaces => None,
+            ActionSpace::Guidance { .. } => self.since_s.and(self.loops.pitch_reference_rad()),
+        }
+    }
+
     /// The observation vector (the stack of this escape's decisions), or the trim commands
     /// before the warning. One call is one control period.
     fn observe(&mut self, i: &ControlInput) -> Result<&[f32], Controls> {
@@ -401,6 +410,10 @@ impl Controller for OnnxPolicy {
         self.core.reset(ctx);
     }
 
+    fn pitch_reference_rad(&self) -> Option<f64> {
+        self.core.pitch_reference_rad()
+    }
+
     fn command(&mut self, i: &ControlInput) -> Controls {
         let obs = match self.core.observe(i) {
             Ok(o) => o,
@@ -517,6 +530,10 @@ impl Controller for NetPolicy {
 
     fn reset(&mut self, ctx: &EpisodeContext) {
         self.core.reset(ctx);
+    }
+
+    fn pitch_reference_rad(&self) -> Option<f64> {
+        self.core.pitch_reference_rad()
     }
 
     fn command(&mut self, i: &ControlInput) -> Controls {

@@ -105,16 +105,14 @@ pub struct RecoveryProcedure {
     warning_height_m: Option<f64>,
 }
 
-impl RecoveryProcedure {
-    /// The pitch reference the procedure asks for now (after the update in `command`), rad.
-    pub fn pitch_reference_rad(&self) -> Option<f64> {
-        self.schedule_rad
-    }
-}
-
 impl Controller for RecoveryProcedure {
     fn name(&self) -> String {
         "procedure".into()
+    }
+
+    /// The pitch reference the procedure asks for now (after the update in `command`), rad.
+    fn pitch_reference_rad(&self) -> Option<f64> {
+        self.schedule_rad
     }
 
     fn reset(&mut self, ctx: &EpisodeContext) {

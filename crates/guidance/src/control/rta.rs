@@ -751,6 +751,8 @@ pub struct Rta {
     obs: Vec<f32>,
     last_t_s: Option<f64>,
     last_alpha_rad: Option<f64>,
+    /// The pitch attitude at the last step, rad.
+    last_pitch_rad: Option<f64>,
     alpha_rate_radps: f64,
     under_recovery: bool,
     inside_since_s: Option<f64>,
@@ -799,6 +801,7 @@ impl Rta {
             obs: Vec::new(),
             last_t_s: None,
             last_alpha_rad: None,
+            last_pitch_rad: None,
             alpha_rate_radps: 0.0,
             under_recovery: false,
             inside_since_s: None,
@@ -941,12 +944,45 @@ impl Controller for Rta {
         (self.mode == RtaMode::On).then(|| self.stats.into())
     }
 
+    /// The pitch reference of the controller in command (the recovery function after a
+    /// hand-over), capped while the α protection is engaged at the attitude that puts the
+    /// predicted α at its reference on the current air path (`θ − α̂ + α_shaker − margin`, as
+    /// the limiter's own reference, within the pitch ceiling): an autopilot flying this
+    /// attitude gets the α protection the elevator would have had.
+    fn pitch_reference_rad(&self) -> Option<f64> {
+        if self.mode == RtaMode::Off {
+            return self.inner.pitch_reference_rad();
+        }
+        let active = if self.under_recovery {
+            self.recovery.pitch_reference_rad()
+        } else {
+            self.inner.pitch_reference_rad()
+        }?;
+        match (
+            self.alpha_hold.engaged,
+            self.last_pitch_rad,
+            self.predicted_alpha_rad(),
+            &self.ctx,
+        ) {
+            (true, Some(theta), Some(alpha), Some(ctx)) => {
+                let reference = ctx.stick_shaker_alpha_rad - self.params.alpha_margin_rad;
+                Some(
+                    active
+                        .min(theta - alpha + reference)
+                        .min(self.params.max_pitch_rad),
+                )
+            }
+            _ => Some(active),
+        }
+    }
+
     fn reset(&mut self, ctx: &EpisodeContext) {
         self.inner.reset(ctx);
         self.recovery.reset(ctx);
         self.ctx = Some(ctx.clone());
         self.last_t_s = None;
         self.last_alpha_rad = None;
+        self.last_pitch_rad = None;
         self.alpha_rate_radps = 0.0;
         self.under_recovery = false;
         self.inside_since_s = None;
@@ -973,6 +1009,7 @@ impl Controller for Rta {
             self.alpha_rate_radps += k * ((o.alpha_rad - a0) / dt - self.alpha_rate_radps);
         }
         self.last_alpha_rad = Some(o.alpha_rad);
+        self.last_pitch_rad = Some(o.pitch_rad);
         let was = self.last;
         let mut step = RtaStep::default();
         if i.warning_since_s.is_none() {
@@ -1310,6 +1347,61 @@ mod tests {
             warning_since_s: Some(10.0),
         });
         assert!(rta.last_step().alpha_engaged);
+    }
+
+    /// Records, at every step, whether the α protection is engaged, the monitor's pitch
+    /// reference and the state it was computed from.
+    struct Probe {
+        rta: Rta,
+        rows: Vec<(bool, Option<f64>, f64, f64)>,
+    }
+
+    impl Controller for Probe {
+        fn name(&self) -> String {
+            "probe".into()
+        }
+        fn reset(&mut self, ctx: &EpisodeContext) {
+            self.rta.reset(ctx);
+        }
+        fn command(&mut self, i: &ControlInput) -> Controls {
+            let c = self.rta.command(i);
+            self.rows.push((
+                self.rta.last_step().alpha_engaged,
+                self.rta.pitch_reference_rad(),
+                i.obs.pitch_rad,
+                self.rta.predicted_alpha_rad().unwrap_or(i.obs.alpha_rad),
+            ));
+            c
+        }
+    }
+
+    #[test]
+    fn the_pitch_reference_is_the_laws_capped_by_the_alpha_protection() {
+        // toga-pitch:15 through the paper's severe burst engages the α protection; while it is
+        // engaged the reference an attitude-flying autopilot gets is at most the attitude that
+        // puts the predicted α at the protection's reference, and otherwise the law's target.
+        let sc = shearguard_core::scenario::load("paper-severe").unwrap();
+        let law = crate::control::build("toga-pitch:15").unwrap();
+        let mut probe = Probe {
+            rta: Rta::new(law, RtaMode::On),
+            rows: vec![],
+        };
+        fly(&sc, &mut probe, WarningMode::Fixed, None);
+        let reference = sc.aircraft.stick_shaker_alpha_rad - ALPHA_MARGIN_DEG.to_radians();
+        let engaged: Vec<_> = probe.rows.iter().filter(|r| r.0).collect();
+        assert!(engaged.len() > 10, "{} engaged steps", engaged.len());
+        for (_, r, theta, alpha) in &engaged {
+            let r = r.expect("the law has a target in the warning");
+            assert!(r <= theta - alpha + reference + 1e-12 && r <= 15f64.to_radians() + 1e-12);
+        }
+        let free: Vec<_> = probe
+            .rows
+            .iter()
+            .filter(|r| !r.0 && r.1.is_some())
+            .collect();
+        assert!(free.iter().any(|r| r.1.unwrap() > 14.9f64.to_radians()));
+        // Before the warning there is no reference.
+        assert!(probe.rows[0].1.is_none());
     }
 
     #[test]

@@ -226,6 +226,8 @@ pub struct ScriptedController {
     hold: PitchHold,
     ctx: Option<EpisodeContext>,
     start_pitch_rad: Option<f64>,
+    /// The constant-pitch law's ramped target after the last command in the warning.
+    target_rad: Option<f64>,
 }
 
 impl ScriptedController {
@@ -237,6 +239,7 @@ impl ScriptedController {
             hold: PitchHold::default(),
             ctx: None,
             start_pitch_rad: None,
+            target_rad: None,
         }
     }
 }
@@ -256,6 +259,11 @@ impl Controller for ScriptedController {
         self.ctx = Some(ctx.clone());
         self.hold.reset();
         self.start_pitch_rad = None;
+        self.target_rad = None;
+    }
+
+    fn pitch_reference_rad(&self) -> Option<f64> {
+        self.target_rad
     }
 
     fn command(&mut self, i: &ControlInput) -> Controls {
@@ -268,10 +276,12 @@ impl Controller for ScriptedController {
                 rate_radps,
             } => {
                 let Some(since) = i.warning_since_s else {
+                    self.target_rad = None;
                     return ctx.trim;
                 };
                 let theta0 = *self.start_pitch_rad.get_or_insert(i.obs.pitch_rad);
                 let target = loops::ramp(theta0, *pitch_rad, *rate_radps, i.obs.t_s - since);
+                self.target_rad = Some(target);
                 let g = &self.gains;
                 Controls {
                     throttle: ctx.profile.throttle_max,

@@ -620,7 +620,7 @@ impl Config {
             return Err(bad(
                 "command.output",
                 format!(
-                    "`attitude-target` cannot carry the commands of `{controller}` (a policy commands the four controls, not an attitude): use `rc-override`"
+                    "`attitude-target` cannot carry the commands of `{controller}` (it commands the four controls without a pitch attitude: a policy of the surface action space, `pid`, an SOP, or a policy file that cannot be read): use `rc-override`"
                 ),
             ));
         }
@@ -666,7 +666,7 @@ impl Config {
                         return Err(bad(
                             &field,
                             format!(
-                                "in FBWA the sticks are attitude demands and cannot carry the surface commands of `{controller}`: list MANUAL for a policy"
+                                "in FBWA the sticks are attitude demands and cannot carry the surface commands of `{controller}` (no pitch attitude: a policy of the surface action space, `pid`, an SOP, or a policy file that cannot be read): list MANUAL for it"
                             ),
                         ));
                     }

@@ -218,21 +218,47 @@ fn every_onboard_controller_spec_of_a_campaign_is_accepted() {
         let c = parse(&format!("{link}[guidance]\ncontroller = \"{spec}\"\n"))
             .unwrap_or_else(|e| panic!("{spec}: {e}"));
         assert_eq!(c.controller, expected, "{spec}");
+        // The procedure and the laws fly a pitch attitude; `pid` and a file that cannot be
+        // read (`a.onnx`) command the surfaces.
         assert_eq!(
             c.controller.commands_surfaces(),
-            expected != ControllerSpec::Procedure
+            spec == "pid" || spec.contains("a.onnx"),
+            "{spec}"
         );
     }
-    // A law commands the four controls, so it needs what a policy needs in command mode.
+    // A law flies a pitch attitude, so an attitude-flying autopilot may be given it (GUIDED,
+    // FBWA); `pid` commands the surfaces and needs what a surface policy needs.
+    let command = |controller: &str, command: &str| {
+        parse(&format!(
+            "{link}[guidance]\nmode = \"command\"\ncontroller = \"{controller}\"\n[command]\n{command}\n"
+        ))
+    };
+    let fbwa = "output = \"rc-override\"\nmodes = [\"FBWA\"]";
+    let guided = "output = \"attitude-target\"";
+    for law in [
+        "alpha-hold:2",
+        "rta:toga-pitch:6",
+        "guided:6:shaker:speed-0.9@150-450",
+    ] {
+        for output in [fbwa, guided] {
+            assert!(command(law, output).is_ok(), "{law} {output}");
+        }
+    }
+    // Policy files: the guidance space flies a pitch reference, the surface space does not.
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../policies");
+    let guidance = format!("onnx:{root}/guidance-ops.onnx");
+    let surfaces = format!("onnx:{root}/ar-ppo-ops.onnx");
+    assert!(command(&guidance, fbwa).is_ok() && command(&guidance, guided).is_ok());
+    let e = command(&surfaces, fbwa).unwrap_err().to_string();
+    assert!(e.contains("command.modes") && e.contains("MANUAL"), "{e}");
+    let e = command("pid", fbwa).unwrap_err().to_string();
+    assert!(e.contains("command.modes") && e.contains("pid"), "{e}");
     let e = parse(&format!(
-        "{link}[guidance]\nmode = \"command\"\ncontroller = \"alpha-hold:2\"\n[command]\noutput = \"attitude-target\"\n"
+        "{link}[guidance]\nmode = \"command\"\ncontroller = \"pid\"\n[command]\noutput = \"attitude-target\"\n"
     ))
     .unwrap_err()
     .to_string();
-    assert!(
-        e.contains("command.output") && e.contains("alpha-hold:2"),
-        "{e}"
-    );
+    assert!(e.contains("command.output") && e.contains("pid"), "{e}");
 }
 
 #[test]

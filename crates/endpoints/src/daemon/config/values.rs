@@ -230,6 +230,18 @@ const NOT_ONBOARD: &[(&str, &str)] = &[
     ),
 ];
 
+/// The controller names that fly a pitch attitude reference (the expert guidance laws and
+/// `guided`): an attitude-flying autopilot can be given it.
+pub const ATTITUDE_LAWS: [&str; 7] = [
+    "toga-pitch",
+    "alpha-hold",
+    "gamma",
+    "sgg",
+    "altitude",
+    "zhao-bryson",
+    shearguard_guidance::control::guidance_action::GUIDED_NAME,
+];
+
 impl ControllerSpec {
     /// Parse a controller spec: `procedure`, `onnx:PATH`, or any other spec
     /// `control::build` accepts (checked here: the gains of a law, the file of an SOP), except
@@ -263,10 +275,32 @@ impl ControllerSpec {
         }
     }
 
-    /// Whether the controller commands the four controls (a policy or a law), not the
-    /// procedure's pitch schedule.
+    /// Whether the controller flies a pitch attitude that an attitude-flying autopilot (FBWA's
+    /// stick demands, GUIDED's SET_ATTITUDE_TARGET) can be given
+    /// ([`Controller::pitch_reference_rad`](shearguard_core::contract::Controller::pitch_reference_rad)):
+    /// the procedure, the expert laws ([`ATTITUDE_LAWS`]) with or without `rta:`, and a policy
+    /// file of a guidance action space. A policy of the surface space, `pid`, an SOP follower,
+    /// or a file that cannot be read are not.
+    pub fn flies_attitudes(&self) -> bool {
+        match self {
+            Self::Procedure => true,
+            Self::Spec(s) => {
+                let name = s.split(':').next().unwrap_or("");
+                ATTITUDE_LAWS.contains(&name)
+            }
+            Self::Onnx(p) => shearguard_guidance::format::onnx::read_onnx(p).is_ok_and(|n| {
+                n.metadata
+                    .get(shearguard_guidance::format::obs::ACTION_SPACE_KEY)
+                    .is_some_and(|v| v.starts_with("guidance"))
+            }),
+        }
+    }
+
+    /// Whether the controller commands the four controls without a pitch attitude (not
+    /// [`flies_attitudes`](Self::flies_attitudes)): only MANUAL's stick-as-surface override can
+    /// carry it.
     pub fn commands_surfaces(&self) -> bool {
-        !matches!(self, Self::Procedure)
+        !self.flies_attitudes()
     }
 }
 

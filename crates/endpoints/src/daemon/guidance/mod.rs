@@ -699,6 +699,16 @@ impl Guidance {
                 initial_pitch_rad: self.procedure.params.initial_pitch_rad,
             };
             let procedure_step = advisory::step_of(&instruments, pitch_ref, &lim);
+            // What an attitude-flying autopilot is given: the controller's own pitch reference
+            // (a law's, a guidance policy's, the recovery function's after a hand-over, capped
+            // by the α protection), the procedure's for a controller without one (a policy
+            // that commands the surfaces). The advisory above stays the procedure's or the SOP's.
+            let command_pitch_rad = self
+                .policy
+                .as_ref()
+                .and_then(Controller::pitch_reference_rad)
+                .filter(|r| r.is_finite())
+                .unwrap_or(pitch_ref);
             let sop_step = self.sop.as_ref().and_then(|s| s.step(&obs));
             let (step, step_line) = match &sop_step {
                 Some(st) => (StepKey::Sop(st.rule), sop_step_text(st, &instruments)),
@@ -725,8 +735,8 @@ impl Guidance {
             let demand = {
                 let d = self.demand_pitch_rad.unwrap_or(obs.pitch_rad);
                 let step = self.cfg.demand_rate_radps * dt_s;
-                let d = d + (pitch_ref - d).clamp(-step, step);
-                let d = if d.is_finite() { d } else { pitch_ref };
+                let d = d + (command_pitch_rad - d).clamp(-step, step);
+                let d = if d.is_finite() { d } else { command_pitch_rad };
                 self.demand_pitch_rad = Some(d);
                 d
             };
@@ -776,7 +786,7 @@ impl Guidance {
                         }
                     }
                     (Some(_), CommandOutput::AttitudeTarget) => direct::attitude_target(
-                        pitch_ref,
+                        command_pitch_rad,
                         0.0,
                         esc.heading_rad,
                         controls.throttle,

@@ -603,6 +603,51 @@ fn commands_only_in_the_listed_modes_fbwa_sticks_are_ramped_demands() {
 }
 
 #[test]
+fn in_fbwa_the_demand_is_the_controllers_own_pitch_reference() {
+    // A law under the monitor (as `[guidance] controller = "rta:toga-pitch:6"`): the FBWA
+    // pitch stick goes to the law's 6°, not to the procedure's target (which the advisory
+    // still states), and a controller without a pitch reference (the procedure itself) is
+    // given the procedure's.
+    let run = |policy: Option<&str>| {
+        let mut cfg = config("command", "rc-override");
+        cfg.command_modes = vec![CommandMode::Fbwa];
+        cfg.forced_escape = true;
+        let CommandOutput::RcOverride(map) = cfg.command else {
+            panic!()
+        };
+        let c = policy.map(|s| shearguard_guidance::control::build(s).unwrap());
+        let mut g = Guidance::with_policy(cfg.clone(), c);
+        let mut conv = conventions::from_config(&cfg, map);
+        conv.limits = Some(conventions::AttitudeLimits {
+            pitch_max_rad: 25f64.to_radians(),
+            pitch_min_rad: -20f64.to_radians(),
+            roll_rad: 65f64.to_radians(),
+        });
+        g.set_conventions(Some(conv));
+        let mut last = 0;
+        for k in 0..120 {
+            let t = f64::from(k) * 0.1;
+            let o = g.tick(&telemetry_in(t, 100.0, 0.3, 5), t + 0.02);
+            if let Some(MavMessage::RC_CHANNELS_OVERRIDE(d)) = &o.command {
+                last = direct::channel(d, 2).unwrap();
+            }
+        }
+        let procedure_deg = g.procedure.pitch_reference_rad().unwrap().to_degrees();
+        (f64::from(last), procedure_deg)
+    };
+    let stick = |deg: f64| 1500.0 + deg / 25.0 * 500.0;
+    let (law, procedure_deg) = run(Some("toga-pitch:6"));
+    assert!(procedure_deg > 8.0, "{procedure_deg}");
+    assert!((law - stick(6.0)).abs() <= 2.0, "{law} vs {}", stick(6.0));
+    let (proc_only, procedure_deg) = run(None);
+    assert!(
+        (proc_only - stick(procedure_deg)).abs() <= 2.0,
+        "{proc_only} vs {}",
+        stick(procedure_deg)
+    );
+}
+
+#[test]
 fn no_error_during_the_startup_grace() {
     let mut g = Guidance::new(config("advisory", "rc-override"));
     let empty = Telemetry::new(GeoOrigin::new(47.0, 8.0, 400.0).unwrap());

@@ -271,11 +271,6 @@ impl GuidanceLaw {
     pub fn law(&self) -> &Law {
         &self.law
     }
-
-    /// The pitch reference after the last step, rad (`None` before the warning).
-    pub fn pitch_reference_rad(&self) -> Option<f64> {
-        self.pitch_ref_rad
-    }
 }
 
 /// Build the law controller of `name` from `args`; `None` if `name` is not a law.
@@ -291,6 +286,11 @@ pub fn build(
 impl Controller for GuidanceLaw {
     fn name(&self) -> String {
         self.spec.clone()
+    }
+
+    /// The pitch reference after the last step, rad (`None` before the warning).
+    fn pitch_reference_rad(&self) -> Option<f64> {
+        self.pitch_ref_rad
     }
 
     fn reset(&mut self, ctx: &EpisodeContext) {

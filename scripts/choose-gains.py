@@ -5,7 +5,7 @@ Usage: choose-gains.py CAMPAIGN_DIR
 
 Reads CAMPAIGN_DIR/metrics.csv (each law as `rta:LAW:GAINS`, every candidate on the same draws)
 and applies the criterion fixed before the search: per law family (`toga-pitch`, `alpha-hold`,
-`gamma`, `sgg`, `altitude`, `zhao-bryson`), (1) the most draws survived; (2) among the candidates
+`gamma`, `sgg`, `altitude`, `zhao-bryson`, `guided`), (1) the most draws survived; (2) among the candidates
 tied on (1), the lowest mean height lost after the warning over the draws every tied candidate
 survives (paired); (3) the first in the campaign's order. Writes CAMPAIGN_DIR/chosen-gains.json
 (machine-readable: per family the chosen spec, its gains, survival and the runner-up) and

@@ -18,7 +18,10 @@ cd "$(dirname "$0")/.."
 OUT=${1:-policies/ops/campaigns/ops-train-laws}
 BIN=${SHEARGUARD:-${CARGO_TARGET_DIR:-target}/release/shearguard}
 
-# The grid (deg, 1/s, m, m/s as each law's spec says).
+# The grid (deg, 1/s, m, m/s as each law's spec says). `guided` is constant pitch through the
+# shipped guidance space's own loops (docs/guidance-laws.md#guided): the pitch, and which of the
+# default policy's protections (its pitch cap at the shaker, its speed protection
+# 0.9@150-450) are on; the speed protection's own settings are the default policy's, not searched.
 GRID=(
   toga-pitch:6 toga-pitch:8 toga-pitch:10 toga-pitch:12 toga-pitch:14 toga-pitch:15
   alpha-hold:0 alpha-hold:1 alpha-hold:2 alpha-hold:2.5 alpha-hold:3 alpha-hold:4
@@ -28,6 +31,12 @@ GRID=(
   altitude:30:0.2 altitude:30:0.4 altitude:60:0.2 altitude:100:0.2
   zhao-bryson:-2:0.85 zhao-bryson:0:0.8 zhao-bryson:0:0.9 zhao-bryson:2:0.8 zhao-bryson:2:0.9
   zhao-bryson:4:0.8 zhao-bryson:4:0.9 zhao-bryson:6:0.85
+  guided:4:shaker guided:6:shaker guided:8:shaker guided:10:shaker guided:12:shaker
+  guided:4:speed-0.9@150-450 guided:6:speed-0.9@150-450 guided:8:speed-0.9@150-450
+  guided:10:speed-0.9@150-450 guided:12:speed-0.9@150-450
+  guided:4:shaker:speed-0.9@150-450 guided:6:shaker:speed-0.9@150-450
+  guided:8:shaker:speed-0.9@150-450 guided:10:shaker:speed-0.9@150-450
+  guided:12:shaker:speed-0.9@150-450
 )
 controllers="procedure"
 for g in "${GRID[@]}"; do controllers+=",rta:$g"; done

@@ -35,12 +35,18 @@ Checks (each printed as PASS/FAIL with the measured numbers; exit 1 if any faile
    of the RC_CHANNELS samples, |ATTITUDE.pitchspeed| < 40 deg/s throughout.
 5. release-on-sigterm: SIGTERM during the escape; RC_CHANNELS ch2/ch3 back to SITL's own RC
    values (or at least both off the daemon's last override) within 0.5 s.
+6. fbwa-law: LOITER until level again at the take-off's airspeed (ArduPlane's own TECS: after
+   the release the plane glides at SITL's idle RC throttle), then a fourth daemon with
+   `controller = "toga-pitch:6"` (a law, under the daemon's monitor) and the same forcing, and
+   FBWA once it says COMMANDS READY; over 15 s its FBWA demand (NAMED_VALUE_FLOAT ws_dem) ends
+   within 0.5 deg of the law's 6 deg (not the procedure's target, ws_pitch, which it still
+   advises), and the pitch follows it within +-2 deg from 2 s after the demand has settled.
 The forced escape is `[guidance] forced_escape = true` where the daemon takes it (`daemon
 --check`), else a detector that always warns (1-km mean F >= -1, armed below 5000 m).
 
 SKIP (exit 0) only when the SITL binary is absent or cannot execute: $SHEARGUARD_SITL, else
 <repo>/../shared/sitl/arduplane, else /work/shared/sitl/arduplane (plane.parm beside it).
-Runs about 2 min 15 s. On a failure the logs stay in the printed temporary directory.
+Runs about 2 min 50 s. On a failure the logs stay in the printed temporary directory.
 """
 import os
 import re
@@ -58,7 +64,7 @@ from oracle_common import M, mavutil
 NAME = "arduplane_sitl_oracle"
 BIN = oc.BIN
 
-FBWA, TAKEOFF, INITIALISING = oc.FBWA, oc.TAKEOFF, oc.INITIALISING
+FBWA, LOITER, TAKEOFF, INITIALISING = oc.FBWA, oc.LOITER, oc.TAKEOFF, oc.INITIALISING
 MODE_NAMES = oc.PLANE_MODES
 GCS_SYSID = 250          # this script's ground station (not MAV_GCS_SYSID: never overrides)
 STREAM_RATE_HZ = 10.0    # asked of the daemon
@@ -77,8 +83,13 @@ PITCH_RATE_MAX_DPS = 40.0
 END_FRACTION_MAX = 0.10
 RELEASE_WITHIN_S = 0.5
 
+LAW = "toga-pitch:6"     # the law flown in FBWA after the procedure (check 6)
+LAW_PITCH_DEG = 6.0
+LAW_ESCAPE_S = 15.0
+DEMAND_TOL_DEG = 0.5
+
 CHECKS = ("streams-after-late-autopilot", "conventions-read", "ground-quiet", "fbwa-escape",
-          "release-on-sigterm")
+          "release-on-sigterm", "fbwa-law")
 
 T0 = time.monotonic()
 REP = oc.Report(echo=True)  # (name, ok, text) in REP.results
@@ -165,7 +176,7 @@ FORCINGS = (
 )
 
 
-def daemon_config(s0_port, udp_port, forcing=None):
+def daemon_config(s0_port, udp_port, forcing=None, controller="procedure"):
     f = forcing or {}
     return (
         "[[link]]\n"
@@ -175,7 +186,7 @@ def daemon_config(s0_port, udp_port, forcing=None):
         f'address = "udpout:127.0.0.1:{udp_port}"\n'
         "[guidance]\n"
         'mode = "command"\n'
-        'controller = "procedure"\n'
+        f'controller = "{controller}"\n'
         + f.get("guidance", "")
         + "[command]\n"
         'output = "rc-override"\n'
@@ -188,11 +199,11 @@ def daemon_config(s0_port, udp_port, forcing=None):
     )
 
 
-def write_config(tmp, label, s0, udp, forcing=None):
+def write_config(tmp, label, s0, udp, forcing=None, controller="procedure"):
     """The file and, when `daemon --check` refuses it, its message (else None)."""
     cfg = os.path.join(tmp, f"{label}.toml")
     with open(cfg, "w") as f:
-        f.write(daemon_config(s0, udp, forcing))
+        f.write(daemon_config(s0, udp, forcing, controller))
     try:
         r = subprocess.run([BIN, "daemon", "--config", cfg, "--check"], stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT, text=True, timeout=60, errors="replace")
@@ -720,7 +731,80 @@ def run(sitl, parm, tmp, procs, links):
                   f"{(after[-1][0] - after[0][0]) / max(1, len(after) - 1):.3f} s; daemon exit "
                   f"{rc2} after {t_exit - t_sig:.2f} s"
                   + (f"; its log: {handed[-1]}" if handed else ""))
+
+    # ---- Phase C: a law in FBWA (the demand is the controller's own pitch reference).
+    fbwa_law(tmp, procs, s0, udp, forcing, dl, gcs, ready_after, v0.airspeed)
     return True
+
+
+def fbwa_law(tmp, procs, s0, udp, forcing, dl, gcs, ready_after, airspeed0):
+    """Check 6: `controller = LAW` in FBWA: the demand goes to the law's pitch, the pitch follows."""
+    cfg3, refused = write_config(tmp, "daemon-law", s0, udp, forcing, controller=LAW)
+    if refused is not None:
+        check("fbwa-law", False, f"`daemon --check` refuses `{LAW}` in FBWA: {refused}")
+        return
+    if set_mode(gcs, LOITER) is None:
+        check("fbwa-law", False, f"LOITER not entered after the escape (mode "
+              f"{heartbeat_mode(gcs)})")
+        return
+
+    def level_again():
+        att = gcs.of("ATTITUDE", since=now() - 1.0)
+        _, v = gcs.latest("VFR_HUD")
+        return (v is not None and v.airspeed >= 0.9 * airspeed0 and len(att) > 10
+                and max(abs(m.pitch) for _, m in att) * 57.29578 < LEVEL_DEG)
+
+    t_loiter = now()
+    if not wait_for(level_again, 40, step=0.05):
+        _, v = gcs.latest("VFR_HUD")
+        check("fbwa-law", False, f"not level at {0.9 * airspeed0:.1f} m/s within 40 s of LOITER "
+              f"(airspeed {v.airspeed if v else float('nan'):.1f} m/s)")
+        return
+    log(f"LOITER level again after {now() - t_loiter:.1f} s")
+    d3 = Daemon("daemon-law", cfg3, os.path.join(tmp, "daemon-law.log"))
+    procs.append(d3)
+    t3 = now()
+    t_ready0 = ready_after(t3)
+    if t_ready0 is None or not d3.alive():
+        check("fbwa-law", False, f"the `{LAW}` daemon never said COMMANDS READY in 20 s:\n"
+              f"{d3.tail()}")
+        return
+    t_ready = set_mode(gcs, FBWA)
+    if t_ready is None:
+        check("fbwa-law", False, "FBWA not entered for the law")
+        return
+    time.sleep(max(0.0, t_ready + LAW_ESCAPE_S - now()))
+    t_end = now()
+    d3.sigterm()
+    src = dl if dl.of("NAMED_VALUE_FLOAT", src=(1, 191)) else gcs
+
+    def series(name):
+        return [(t, m.value) for t, m in src.of("NAMED_VALUE_FLOAT", src=(1, 191), since=t_ready,
+                                                until=t_end) if m.name == name]
+
+    dem, adv = series("ws_dem"), series("ws_pitch")
+    att = [(t, m.pitch * 57.29578) for t, m in gcs.of("ATTITUDE", since=t_ready, until=t_end)]
+    t_set = next((t for t, v in dem if abs(v - LAW_PITCH_DEG) <= DEMAND_TOL_DEG), None)
+    errs = []
+    if t_set is not None:
+        for t, p in att:
+            d = interp(dem, t) if t >= t_set + SETTLE_S else None
+            if d is not None:
+                errs.append((abs(p - d), t, p, d))
+    worst = max(errs) if errs else None
+    hold_s = t_end - t_set - SETTLE_S if t_set is not None else 0.0
+    last_dem = dem[-1][1] if dem else None
+    good = (last_dem is not None and abs(last_dem - LAW_PITCH_DEG) <= DEMAND_TOL_DEG
+            and worst is not None and worst[0] <= PITCH_TOL_DEG and hold_s >= 5.0)
+    check("fbwa-law", good,
+          f"`{LAW}`: ws_dem {dem[0][1] if dem else float('nan'):.1f} -> "
+          f"{last_dem if last_dem is not None else float('nan'):.1f} deg "
+          f"({'never' if t_set is None else f'{t_set - t_ready:.1f} s'} to within "
+          f"{DEMAND_TOL_DEG} deg of {LAW_PITCH_DEG}); the procedure's advised ws_pitch "
+          f"{adv[-1][1] if adv else float('nan'):.1f} deg; "
+          + ("no hold window" if worst is None else
+             f"max |pitch - demand| {worst[0]:.2f} deg (pitch {worst[2]:.1f}, demand "
+             f"{worst[3]:.1f}) over {hold_s:.1f} s"))
 
 
 if __name__ == "__main__":

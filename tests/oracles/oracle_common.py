@@ -554,8 +554,8 @@ def mavsdk_gcs(url: str):
 # ---- ArduPlane SITL ------------------------------------------------------------------------
 
 # ArduPlane's custom modes (HEARTBEAT.custom_mode).
-FBWA, TAKEOFF, INITIALISING = 5, 13, 16
-PLANE_MODES = {0: "MANUAL", 5: "FBWA", 10: "AUTO", 13: "TAKEOFF", 15: "GUIDED",
+FBWA, LOITER, TAKEOFF, INITIALISING = 5, 12, 13, 16
+PLANE_MODES = {0: "MANUAL", 5: "FBWA", 10: "AUTO", 12: "LOITER", 13: "TAKEOFF", 15: "GUIDED",
                16: "INITIALISING"}
 
 

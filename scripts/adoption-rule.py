@@ -51,9 +51,10 @@ def height_vs(by, c, law):
 
 
 def family(path):
-    """The file's family: its seed (`-mr-sK/`, `-mr-sK.`, `-sK-` after the run name) as `N`."""
+    """The file's family: its seed (`-mr-sK/`, `-mr-sK.`, or the first `-sK-` after the run name
+    `lNN[-tag…]`) as `N`."""
     path = re.sub(r"-mr-s\d+(?=[/.])", "-mr-sN", path)
-    return re.sub(r"(l\d+)-s\d+-", r"\1-sN-", path)
+    return re.sub(r"(l\d+(?:-[^/-]+)*?)-s\d+-", r"\1-sN-", path, count=1)
 
 
 def main(argv):

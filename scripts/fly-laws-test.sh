@@ -17,6 +17,9 @@ BIN=${SHEARGUARD:-${CARGO_TARGET_DIR:-target}/release/shearguard}
 LAWS=$(python3 -c 'import json; d = json.load(open("policies/ops/campaigns/ops-train-laws/chosen-gains.json")); print(",".join(v["chosen"] for v in d["laws"].values()))')
 # The best law: the most ops-train validation draws survived (ties: the first family listed).
 BEST=$(python3 -c 'import json; d = json.load(open("policies/ops/campaigns/ops-train-laws/chosen-gains.json")); print(max(d["laws"].values(), key=lambda v: v["survived"])["chosen"])')
+# Constant pitch through the default policy's own loops (the `guided` family): the policy
+# against its loops at a constant reference, i.e. what the network adds.
+GUIDED=$(python3 -c 'import json; d = json.load(open("policies/ops/campaigns/ops-train-laws/chosen-gains.json")); print(d["laws"]["guided"]["chosen"])')
 POLICY=policies/guidance-ops.onnx
 BEFORE=policies/ar-ppo-ops.onnx
 SOPS=sop:policies/sop-guidance-ops.toml,sop:policies/sop-ops.toml
@@ -32,4 +35,6 @@ for suite in ops-test F-sensed; do
   python3 scripts/compare.py "$out" "${specs[@]}" --baseline "onnx:$POLICY" --markdown > "$out/compare-vs-policy.md"
   # ... and against the best law (what the policy is asked to beat, monitored and bare).
   python3 scripts/compare.py "$out" "${specs[@]}" --baseline "$BEST" --markdown > "$out/compare-vs-best-law.md"
+  # ... and against the policy's own loops at a constant reference.
+  python3 scripts/compare.py "$out" "${specs[@]}" --baseline "$GUIDED" --markdown > "$out/compare-vs-guided.md"
 done

@@ -19,7 +19,7 @@ OUT=${1:-policies/ops/campaigns/ops-train-laws}
 BIN=${SHEARGUARD:-${CARGO_TARGET_DIR:-target}/release/shearguard}
 
 # The grid (deg, 1/s, m, m/s as each law's spec says). `guided` is constant pitch through the
-# shipped guidance space's own loops (docs/guidance-laws.md#guided): the pitch, and which of the
+# shipped guidance space's own loops (docs/guidance-laws.md#guided-the-policys-own-loops-at-a-constant-reference): the pitch, and which of the
 # default policy's protections (its pitch cap at the shaker, its speed protection
 # 0.9@150-450) are on; the speed protection's own settings are the default policy's, not searched.
 GRID=(

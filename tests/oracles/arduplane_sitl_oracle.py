@@ -599,11 +599,9 @@ def run(sitl, parm, tmp, procs, links):
 
     # The forced escape in the air: FBWA as soon as the daemon has read the conventions, so
     # that the escape's pitch demand ramps up in FBWA from level flight.
-    d2 = Daemon("daemon-forced", cfg2, os.path.join(tmp, "daemon-forced.log"))
-    procs.append(d2)
-    t_d2 = now()
-    t_ready2 = ready_after(t_d2)
-    if t_ready2 is None or not d2.alive():
+    d2, t_ready2 = start_daemon("daemon-forced", cfg2, tmp, procs, ready_after)
+    t_d2 = d2.started
+    if t_ready2 is None:
         check("fbwa-escape", False, f"the forced-escape daemon never said COMMANDS READY in "
               f"20 s:\n{d2.tail()}")
         return False
@@ -737,6 +735,15 @@ def run(sitl, parm, tmp, procs, links):
     return True
 
 
+def start_daemon(label, cfg, tmp, procs, ready_after):
+    """`shearguard daemon` on `cfg` (logged to `tmp/label.log`), and when it said COMMANDS READY
+    (None: not within `ready_after`'s 20 s, or it exited)."""
+    d = Daemon(label, cfg, os.path.join(tmp, f"{label}.log"))
+    procs.append(d)
+    t = ready_after(d.started)
+    return d, (t if t is not None and d.alive() else None)
+
+
 def fbwa_law(tmp, procs, s0, udp, forcing, dl, gcs, ready_after, airspeed0):
     """Check 6: `controller = LAW` in FBWA: the demand goes to the law's pitch, the pitch follows."""
     cfg3, refused = write_config(tmp, "daemon-law", s0, udp, forcing, controller=LAW)
@@ -761,11 +768,8 @@ def fbwa_law(tmp, procs, s0, udp, forcing, dl, gcs, ready_after, airspeed0):
               f"(airspeed {v.airspeed if v else float('nan'):.1f} m/s)")
         return
     log(f"LOITER level again after {now() - t_loiter:.1f} s")
-    d3 = Daemon("daemon-law", cfg3, os.path.join(tmp, "daemon-law.log"))
-    procs.append(d3)
-    t3 = now()
-    t_ready0 = ready_after(t3)
-    if t_ready0 is None or not d3.alive():
+    d3, t_ready0 = start_daemon("daemon-law", cfg3, tmp, procs, ready_after)
+    if t_ready0 is None:
         check("fbwa-law", False, f"the `{LAW}` daemon never said COMMANDS READY in 20 s:\n"
               f"{d3.tail()}")
         return

@@ -543,16 +543,20 @@ fn nothing_is_raised_or_commanded_on_the_ground_disarmed_or_at_boot() {
     assert_eq!(o.state, GuidanceState::Warning);
 }
 
-#[test]
-fn commands_only_in_the_listed_modes_fbwa_sticks_are_ramped_demands() {
+/// Command-mode guidance with a forced escape, commanding in FBWA only, flown by `policy`
+/// (`None`: the procedure), with the conventions of the config and ArduPlane's default FBWA
+/// limits (25 / −20 / 65°).
+fn fbwa_guidance(policy: Option<Box<dyn Controller>>) -> Guidance {
     let mut cfg = config("command", "rc-override");
     cfg.command_modes = vec![CommandMode::Fbwa];
     cfg.forced_escape = true;
     let CommandOutput::RcOverride(map) = cfg.command else {
         panic!()
     };
-    let mut g = Guidance::new(cfg.clone());
-    // FBWA limits as ArduPlane's defaults (25 / -20 / 65 deg).
+    let mut g = match policy {
+        Some(p) => Guidance::with_policy(cfg.clone(), Some(p)),
+        None => Guidance::new(cfg.clone()),
+    };
     let mut c = conventions::from_config(&cfg, map);
     c.limits = Some(conventions::AttitudeLimits {
         pitch_max_rad: 25f64.to_radians(),
@@ -560,6 +564,12 @@ fn commands_only_in_the_listed_modes_fbwa_sticks_are_ramped_demands() {
         roll_rad: 65f64.to_radians(),
     });
     g.set_conventions(Some(c));
+    g
+}
+
+#[test]
+fn commands_only_in_the_listed_modes_fbwa_sticks_are_ramped_demands() {
+    let mut g = fbwa_guidance(None);
     // In AUTO: advisory only, said once.
     let mut said = 0;
     for k in 0..20 {
@@ -609,21 +619,7 @@ fn in_fbwa_the_demand_is_the_controllers_own_pitch_reference() {
     // still states), and a controller without a pitch reference (the procedure itself) is
     // given the procedure's.
     let run = |policy: Option<&str>| {
-        let mut cfg = config("command", "rc-override");
-        cfg.command_modes = vec![CommandMode::Fbwa];
-        cfg.forced_escape = true;
-        let CommandOutput::RcOverride(map) = cfg.command else {
-            panic!()
-        };
-        let c = policy.map(|s| shearguard_guidance::control::build(s).unwrap());
-        let mut g = Guidance::with_policy(cfg.clone(), c);
-        let mut conv = conventions::from_config(&cfg, map);
-        conv.limits = Some(conventions::AttitudeLimits {
-            pitch_max_rad: 25f64.to_radians(),
-            pitch_min_rad: -20f64.to_radians(),
-            roll_rad: 65f64.to_radians(),
-        });
-        g.set_conventions(Some(conv));
+        let mut g = fbwa_guidance(policy.map(|s| shearguard_guidance::control::build(s).unwrap()));
         let mut last = 0;
         for k in 0..120 {
             let t = f64::from(k) * 0.1;

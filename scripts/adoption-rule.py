@@ -12,7 +12,10 @@ monitored at least as often as the default, engages the α protection in no more
 no more height after the warning than the law (`--law`, default rta:toga-pitch:6; mean paired
 difference over the cases both survive). Among those that pass and were flown with at least
 `--min-seeds` seeds (default 2: the rule is on two-seed means), the most bare survival summed
-over both sets is adopted, ties by the most monitored survival summed. Prints one row a family.
+over both sets is adopted, ties by the most monitored survival summed — if that pair is above
+the default's (a family that passes but is no better than the default on it is not adopted:
+there is nothing to adopt; added 2026-12-25, after `val27-reward-*` passed a family equal to the
+default within one draw). Prints one row a family.
 """
 import csv
 import collections
@@ -103,8 +106,11 @@ def main(argv):
         mon = sum(m[n][0] for n in sets)
         o, p = m["ops-train"], m["paper-train"]
         seeds = len(fams[key])
+        base_key = (sum(base[n][1] for n in sets), sum(base[n][0] for n in sets))
         verdict = "(default)" if key == default else ("no" if not ok else (
-            "yes" if seeds >= int(opts["--min-seeds"]) else f"yes, but {seeds} seed(s)"))
+            f"yes, but {seeds} seed(s)" if seeds < int(opts["--min-seeds"]) else (
+                "yes" if (bare, mon) > tuple(v + 1e-9 for v in base_key)
+                else "yes, but no better than the default")))
         print(f"{key} | {seeds} | {o[0]:.2f} / {o[1]:.2f} %, {o[2]:.1f} %, {o[3]:+.1f} m | "
               f"{p[0]:.2f} / {p[1]:.2f} %, {p[2]:.1f} %, {p[3]:+.1f} m | {verdict} | {bare:.2f}")
         if verdict == "yes" and (best is None or (bare, mon) > best[1]):

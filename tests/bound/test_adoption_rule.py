@@ -1,7 +1,8 @@
 """scripts/adoption-rule.py against a hand-made pair of campaigns of four cases: the default
 survives 3/4 monitored and bare; a family of two seeds that survives 4/4 bare and monitored with
 less height lost than the law is adopted; a candidate that survives more bare but loses more
-height than the law fails the rule; one that engages the α protection more often fails it."""
+height than the law fails the rule; one that engages the α protection more often fails it; a
+family that passes but is no better than the default (the same runs) is not adopted."""
 import csv
 import importlib.util
 import io
@@ -33,6 +34,11 @@ runs = {
     "onnx-bare:solo.onnx": [(1, 20, 0)] * 4,
     "onnx:busy.onnx": [(1, 10, 1)] * 4,        # α protection in every run (default: 3 of 4)
     "onnx-bare:busy.onnx": [(1, 10, 0)] * 4,
+    # The default's runs under two seeds' names: passes, no better, not adopted.
+    "onnx:same-mr-s1.onnx": [(1, 20, 1)] * 3 + [(0, 5, 0)],
+    "onnx-bare:same-mr-s1.onnx": [(1, 20, 0)] * 3 + [(0, 5, 0)],
+    "onnx:same-mr-s2.onnx": [(1, 20, 1)] * 3 + [(0, 5, 0)],
+    "onnx-bare:same-mr-s2.onnx": [(1, 20, 0)] * 3 + [(0, 5, 0)],
 }
 
 
@@ -60,6 +66,7 @@ assert rows["deep.onnx"][4] == "no", text
 assert rows["busy.onnx"][4] == "no", text
 assert rows["d.onnx"][4] == "(default)", text
 assert rows["solo.onnx"][4] == "yes, but 1 seed(s)", text
+assert rows["same-mr-sN.onnx"][4] == "yes, but no better than the default", text
 # x: height vs the law (25 - 30 and 27 - 30 over four cases) = -4.0 m on both sets.
 assert "-4.0 m" in rows["x-mr-sN.onnx"][2], rows["x-mr-sN.onnx"]
 assert text.strip().endswith("adopted: x-mr-sN.onnx"), text

@@ -162,7 +162,8 @@ const RECOVERY_FUNCTIONS: [(&str, bool, Option<f64>); 8] = [
 pub fn recovery_limits_alpha(spec: &str) -> bool {
     let name = spec.split(':').next().unwrap_or("");
     if name == super::guidance_action::GUIDED_NAME {
-        return spec.split(':').any(|p| p.starts_with("shaker"));
+        let args = spec.split_once(':').map_or("", |(_, a)| a);
+        return super::guidance_action::GuidedPitch::parse(args).is_ok_and(|g| g.limits_alpha());
     }
     RECOVERY_FUNCTIONS
         .iter()

@@ -302,6 +302,8 @@ impl Config {
         };
         let controller = ControllerSpec::parse(g.controller.as_deref().unwrap_or("procedure"))
             .map_err(|r| bad("guidance.controller", r))?;
+        // Once: for a policy file this reads the file (its action space).
+        let commands_surfaces = controller.commands_surfaces();
         let rta_text = g.rta.as_deref().unwrap_or("on");
         let rta = shearguard_guidance::control::rta::RtaMode::parse(rta_text).ok_or_else(|| {
             bad(
@@ -613,10 +615,7 @@ impl Config {
                 ));
             }
         };
-        if mode == Mode::Command
-            && command == CommandOutput::AttitudeTarget
-            && controller.commands_surfaces()
-        {
+        if mode == Mode::Command && command == CommandOutput::AttitudeTarget && commands_surfaces {
             return Err(bad(
                 "command.output",
                 format!(
@@ -659,10 +658,7 @@ impl Config {
                             ),
                         ));
                     }
-                    if cm == CommandMode::Fbwa
-                        && mode == Mode::Command
-                        && controller.commands_surfaces()
-                    {
+                    if cm == CommandMode::Fbwa && mode == Mode::Command && commands_surfaces {
                         return Err(bad(
                             &field,
                             format!(
@@ -686,7 +682,7 @@ impl Config {
         };
         if c.modes.is_none()
             && mode == Mode::Command
-            && controller.commands_surfaces()
+            && commands_surfaces
             && matches!(command, CommandOutput::RcOverride(_))
         {
             return Err(bad(

@@ -280,15 +280,12 @@ fn rta_for(
         None => inner_spec,
     };
     let inner = build_checked(inner_spec, extra, true)?;
-    let mut rta = Rta::new(inner, RtaMode::On)
-        .named(spec)
-        .with_inner_limits_alpha(rta::limits_own_alpha(inner_spec));
+    let mut rta = Rta::new(inner, RtaMode::On).named(spec);
     if let Some(path) = inner_spec.strip_prefix(&format!("{BARE_ONNX}:")) {
         let path = std::path::Path::new(path);
         let net = crate::format::onnx::read_onnx(path).map_err(|e| onnx_error(spec, e))?;
         rta = with_declared_recovery(
             rta.with_envelope(policy_envelope(spec, path)?)
-                .with_inner_limits_alpha(policy_limits_alpha(spec, path, &net.metadata)?)
                 .with_thrust_rule_height(rta::thrust_rule_height_of(&net.metadata)),
             spec,
             path,
@@ -296,27 +293,6 @@ fn rta_for(
         )?;
     }
     Ok(Box::new(rta))
-}
-
-/// Whether the policy file at `path` (with `metadata`) limits its own α at the stick shaker:
-/// its action space is a guidance space with the shaker cap ([`ActionSpace::limits_alpha`]).
-///
-/// [`ActionSpace::limits_alpha`]: crate::format::obs::ActionSpace::limits_alpha
-///
-/// # Errors
-/// [`ControllerError::Args`] naming `spec`, the file and the key: an unknown action space.
-fn policy_limits_alpha(
-    spec: &str,
-    path: &std::path::Path,
-    metadata: &std::collections::BTreeMap<String, String>,
-) -> Result<bool, ControllerError> {
-    // The pitch centre does not decide the cap: any bounds read the space's kind.
-    crate::format::obs::ActionSpace::of_metadata(metadata, 0.0, 0.0)
-        .map(|space| space.limits_alpha())
-        .map_err(|reason| ControllerError::Args {
-            spec: spec.to_string(),
-            reason: format!("{}: {reason}", path.display()),
-        })
 }
 
 /// `rta` with the recovery function the policy file at `path` declares
@@ -411,38 +387,5 @@ fn onnx_error(spec: &str, e: crate::format::policy::PolicyError) -> ControllerEr
     ControllerError::Args {
         spec: spec.to_string(),
         reason: e.to_string(),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::policy_limits_alpha;
-
-    fn metadata(path: &std::path::Path) -> std::collections::BTreeMap<String, String> {
-        crate::format::onnx::read_onnx(path).unwrap().metadata
-    }
-
-    #[test]
-    fn a_guidance_policy_with_the_shaker_cap_limits_its_own_alpha_and_a_surface_policy_does_not() {
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let guidance = root.join("policies/guidance-ops.onnx");
-        assert!(policy_limits_alpha("rta:x", &guidance, &metadata(&guidance)).unwrap());
-        let surfaces = root.join("policies/ar-ppo-ops.onnx");
-        assert!(!policy_limits_alpha("rta:x", &surfaces, &metadata(&surfaces)).unwrap());
-        // Without the cap (the same file, the key rewritten): no own limit.
-        let mut md = metadata(&guidance);
-        md.insert(
-            crate::format::obs::ACTION_SPACE_KEY.into(),
-            "guidance:speed-0.9@150-450".into(),
-        );
-        assert!(!policy_limits_alpha("rta:x", &guidance, &md).unwrap());
-        md.insert(crate::format::obs::ACTION_SPACE_KEY.into(), "wings".into());
-        let e = policy_limits_alpha("rta:x", &guidance, &md)
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("rta:x") && e.contains("guidance-ops.onnx") && e.contains("action_space"),
-            "{e}"
-        );
     }
 }

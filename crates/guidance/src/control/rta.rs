@@ -16,10 +16,7 @@
 //!    input at the edge does not chatter.
 //! 2. **α protection** (an α limiter on the elevator of the policy; under a recovery
 //!    function whose own pitch limit aims at the shaker — the procedure, the laws — only the
-//!    stall warning; under the constant-pitch script, which has none, as for the policy; and
-//!    only the stall warning, too, while the bounded controller is one whose fixed loops limit
-//!    its α at the shaker — a guidance-space policy with the shaker cap, the procedure, a law
-//!    with an α cap: [`Rta::with_inner_limits_alpha`], [`limits_own_alpha`]). The α over the next second is predicted as
+//!    stall warning; under the constant-pitch script, which has none, as for the policy). The α over the next second is predicted as
 //!    `α̂ = α + T·max(α̇_f, 0)`, `T = horizon_s` = 1 s, `α̇_f` the α rate through a first-order
 //!    filter of τ = 0.1 s (`alpha_rate_filter_s`; the 0.3 s of the procedure's pitch-limit
 //!    indicator engages too late against a full nose-up elevator: measured 13.8° instead of
@@ -163,15 +160,6 @@ const RECOVERY_FUNCTIONS: [(&str, bool, Option<f64>); 8] = [
 /// Whether the recovery function `spec` (one [`recovery_of`] accepted) limits its own α at the
 /// stick shaker; under one that does not, the α limiter acts as for the policy.
 pub fn recovery_limits_alpha(spec: &str) -> bool {
-    limits_own_alpha(spec)
-}
-
-/// Whether the fixed controller `spec` limits its own α at the stick shaker in its own loops:
-/// the procedure (its pitch-limit indicator), the laws with an α cap, `guided` with the shaker
-/// cap. `false` for everything else (the constant-pitch script, `guided` without the cap, the
-/// PID, the pilot models, SOPs, policies: a policy file says it in its action space, see
-/// [`Rta::with_inner_limits_alpha`]).
-pub fn limits_own_alpha(spec: &str) -> bool {
     let name = spec.split(':').next().unwrap_or("");
     if name == super::guidance_action::GUIDED_NAME {
         let args = spec.split_once(':').map_or("", |(_, a)| a);
@@ -180,7 +168,7 @@ pub fn limits_own_alpha(spec: &str) -> bool {
     RECOVERY_FUNCTIONS
         .iter()
         .find(|(n, ..)| *n == name)
-        .is_some_and(|(_, limits, _)| *limits)
+        .is_none_or(|(_, limits, _)| *limits)
 }
 
 /// The recovery spec a policy file's `metadata` declares ([`RECOVERY_KEY`]): `Ok(None)` when
@@ -755,10 +743,6 @@ pub struct Rta {
     /// The recovery function limits its own α at the stick shaker (the procedure's pitch-limit
     /// indicator, the laws' α cap): under it the α limiter acts only on a stall warning.
     recovery_limits_alpha: bool,
-    /// The bounded controller limits its own α at the stick shaker in fixed loops (a guidance
-    /// space with the shaker cap, the procedure, the laws with an α cap): while it is in
-    /// command the α limiter acts only on a stall warning, as under such a recovery function.
-    inner_limits_alpha: bool,
     envelope: Option<Envelope>,
     /// Settings.
     pub params: RtaParams,
@@ -810,7 +794,6 @@ impl Rta {
             inner,
             recovery: Box::new(RecoveryProcedure::default()),
             recovery_limits_alpha: true,
-            inner_limits_alpha: false,
             params: RtaParams::default(),
             envelope: None,
             mode,
@@ -852,16 +835,6 @@ impl Rta {
         self
     }
 
-    /// Declare that the bounded controller limits its own α at the stick shaker in fixed,
-    /// verified loops (see [`limits_own_alpha`]; for a policy file, a guidance action space with
-    /// the shaker cap). While it is in command the α limiter then engages only on a stall
-    /// warning (α ≥ α_shaker), not on the predicted α: the prediction's 1 s extrapolation of a
-    /// gust's α rate would otherwise override a cap that already aims at the shaker.
-    pub fn with_inner_limits_alpha(mut self, limits_alpha: bool) -> Self {
-        self.inner_limits_alpha = limits_alpha;
-        self
-    }
-
     /// The recovery function's name.
     pub fn recovery_name(&self) -> String {
         self.recovery.name()
@@ -896,8 +869,7 @@ impl Rta {
     }
 
     /// The α limiter's elevator for this step, rad, or `None` while it is not engaged. Engages
-    /// when the predicted α reaches the reference `α_shaker − margin` (for a controller that
-    /// does not limit its own α: see [`Rta::with_inner_limits_alpha`]) or α
+    /// when the predicted α reaches the reference `α_shaker − margin` (for the policy) or α
     /// reaches the shaker (always, also under the recovery function); released after
     /// `alpha_release_s` without binding with the predicted α below the reference.
     fn alpha_limiter_rad(
@@ -912,11 +884,7 @@ impl Rta {
         let reference = shaker - p.alpha_margin_rad;
         let predicted = self.predicted_alpha_rad().unwrap_or(o.alpha_rad);
         let warn = o.alpha_rad >= shaker;
-        let own_limit = if self.under_recovery {
-            self.recovery_limits_alpha
-        } else {
-            self.inner_limits_alpha
-        };
+        let own_limit = self.under_recovery && self.recovery_limits_alpha;
         let trigger = warn || (!own_limit && predicted >= reference);
         let h = &mut self.alpha_hold;
         if trigger && !h.engaged {
@@ -1255,74 +1223,6 @@ mod tests {
             });
         }
         assert_eq!(rta.predicted_alpha_rad().unwrap(), obs.alpha_rad);
-    }
-
-    #[test]
-    fn a_controller_that_limits_its_own_alpha_gets_the_limiter_only_at_the_stall_warning() {
-        // α ramps at 2°/s from 5° to 13°: the prediction reaches the 10° reference at α = 8°,
-        // the 12.5° shaker is reached at α = 12.5°.
-        let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
-        let shaker = sc.aircraft.stick_shaker_alpha_rad;
-        let first_engaged = |own: bool| {
-            let mut rta = Rta::new(Box::new(ScriptedController::new(Script::Hold)), RtaMode::On)
-                .with_inner_limits_alpha(own);
-            rta.reset(&crate::episode::context(&sc, 0));
-            let mut obs = base_obs(&sc);
-            for k in 0..=40 {
-                obs.t_s = 10.0 + 0.1 * k as f64;
-                obs.alpha_rad = (5.0 + 0.2 * k as f64).to_radians();
-                rta.command(&ControlInput {
-                    obs,
-                    warning_since_s: Some(10.0),
-                });
-                if rta.last_step().alpha_engaged {
-                    return Some(obs.alpha_rad);
-                }
-            }
-            None
-        };
-        let a = first_engaged(false).expect("engages on the prediction");
-        assert!(
-            a < 9f64.to_radians(),
-            "predicted: engaged at α {:.2}°",
-            a.to_degrees()
-        );
-        let a = first_engaged(true).expect("a stall warning always wins");
-        assert!(
-            a >= shaker && a < shaker + 0.25f64.to_radians(),
-            "own limit: engaged at α {:.2}° (shaker {:.2}°)",
-            a.to_degrees(),
-            shaker.to_degrees()
-        );
-    }
-
-    #[test]
-    fn which_fixed_controllers_limit_their_own_alpha() {
-        for yes in [
-            "procedure",
-            "alpha-hold:2",
-            "gamma:6:2",
-            "sgg:0.5",
-            "altitude:0:0.4",
-            "zhao-bryson:2",
-            "guided:6:shaker",
-            "guided:6:shaker-2@150-450:speed-0.9",
-        ] {
-            assert!(limits_own_alpha(yes), "{yes}");
-        }
-        for no in [
-            "toga-pitch:6",
-            "guided:6",
-            "guided:6:speed-0.9@150-450",
-            "pid",
-            "pilot",
-            "sop:x.toml",
-            "onnx:x.onnx",
-            "nonsense",
-            "",
-        ] {
-            assert!(!limits_own_alpha(no), "{no}");
-        }
     }
 
     #[test]

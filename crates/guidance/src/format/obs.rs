@@ -333,19 +333,6 @@ fn round_deg(rad: f64) -> f64 {
 pub struct BadActionSpace(pub String);
 
 impl ActionSpace {
-    /// The loops limit the policy's α at the stick shaker (or below it) themselves: a guidance
-    /// space with the shaker cap. The run-time assurance monitor then holds its α limiter for
-    /// the stall warning (`control::rta::Rta::with_inner_limits_alpha`).
-    pub fn limits_alpha(&self) -> bool {
-        matches!(
-            self,
-            Self::Guidance {
-                shaker_cap: true,
-                ..
-            }
-        )
-    }
-
     /// The metadata value's name: `surfaces`, `guidance`, `guidance-shaker` or
     /// `guidance-shaker-M[@LO-HI]` (the cap's margin M below the shaker, deg, and its height
     /// schedule, m, as the spec writes them).

@@ -206,7 +206,7 @@ fn escape_columns_follow_the_flight_and_its_monitor() {
         overrides: Default::default(),
         location: None,
     };
-    for spec in ["rta:toga-pitch:15", "sgg:1"] {
+    for spec in ["rta:alpha-hold:0", "sgg:1"] {
         let flight = fly_one(spec, "paper-nominal", &sc, WarningMode::Fixed, None).unwrap();
         let m = RunMetrics::from_flight(0, &case, spec, &sc, 0, &flight);
         let w = flight.warning_s.unwrap();
@@ -225,8 +225,8 @@ fn escape_columns_follow_the_flight_and_its_monitor() {
         );
         match flight.assurance {
             Some(a) => {
-                // 15° of constant pitch (no α limit of its own) runs into the monitor's α
-                // protection (reference shaker − 2.5°); the paper's approach is below 1,000 ft.
+                // Maximum α at the shaker (margin 0) runs into the monitor's α protection
+                // (reference shaker − 2.5°); the paper's approach is below 1,000 ft.
                 assert_eq!(m.rta_alpha_engaged, Some(true), "{spec}");
                 assert!((m.rta_alpha_time_s.unwrap() - a.alpha_limited_time_s).abs() < 0.01);
                 assert!(m.rta_alpha_time_s.unwrap() > 0.0);

@@ -26,7 +26,15 @@
 //!    an α-hold loop's. Elevator positive is trailing edge down, nose down
 //!    (Cm_δe = −1.25 < 0 in `aircraft/b737-800.toml`), so "more nose-down" is the larger one.
 //!    The α-hold loop, on the reference `α_ref = min(α_shaker − margin, θ_max − (θ − α))`:
-//!    `δe = δe₀ + G·(α_ref − α₀) + s·(K_p·(α − α_ref) + K_d·α̇_f + K_q·q + K_i·∫(α − α_ref))`,
+//!    `δe = δe₀ + G·(α_ref − α₀) + s·(K_p·(α_L − α_ref) + K_d·α̇_f + K_q·q + K_i·∫(α_L − α_ref))`,
+//!    - `α_L = α + w·(α̂ − α)`, a lead on a rising α whose weight `w` fades in with height
+//!      from 0 at 150 m to 1 at 450 m ([`ALPHA_HOLD_LEAD_FADE_M`]): high up the elevator
+//!      goes nose-down as the prediction nears the reference, not once α has; near the ground,
+//!      where the α up to the reference is worth its height, the loop acts on α. Without the
+//!      lead a recovery that holds its pitch at low airspeed in a sink (the short period is
+//!      slow at half the approach's dynamic pressure) overshot the reference by 5° and
+//!      stalled; with it on the paper-train validation draws every monitored controller
+//!      survives 1–7 more (`policies/ops/campaigns/val30-lead-*`);
 //!    - feed-forward from the last pre-warning state (α₀, δe₀) along the static elevator
 //!      gradient `G = −Cm_α/Cm_δe = −0.96` rad/rad;
 //!    - gains from the short period at the approach trim (M_δe ≈ −0.68 s⁻², ω_n 0.89 rad/s,
@@ -594,6 +602,11 @@ impl Envelope {
     }
 }
 
+/// The heights over which the α-hold loop's lead on a rising α fades in, m: none at or below
+/// 150 m, all of it at or above 450 m (the speed protection's schedule,
+/// `guidance:…:speed-0.9@150-450`; see [`RtaParams::alpha_hold_lead_fade_m`]).
+pub const ALPHA_HOLD_LEAD_FADE_M: [f64; 2] = [150.0, 450.0];
+
 /// The default α margin below the stick shaker, degrees.
 pub const ALPHA_MARGIN_DEG: f64 = 2.5;
 
@@ -647,6 +660,12 @@ pub struct RtaParams {
     pub alpha_release_s: f64,
     /// Prediction horizon, s (1 s).
     pub horizon_s: f64,
+    /// The α-hold loop's lead: its error is `α + w·(α̂ − α) − α_ref`, a lead on a rising α,
+    /// with the weight `w` fading in with height from LO to HI m (`[LO, HI]`: 0 at or below LO,
+    /// 1 at or above HI): high up the elevator starts nose-down as the prediction nears the
+    /// reference, near the ground, where the α up to the reference is worth its height, as
+    /// α does. `None`: no lead (the loop on α alone, the monitor before 2026-12-25).
+    pub alpha_hold_lead_fade_m: Option<[f64; 2]>,
     /// Time constant of the α-rate filter, s.
     pub alpha_rate_filter_s: f64,
     /// Below this height, while the warning is active, the throttle is at maximum, m
@@ -671,6 +690,7 @@ impl Default for RtaParams {
             alpha_release_s: 1.0,
             max_pitch_rad: 22f64.to_radians(),
             horizon_s: 1.0,
+            alpha_hold_lead_fade_m: Some(ALPHA_HOLD_LEAD_FADE_M),
             alpha_rate_filter_s: 0.1,
             thrust_rule_height_m: shearguard_core::units::ft_to_m(1000.0),
             return_margin_fraction: 0.05,
@@ -908,7 +928,10 @@ impl Rta {
         // Gain schedule: the elevator's pitching moment scales with the dynamic pressure, so the
         // loop gains scale with (V₀/V)², V₀ the pre-warning airspeed (capped at 4: half speed).
         let schedule = (v0 / o.airspeed_mps.max(1.0)).powi(2).clamp(1.0, 4.0);
-        let err = o.alpha_rad - reference;
+        let lead = p.alpha_hold_lead_fade_m.map_or(0.0, |[lo, hi]| {
+            ((o.height_m - lo) / (hi - lo)).clamp(0.0, 1.0)
+        });
+        let err = o.alpha_rad + lead * (predicted - o.alpha_rad) - reference;
         let raw = ff
             + schedule
                 * (p.alpha_hold_p * err
@@ -1189,6 +1212,56 @@ mod tests {
             );
             assert_eq!(s.handovers, 0, "no envelope given");
         }
+    }
+
+    #[test]
+    fn the_alpha_hold_leads_a_rising_alpha_high_up_and_not_near_the_ground() {
+        // α ramps at 4°/s from 5°: the prediction reaches the 10° reference at α ≈ 6°. The
+        // elevator of the step at α = 8° (limiter engaged, α still 2° under the reference),
+        // with and without the lead, at 600 m (lead weight 1), 300 m (1/2) and 100 m (0).
+        let sc = shearguard_core::scenario::load("paper-nominal").unwrap();
+        let elevator_at = |height_m: f64, lead: Option<[f64; 2]>| {
+            let mut rta = Rta::new(Box::new(ScriptedController::new(Script::Hold)), RtaMode::On);
+            rta.params.alpha_hold_lead_fade_m = lead;
+            rta.reset(&crate::episode::context(&sc, 0));
+            let mut obs = base_obs(&sc);
+            obs.height_m = height_m;
+            let mut out = None;
+            for k in 0..=7 {
+                obs.t_s = 10.0 + 0.1 * k as f64;
+                obs.alpha_rad = (5.0 + 0.4 * k as f64).to_radians();
+                let c = rta.command(&ControlInput {
+                    obs,
+                    warning_since_s: Some(10.0),
+                });
+                out = Some((c.elevator_rad, rta.last_step().alpha_engaged));
+            }
+            out.unwrap()
+        };
+        let lead = Some(ALPHA_HOLD_LEAD_FADE_M);
+        let (with, engaged) = elevator_at(600.0, lead);
+        let (without, _) = elevator_at(600.0, None);
+        assert!(engaged, "the prediction has reached the reference");
+        // Nose-down is positive: the lead adds K_p·s·(α̂ − α) ≈ 2 · 1.6° ≈ 3° of it.
+        assert!(
+            with > without + 2f64.to_radians(),
+            "600 m: {:.2}° with the lead, {:.2}° without",
+            with.to_degrees(),
+            without.to_degrees()
+        );
+        let (half, _) = elevator_at(300.0, lead);
+        assert!(
+            half > without && half < with,
+            "300 m: {:.2}° between {:.2}° and {:.2}°",
+            half.to_degrees(),
+            without.to_degrees(),
+            with.to_degrees()
+        );
+        assert_eq!(
+            elevator_at(100.0, lead).0,
+            elevator_at(100.0, None).0,
+            "no lead at or below 150 m: the loop on α alone, bit for bit"
+        );
     }
 
     #[test]

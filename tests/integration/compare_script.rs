@@ -1,4 +1,5 @@
-//! `scripts/compare.py` and `scripts/bound-ratio.py` against their hand-computed fixtures
+//! `scripts/compare.py`, `scripts/bound-ratio.py`, `scripts/adoption-rule.py` and
+//! `scripts/monitor-change.py` against their hand-computed fixtures
 //! (`tests/compare/`, `tests/bound/`).
 
 /// Run a fixture script (a path under the repository) with python3; it fails the test by its
@@ -30,4 +31,9 @@ fn bound_ratio_script_matches_its_hand_computed_fixture() {
 #[test]
 fn adoption_rule_script_matches_its_hand_made_fixture() {
     run_fixture("tests/bound/test_adoption_rule.py");
+}
+
+#[test]
+fn monitor_change_script_matches_its_hand_made_fixture() {
+    run_fixture("tests/bound/test_monitor_change.py");
 }

@@ -1,0 +1,98 @@
+#!/usr/bin/env python3
+"""A change to the run-time assurance monitor, judged on validation campaigns flown before and
+after it (the same suite, draws and controllers; policies/ops/LEARNING-20.md, "The α-hold's lead").
+
+Usage: monitor-change.py BEFORE_METRICS.csv AFTER_METRICS.csv [BEFORE2.csv AFTER2.csv ...]
+
+A monitor is every monitored controller's net, so a change is judged on all of them, not on the
+candidate policy's: for each pair and each monitored controller (`onnx:`, `rta:`) it prints the
+survival before → after, the runs with the α protection engaged, and the mean paired change in
+height lost after the warning (after − before, over the runs both survive). Bare controllers
+(`onnx-bare:`, plain laws) must be the same runs before and after (a check that the pair is one
+set of draws flown by two monitors); a difference stops the script. The rule, fixed before
+`val30`: the change passes when no monitored controller survives fewer runs after than before on
+any pair, and the monitored survival summed over all of them rises. Prints the verdict last.
+"""
+import collections
+import csv
+import statistics as st
+import sys
+
+
+def load(path):
+    by = collections.defaultdict(dict)
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            key = (r["case_id"], r.get("seed", ""))
+            if key in by[r["controller"]]:
+                sys.exit(f"monitor-change: {path}: `{r['controller']}` flies `{key[0]}` twice")
+            by[r["controller"]][key] = r
+    return by
+
+
+def monitored(c):
+    return c.startswith("onnx:") or c.startswith("rta:")
+
+
+def engaged(r):
+    return r.get("rta_alpha_engaged") in ("1", "true")
+
+
+def compare(before_path, after_path):
+    """Rows (controller, survived before, after, α before, after, Δ height, n) and whether the
+    pair passes; exits on a pair that is not one set of draws."""
+    b, a = load(before_path), load(after_path)
+    if set(b) != set(a):
+        sys.exit(f"monitor-change: {before_path} and {after_path} fly different controllers")
+    rows, ok = [], True
+    for c in b:
+        if set(b[c]) != set(a[c]):
+            sys.exit(f"monitor-change: `{c}` flies different cases in {before_path} and {after_path}")
+        if not monitored(c):
+            same = all(b[c][k]["survived"] == a[c][k]["survived"]
+                       and b[c][k]["height_lost_after_warning_m"] == a[c][k]["height_lost_after_warning_m"]
+                       for k in b[c])
+            if not same:
+                sys.exit(f"monitor-change: the unmonitored `{c}` differs between {before_path} and "
+                         f"{after_path}: not one set of draws, or not only the monitor changed")
+            continue
+        sb = sum(int(r["survived"]) for r in b[c].values())
+        sa = sum(int(r["survived"]) for r in a[c].values())
+        eb = sum(engaged(r) for r in b[c].values())
+        ea = sum(engaged(r) for r in a[c].values())
+        d = []
+        for k, rb in b[c].items():
+            ra = a[c][k]
+            hb, ha = rb["height_lost_after_warning_m"], ra["height_lost_after_warning_m"]
+            if rb["survived"] == "1" and ra["survived"] == "1" and hb and ha:
+                d.append(float(ha) - float(hb))
+        rows.append((c, sb, sa, eb, ea, st.mean(d) if d else float("nan"), len(d)))
+        ok &= sa >= sb
+    return rows, ok
+
+
+def main(argv):
+    paths = argv[1:]
+    if len(paths) < 2 or len(paths) % 2:
+        sys.exit(__doc__)
+    all_ok, total_b, total_a = True, 0, 0
+    for before, after in zip(paths[0::2], paths[1::2]):
+        rows, ok = compare(before, after)
+        all_ok &= ok
+        print(f"{before} -> {after}")
+        print("controller | survived before -> after | α protection before -> after | Δ height lost (m, paired, n)")
+        for c, sb, sa, eb, ea, dh, n in rows:
+            total_b, total_a = total_b + sb, total_a + sa
+            print(f"{c} | {sb} -> {sa}{'  (fewer)' if sa < sb else ''} | {eb} -> {ea} | {dh:+.2f} ({n})")
+    rises = total_a > total_b
+    verdict = "passes" if all_ok and rises else "fails"
+    why = [] if all_ok else ["a monitored controller survives fewer runs"]
+    if not rises:
+        why.append("the summed monitored survival does not rise")
+    print(f"monitored survival summed: {total_b} -> {total_a}; the change {verdict}"
+          + (f" ({'; '.join(why)})" if why else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

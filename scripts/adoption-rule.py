@@ -17,22 +17,18 @@ the default's (a family that passes but is no better than the default on it is n
 there is nothing to adopt; added 2026-12-25, after `val27-reward-*` passed a family equal to the
 default within one draw). Prints one row a family.
 """
-import csv
 import collections
 import re
 import statistics as st
+import os
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import campaign_metrics  # noqa: E402
 
 
 def load(path):
-    by = collections.defaultdict(dict)
-    with open(path, newline="") as fh:
-        for r in csv.DictReader(fh):
-            key = (r["case_id"], r.get("seed", ""))
-            if key in by[r["controller"]]:
-                sys.exit(f"adoption-rule: {path}: `{r['controller']}` flies `{key[0]}` twice with seed {key[1]}")
-            by[r["controller"]][key] = r
-    return by
+    return campaign_metrics.load(path, "adoption-rule")
 
 
 def survival(by, c):
@@ -44,13 +40,7 @@ def alpha_protection(by, c):
 
 
 def height_vs(by, c, law):
-    d = []
-    for k, r in by[c].items():
-        l = by[law][k]
-        a, b = r["height_lost_after_warning_m"], l["height_lost_after_warning_m"]
-        if r["survived"] == "1" and l["survived"] == "1" and a and b:
-            d.append(float(a) - float(b))
-    return st.mean(d) if d else float("nan")
+    return campaign_metrics.paired_height_delta(by[c], by[law])[0]
 
 
 def family(path):

@@ -13,21 +13,15 @@ set of draws flown by two monitors); a difference stops the script. The rule, fi
 `val30`: the change passes when no monitored controller survives fewer runs after than before on
 any pair, and the monitored survival summed over all of them rises. Prints the verdict last.
 """
-import collections
-import csv
-import statistics as st
+import os
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import campaign_metrics  # noqa: E402
 
 
 def load(path):
-    by = collections.defaultdict(dict)
-    with open(path, newline="") as fh:
-        for r in csv.DictReader(fh):
-            key = (r["case_id"], r.get("seed", ""))
-            if key in by[r["controller"]]:
-                sys.exit(f"monitor-change: {path}: `{r['controller']}` flies `{key[0]}` twice")
-            by[r["controller"]][key] = r
-    return by
+    return campaign_metrics.load(path, "monitor-change")
 
 
 def monitored(c):
@@ -60,13 +54,8 @@ def compare(before_path, after_path):
         sa = sum(int(r["survived"]) for r in a[c].values())
         eb = sum(engaged(r) for r in b[c].values())
         ea = sum(engaged(r) for r in a[c].values())
-        d = []
-        for k, rb in b[c].items():
-            ra = a[c][k]
-            hb, ha = rb["height_lost_after_warning_m"], ra["height_lost_after_warning_m"]
-            if rb["survived"] == "1" and ra["survived"] == "1" and hb and ha:
-                d.append(float(ha) - float(hb))
-        rows.append((c, sb, sa, eb, ea, st.mean(d) if d else float("nan"), len(d)))
+        dh, n = campaign_metrics.paired_height_delta(a[c], b[c])
+        rows.append((c, sb, sa, eb, ea, dh, n))
         ok &= sa >= sb
     return rows, ok
 

@@ -1242,7 +1242,8 @@ mod tests {
         let (with, engaged) = elevator_at(600.0, lead);
         let (without, _) = elevator_at(600.0, None);
         assert!(engaged, "the prediction has reached the reference");
-        // Nose-down is positive: the lead adds K_p·s·(α̂ − α) ≈ 2 · 1.6° ≈ 3° of it.
+        // Nose-down is positive: the lead adds K_p·s·w·(α̂ − α) (with α̂ − α ≈ 4° at 4°/s and
+        // the filter still settling, several degrees) and its share of the integral.
         assert!(
             with > without + 2f64.to_radians(),
             "600 m: {:.2}° with the lead, {:.2}° without",

@@ -36,7 +36,7 @@ def survival(by, c):
 
 
 def alpha_protection(by, c):
-    return 100 * sum(r.get("rta_alpha_engaged") in ("1", "true") for r in by[c].values()) / len(by[c])
+    return 100 * sum(campaign_metrics.alpha_engaged(r) for r in by[c].values()) / len(by[c])
 
 
 def height_vs(by, c, law):

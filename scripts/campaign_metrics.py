@@ -18,6 +18,11 @@ def load(path, tool):
     return by
 
 
+def alpha_engaged(row):
+    """The run's α protection engaged (`rta_alpha_engaged`: `1` or `true`)."""
+    return row.get("rta_alpha_engaged") in ("1", "true")
+
+
 def paired_height_delta(runs, baseline):
     """The mean of `runs`' height lost after the warning less `baseline`'s over the cases
     (keys of `runs`) both survive with a value, and their number (`nan`, 0 without one)."""

@@ -28,10 +28,6 @@ def monitored(c):
     return c.startswith("onnx:") or c.startswith("rta:")
 
 
-def engaged(r):
-    return r.get("rta_alpha_engaged") in ("1", "true")
-
-
 def compare(before_path, after_path):
     """Rows (controller, survived before, after, α before, after, Δ height, n) and whether the
     pair passes; exits on a pair that is not one set of draws."""
@@ -52,8 +48,8 @@ def compare(before_path, after_path):
             continue
         sb = sum(int(r["survived"]) for r in b[c].values())
         sa = sum(int(r["survived"]) for r in a[c].values())
-        eb = sum(engaged(r) for r in b[c].values())
-        ea = sum(engaged(r) for r in a[c].values())
+        eb = sum(campaign_metrics.alpha_engaged(r) for r in b[c].values())
+        ea = sum(campaign_metrics.alpha_engaged(r) for r in a[c].values())
         dh, n = campaign_metrics.paired_height_delta(a[c], b[c])
         rows.append((c, sb, sa, eb, ea, dh, n))
         ok &= sa >= sb

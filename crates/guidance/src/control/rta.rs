@@ -928,8 +928,8 @@ impl Rta {
         // Gain schedule: the elevator's pitching moment scales with the dynamic pressure, so the
         // loop gains scale with (V₀/V)², V₀ the pre-warning airspeed (capped at 4: half speed).
         let schedule = (v0 / o.airspeed_mps.max(1.0)).powi(2).clamp(1.0, 4.0);
-        let lead = p.alpha_hold_lead_fade_m.map_or(0.0, |[lo, hi]| {
-            ((o.height_m - lo) / (hi - lo)).clamp(0.0, 1.0)
+        let lead = p.alpha_hold_lead_fade_m.map_or(0.0, |fade| {
+            crate::format::obs::fade_weight(Some(fade), o.height_m)
         });
         let err = o.alpha_rad + lead * (predicted - o.alpha_rad) - reference;
         let raw = ff

@@ -219,7 +219,7 @@ impl SpeedFloor {
 
 /// A height schedule's weight at radio height `height_m`: 1 without one, else 0 at or below LO,
 /// 1 at or above HI and linear between (the cap margin's and the speed floor's).
-fn fade_weight(fade_m: Option<[f64; 2]>, height_m: f64) -> f64 {
+pub(crate) fn fade_weight(fade_m: Option<[f64; 2]>, height_m: f64) -> f64 {
     match fade_m {
         None => 1.0,
         Some([lo, hi]) => ((height_m - lo) / (hi - lo)).clamp(0.0, 1.0),
